@@ -1,0 +1,55 @@
+"""The smartshapes command line: help, exit codes, one-line errors."""
+
+import subprocess
+import sys
+
+import pytest
+
+from smartshapes.cli import TOOLS, main
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "smartshapes", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def test_help_explains_each_tool_concept_in_one_line(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    for name, section, concept in TOOLS:
+        assert name in out and section in out
+    for cmd in ("demo", "edit", "info"):
+        assert cmd in out
+
+
+def test_python_dash_m_and_version():
+    r = run("--version")
+    assert r.returncode == 0 and r.stdout.startswith("smartshapes ")
+
+
+def test_no_command_prints_help_and_succeeds(capsys):
+    assert main([]) == 0
+    assert "usage: smartshapes" in capsys.readouterr().out
+
+
+def test_unknown_command_is_a_usage_error():
+    r = run("frobnicate")
+    assert r.returncode == 2 and "invalid choice" in r.stderr
+
+
+def test_info_on_missing_file_prints_one_line_and_exits_2(tmp_path):
+    r = run("info", str(tmp_path / "nope.obj"))
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "nope.obj" in lines[0] and lines[0].startswith("smartshapes: error:")
+    assert "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("content", [b"", b"\x00\x01garbage", b"v 1 2\nf 1 2 3\n"])
+def test_info_on_corrupt_mesh_gives_no_traceback(tmp_path, content):
+    p = tmp_path / "bad.obj"
+    p.write_bytes(content)
+    r = run("info", str(p))
+    assert r.returncode == 2, r.stdout
+    assert "bad.obj" in r.stderr and "Traceback" not in r.stderr

@@ -1,0 +1,69 @@
+"""Test-wide fixtures: where the shared real data lives, and artefact folders.
+
+The real data sets are never copied into the repository: tests read them from
+``$SMARTSHAPES_SHARED`` or ``<repo>/../shared``. Under ``CI=true`` a missing data set is a failure,
+elsewhere it is a skip with the reason.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+ARTIFACTS = REPO / "test-artifacts"
+
+
+def shared_root() -> Path:
+    """The shared folder (holding ``data/``), from ``SMARTSHAPES_SHARED`` or ``<repo>/../shared``."""
+    env = os.environ.get("SMARTSHAPES_SHARED")
+    if env:
+        p = Path(env)
+        # accept either the shared folder itself or its data/ subfolder
+        return p.parent if p.name == "data" else p
+    return REPO.parent / "shared"
+
+
+def in_ci() -> bool:
+    return os.environ.get("CI", "").lower() in ("1", "true", "yes")
+
+
+def require_shared(*parts: str) -> Path:
+    """Path to ``shared/data/<parts...>``; fail under CI, skip elsewhere, when it is missing."""
+    path = shared_root().joinpath("data", *parts)
+    if not path.exists():
+        msg = f"shared data set missing: {path} (set SMARTSHAPES_SHARED to the folder holding data/)"
+        if in_ci():
+            pytest.fail(msg)
+        pytest.skip(msg)
+    return path
+
+
+@pytest.fixture(scope="session")
+def shared():
+    """Callable fixture: ``shared("terrain", "hugo_site.asc")`` -> Path (fails under CI if missing)."""
+    return require_shared
+
+
+@pytest.fixture(scope="session")
+def artifacts() -> Path:
+    """Folder for screenshots and other outputs a human may want to look at (gitignored)."""
+    ARTIFACTS.mkdir(exist_ok=True)
+    return ARTIFACTS
+
+
+# --- under CI nothing may be skipped silently ---------------------------------------------------
+def pytest_sessionfinish(session, exitstatus):
+    """Under ``CI=true`` a skipped test fails the run: CI must exercise everything (browser included)."""
+    if not in_ci():
+        return
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    skipped = reporter.stats.get("skipped", []) if reporter else []
+    if skipped and session.exitstatus == 0:
+        if reporter:
+            reporter.write_line(f"CI=true: {len(skipped)} test(s) were skipped; under CI that is a failure", red=True)
+            for rep in skipped[:20]:
+                reporter.write_line(f"  skipped: {rep.nodeid}: {rep.longrepr[-1] if isinstance(rep.longrepr, tuple) else rep.longrepr}")
+        session.exitstatus = 1
