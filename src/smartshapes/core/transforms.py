@@ -104,16 +104,22 @@ def _quat_to_rot3(q: np.ndarray) -> np.ndarray:
 def rotation_between(a, b) -> np.ndarray:
     """The ``(3, 3)`` (or ``(..., 3, 3)``) minimal rotation taking direction ``a`` to direction ``b``.
 
-    Built from the half-angle quaternion ``q = (1 + a.b, a x b)``, normalised. When ``a = -b``
+    Built from the half-angle quaternion ``q = (1 + a.b, a x b)``, normalised, with
+    ``1 + a.b = |a + b|^2 / 2`` so that nearly opposite vectors lose no precision. When ``a = -b``
     (``1 + a.b`` ~ 0, where the rotation axis is undefined) the rotation is the half turn about
     :func:`any_perpendicular` of ``a``, so the result is always a proper rotation.
     """
     a = unit(a, name="a")
     b = unit(b, name="b")
     a, b = np.broadcast_arrays(a, b)
-    w = 1.0 + np.sum(a * b, axis=-1)
+    dot = np.sum(a * b, axis=-1)
+    # 1 + a.b written as |a + b|^2 / 2: no cancellation when a ~ -b
+    w = 0.5 * np.sum((a + b) ** 2, axis=-1)
     xyz = np.cross(a, b)
-    anti = w < 1e-10
+    # rounding leaves a component of a x b along a, which tilts the axis when a ~ -b: remove it
+    xyz = xyz - np.sum(xyz * a, axis=-1, keepdims=True) * a
+    # (w, a x b) stays accurate down to |a x b| ~ 1e-15; only then is the axis truly undefined
+    anti = (np.linalg.norm(xyz, axis=-1) < 1e-13) & (dot < 0)
     if np.any(anti):
         perp = any_perpendicular(a)
         w = np.where(anti, 0.0, w)

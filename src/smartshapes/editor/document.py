@@ -211,8 +211,12 @@ class Document:
     path : str or os.PathLike, optional
         Where the state was loaded from; :meth:`save` writes there by default.
     encode : callable, optional
-        ``encode(state) -> bytes``, the file content of the state (used by :meth:`save` and
-        :meth:`to_bytes`). A page without it cannot save.
+        ``encode(state) -> bytes``, the file content of the state (for :meth:`to_bytes`, i.e.
+        downloads, and for :meth:`save` when no ``save`` function is given).
+    save : callable, optional
+        ``save(state, path)``, an atomic writer whose format follows the path's extension (e.g.
+        :func:`smartshapes.core.io.save_heightmap`). Without it :meth:`save` writes ``encode``'s
+        bytes atomically. A page with neither cannot save.
     copy : callable
         Deep copy of a state, used for snapshots; :func:`copy.deepcopy` by default.
     max_depth : int
@@ -227,6 +231,7 @@ class Document:
         *,
         path: str | os.PathLike[str] | None = None,
         encode: Callable[[Any], bytes] | None = None,
+        save: Callable[[Any, Path], Any] | None = None,
         copy: Callable[[Any], Any] = _copy.deepcopy,
         max_depth: int = 100,
         name: str = "document",
@@ -237,6 +242,7 @@ class Document:
         self._state = state
         self._path = Path(path) if path is not None else None
         self._encode = encode
+        self._save = save
         self._copy = copy
         self._saved_position: int | None = 0
         self._listeners: list[Callable[[ChangeEvent], None]] = []
@@ -357,22 +363,26 @@ class Document:
     def save(self, path: str | os.PathLike[str] | None = None) -> Path:
         """Write the state atomically to ``path`` (default: :attr:`path`) and return the path.
 
-        The file is replaced in one step (:func:`smartshapes.core.io.write_bytes_atomic`), so an
-        interrupted save never leaves a half-written file. Afterwards the document is clean and
-        :attr:`path` is the saved path.
+        The page's ``save`` function is used if it has one, else ``encode``'s bytes go through
+        :func:`smartshapes.core.io.write_bytes_atomic`; either way the file is replaced in one
+        step, so a failed save leaves the previous file untouched. Afterwards the document is
+        clean and :attr:`path` is the saved path. The lock is held while writing, so the state
+        cannot change under the writer.
         """
-        from smartshapes.core.io import write_bytes_atomic  # lazy: io is heavier than the editor shell
-
         with self.lock:
-            target = Path(path) if path is not None and str(path) != "" else self._path
+            target = Path(path) if path is not None and str(path).strip() != "" else self._path
             if target is None:
                 raise EditorError(f"the {self.name} has no file yet; enter a path to save it to")
-            data = self.to_bytes()
-            position = self.history.position
-        write_bytes_atomic(target, data)
-        with self.lock:
+            if self._save is not None:
+                self._save(self._state, target)
+            elif self._encode is not None:
+                from smartshapes.core.io import write_bytes_atomic  # lazy: the shell starts without io
+
+                write_bytes_atomic(target, self.to_bytes())
+            else:
+                raise EditorError(f"the {self.name} cannot be saved: this page has no file format")
             self._path = target
-            self._saved_position = position
+            self._saved_position = self.history.position
         self._notify("save", str(target))
         return target
 
