@@ -429,6 +429,25 @@ def _sniff_mesh_bytes(p: Path, ext: str) -> None:
             declared = struct.unpack("<I", head[8:12])[0]
             if declared > size:
                 raise BadFile(p, f"GLB header says {declared} bytes but the file has {size}: it is truncated", "export it again")
+        elif ext == ".off":
+            f.seek(0)
+            lines = [ln.strip() for ln in f.read().splitlines()]
+            lines = [ln for ln in lines if ln and not ln.startswith(b"#")]
+            first = lines[0].split() if lines else []
+            if not first or not first[0].upper().endswith(b"OFF"):
+                raise BadFile(p, "does not start with an 'OFF' header", "export it again as OFF")
+            counts = first[1:] or (lines[1].split() if len(lines) > 1 else [])
+            body = len(lines) - (1 if first[1:] else 2)
+            try:
+                nv, nf = int(counts[0]), int(counts[1])
+            except (IndexError, ValueError):
+                raise BadFile(p, "OFF header has no vertex and face counts", "export it again") from None
+            if body < nv + nf:
+                raise BadFile(
+                    p,
+                    f"header says {nv} vertices and {nf} faces but only {max(body, 0)} data lines follow: the file is truncated",
+                    "export it again",
+                )
         elif ext == ".obj":
             f.seek(max(0, size - 256))
             tail = f.read()
@@ -457,7 +476,9 @@ def _load_scene(p: Path, ext: str, *, process: bool, split: bool) -> Any:
             return trimesh.load_scene(str(p), **kwargs)
     except Exception as e:
         name = ext.lstrip(".").upper()
-        if isinstance(e, IndexError):
+        if "unexpected length" in str(e):  # trimesh's PLY check of element counts vs data size
+            problem = f"is truncated: its data are shorter than the element counts of its {name} header"
+        elif isinstance(e, IndexError):
             problem = f"cannot be read as {name}: an index is out of range ({e})"
         elif isinstance(e, FileNotFoundError):
             problem = f"cannot be read as {name}: it refers to a missing file ({e})"
@@ -466,7 +487,7 @@ def _load_scene(p: Path, ext: str, *, process: bool, split: bool) -> Any:
         raise BadFile(p, problem, f"the file is truncated, corrupt or not really {name}; export it again") from e
 
 
-def _scene_parts(scene: Any, p: Path) -> dict[str, Any]:
+def _scene_parts(scene: Any, p: Path, fmt: str) -> dict[str, Any]:
     """Node name -> Trimesh in world coordinates (instance transforms applied)."""
     import trimesh
 
@@ -493,10 +514,10 @@ def _scene_parts(scene: Any, p: Path) -> dict[str, Any]:
             counts = [len(getattr(g, "vertices", ())) for g in scene.geometry.values()]
             raise BadFile(
                 p,
-                f"has no triangle faces (it holds {', '.join(kinds)} with {sum(counts)} vertices)",
+                f"has no triangle faces (its {fmt} data hold {', '.join(kinds)} with {sum(counts)} vertices)",
                 "a mesh needs faces; is this a point cloud, or a truncated file?",
             )
-        raise BadFile(p, "holds no mesh data", "the file is empty, truncated or not a mesh; export it again")
+        raise BadFile(p, f"holds no {fmt} mesh data", f"the file is truncated or not really {fmt}; export it again")
     return parts
 
 
@@ -545,7 +566,7 @@ def load_mesh(path: PathLike, *, process: bool = False) -> Any:
     p = check_input_file(path, formats=MESH_FORMATS, what="mesh")
     ext = p.suffix.lower()
     _sniff_mesh_bytes(p, ext)
-    parts = _scene_parts(_load_scene(p, ext, process=process, split=False), p)
+    parts = _scene_parts(_load_scene(p, ext, process=process, split=False), p, ext[1:].upper())
     if len(parts) == 1:
         m = next(iter(parts.values()))
     else:
@@ -578,7 +599,7 @@ def load_mesh_parts(path: PathLike, *, process: bool = False) -> dict[str, Any]:
     p = check_input_file(path, formats=MESH_FORMATS, what="mesh")
     ext = p.suffix.lower()
     _sniff_mesh_bytes(p, ext)
-    parts = _scene_parts(_load_scene(p, ext, process=process, split=True), p)
+    parts = _scene_parts(_load_scene(p, ext, process=process, split=True), p, ext[1:].upper())
     if ext in (".ply", ".stl", ".off") and len(parts) == 1:
         parts = {p.stem: next(iter(parts.values()))}
     out: dict[str, Any] = {}
@@ -827,8 +848,8 @@ def _load_png(
         c0, c1 = int(stored["code_min"]), int(stored["code_max"])
         z = lo + (raw - c0) / max(c1 - c0, 1) * (hi - lo)
         meta["vertical"] = f"codes {c0}..{c1} -> {lo}..{hi} (stored)"
-        if stored.get("nodata_code") is not None and nodata is None:
-            nodata = float(stored["nodata_code"])
+        if stored.get("nodata_code") is not None:
+            z[raw == float(stored["nodata_code"])] = np.nan
     else:
         z = raw
         meta["vertical"] = "raw integer values"
@@ -1019,18 +1040,15 @@ def _load_asc(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple, t
     counts = np.fromiter((len(t) for t in rows), dtype=np.int64, count=len(rows))
     total = int(counts.sum())
     expected = nrows * ncols
-    if total != expected:
+    if total != expected:  # rows wrapped over several lines are fine as long as the total is right
         bad = np.flatnonzero(counts != ncols)
-        if len(rows) < nrows or total < expected:
-            full = int(np.argmax(counts != ncols)) if bad.size else len(rows)
+        first_bad = (f"line {linenos[int(bad[0])]} has {int(counts[bad[0]])} values, expected {ncols} (ncols)") if bad.size else ""
+        if len(rows) < nrows:
+            full = int(bad[0]) if bad.size else len(rows)
             msg = f"is truncated: {full} complete rows of values found, expected {nrows} (nrows)"
-            if bad.size:
-                k = int(bad[0])
-                msg += f"; line {linenos[k]} has {int(counts[k])} values, expected {ncols} (ncols)"
-            raise BadFile(p, msg, "the file was cut short; copy or export it again")
+            raise BadFile(p, msg + (f"; {first_bad}" if bad.size else ""), "the file was cut short; copy or export it again")
         if bad.size:
-            k = int(bad[0])
-            raise BadFile(p, f"line {linenos[k]} has {int(counts[k])} values, expected {ncols} (ncols)", "fix that row or the ncols header")
+            raise BadFile(p, first_bad, "fix that row or the ncols header")
         raise BadFile(p, f"has {len(rows)} rows of values, expected {nrows} (nrows)", "fix the nrows header or remove the extra rows")
     flat = [t for r in rows for t in r]
     try:
@@ -1137,12 +1155,8 @@ def _asc_text(hm: Heightmap) -> str:
     nodata = -9999.0
     while np.any(vals == nodata):  # pick a nodata value no real cell uses
         nodata = nodata * 10 - 9
-    if np.all(vals == np.round(vals)) and np.all(np.abs(vals) < 2**53):
-        fmt = "%d"
-    elif np.array_equal(vals.astype(np.float32).astype(np.float64), vals):
-        fmt = "%.9g"
-    else:
-        fmt = "%.17g"
+    # integers as such, anything else with 17 significant digits so float64 values read back exactly
+    fmt = "%d" if np.all(vals == np.round(vals)) and np.all(np.abs(vals) < 2**53) else "%.17g"
     dx, dy = hm.cell_size
     rows, cols = hm.shape
     buf = _pyio.StringIO()

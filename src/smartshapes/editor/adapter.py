@@ -472,6 +472,7 @@ class ViserAdapter:
 
     @property
     def server(self) -> Any:
+        """The viser server (for this module; pages use the adapter's methods)."""
         if self._server is None:
             raise EditorError("the editor server is not running; call start() first")
         return self._server
@@ -643,11 +644,11 @@ class ViserAdapter:
 
     # --- scene ------------------------------------------------------------------------------------
     @property
-    def scene(self) -> Any:
+    def _scene(self) -> Any:
         return self.server.scene
 
     def set_up_direction(self, direction: str = "+z") -> None:
-        self.scene.set_up_direction(direction)
+        self._scene.set_up_direction(direction)
 
     def on_scene_click(self, fn: Callable[[ClickEvent], None]) -> Callable[[ClickEvent], None]:
         """Call ``fn(ClickEvent)`` (``node=None``) for clicks anywhere in the 3D view."""
@@ -655,12 +656,12 @@ class ViserAdapter:
         def convert(e: Any) -> ClickEvent:
             return ClickEvent(e.client_id, _vec(e.ray_origin, 3), _vec(e.ray_direction, 3), (float(e.screen_pos[0]), float(e.screen_pos[1])), None, e.modifier, None)
 
-        self.scene.on_click()(self._handler(fn, convert))
+        self._scene.on_click()(self._handler(fn, convert))
         return fn
 
     def add_frame(self, name: str, *, visible: bool = True, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0), show_axes: bool = False) -> SceneNode:
         """A group node: its children follow its pose and visibility."""
-        h = self.scene.add_frame(name, show_axes=show_axes, visible=visible, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)))
+        h = self._scene.add_frame(name, show_axes=show_axes, visible=visible, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)))
         return SceneNode(self, h, name)
 
     def add_mesh(
@@ -694,7 +695,7 @@ class ViserAdapter:
         V, F, kept = self._mesh_arrays(name, vertices, faces)
         pose = {"visible": visible, "position": tuple(_vec(position, 3)), "wxyz": tuple(_vec(wxyz, 4))}
         if vertex_colors is None:
-            h = self.scene.add_mesh_simple(name, V, F, color=_rgb(color), flat_shading=flat_shading, opacity=opacity, side=side, **pose)
+            h = self._scene.add_mesh_simple(name, V, F, color=_rgb(color), flat_shading=flat_shading, opacity=opacity, side=side, **pose)
             return SceneNode(self, h, name)
         colors = np.asarray(vertex_colors)
         if colors.shape[0] != np.asarray(vertices).shape[0] or colors.ndim != 2 or colors.shape[1] not in (3, 4):
@@ -708,7 +709,7 @@ class ViserAdapter:
 
     def add_trimesh(self, name: str, mesh: trimesh.Trimesh, *, visible: bool = True, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0)) -> SceneNode:
         """A :class:`trimesh.Trimesh` with its visuals (vertex colours, texture), sent as GLB."""
-        h = self.scene.add_mesh_trimesh(name, mesh, visible=visible, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)))
+        h = self._scene.add_mesh_trimesh(name, mesh, visible=visible, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)))
         return SceneNode(self, h, name)
 
     @staticmethod
@@ -755,7 +756,7 @@ class ViserAdapter:
         Q = np.tile(np.array([1, 0, 0, 0], np.float32), (n, 1)) if wxyzs is None else np.asarray(wxyzs, np.float32).reshape(n, 4)
         C = np.asarray(colors)
         batched_colors = _rgb(C) if C.ndim == 1 else C.astype(np.uint8).reshape(n, 3)
-        h = self.scene.add_batched_meshes_simple(
+        h = self._scene.add_batched_meshes_simple(
             name, V, F, batched_wxyzs=Q, batched_positions=P, batched_scales=None if scales is None else np.asarray(scales, np.float32),
             batched_colors=batched_colors, lod="off", visible=visible,
         )
@@ -766,7 +767,7 @@ class ViserAdapter:
         P = np.asarray(points, dtype=np.float32).reshape(-1, 3)
         C = np.asarray(colors)
         C = np.broadcast_to(np.asarray(_rgb(C), np.uint8), P.shape) if C.ndim == 1 else C.astype(np.uint8)
-        h = self.scene.add_point_cloud(name, P, np.ascontiguousarray(C), point_size=float(point_size), precision="float32", visible=visible)
+        h = self._scene.add_point_cloud(name, P, np.ascontiguousarray(C), point_size=float(point_size), precision="float32", visible=visible)
         return SceneNode(self, h, name)
 
     def add_line_segments(self, name: str, segments: np.ndarray, colors: Any = (20, 20, 20), *, thickness: float = 2.0, screen_units: bool = True, visible: bool = True) -> SceneNode:
@@ -776,78 +777,78 @@ class ViserAdapter:
             raise BadInput(f"{name}: segments must be (N, 2, 3), got {S.shape}")
         C = np.asarray(colors)
         C = _rgb(C) if C.ndim == 1 else C.astype(np.uint8)
-        h = self.scene.add_line_segments(name, S, C, thickness=float(thickness), thickness_units="screen" if screen_units else "world", visible=visible)
+        h = self._scene.add_line_segments(name, S, C, thickness=float(thickness), thickness_units="screen" if screen_units else "world", visible=visible)
         return SceneNode(self, h, name)
 
     def add_spline(self, name: str, points: np.ndarray, *, color: Any = (20, 20, 20), thickness: float = 3.0, closed: bool = False, visible: bool = True) -> SceneNode:
         """A Catmull-Rom spline through ``points`` (N, 3); thickness in pixels."""
         P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        h = self.scene.add_spline_catmull_rom(name, P, closed=closed, thickness=float(thickness), thickness_units="screen", color=_rgb(color), visible=visible)
+        h = self._scene.add_spline_catmull_rom(name, P, closed=closed, thickness=float(thickness), thickness_units="screen", color=_rgb(color), visible=visible)
         return SceneNode(self, h, name)
 
     def add_image(self, name: str, image: np.ndarray, width: float, height: float, *, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0), visible: bool = True) -> SceneNode:
         """An (H, W, 3|4) uint8 image as a ``width`` x ``height`` rectangle in the node's xy plane."""
-        h = self.scene.add_image(name, np.asarray(image), float(width), float(height), position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)), visible=visible)
+        h = self._scene.add_image(name, np.asarray(image), float(width), float(height), position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)), visible=visible)
         return SceneNode(self, h, name)
 
     def add_gizmo(self, name: str, *, scale: float = 1.0, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0), rotations: bool = True, visible: bool = True) -> SceneNode:
         """Transform controls; listen with :meth:`SceneNode.on_change`."""
-        h = self.scene.add_transform_controls(name, scale=float(scale), disable_rotations=not rotations, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)), visible=visible)
+        h = self._scene.add_transform_controls(name, scale=float(scale), disable_rotations=not rotations, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)), visible=visible)
         return SceneNode(self, h, name)
 
     def add_label(self, name: str, text: str, *, position: Any = (0, 0, 0), visible: bool = True) -> SceneNode:
-        h = self.scene.add_label(name, str(text), position=tuple(_vec(position, 3)), visible=visible)
+        h = self._scene.add_label(name, str(text), position=tuple(_vec(position, 3)), visible=visible)
         return SceneNode(self, h, name)
 
     def add_grid(self, name: str, *, width: float = 10.0, height: float = 10.0, cell_size: float = 1.0, position: Any = (0, 0, 0), visible: bool = True) -> SceneNode:
-        h = self.scene.add_grid(name, width=float(width), height=float(height), plane="xy", cell_size=float(cell_size), section_size=float(cell_size) * 5, position=tuple(_vec(position, 3)), visible=visible)
+        h = self._scene.add_grid(name, width=float(width), height=float(height), plane="xy", cell_size=float(cell_size), section_size=float(cell_size) * 5, position=tuple(_vec(position, 3)), visible=visible)
         return SceneNode(self, h, name)
 
     def remove(self, name: str) -> None:
         """Remove the scene node called ``name`` (and its children); no-op if there is none."""
-        handle = self.scene.get_handle_by_name(name)
+        handle = self._scene.get_handle_by_name(name)
         if handle is not None:
             handle.remove()
 
     # --- GUI --------------------------------------------------------------------------------------
     @property
-    def gui(self) -> Any:
+    def _gui(self) -> Any:
         return self.server.gui
 
     def folder(self, label: str, *, expanded: bool = True, visible: bool = True) -> Container:
-        return Container(self.gui.add_folder(label, expand_by_default=expanded, visible=visible), label)
+        return Container(self._gui.add_folder(label, expand_by_default=expanded, visible=visible), label)
 
     def tab_group(self) -> Container:
         """Tabs: ``with group.tab("Tree"): ...``."""
-        return Container(self.gui.add_tab_group(), "tabs")
+        return Container(self._gui.add_tab_group(), "tabs")
 
     def modal(self, title: str) -> Container:
         """A modal dialog; put widgets in it with ``with``, close it with ``remove()``."""
-        return Container(self.gui.add_modal(title), title)
+        return Container(self._gui.add_modal(title), title)
 
     def markdown(self, content: str, *, visible: bool = True) -> Widget:
-        return Widget(self, self.gui.add_markdown(content, visible=visible))
+        return Widget(self, self._gui.add_markdown(content, visible=visible))
 
     def button(self, label: str, on_click: Callable[[ValueEvent], None] | None = None, *, hint: str | None = None, color: str | None = None, disabled: bool = False) -> Widget:
-        w = Widget(self, self.gui.add_button(label, hint=hint, color=color, disabled=disabled), label)
+        w = Widget(self, self._gui.add_button(label, hint=hint, color=color, disabled=disabled), label)
         if on_click is not None:
             w.on_click(on_click)
         return w
 
     def slider(self, label: str, min: float, max: float, step: float, value: float, on_change: Callable[[ValueEvent], None] | None = None, *, hint: str | None = None) -> Widget:
-        w = Widget(self, self.gui.add_slider(label, min=min, max=max, step=step, initial_value=value, hint=hint), label)
+        w = Widget(self, self._gui.add_slider(label, min=min, max=max, step=step, initial_value=value, hint=hint), label)
         if on_change is not None:
             w.on_change(on_change)
         return w
 
     def number(self, label: str, value: float, on_change: Callable[[ValueEvent], None] | None = None, *, min: float | None = None, max: float | None = None, step: float | None = None, hint: str | None = None) -> Widget:
-        w = Widget(self, self.gui.add_number(label, initial_value=value, min=min, max=max, step=step, hint=hint), label)
+        w = Widget(self, self._gui.add_number(label, initial_value=value, min=min, max=max, step=step, hint=hint), label)
         if on_change is not None:
             w.on_change(on_change)
         return w
 
     def text(self, label: str, value: str = "", on_change: Callable[[ValueEvent], None] | None = None, *, hint: str | None = None) -> Widget:
-        w = Widget(self, self.gui.add_text(label, initial_value=value, hint=hint), label)
+        w = Widget(self, self._gui.add_text(label, initial_value=value, hint=hint), label)
         if on_change is not None:
             w.on_change(on_change)
         return w
@@ -855,19 +856,19 @@ class ViserAdapter:
     def dropdown(self, label: str, options: Sequence[str], value: str | None = None, on_change: Callable[[ValueEvent], None] | None = None, *, hint: str | None = None) -> Widget:
         if not options:
             raise BadInput(f"dropdown {label!r} needs at least one option")
-        w = Widget(self, self.gui.add_dropdown(label, tuple(options), initial_value=value, hint=hint), label)
+        w = Widget(self, self._gui.add_dropdown(label, tuple(options), initial_value=value, hint=hint), label)
         if on_change is not None:
             w.on_change(on_change)
         return w
 
     def checkbox(self, label: str, value: bool = False, on_change: Callable[[ValueEvent], None] | None = None, *, hint: str | None = None) -> Widget:
-        w = Widget(self, self.gui.add_checkbox(label, initial_value=bool(value), hint=hint), label)
+        w = Widget(self, self._gui.add_checkbox(label, initial_value=bool(value), hint=hint), label)
         if on_change is not None:
             w.on_change(on_change)
         return w
 
     def upload_button(self, label: str, on_upload: Callable[[UploadEvent], None] | None = None, *, mime_type: str = "*/*", hint: str | None = None) -> Widget:
-        w = Widget(self, self.gui.add_upload_button(label, mime_type=mime_type, hint=hint), label)
+        w = Widget(self, self._gui.add_upload_button(label, mime_type=mime_type, hint=hint), label)
         if on_upload is not None:
             w.on_upload(on_upload)
         return w

@@ -175,6 +175,10 @@ def perlin2(x, y, *, seed: int = 0):
 def _check_octaves(octaves, lacunarity, gain) -> int:
     if isinstance(octaves, bool) or not isinstance(octaves, numbers.Integral) or not 1 <= int(octaves) <= 30:
         raise BadInput(f"octaves must be an integer from 1 to 30, got {octaves!r}")
+    try:
+        lacunarity, gain = float(lacunarity), float(gain)
+    except (TypeError, ValueError):
+        raise BadInput(f"lacunarity and gain must be numbers, got {lacunarity!r} and {gain!r}") from None
     if not np.isfinite(lacunarity) or lacunarity <= 0:
         raise BadInput(f"lacunarity (frequency ratio between octaves) must be > 0, got {lacunarity!r}")
     if not np.isfinite(gain) or gain <= 0:

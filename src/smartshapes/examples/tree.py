@@ -140,7 +140,12 @@ def interpret(word: list[Module], *, origin=(0.0, 0.0, 0.0), tropism: float = 0.
     The turtle frame is heading ``H``, left ``L`` and up ``U = H x L`` (right-handed), starting
     at ``H = +z``, ``L = +y``.
     """
-    origin = np.array(origin, dtype=np.float64)
+    try:
+        origin = np.array(origin, dtype=np.float64)
+    except (TypeError, ValueError):
+        origin = np.full(1, np.nan)
+    if origin.shape != (3,) or not np.all(np.isfinite(origin)):
+        raise BadInput("origin must be 3 finite numbers (x, y, z)")
     root = Element("tree", {"origin": origin}, id=id_prefix)
     pos = origin.copy()
     H, L = _UP.copy(), np.array([0.0, 1.0, 0.0])

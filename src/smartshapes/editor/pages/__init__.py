@@ -1,0 +1,231 @@
+"""Editor pages: one module per tool, each registering itself with :func:`register_page`.
+
+A tool adds its page by dropping a module ``smartshapes/editor/pages/<tool>.py`` that subclasses
+:class:`Page` and calls :func:`register_page` at import time; :func:`load_pages` imports every
+module of this package, so the shell needs no edit. A page:
+
+* builds its widgets with the adapter inside the folder the shell opened for it
+  (:meth:`Page.build`), and its scene nodes under :attr:`Page.root` (the shell hides that node
+  when another page is active);
+* keeps what the user edits in a :class:`~smartshapes.editor.document.Document`
+  (:attr:`Page.document`), so the shell's Undo / Redo / Save work on it;
+* calls the same tool API as the CLI (no logic of its own beyond drawing).
+
+Example::
+
+    class MyPage(Page):
+        file_types = (".json",)
+        def load(self, path):
+            return read_my_object(path)
+        def build(self):
+            self.document = Document(make_default(), encode=to_bytes, name="my object")
+            self.document.on_change(lambda event: self.redraw())
+            self.ui.button("Do it", lambda event: self.document.set_state(edit(self.document.state)))
+            self.redraw()
+
+    register_page("mine", "My tool", MyPage, order=50)
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import pkgutil
+import tempfile
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from smartshapes.errors import BadInput, EditorError
+
+if TYPE_CHECKING:
+    from smartshapes.editor.adapter import ViserAdapter
+    from smartshapes.editor.document import Document
+
+__all__ = ["Page", "PageSpec", "register_page", "registered_pages", "load_pages", "get_page_spec", "ray_triangle_hit", "temporary_download"]
+
+
+class Page:
+    """Base class of an editor page.
+
+    Parameters
+    ----------
+    ui : ViserAdapter
+        The adapter every widget and scene node goes through.
+    root : str
+        Scene-tree name of the page's group node (``"/<name>"``); put every node below it.
+
+    Class attributes
+    ----------------
+    file_types : tuple of str
+        Lower-case extensions :meth:`open_path` reads (the shell routes files by them).
+    download_name : str
+        File name offered by the shell's Download button.
+    """
+
+    name: str = ""
+    title: str = ""
+    file_types: tuple[str, ...] = ()
+    download_name: str = ""
+
+    def __init__(self, ui: "ViserAdapter", root: str):
+        self.ui = ui
+        self.root = root
+        self.document: Document | None = None
+
+    # --- to override ----------------------------------------------------------------------------
+    def build(self) -> None:
+        """Create the page's widgets (the shell has opened its folder) and scene nodes."""
+
+    def camera(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """``(position, look_at)`` the shell points the camera at when the page is shown."""
+        return (8.0, -8.0, 6.0), (0.0, 0.0, 0.0)
+
+    def load(self, path: Path) -> Any:
+        """Read ``path`` into a new document state (raise SmartShapesErrors naming the file)."""
+        raise EditorError(f"the {self.title} page opens no files; choose a tool page first")
+
+    # --- provided -------------------------------------------------------------------------------
+    def open_path(self, path: str | os.PathLike[str]) -> None:
+        """Load ``path`` (:meth:`load`) and make it the document, with a fresh history."""
+        path = Path(path).expanduser()
+        state = self.load(path)
+        if self.document is None:
+            raise EditorError(f"the {self.title} page has no document to open {path} into")
+        self.document.replace(state, path=path)
+
+    def open_bytes(self, name: str, content: bytes) -> None:
+        """Load an uploaded file (written to a temporary file for :meth:`load`); it has no path yet."""
+        suffix = Path(name).suffix.lower()
+        if self.file_types and suffix not in self.file_types:
+            raise EditorError(f"{name}: the {self.title} page opens {', '.join(self.file_types)} files, not {suffix or 'files without an extension'}")
+        if self.document is None:
+            raise EditorError(f"the {self.title} page has no document to open {name} into")
+        with tempfile.TemporaryDirectory(prefix="smartshapes-upload-") as d:
+            tmp = Path(d) / Path(name).name
+            tmp.write_bytes(content)
+            state = self.load(tmp)
+        self.document.replace(state, path=None)
+
+    def activated(self) -> None:
+        """Called after the page became visible."""
+
+    def deactivated(self) -> None:
+        """Called before another page is shown."""
+
+
+@dataclass(frozen=True)
+class PageSpec:
+    """A registered page: its short ``name`` (CLI tool name), ``title`` (menu), factory, order."""
+
+    name: str
+    title: str
+    factory: Callable[["ViserAdapter", str], Page]
+    order: float = 100.0
+
+
+_registry: dict[str, PageSpec] = {}
+_registry_lock = threading.Lock()
+_loaded = False
+
+
+def register_page(name: str, title: str, factory: Callable[["ViserAdapter", str], Page], *, order: float = 100.0) -> PageSpec:
+    """Add a page to the editor's tool menu.
+
+    Parameters
+    ----------
+    name : str
+        Lower-case identifier, also the CLI's tool name (``smartshapes edit <name>``).
+    title : str
+        Shown in the tool menu.
+    factory : callable
+        ``factory(ui, root) -> Page``, usually the Page subclass itself.
+    order : float
+        Position in the menu (Home is 0, the examples 10 and 20, tools 100 by default).
+    """
+    if not isinstance(name, str) or not name or not name.replace("_", "").isalnum() or name != name.lower():
+        raise BadInput(f"page name must be a lower-case identifier, got {name!r}")
+    spec = PageSpec(name, str(title), factory, float(order))
+    with _registry_lock:
+        for other in _registry.values():
+            if other.name != name and other.title == spec.title:
+                raise BadInput(f"page title {title!r} is already used by page {other.name!r}")
+        _registry[name] = spec
+    return spec
+
+
+def load_pages() -> None:
+    """Import every page module of this package once (each registers itself)."""
+    global _loaded
+    if _loaded:
+        return
+    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+        if not info.name.startswith("_"):
+            importlib.import_module(f"{__name__}.{info.name}")
+    _loaded = True
+
+
+def registered_pages() -> list[PageSpec]:
+    """The registered pages in menu order."""
+    load_pages()
+    with _registry_lock:
+        return sorted(_registry.values(), key=lambda s: (s.order, s.name))
+
+
+def get_page_spec(name: str) -> PageSpec:
+    """The page called ``name``; the error lists the known ones."""
+    specs = {s.name: s for s in registered_pages()}
+    if name not in specs:
+        raise BadInput(f"unknown editor tool {name!r}; choose one of: {', '.join(specs)}")
+    return specs[name]
+
+
+def ray_triangle_hit(origin: np.ndarray, direction: np.ndarray, V: np.ndarray, F: np.ndarray) -> tuple[int, float]:
+    """First triangle hit by a ray (Moller-Trumbore, all faces at once).
+
+    Parameters
+    ----------
+    origin, direction : (3,) float
+        The ray ``origin + t direction``, ``t >= 0`` (world units; direction need not be unit).
+    V : (n, 3) float array; F : (m, 3) int array
+        The mesh, in the same frame as the ray.
+
+    Returns
+    -------
+    face : int
+        Index of the nearest face hit, or -1 when the ray misses.
+    t : float
+        Ray parameter of the hit (``inf`` when missed).
+    """
+    o = np.asarray(origin, dtype=np.float64).reshape(3)
+    d = np.asarray(direction, dtype=np.float64).reshape(3)
+    A, B, C = (np.asarray(V, dtype=np.float64)[np.asarray(F)[:, k]] for k in range(3))
+    e1, e2 = B - A, C - A
+    p = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, p)
+    ok = np.abs(det) > 1e-12
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = o - A
+    u = np.einsum("ij,ij->i", s, p) * inv
+    q = np.cross(s, e1)
+    v = (q @ d) * inv
+    t = np.einsum("ij,ij->i", e2, q) * inv
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= 0)
+    if not hit.any():
+        return -1, float("inf")
+    t = np.where(hit, t, np.inf)
+    face = int(np.argmin(t))
+    return face, float(t[face])
+
+
+def temporary_download(save: Callable[[Any, Path], Any], state: Any, filename: str) -> bytes:
+    """The bytes ``save(state, path)`` writes for ``filename`` (for pages whose format follows the extension)."""
+    with tempfile.TemporaryDirectory(prefix="smartshapes-download-") as d:
+        path = Path(d) / filename
+        save(state, path)
+        return path.read_bytes()
+
