@@ -11,7 +11,14 @@ from pathlib import Path
 
 import pytest
 
+from hypothesis import HealthCheck, settings
+
 from shared_data import ARTIFACTS, REPO, in_ci, require_shared, shared_root  # noqa: F401
+
+# CI explores a fixed set of examples (reproducible runs); local runs explore new ones each time.
+settings.register_profile("ci", derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile("dev", deadline=None)
+settings.load_profile("ci" if in_ci() else "dev")
 
 
 @pytest.fixture(scope="session")

@@ -485,6 +485,8 @@ def _unlink(g, i):
     p = g.prv[i]
     if p >= 0:
         g.nxt[p] = n
+    else:
+        g.head[g.bkt[i]] = n
     if n >= 0:
         g.prv[n] = p
     g.bkt[i] = -1

@@ -233,6 +233,9 @@ def frame_axes(x_axis, up=(0.0, 0.0, 1.0)) -> np.ndarray:
         Z = np.where(bad[..., None], any_perpendicular(X), Z)
         n = np.linalg.norm(Z, axis=-1, keepdims=True)
     Z = Z / n
+    # a second Gram-Schmidt pass: up nearly parallel to X leaves Z a few ulps off orthogonal
+    Z = Z - np.sum(Z * X, axis=-1, keepdims=True) * X
+    Z = Z / np.linalg.norm(Z, axis=-1, keepdims=True)
     Y = np.cross(Z, X)
     return np.stack([X, Y, Z], axis=-1)
 
