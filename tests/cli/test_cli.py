@@ -53,3 +53,33 @@ def test_info_on_corrupt_mesh_gives_no_traceback(tmp_path, content):
     r = run("info", str(p))
     assert r.returncode == 2, r.stdout
     assert "bad.obj" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_info_describes_a_real_heightmap_and_sequence(shared):
+    r = run("info", "--json", str(shared("terrain", "hugo_site.asc")))
+    assert r.returncode == 0, r.stderr
+    import json
+
+    d = json.loads(r.stdout)
+    assert d["kind"] == "heightmap" and d["shape"] == [55, 76] and d["nodata_cells"] == 2028
+    r = run("info", str(shared("fluids", "drop_splash")))
+    assert r.returncode == 0 and "frames" in r.stdout and "60" in r.stdout
+
+
+def test_info_describes_a_complex_object(tmp_path):
+    from smartshapes.examples.tree import lsystem_tree
+
+    p = tmp_path / "tree.json"
+    p.write_text(lsystem_tree(seed=3, depth=2).to_json())
+    r = run("info", "--json", str(p))
+    import json
+
+    d = json.loads(r.stdout)
+    assert d["kind"] == "complex object" and d["types"]["tree"] == 1 and d["elements"] == len(lsystem_tree(seed=3, depth=2))
+
+
+def test_demo_command_writes_the_gallery(tmp_path):
+    r = run("-q", "demo", "--out", str(tmp_path / "out"), "--seed", "4")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "out" / "index.html").exists()
+    assert "index.html" in r.stdout

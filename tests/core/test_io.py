@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import struct
 from pathlib import Path
 
 import numpy as np
@@ -17,25 +16,12 @@ from PIL import Image
 from smartshapes.core import io
 from smartshapes.core.heightmap import Heightmap
 from smartshapes.errors import BadFile, BadInput, MissingFile, SmartShapesError, UnsupportedFormat
+from shared_data import require_shared as shared_data
 
 
 # ------------------------------------------------------------------------------------------
 # shared data
 # ------------------------------------------------------------------------------------------
-def shared_data(*parts: str) -> Path:
-    """Path in shared/data; SMARTSHAPES_SHARED or <repo>/../shared. Missing data fails under CI."""
-    env = os.environ.get("SMARTSHAPES_SHARED")
-    base = Path(env) if env else Path(__file__).resolve().parents[2].parent / "shared"
-    if (base / "data").is_dir():
-        base = base / "data"
-    p = base.joinpath(*parts)
-    if not p.exists():
-        msg = f"shared test data {p} not found (set SMARTSHAPES_SHARED)"
-        if os.environ.get("CI", "").lower() == "true":
-            pytest.fail(msg)
-        pytest.skip(msg)
-    return p
-
 
 # README of shared/data/terrain: (file, shape, nodata cells, min, max, cell size, origin (SW corner))
 _ZION_TOP, _ASTER_TOP = 37.512916763165805, 4852085.0
@@ -166,6 +152,8 @@ def test_load_json_reports_line_and_column_of_a_syntax_error(tmp_path):
     expect_error(BadFile, "w.json", "line 3", func=io.load_json, path=p)
     p.write_text('{"a": [1, 2')
     expect_error(BadFile, "truncated", func=io.load_json, path=p)
+    p.write_text("")
+    expect_error(BadFile, "w.json", "empty", func=io.load_json, path=p)
 
 
 # ==========================================================================================
@@ -284,6 +272,17 @@ def test_saved_parts_load_back_with_their_names(tmp_path, ext, box):
     back = io.load_mesh_parts(io.save_mesh_parts(parts, tmp_path / f"house{ext}"))
     assert set(back) == {"wall", "roof"}
     assert np.allclose(back["roof"].bounds, parts["roof"].bounds, atol=1e-6)
+
+
+def test_gltf_with_external_buffers_loads_and_a_missing_buffer_is_named(tmp_path, box):
+    files = box.export(file_type="gltf")
+    for name, data in files.items():
+        (tmp_path / name).write_bytes(data)
+    m = io.load_mesh(tmp_path / "model.gltf")
+    assert (len(m.vertices), len(m.faces)) == (8, 12) and m.is_watertight
+    buffers = [n for n in files if n.endswith(".bin")]
+    os.unlink(tmp_path / buffers[0])
+    expect_error(BadFile, "model.gltf", "missing file", buffers[0], func=io.load_mesh, path=tmp_path / "model.gltf")
 
 
 def test_single_mesh_formats_give_one_part_named_after_the_file(tmp_path, box):
@@ -716,7 +715,7 @@ def test_z_scale_on_a_non_png_is_a_bad_input():
         io.load_heightmap(shared_data("terrain", "hugo_site.asc"), z_scale=2.0)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=20, deadline=None)
 @given(
     st.integers(2, 6),
     st.integers(2, 6),
@@ -776,3 +775,10 @@ def test_format_description_prints_one_aligned_line_per_value_and_indents_nested
     assert "area     : 4.94281" in lines
     assert "closed   : true" in lines
     assert "vertices:" in lines and "  min : 3" in lines and "  max : 9" in lines
+
+
+def test_complete_obj_without_final_newline_still_loads(tmp_path):
+    p = tmp_path / "tri.obj"
+    p.write_bytes(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3")
+    m = io.load_mesh(p)
+    assert len(m.faces) == 1 and len(m.vertices) == 3

@@ -374,7 +374,7 @@ def check_mesh_arrays(
 
     V = np.asarray(vertices)
     F = np.asarray(faces)
-    if V.dtype.kind not in "fiu" or V.dtype.kind == "b":
+    if V.dtype.kind not in "fiu":
         raise fail(f"vertices have dtype {V.dtype}, expected floating-point coordinates")
     if V.ndim != 2 or V.shape[1] != 3:
         raise fail(f"vertices have shape {V.shape}, expected (V, 3)")
@@ -401,7 +401,7 @@ def check_mesh_arrays(
 
 
 def _sniff_mesh_bytes(p: Path, ext: str) -> None:
-    """Cheap structural checks trimesh does not make (truncated STL/GLB/OBJ)."""
+    """Cheap structural checks trimesh does not make (truncated STL, GLB, OFF, OBJ)."""
     size = p.stat().st_size
     with open(p, "rb") as f:
         head = f.read(84)
@@ -453,12 +453,31 @@ def _sniff_mesh_bytes(p: Path, ext: str) -> None:
             tail = f.read()
             if not tail.endswith((b"\n", b"\r")):
                 last = tail.splitlines()[-1].strip() if tail.strip() else b""
-                if last.split()[:1] in ([b"v"], [b"vt"], [b"vn"], [b"f"]):
+                if _obj_line_cut(last):
                     raise BadFile(
                         p,
                         f"ends in the middle of a line ({last[:40].decode('latin-1')!r}): the file looks truncated",
                         "export it again; if it is complete, end it with a newline",
                     )
+
+
+def _obj_line_cut(line: bytes) -> bool:
+    """True when an OBJ line without a final newline is visibly incomplete (too few numbers)."""
+    tok = line.split()
+    if not tok or tok[0] not in (b"v", b"vt", b"vn", b"f"):
+        return False
+    need = {b"v": 3, b"vn": 3, b"vt": 1, b"f": 3}[tok[0]]
+    vals = tok[1:]
+    if len(vals) < need:
+        return True
+    try:
+        if tok[0] == b"f":
+            [int(v.split(b"/")[0]) for v in vals]
+        else:
+            [float(v) for v in vals]
+    except ValueError:
+        return True
+    return False
 
 
 def _load_scene(p: Path, ext: str, *, process: bool, split: bool) -> Any:
@@ -476,15 +495,17 @@ def _load_scene(p: Path, ext: str, *, process: bool, split: bool) -> Any:
             return trimesh.load_scene(str(p), **kwargs)
     except Exception as e:
         name = ext.lstrip(".").upper()
+        fix = f"the file is truncated, corrupt or not really {name}; export it again"
         if "unexpected length" in str(e):  # trimesh's PLY check of element counts vs data size
             problem = f"is truncated: its data are shorter than the element counts of its {name} header"
         elif isinstance(e, IndexError):
             problem = f"cannot be read as {name}: an index is out of range ({e})"
         elif isinstance(e, FileNotFoundError):
             problem = f"cannot be read as {name}: it refers to a missing file ({e})"
+            fix = "put the files it refers to (buffers, textures) next to it, or export a single .glb"
         else:
             problem = f"cannot be read as {name}: {type(e).__name__}: {e}"
-        raise BadFile(p, problem, f"the file is truncated, corrupt or not really {name}; export it again") from e
+        raise BadFile(p, problem, fix) from e
 
 
 def _scene_parts(scene: Any, p: Path, fmt: str) -> dict[str, Any]:
@@ -681,7 +702,7 @@ def save_mesh(mesh: Any, path: PathLike) -> Path:
     ext = p.suffix.lower()
     if ext not in _MESH_SAVE_FORMATS:
         raise UnsupportedFormat(p, f"cannot write meshes as {ext or '(no extension)'!r}", "use one of " + ", ".join(_MESH_SAVE_FORMATS))
-    V, F = _mesh_arrays(mesh)
+    V, F = _mesh_arrays(mesh, what=f"mesh to save as {p}")
     if ext == ".ply":
         return write_bytes_atomic(p, _ply_bytes(V, F))
     if ext == ".obj":
@@ -1306,6 +1327,29 @@ def _trimesh_from(VF: tuple[np.ndarray, np.ndarray]) -> Any:
     return trimesh.Trimesh(VF[0], VF[1], process=False, validate=False)
 
 
+def _describe_element(obj: dict, path: Path) -> dict[str, Any]:
+    from collections import Counter
+
+    from smartshapes.core.element import Element
+
+    root = Element.from_json(json.dumps(obj), where=str(path))
+    types = Counter(e.type for e in root.preorder())
+    return {
+        "kind": "complex object",
+        "format": obj["format"],
+        "root_type": root.type,
+        "elements": len(root),
+        "depth": max(e.depth for e in root.preorder()),
+        "types": dict(sorted(types.items())),
+        "persistent": sum(e.persistent for e in root.preorder()),
+    }
+
+
+#: ``"format"`` field of a JSON file -> ``fn(obj, path) -> dict`` used by :func:`describe`;
+#: tools register their own JSON formats (worlds, palettes, controller networks) here.
+JSON_DESCRIBERS: dict[str, Any] = {"smartshapes.element": _describe_element}
+
+
 def describe(path: PathLike) -> dict:
     """Sniff what ``path`` is and summarise it as a JSON-able dict (``smartshapes info FILE``).
 
@@ -1337,6 +1381,12 @@ def describe(path: PathLike) -> dict:
     if ext in (".json", ".geojson"):
         obj = load_json(p)
         d: dict[str, Any] = {**base, "kind": "json", "type": type(obj).__name__}
+        fmt = obj.get("format") if isinstance(obj, dict) else None
+        if fmt in JSON_DESCRIBERS:
+            try:
+                return {**base, **JSON_DESCRIBERS[fmt](obj, p)}
+            except SmartShapesError as e:
+                raise BadFile(p, str(e), "the file does not follow its declared format") from None
         if isinstance(obj, dict):
             d["keys"] = list(obj.keys())
         elif isinstance(obj, list):

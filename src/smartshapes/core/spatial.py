@@ -413,7 +413,7 @@ _H2 = np.int64(-7723592293110705685)  # 0x94D049BB133111EB
 _H3 = np.int64(-4417276706812531889)  # 0xC2B2AE3D27D4EB4F
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _cell_axis(g, x, a):
     """Integer cell coordinate of coordinate x along axis a, clamped to the grid's cell limits."""
     c = np.floor((x - g.origin[a]) * g.geom[1])
@@ -426,7 +426,7 @@ def _cell_axis(g, x, a):
     return lo
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _cells_of(g, p):
     dim = g.pos.shape[1]
     c0 = _cell_axis(g, p[0], 0)
@@ -435,7 +435,7 @@ def _cells_of(g, p):
     return c0, c1, c2
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _bucket(g, c0, c1, c2):
     if g.mode[0] == 1:
         return (c0 - g.lim[0, 0]) * g.lim[2, 0] + (c1 - g.lim[0, 1]) * g.lim[2, 1] + (c2 - g.lim[0, 2]) * g.lim[2, 2]
@@ -446,7 +446,7 @@ def _bucket(g, c0, c1, c2):
     return h & g.mode[1]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _in_cell(g, i, c0, c1, c2):
     """Whether live point i lies in cell (c0, c1, c2) (hashed buckets mix cells)."""
     dim = g.pos.shape[1]
@@ -459,7 +459,7 @@ def _in_cell(g, i, c0, c1, c2):
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _d2(pos, i, q):
     s = 0.0
     for a in range(pos.shape[1]):
@@ -468,7 +468,7 @@ def _d2(pos, i, q):
     return s
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _link(g, i, b):
     h = g.head[b]
     g.nxt[i] = h
@@ -479,7 +479,7 @@ def _link(g, i, b):
     g.bkt[i] = b
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _unlink(g, i):
     n = g.nxt[i]
     p = g.prv[i]
@@ -492,7 +492,7 @@ def _unlink(g, i):
     g.bkt[i] = -1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _is_live(g, i):
     return 0 <= i < g.perm.shape[0] and g.slot[i] < g.state[0]
 
@@ -552,7 +552,7 @@ def grid_move(g, i, p):
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _range_axis(g, x, r, a):
     # widened by a rounding margin so a point on the sphere is never in an unvisited cell
     eps = 1e-12 * (abs(x) + abs(g.origin[a]) + r)
@@ -608,7 +608,7 @@ def grid_count_radius(g, q, r):
     return grid_query_radius(g, q, r, np.empty(0, dtype=np.int64))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _offer(bd, bi, nf, d2, i):
     """Insert candidate (d2, i) into the (d2, id)-sorted buffers of size k holding nf entries."""
     k = bd.shape[0]
@@ -628,7 +628,7 @@ def _offer(bd, bi, nf, d2, i):
     return nf
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _visit_cell(g, q, c0, c1, c2, dense, bd, bi, nf):
     i = g.head[_bucket(g, c0, c1, c2)]
     seen = 0

@@ -621,14 +621,14 @@ class ViserAdapter:
     def set_camera(self, position: Any, look_at: Any, *, up: Any = (0.0, 0.0, 1.0), fov: float | None = None) -> None:
         """Point the camera of every browser (and of browsers that connect later).
 
-        The clipping planes follow the view distance ``d`` (near ``d / 1000``, far ``50 d``, at
+        The clipping planes follow the view distance ``d`` (near ``d / 2000``, far ``50 d``, at
         least viser's 1000), so a kilometre-wide terrain is not cut off.
         """
         position, look_at, up = _vec(position, 3), _vec(look_at, 3), _vec(up, 3)
         distance = float(np.linalg.norm(position - look_at))
         if not np.isfinite(distance) or distance <= 0:
             raise BadInput(f"camera position {position.tolist()} and look_at {look_at.tolist()} must be finite and differ")
-        near, far = min(0.01, distance / 1000.0), max(1000.0, 50.0 * distance)
+        near, far = max(1e-3, distance / 2000.0), max(1000.0, 50.0 * distance)
         cam = self.server.initial_camera
         cam.position, cam.look_at, cam.up = tuple(position), tuple(look_at), tuple(up)
         cam.near, cam.far = near, far

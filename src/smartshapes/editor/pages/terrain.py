@@ -100,7 +100,7 @@ class TerrainPage(Page):
         lo, hi = self._bounds
         centre = (lo + hi) / 2
         width = float(max(hi[0] - lo[0], hi[1] - lo[1]))
-        position = centre + np.array([0.0, -0.95 * width, 0.75 * width + (hi[2] - lo[2])])
+        position = centre + np.array([0.0, -0.8 * width, 0.6 * width + (hi[2] - lo[2])])
         return tuple(position.tolist()), tuple(centre.tolist())  # type: ignore[return-value]
 
     def load(self, path: Path) -> Heightmap:
