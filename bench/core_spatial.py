@@ -99,8 +99,7 @@ def bench_mh(n, steps, base_steps, rng):
                 grid.query_radius(q, r)
                 grid.insert(q)
             else:
-                ids = grid.ids()
-                i = int(ids[prng.integers(len(ids))])
+                i = int(grid.arrays().perm[prng.integers(len(grid))])  # a random live id
                 grid.query_radius(grid.points[i], r)
                 grid.remove(i)
 
@@ -156,23 +155,23 @@ def bench_mh(n, steps, base_steps, rng):
 
 def bench_updates(sizes, m, rng):
     for n in sizes:
+        mm = min(m, n // 2)
         P = rng.random((n, 2))
         grid = UniformGrid.from_points(P, math.sqrt(10.0 / (math.pi * n)), bounds=((0, 0), (1, 1)))
         g = grid.arrays()
-        ids = rng.choice(n, m, replace=False)
-        newP = rng.random((m, 2))
-        remove_then_insert(g, ids[:10], newP[:10])  # compile / load
-        ids = rng.choice(grid.ids(), m, replace=False)
+        newP = rng.random((mm, 2))
+        remove_then_insert(g, grid.ids()[:10], newP[:10])  # compile / load
+        ids = rng.choice(grid.ids(), mm, replace=False)
         t0 = time.perf_counter()
-        for t in range(m):
-            grid_remove(g, ids[t])  # called from Python: includes dispatch
-        t1 = time.perf_counter()
-        ids = rng.choice(grid.ids(), m, replace=False)
-        t2 = time.perf_counter()
         remove_then_insert(g, ids, newP)
+        t1 = time.perf_counter()
+        ids = rng.choice(grid.ids(), mm, replace=False)
+        t2 = time.perf_counter()
+        for i in ids:
+            grid.remove(i)  # through the Python method: validation + dispatch
         t3 = time.perf_counter()
-        line("grid_remove_insert_jit_us", n=n, m=m, ours=(t3 - t2) / (2 * m) * 1e6)
-        line("grid_remove_python_us", n=n, m=m, ours=(t1 - t0) / m * 1e6)
+        line("grid_remove_insert_jit_us", n=n, m=mm, ours=(t1 - t0) / (2 * mm) * 1e6)
+        line("grid_remove_python_us", n=n, m=mm, ours=(t3 - t2) / mm * 1e6)
 
 
 def bench_batch(n, rng):
@@ -181,7 +180,8 @@ def bench_batch(n, rng):
     r = math.sqrt(10.0 / (math.pi * n))
     grid = UniformGrid.from_points(P, r, bounds=((0, 0), (1, 1)))
     kd = KDTreeIndex(P)
-    grid.query_radius_csr(Q[:10], r), grid.query_knn(Q[:10], 8)
+    for idx in (grid, kd):  # compile / load from cache
+        idx.query_radius_csr(Q[:10], r), idx.query_knn(Q[:10], 8), idx.count_radius(Q[:10], r)
     for name, f_ours, f_kd in (
         ("radius_csr_ms", lambda: grid.query_radius_csr(Q, r), lambda: kd.query_radius_csr(Q, r)),
         ("knn_ms", lambda: grid.query_knn(Q, 8), lambda: kd.query_knn(Q, 8)),

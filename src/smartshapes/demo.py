@@ -11,8 +11,9 @@ writes, at the top of the demo folder:
 * ``demo.json``: the same content, machine readable. It holds no timings or absolute paths, so
   the same seed gives a byte-identical ``demo.json`` (as it does for every JSON/NPY output).
 
-A tool adds itself to the demo with :func:`register_section`, either here or in a module named
-in ``_SECTION_MODULES`` (imported by :func:`run_demo`, so its import registers its sections).
+A tool adds itself to the demo with :func:`register_section` in a module ``smartshapes.<tool>.demo``
+(``<tool>`` one of :data:`TOOL_PACKAGES`): :func:`run_demo` imports the ones that exist, in that
+order, and importing one registers its sections.
 The sections of the foundation are ``terrain`` (:func:`smartshapes.examples.terrain.fbm_terrain`)
 and ``tree`` (:func:`smartshapes.examples.tree.lsystem_tree`, thesis 3.1.1.2).
 """
@@ -39,8 +40,8 @@ __all__ = ["DemoItem", "DemoSection", "register_section", "available_sections", 
 
 DEMO_FORMAT = "smartshapes.demo"
 DEMO_FORMAT_VERSION = 1
-#: modules imported by :func:`run_demo` before it runs; importing one registers its sections
-_SECTION_MODULES: tuple[str, ...] = ()
+#: tools whose ``smartshapes.<tool>.demo`` module, when present, registers demo sections (in this order)
+TOOL_PACKAGES: tuple[str, ...] = ("worldbrush", "grammars", "parts", "waterfalls", "fluids")
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_-]*$")
 _IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".gif", ".svg", ".webp"}
 
@@ -104,8 +105,13 @@ def register_section(name: str, title: str, fn: Callable[[Path, int], list[DemoI
 
 
 def _load_section_modules() -> None:
-    for mod in _SECTION_MODULES:
-        importlib.import_module(mod)
+    for tool in TOOL_PACKAGES:
+        name = f"smartshapes.{tool}.demo"
+        try:
+            importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name not in (name, f"smartshapes.{tool}"):
+                raise
 
 
 def available_sections() -> list[str]:

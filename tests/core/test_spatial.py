@@ -277,6 +277,24 @@ def test_a_radius_much_larger_than_the_cells_scans_instead_of_enumerating_cells(
     np.testing.assert_array_equal(i, brute_knn(P, np.arange(1000), [[0.5, 0.5, 0.5]], 3)[1])
 
 
+def test_cells_sharing_a_hashed_bucket_inside_one_query_never_duplicate_a_point():
+    grid = UniformGrid(1.0, 1, capacity=64)  # the smallest table: 8 slots of 16-cell blocks
+    g = grid.arrays()
+    params = spatial._params(g)
+    b = next(b for b in range(1000) if spatial._block_hash(params, b, 0, 0) == spatial._block_hash(params, b + 1, 0, 0))
+    # cells 16b+8 and 16(b+1)+8 share one bucket, and the query range below covers both
+    grid.insert([16 * b + 8.5])
+    fill = grid.insert_many(np.arange(30.0)[:, None] - 1e6)  # far away: so that cells get visited
+    assert grid.arrays() is g  # same table
+    assert grid.count_radius([[16 * b + 16.5]], 8.0).tolist() == [1]
+    assert grid.query_radius([[16 * b + 16.5]], 8.0)[0].tolist() == [0]
+    d, i = grid.query_knn([[16 * b + 24.5]], 2)  # the point is met in ring 0 and ring 16: once only
+    assert i.tolist() == [[0, fill[-1]]] and d[0, 0] == 16.0
+    far = grid.insert([16 * b + 24.5])  # the other cell of the shared bucket
+    assert grid.count_radius([[16 * b + 16.5]], 8.0).tolist() == [2]
+    assert grid.query_knn([[16 * b + 24.5]], 1)[1].tolist() == [[far]]
+
+
 def test_a_one_dimensional_grid_matches_brute_force():
     P = np.random.default_rng(5).uniform(0, 10, (200, 1))
     Q = np.random.default_rng(6).uniform(-1, 11, (30, 1))

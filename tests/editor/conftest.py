@@ -10,8 +10,10 @@ Fixtures, reused by every tool page's tests:
     A fresh :class:`~smartshapes.editor.app.EditorApp` on a free port (stopped afterwards).
 ``editor_page``
     The editor open in a new browser tab, connected and rendered: an :class:`EditorPage` with
-    ``screenshot``, ``is_not_blank``, ``click_world``, ``drag_world``, ``click_text``,
-    ``fill_text``, ``choose``, ``status_text`` and ``wait_for``.
+    ``screenshot(name) -> Path`` (PNG under ``test-artifacts/editor/``), ``frame()`` (JPEG bytes
+    for polling), ``is_not_blank``, ``image_difference``, ``wait_for_picture``,
+    ``wait_page_camera``, ``click_world``, ``drag_world``, ``to_screen``, ``click_text``,
+    ``fill_text``, ``choose``, ``status_text``, ``idle`` and ``wait_for``.
 
 Mark browser tests ``@pytest.mark.browser``. Act as a user through the page (clicks, typing) and
 assert on Python state (``editor_app.pages[...]``, documents) with :meth:`EditorPage.wait_for`;
@@ -79,23 +81,23 @@ def wait_for(predicate: Callable[[], Any], timeout: float = 30.0, *, interval: f
         time.sleep(interval)
 
 
-def _grey(png: bytes) -> np.ndarray:
+def _grey(image: bytes) -> np.ndarray:
     from PIL import Image
 
-    return np.asarray(Image.open(io.BytesIO(png)).convert("L"), dtype=np.float64)
+    return np.asarray(Image.open(io.BytesIO(image)).convert("L"), dtype=np.float64)
 
 
-def scene_region(png: bytes, box: tuple[float, float, float, float] = SCENE_BOX) -> np.ndarray:
-    """Grey levels (h, w) of the part of a screenshot where only the 3D view shows."""
-    g = _grey(png)
+def scene_region(image: bytes, box: tuple[float, float, float, float] = SCENE_BOX) -> np.ndarray:
+    """Grey levels (h, w) of the part of a screenshot (PNG or JPEG bytes) where only the 3D view shows."""
+    g = _grey(image)
     h, w = g.shape
     x0, y0, x1, y1 = box
     return g[int(y0 * h) : int(y1 * h), int(x0 * w) : int(x1 * w)]
 
 
-def is_not_blank(png: bytes, *, threshold: float = BLANK_STD, box: tuple[float, float, float, float] = SCENE_BOX) -> bool:
+def is_not_blank(image: bytes, *, threshold: float = BLANK_STD, box: tuple[float, float, float, float] = SCENE_BOX) -> bool:
     """True when the scene region has some picture in it (pixel standard deviation > threshold)."""
-    return float(scene_region(png, box).std()) > threshold
+    return float(scene_region(image, box).std()) > threshold
 
 
 def image_difference(a: bytes, b: bytes, *, box: tuple[float, float, float, float] = SCENE_BOX) -> float:
@@ -137,8 +139,9 @@ class EditorPage:
         self.page.screenshot(path=str(path))
         return path
 
-    def png(self) -> bytes:
-        return self.page.screenshot()
+    def frame(self) -> bytes:
+        """The page as JPEG bytes, for polling (several times cheaper than a PNG under SwiftShader)."""
+        return self.page.screenshot(type="jpeg", quality=85)
 
     is_not_blank = staticmethod(is_not_blank)
     image_difference = staticmethod(image_difference)
@@ -147,7 +150,7 @@ class EditorPage:
         """Screenshots until the scene region is not blank (and differs from ``different_from``)."""
 
         def ready() -> bytes | None:
-            png = self.png()
+            png = self.frame()
             if not is_not_blank(png):
                 return None
             if different_from is not None and image_difference(png, different_from) < min_difference:

@@ -287,3 +287,20 @@ def test_concurrent_snapshot_edits_never_lose_an_update():
     for t in threads:
         t.join()
     assert sorted(doc.state) == sorted((k, i) for k in range(6) for i in range(100))
+
+
+def test_a_page_save_function_writes_the_file_instead_of_the_encoder(tmp_path: Path):
+    calls = []
+
+    def save(state, path):
+        calls.append((state, path))
+        path.write_text(f"n={state['n']}")
+
+    doc = Document({"n": 2}, save=save, encode=lambda s: b"never used for save", name="counter")
+    doc.do(AddToCounter(1))
+    target = doc.save(tmp_path / "c.cfg")
+    assert calls == [({"n": 3}, target)] and target.read_text() == "n=3"
+    assert not doc.dirty and doc.path == target
+    doc.do(AddToCounter(1))
+    doc.save()  # again to the same path
+    assert target.read_text() == "n=4" and len(calls) == 2

@@ -21,13 +21,16 @@ Both classes implement :class:`NeighbourIndex` and give *identical* answers on t
 Grid design (chosen and documented here, as the foundation issue asks):
 
 * ``bounds=None`` (default): an **unbounded hashed grid**. Integer cell coordinates are hashed into a
-  power-of-two bucket table (about two buckets per point of capacity). No cell keys are stored: two
-  cells that share a bucket share its list, and a query visiting a cell only accepts the points
-  whose own cell is that cell (recomputed from their coordinates), so collisions cost a few extra
-  comparisons, never a wrong or duplicated answer (spatial hashing after Teschner et al. 2003).
+  power-of-two bucket table (about two buckets per point of capacity); blocks of 4x4 (2D) or 4x4x4
+  (3D) cells hash together to consecutive buckets, so a query's cells share cache lines. No cell
+  keys are stored: two cells that share a bucket share its list, and a query visiting a cell only
+  accepts the points whose own cell is that cell (recomputed from their coordinates; skipped when
+  the query's cells provably have distinct buckets), so collisions cost a few extra comparisons,
+  never a wrong or duplicated answer (spatial hashing after Teschner et al. 2003).
 * ``bounds=(lo, hi)``: a **dense bounded grid**, one bucket per cell; points outside the bounds are
-  clamped into the edge cells (distances stay exact, only the cost of those cells grows). Slightly
-  faster and the natural choice for Worldbrush zones, which are bounded.
+  clamped into the edge cells (distances stay exact, only the cost of those cells grows). About
+  1.2x faster than hashing on the MH workload and the natural choice for Worldbrush zones, which
+  are bounded.
 * Each bucket heads a doubly linked list (``nxt``/``prv`` per point), so insert, remove and move are
   O(1). Ids are stable: removing a point never renumbers others; freed ids are reused, the most
   recently freed first. Ids live in a permutation ``perm`` whose first ``n_live`` entries are the
@@ -54,8 +57,11 @@ Calling the kernels from your own numba code::
     mh_steps(g, ...)
     len(grid)                     # the Python object sees every change (shared arrays)
 
-The kernels compile on their first call (``cache=True``: later processes load them from
-``__pycache__``); importing this module compiles nothing. They are not thread-safe for writes.
+Per-point data of your own (element types, orientations) goes in arrays of length
+:attr:`UniformGrid.capacity` indexed by id. The kernels compile on their first call (about 20 s
+for all of them on a fresh machine; ``cache=True``, so later processes load them from
+``__pycache__`` in about a second); importing this module compiles nothing. They are not
+thread-safe for writes.
 """
 
 from __future__ import annotations
@@ -402,7 +408,7 @@ state : (3,) int64            [n_live, id_bound (every id ever used is < it), ca
 geom : (2,) float64           [cell_size, 1 / cell_size]
 origin : (3,) float64         world coordinates of cell (0, 0, 0) (unused axes 0)
 lim : (3, 3) int64            rows: lowest cell, highest cell, dense stride, per axis (unused axes 0)
-mode : (2,) int64             [1 dense / 0 hashed, bucket mask (hashed)]
+mode : (4,) int64             [1 dense / 0 hashed, block mask, block shift, buckets per block] (hashed)
 """
 
 _HASH_CELL_LIMIT = 2**40  # hashed mode: cell coordinates clamped to +-2**40 (int64-safe hashing)
@@ -411,14 +417,29 @@ _H0 = np.int64(-7046029254386353131)  # 0x9E3779B97F4A7C15 as int64
 _H1 = np.int64(-4658895280553007687)  # 0xBF58476D1CE4E5B9
 _H2 = np.int64(-7723592293110705685)  # 0x94D049BB133111EB
 _H3 = np.int64(-4417276706812531889)  # 0xC2B2AE3D27D4EB4F
+_BLOCK_SHIFT = {1: 4, 2: 2, 3: 2}  # hashed mode: blocks of 16, 4x4, 4x4x4 cells stay contiguous
+
+# The kernels read the grid's scalars once per call into a namedtuple of plain numbers: pulling
+# arrays out of GridArrays inside a loop costs reference counting on every access.
+_Params = namedtuple(
+    "_Params", ["dim", "o0", "o1", "o2", "ih", "lo0", "lo1", "lo2", "hi0", "hi1", "hi2", "s0", "s1", "s2", "dense", "mask", "shift", "entries"]
+)
 
 
-@numba.njit(cache=True, inline="always")
-def _cell_axis(g, x, a):
-    """Integer cell coordinate of coordinate x along axis a, clamped to the grid's cell limits."""
-    c = np.floor((x - g.origin[a]) * g.geom[1])
-    lo = g.lim[0, a]
-    hi = g.lim[1, a]
+@numba.njit(cache=True)
+def _params(g):
+    o, lim, m = g.origin, g.lim, g.mode
+    return _Params(
+        g.pos.shape[1], o[0], o[1], o[2], g.geom[1],
+        lim[0, 0], lim[0, 1], lim[0, 2], lim[1, 0], lim[1, 1], lim[1, 2], lim[2, 0], lim[2, 1], lim[2, 2],
+        m[0] == 1, m[1], m[2], m[3],
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _cell(x, o, ih, lo, hi):
+    """Integer cell coordinate of coordinate x, clamped to [lo, hi]."""
+    c = np.floor((x - o) * ih)
     if c >= lo:  # NaN compares False: goes to lo, never to an undefined cast
         if c <= hi:
             return np.int64(c)
@@ -426,40 +447,73 @@ def _cell_axis(g, x, a):
     return lo
 
 
-@numba.njit(cache=True, inline="always")
-def _cells_of(g, p):
-    dim = g.pos.shape[1]
-    c0 = _cell_axis(g, p[0], 0)
-    c1 = _cell_axis(g, p[1], 1) if dim > 1 else np.int64(0)
-    c2 = _cell_axis(g, p[2], 2) if dim > 2 else np.int64(0)
+@numba.njit(cache=True)
+def _cells_of(P, p):
+    c0 = _cell(p[0], P.o0, P.ih, P.lo0, P.hi0)
+    c1 = _cell(p[1], P.o1, P.ih, P.lo1, P.hi1) if P.dim > 1 else np.int64(0)
+    c2 = _cell(p[2], P.o2, P.ih, P.lo2, P.hi2) if P.dim > 2 else np.int64(0)
     return c0, c1, c2
 
 
-@numba.njit(cache=True, inline="always")
-def _bucket(g, c0, c1, c2):
-    if g.mode[0] == 1:
-        return (c0 - g.lim[0, 0]) * g.lim[2, 0] + (c1 - g.lim[0, 1]) * g.lim[2, 1] + (c2 - g.lim[0, 2]) * g.lim[2, 2]
-    h = (c0 * _H0) ^ (c1 * _H1) ^ (c2 * _H2)  # int64 arithmetic wraps in numba
-    h ^= h >> 31
-    h *= _H3
-    h ^= h >> 29
-    return h & g.mode[1]
-
-
-@numba.njit(cache=True, inline="always")
-def _in_cell(g, i, c0, c1, c2):
-    """Whether live point i lies in cell (c0, c1, c2) (hashed buckets mix cells)."""
-    dim = g.pos.shape[1]
-    if _cell_axis(g, g.pos[i, 0], 0) != c0:
+@numba.njit(cache=True)
+def _in_cell(P, pos, i, c0, c1, c2):
+    """Whether point i lies in cell (c0, c1, c2) (hashed buckets are shared by several cells)."""
+    if _cell(pos[i, 0], P.o0, P.ih, P.lo0, P.hi0) != c0:
         return False
-    if dim > 1 and _cell_axis(g, g.pos[i, 1], 1) != c1:
+    if P.dim > 1 and _cell(pos[i, 1], P.o1, P.ih, P.lo1, P.hi1) != c1:
         return False
-    if dim > 2 and _cell_axis(g, g.pos[i, 2], 2) != c2:
+    if P.dim > 2 and _cell(pos[i, 2], P.o2, P.ih, P.lo2, P.hi2) != c2:
         return False
     return True
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
+def _block_hash(P, b0, b1, b2):
+    """Hashed mode: slot of block (b0, b1, b2) (multiply-xorshift mix; int64 arithmetic wraps)."""
+    h = (b0 * _H0) ^ (b1 * _H1) ^ (b2 * _H2)
+    h ^= h >> 31
+    h *= _H3
+    h ^= h >> 29
+    return h & P.mask
+
+
+@numba.njit(cache=True)
+def _bucket(P, c0, c1, c2):
+    if P.dense:
+        return (c0 - P.lo0) * P.s0 + (c1 - P.lo1) * P.s1 + (c2 - P.lo2) * P.s2
+    # hashed: a block of side 2**shift cells maps to `entries` consecutive buckets, so the few
+    # cells a query visits share cache lines
+    sh = P.shift
+    m = (np.int64(1) << sh) - 1
+    blk = _block_hash(P, c0 >> sh, c1 >> sh, c2 >> sh)
+    return blk * P.entries + (c0 & m) + ((c1 & m) << sh) + ((c2 & m) << (2 * sh))
+
+
+@numba.njit(cache=True)
+def _buckets_distinct(P, lo0, hi0, lo1, hi1, lo2, hi2):
+    """Whether the cells of a (hashed) query range all have distinct buckets (<= 8 blocks checked).
+
+    Then no point can be met twice and the per-point own-cell test can be skipped: a point of an
+    out-of-range cell that shares a visited bucket is farther than r, and the distance test drops it.
+    """
+    sh = P.shift
+    w = np.int64(1) << sh
+    if hi0 - lo0 < w and hi1 - lo1 < w and hi2 - lo2 < w:
+        return True  # at most `w` consecutive cells per axis: distinct offsets inside a block
+    b0, b1, b2 = lo0 >> sh, lo1 >> sh, lo2 >> sh
+    n0, n1, n2 = (hi0 >> sh) - b0 + 1, (hi1 >> sh) - b1 + 1, (hi2 >> sh) - b2 + 1
+    total = n0 * n1 * n2
+    if total > 8:
+        return False
+    for t in range(total):
+        ht = _block_hash(P, b0 + t // (n1 * n2), b1 + (t // n2) % n1, b2 + t % n2)
+        for u in range(t + 1, total):
+            if ht == _block_hash(P, b0 + u // (n1 * n2), b1 + (u // n2) % n1, b2 + u % n2):
+                return False
+    return True
+
+
+@numba.njit(cache=True)
 def _d2(pos, i, q):
     s = 0.0
     for a in range(pos.shape[1]):
@@ -468,7 +522,7 @@ def _d2(pos, i, q):
     return s
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _link(g, i, b):
     h = g.head[b]
     g.nxt[i] = h
@@ -479,7 +533,7 @@ def _link(g, i, b):
     g.bkt[i] = b
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _unlink(g, i):
     n = g.nxt[i]
     p = g.prv[i]
@@ -492,7 +546,7 @@ def _unlink(g, i):
     g.bkt[i] = -1
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _is_live(g, i):
     return 0 <= i < g.perm.shape[0] and g.slot[i] < g.state[0]
 
@@ -513,8 +567,9 @@ def grid_insert(g, p):
         g.state[1] = i + 1
     for a in range(g.pos.shape[1]):
         g.pos[i, a] = p[a]
-    c0, c1, c2 = _cells_of(g, p)
-    _link(g, i, _bucket(g, c0, c1, c2))
+    P = _params(g)
+    c0, c1, c2 = _cells_of(P, p)
+    _link(g, i, _bucket(P, c0, c1, c2))
     return i
 
 
@@ -544,19 +599,20 @@ def grid_move(g, i, p):
         return False
     for a in range(g.pos.shape[1]):
         g.pos[i, a] = p[a]
-    c0, c1, c2 = _cells_of(g, p)
-    b = _bucket(g, c0, c1, c2)
+    P = _params(g)
+    c0, c1, c2 = _cells_of(P, p)
+    b = _bucket(P, c0, c1, c2)
     if b != g.bkt[i]:
         _unlink(g, i)
         _link(g, i, b)
     return True
 
 
-@numba.njit(cache=True, inline="always")
-def _range_axis(g, x, r, a):
+@numba.njit(cache=True)
+def _range(x, r, o, ih, lo, hi):
     # widened by a rounding margin so a point on the sphere is never in an unvisited cell
-    eps = 1e-12 * (abs(x) + abs(g.origin[a]) + r)
-    return _cell_axis(g, x - r - eps, a), _cell_axis(g, x + r + eps, a)
+    eps = 1e-12 * (abs(x) + abs(o) + r)
+    return _cell(x - r - eps, o, ih, lo, hi), _cell(x + r + eps, o, ih, lo, hi)
 
 
 @numba.njit(cache=True)
@@ -567,37 +623,38 @@ def grid_query_radius(g, q, r, out):
     the total number found: if it exceeds ``len(out)`` the answer is truncated (grow, retry).
     Costs O(points in the cells covering the ball), or O(n) if that many cells would be more.
     """
-    dim = g.pos.shape[1]
+    P = _params(g)
+    pos, nxt, head, perm = g.pos, g.nxt, g.head, g.perm
     r2 = r * r
     nl = g.state[0]
-    lo0, hi0 = _range_axis(g, q[0], r, 0)
-    lo1, hi1 = _range_axis(g, q[1], r, 1) if dim > 1 else (np.int64(0), np.int64(0))
-    lo2, hi2 = _range_axis(g, q[2], r, 2) if dim > 2 else (np.int64(0), np.int64(0))
+    lo0, hi0 = _range(q[0], r, P.o0, P.ih, P.lo0, P.hi0)
+    lo1, hi1 = _range(q[1], r, P.o1, P.ih, P.lo1, P.hi1) if P.dim > 1 else (np.int64(0), np.int64(0))
+    lo2, hi2 = _range(q[2], r, P.o2, P.ih, P.lo2, P.hi2) if P.dim > 2 else (np.int64(0), np.int64(0))
     ncells = (float(hi0) - lo0 + 1.0) * (float(hi1) - lo1 + 1.0) * (float(hi2) - lo2 + 1.0)
     cap = out.shape[0]
     m = 0
     seen = 0
-    if ncells > nl + 8:
+    if ncells > nl + 8:  # scanning every live point is cheaper than visiting the cells
         for s in range(nl):
-            i = g.perm[s]
-            if _d2(g.pos, i, q) <= r2:
+            i = perm[s]
+            if _d2(pos, i, q) <= r2:
                 if m < cap:
                     out[m] = i
                 m += 1
         seen = nl
     else:
-        dense = g.mode[0] == 1
+        trust = P.dense or _buckets_distinct(P, lo0, hi0, lo1, hi1, lo2, hi2)
         for c0 in range(lo0, hi0 + 1):
             for c1 in range(lo1, hi1 + 1):
                 for c2 in range(lo2, hi2 + 1):
-                    i = g.head[_bucket(g, c0, c1, c2)]
+                    i = head[_bucket(P, c0, c1, c2)]
                     while i >= 0:
                         seen += 1
-                        if (dense or _in_cell(g, i, c0, c1, c2)) and _d2(g.pos, i, q) <= r2:
+                        if (trust or _in_cell(P, pos, i, c0, c1, c2)) and _d2(pos, i, q) <= r2:
                             if m < cap:
                                 out[m] = i
                             m += 1
-                        i = g.nxt[i]
+                        i = nxt[i]
     g.state[2] += seen
     return m
 
@@ -608,7 +665,7 @@ def grid_count_radius(g, q, r):
     return grid_query_radius(g, q, r, np.empty(0, dtype=np.int64))
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _offer(bd, bi, nf, d2, i):
     """Insert candidate (d2, i) into the (d2, id)-sorted buffers of size k holding nf entries."""
     k = bd.shape[0]
@@ -628,15 +685,15 @@ def _offer(bd, bi, nf, d2, i):
     return nf
 
 
-@numba.njit(cache=True, inline="always")
-def _visit_cell(g, q, c0, c1, c2, dense, bd, bi, nf):
-    i = g.head[_bucket(g, c0, c1, c2)]
+@numba.njit(cache=True)
+def _visit_cell(P, pos, nxt, head, q, c0, c1, c2, bd, bi, nf):
+    i = head[_bucket(P, c0, c1, c2)]
     seen = 0
     while i >= 0:
         seen += 1
-        if dense or _in_cell(g, i, c0, c1, c2):
-            nf = _offer(bd, bi, nf, _d2(g.pos, i, q), i)
-        i = g.nxt[i]
+        if P.dense or _in_cell(P, pos, i, c0, c1, c2):
+            nf = _offer(bd, bi, nf, _d2(pos, i, q), i)
+        i = nxt[i]
     return nf, seen
 
 
@@ -650,20 +707,23 @@ def grid_query_knn(g, q, out_d2, out_ids):
     cell's distance; a scan of all live points takes over when it would visit fewer points.
     """
     k = out_ids.shape[0]
-    dim = g.pos.shape[1]
     nl = g.state[0]
     out_d2[:] = np.inf
     out_ids[:] = -1
     if k == 0 or nl == 0:
         return 0
+    P = _params(g)
+    pos, nxt, head, perm = g.pos, g.nxt, g.head, g.perm
+    dim = P.dim
     h = g.geom[0]
-    dense = g.mode[0] == 1
-    c0, c1, c2 = _cells_of(g, q)
-    lo0, hi0, lo1, hi1, lo2, hi2 = g.lim[0, 0], g.lim[1, 0], g.lim[0, 1], g.lim[1, 1], g.lim[0, 2], g.lim[1, 2]
+    c0, c1, c2 = _cells_of(P, q)
+    lo0, hi0, lo1, hi1, lo2, hi2 = P.lo0, P.hi0, P.lo1, P.hi1, P.lo2, P.hi2
     rmax = max(max(c0 - lo0, hi0 - c0), max(max(c1 - lo1, hi1 - c1), max(c2 - lo2, hi2 - c2)))
-    scale = 0.0
-    for a in range(dim):
-        scale = max(scale, abs(q[a]) + abs(g.origin[a]))
+    scale = abs(q[0]) + abs(P.o0)
+    if dim > 1:
+        scale = max(scale, abs(q[1]) + abs(P.o1))
+    if dim > 2:
+        scale = max(scale, abs(q[2]) + abs(P.o2))
     budget = 2.0 * nl + 27.0
     nf = 0
     seen = 0
@@ -681,14 +741,14 @@ def grid_query_knn(g, q, out_d2, out_ids):
                 if rho > 0 and abs(i0 - c0) < rho and abs(i1 - c1) < rho:
                     if dim == 3:  # inside the shell in (i0, i1): only the two end cells along axis 2
                         if c2 - rho >= lo2:
-                            nf, s = _visit_cell(g, q, i0, i1, c2 - rho, dense, out_d2, out_ids, nf)
+                            nf, s = _visit_cell(P, pos, nxt, head, q, i0, i1, c2 - rho, out_d2, out_ids, nf)
                             seen += s
                         if c2 + rho <= hi2:
-                            nf, s = _visit_cell(g, q, i0, i1, c2 + rho, dense, out_d2, out_ids, nf)
+                            nf, s = _visit_cell(P, pos, nxt, head, q, i0, i1, c2 + rho, out_d2, out_ids, nf)
                             seen += s
                     continue
                 for i2 in range(max(c2 - rho, lo2), min(c2 + rho, hi2) + 1):
-                    nf, s = _visit_cell(g, q, i0, i1, i2, dense, out_d2, out_ids, nf)
+                    nf, s = _visit_cell(P, pos, nxt, head, q, i0, i1, i2, out_d2, out_ids, nf)
                     seen += s
         if rho >= rmax:
             break  # every cell visited
@@ -703,8 +763,8 @@ def grid_query_knn(g, q, out_d2, out_ids):
         out_ids[:] = -1
         nf = 0
         for s in range(nl):
-            i = g.perm[s]
-            nf = _offer(out_d2, out_ids, nf, _d2(g.pos, i, q), i)
+            i = perm[s]
+            nf = _offer(out_d2, out_ids, nf, _d2(pos, i, q), i)
         seen += nl
     g.state[2] += seen
     return nf
@@ -766,13 +826,14 @@ def _grid_knn(g, Q, k):
 @numba.njit(cache=True)
 def _grid_pairs(g, r):
     nl = g.state[0]
+    pos, perm = g.pos, g.perm
     tmp = np.empty(64, dtype=np.int64)
     out = np.empty((max(64, 4 * nl), 2), dtype=np.int64)
     m = 0
     for s in range(nl):
-        i = g.perm[s]
+        i = perm[s]
         while True:
-            cnt = grid_query_radius(g, g.pos[i], r, tmp)
+            cnt = grid_query_radius(g, pos[i], r, tmp)
             if cnt <= tmp.shape[0]:
                 break
             tmp = np.empty(2 * cnt, dtype=np.int64)
@@ -810,10 +871,11 @@ def _grid_move_many(g, ids, P):
 @numba.njit(cache=True)
 def _grid_relink(g):
     g.head[:] = -1
+    P = _params(g)
     for s in range(g.state[0]):
         i = g.perm[s]
-        c0, c1, c2 = _cells_of(g, g.pos[i])
-        _link(g, i, _bucket(g, c0, c1, c2))
+        c0, c1, c2 = _cells_of(P, g.pos[i])
+        _link(g, i, _bucket(P, c0, c1, c2))
 
 
 def _parse_bounds(bounds, dim: int) -> tuple[np.ndarray, np.ndarray]:
@@ -909,13 +971,16 @@ class UniformGrid(_IndexBase):
     # --- storage -----------------------------------------------------------------------------
     def _allocate(self, cap: int, old: GridArrays | None) -> GridArrays:
         if self._bounds is None:
-            nb = 64
-            while nb < 2 * cap:
-                nb *= 2
-            mode = np.array([0, nb - 1], dtype=np.int64)
+            shift = _BLOCK_SHIFT[self.dim]
+            entries = 1 << (shift * self.dim)
+            blocks = 8
+            while blocks * entries < 2 * cap:  # about two buckets per id slot
+                blocks *= 2
+            nb = blocks * entries
+            mode = np.array([0, blocks - 1, shift, entries], dtype=np.int64)
         else:
             nb = self._dense_cells
-            mode = np.array([1, 0], dtype=np.int64)
+            mode = np.array([1, 0, 0, 1], dtype=np.int64)
         pos = np.full((cap, self.dim), np.nan)
         perm = np.arange(cap, dtype=np.int64)
         state = np.zeros(3, dtype=np.int64)

@@ -37,7 +37,7 @@ class EditorApp:
         Port (0 picks a free one; a busy port moves to the next free one).
     tool : str, optional
         Page to show first (``"tree"``, ``"terrain"``, ...); default: the page that opens
-        ``path``, else Home.
+        ``path``, else Home. A file name given as ``tool`` (no ``path``) is taken as the path.
     path : str or os.PathLike, optional
         File to open at start; a bad file makes :meth:`start` raise (the CLI prints it).
 
@@ -52,6 +52,8 @@ class EditorApp:
         self.host, self.port = host, port
         self.ui = ViserAdapter(label="smartshapes editor")
         self.specs: list[PageSpec] = registered_pages()
+        if tool and path is None and tool not in {s.name for s in self.specs} and Path(tool).suffix:
+            tool, path = None, tool  # `smartshapes edit terrain.asc`: the file picks the page
         self._initial_tool = get_page_spec(tool).name if tool else None
         self._initial_path = Path(path).expanduser() if path is not None else None
         self.pages: dict[str, Page] = {}

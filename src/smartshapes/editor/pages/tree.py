@@ -76,36 +76,39 @@ class TreePage(Page):
         face, _ = ray_triangle_hit(origin, direction, V, F)
         return None if face < 0 else ids[face // per_branch]
 
-    def select(self, branch_id: str | None) -> None:
-        """Select a branch by id (None clears the selection) and show its parameters."""
-        self.ui.remove(f"{self.root}/selected")
-        with self.document.lock:
-            tree = self.document.state
-            branch = None
-            if branch_id is not None:
-                branch = tree.find(branch_id)  # raises BadInput for an unknown id
+    def select(self, branch_id: str | None, *, announce: bool = True) -> None:
+        """Select a branch by id (None clears the selection) and show its parameters.
+
+        ``announce`` also says so in the status line (not when a redraw keeps the selection).
+        """
+        branch = None
+        if branch_id is not None:
+            with self.document.lock:
+                branch = self.document.state.find(branch_id)  # BadInput for an unknown id
                 if branch.type != "branch":
                     raise BadInput(f"{branch_id} is a {branch.type}, not a branch")
-                params = {k: np.array(branch.params[k], dtype=np.float64) for k in ("start", "end")}
+                start, end = (np.array(branch.params[k], dtype=np.float64) for k in ("start", "end"))
                 radius = float(branch.params["radius"])
-                depth, n_children = branch.depth, len(branch.children)
+                depth, n_children = branch.depth - 1, len(branch.children)  # the trunk is depth 0
+        self.ui.remove(f"{self.root}/selected")
         self.selected = branch_id
         if branch is None:
             self.selection_info.content = "Click a branch to select it."
             return
         from smartshapes.examples.tree import tree_mesh
 
-        halo = Element("tree", children=[Element("branch", {**params, "radius": radius * 1.25})])
+        halo = Element("tree", children=[Element("branch", {"start": start, "end": end, "radius": radius * 1.25})])
         mesh = tree_mesh(halo, sides=12)
         node = self.ui.add_mesh(f"{self.root}/selected", mesh.vertices, mesh.faces, color=SELECTED)
         node.on_click(self._on_click)
-        length = float(np.linalg.norm(params["end"] - params["start"]))
+        length = float(np.linalg.norm(end - start))
         self.selection_info.content = (
             f"**Selected branch** `{branch_id}`  \n"
-            f"depth {depth - 1}, length {length:.3f} m, radius {radius:.4f} m, {n_children} sub-branches  \n"
-            f"start {np.round(params['start'], 3).tolist()}  \nend {np.round(params['end'], 3).tolist()}"
+            f"depth {depth}, length {length:.3f} m, radius {radius:.4f} m, {n_children} sub-branches  \n"
+            f"start {np.round(start, 3).tolist()}  \nend {np.round(end, 3).tolist()}"
         )
-        self.ui.report(f"selected branch {branch_id}")
+        if announce:
+            self.ui.report(f"selected branch {branch_id}")
 
     def redraw(self) -> None:
         """Send the current tree's mesh; keep the selection if that branch still exists."""
@@ -124,7 +127,7 @@ class TreePage(Page):
             self.seed.value = int(seed)
         source = escape_markdown(str(self.document.path)) if self.document.path else ("seed " + str(seed) if seed is not None else "uploaded")
         self.info.content = f"**{n_branches} branches** ({source}). Click a branch to select it."
-        self.select(keep)
+        self.select(keep, announce=False)
 
     def camera(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         if self._mesh is None:
