@@ -496,3 +496,14 @@ def test_submesh_keeps_exactly_the_faces_inside_the_selection(bits):
     assert len(fmap) == int(full[F].all(axis=1).sum())
     assert np.all(full[vmap[F2]])
     assert len(V2) == int(full.sum())
+
+
+def test_ray_hits_the_nearest_face_of_a_sphere_at_the_right_distance():
+    from smartshapes.core.mesh import ray_triangle_hit
+
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=2.0)
+    face, t = ray_triangle_hit([0, 0, 10.0], [0, 0, -1.0], sphere.vertices, sphere.faces)
+    assert face >= 0 and 7.9 < t <= 8.0 + 1e-9
+    assert sphere.triangles_center[face][2] > 1.9  # the near side, not the far one
+    assert ray_triangle_hit([0, 0, 10.0], [0, 0, 1.0], sphere.vertices, sphere.faces) == (-1, float("inf"))
+    assert ray_triangle_hit([5, 0, 10.0], [0, 0, -1.0], sphere.vertices, sphere.faces)[0] == -1

@@ -497,7 +497,7 @@ def test_queries_examine_a_number_of_candidates_independent_of_the_size(dim):
 # --------------------------------------------------------------------------------------------
 
 
-@numba.njit
+@numba.njit(cache=True)
 def _mh_like_steps(g, steps, r, seed):
     """A birth/death loop as Worldbrush's synthesis runs it (Algorithm 2), minus the acceptance."""
     np.random.seed(seed)

@@ -58,6 +58,7 @@ __all__ = [
     "mean_curvature_normal",
     "mean_curvature",
     "vertex_components",
+    "ray_triangle_hit",
     "face_components",
     "signed_volume",
     "component_volumes",
@@ -1021,3 +1022,42 @@ class SurfaceMesh:
 
     def __repr__(self) -> str:
         return f"SurfaceMesh(n_vertices={self.n_vertices}, n_faces={self.n_faces})"
+
+
+def ray_triangle_hit(origin: np.ndarray, direction: np.ndarray, V: np.ndarray, F: np.ndarray) -> tuple[int, float]:
+    """First triangle hit by a ray (Moller-Trumbore, all faces at once).
+
+    Parameters
+    ----------
+    origin, direction : (3,) float
+        The ray ``origin + t direction``, ``t >= 0`` (world units; direction need not be unit).
+    V : (n, 3) float array; F : (m, 3) int array
+        The mesh, in the same frame as the ray.
+
+    Returns
+    -------
+    face : int
+        Index of the nearest face hit, or -1 when the ray misses.
+    t : float
+        Ray parameter of the hit (``inf`` when missed).
+    """
+    o = np.asarray(origin, dtype=np.float64).reshape(3)
+    d = np.asarray(direction, dtype=np.float64).reshape(3)
+    A, B, C = (np.asarray(V, dtype=np.float64)[np.asarray(F)[:, k]] for k in range(3))
+    e1, e2 = B - A, C - A
+    p = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, p)
+    # a ray parallel to a face (relative to the face's size) cannot hit it
+    ok = np.abs(det) > 1e-12 * np.linalg.norm(d) * np.einsum("ij,ij->i", e1, e1)
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = o - A
+    u = np.einsum("ij,ij->i", s, p) * inv
+    q = np.cross(s, e1)
+    v = (q @ d) * inv
+    t = np.einsum("ij,ij->i", e2, q) * inv
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= 0)
+    if not hit.any():
+        return -1, float("inf")
+    t = np.where(hit, t, np.inf)
+    face = int(np.argmin(t))
+    return face, float(t[face])

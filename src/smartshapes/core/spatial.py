@@ -28,9 +28,9 @@ Grid design (chosen and documented here, as the foundation issue asks):
   the query's cells provably have distinct buckets), so collisions cost a few extra comparisons,
   never a wrong or duplicated answer (spatial hashing after Teschner et al. 2003).
 * ``bounds=(lo, hi)``: a **dense bounded grid**, one bucket per cell; points outside the bounds are
-  clamped into the edge cells (distances stay exact, only the cost of those cells grows). About
-  1.2x faster than hashing on the MH workload and the natural choice for Worldbrush zones, which
-  are bounded.
+  clamped into the edge cells (distances stay exact, only the cost of those cells grows). As fast
+  or slightly faster than hashing (1.0-1.3x on the MH benchmark, ``bench/core_spatial.py``) and
+  the natural choice for Worldbrush zones, which are bounded.
 * Each bucket heads a doubly linked list (``nxt``/``prv`` per point), so insert, remove and move are
   O(1). Ids are stable: removing a point never renumbers others; freed ids are reused, the most
   recently freed first. Ids live in a permutation ``perm`` whose first ``n_live`` entries are the
@@ -698,13 +698,24 @@ def _visit_cell(P, pos, nxt, head, q, c0, c1, c2, bd, bi, nf):
 
 
 @numba.njit(cache=True)
+def _face_distance(x, c, rho, o, h, lo, hi):
+    """Distance from coordinate x to the nearer open face, along one axis, of cells c-rho..c+rho."""
+    d = np.inf
+    if c - rho > lo:
+        d = x - (o + (c - rho) * h)
+    if c + rho < hi:
+        d = min(d, o + (c + rho + 1) * h - x)
+    return d
+
+
+@numba.njit(cache=True)
 def grid_query_knn(g, q, out_d2, out_ids):
     """The k = len(out_ids) nearest live points of q, by ring search over cells.
 
     Fills ``out_d2`` ((k,) float64 squared distances) and ``out_ids`` ((k,) int64) in (distance,
     id) order, padding with inf / -1; returns the number found, min(k, n_live). Rings of cells at
-    Chebyshev distance 0, 1, 2, ... are visited until the k-th distance is below every unvisited
-    cell's distance; a scan of all live points takes over when it would visit fewer points.
+    Chebyshev distance 0, 1, 2, ... are visited until the k-th distance is below the distance to
+    every unvisited cell; a scan of all live points takes over when it would visit fewer points.
     """
     k = out_ids.shape[0]
     nl = g.state[0]
@@ -753,8 +764,15 @@ def grid_query_knn(g, q, out_d2, out_ids):
         if rho >= rmax:
             break  # every cell visited
         if nf == k:
-            # unvisited points lie in rings > rho, hence at distance >= rho * h (minus rounding)
-            bound = rho * h - 1e-12 * (scale + (rho + 1.0) * h)
+            # unvisited points lie beyond a face of the visited cube of cells (faces at the grid's
+            # cell limits hide nothing: points beyond are clamped into visited cells), so their
+            # distance is at least q's distance to the nearest open face (minus rounding)
+            bound = _face_distance(q[0], c0, rho, P.o0, h, lo0, hi0)
+            if dim > 1:
+                bound = min(bound, _face_distance(q[1], c1, rho, P.o1, h, lo1, hi1))
+            if dim > 2:
+                bound = min(bound, _face_distance(q[2], c2, rho, P.o2, h, lo2, hi2))
+            bound -= 1e-12 * (scale + (rho + 1.0) * h)
             if bound > 0.0 and out_d2[k - 1] < bound * bound:
                 break
         rho += 1
