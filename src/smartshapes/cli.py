@@ -83,8 +83,8 @@ def build_parser() -> argparse.ArgumentParser:
         try:
             mod = importlib.import_module(f"smartshapes.{name}.cli")
         except ModuleNotFoundError as exc:
-            if exc.name != f"smartshapes.{name}.cli":
-                raise
+            if exc.name not in (f"smartshapes.{name}.cli", f"smartshapes.{name}"):
+                raise  # a real import error inside the tool's CLI module
             mod = None
         if mod is not None:
             mod.register(tp)
