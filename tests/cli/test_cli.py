@@ -83,3 +83,33 @@ def test_demo_command_writes_the_gallery(tmp_path):
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "out" / "index.html").exists()
     assert "index.html" in r.stdout
+
+
+def test_edit_serves_the_editor_on_localhost_and_stops_on_sigterm(shared):
+    import re
+    import signal
+    import urllib.request
+
+    dem = shared("terrain", "hugo_site.asc")
+    p = subprocess.Popen(
+        [sys.executable, "-m", "smartshapes", "edit", "terrain", str(dem), "--port", "0"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        line = p.stdout.readline()
+        m = re.search(r"(http://127\.0\.0\.1:\d+)", line)
+        assert m, line + p.stderr.read()
+        with urllib.request.urlopen(m.group(1), timeout=30) as r:
+            assert r.status == 200 and b"<html" in r.read(2000).lower()
+        p.send_signal(signal.SIGTERM)
+        assert p.wait(timeout=30) == 0
+    finally:
+        if p.poll() is None:
+            p.kill()
+
+
+def test_edit_with_a_bad_file_fails_before_serving(tmp_path):
+    bad = tmp_path / "broken.asc"
+    bad.write_text("ncols 3\nnrows 2\n")
+    r = run("edit", "terrain", str(bad), "--port", "0")
+    assert r.returncode == 2 and "broken.asc" in r.stderr and "Traceback" not in r.stderr
