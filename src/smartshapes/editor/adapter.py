@@ -880,3 +880,14 @@ class ViserAdapter:
         if on_upload is not None:
             w.on_upload(on_upload)
         return w
+
+    def set_slider_range(self, widget: Widget, min: float, max: float) -> None:
+        """Change a slider's range (e.g. the frame slider when a sequence of another length opens)."""
+        if not (np.isfinite(min) and np.isfinite(max)) or max < min:
+            raise BadInput(f"slider range must be finite with min <= max, got {min!r}..{max!r}")
+        handle = widget._handle
+        with self.atomic():
+            handle.min = min
+            handle.max = max
+            if handle.value > max or handle.value < min:
+                handle.value = float(np.clip(handle.value, min, max)) if isinstance(handle.value, float) else type(handle.value)(np.clip(handle.value, min, max))

@@ -21,6 +21,11 @@ Decisions (tested in ``tests/fluids/test_aggregation.py``):
   head **no predecessor yet**, which makes every component of the output a path going forward in
   time (a greedy minimum-cost matching between consecutive frames). Ties are broken by the order
   of the nodes, so the result is deterministic.
+* **Merges.** A space-time feature may mix closed and open frame features (4.3.4: "an isolated drop
+  falling into a larger body of water and becoming a detail of this larger surface"; Fig. 4.29's
+  crown feature "combines both the fall of a drop and the resulting splash"), so by default edges
+  between a closed and an open frame feature are kept. ``link_closed_open=False`` drops them: a
+  drop's feature then ends when it touches the surface and the splash starts a feature of its own.
 """
 
 from __future__ import annotations
@@ -152,6 +157,7 @@ def aggregate(
     *,
     epsilon: float = DEFAULT_EPSILON,
     weights: Sequence[float] = DEFAULT_WEIGHTS,
+    link_closed_open: bool = True,
 ) -> list[SpaceTimeFeature]:
     """Space-time features of a sequence's frame features (graph, Eq. 4.22 costs, Algorithm 3).
 
@@ -161,6 +167,7 @@ def aggregate(
     l : float, ``L(M)``, the diagonal of the sequence's bounding box
     epsilon : float, edges whose cost is above it are dropped
     weights : (ω_d, ω_s, ω_v)
+    link_closed_open : bool, keep edges between a closed and an open frame feature (module docstring)
 
     Returns
     -------
@@ -173,6 +180,10 @@ def aggregate(
     tails, heads, costs = [], [], []
     for t in range(len(frames) - 1):
         w = edge_costs(frames[t], frames[t + 1], l, weights)
+        if not link_closed_open and len(w):
+            ca = np.array([f.closed for f in frames[t]])
+            cb = np.array([f.closed for f in frames[t + 1]])
+            w = np.where(ca[:, None] != cb[None, :], np.inf, w)
         i, j = np.nonzero(w <= epsilon)  # edges with a cost above the threshold are discarded
         tails.append(offsets[t] + i)
         heads.append(offsets[t + 1] + j)

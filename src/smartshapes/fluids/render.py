@@ -18,7 +18,7 @@ import numpy as np
 
 from smartshapes.errors import BadInput
 
-__all__ = ["Camera", "default_camera", "render_frame", "contact_sheet", "save_png", "curvature_colors", "WATER", "FEATURE_COLORS"]
+__all__ = ["Camera", "default_camera", "render_frame", "contact_sheet", "save_png", "curvature_colors", "feature_colors", "render_sequence", "WATER", "FEATURE_COLORS"]
 
 WATER = np.array([110, 160, 205], dtype=np.uint8)
 #: distinct colours for features (cycled)
@@ -195,3 +195,52 @@ def curvature_colors(curv: np.ndarray, *, scale: float | None = None) -> np.ndar
     blue = np.array([49.0, 100.0, 189.0])
     out = np.where(t >= 0, white + t * (red - white), white - t * (blue - white))
     return out.astype(np.uint8)
+
+
+def feature_colors(labels: np.ndarray, *, base=WATER) -> np.ndarray:
+    """(n, 3) uint8 vertex colours: water, and one colour per space-time feature id (cycled)."""
+    col = np.tile(np.asarray(base, dtype=np.uint8), (len(labels), 1))
+    sel = labels >= 0
+    col[sel] = FEATURE_COLORS[labels[sel] % len(FEATURE_COLORS)]
+    return col
+
+
+def render_sequence(seq, frames: Sequence[int], *, features=None, size: tuple[int, int] = (320, 240), columns: int | None = None,
+                    camera: Camera | None = None, color_by: str = "water") -> np.ndarray:
+    """A contact sheet of some frames of a sequence, one labelled tile per frame.
+
+    Parameters
+    ----------
+    seq : MeshSequence
+    frames : frame indices
+    features : FeatureSet, optional, colour its space-time features
+    size : (W, H) of a tile
+    camera : default: :func:`default_camera` on the bounds of the shown frames
+    color_by : ``"water"`` or ``"curvature"`` (2H, blue concave, red convex) when no features are given
+    """
+    if not frames:
+        raise BadInput("render: no frames selected")
+    from smartshapes.fluids.extraction import load_frame
+
+    loaded = [load_frame(seq, t) for t in frames]
+    if camera is None:
+        lo = np.min([f.vertices.min(axis=0) for f in loaded], axis=0)
+        hi = np.max([f.vertices.max(axis=0) for f in loaded], axis=0)
+        camera = default_camera(np.stack([lo, hi]))
+    tiles, labels = [], []
+    for t, fr in zip(frames, loaded):
+        if features is not None:
+            lab = features.frame_labels(t, len(fr.vertices))
+            col = feature_colors(lab)
+            ids = sorted(set(lab[lab >= 0].tolist()))
+            text = f"frame {t}: features {', '.join(map(str, ids[:6]))}{'...' if len(ids) > 6 else ''}" if ids else f"frame {t}"
+        elif color_by == "curvature":
+            from smartshapes.fluids.detection import FrameDetector
+
+            col = curvature_colors(FrameDetector.from_arrays(fr.vertices, fr.faces).curvature())
+            text = f"frame {t}"
+        else:
+            col, text = None, f"frame {t}"
+        tiles.append(render_frame(fr.vertices, fr.faces, camera, colors=col, size=size))
+        labels.append(text)
+    return contact_sheet(tiles, columns=columns, labels=labels)

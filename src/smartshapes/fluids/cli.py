@@ -1,0 +1,297 @@
+"""``smartshapes fluids <verb>``: space-time features of liquid mesh sequences (thesis 4.3).
+
+SEQ is a folder of numbered frames (``frame_0000.npz``, ``mesh_0001.obj`` ...) or one ``.npz``;
+OUT_SEQ/ gets the same names, numbering and format. Each verb parses its arguments, calls the
+fluids API once and prints a one-line summary; inputs are never modified.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from smartshapes.errors import BadInput
+from smartshapes.fluids import extraction as _extraction  # noqa: F401  (registers the FEATURES.json describer for `smartshapes info`)
+
+__all__ = ["register"]
+
+
+def _vec3(text: str, what: str) -> tuple[float, float, float]:
+    try:
+        parts = [float(x) for x in text.split(",")]
+    except ValueError:
+        parts = []
+    if len(parts) != 3:
+        raise BadInput(f"{what}: expected three numbers X,Y,Z, got {text!r}")
+    return tuple(parts)  # type: ignore[return-value]
+
+
+def _detection_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("detection (thesis 4.3.3.2) and aggregation (4.3.3.4)")
+    g.add_argument("--beta", type=int, default=10, help="diffusion iterations of the curvature, Eq. 4.19 (default 10)")
+    g.add_argument("--gamma", type=float, default=8.0, help="curvature threshold in 1/length units, Eq. 4.20 (default 8)")
+    g.add_argument("--curvature", choices=("convex", "thesis", "magnitude"), default="convex",
+                   help="sign: convex = 2H, positive on crests (default); thesis = norm.Δpos; magnitude = |2H|")
+    m = g.add_mutually_exclusive_group()
+    m.add_argument("--close", type=int, metavar="K", help="closure of order K after the threshold (default 3)")
+    m.add_argument("--open", type=int, metavar="K", help="opening of order K after the threshold instead of the closure")
+    m.add_argument("--no-morphology", action="store_true", help="no erosion/dilation after the threshold")
+    g.add_argument("--min-vertices", type=int, default=20, help="drop frame features with fewer vertices (default 20)")
+    g.add_argument("--threshold", type=float, default=None, metavar="E",
+                   help="aggregation threshold: edges costing more than E (Eq. 4.22) are dropped (default 0.01)")
+    g.add_argument("--split-merges", action="store_true", help="end a feature when a closed part (a drop) joins an open one")
+    g.add_argument("--workers", type=int, default=None, help="processes for the per-frame work (default: CPU count)")
+
+
+def _params(args):
+    from smartshapes.fluids.detection import DetectionParams
+
+    if args.no_morphology:
+        morph: tuple = ()
+    elif args.open is not None:
+        morph = (("open", args.open),)
+    else:
+        morph = (("close", 3 if args.close is None else args.close),)
+    return DetectionParams(beta=args.beta, gamma=args.gamma, morphology=morph, curvature=args.curvature, min_vertices=args.min_vertices)
+
+
+def _extract(args, seq):
+    from smartshapes.fluids.aggregation import DEFAULT_EPSILON
+    from smartshapes.fluids.extraction import extract_features
+
+    eps = DEFAULT_EPSILON if args.threshold is None else args.threshold
+    return extract_features(seq, _params(args), epsilon=eps, link_closed_open=not args.split_merges, workers=args.workers,
+                            show_progress=True)
+
+
+def _which(args, seq, fs) -> int:
+    if args.feature is not None:
+        return fs.feature(args.feature).id
+    if args.pick is None or args.frame is None:
+        raise BadInput("choose the feature with --feature ID, or with --pick X,Y,Z --frame T")
+    from smartshapes.fluids.extraction import load_frame
+
+    t = fs._frame_index(args.frame)
+    return fs.select(_vec3(args.pick, "--pick"), t, load_frame(seq, t).vertices)
+
+
+def _selection(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--feature", type=int, help="id of the space-time feature (see 'features')")
+    p.add_argument("--pick", metavar="X,Y,Z", help="select the feature under this point ...")
+    p.add_argument("--frame", type=int, metavar="T", help="... at this frame (0-based)")
+
+
+def _out_folder(args, src) -> Path:
+    out = Path(args.output)
+    if Path(src).resolve() == out.resolve():
+        raise BadInput(f"-o {out} is the input sequence; the input is never modified, choose another folder")
+    return out
+
+
+# --- verbs ---------------------------------------------------------------------------------------
+def _cmd_features(args) -> int:
+    from smartshapes.fluids.extraction import open_sequence
+
+    seq = open_sequence(args.seq)
+    fs = _extract(args, seq)
+    fs.save(args.output)
+    spans = sorted((len(f) for f in fs.features), reverse=True)[:5]
+    print(f"features: {len(fs.features)} space-time features from {sum(len(f) for f in fs.frame_features)} frame features "
+          f"in {fs.n_frames} frames (longest: {', '.join(map(str, spans))} frames) written to {args.output}")
+    return 0
+
+
+def _cmd_copy(args) -> int:
+    from smartshapes.fluids.extraction import open_sequence
+    from smartshapes.fluids.fileformat import save_feature
+    from smartshapes.fluids.tools import copy_feature
+
+    out = Path(args.output)
+    if out.suffix.lower() != ".stf":
+        raise BadInput(f"-o {out}: a feature file ends in .stf")
+    seq = open_sequence(args.seq)
+    fs = _extract(args, seq)
+    fid = _which(args, seq, fs)
+    rep = copy_feature(seq, fs, fid, margin=args.margin, texture_size=args.texture_size)
+    save_feature(rep, out)
+    print(f"copy: feature {fid} (frames {rep.first_frame}..{rep.frames[-1].frame}, {rep.kinds.count('m')} mesh and "
+          f"{rep.kinds.count('t')} texture frames, largest displacement {rep.max_displacements().max():.4g}) saved to {out}")
+    return 0
+
+
+def _cmd_cut(args) -> int:
+    from smartshapes.fluids.extraction import open_sequence
+    from smartshapes.fluids.tools import CutReport, cut_frames, write_frames_like
+
+    seq = open_sequence(args.seq)
+    out = _out_folder(args, seq.source)
+    fs = _extract(args, seq)
+    fid = _which(args, seq, fs)
+    rep = CutReport()
+    write_frames_like(seq, cut_frames(seq, fs, fid, margin=args.margin, report=rep), out, overwrite=args.overwrite)
+    print(f"cut: feature {fid} removed from frames {rep.frames[0]}..{rep.frames[-1]} ({sum(rep.smoothed)} vertices smoothed, "
+          f"{sum(rep.deleted)} deleted, up to {max(rep.max_removed):.4g} removed); {len(seq)} frames written to {out}")
+    return 0
+
+
+def _cmd_paste(args) -> int:
+    from smartshapes.fluids.extraction import open_sequence
+    from smartshapes.fluids.fileformat import load_feature
+    from smartshapes.fluids.tools import PasteReport, SpaceTimeTransform, paste_frames, write_frames_like
+
+    tr = SpaceTimeTransform(_vec3(args.at, "--at"), rotation=_vec3(args.rotate, "--rotate"), scale=args.scale,
+                            start_frame=args.frame, time_scale=args.time_scale, fade_in=args.fade_in, fade_out=args.fade_out,
+                            align=not args.keep_orientation)
+    seq = open_sequence(args.target)
+    out = _out_folder(args, seq.source)
+    rep = load_feature(args.feature_file)
+    report = PasteReport()
+    write_frames_like(seq, paste_frames(seq, [(rep, tr)], report=report), out, overwrite=args.overwrite)
+    touched = [e["target_frame"] for e in report.entries]
+    print(f"paste: {len(rep)}-frame feature pasted at {tr.position} into frames {touched[0]}..{touched[-1]} "
+          f"(time scale {tr.time_scale:g}, fade in {tr.fade_in}, fade out {tr.fade_out}); {len(seq)} frames written to {out}")
+    return 0
+
+
+def _frames(spec: str | None, n: int) -> list[int]:
+    if not spec:
+        step = max(1, n // 12)
+        return list(range(0, n, step))[:12]
+    try:
+        parts = [int(x) if x.strip() else None for x in spec.split(":")]
+    except ValueError:
+        raise BadInput(f"--frames: expected A:B or A:B:STEP (Python slice, 0-based), got {spec!r}") from None
+    if len(parts) == 1:
+        parts = [parts[0], parts[0] + 1 if parts[0] is not None else None]
+    if len(parts) > 3:
+        raise BadInput(f"--frames: expected A:B or A:B:STEP, got {spec!r}")
+    idx = list(range(n))[slice(*parts)]
+    if not idx:
+        raise BadInput(f"--frames {spec}: selects no frame of the {n}")
+    if len(idx) > 64:
+        raise BadInput(f"--frames {spec}: {len(idx)} frames; a contact sheet holds at most 64 (use a STEP)")
+    return idx
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise BadInput(f"--size: expected WxH in pixels, got {text!r}") from None
+    return w, h
+
+
+def _cmd_render(args) -> int:
+    from smartshapes.fluids.extraction import load_features, open_sequence
+    from smartshapes.fluids.render import render_sequence, save_png
+
+    if Path(args.output).suffix.lower() != ".png":
+        raise BadInput(f"-o {args.output}: the render is a .png")
+    seq = open_sequence(args.seq)
+    fs = load_features(args.features, seq, show_progress=True) if args.features else None
+    frames = _frames(args.frames, len(seq))
+    img = render_sequence(seq, frames, features=fs, size=_size(args.size), columns=args.columns, color_by=args.color)
+    save_png(img, args.output)
+    print(f"render: {len(frames)} frames ({frames[0]}..{frames[-1]}) as a {img.shape[1]}x{img.shape[0]} contact sheet in {args.output}")
+    return 0
+
+
+def _cmd_temporality(args) -> int:
+    from smartshapes.fluids.temporality import temporality
+
+    r = temporality(args.seq, workers=args.workers, show_progress=True)
+    if args.json:
+        print(json.dumps(r.to_dict()))
+    else:
+        extra = f", period {r.period} frames" if r.period else ""
+        print(f"temporality: {r.kind} (confidence {r.confidence:.2f}{extra}; recurrence {r.recurrence:.2f}, drift {r.trend:.2f})")
+    return 0
+
+
+def _cmd_example(args) -> int:
+    from smartshapes.examples import liquid
+
+    if args.kind == "bumps":
+        ex = liquid.bump_animation(frames=args.frames or 40)
+    elif args.kind == "periodic":
+        ex = liquid.periodic_bumps()
+    else:
+        ex = liquid.tessendorf_ocean(frames=args.frames or 60, seed=args.seed)
+    out = Path(args.output)
+    if out.exists() and any(out.iterdir()) and not args.overwrite:
+        raise BadInput(f"-o {out}: the folder is not empty; pass --overwrite or choose another one")
+    ex.save(out)
+    print(f"example: {args.kind}, {len(ex)} frames of {len(ex.frames[0][0])} vertices written to {out}")
+    return 0
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Add the fluids verbs to the ``smartshapes fluids`` sub-parser."""
+    sub = parser.add_subparsers(dest="verb", metavar="VERB")
+    fmt = parser.formatter_class
+
+    p = sub.add_parser("features", help="detect, segment and aggregate space-time features (thesis 4.3.3) into FEATURES.json", formatter_class=fmt)
+    p.add_argument("seq", type=Path, help="the liquid sequence: folder of numbered frames or one .npz")
+    _detection_options(p)
+    p.add_argument("-o", "--output", type=Path, required=True, help="FEATURES.json to write")
+    p.set_defaults(func=_cmd_features)
+
+    p = sub.add_parser("copy", help="copy a space-time feature into a feature file (.stf: meshes and displacement textures, 4.3.4)", formatter_class=fmt)
+    p.add_argument("seq", type=Path)
+    _selection(p)
+    _detection_options(p)
+    p.add_argument("--margin", type=int, default=2, help="rings around each frame feature stored with it (default 2)")
+    p.add_argument("--texture-size", type=int, default=None, help="texture resolution (default: from the patch size, 16..128)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="FEATURE.stf to write")
+    p.set_defaults(func=_cmd_copy)
+
+    p = sub.add_parser("cut", help="remove a space-time feature: its surface is smoothed away, its droplets deleted", formatter_class=fmt)
+    p.add_argument("seq", type=Path)
+    _selection(p)
+    _detection_options(p)
+    p.add_argument("--margin", type=int, default=2, help="rings around each frame feature smoothed too (default 2)")
+    p.add_argument("--overwrite", action="store_true", help="replace frames already in OUT_SEQ")
+    p.add_argument("-o", "--output", type=Path, required=True, help="OUT_SEQ/ folder")
+    p.set_defaults(func=_cmd_cut)
+
+    p = sub.add_parser("paste", help="paste a feature file into a sequence with a space-time transform and fades (4.3.5)", formatter_class=fmt)
+    p.add_argument("target", type=Path, help="TARGET_SEQ")
+    p.add_argument("feature_file", type=Path, help="FEATURE.stf (from 'copy')")
+    p.add_argument("--at", required=True, metavar="X,Y,Z", help="target point where the feature lands")
+    p.add_argument("--frame", type=int, required=True, metavar="T", help="target frame of the feature's first frame")
+    p.add_argument("--rotate", default="0,0,0", metavar="RX,RY,RZ", help="rotation in degrees about the world axes (default 0,0,0)")
+    p.add_argument("--scale", type=float, default=1.0, help="spatial scale (default 1)")
+    p.add_argument("--time-scale", type=float, default=1.0, help="> 1 slows the feature down, < 1 speeds it up (default 1)")
+    p.add_argument("--fade-in", type=int, default=0, metavar="N", help="frames over which it grows in (default 0)")
+    p.add_argument("--fade-out", type=int, default=0, metavar="N", help="frames over which it fades out (default 0)")
+    p.add_argument("--keep-orientation", action="store_true", help="do not align the feature with the target surface's normal")
+    p.add_argument("--overwrite", action="store_true", help="replace frames already in OUT_SEQ")
+    p.add_argument("-o", "--output", type=Path, required=True, help="OUT_SEQ/ folder")
+    p.set_defaults(func=_cmd_paste)
+
+    p = sub.add_parser("render", help="contact sheet of frames, coloured by space-time feature or curvature", formatter_class=fmt)
+    p.add_argument("seq", type=Path)
+    p.add_argument("--frames", metavar="A:B[:S]", help="frames to show, a Python slice (default: 12 spread over the sequence)")
+    p.add_argument("--features", type=Path, help="FEATURES.json: colour its features (re-detected with its parameters)")
+    p.add_argument("--color", choices=("water", "curvature"), default="water", help="colouring without --features")
+    p.add_argument("--size", default="320x240", help="tile size WxH (default 320x240)")
+    p.add_argument("--columns", type=int, default=None, help="tiles per row")
+    p.add_argument("-o", "--output", type=Path, required=True, help="OUT.png")
+    p.set_defaults(func=_cmd_render)
+
+    p = sub.add_parser("temporality", help="is the animation stationary, transient or periodic? (thesis 4.1.1)", formatter_class=fmt)
+    p.add_argument("seq", type=Path)
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: CPU count)")
+    p.set_defaults(func=_cmd_temporality)
+
+    p = sub.add_parser("example", help="write a procedural liquid sequence (bumps with known tracks, Tessendorf ocean, loop)", formatter_class=fmt)
+    p.add_argument("kind", choices=("bumps", "ocean", "periodic"))
+    p.add_argument("--frames", type=int, default=None, help="number of frames (bumps 40, ocean 60)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the ocean's phases (default 0)")
+    p.add_argument("--overwrite", action="store_true")
+    p.add_argument("-o", "--output", type=Path, required=True, help="folder to write")
+    p.set_defaults(func=_cmd_example)
+
+    parser.set_defaults(func=lambda args: (parser.print_help(), 0)[1])

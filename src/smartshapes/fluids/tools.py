@@ -1,0 +1,361 @@
+"""Sculpting tools on space-time features (thesis 4.3.5): select, copy, cut, paste, deform, fade.
+
+* :func:`copy_feature` builds "the current feature" (:class:`FeatureRepresentation`) of a
+  space-time feature of a :class:`~smartshapes.fluids.extraction.FeatureSet`.
+* :func:`cut_frames` yields the source frames with the feature removed: open frame features are
+  replaced by their smooth version ``S'`` (so the cut leaves a smooth, harmonic surface), closed
+  ones (droplets) are deleted.
+* :func:`paste_frames` yields the target frames with one or more features pasted, each with a
+  :class:`SpaceTimeTransform`: position, rotation, scale (space), start frame and time scale (time,
+  with linear resampling between texture frames), fade-in / fade-out lengths (the pasted
+  displacement is blended linearly with weights from 0 to 1), and the feature's own per-frame
+  trajectory edits (:meth:`FeatureRepresentation.move_frame`).
+* :func:`write_frames_like` writes frames with the same layout and format as a source sequence.
+"""
+
+from __future__ import annotations
+
+import numbers
+import os
+import re
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from smartshapes.core.sequence import MeshSequence, save_sequence
+from smartshapes.errors import BadFile, BadInput
+from smartshapes.fluids.extraction import FeatureSet, load_frame, open_sequence
+from smartshapes.fluids.insertion import InsertResult, Placement, TargetFrame, insert_frame
+from smartshapes.fluids.representation import FeatureRepresentation, _local_frame, feature_patch, represent_feature
+
+__all__ = ["SpaceTimeTransform", "PasteFrame", "PasteReport", "CutReport", "copy_feature", "cut_frames", "paste_frames", "placement_for",
+           "timeline", "fade_weight", "write_frames_like", "euler_matrix", "paste_edits", "cut_edits"]
+
+
+def euler_matrix(degrees) -> np.ndarray:
+    """Rotation ``Rz @ Ry @ Rx`` from angles (rx, ry, rz) in degrees about the world axes."""
+    a = np.radians(np.asarray(degrees, dtype=np.float64).reshape(3))
+    cx, cy, cz = np.cos(a)
+    sx, sy, sz = np.sin(a)
+    Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def _num(name: str, v, *, lo: float | None = None, positive: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not np.isfinite(v):
+        raise BadInput(f"{name} must be a finite number, got {v!r}")
+    v = float(v)
+    if positive and v <= 0:
+        raise BadInput(f"{name} must be positive, got {v}")
+    if lo is not None and v < lo:
+        raise BadInput(f"{name} must be >= {lo}, got {v}")
+    return v
+
+
+@dataclass(frozen=True)
+class SpaceTimeTransform:
+    """Space-time deformation of a pasted feature (4.3.5).
+
+    Attributes
+    ----------
+    position : (3,) world point of the target where the feature's anchor goes
+    rotation : (3,) degrees about the world x, y, z axes (applied after aligning to the surface)
+    scale : float > 0, spatial scale
+    start_frame : int >= 0, target frame where the feature's first frame appears
+    time_scale : float > 0, > 1 slows the feature down (it lasts ``(T - 1) * time_scale + 1`` frames)
+    fade_in, fade_out : int >= 0, frames over which the pasted displacement grows from 0 / shrinks to 0
+    align : bool, turn the feature's normal axis onto the target's surface normal at ``position``
+        (otherwise keep the orientation it had in its source)
+    """
+
+    position: tuple[float, float, float]
+    rotation: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    scale: float = 1.0
+    start_frame: int = 0
+    time_scale: float = 1.0
+    fade_in: int = 0
+    fade_out: int = 0
+    align: bool = True
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.position, dtype=np.float64).reshape(-1)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise BadInput(f"paste position must be three finite numbers X,Y,Z, got {self.position!r}")
+        object.__setattr__(self, "position", tuple(map(float, p)))
+        r = np.asarray(self.rotation, dtype=np.float64).reshape(-1)
+        if r.shape != (3,) or not np.all(np.isfinite(r)):
+            raise BadInput(f"rotation must be three finite angles RX,RY,RZ in degrees, got {self.rotation!r}")
+        object.__setattr__(self, "rotation", tuple(map(float, r)))
+        object.__setattr__(self, "scale", _num("scale", self.scale, positive=True))
+        object.__setattr__(self, "time_scale", _num("time scale", self.time_scale, positive=True))
+        for name in ("start_frame", "fade_in", "fade_out"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+                raise BadInput(f"{name.replace('_', ' ')} must be a whole number >= 0, got {v!r}")
+            object.__setattr__(self, name, int(v))
+
+    def duration(self, n_frames: int) -> int:
+        """Number of target frames a feature of ``n_frames`` frames spans."""
+        return int(np.floor((n_frames - 1) * self.time_scale + 1e-9)) + 1
+
+
+def fade_weight(i: int, duration: int, fade_in: int, fade_out: int) -> float:
+    """Linear fade (4.3.5): weight of pasted frame ``i`` of ``duration`` (0 at the first / last frame of a fade)."""
+    w = 1.0
+    if fade_in > 0:
+        w = min(w, i / fade_in)
+    if fade_out > 0:
+        w = min(w, (duration - 1 - i) / fade_out)
+    return float(np.clip(w, 0.0, 1.0))
+
+
+@dataclass(frozen=True)
+class PasteFrame:
+    """What one paste does at one target frame."""
+
+    target_frame: int
+    source_position: float  #: fractional frame index in the representation
+    k: int  #: representation frame used
+    blend: tuple[int, float] | None  #: second texture frame and its weight, for time resampling
+    weight: float  #: fade weight
+
+
+def timeline(n_rep: int, tr: SpaceTimeTransform, n_target: int) -> list[PasteFrame]:
+    """Target frames touched by a paste and which representation frame(s) each uses."""
+    D = tr.duration(n_rep)
+    out = []
+    for i in range(D):
+        tt = tr.start_frame + i
+        if tt >= n_target:
+            break
+        u = min(i / tr.time_scale, n_rep - 1)
+        k0 = int(np.floor(u + 1e-9))
+        w = u - k0
+        blend = (k0 + 1, w) if w > 1e-9 and k0 + 1 < n_rep else None
+        out.append(PasteFrame(tt, u, k0, blend, fade_weight(i, D, tr.fade_in, tr.fade_out)))
+    return out
+
+
+def placement_for(rep: FeatureRepresentation, tr: SpaceTimeTransform, target: TargetFrame) -> Placement:
+    """The local -> target-world map of a paste; the target normal is taken at the start frame."""
+    p = np.asarray(tr.position)
+    R_user = euler_matrix(tr.rotation)
+    if tr.align:
+        from smartshapes.core.mesh import vertex_normals
+
+        V = target.vertices
+        d2 = np.einsum("ij,ij->i", V - p, V - p)
+        half = max((f.half_size for f in rep.frames if f.kind == "texture"), default=0.0) * tr.scale
+        near = np.flatnonzero(d2 <= max(half, 1e-9) ** 2)
+        if near.size < 3:
+            near = np.argsort(d2)[:16]
+        N = vertex_normals(V, target.faces)[near].sum(axis=0)
+        if np.linalg.norm(N) < 1e-12:
+            N = rep.axes[2]
+        base = _local_frame(N).T  # columns u', v', n'
+        M = R_user @ base
+    else:
+        M = R_user @ rep.axes.T
+    return Placement(p, M, tr.scale, rep.anchor())
+
+
+def copy_feature(seq: MeshSequence | str | os.PathLike, fs: FeatureSet, feature_id: int, *, margin: int = 2,
+                 texture_size: int | None = None, fps: float = 0.0) -> FeatureRepresentation:
+    """Copy (4.3.5): the representation of space-time feature ``feature_id``."""
+    seq = open_sequence(seq)
+    if len(seq) != fs.n_frames:
+        raise BadInput(f"the feature set has {fs.n_frames} frames but {seq.source} has {len(seq)}: not the same sequence")
+    frames = []
+    for ff in fs.members(feature_id):
+        fr = load_frame(seq, ff.frame)
+        frames.append((fr.vertices, fr.faces, ff))
+    return represent_feature(frames, margin=margin, texture_size=texture_size, source=str(seq.source), feature_id=int(feature_id), fps=fps)
+
+
+@dataclass
+class CutReport:
+    """Per cut frame: how many vertices were smoothed / deleted and how far the surface moved."""
+
+    frames: list[int] = field(default_factory=list)
+    smoothed: list[int] = field(default_factory=list)
+    deleted: list[int] = field(default_factory=list)
+    max_removed: list[float] = field(default_factory=list)  #: largest |disp| removed, length units
+
+
+def _cut_frame(V, F, ff, margin, report, t):
+    if ff.closed:
+        keep = np.ones(len(V), dtype=bool)
+        keep[ff.vertex_ids] = False
+        from smartshapes.core.mesh import submesh
+
+        V2, F2, _, _ = submesh(V, F, keep)
+        if report is not None:
+            report.frames.append(t)
+            report.smoothed.append(0)
+            report.deleted.append(int(ff.n_vertices))
+            report.max_removed.append(0.0)
+        return V2, F2
+    p = feature_patch(V, F, ff, margin=margin)
+    V2 = np.array(V, dtype=np.float64)
+    V2[p.ids] = p.Sp
+    if report is not None:
+        report.frames.append(t)
+        report.smoothed.append(int(len(p.ids)))
+        report.deleted.append(0)
+        report.max_removed.append(float(np.linalg.norm(p.S - p.Sp, axis=1).max()))
+    return V2, np.asarray(F)
+
+
+def _check_same(seq, fs: FeatureSet) -> None:
+    if len(seq) != fs.n_frames:
+        raise BadInput(f"the feature set has {fs.n_frames} frames but {seq.source} has {len(seq)}: not the same sequence")
+
+
+def cut_edits(seq: MeshSequence | str | os.PathLike, fs: FeatureSet, feature_id: int, *, margin: int = 2,
+              report: CutReport | None = None) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Cut (4.3.5), only the frames it changes: ``{frame: (V, F)}`` (see :func:`cut_frames`)."""
+    seq = open_sequence(seq)
+    _check_same(seq, fs)
+    out = {}
+    for t, k in fs.feature(feature_id).nodes:
+        fr = load_frame(seq, t)
+        out[t] = _cut_frame(fr.vertices, fr.faces, fs.frame_feature(t, k), margin, report, t)
+    return out
+
+
+def cut_frames(seq: MeshSequence | str | os.PathLike, fs: FeatureSet, feature_id: int, *, margin: int = 2,
+               report: CutReport | None = None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Cut (4.3.5): every frame of ``seq``, with the feature removed where it exists.
+
+    Open frame features: the vertices of ``S`` (the feature dilated by ``margin``) move to ``S'``;
+    closed ones: their vertices and faces are deleted.
+    """
+    seq = open_sequence(seq)
+    feat = fs.feature(feature_id)
+    _check_same(seq, fs)
+    for t in range(len(seq)):
+        fr = load_frame(seq, t)
+        k = feat.index_at(t)
+        if k is None:
+            yield fr.vertices, fr.faces
+        else:
+            yield _cut_frame(fr.vertices, fr.faces, fs.frame_feature(t, k), margin, report, t)
+
+
+@dataclass
+class PasteReport:
+    """Per paste, per target frame it touched: fade weight and pasted displacement statistics.
+
+    Each entry: ``paste`` (index), ``target_frame``, ``k`` (representation frame), ``blend`` (second frame
+    and weight, or None), ``weight`` (fade), ``max_displacement``, ``median_displacement`` and
+    ``p90_displacement`` (over the moved vertices the texture covers), ``moved`` and ``added`` vertex counts.
+    """
+
+    entries: list[dict] = field(default_factory=list)
+
+
+def _paste_plans(n: int, pastes) -> list[dict[int, PasteFrame]]:
+    plans = []
+    for j, (rep, tr) in enumerate(pastes):
+        if not isinstance(rep, FeatureRepresentation) or not isinstance(tr, SpaceTimeTransform):
+            raise BadInput("paste: each paste is a (FeatureRepresentation, SpaceTimeTransform) pair")
+        if tr.start_frame >= n:
+            raise BadInput(f"paste {j}: start frame {tr.start_frame} is past the target's last frame {n - 1}")
+        plans.append({pf.target_frame: pf for pf in timeline(len(rep), tr, n)})
+    return plans
+
+
+def _paste_into(V, F, t, pastes, plans, placements, report):
+    tf = None
+    for j, (rep, tr) in enumerate(pastes):
+        pf = plans[j].get(t)
+        if pf is None:
+            continue
+        if tf is None:
+            tf = TargetFrame.from_arrays(V, F)
+        if placements[j] is None:
+            placements[j] = placement_for(rep, tr, tf)
+        k, blend = pf.k, pf.blend
+        if rep.frames[k].kind == "mesh" or (blend is not None and rep.frames[blend[0]].kind == "mesh"):
+            if blend is not None and blend[1] >= 0.5:
+                k = blend[0]
+            blend = None
+        res: InsertResult = insert_frame(tf, rep, k, placements[j], weight=pf.weight, blend=blend)
+        if report is not None:
+            mags = np.linalg.norm(res.displacement, axis=1) if len(res.displacement) else np.zeros(0)
+            inside = mags[res.coverage > 0.5] if len(mags) else mags
+            report.entries.append({"paste": j, "target_frame": t, "k": k, "blend": blend, "weight": pf.weight,
+                                   "max_displacement": float(mags.max()) if mags.size else 0.0,
+                                   "median_displacement": float(np.median(inside)) if inside.size else 0.0,
+                                   "p90_displacement": float(np.quantile(inside, 0.9)) if inside.size else 0.0,
+                                   "moved": int(len(res.moved)), "added": res.added})
+        V, F = res.vertices, res.faces
+        tf = TargetFrame.from_arrays(V, F) if res.added else TargetFrame(V, F, tf.indptr, tf.indices, tf.mesh_boundary)
+    return V, F
+
+
+def paste_frames(target: MeshSequence | str | os.PathLike, pastes: Sequence[tuple[FeatureRepresentation, SpaceTimeTransform]],
+                 *, report: PasteReport | None = None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Paste (4.3.5): every frame of ``target`` with the features pasted, in order.
+
+    Parameters
+    ----------
+    target : the target sequence
+    pastes : (representation, transform) pairs; a feature may be pasted several times
+    report : PasteReport, filled with one entry per paste and touched frame
+    """
+    seq = open_sequence(target)
+    plans = _paste_plans(len(seq), pastes)
+    placements: list[Placement | None] = [None] * len(pastes)
+    for t in range(len(seq)):
+        fr = load_frame(seq, t)
+        yield _paste_into(fr.vertices, fr.faces, t, pastes, plans, placements, report)
+
+
+def paste_edits(target: MeshSequence | str | os.PathLike, pastes: Sequence[tuple[FeatureRepresentation, SpaceTimeTransform]],
+                *, report: PasteReport | None = None) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Paste (4.3.5), only the frames it changes: ``{frame: (V, F)}`` (see :func:`paste_frames`)."""
+    seq = open_sequence(target)
+    plans = _paste_plans(len(seq), pastes)
+    placements: list[Placement | None] = [None] * len(pastes)
+    out = {}
+    for t in sorted(set().union(*[set(p) for p in plans])):
+        fr = load_frame(seq, t)
+        out[t] = _paste_into(fr.vertices, fr.faces, t, pastes, plans, placements, report)
+    return out
+
+
+_NUM = re.compile(r"^(?P<prefix>.*?)(?P<num>\d+)$")
+
+
+def write_frames_like(seq: MeshSequence, frames: Iterable[tuple[np.ndarray, np.ndarray]], out: str | os.PathLike,
+                      *, overwrite: bool = False) -> list[Path]:
+    """Write frames into folder ``out`` with the same names, numbering and format as ``seq``.
+
+    The folder is created if needed; ``out`` must not be the source folder (the input is never
+    modified).
+    """
+    out = Path(out)
+    src = Path(seq.source)
+    if out.exists() and src.is_dir() and out.resolve() == src.resolve():
+        raise BadInput(f"{out}: the output folder is the input sequence; choose another folder (inputs are never modified)")
+    if src.is_dir():
+        stem = Path(seq.paths[0]).stem
+        m = _NUM.match(stem)
+        prefix, digits = (m["prefix"], len(m["num"])) if m else ("frame_", 4)
+        ext = seq.format
+    else:
+        prefix, digits, ext = "frame_", 4, ".npz"
+    if out.suffix.lower() == ".npz" and not src.is_dir():
+        return save_sequence(frames, out, overwrite=overwrite, start=seq.frame_numbers[0])
+    if out.exists() and not out.is_dir():
+        raise BadFile(out, "exists and is not a folder", "give a folder for the output sequence")
+    if not out.exists():
+        if not out.parent.exists():
+            raise BadFile(out, f"cannot be created: {out.parent} does not exist", "create the parent folder first")
+        out.mkdir()
+    return save_sequence(frames, out, prefix=prefix, ext=ext, digits=digits, start=seq.frame_numbers[0], overwrite=overwrite)

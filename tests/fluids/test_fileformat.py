@@ -1,0 +1,116 @@
+"""The .stf feature file: exact round trip, versioned, checksummed, validated, fuzzed."""
+
+from __future__ import annotations
+
+import struct
+import zlib
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from smartshapes.errors import BadFile, SmartShapesError
+from smartshapes.fluids.fileformat import MAGIC, feature_from_bytes, feature_to_bytes, load_feature, save_feature
+
+
+@pytest.fixture(scope="module")
+def small_rep(crown_rep):
+    """The drop's first mesh frame and two crown texture frames (a mixed feature, small)."""
+    import copy
+
+    rep = copy.deepcopy(crown_rep)
+    rep.frames = [rep.frames[8], rep.frames[9], rep.frames[10]]
+    rep.offsets = np.array([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.0, 0.02, 0.0]])
+    return rep
+
+
+@pytest.fixture(scope="module")
+def blob(small_rep):
+    return feature_to_bytes(small_rep)
+
+
+def test_a_feature_round_trips_exactly(small_rep, tmp_path):
+    path = save_feature(small_rep, tmp_path / "crown.stf")
+    back = load_feature(path)
+    assert back.kinds == small_rep.kinds == "mtt"
+    np.testing.assert_array_equal(back.axes, small_rep.axes)
+    np.testing.assert_array_equal(back.offsets, small_rep.offsets)
+    for a, b in zip(back.frames, small_rep.frames):
+        assert a.frame == b.frame
+        np.testing.assert_array_equal(a.centre, b.centre)
+        if a.kind == "mesh":
+            np.testing.assert_array_equal(a.vertices, b.vertices)
+            np.testing.assert_array_equal(a.faces, b.faces)
+        else:
+            np.testing.assert_array_equal(a.disp, b.disp)
+            np.testing.assert_array_equal(a.normal, b.normal)
+            np.testing.assert_array_equal(a.mask, b.mask)
+            assert (a.half_size, a.height, a.base) == (b.half_size, b.height, b.base)
+    assert back.source == small_rep.source and back.feature_id == small_rep.feature_id
+
+
+def test_truncated_files_name_the_problem(blob):
+    for cut in (0, 5, len(MAGIC) + 3, 40, len(blob) // 2, len(blob) - 9, len(blob) - 1):
+        with pytest.raises(BadFile, match="truncated|magic|end marker|corrupt"):
+            feature_from_bytes(blob[:cut], where="crown.stf")
+
+
+def test_another_version_is_refused_with_its_number(blob):
+    other = blob[:8] + struct.pack("<H", 7) + blob[10:]
+    with pytest.raises(BadFile, match="version 7"):
+        feature_from_bytes(other, where="crown.stf")
+
+
+def test_a_flipped_byte_fails_a_checksum(blob):
+    i = len(blob) - 200
+    bad = blob[:i] + bytes([blob[i] ^ 0x40]) + blob[i + 1:]
+    with pytest.raises(BadFile):
+        feature_from_bytes(bad, where="crown.stf")
+    hlen = struct.unpack("<I", blob[12:16])[0]
+    bad = blob[:20] + bytes([blob[20] ^ 1]) + blob[21:]
+    with pytest.raises(BadFile, match="header checksum"):
+        feature_from_bytes(bad)
+    assert hlen > 0
+
+
+def test_a_compression_bomb_is_bounded(blob):
+    # a block announcing R x R x 3 floats but decompressing to much more is refused, not inflated
+    hlen = struct.unpack("<I", blob[12:16])[0]
+    start = 16 + hlen + 4
+    clen = struct.unpack("<I", blob[start:start + 4])[0]
+    bomb = zlib.compress(b"\0" * (50 * 1024 * 1024))
+    bad = blob[:start] + struct.pack("<I", len(bomb)) + bomb + blob[start + 4 + clen:]
+    with pytest.raises(BadFile, match="decompressed"):
+        feature_from_bytes(bad)
+
+
+def test_missing_and_foreign_files(tmp_path):
+    with pytest.raises(BadFile, match="does not exist"):
+        load_feature(tmp_path / "nope.stf")
+    (tmp_path / "x.stf").write_bytes(b"PK\x03\x04 not a feature")
+    with pytest.raises(BadFile, match="magic"):
+        load_feature(tmp_path / "x.stf")
+
+
+@settings(max_examples=300, suppress_health_check=[HealthCheck.too_slow], deadline=None)
+@given(st.binary(max_size=512))
+def test_arbitrary_bytes_raise_only_smartshapes_errors(data):
+    with pytest.raises(SmartShapesError):
+        feature_from_bytes(MAGIC + data)
+    with pytest.raises(SmartShapesError):
+        feature_from_bytes(data)
+
+
+@settings(max_examples=200, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture], deadline=None)
+@given(st.data())
+def test_mutated_valid_files_raise_only_smartshapes_errors(blob, data):
+    b = bytearray(blob)
+    for _ in range(data.draw(st.integers(1, 8))):
+        i = data.draw(st.integers(0, len(b) - 1))
+        b[i] = data.draw(st.integers(0, 255))
+    if data.draw(st.booleans()):
+        b = b[: data.draw(st.integers(0, len(b)))]
+    try:
+        feature_from_bytes(bytes(b))
+    except SmartShapesError:
+        pass
