@@ -114,3 +114,16 @@ def test_mutated_valid_files_raise_only_smartshapes_errors(blob, data):
         feature_from_bytes(bytes(b))
     except SmartShapesError:
         pass
+
+
+def test_info_describes_a_feature_file_and_rejects_a_corrupt_one(small_rep, blob, tmp_path):
+    from smartshapes.core.io import describe
+
+    path = save_feature(small_rep, tmp_path / "crown.stf")
+    d = describe(path)
+    assert d["kind"] == "space-time feature" and d["frames"] == 3
+    assert (d["mesh_frames"], d["texture_frames"]) == (1, 2)
+    bad = tmp_path / "cut.stf"
+    bad.write_bytes(blob[: len(blob) // 2])
+    with pytest.raises(SmartShapesError, match="cut.stf"):
+        describe(bad)

@@ -1350,6 +1350,11 @@ def _describe_element(obj: dict, path: Path) -> dict[str, Any]:
 JSON_DESCRIBERS: dict[str, Any] = {"smartshapes.element": _describe_element}
 
 
+#: file extension -> ``"module:function"`` of a tool's own binary format describer, ``fn(path) -> dict``
+#: (imported only when such a file is described, so core never imports the tools).
+EXTENSION_DESCRIBERS: dict[str, str] = {".stf": "smartshapes.fluids.fileformat:describe_feature_file"}
+
+
 def describe(path: PathLike) -> dict:
     """Sniff what ``path`` is and summarise it as a JSON-able dict (``smartshapes info FILE``).
 
@@ -1372,9 +1377,14 @@ def describe(path: PathLike) -> dict:
 
         return {**base, **MeshSequence(p).describe()}
     ext = p.suffix.lower()
-    known = MESH_FORMATS + HEIGHTMAP_FORMATS + (".json", ".geojson", ".npz")
+    known = MESH_FORMATS + HEIGHTMAP_FORMATS + (".json", ".geojson", ".npz") + tuple(EXTENSION_DESCRIBERS)
     p = check_input_file(p, formats=known, what="smartshapes")
     base["bytes"] = int(p.stat().st_size)
+    if ext in EXTENSION_DESCRIBERS:
+        import importlib
+
+        module, func = EXTENSION_DESCRIBERS[ext].split(":")
+        return {**base, **getattr(importlib.import_module(module), func)(p)}
     if ext in MESH_FORMATS:
         m = load_mesh(p)
         return {**base, "kind": "mesh", "format": ext.lstrip("."), **_mesh_summary(m)}

@@ -278,3 +278,21 @@ def load_feature(path: str | os.PathLike[str]) -> FeatureRepresentation:
     except OSError as e:
         raise BadFile(p, f"cannot be read: {e.strerror or e}") from None
     return feature_from_bytes(data, where=str(p))
+
+
+def describe_feature_file(path: str | os.PathLike[str]) -> dict:
+    """Summary of a ``.stf`` space-time feature file for ``smartshapes info`` (validates it fully)."""
+    rep = load_feature(path)
+    kinds = rep.kinds
+    return {
+        "kind": "space-time feature",
+        "format": "stf",
+        "frames": len(rep),
+        "first_frame": int(rep.first_frame),
+        "mesh_frames": kinds.count("m"),
+        "texture_frames": kinds.count("t"),
+        "source": rep.source,
+        "feature_id": int(rep.feature_id),
+        "fps": float(rep.fps),
+        "origin": [float(x) for x in rep.origin],
+    }
