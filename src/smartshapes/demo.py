@@ -285,7 +285,8 @@ def run_demo(
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise BadInput(f"demo seed must be a non-negative integer, got {seed!r}")
     seed = int(seed)
-    out = Path(out_dir)
+    # absolute, so that sections may return item paths relative to the working directory or not
+    out = Path(out_dir).resolve()
     if out.exists() and not out.is_dir():
         raise BadInput(f"{out}: the demo output must be a folder, but a file has this name; pass another --out")
     out.mkdir(parents=True, exist_ok=True)

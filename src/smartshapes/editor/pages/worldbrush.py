@@ -1,0 +1,322 @@
+"""Worldbrush page: paint a world with learned distribution colors (thesis 3.3, Figs. 3.18-3.24).
+
+The world is seen from above: its maps and graphs as one ground image, its elements as one
+batch of flat discs per type (coloured as in :mod:`smartshapes.worldbrush.render`). Every tool
+is a mouse drag on the ground:
+
+* **pipette**: drag a rectangle; its color (named in *Color name*) is learned, calibrated and
+  added to the palette;
+* **paste**: drag a rectangle; the selected color is synthesised in it (with the *Influence*
+  margin);
+* **brush**: drag a stroke; dabs of *Radius* are painted along it;
+* **gradient**: drag a rectangle; slices go from *Color* to *Color B*;
+* **stretch**: drag a rectangle; it is stretched along *Axis* by *Amount*;
+* **move**: drag a rectangle to select, then drag from anywhere by the displacement wanted.
+
+The palette panel lists the colors; *Blend t* and *Add blended color* interpolate *Color* and
+*Color B* (1D optimal transport). Every edit is one undoable step of the page's document (world
+and palette together); File > Open reads JSON worlds and point CSVs, Save writes a JSON world.
+The page starts on the example world (:func:`smartshapes.examples.world.village_world`) with an
+empty strip east of it to paint in, and three colors learned from it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from smartshapes.editor.adapter import DragEvent, ValueEvent, escape_markdown
+from smartshapes.editor.document import ChangeEvent, Document
+from smartshapes.editor.pages import Page, register_page, temporary_download
+from smartshapes.errors import BadInput, EditorError
+
+__all__ = ["WorldbrushPage", "WorldbrushState", "TOOLS", "example_state"]
+
+TOOLS = ("brush", "paste", "pipette", "gradient", "stretch", "move")
+_DISC_SIDES = 8
+
+
+@dataclass
+class WorldbrushState:
+    """What the page edits: the world, the palette, and the zone of the last edit (highlighted)."""
+
+    world: object
+    palette: object
+    zone: object | None = None
+    selection: tuple[float, float, float, float] | None = None  # the move tool's pending selection
+    last_report: dict = field(default_factory=dict)
+
+
+def _copy(s: WorldbrushState) -> WorldbrushState:
+    return WorldbrushState(s.world.copy(), s.palette.copy(), s.zone, s.selection, dict(s.last_report))
+
+
+def example_state(seed: int = 0) -> WorldbrushState:
+    """The example world with an empty strip east of it, and its village / forest / riverbank colors."""
+    from smartshapes.examples.world import village_world
+    from smartshapes.worldbrush import Palette, pipette, rect_zone
+
+    ex = village_world(seed)
+    x0, x1, y0, y1 = ex.extent
+    W, H = x1 - x0, y1 - y0
+    rng = np.random.default_rng(seed)
+    fast = dict(iterations=6, repeats=1)
+    vx, vy, vr = 0.25 * W, 0.78 * H, 0.17 * min(W, H) + 10
+    colors = [
+        pipette(ex, rect_zone(max(0, vx - vr), max(0, vy - vr), min(W, vx + vr), min(H, vy + vr)), "village", types=["house", "tree"]),
+        pipette(ex, rect_zone(0.6 * W, 0.0, W, 0.4 * H), "forest", types=["tree"]),
+        pipette(ex, rect_zone(0, 0, W, H), "riverbank", types=["rock"], interactions="rock:pcf:rock,rock:gcf:river"),
+    ]
+    palette = Palette(c.calibrated(rng=rng, **fast) for c in colors)
+    world = ex.with_extent((x0, x1 + 0.75 * W, y0, y1))
+    return WorldbrushState(world, palette)
+
+
+def _disc_mesh(radius: float) -> tuple[np.ndarray, np.ndarray]:
+    a = np.linspace(0, 2 * np.pi, _DISC_SIDES, endpoint=False)
+    V = np.vstack([[0.0, 0.0, 0.0], np.column_stack([radius * np.cos(a), radius * np.sin(a), np.zeros(_DISC_SIDES)])])
+    F = np.array([[0, 1 + i, 1 + (i + 1) % _DISC_SIDES] for i in range(_DISC_SIDES)])
+    return V, F
+
+
+def _summary(rep: dict) -> str:
+    """One line of a tool report's scalar figures (floats to 3 significant digits)."""
+    parts = []
+    for k, v in rep.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float, str)) or k == "seconds":
+            continue
+        parts.append(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}")
+    return ", ".join(parts)[:200]
+
+
+def _save(state: WorldbrushState, path: Path) -> None:
+    from smartshapes.worldbrush.io import save_world
+
+    save_world(state.world, path)
+
+
+class WorldbrushPage(Page):
+    """Learn colors with the pipette and paint them with paste, brush, gradient, stretch and move."""
+
+    name = "worldbrush"
+    title = "Worldbrush (paint distributions)"
+    file_types = (".json", ".csv")
+    download_name = "world.json"
+
+    def build(self) -> None:
+        self._seed = 0
+        self._stroke: list[np.ndarray] = []
+        self._drawn_types: set[str] = set()
+        self.document = Document(example_state(0), save=_save, encode=lambda s: temporary_download(_save, s, self.download_name), copy=_copy, name="world")
+        self.document.on_change(self._changed)
+        ui = self.ui
+        self.info = ui.markdown("")
+        self.tool = ui.dropdown("Tool", list(TOOLS), "brush", hint="what a drag on the ground does")
+        names = self.document.state.palette.names()
+        self.color = ui.dropdown("Color", names, "forest" if "forest" in names else names[0], hint="the color painted (and the gradient's start)")
+        self.color_b = ui.dropdown("Color B", names, "village" if "village" in names else names[-1], hint="the gradient's end; the blend's other color")
+        self.radius = ui.number("Radius", 20.0, min=0.01, step=1.0, hint="brush dab radius (world units)")
+        self.influence = ui.number("Influence", 10.0, min=0.0, step=1.0, hint="paste: width of the influence margin (0 = none)")
+        self.slices = ui.number("Slices", 5, min=1, step=1, hint="gradient: number of slices")
+        self.axis = ui.dropdown("Axis", ["x", "y"], "x", hint="stretch direction")
+        self.amount = ui.number("Amount", 30.0, min=0.01, step=1.0, hint="stretch distance")
+        self.color_name = ui.text("Color name", "my color", hint="name of the color the pipette learns")
+        self.blend = ui.slider("Blend t", 0.0, 1.0, 0.05, 0.5, hint="interpolation between Color (0) and Color B (1)")
+        ui.button("Add blended color", self._on_blend, hint="add the interpolated color to the palette (undoable)")
+        self.palette_info = ui.markdown("")
+        self.redraw()
+
+    # --- the tool API the drags call (also used by tests) -----------------------------------------
+    @property
+    def state(self) -> WorldbrushState:
+        return self.document.state
+
+    def _rng(self) -> np.random.Generator:
+        self._seed += 1
+        return np.random.default_rng(self._seed)
+
+    def _color(self, name: str):
+        return self.state.palette.get(name)
+
+    def apply_tool(self, tool: str, start, end, *, stroke=None) -> dict:
+        """Apply ``tool`` to a drag from world point ``start`` to ``end`` (stroke points for the brush)."""
+        from smartshapes.worldbrush import brush, gradient, move, paste, pipette, rect_zone, stretch
+
+        if tool not in TOOLS:
+            raise BadInput(f"unknown tool {tool!r}; choose one of {', '.join(TOOLS)}")
+        a = np.asarray(start, dtype=np.float64).reshape(-1)[:2]
+        b = np.asarray(end, dtype=np.float64).reshape(-1)[:2]
+        if not (np.isfinite(a).all() and np.isfinite(b).all()):
+            raise EditorError("the drag did not hit the ground; drag on the world")
+        with self.document.lock:
+            st = self.state
+            world, palette = st.world, st.palette
+            rng = self._rng()
+            zone = None
+            selection = None
+            if tool == "brush":
+                pts = np.asarray(stroke if stroke is not None and len(stroke) else [a, b], dtype=np.float64).reshape(-1, 2)
+                radius = float(self.radius.value)
+                world, rep = brush(world, self._color(self.color.value), pts, radius, rng=rng)
+                zone = rep.pop("zone")
+                label = f"brush {self.color.value} ({sum(d['added'] for d in rep['dabs'])} elements)"
+            else:
+                if tool != "move" or st.selection is None:
+                    if abs(a[0] - b[0]) < 1e-9 or abs(a[1] - b[1]) < 1e-9:
+                        raise EditorError(f"drag a rectangle for the {tool} tool (the drag had no width or height)")
+                    rect = rect_zone(a[0], a[1], b[0], b[1])
+                if tool == "pipette":
+                    name = str(self.color_name.value).strip()
+                    if not name:
+                        raise BadInput("type a name for the new color in 'Color name'")
+                    c = pipette(world, rect, name).calibrated(rng=rng, iterations=8, repeats=1)
+                    palette = palette.copy()
+                    palette.add(c)
+                    zone, rep, label = rect, {"color": name, "types": c.types}, f"pipette {name}"
+                elif tool == "paste":
+                    world, rep = paste(world, self._color(self.color.value), rect, influence=float(self.influence.value), rng=rng)
+                    zone, label = rect, f"paste {self.color.value}"
+                elif tool == "gradient":
+                    k = self.slices.value
+                    if not float(k).is_integer():
+                        raise BadInput(f"Slices must be a whole number, got {k}")
+                    world, rep = gradient(world, self._color(self.color.value), self._color(self.color_b.value), rect, int(k), rng=rng)
+                    zone, label = rect, f"gradient {self.color.value} -> {self.color_b.value}"
+                elif tool == "stretch":
+                    world, rep = stretch(world, rect, str(self.axis.value), float(self.amount.value), rng=rng)
+                    zone, label = rect, f"stretch by {float(self.amount.value):g} along {self.axis.value}"
+                else:  # move: first drag selects, second drag moves
+                    if st.selection is None:
+                        selection = (rect.rect[0], rect.rect[1], rect.rect[2], rect.rect[3])
+                        new = WorldbrushState(world, palette, rect, selection, {"tool": "move", "selected": int(rect.contains(world.xy).sum())})
+                        self.document.set_state(new, label="select for move")
+                        return new.last_report
+                    sel = rect_zone(*st.selection)
+                    world, rep = move(world, sel, (b - a), rng=rng)
+                    x0, y0, x1, y1 = st.selection
+                    zone, label = rect_zone(x0 + b[0] - a[0], y0 + b[1] - a[1], x1 + b[0] - a[0], y1 + b[1] - a[1]), f"move ({rep['kept_identity']} kept their identity)"
+        rep = {k: v for k, v in rep.items() if k != "zone"}
+        self.document.set_state(WorldbrushState(world, palette, zone, selection, rep), label=label)
+        return rep
+
+    def add_blend(self, t: float | None = None) -> str:
+        """Add ``interpolate(Color, Color B, t)`` to the palette (one undoable edit); returns its name."""
+        from smartshapes.worldbrush.interpolation import interpolate_colors
+
+        t = float(self.blend.value if t is None else t)
+        a, b = self.color.value, self.color_b.value
+        with self.document.lock:
+            st = self.state
+            c = interpolate_colors(st.palette.get(a), st.palette.get(b), t)
+            pal = st.palette.copy()
+            pal.add(c)
+            new = WorldbrushState(st.world, pal, st.zone, st.selection, {"blend": c.name})
+        self.document.set_state(new, label=f"blend {c.name}")
+        return c.name
+
+    # --- drawing -----------------------------------------------------------------------------------
+    def redraw(self) -> None:
+        from smartshapes.worldbrush.render import render_world, type_color
+
+        with self.document.lock:
+            st = self.state
+            world = st.world
+            img = render_world(world, width=int(min(1024, max(256, 4 * (world.extent[1] - world.extent[0])))), show_elements=False, highlight=st.zone)
+            x0, x1, y0, y1 = world.extent
+            kinds = [(t, world.xy[world.kind == i]) for i, t in enumerate(world.types)]
+            names = st.palette.names()
+            counts = world.counts()
+            rep = st.last_report
+        W, H = x1 - x0, y1 - y0
+        self._extent = (x0, x1, y0, y1)
+        self.ground = self.ui.add_image(f"{self.root}/ground", img, W, H, position=((x0 + x1) / 2, (y0 + y1) / 2, 0.0))
+        self.ground.on_drag(self._on_drag)
+        lam = max(len(world), 1) / (W * H)
+        V, F = _disc_mesh(min(0.35 / math.sqrt(lam), 0.02 * max(W, H)))
+        drawn = set()
+        for i, (t, P) in enumerate(kinds):
+            name = f"{self.root}/elements/{i}"
+            if len(P) == 0:
+                self.ui.remove(name)
+                continue
+            pos = np.column_stack([P, np.full(len(P), 0.05 * max(W, H) / 100)])
+            # darker than the render's colours: the viewer's lighting washes lit discs out
+            shade = tuple(int(c * 0.55) for c in type_color(i))
+            self.ui.add_batched_meshes(name, V, F, pos, colors=shade)
+            drawn.add(name)
+        for name in self._drawn_types - drawn:
+            self.ui.remove(name)
+        self._drawn_types = drawn
+        self.ui.remove(f"{self.root}/stroke")
+        for w in (self.color, self.color_b):
+            keep = w.value if w.value in names else names[0]
+            w.options = names
+            w.value = keep
+        legend = ", ".join(f"{t} {counts[t]}" for t in world.types)
+        sel = " A move selection is active: drag by the displacement." if st.selection is not None else ""
+        last = ""
+        if rep:
+            last = "  \nLast edit: " + escape_markdown(_summary(rep))
+        self.info.content = f"**{len(world)} elements** ({escape_markdown(legend)}) in {W:g} x {H:g}.{sel}{last}"
+        self.palette_info.content = "**Palette:** " + escape_markdown(", ".join(names))
+
+    def camera(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        x0, x1, y0, y1 = getattr(self, "_extent", (0.0, 1.0, 0.0, 1.0))
+        # top-down, the world a little left of centre so the GUI panel (right) does not hide it
+        cx, cy = (x0 + x1) / 2 + 0.12 * (x1 - x0), (y0 + y1) / 2
+        d = 0.9 * max(x1 - x0, 1.6 * (y1 - y0))
+        return (cx, cy - 1e-3 * d, d), (cx, cy, 0.0)
+
+    def ground_point(self, end_position, client_id=None) -> np.ndarray:
+        """Where the pointer ray through ``end_position`` meets the ground z = 0 (world x, y)."""
+        p = np.asarray(end_position, dtype=np.float64)
+        cam = self.ui.client_camera(client_id) if self.ui.running else None
+        if cam is None:
+            return p[:2]
+        o = cam.position
+        d = p - o
+        if abs(d[2]) < 1e-12:
+            return p[:2]
+        g = o + (-o[2] / d[2]) * d
+        return g[:2]
+
+    def load(self, path: Path) -> WorldbrushState:
+        from smartshapes.worldbrush.io import load_world
+
+        world = load_world(path)
+        pal = self.document.state.palette if self.document is not None else None
+        return WorldbrushState(world, pal.copy() if pal is not None else example_state().palette)
+
+    # --- callbacks ---------------------------------------------------------------------------------
+    def _on_drag(self, event: DragEvent) -> None:
+        p = self.ground_point(event.end_position, event.client_id)
+        if event.phase == "start":
+            self._stroke = [self.ground_point(event.start_position, event.client_id), p]
+            return
+        if not self._stroke:
+            return
+        self._stroke.append(p)
+        if event.phase == "update":
+            if self.tool.value == "brush" and len(self._stroke) >= 2:
+                S = np.array(self._stroke)
+                segs = np.stack([np.column_stack([S[:-1], np.full(len(S) - 1, 0.5)]), np.column_stack([S[1:], np.full(len(S) - 1, 0.5)])], axis=1)
+                self.ui.add_line_segments(f"{self.root}/stroke", segs, (0, 190, 210), thickness=3.0)
+            return
+        stroke, self._stroke = np.array(self._stroke), []
+        rep = self.apply_tool(str(self.tool.value), stroke[0], stroke[-1], stroke=stroke)
+        self.last_stroke = stroke
+        self.ui.report(f"{self.tool.value}: {_summary(rep)}")
+
+    def _on_blend(self, event: ValueEvent) -> None:
+        name = self.add_blend()
+        self.ui.report(f"added the blended color {name!r} to the palette (Undo removes it)")
+
+    def _changed(self, event: ChangeEvent) -> None:
+        if event.reason != "save":
+            self.redraw()
+
+
+register_page("worldbrush", WorldbrushPage.title, WorldbrushPage, order=100)

@@ -1,0 +1,574 @@
+"""Distribution descriptors of a zone (thesis 3.3.1.2, Fig. 3.17): PCF, GCF and MCF histograms.
+
+* **PCF** (pair correlation function) of a type against itself or against a lower type: the
+  normalised histogram of pair distances. Two estimators:
+
+  - :func:`pcf_histogram`, the form the synthesis uses: counts of pair distances in bins of
+    width ``w`` (distances are normalised by the bin width, ``bin = floor(d / w)``, as in
+    Öztireli & Gross 2012), each pair weighted by the translation edge correction, divided by
+    the count a Poisson pattern of the same intensities would give. Bins are closed on the left
+    (``k w <= d < (k+1) w``), which pins down what happens to the tied distances of rounded
+    coordinates (spatstat#170).
+  - :func:`pcf_kernel`, spatstat's conventions (``pcf.ppp`` / ``pcfcross``): Epanechnikov kernel
+    of half-width ``h = stoyan / sqrt(lambda)`` (Stoyan's rule, sd ``h / sqrt(5)``), translation or
+    Ripley isotropic edge correction, divisor ``r``. The kernel is summed exactly over the pairs
+    (no ``density()`` binning), so it equals the ``g_*_direct`` columns of the reference files to
+    rounding, and spatstat's own binned columns within their binning error.
+
+* **GCF** (graph correlation function): the likelihood ratio of the distance from an element to
+  the nearest graph of a type, elements against uniform locations of the zone.
+* **MCF** (map correlation function): the likelihood ratio of a map value at the elements
+  against uniform locations of the zone.
+
+Every histogram is a ``values`` array with the counts it came from (``counts``) and the counts
+expected from uniform random elements (``expected``), from which :func:`significance` scores a
+descriptor against the constant-1 reference (thesis 3.3.5.1).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+from scipy.spatial import cKDTree
+
+from smartshapes.errors import BadInput
+
+__all__ = [
+    "PCF",
+    "GCF",
+    "MCF",
+    "pcf_kernel",
+    "pcf_histogram",
+    "gcf_histogram",
+    "mcf_histogram",
+    "segment_distances",
+    "distance_field",
+    "isotropic_set_covariance",
+    "significance",
+    "stoyan_bandwidth",
+    "default_bins",
+]
+
+#: spatstat's cap on edge-correction weights (``spatstat.options("maxedgewt")``)
+MAX_EDGE_WEIGHT = 100.0
+
+
+def _as_xy(points, what: str) -> np.ndarray:
+    P = np.asarray(points, dtype=np.float64)
+    if P.size == 0:
+        return np.zeros((0, 2))
+    if P.ndim != 2 or P.shape[1] != 2:
+        raise BadInput(f"{what}: expected an (n, 2) array of points, got shape {P.shape}")
+    if not np.isfinite(P).all():
+        raise BadInput(f"{what}: points must be finite")
+    return np.ascontiguousarray(P)
+
+
+def _as_window(window) -> tuple[float, float, float, float]:
+    from smartshapes.worldbrush.world import as_extent
+
+    return as_extent(window, "window")
+
+
+def stoyan_bandwidth(n: int, area: float, stoyan: float = 0.15) -> float:
+    """Kernel half-width ``h = stoyan / sqrt(n / area)`` (the Epanechnikov sd is ``h / sqrt(5)``)."""
+    if n <= 0 or area <= 0:
+        raise BadInput(f"Stoyan's bandwidth needs a positive count and area, got n={n}, area={area}")
+    return stoyan / math.sqrt(n / area)
+
+
+# =============================================================================================
+# Kernel estimator (spatstat conventions)
+# =============================================================================================
+
+
+def _ripley_weights(xc: np.ndarray, yc: np.ndarray, d: np.ndarray, window) -> np.ndarray:
+    """Ripley's isotropic edge-correction weight of circles (xc, yc, d) in a rectangle.
+
+    1 / (fraction of the circle's circumference inside the window), as spatstat's ``ripleybox``
+    (half-angles of the chords cut by each edge, capped by the corner angles; a centre on a
+    corner adds a quarter turn), then clipped to [1, 100] like ``edge.Ripley(repair=TRUE)``.
+    """
+    x0, x1, y0, y1 = window
+    dL, dR, dD, dU = xc - x0, x1 - xc, yc - y0, y1 - yc
+    eps = np.finfo(np.float64).eps
+    corner = ((np.abs(dL) < eps).astype(int) + (np.abs(dR) < eps) + (np.abs(dD) < eps) + (np.abs(dU) < eps)) >= 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+
+        def half_angle(e):
+            return np.where(e < d, np.arccos(np.clip(e / np.where(d > 0, d, 1.0), -1.0, 1.0)), 0.0)
+
+        aL, aR, aD, aU = half_angle(dL), half_angle(dR), half_angle(dD), half_angle(dU)
+    ext = (
+        np.minimum(aL, np.arctan2(dU, dL)) + np.minimum(aL, np.arctan2(dD, dL))
+        + np.minimum(aR, np.arctan2(dU, dR)) + np.minimum(aR, np.arctan2(dD, dR))
+        + np.minimum(aU, np.arctan2(dL, dU)) + np.minimum(aU, np.arctan2(dR, dU))
+        + np.minimum(aD, np.arctan2(dL, dD)) + np.minimum(aD, np.arctan2(dR, dD))
+    ) / (2.0 * np.pi)  # fmt: skip
+    ext = ext + np.where(corner, 0.25, 0.0)
+    with np.errstate(divide="ignore"):
+        w = np.where(d == 0.0, 1.0, 1.0 / (1.0 - ext))
+    return np.clip(w, 1.0, MAX_EDGE_WEIGHT)
+
+
+def _translate_weights(dx: np.ndarray, dy: np.ndarray, window) -> np.ndarray:
+    """Translation edge correction |W| / |W ∩ (W + (dx, dy))| for a rectangle, capped at 100."""
+    x0, x1, y0, y1 = window
+    a, b = x1 - x0, y1 - y0
+    with np.errstate(divide="ignore"):
+        w = (a * b) / ((a - np.abs(dx)) * (b - np.abs(dy)))
+    w = np.where((np.abs(dx) >= a) | (np.abs(dy) >= b), MAX_EDGE_WEIGHT, w)
+    return np.minimum(w, MAX_EDGE_WEIGHT)
+
+
+def _pairs(A: np.ndarray, B: np.ndarray | None, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Ordered pairs (i in A, j in B) with distance <= radius (i != j when B is A): i, j, d."""
+    if len(A) == 0 or (B is not None and len(B) == 0):
+        z = np.zeros(0, dtype=np.int64)
+        return z, z, np.zeros(0)
+    if B is None:
+        pr = cKDTree(A).query_pairs(radius, output_type="ndarray").astype(np.int64).reshape(-1, 2)
+        i = np.concatenate([pr[:, 0], pr[:, 1]])
+        j = np.concatenate([pr[:, 1], pr[:, 0]])
+        d = np.sqrt(((A[i] - A[j]) ** 2).sum(axis=1))
+        return i, j, d
+    m = cKDTree(A).sparse_distance_matrix(cKDTree(B), radius, output_type="ndarray")
+    i, j = m["i"].astype(np.int64), m["j"].astype(np.int64)
+    d = np.sqrt(((A[i] - B[j]) ** 2).sum(axis=1))  # recomputed: sparse_distance_matrix drops exact zeros
+    return i, j, d
+
+
+def pcf_kernel(points, window, r, *, points_b=None, correction: str = "translate", stoyan: float = 0.15, bandwidth: float | None = None) -> np.ndarray:
+    """Kernel estimate of the pair correlation function g(r), spatstat conventions.
+
+    Parameters
+    ----------
+    points : (n, 2) float array
+        The pattern (type i for a cross-type estimate).
+    window : (xmin, xmax, ymin, ymax)
+        Rectangular observation window.
+    r : (m,) float array
+        Radii (window units).
+    points_b : (n_j, 2) float array, optional
+        Type j for the cross-type ``g_ij`` (spatstat ``pcfcross(X, i, j)``); the bandwidth then
+        follows type j's intensity, as in spatstat.
+    correction : {"translate", "isotropic", "none"}
+        Translation (spatstat's ``trans``), Ripley's isotropic (``iso``) or none.
+    stoyan : float
+        Stoyan's constant c of the half-width ``c / sqrt(lambda)``.
+    bandwidth : float, optional
+        Kernel standard deviation (spatstat's ``bw``); default Stoyan's rule.
+
+    Returns
+    -------
+    g : (m,) float array
+        ``sum_{i != j} w_ij k(r - d_ij) / (2 pi r n_i n_j' / |W|)``; ``r = 0`` gives NaN or inf
+        as spatstat's divisor ``r`` does.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> g = pcf_kernel(rng.random((400, 2)), (0, 1, 0, 1), np.array([0.05, 0.1]))
+    >>> bool(np.all(np.abs(g - 1) < 0.2))
+    True
+    """
+    W = _as_window(window)
+    A = _as_xy(points, "pcf points")
+    B = None if points_b is None else _as_xy(points_b, "pcf points_b")
+    r = np.asarray(r, dtype=np.float64).reshape(-1)
+    if correction not in ("translate", "isotropic", "none"):
+        raise BadInput(f"pcf correction must be 'translate', 'isotropic' or 'none', got {correction!r}")
+    area = (W[1] - W[0]) * (W[3] - W[2])
+    nj = len(A) if B is None else len(B)
+    if len(A) < (2 if B is None else 1) or nj < 1:
+        raise BadInput(f"a pair correlation function needs at least two points, got {len(A)} and {nj}")
+    hh = stoyan_bandwidth(nj, area, stoyan) if bandwidth is None else math.sqrt(5.0) * float(bandwidth)
+    npair = len(A) * (len(A) - 1) if B is None else len(A) * len(B)
+    i, j, d = _pairs(A, B, float(r.max()) + hh if len(r) else 0.0)
+    Bp = A if B is None else B
+    if correction == "translate":
+        w = _translate_weights(Bp[j, 0] - A[i, 0], Bp[j, 1] - A[i, 1], W)
+    elif correction == "isotropic":
+        w = _ripley_weights(A[i, 0], A[i, 1], d, W)
+    else:
+        w = np.ones_like(d)
+    order = np.argsort(d)
+    d, w = d[order], w[order]
+    out = np.empty(len(r))
+    for k, rr in enumerate(r):  # only the pairs within one half-width of rr: O(pairs in the band)
+        lo, hi = np.searchsorted(d, rr - hh, "right"), np.searchsorted(d, rr + hh, "left")
+        u = (rr - d[lo:hi]) / hh
+        out[k] = np.sum(w[lo:hi] * 0.75 * (1.0 - u * u)) / hh
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return out / (2.0 * np.pi * r * npair / area)
+
+
+# =============================================================================================
+# Histogram estimator (the synthesis form)
+# =============================================================================================
+
+
+def isotropic_set_covariance(zone, r: np.ndarray, *, directions: int = 16) -> np.ndarray:
+    """Isotropised set covariance ``gamma(r) = mean_theta |W ∩ (W + r e_theta)|`` of a zone.
+
+    Exact for rectangles (``ab - 2r(a+b)/pi + r^2/pi`` for r <= min(a, b), integrated numerically
+    beyond); for other zones the mean over ``directions`` directions in [0, pi) of shapely
+    intersection areas.
+    """
+    r = np.asarray(r, dtype=np.float64).reshape(-1)
+    if zone.rect is not None:
+        x0, y0, x1, y1 = zone.rect
+        a, b = x1 - x0, y1 - y0
+        th = (np.arange(64) + 0.5) * (np.pi / 2) / 64
+        c, s = np.cos(th), np.sin(th)
+        val = np.clip(a - np.abs(r[:, None] * c), 0, None) * np.clip(b - np.abs(r[:, None] * s), 0, None)
+        exact = a * b - 2 * r * (a + b) / np.pi + r * r / np.pi
+        return np.where(r <= min(a, b), exact, val.mean(axis=1))
+    import shapely
+    from shapely import affinity
+
+    g = zone.geometry
+    out = np.empty(len(r))
+    th = (np.arange(directions) + 0.5) * np.pi / directions
+    for k, rr in enumerate(r):
+        acc = 0.0
+        for t in th:
+            acc += shapely.intersection(g, affinity.translate(g, rr * math.cos(t), rr * math.sin(t))).area
+        out[k] = acc / directions
+    return out
+
+
+@dataclass
+class PCF:
+    """Pair correlation histogram of type ``a`` against type ``b`` (``b`` lower than or equal to ``a``).
+
+    ``values[k]`` estimates g on ``[k w, (k+1) w)`` with ``w = bin_width``; ``counts`` are the
+    (unweighted, ordered) pair counts, ``expected`` the counts uniform random elements of the same
+    numbers would give.
+    """
+
+    a: str
+    b: str
+    bin_width: float
+    values: np.ndarray
+    counts: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    expected: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    kind = "pcf"
+
+    @property
+    def key(self) -> str:
+        return f"pcf:{self.a}:{self.b}"
+
+    @property
+    def n_bins(self) -> int:
+        return int(len(self.values))
+
+    @property
+    def rmax(self) -> float:
+        return self.bin_width * self.n_bins
+
+    @property
+    def centers(self) -> np.ndarray:
+        return (np.arange(self.n_bins) + 0.5) * self.bin_width
+
+    def to_dict(self) -> dict:
+        return {"kind": "pcf", "a": self.a, "b": self.b, "bin_width": self.bin_width, "values": self.values, "counts": self.counts, "expected": self.expected}
+
+
+@dataclass
+class GCF:
+    """Graph correlation histogram: likelihood ratio of the distance from type ``a`` to the nearest graph of type ``graph``."""
+
+    a: str
+    graph: str
+    bin_width: float
+    values: np.ndarray
+    counts: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    expected: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    kind = "gcf"
+
+    @property
+    def key(self) -> str:
+        return f"gcf:{self.a}:{self.graph}"
+
+    @property
+    def n_bins(self) -> int:
+        return int(len(self.values))
+
+    @property
+    def centers(self) -> np.ndarray:
+        return (np.arange(self.n_bins) + 0.5) * self.bin_width
+
+    def to_dict(self) -> dict:
+        return {"kind": "gcf", "a": self.a, "graph": self.graph, "bin_width": self.bin_width, "values": self.values, "counts": self.counts, "expected": self.expected}
+
+
+@dataclass
+class MCF:
+    """Map correlation histogram: likelihood ratio of the value of map ``map`` at type ``a`` (bins ``edges``)."""
+
+    a: str
+    map: str
+    edges: np.ndarray
+    values: np.ndarray
+    counts: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    expected: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    kind = "mcf"
+
+    @property
+    def key(self) -> str:
+        return f"mcf:{self.a}:{self.map}"
+
+    @property
+    def n_bins(self) -> int:
+        return int(len(self.values))
+
+    @property
+    def centers(self) -> np.ndarray:
+        return 0.5 * (self.edges[:-1] + self.edges[1:])
+
+    def to_dict(self) -> dict:
+        return {"kind": "mcf", "a": self.a, "map": self.map, "edges": self.edges, "values": self.values, "counts": self.counts, "expected": self.expected}
+
+
+def descriptor_from_dict(d: dict):
+    """Inverse of ``to_dict`` for PCF / GCF / MCF (BadInput on a malformed record)."""
+    try:
+        kind = d["kind"]
+        arr = {k: np.asarray(d.get(k, []), dtype=np.float64) for k in ("values", "counts", "expected")}
+        if kind == "pcf":
+            return PCF(str(d["a"]), str(d["b"]), float(d["bin_width"]), **arr)
+        if kind == "gcf":
+            return GCF(str(d["a"]), str(d["graph"]), float(d["bin_width"]), **arr)
+        if kind == "mcf":
+            return MCF(str(d["a"]), str(d["map"]), np.asarray(d["edges"], dtype=np.float64), **arr)
+    except (KeyError, TypeError, ValueError) as e:
+        raise BadInput(f"descriptor record is malformed ({type(e).__name__}: {e}); expected kind, types, bins and values") from None
+    raise BadInput(f"unknown descriptor kind {kind!r}; expected pcf, gcf or mcf")
+
+
+def pcf_histogram(points, zone, bin_width: float, n_bins: int, *, points_b=None, a: str = "a", b: str | None = None) -> PCF:
+    """Histogram PCF of ``points`` (against ``points_b``) inside ``zone``, edge corrected.
+
+    Parameters
+    ----------
+    points : (n, 2) float array
+        Elements of type ``a`` (all inside ``zone``).
+    zone : Zone
+        The observation zone; a rectangle uses the per-pair translation weights
+        ``|W| / ((a - |dx|)(b - |dy|))`` (spatstat ``edge.Trans``), any other zone the isotropised
+        set covariance (:func:`isotropic_set_covariance`) per bin.
+    bin_width, n_bins
+        Bins ``[k w, (k+1) w)``, k = 0..n_bins-1.
+    points_b : (m, 2) float array, optional
+        Elements of type ``b`` for a cross-type PCF (default: ``points`` themselves).
+
+    Returns
+    -------
+    PCF
+        ``values[k] = sum_{pairs in bin k} w_ij / (n_a n_b' ring_k / |W|)``, ``n_b' = n - 1`` within a
+        type; a bin of a zone too small to hold such pairs reads 1.
+    """
+    A = _as_xy(points, "pcf points")
+    B = None if points_b is None else _as_xy(points_b, "pcf points_b")
+    w = float(bin_width)
+    n_bins = int(n_bins)
+    if not (w > 0 and math.isfinite(w)) or n_bins < 1:
+        raise BadInput(f"PCF bins need a positive bin width and at least one bin, got {bin_width!r}, {n_bins!r}")
+    area = zone.area
+    na = len(A)
+    nb = (na - 1) if B is None else len(B)
+    edges = np.arange(n_bins + 1) * w
+    ring = np.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
+    if na == 0 or nb <= 0 or area <= 0:
+        z = np.zeros(n_bins)
+        return PCF(a, b or a, w, np.ones(n_bins), z, z.copy())
+    i, j, d = _pairs(A, B, edges[-1])
+    k = np.floor(d / w).astype(np.int64)
+    keep = k < n_bins
+    i, j, d, k = i[keep], j[keep], d[keep], k[keep]
+    Bp = A if B is None else B
+    counts = np.bincount(k, minlength=n_bins).astype(np.float64)
+    if zone.rect is not None:
+        x0, y0, x1, y1 = zone.rect
+        wt = _translate_weights(Bp[j, 0] - A[i, 0], Bp[j, 1] - A[i, 1], (x0, x1, y0, y1))
+        num = np.bincount(k, weights=wt, minlength=n_bins)
+        gam = isotropic_set_covariance(zone, 0.5 * (edges[:-1] + edges[1:]))
+        expected = na * nb * ring * gam / area**2
+        denom = na * nb * ring / area
+    else:
+        gam = isotropic_set_covariance(zone, 0.5 * (edges[:-1] + edges[1:]))
+        num = counts
+        expected = na * nb * ring * gam / area**2
+        denom = expected
+    with np.errstate(divide="ignore", invalid="ignore"):
+        values = np.where(gam > 0, num / denom, 1.0)
+    return PCF(a, b or a, w, values, counts, expected)
+
+
+# =============================================================================================
+# Distances to graphs
+# =============================================================================================
+
+
+@numba.njit(cache=True)
+def _seg_dist_points(P, S, out):
+    for i in range(P.shape[0]):
+        px, py = P[i, 0], P[i, 1]
+        best = np.inf
+        for s in range(S.shape[0]):
+            ax, ay, bx, by = S[s, 0, 0], S[s, 0, 1], S[s, 1, 0], S[s, 1, 1]
+            dx, dy = bx - ax, by - ay
+            L2 = dx * dx + dy * dy
+            t = 0.0
+            if L2 > 0:
+                t = ((px - ax) * dx + (py - ay) * dy) / L2
+                t = min(1.0, max(0.0, t))
+            ex, ey = ax + t * dx - px, ay + t * dy - py
+            d2 = ex * ex + ey * ey
+            if d2 < best:
+                best = d2
+        out[i] = math.sqrt(best)
+
+
+def segment_distances(points, segments) -> np.ndarray:
+    """(n,) Euclidean distance from each point to the nearest of the (s, 2, 2) segments (inf if none)."""
+    P = _as_xy(points, "points")
+    S = np.ascontiguousarray(np.asarray(segments, dtype=np.float64).reshape(-1, 2, 2))
+    out = np.full(len(P), np.inf)
+    if len(P) and len(S):
+        _seg_dist_points(P, S, out)
+    return out
+
+
+def distance_field(segments, extent, shape) -> np.ndarray:
+    """(ny, nx) distances to the nearest segment at the nodes of a regular grid over ``extent``.
+
+    Node (iy, ix) is at ``(x0 + ix dx, y0 + iy dy)`` with ``dx = (x1 - x0)/(nx - 1)``: row 0 is the
+    *south* edge (the synthesis kernel's convention, unlike :class:`Heightmap`).
+    """
+    x0, x1, y0, y1 = extent
+    ny, nx = shape
+    X, Y = np.meshgrid(np.linspace(x0, x1, nx), np.linspace(y0, y1, ny))
+    return segment_distances(np.column_stack([X.ravel(), Y.ravel()]), segments).reshape(ny, nx)
+
+
+def _reference_samples(zone, rng: np.random.Generator | None, n: int = 20000) -> np.ndarray:
+    """Uniform reference locations of a zone (a fixed-seed sample: descriptors are deterministic)."""
+    return zone.sample(rng if rng is not None else np.random.default_rng(12345), n)
+
+
+def _likelihood_ratio(obs: np.ndarray, ref: np.ndarray, n_bins: int, bins, prior: float = 2.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Likelihood ratio p_obs / p_ref per bin, shrunk towards 1 by ``prior`` pseudo-elements.
+
+    ``values[k] = (c_k + prior p_k) / ((n + prior) p_k)``: a bin no element fell in is unlikely
+    (``prior / (n + prior)``), not forbidden, and a small sample is not over-read.
+    """
+    counts = np.histogram(obs, bins=bins)[0].astype(np.float64)
+    refc = np.histogram(ref, bins=bins)[0].astype(np.float64)
+    n = len(obs)
+    p_ref = refc / max(refc.sum(), 1.0)
+    expected = n * p_ref
+    with np.errstate(divide="ignore", invalid="ignore"):
+        values = np.where(refc > 0, (counts + prior * p_ref) / ((n + prior) * np.where(p_ref > 0, p_ref, 1.0)), 1.0)
+    return values, counts, expected
+
+
+def default_bins(n: int, lo: int = 6, hi: int = 24) -> int:
+    """Histogram bins for n elements: about sqrt(n), within [lo, hi]."""
+    return int(np.clip(round(math.sqrt(max(n, 1))), lo, hi))
+
+
+def gcf_histogram(points, segments, zone, *, bin_width: float | None = None, n_bins: int | None = None, a: str = "a", graph: str = "graph") -> GCF:
+    """GCF: likelihood ratio of the nearest-graph distance of ``points`` against uniform locations of ``zone``.
+
+    Bins ``[k w, (k+1) w)`` up to the 99th percentile of the zone's distances (the last bin takes
+    everything beyond); about sqrt(n) bins by default. ``values[k] = p_elements(k) / p_uniform(k)``,
+    shrunk towards 1 by two pseudo-elements (:func:`_likelihood_ratio`).
+    """
+    P = _as_xy(points, "gcf points")
+    n_bins = default_bins(len(P)) if n_bins is None else int(n_bins)
+    ref = _reference_samples(zone, None)
+    dref = segment_distances(ref, segments)
+    if not np.isfinite(dref).all():
+        raise BadInput(f"GCF of {a!r} against graph type {graph!r}: there is no graph of that type")
+    if bin_width is None:
+        bin_width = max(float(np.quantile(dref, 0.99)), 1e-12) / n_bins
+    w = float(bin_width)
+    edges = np.arange(n_bins + 1) * w
+    d = np.minimum(segment_distances(P, segments), edges[-1] * (1 - 1e-12))
+    dref = np.minimum(dref, edges[-1] * (1 - 1e-12))
+    values, counts, expected = _likelihood_ratio(d, dref, n_bins, edges)
+    return GCF(a, graph, w, values, counts, expected)
+
+
+def mcf_histogram(points, heightmap, zone, *, n_bins: int | None = None, edges=None, a: str = "a", map_name: str = "map") -> MCF:
+    """MCF: likelihood ratio of the map value at ``points`` against uniform locations of ``zone``."""
+    P = _as_xy(points, "mcf points")
+    n_bins = default_bins(len(P)) if n_bins is None else int(n_bins)
+    ref = _reference_samples(zone, None)
+    vref = heightmap.sample(ref[:, 0], ref[:, 1])
+    vref = vref[np.isfinite(vref)]
+    if len(vref) == 0:
+        raise BadInput(f"MCF of {a!r} against map {map_name!r}: the map has no data inside the zone")
+    if edges is None:
+        lo, hi = float(vref.min()), float(vref.max())
+        if hi <= lo:
+            hi = lo + 1.0
+        edges = np.linspace(lo, hi, n_bins + 1)
+    edges = np.asarray(edges, dtype=np.float64)
+    v = heightmap.sample(P[:, 0], P[:, 1]) if len(P) else np.zeros(0)
+    v = np.clip(v[np.isfinite(v)], edges[0], edges[-1])
+    values, counts, expected = _likelihood_ratio(v, np.clip(vref, edges[0], edges[-1]), len(edges) - 1, edges)
+    return MCF(a, map_name, edges, values, counts, expected)
+
+
+# =============================================================================================
+# Significance against the constant-1 reference (thesis 3.3.5.1)
+# =============================================================================================
+
+
+def significance(desc, *, min_expected: float = 5.0) -> float:
+    """How far a descriptor is from "no interaction" (constant 1), as a z-score of its sampling noise.
+
+    The thesis suggests the cumulated difference between a histogram and the constant-1 reference
+    (3.3.5.1). Here the difference is measured against the noise a uniform pattern would have:
+    consecutive bins are merged until each expects at least ``min_expected`` counts, then
+
+        chi2 = sum_k (c_k - E_k)^2 / (v E_k),      z = (chi2 / K - 1) sqrt(K / 2)
+
+    with ``c_k`` the counts, ``E_k`` the counts uniform elements would give, K the merged bins and
+    ``v = 2`` for a PCF within one type (its ordered pairs count each pair twice), else 1. About
+    N(0, 1) without interaction; a real interaction scores far above 3.
+    """
+    E = np.asarray(desc.expected, dtype=np.float64)
+    c = np.asarray(desc.counts, dtype=np.float64)
+    if len(E) == 0 or len(c) != len(E) or E.sum() <= 0:
+        return 0.0
+    v = 2.0 if isinstance(desc, PCF) and desc.a == desc.b else 1.0
+    groups_c, groups_e = [], []
+    acc_c = acc_e = 0.0
+    for ck, ek in zip(c, E):
+        acc_c += ck
+        acc_e += ek
+        if acc_e >= min_expected * v:
+            groups_c.append(acc_c)
+            groups_e.append(acc_e)
+            acc_c = acc_e = 0.0
+    if acc_e > 0:
+        if groups_e:
+            groups_c[-1] += acc_c
+            groups_e[-1] += acc_e
+        else:
+            groups_c.append(acc_c)
+            groups_e.append(acc_e)
+    C, Ex = np.array(groups_c), np.array(groups_e)
+    K = len(C)
+    chi2 = float(np.sum((C - Ex) ** 2 / (v * Ex)))
+    return float((chi2 / K - 1.0) * math.sqrt(K / 2.0))

@@ -1,0 +1,389 @@
+"""The painting tools (thesis 3.3.2.3, Fig. 3.18): paste, brush, gradient, stretch and move.
+
+They differ in their synthesis zone (cyan in Fig. 3.18) and influence zone (green):
+
+* :func:`paste`: a rectangle or closed polygon, optionally enlarged by a margin for influence
+  (the margin's elements are neighbours, never changed, so there is no seam, Fig. 3.19);
+* :func:`brush`: a stroke sampled into circular dabs; each dab synthesises its new area with the
+  union of the previous dabs as influence (Fig. 3.21);
+* :func:`gradient`: a rectangle cut into slices, each painted with a color interpolated between
+  two colors (3.3.3) and the neighbouring slice as influence (Fig. 3.22);
+* :func:`stretch`: a seam-carving cut orthogonal to the stretch direction (a minimal-density path
+  through the selection), the far side moved by the stretch amount, and the opened gap filled
+  with the selection's own color, the stretched selection as influence (Fig. 3.23);
+* :func:`move`: the selection moves as a whole, then a displacement-only Metropolis-Hastings pass
+  keeps its color among its new surroundings; elements that cannot reach a position at least as
+  good as the worst one they had are discarded (Fig. 3.24). It reports how many kept their identity.
+
+Every tool returns ``(new_world, report)``; the input world is never modified.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from smartshapes.errors import BadInput
+from smartshapes.worldbrush import mh
+from smartshapes.worldbrush.color import Color, pipette
+from smartshapes.worldbrush.interpolation import interpolate_colors
+from smartshapes.worldbrush.synthesis import _run_type, model_tables, synthesize
+from smartshapes.worldbrush.world import World
+from smartshapes.worldbrush.zones import Zone, disc_zone, polygon_zone, rect_zone
+
+__all__ = ["paste", "brush", "gradient", "stretch", "move", "stroke_dabs", "find_seam"]
+
+
+def _check_world(world) -> World:
+    if not isinstance(world, World):
+        raise BadInput(f"expected a World, got {type(world).__name__}")
+    return world
+
+
+def _clip_to_world(zone: Zone, world: World, what: str) -> Zone:
+    x0, x1, y0, y1 = world.extent
+    if not zone.overlaps_extent(world.extent):
+        raise BadInput(f"the {what} {[round(v, 6) for v in zone.extent]} (xmin, xmax, ymin, ymax) lies outside the world extent {list(world.extent)}")
+    clipped = zone.intersection(rect_zone(x0, y0, x1, y1))
+    if clipped.is_empty:
+        raise BadInput(f"the {what} does not overlap the world extent {list(world.extent)}")
+    return clipped
+
+
+def _model(color: Color):
+    if not isinstance(color, Color):
+        raise BadInput(f"expected a color, got {type(color).__name__}")
+    return color.require_model()
+
+
+def paste(world: World, color: Color, zone: Zone, *, influence: float = 0.0, rng: np.random.Generator, sweeps: int | None = None) -> tuple[World, dict]:
+    """Paste ``color`` into ``zone`` (Fig. 3.19): its types inside are replaced by a new distribution.
+
+    Parameters
+    ----------
+    influence : float
+        Width of the influence margin around the zone (world units); 0 = no influence.
+    """
+    world = _check_world(world)
+    model = _model(color)
+    D = _clip_to_world(zone, world, "paste zone")
+    inf = D.buffer(influence) if influence > 0 else None
+    out, rep = synthesize(world, model, D, influence=inf, rng=rng, sweeps=sweeps, attributes=color.attributes)
+    rep.update(tool="paste", color=color.name, influence=float(influence))
+    return out, rep
+
+
+def stroke_dabs(stroke, radius: float, spacing: float | None = None) -> np.ndarray:
+    """Dab centres every ``spacing`` (default ``radius``) along the polyline ``stroke`` (m, 2)."""
+    P = np.asarray(stroke, dtype=np.float64).reshape(-1, 2)
+    if len(P) == 0 or not np.isfinite(P).all():
+        raise BadInput("a brush stroke needs at least one finite point x,y")
+    r = float(radius)
+    if not (r > 0 and math.isfinite(r)):
+        raise BadInput(f"brush radius must be a positive number, got {radius!r}")
+    s = r if spacing is None else float(spacing)
+    if not (s > 0 and math.isfinite(s)):
+        raise BadInput(f"dab spacing must be a positive number, got {spacing!r}")
+    if len(P) == 1:
+        return P.copy()
+    seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    L = np.concatenate([[0.0], np.cumsum(seg)])
+    if L[-1] == 0:
+        return P[:1].copy()
+    n = max(1, int(math.floor(L[-1] / s + 1e-9)))
+    at = np.linspace(0.0, L[-1], n + 1)
+    return np.column_stack([np.interp(at, L, P[:, 0]), np.interp(at, L, P[:, 1])])
+
+
+def brush(world: World, color: Color, stroke, radius: float, *, spacing: float | None = None, rng: np.random.Generator, sweeps: int | None = None) -> tuple[World, dict]:
+    """Brush ``color`` along ``stroke`` (Fig. 3.21): dabs of ``radius``, influence = previous dabs.
+
+    Returns the new world and a report with each dab's zone area, count and time.
+    """
+    world = _check_world(world)
+    model = _model(color)
+    centres = stroke_dabs(stroke, radius, spacing)
+    done: Zone | None = None
+    dabs = []
+    t0 = time.perf_counter()
+    for c in centres:
+        disc = disc_zone(c, radius)
+        if not disc.overlaps_extent(world.extent):
+            continue
+        disc = _clip_to_world(disc, world, "brush dab")
+        D = disc if done is None else disc.difference(done)
+        if D.area <= 1e-12 * disc.area:
+            continue
+        ts = time.perf_counter()
+        world, rep = synthesize(world, model, D, influence=done, rng=rng, sweeps=sweeps, attributes=color.attributes)
+        dabs.append({"center": [float(c[0]), float(c[1])], "area": D.area, "added": sum(v["count"] for v in rep["types"].values()), "seconds": time.perf_counter() - ts})
+        done = disc if done is None else done.union(disc)
+    if not dabs:
+        raise BadInput(f"the brush stroke never touches the world extent {list(world.extent)}")
+    return world, {"tool": "brush", "color": color.name, "radius": float(radius), "dabs": dabs, "seconds": time.perf_counter() - t0, "zone": done}
+
+
+def gradient(
+    world: World, color_a: Color, color_b: Color, zone: Zone, slices: int, *, axis: str | None = None, rng: np.random.Generator, sweeps: int | None = None
+) -> tuple[World, dict]:
+    """Paint a gradient from ``color_a`` to ``color_b`` across the rectangle ``zone`` in ``slices`` slices (Fig. 3.22).
+
+    Slice i (from the low side of ``axis``, default the rectangle's longer side) is painted with
+    the color interpolated at ``t = (i + 1/2) / slices`` and the previous slice as influence.
+    """
+    world = _check_world(world)
+    _model(color_a), _model(color_b)
+    if zone.rect is None:
+        raise BadInput("the gradient tool works on a rectangle X0,Y0,X1,Y1")
+    if isinstance(slices, bool) or not isinstance(slices, (int, np.integer)) or slices < 1:
+        raise BadInput(f"--slices must be a whole number >= 1, got {slices!r}")
+    R = _clip_to_world(zone, world, "gradient rectangle")
+    x0, y0, x1, y1 = R.rect
+    if axis is None:
+        axis = "x" if (x1 - x0) >= (y1 - y0) else "y"
+    if axis not in ("x", "y"):
+        raise BadInput(f"gradient axis must be 'x' or 'y', got {axis!r}")
+    painted = set(color_a.types) | set(color_b.types)
+    world = world.with_types([t for t in color_a.types + color_b.types])
+    drop = np.isin(world.kind, [world.type_index(t) for t in painted]) & R.contains(world.xy)
+    world = world.subset(~drop)
+    edges = np.linspace(x0 if axis == "x" else y0, x1 if axis == "x" else y1, slices + 1)
+    prev = None
+    rep_slices = []
+    t0 = time.perf_counter()
+    for i in range(slices):
+        t = (i + 0.5) / slices
+        c = interpolate_colors(color_a, color_b, t)
+        S = rect_zone(edges[i], y0, edges[i + 1], y1) if axis == "x" else rect_zone(x0, edges[i], x1, edges[i + 1])
+        world, rep = synthesize(world, c.model, S, influence=prev, rng=rng, sweeps=sweeps, attributes=c.attributes)
+        rep_slices.append({"t": t, "counts": {k: v["count"] for k, v in rep["types"].items()}})
+        prev = S
+    return world, {"tool": "gradient", "from": color_a.name, "to": color_b.name, "axis": axis, "slices": rep_slices, "seconds": time.perf_counter() - t0}
+
+
+# =============================================================================================
+# Stretch
+# =============================================================================================
+
+
+def find_seam(energy: np.ndarray) -> np.ndarray:
+    """Minimal-energy 8-connected path from the first to the last row of ``energy`` (rows, cols).
+
+    Seam carving (Avidan & Shamir 2007) by dynamic programming: one column per row, moving by
+    at most one column between rows. Returns the (rows,) column indices.
+    """
+    E = np.asarray(energy, dtype=np.float64)
+    rows, cols = E.shape
+    M = E.copy()
+    back = np.zeros((rows, cols), dtype=np.int64)
+    for r in range(1, rows):
+        prev = M[r - 1]
+        left = np.concatenate([[np.inf], prev[:-1]])
+        right = np.concatenate([prev[1:], [np.inf]])
+        stack = np.vstack([left, prev, right])
+        k = np.argmin(stack, axis=0)
+        back[r] = k - 1
+        M[r] += stack[k, np.arange(cols)]
+    seam = np.zeros(rows, dtype=np.int64)
+    seam[-1] = int(np.argmin(M[-1]))
+    for r in range(rows - 1, 0, -1):
+        seam[r - 1] = seam[r] + back[r, seam[r]]
+    return seam
+
+
+def _swap(P: np.ndarray) -> np.ndarray:
+    return P[:, ::-1].copy()
+
+
+def stretch(
+    world: World, zone: Zone, axis: str, amount: float, *, rng: np.random.Generator, color: Color | None = None, sweeps: int | None = None
+) -> tuple[World, dict]:
+    """Stretch the selection ``zone`` along ``axis`` by ``amount`` (seam-carving insertion, Fig. 3.23).
+
+    1. The selection's color is learned with the pipette (unless ``color`` is given) and calibrated.
+    2. A cut orthogonal to ``axis`` is found: the minimal path through a smoothed density raster
+       of the selection's elements (:func:`find_seam`), so it avoids cutting through clusters.
+    3. Everything on the far side of the cut, within the selection's band across ``axis`` (up to
+       the world's edge), moves by ``amount``; the world's extent grows by ``amount``.
+    4. The opened gap is synthesised with that color, the stretched selection as influence.
+    """
+    world = _check_world(world)
+    if zone.rect is None:
+        raise BadInput("the stretch tool works on a rectangle X0,Y0,X1,Y1")
+    if axis not in ("x", "y"):
+        raise BadInput(f"--axis must be x or y, got {axis!r}")
+    amount = float(amount)
+    if not (amount > 0 and math.isfinite(amount)):
+        raise BadInput(f"--amount must be a positive distance, got {amount}")
+    R = _clip_to_world(zone, world, "stretch rectangle")
+    t0 = time.perf_counter()
+    if color is None:
+        color = pipette(world, R, "stretch-selection").calibrated(rng=rng)
+    model = _model(color)
+    # work in coordinates where the stretch is along u (= x for axis x, = y for axis y)
+    sw = axis == "y"
+    P = _swap(world.xy) if sw else world.xy.copy()
+    rx0, ry0, rx1, ry1 = R.rect
+    u0, v0, u1, v1 = (ry0, rx0, ry1, rx1) if sw else (rx0, ry0, rx1, ry1)
+    inside = R.contains(world.xy)
+    lam = max(inside.sum(), 1) / R.area
+    cell = 0.5 / math.sqrt(lam)
+    nu = int(np.clip(math.ceil((u1 - u0) / cell), 8, 256))
+    nv = int(np.clip(math.ceil((v1 - v0) / cell), 8, 256))
+    H = np.histogram2d(P[inside, 1], P[inside, 0], bins=(nv, nu), range=((v0, v1), (u0, u1)))[0]
+    from scipy.ndimage import gaussian_filter
+
+    E = gaussian_filter(H, sigma=1.0, mode="nearest")
+    # keep the cut away from the selection's sides along u
+    margin = max(1, nu // 8)
+    E[:, :margin] = E[:, -margin:] = E.max() + 1.0 if E.size else 1.0
+    seam = find_seam(E)
+    vs = v0 + (np.arange(nv) + 0.5) * (v1 - v0) / nv
+    us = u0 + (seam + 0.5) * (u1 - u0) / nu
+    vs = np.concatenate([[v0], vs, [v1]])
+    us = np.concatenate([[us[0]], us, [us[-1]]])
+
+    def beyond(Q: np.ndarray) -> np.ndarray:
+        band = (Q[:, 1] >= v0) & (Q[:, 1] < v1)
+        return band & (Q[:, 0] > np.interp(Q[:, 1], vs, us))
+
+    move = beyond(P)
+    P[move, 0] += amount
+    new_xy = _swap(P) if sw else P
+    graphs = []
+    for g in world.graphs:
+        G = _swap(g.points) if sw else g.points.copy()
+        m = beyond(G)
+        G[m, 0] += amount
+        graphs.append(type(g)(g.type, _swap(G) if sw else G, g.closed))
+    ex0, ex1, ey0, ey1 = world.extent
+    extent = (ex0, ex1, ey0, ey1 + amount) if sw else (ex0, ex1 + amount, ey0, ey1)
+    stretched = World(extent, list(world.types), new_xy, world.kind, world.angle, world.radius, world.mark, world.ids, graphs, dict(world.maps), world.next_id)
+    gap_uv = np.vstack([np.column_stack([us, vs]), np.column_stack([us[::-1] + amount, vs[::-1]])])
+    gap = polygon_zone(_swap(gap_uv) if sw else gap_uv)
+    influence = rect_zone(rx0, ry0, rx1, ry1 + amount) if sw else rect_zone(rx0, ry0, rx1 + amount, ry1)
+    out, rep = synthesize(stretched, model, gap, influence=influence, rng=rng, sweeps=sweeps, attributes=color.attributes)
+    seam_xy = np.column_stack([us, vs])
+    return out, {
+        "tool": "stretch",
+        "axis": axis,
+        "amount": amount,
+        "moved": int(move.sum()),
+        "added": sum(v["count"] for v in rep["types"].values()),
+        "seam": (_swap(seam_xy) if sw else seam_xy).tolist(),
+        "gap_area": gap.area,
+        "seconds": time.perf_counter() - t0,
+    }
+
+
+# =============================================================================================
+# Move
+# =============================================================================================
+
+
+def move(
+    world: World, zone: Zone, by, *, rng: np.random.Generator, color: Color | None = None, sweeps: int = 20, step: float = 0.25
+) -> tuple[World, dict]:
+    """Move the elements inside ``zone`` by ``by = (dx, dy)``, keeping their color (Fig. 3.24).
+
+    The selection's color is learned (unless given) and calibrated. The selection is translated;
+    the destination's elements of the selection's types are replaced; then, type by type, a
+    displacement-only Metropolis-Hastings pass (proposal: a Gaussian step of ``step / sqrt(lambda)``)
+    lets each element settle among its new neighbours while keeping its identity. An element whose
+    final acceptance product is below the worst one of the selection at its original place (or is
+    a hard-core violation) is discarded.
+
+    Returns
+    -------
+    world, report
+        ``report["kept_identity"]`` counts the moved elements that kept their id,
+        ``report["discarded"]`` the others.
+    """
+    world = _check_world(world)
+    try:
+        dx, dy = (float(v) for v in by)
+    except (TypeError, ValueError):
+        raise BadInput(f"--by must be two numbers DX,DY, got {by!r}") from None
+    if not (math.isfinite(dx) and math.isfinite(dy)):
+        raise BadInput(f"--by must be finite, got {by!r}")
+    R = _clip_to_world(zone, world, "move selection")
+    sel = R.contains(world.xy)
+    if not sel.any():
+        raise BadInput(f"the move selection {[round(v, 6) for v in R.extent]} holds no elements")
+    t0 = time.perf_counter()
+    if color is None:
+        color = pipette(world, R, "move-selection").calibrated(rng=rng)
+    model = _model(color)
+    if R.rect is not None:
+        x0, y0, x1, y1 = R.rect
+        dest = rect_zone(x0 + dx, y0 + dy, x1 + dx, y1 + dy)
+    else:
+        from shapely import affinity
+
+        dest = Zone(affinity.translate(R.geometry, dx, dy))
+    dest = _clip_to_world(dest, world, "move destination")
+    world = world.with_types(model.types)
+    sel = R.contains(world.xy)
+    sel_types = [world.type_index(t) for t in model.types]
+    # worst acceptance product of each type at the original place: the discard threshold
+    thresholds = {}
+    for tname in model.types:
+        t = world.type_index(tname)
+        tables = model_tables(model.per_type[tname], world.types)
+        region = R.buffer(tables[3])
+        near = region.contains(world.xy)
+        mine = np.flatnonzero(sel & (world.kind == t))
+        if len(mine) == 0:
+            continue
+        others = near & ~((world.kind == t) & sel) & (world.kind <= t)
+        _, _, st = _run_type(world.xy[others], world.kind[others], R, region.extent, t, tables, 0, 0, mh.MODE_DISPLACE, rng, init=world.xy[mine], displacement=1.0)
+        lr = st["log_ratio"]
+        thresholds[tname] = float(np.min(lr[np.isfinite(lr)])) if np.isfinite(lr).any() else -math.inf
+    moved = world.subset(sel)
+    moved.xy[:, 0] += dx
+    moved.xy[:, 1] += dy
+    moved = moved.subset(dest.contains(moved.xy))
+    rest = world.subset(~sel)
+    rest = rest.subset(~(np.isin(rest.kind, sel_types) & dest.contains(rest.xy)))
+    kept_ids = []
+    discarded = 0
+    out_parts = []
+    placed = rest
+    for tname in [t for t in world.types if t in model.types]:
+        t = world.type_index(tname)
+        mine = moved.subset(moved.kind == t)
+        if len(mine) == 0:
+            continue
+        tm = model.per_type[tname]
+        tables = model_tables(tm, world.types)
+        region = dest.buffer(tables[3])
+        near = region.contains(placed.xy) & (placed.kind <= t)
+        lam = max(tm.intensity, 1e-12)
+        pos, _, st = _run_type(
+            placed.xy[near], placed.kind[near], dest, region.extent, t, tables, 0, sweeps, mh.MODE_DISPLACE, rng,
+            init=mine.xy, displacement=step / math.sqrt(lam),
+        )
+        order = st["origin"]
+        ok = np.isfinite(st["log_ratio"]) & (st["log_ratio"] >= thresholds.get(tname, -math.inf) - 1e-9)
+        keep_idx = order[ok]
+        discarded += int((~ok).sum())
+        part = mine.subset(keep_idx)
+        part.xy[:] = pos[ok]
+        kept_ids.extend(part.ids.tolist())
+        placed = World(placed.extent, placed.types, np.vstack([placed.xy, part.xy]), np.concatenate([placed.kind, part.kind]),
+                       np.concatenate([placed.angle, part.angle]), np.concatenate([placed.radius, part.radius]), np.concatenate([placed.mark, part.mark]),
+                       np.concatenate([placed.ids, part.ids]), placed.graphs, placed.maps, placed.next_id)
+        out_parts.append(tname)
+    report = {
+        "tool": "move",
+        "by": [dx, dy],
+        "selected": int(sel.sum()),
+        "moved": len(moved),
+        "kept_identity": len(kept_ids),
+        "discarded": discarded,
+        "left_the_world": int(sel.sum()) - len(moved),
+        "seconds": time.perf_counter() - t0,
+    }
+    return placed, report
