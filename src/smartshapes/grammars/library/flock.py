@@ -1,0 +1,335 @@
+"""The flock grammar: a 3D distribution of birds merged on contact (thesis 3.4.4.4, Fig. 3.39).
+
+Object: ``flock`` (params ``bird_radius`` m) whose children are ``bird`` elements (``position``,
+unit ``heading``, ``size``; a bird is a sphere of radius ``bird_radius * size`` for contacts).
+
+"The user can freely deform this bird flock while maintaining some properties: All bird instances
+are similar, and non inter-penetrating." -- "Elements are merged when they come close to each
+other (using an element-specific merge transformation), therefore avoiding any intersection. In
+this case, a grid-based acceleration structure was used to compute element neighborhood."
+
+The rule ``flock.merge_on_contact`` is array-level: all birds move with d at once (positions by
+d, headings by d's differential), contacts are found with a uniform grid
+(:class:`smartshapes.core.spatial.UniformGrid`, cell = the largest contact distance), and each
+group of birds in contact merges into one bird at their volume-weighted centre, of volume the sum
+of theirs (``size^3`` adds up), heading their mean -- repeated until no two birds touch (merged
+birds are bigger). Persistent birds are pinned: birds touching one are absorbed by it, and it keeps
+its size and place. ``flock.move_birds`` is the fallback when the rule is off. A bird edited locally
+(``flock.edited_bird``) moves with d; birds it reaches are absorbed by it.
+
+Checks (:data:`FLOCK_CHECKS`): ``flock.no_contact`` (no interpenetration), ``bird.unit_heading``,
+``bird.positive_size``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from smartshapes.core.coherency import CoherencyChecks
+from smartshapes.core.element import Element, Relation
+from smartshapes.grammars.deformations import Deformation, Delete, Translate
+from smartshapes.grammars.geometry import gather
+from smartshapes.grammars.library.forest import delete_children
+from smartshapes.grammars.rules import Context, Grammar
+from smartshapes.grammars.symbols import PHASE_TOPOLOGY, Symbol
+
+__all__ = ["flock_grammar", "install_flock_rules", "FLOCK_CHECKS", "contacts", "resolve_contacts", "flock_state"]
+
+GEOM = "geometric"
+
+
+def flock_state(f: Element) -> tuple[list[Element], np.ndarray, np.ndarray, np.ndarray]:
+    """Birds of a flock with their positions (n, 3), headings (n, 3) and sizes (n,)."""
+    birds = [c for c in f._children if c.type == "bird"]  # noqa: SLF001
+    P = gather(birds, "position")
+    H = gather(birds, "heading")
+    S = np.array([float(b.params.get("size", 1.0)) for b in birds])
+    return birds, P, H, S
+
+
+def _exact(P: np.ndarray, radii: np.ndarray, pr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    if len(pr) == 0:
+        return np.zeros((0, 2), dtype=np.int64), np.zeros(0)
+    dist = np.linalg.norm(P[pr[:, 0]] - P[pr[:, 1]], axis=1)
+    depth = radii[pr[:, 0]] + radii[pr[:, 1]] - dist
+    hit = depth > 0
+    return pr[hit], depth[hit]
+
+
+class ContactIndex:
+    """Contacts between spheres of mixed sizes on a uniform grid (:class:`smartshapes.core.spatial.UniformGrid`).
+
+    The grid's cell is the contact distance of two *ordinary* spheres (at most 1.5 times the
+    smallest radius), so merged, bigger birds do not make every cell huge: pairs of ordinary spheres
+    come from one ``pairs_within`` sweep, and each big sphere is queried on its own with its own
+    reach. Removing and moving spheres is O(1) per sphere, so after a merge only the merged spheres
+    are queried again.
+    """
+
+    def __init__(self, P: np.ndarray, radii: np.ndarray):
+        from smartshapes.core.spatial import UniformGrid
+
+        self.P = P
+        self.r = radii
+        small = radii <= 1.5 * float(radii.min())  # (np.median is slow on many equal radii)
+        self.r_small = float(radii[small].max())
+        self.grid = UniformGrid(2.0 * self.r_small, 3, capacity=max(1, len(P)))
+        ids = self.grid.insert_many(P)
+        assert np.array_equal(ids, np.arange(len(P)))
+        self.alive = np.ones(len(P), dtype=bool)
+
+    def all_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every interpenetrating pair ``(i < j)`` among the live spheres, and its depth."""
+        pr = self.grid.pairs_within(2.0 * self.r_small)
+        big = np.flatnonzero(self.alive & (self.r > self.r_small))
+        if len(big):
+            pr = np.vstack([pr, self._around(big)])
+        pr = np.unique(np.sort(pr, axis=1), axis=0) if len(pr) else pr
+        return _exact(self.P, self.r, pr)
+
+    def _around(self, idx: np.ndarray) -> np.ndarray:
+        reach = self.r[idx] + float(self.r[self.alive].max())
+        off, nb = self.grid.query_radius_csr(self.P[idx], reach)
+        rows = np.repeat(idx, np.diff(off))
+        pr = np.column_stack([rows, nb])
+        return pr[pr[:, 0] != pr[:, 1]]
+
+    def pairs_of(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Interpenetrating pairs involving the spheres ``idx``."""
+        if len(idx) == 0:
+            return np.zeros((0, 2), dtype=np.int64), np.zeros(0)
+        pr = self._around(idx)
+        pr = np.unique(np.sort(pr, axis=1), axis=0) if len(pr) else np.zeros((0, 2), dtype=np.int64)
+        return _exact(self.P, self.r, pr)
+
+    def remove(self, idx: np.ndarray) -> None:
+        if len(idx):
+            self.grid.remove_many(idx)
+            self.alive[idx] = False
+
+    def move(self, idx: np.ndarray) -> None:
+        if len(idx):
+            self.grid.move_many(idx, self.P[idx])
+
+
+def contacts(P: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs ``(i, j)`` of spheres that interpenetrate (``|p_i - p_j| < r_i + r_j``) and the depth, via a uniform grid."""
+    if len(P) < 2:
+        return np.zeros((0, 2), dtype=np.int64), np.zeros(0)
+    return ContactIndex(np.asarray(P, dtype=np.float64), np.asarray(radii, dtype=np.float64)).all_pairs()
+
+
+def resolve_contacts(P: np.ndarray, H: np.ndarray, S: np.ndarray, r0: float, pinned: np.ndarray, *, max_rounds: int = 1000):
+    """Merge birds in contact until none touch; returns new ``(P, H, S, alive)`` (inputs untouched).
+
+    A connected group of touching birds becomes one bird: at the volume-weighted centre with the
+    summed volume (``size^3``) and the mean heading -- unless the group holds pinned birds, which
+    keep their place and size and absorb the rest (two pinned birds in contact are left as they
+    are). After the first sweep only the birds that merged are looked at again.
+    """
+    P, H, S = P.copy(), H.copy(), S.copy()
+    alive = np.ones(len(P), dtype=bool)
+    if len(P) < 2:
+        return P, H, S, alive
+    R = r0 * S
+    index = ContactIndex(P, R)
+    pr, _ = index.all_pairs()
+    for _ in range(max_rounds):
+        both = pinned[pr[:, 0]] & pinned[pr[:, 1]] if len(pr) else np.zeros(0, dtype=bool)
+        pr = pr[~both]
+        if len(pr) == 0:
+            break
+        nodes, inv = np.unique(pr.ravel(), return_inverse=True)
+        m = len(nodes)
+        A = coo_matrix((np.ones(len(pr)), (inv[0::2], inv[1::2])), shape=(m, m))
+        ncomp, lab = connected_components(A, directed=False)
+        changed, gone = [], []
+        for c in range(ncomp):
+            g = nodes[lab == c]
+            pins = g[pinned[g]]
+            if len(pins):
+                gone.extend(g[~pinned[g]].tolist())
+                continue
+            vol = S[g] ** 3
+            keep = int(g[0])
+            P[keep] = (vol[:, None] * P[g]).sum(axis=0) / vol.sum()
+            h = (vol[:, None] * H[g]).sum(axis=0)
+            n = np.linalg.norm(h)
+            H[keep] = h / n if n > 1e-12 else H[keep]
+            S[keep] = float(vol.sum() ** (1.0 / 3.0))
+            R[keep] = r0 * S[keep]
+            changed.append(keep)
+            gone.extend(g[1:].tolist())
+        gone_a = np.asarray(gone, dtype=np.int64)
+        alive[gone_a] = False
+        index.remove(gone_a)
+        ch = np.asarray(changed, dtype=np.int64)
+        index.move(ch)
+        pr, _ = index.pairs_of(ch)
+    return P, H, S, alive
+
+
+def _set_birds(idx_params):
+    def apply(elements: list[Element], d: Deformation) -> None:
+        for e, (h, s) in zip(elements, idx_params):
+            e.params["heading"] = h
+            e.params["size"] = s
+
+    return apply
+
+
+def _flock_terminals(f: Element, birds, P0, P, H0, H, S0, S, alive, ctx: Context, *, skip: int = -1) -> list:
+    out: list = []
+    moved = alive & np.any(P != P0, axis=1)
+    if skip >= 0:
+        moved[skip] = False
+    idx = np.flatnonzero(moved)
+    if idx.size:
+        els = tuple(birds[i] for i in idx)
+        sym = Symbol(els, Translate(P[idx] - P0[idx]), (f,) * len(els), Relation.PARENT)
+        sym.data = {"P2": P[idx], "H2": H[idx], "S2": S[idx]}  # the flock already knows where they go
+        out.append(sym)
+    changed = alive & ~moved & (np.any(H != H0, axis=1) | (S != S0))
+    if skip >= 0:
+        changed[skip] = False
+    ci = np.flatnonzero(changed)
+    if ci.size:
+        out.append(ctx.terminal(tuple(birds[i] for i in ci), Translate(np.zeros(3)), _set_birds([(H[i], float(S[i])) for i in ci])))
+    dead = [birds[i] for i in np.flatnonzero(~alive)]
+    if dead:
+        out.append(ctx.terminal(dead, Delete({"merged": True}), delete_children, phase=PHASE_TOPOLOGY))
+    return out
+
+
+def _apply_bird(elements: list[Element], d: Deformation) -> None:
+    """``D_internal`` of birds under a geometric d: position by d, heading by d's differential."""
+    P = gather(elements, "position")
+    H = gather(elements, "heading")
+    P2 = d(P)
+    H2 = d.displace_vectors(P, H)
+    n = np.linalg.norm(H2, axis=1, keepdims=True)
+    H2 = np.where(n > 1e-12, H2 / np.where(n > 1e-12, n, 1.0), H)
+    for i, e in enumerate(elements):
+        e.params["position"] = P2[i]
+        if d.kind != "translate":
+            e.params["heading"] = H2[i]
+
+
+def install_flock_rules(g: Grammar) -> Grammar:
+    """Add the flock rules, types and checks to ``g``."""
+    from smartshapes.grammars.library.colour import install_colour_rules
+
+    g.declare("flock", anchor=lambda e: flock_state(e)[1].mean(axis=0), doc="a 3D distribution of birds")
+    g.declare("bird", points=("position",), doc="a bird: position, unit heading, size")
+    g.checks = g.checks.merge(FLOCK_CHECKS)
+    g.internal("bird", GEOM)(_apply_bird)
+
+    def move(f: Element, d: Deformation, ctx: Context, keep: bool) -> list:
+        birds, P0, H0, S0 = flock_state(f)
+        if not birds:
+            return []
+        P = d(P0)
+        H = d.displace_vectors(P0, H0)
+        n = np.linalg.norm(H, axis=1, keepdims=True)
+        H = np.where(n > 1e-12, H / np.where(n > 1e-12, n, 1.0), H0)
+        S = S0.copy()
+        alive = np.ones(len(birds), dtype=bool)
+        if keep and not d.is_rigid():
+            pinned = np.array([b.persistent for b in birds], dtype=bool)
+            # persistent birds keep their heading and size: only their position follows d
+            H[pinned] = H0[pinned]
+            P, H, S, alive = resolve_contacts(P, H, S, float(f.params["bird_radius"]), pinned)
+        # heading changes of moved birds are set by the flock (the bird applier only moves them)
+        return _flock_terminals(f, birds, P0, P, H0, H, S0, S, alive, ctx)
+
+    @g.rule("flock", GEOM, ("none", "parent"), name="flock.merge_on_contact", priority=1)
+    def flock_merge(sym: Symbol, ctx: Context):
+        """Birds move with d; birds in contact merge (volume kept), until none touch (3.4.4.4)."""
+        out: list = []
+        for i, f in enumerate(sym.elements):
+            out += move(f, sym.deformation.row(i), ctx, True)
+        # edited as a whole inside a scene: D_up, so the scene keeps the others clear of it
+        return out + (ctx.up(sym) if sym.relation is Relation.NONE else [])
+
+    @g.rule("flock", GEOM, ("none", "parent"), name="flock.move_birds")
+    def flock_move(sym: Symbol, ctx: Context):
+        """Birds only move with d (what the flock does with merge_on_contact off)."""
+        out: list = []
+        for i, f in enumerate(sym.elements):
+            out += move(f, sym.deformation.row(i), ctx, False)
+        # edited as a whole inside a scene: D_up, so the scene keeps the others clear of it
+        return out + (ctx.up(sym) if sym.relation is Relation.NONE else [])
+
+    @g.rule("bird", GEOM, "none", name="bird.up", when=lambda s: s.element.parent is not None)
+    def bird_up(sym: Symbol, ctx: Context):
+        """A bird edited locally tells its flock (``D_up``)."""
+        return ctx.up(sym)
+
+    @g.rule("bird", GEOM, ("none", "parent", "self"), name="bird.move")
+    def bird_move(sym: Symbol, ctx: Context):
+        """``D_internal``: a bird moves (and turns) with d -- to where its flock put it, when the flock decided."""
+        if sym.data is not None and "P2" in sym.data:
+            P2, H2, S2 = sym.data["P2"], sym.data["H2"], sym.data["S2"]
+
+            def apply(elements, d):
+                for i, e in enumerate(elements):
+                    e.params["position"] = P2[i]
+                    e.params["heading"] = H2[i]
+                    e.params["size"] = float(S2[i])
+
+            return [ctx.terminal(sym.elements, sym.deformation, apply)]
+        return [ctx.internal(sym.elements, sym.deformation)]
+
+    @g.rule("flock", GEOM, "child", name="flock.edited_bird")
+    def flock_edited_bird(sym: Symbol, ctx: Context):
+        """The edited bird moves with d; birds it now touches are absorbed by it; the edit goes up to a scene."""
+        f, bird, d = sym.element, sym.emitter, sym.deformation
+        birds, P0, H0, S0 = flock_state(f)
+        i = birds.index(bird)
+        P, H = P0.copy(), H0.copy()
+        P[i] = d(P0[i][None])[0]
+        h = d.displace_vectors(P0[i][None], H0[i][None])[0]
+        H[i] = h / np.linalg.norm(h) if np.linalg.norm(h) > 1e-12 else H0[i]
+        pinned = np.array([b.persistent for b in birds], dtype=bool)
+        pinned[i] = True
+        out: list = [Symbol((bird,), d, (f,), Relation.PARENT)]
+        if ctx.enabled("flock.merge_on_contact"):
+            P2, H2, S2, alive = resolve_contacts(P, H, S0, float(f.params["bird_radius"]), pinned)
+            out += _flock_terminals(f, birds, P0, P2, H0, H2, S0, S2, alive, ctx, skip=i)
+        return out + ctx.up(sym)
+
+    install_colour_rules(g, ignore=("flock", "bird"))
+    return g
+
+
+def flock_grammar() -> Grammar:
+    """The flock grammar of thesis 3.4.4.4 (see the module docstring)."""
+    g = Grammar("flock", doc="Flocks: birds move and turn with the deformation and merge when they touch (volume kept), so they never interpenetrate.")
+    return install_flock_rules(g)
+
+
+# --- coherency ---------------------------------------------------------------------------------
+FLOCK_CHECKS = CoherencyChecks()
+
+
+@FLOCK_CHECKS.hierarchical("flock", name="flock.no_contact", tolerance=1e-9, unit="m")
+def no_contact(f: Element) -> list[tuple[str, float]]:
+    """For each pair of interpenetrating birds: the depth of the overlap (two pinned birds included)."""
+    birds, P, _, S = flock_state(f)
+    pr, depth = contacts(P, float(f.params["bird_radius"]) * S)
+    return [(f"birds {birds[i].id} and {birds[j].id}", float(x)) for (i, j), x in zip(pr.tolist(), depth.tolist())]
+
+
+@FLOCK_CHECKS.internal("bird", name="bird.unit_heading", tolerance=1e-9, unit="")
+def unit_heading(b: Element) -> float:
+    """| |heading| - 1 |."""
+    return abs(float(np.linalg.norm(np.asarray(b.params["heading"], dtype=np.float64))) - 1.0)
+
+
+@FLOCK_CHECKS.internal("bird", name="bird.positive_size", tolerance=0.0, unit="")
+def positive_size(b: Element) -> float:
+    """How far the size is from being positive and finite."""
+    s = float(b.params.get("size", 1.0))
+    return 0.0 if np.isfinite(s) and s > 0 else float("inf")

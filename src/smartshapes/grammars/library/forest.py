@@ -1,0 +1,290 @@
+"""The forest grammar: a 2D distribution of trees kept quasi-uniform (thesis 3.4.4.4, Figs. 3.37, 3.42).
+
+Object: ``forest`` (params ``boundary`` (k, 2) outline, ``ground`` z, ``d_detail``, ``r_max``,
+``height`` (mean tree height), ``seed``, ``next_tree`` counter; optional ``obstacles`` (h, 4, 2)
+set by a scene) whose children are ``tree`` elements (lightweight, or with branches once bent;
+:mod:`~smartshapes.grammars.library.tree`).
+
+"Naively applying a user-defined deformation to this forest would either create empty regions
+between adjacent trees, or make some of them too close to each other. We aim at preserving the
+visual density of trees." The forest's rule is array-level: it moves every tree at once, then
+keeps the distribution quasi-uniform with :func:`~smartshapes.grammars.library.distribution.maintain`
+(trees too close merge, stretched regions get new trees), and emits one batched translation for
+all moved trees, one ``delete`` and one ``insert`` terminal.
+
+Rules:
+
+==============================  ====================  ============================================
+``forest.quasi_uniform``        forest, d, none/par.  trees moved by d (upright, on the ground),
+                                                      merged and inserted (edge collapse / split)
+``forest.move_trees``           forest, d, none/par.  fallback when the rule above is off: trees
+                                                      moved only (the density is not kept)
+``forest.persistent``           forest, d, parent     a persistent forest follows rigidly
+``forest.edited_tree``          forest, d, child      a tree edited locally: its foot slides on the
+                                                      ground with d, its crown bends with the rest
+                                                      of d; neighbours it reaches merge into it
+==============================  ====================  ============================================
+
+Persistent trees (3.4.4.7) are pinned: they move with the forest but are never merged away, and
+they keep their shape (they only ever receive translations).
+
+Checks (:data:`FOREST_CHECKS`): ``forest.min_spacing`` (no two trees closer than
+``d_detail / 2``), ``forest.coverage`` (no empty circle larger than ``r_max`` inside the boundary),
+``forest.on_ground``, ``forest.inside_boundary`` (persistent trees exempt), plus the tree checks.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from smartshapes.core.coherency import CoherencyChecks
+from smartshapes.core.element import Element, Relation
+from smartshapes.grammars.deformations import Deformation, Delete, Insert, Offset, Translate
+from smartshapes.grammars.geometry import gather
+from smartshapes.grammars.library.distribution import close_pairs, coverage_excess, maintain, polygon_distance_outside
+from smartshapes.grammars.rules import Context, Grammar
+from smartshapes.grammars.symbols import PHASE_TOPOLOGY, Symbol
+
+__all__ = ["forest_grammar", "install_forest_rules", "FOREST_CHECKS", "forest_positions", "new_tree", "delete_children", "insert_children"]
+
+GEOM = "geometric"
+
+
+def forest_positions(forest: Element) -> tuple[list[Element], np.ndarray]:
+    """The forest's trees and their origins (n, 3)."""
+    trees = [c for c in forest._children if c.type == "tree"]  # noqa: SLF001
+    return trees, gather(trees, "origin")
+
+
+def new_tree(forest: Element, k: int, xy: np.ndarray) -> Element:
+    """The ``k``-th tree the forest ever grew, at ``xy``: height and look drawn from (forest seed, k)."""
+    from smartshapes.examples.forest import TREE_FOLIAGE
+    from smartshapes.grammars.library.tree import BARK
+
+    rng = np.random.default_rng([int(forest.params.get("seed", 0)) & 0x7FFFFFFF, int(k)])
+    h = float(forest.params.get("height", 4.5)) * float(rng.uniform(0.8, 1.2))
+    ground = float(forest.params.get("ground", 0.0))
+    return Element(
+        "tree",
+        {
+            "origin": np.array([xy[0], xy[1], ground]),
+            "height": h,
+            "seed": int(rng.integers(0, 2**31 - 1)),
+            "foliage": TREE_FOLIAGE[int(rng.integers(0, len(TREE_FOLIAGE)))].copy(),
+            "bark": BARK.copy(),
+        },
+        id=f"{forest.id}.t{k}",
+    )
+
+
+def delete_children(elements: list[Element], d: Deformation) -> None:
+    """Topological terminal: remove elements from their parent (merged away)."""
+    for e in elements:
+        e.detach()
+
+
+def insert_children(elements: list[Element], d: Insert) -> None:
+    """Topological terminal: add ``d.elements`` as children of the (single) target."""
+    for c in d.elements:
+        elements[0].add_child(c)
+
+
+def _set(params: dict):
+    def apply(elements: list[Element], d: Deformation) -> None:
+        for e in elements:
+            e.params.update(params)
+
+    return apply
+
+
+def _boundary3(forest: Element) -> np.ndarray:
+    B = np.asarray(forest.params["boundary"], dtype=np.float64)
+    return np.column_stack([B, np.full(len(B), float(forest.params.get("ground", 0.0)))])
+
+
+def _region(d: Deformation) -> tuple[np.ndarray, np.ndarray] | None:
+    sup = d.support()
+    return None if sup is None else (sup[0][:2], sup[1][:2])
+
+
+def _redistribute(forest: Element, d: Deformation, ctx: Context, *, keep: bool = True, anchor: Element | None = None, anchor_xy: np.ndarray | None = None) -> list:
+    """Move the trees by d and keep the distribution quasi-uniform (array-level, all trees at once)."""
+    trees, P3 = forest_positions(forest)
+    ground = float(forest.params.get("ground", 0.0))
+    out: list = []
+    B2 = d(_boundary3(forest))[:, :2] if anchor is None else np.asarray(forest.params["boundary"], dtype=np.float64)
+    if anchor is None:
+        Q = d(P3)[:, :2] if len(trees) else np.zeros((0, 2))
+        region = _region(d)
+    else:
+        Q = P3[:, :2].copy()
+        i = trees.index(anchor)
+        Q[i] = anchor_xy
+        lo = np.minimum(P3[i, :2], anchor_xy)
+        hi = np.maximum(P3[i, :2], anchor_xy)
+        region = (lo, hi)
+    params: dict = {"boundary": B2}
+    if keep and len(trees) and (anchor is not None or not d.is_rigid()):
+        pinned = np.array([t.persistent for t in trees], dtype=bool)
+        if anchor is not None:
+            pinned[trees.index(anchor)] = True
+        res = maintain(
+            Q,
+            boundary=B2,
+            d_min=0.5 * float(forest.params["d_detail"]),
+            r_max=float(forest.params["r_max"]),
+            pinned=pinned,
+            region=region,
+            obstacles=forest.params.get("obstacles"),
+        )
+        Q, alive, new_xy = res.positions, res.alive, res.inserted
+    else:
+        alive = np.ones(len(trees), dtype=bool)
+        new_xy = np.zeros((0, 2))
+    V = np.zeros((len(trees), 3))
+    V[:, :2] = Q - P3[:, :2]
+    V[:, 2] = ground - P3[:, 2]
+    moved = alive & np.any(V != 0.0, axis=1)
+    if anchor is not None:
+        moved[trees.index(anchor)] = False
+    idx = np.flatnonzero(moved)
+    if idx.size:
+        els = tuple(trees[i] for i in idx)
+        sym = Symbol(els, Translate(V[idx]), (forest,) * len(els), Relation.PARENT)
+        sym.data = {"origin": P3[idx] + V[idx]}  # where the forest puts them (tree.down reuses it)
+        out.append(sym)
+    dead = [trees[i] for i in np.flatnonzero(~alive)]
+    if dead:
+        out.append(ctx.terminal(dead, Delete({"into": "neighbours"}), delete_children, phase=PHASE_TOPOLOGY))
+    if len(new_xy):
+        k0 = int(forest.params.get("next_tree", len(trees)))
+        born = [new_tree(forest, k0 + j, new_xy[j]) for j in range(len(new_xy))]
+        # keep ids unique even in hand-edited files
+        taken = {t.id for t in trees}
+        for t in born:
+            while t.id in taken:
+                t.id = t.id + "x"
+        out.append(ctx.terminal((forest,), Insert(born), insert_children, phase=PHASE_TOPOLOGY))
+        params["next_tree"] = k0 + len(new_xy)
+    out.insert(0, ctx.terminal((forest,), d, _set(params)))
+    return out
+
+
+def install_forest_rules(g: Grammar) -> Grammar:
+    """Add the forest rules, types and checks (and the tree rules they rely on) to ``g``."""
+    from smartshapes.grammars.library.colour import install_colour_rules
+    from smartshapes.grammars.library.tree import install_tree_rules
+
+    if "tree.down" not in g.rule_names():
+        install_tree_rules(g)
+    g.declare("forest", anchor=lambda e: np.r_[np.asarray(e.params["boundary"], dtype=np.float64).mean(axis=0), float(e.params.get("ground", 0.0))], doc="a 2D distribution of trees inside a boundary")
+    g.checks = g.checks.merge(FOREST_CHECKS)
+
+    @g.rule("forest", GEOM, "parent", name="forest.persistent", priority=3, when=lambda s: s.element.persistent)
+    def forest_persistent(sym: Symbol, ctx: Context):
+        """A persistent forest reached from above only follows its centre rigidly."""
+        f = sym.element
+        c = np.r_[np.asarray(f.params["boundary"]).mean(axis=0), float(f.params.get("ground", 0.0))]
+        t = Translate((sym.deformation(c[None]) - c)[0] * np.array([1.0, 1.0, 0.0]))
+        return _redistribute(f, t, ctx, keep=False)
+
+    @g.rule("forest", GEOM, ("none", "parent"), name="forest.quasi_uniform", priority=1)
+    def forest_quasi_uniform(sym: Symbol, ctx: Context):
+        """Trees move with d (upright, on the ground); too-close trees merge, stretched regions get new trees (3.4.4.4)."""
+        out: list = []
+        for i, f in enumerate(sym.elements):
+            out += _redistribute(f, sym.deformation.row(i), ctx)
+        # edited as a whole inside a scene: D_up, so the scene keeps the others clear of it
+        return out + (ctx.up(sym) if sym.relation is Relation.NONE else [])
+
+    @g.rule("forest", GEOM, ("none", "parent"), name="forest.move_trees")
+    def forest_move_trees(sym: Symbol, ctx: Context):
+        """Trees only move with d: the density is not maintained (what the forest does with quasi_uniform off)."""
+        out: list = []
+        for i, f in enumerate(sym.elements):
+            out += _redistribute(f, sym.deformation.row(i), ctx, keep=False)
+        # edited as a whole inside a scene: D_up, so the scene keeps the others clear of it
+        return out + (ctx.up(sym) if sym.relation is Relation.NONE else [])
+
+    @g.rule("forest", GEOM, "child", name="forest.edited_tree")
+    def forest_edited_tree(sym: Symbol, ctx: Context):
+        """A tree edited locally: its foot slides on the ground with d, its crown bends; neighbours it reaches merge into it."""
+        from smartshapes.grammars.library.distribution import inside_polygon
+
+        f, tree, d = sym.element, sym.emitter, sym.deformation
+        assert tree is not None
+        o = np.asarray(tree.params["origin"], dtype=np.float64)
+        do = d(o[None])[0]
+        o2 = np.array([do[0], do[1], o[2]])
+        if not inside_polygon(o2[None, :2], np.asarray(f.params["boundary"]))[0]:
+            o2 = o.copy()  # a foot never leaves the forest
+        if d.is_rigid() and d.kind == "translate":
+            dd: Deformation = Translate(o2 - o)
+        else:
+            dd = Offset(d, o2 - do)
+        out = [Symbol((tree,), dd, (f,), Relation.PARENT)]
+        if ctx.enabled("forest.quasi_uniform"):
+            out += _redistribute(f, Translate(np.zeros(3)), ctx, anchor=tree, anchor_xy=o2[:2])
+        return out + ctx.up(sym)  # D_up: a scene keeps its other objects clear of the tree
+
+    install_colour_rules(g, forest=True)
+
+    @g.naive("forest")
+    def naive_forest(elements: list[Element], d: Deformation) -> None:
+        """The outline follows d; nothing keeps the density."""
+        if d.geometric:
+            for f in elements:
+                f.params["boundary"] = d(_boundary3(f))[:, :2]
+
+    return g
+
+
+def forest_grammar() -> Grammar:
+    """The forest grammar (tree rules included): see the module docstring."""
+    g = Grammar("forest", doc="Forests: trees stay upright on the ground, at least d_detail/2 apart, with no hole wider than d_detail; "
+                "too-close trees merge and stretched regions get new trees (edge collapse and split on the Delaunay mesh).")
+    return install_forest_rules(g)
+
+
+# --- coherency --------------------------------------------------------------------------------
+FOREST_CHECKS = CoherencyChecks()
+
+
+@FOREST_CHECKS.hierarchical("forest", name="forest.min_spacing", tolerance=1e-9, unit="m")
+def min_spacing(e: Element) -> list[tuple[str, float]]:
+    """For each pair of trees closer than d_detail / 2: how much closer (collapse bound, 3.4.4.4)."""
+    trees, P = forest_positions(e)
+    if len(trees) < 2:
+        return []
+    pr, dist = close_pairs(P[:, :2], 0.5 * float(e.params["d_detail"]))
+    return [(f"trees {trees[i].id} and {trees[j].id}", 0.5 * float(e.params["d_detail"]) - float(dd)) for (i, j), dd in zip(pr.tolist(), dist.tolist())]
+
+
+@FOREST_CHECKS.hierarchical("forest", name="forest.coverage", tolerance=1e-9, unit="m")
+def coverage(e: Element) -> list[tuple[str, float]]:
+    """For each empty circle inside the forest larger than r_max: by how much (split bound, 3.4.4.4)."""
+    trees, P = forest_positions(e)
+    if len(trees) < 3:
+        return []
+    c, excess = coverage_excess(P[:, :2], np.asarray(e.params["boundary"]), float(e.params["r_max"]), e.params.get("obstacles"))
+    return [(f"hole at ({x:.2f}, {y:.2f})", float(m)) for (x, y), m in zip(c.tolist(), excess.tolist())]
+
+
+@FOREST_CHECKS.hierarchical("forest", name="forest.on_ground", tolerance=1e-9, unit="m")
+def on_ground(e: Element) -> list[tuple[str, float]]:
+    """How far each tree's foot is above or below the forest's ground."""
+    trees, P = forest_positions(e)
+    g = float(e.params.get("ground", 0.0))
+    bad = np.flatnonzero(np.abs(P[:, 2] - g) > 1e-9) if len(trees) else []
+    return [(f"tree {trees[i].id}", float(abs(P[i, 2] - g))) for i in bad]
+
+
+@FOREST_CHECKS.hierarchical("forest", name="forest.inside_boundary", tolerance=1e-6, unit="m")
+def inside_boundary(e: Element) -> list[tuple[str, float]]:
+    """How far outside the forest's outline each (non-persistent) tree stands."""
+    trees, P = forest_positions(e)
+    if not trees:
+        return []
+    out = polygon_distance_outside(P[:, :2], np.asarray(e.params["boundary"]))
+    return [(f"tree {trees[i].id}", float(out[i])) for i in np.flatnonzero(out > 0) if not trees[i].persistent]
+
