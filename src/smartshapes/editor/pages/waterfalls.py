@@ -1,0 +1,480 @@
+"""Waterfalls page: draw controller networks on a terrain; flows, types, water and carved terrain follow (thesis 4.2).
+
+The document is the :class:`~smartshapes.waterfalls.ControllerNetwork` (SCENE.json); the terrain
+is the page's (the procedural valley by default, or a heightmap loaded from a path). Every edit
+goes through :class:`~smartshapes.waterfalls.WaterfallScene`, which recomputes only the stages
+and the terrain window the edit reaches, and the timings of the last update are shown.
+
+Interaction:
+
+* pick a controller type and **click on the terrain** to place its control points; a free
+  fall is made at its second point, a contact or a pool by **Finish controller**;
+* with **Magnet** on, a click near an existing point reuses it (a junction);
+* in **select** mode, **click a control point** to select it, then **drag the gizmo** to move it
+  (the point keeps its offset above the terrain); in the drawing modes a click on a point
+  reuses it;
+* **Project to terrain** puts every point on the terrain (pools at their contour's mean height);
+* layer toggles: controllers, hydraulic graph (line width = flow), types (Fig. 4.21 colours,
+  implausible segments in red), water mesh (coloured by speed, foam or type), carved terrain.
+
+All of it calls the same API as ``smartshapes waterfalls``; every edit is one undoable step.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from smartshapes.editor.adapter import ClickEvent, GizmoEvent, ValueEvent, escape_markdown
+from smartshapes.editor.document import ChangeEvent, Document
+from smartshapes.editor.pages import Page, ray_triangle_hit, register_page
+from smartshapes.errors import BadInput, EditorError
+
+__all__ = ["WaterfallsPage", "MAGNET_CELLS"]
+
+#: a click within this many terrain cells of a point reuses the point (magnet)
+MAGNET_CELLS = 2.5
+TYPE_RGB = {"contact": (30, 110, 220), "free_fall": (0, 210, 255), "pool": (20, 60, 160)}
+NODE_RGB = {"source": (27, 158, 119), "well": (117, 112, 179), "branch": (217, 95, 2), "pool": (31, 120, 180)}
+
+
+def _encode(net) -> bytes:
+    import json
+
+    return json.dumps(net.to_dict(), indent=1).encode("utf-8")
+
+
+def _copy(net):
+    return net.copy()
+
+
+def _colormap(values: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Turbo colours (V, 3) uint8 of values scaled from [lo, hi]."""
+    import matplotlib
+
+    t = np.clip((np.nan_to_num(values) - lo) / max(hi - lo, 1e-12), 0, 1)
+    return (matplotlib.colormaps["turbo"](t)[:, :3] * 255).astype(np.uint8)
+
+
+class WaterfallsPage(Page):
+    """Controller networks over a terrain, with the whole waterfall pipeline kept up to date."""
+
+    name = "waterfalls"
+    title = "Waterfalls"
+    file_types = (".json",)
+    download_name = "scene.json"
+
+    # --- set-up -------------------------------------------------------------------------------
+    def build(self) -> None:
+        from smartshapes.waterfalls import ControllerNetwork
+
+        self.scene = None  # WaterfallScene, or None while the network is empty
+        self.pending: list[str] = []  # point ids of the controller being drawn
+        self.pending_points: dict[str, np.ndarray] = {}  # new points not yet in the document
+        self.selected: str | None = None
+        self.last_update_ms: float | None = None
+        self._terrain_mesh = None
+        self.set_terrain(self.default_terrain(), redraw=False)
+        self.document = Document(ControllerNetwork(), encode=_encode, copy=_copy, name="waterfall scene")
+        self.document.on_change(self._changed)
+        self.info = self.ui.markdown("")
+        self.kind = self.ui.dropdown("Controller type", ["contact", "free_fall", "pool", "select"], "contact", hint="what the next clicks draw; 'select' picks points to move")
+        self.magnet = self.ui.checkbox("Magnet", True, hint="a click near an existing point reuses it (junctions)")
+        self.ui.button("Finish controller", self._on_finish, hint="make the contact or pool from the points placed so far")
+        self.ui.button("Cancel drawing", lambda e: self.cancel(), hint="forget the points of the controller being drawn")
+        self.ui.button("Project to terrain", lambda e: self.project(), hint="put every point on the terrain; pools at their contour's mean height")
+        self.ui.button("Example network", lambda e: self.example(), hint="a network following the terrain's drainage (undoable)")
+        self.ui.button("Delete selected point's controllers", lambda e: self.delete_selected(), hint="remove every controller using the selected point")
+        self.show_controllers = self.ui.checkbox("Controllers", True, lambda e: self.redraw())
+        self.show_graph = self.ui.checkbox("Hydraulic graph", True, lambda e: self.redraw())
+        self.show_types = self.ui.checkbox("Types", True, lambda e: self.redraw())
+        self.show_water = self.ui.checkbox("Water mesh", True, lambda e: self.redraw())
+        self.water_colour = self.ui.dropdown("Water colour", ["speed", "foam", "type"], "speed", lambda e: self.redraw())
+        self.show_carved = self.ui.checkbox("Carved terrain", True, lambda e: self.redraw())
+        self.terrain_path = self.ui.text("Terrain file", "", hint="path of a .asc/.tif/.png/.npy heightmap on the server")
+        self.ui.button("Load terrain", self._on_load_terrain, hint="use that heightmap (the scene's points must lie on it)")
+        self.timing = self.ui.markdown("")
+        self.redraw()
+
+    @staticmethod
+    def default_terrain():
+        from smartshapes.examples.terrain import fbm_terrain
+        from smartshapes.waterfalls import metric_terrain
+
+        return metric_terrain(fbm_terrain((129, 129), cell_size=10.0, seed=0))
+
+    def set_terrain(self, terrain, *, redraw: bool = True) -> None:
+        """Use another terrain (a :class:`~smartshapes.waterfalls.TerrainGrid`); the scene is rebuilt."""
+        from smartshapes.editor.pages.terrain import terrain_display_mesh
+
+        self.terrain = terrain
+        V, F, C = terrain_display_mesh(terrain.hm)
+        self._terrain_mesh = (V, F, C)
+        self.scene = None
+        if redraw:
+            self._rebuild()
+
+    def camera(self):
+        hm = self.terrain.hm
+        x0, x1, y0, y1 = hm.extent
+        z = self.terrain.z
+        zc = float(np.nanmean(z))
+        c = np.array([(x0 + x1) / 2, (y0 + y1) / 2, zc])
+        w = max(x1 - x0, y1 - y0)
+        pos = c + np.array([0.0, -0.55 * w, 0.95 * w])
+        return tuple(pos.tolist()), tuple(c.tolist())
+
+    def load(self, path: Path):
+        from smartshapes.waterfalls import load_scene
+
+        net = load_scene(path)
+        net.validate_on(self.terrain)
+        return net
+
+    # --- the API the widgets call -------------------------------------------------------------
+    @property
+    def result(self):
+        """The last :class:`~smartshapes.waterfalls.SceneResult` (None while the network is empty)."""
+        return None if self.scene is None else self.scene.result
+
+    def terrain_hit(self, origin: np.ndarray, direction: np.ndarray) -> np.ndarray | None:
+        """World point where a ray meets the terrain (None if it misses)."""
+        V, F, _ = self._terrain_mesh
+        face, t = ray_triangle_hit(np.asarray(origin, float), np.asarray(direction, float), V, F)
+        if face < 0:
+            return None
+        p = np.asarray(origin, float) + t * np.asarray(direction, float)
+        h = float(self.terrain.height(p[None, :2])[0])
+        return np.array([p[0], p[1], h if np.isfinite(h) else p[2]])
+
+    def _all_points(self) -> dict[str, np.ndarray]:
+        with self.document.lock:
+            net = self.document.state
+            pts = {pid: p.xy.copy() for pid, p in net.points.items() if pid in set(net.used_points())}
+        pts.update(self.pending_points)
+        return pts
+
+    def place(self, xy: Any) -> str:
+        """Add a control point of the controller being drawn at top-view ``xy`` (metres); returns its id.
+
+        With the magnet on, an existing point within :data:`MAGNET_CELLS` cells is reused. A free
+        fall is created as soon as it has its two points.
+        """
+        xy = np.asarray(xy, dtype=np.float64)[:2]
+        if self.kind.value == "select":
+            raise EditorError("choose a controller type (contact, free_fall, pool) to place points; 'select' picks existing points")
+        if not self.terrain.inside(xy[None])[0] or not np.isfinite(self.terrain.height(xy[None])[0]):
+            raise BadInput(f"({xy[0]:.1f}, {xy[1]:.1f}) is off the terrain or over nodata; click on the terrain")
+        pid = None
+        if self.magnet.value:
+            pts = self._all_points()
+            if pts:
+                ids = list(pts)
+                d = np.linalg.norm(np.array([pts[i] for i in ids]) - xy, axis=1)
+                k = int(np.argmin(d))
+                if d[k] <= MAGNET_CELLS * self.terrain.cell:
+                    pid = ids[k]
+        if pid is not None and self.pending and self.pending[-1] == pid:
+            raise BadInput(f"point {pid} is already the last point of this controller")
+        if pid is None:
+            with self.document.lock:
+                taken = set(self.document.state.points) | set(self.pending_points)
+            k = len(taken) + 1
+            while f"p{k}" in taken:
+                k += 1
+            pid = f"p{k}"
+            self.pending_points[pid] = xy
+        self.pending.append(pid)
+        kind = str(self.kind.value)
+        if kind == "select":
+            raise EditorError("choose a controller type (contact, free_fall, pool) to place points; 'select' picks existing points")
+        if kind == "free_fall" and len(self.pending) == 2:
+            self.finish()
+        else:
+            self._draw_pending()
+            self.ui.report(f"{kind}: {len(self.pending)} point(s) placed" + ("; press Finish controller when done" if kind != "free_fall" else "; click the bottom of the fall"))
+        return pid
+
+    def finish(self) -> str:
+        """Make the controller from the points placed (one undoable edit); returns its id."""
+        from smartshapes.waterfalls import Controller
+
+        kind = str(self.kind.value)
+        need = {"contact": 2, "free_fall": 2, "pool": 3}[kind]
+        if len(self.pending) < need:
+            raise EditorError(f"a {kind.replace('_', ' ')} needs at least {need} points; {len(self.pending)} placed")
+        with self.document.lock:
+            net = self.document.copy_state()
+        for pid, xy in self.pending_points.items():
+            if pid in self.pending:
+                net.add_point(pid, xy, offset=0.0)
+        cid = net.new_controller_id({"contact": "c", "free_fall": "fall", "pool": "pool"}[kind])
+        net.add_controller(Controller(cid, kind, tuple(self.pending)))
+        self.pending, self.pending_points = [], {}
+        self.document.set_state(net, label=f"add {kind} {cid}")
+        self.ui.report(f"added {kind} {cid}")
+        return cid
+
+    def cancel(self) -> None:
+        """Forget the controller being drawn."""
+        self.pending, self.pending_points = [], {}
+        self._draw_pending()
+
+    def move(self, pid: str, xy: Any) -> None:
+        """Move a control point (top view; it keeps its height offset above the terrain). One edit."""
+        with self.document.lock:
+            net = self.document.copy_state()
+        if pid not in net.points:
+            raise BadInput(f"no control point {pid!r}")
+        xy = np.asarray(xy, dtype=np.float64)[:2]
+        if not self.terrain.inside(xy[None])[0]:
+            raise BadInput(f"point {pid} cannot leave the terrain")
+        p = net.points[pid]
+        if p.z is not None:  # keep its height above the terrain
+            h0 = float(self.terrain.height(p.xy[None])[0])
+            p.offset, p.z = (p.z - h0 if np.isfinite(h0) else 0.0), None
+        p.xy = xy.copy()
+        self.document.set_state(net, label=f"move {pid}")
+
+    def project(self) -> None:
+        """Project every point on the terrain (one edit)."""
+        with self.document.lock:
+            net = self.document.state.project_to_terrain(self.terrain)
+        self.document.set_state(net, label="project to terrain")
+
+    def example(self) -> None:
+        """Replace the network by an example following the terrain's drainage (one edit)."""
+        from smartshapes.examples.waterfall_scene import example_network
+
+        net = example_network(self.terrain, seed=0, max_controllers=8, falls=1)
+        self.document.set_state(net, label="example network")
+
+    def delete_selected(self) -> None:
+        """Remove the controllers that use the selected point (one edit)."""
+        if self.selected is None:
+            raise EditorError("select a control point first (click it)")
+        with self.document.lock:
+            net = self.document.copy_state()
+        gone = [cid for cid, c in net.controllers.items() if self.selected in c.points]
+        for cid in gone:
+            net.remove_controller(cid)
+        self.selected = None
+        self.document.set_state(net, label=f"delete {', '.join(gone)}")
+
+    # --- pipeline ------------------------------------------------------------------------------
+    def _rebuild(self) -> None:
+        from smartshapes.waterfalls import WaterfallScene
+
+        with self.document.lock:
+            net = self.document.copy_state()
+        t0 = time.perf_counter()
+        if not net.controllers:
+            self.scene = None
+        elif self.scene is None:
+            self.scene = WaterfallScene(self.terrain, net)
+        else:
+            self.scene.update(net)
+        self.last_update_ms = 1000 * (time.perf_counter() - t0)
+        self.redraw()
+
+    def _changed(self, event: ChangeEvent) -> None:
+        if event.reason != "save":
+            try:
+                self._rebuild()
+            except BadInput as exc:  # e.g. an opened scene with a point off this terrain
+                self.scene = None
+                self.redraw()
+                raise EditorError(f"the scene cannot be built on this terrain: {exc}") from exc
+
+    # --- drawing -------------------------------------------------------------------------------
+    def _draw_pending(self) -> None:
+        pts = self._all_points()
+        node = f"{self.root}/pending"
+        self.ui.remove(node)
+        if self.pending:
+            P = np.array([[*pts[p], float(self.terrain.height(pts[p][None])[0]) + 2 * self.terrain.cell * 0.1] for p in self.pending])
+            self.ui.add_point_cloud(node, P, (255, 60, 60), point_size=self.terrain.cell)
+
+    def redraw(self) -> None:
+        """Send every layer of the current scene to the browser."""
+        ui, root = self.ui, self.root
+        T = self.terrain
+        R = self.result
+        V, F, C = self._terrain_mesh
+        cell = T.cell
+        with ui.atomic():
+            if R is not None and self.show_carved.value:
+                from smartshapes.core.heightmap import Heightmap
+                from smartshapes.editor.pages.terrain import terrain_display_mesh
+
+                Vc, Fc, Cc = terrain_display_mesh(Heightmap(R.adaptation.carved, cell_size=T.hm.cell_size, origin=T.hm.origin))
+                node = ui.add_mesh(f"{root}/terrain", Vc, Fc, vertex_colors=Cc)
+            else:
+                node = ui.add_mesh(f"{root}/terrain", V, F, vertex_colors=C)
+            node.on_click(self._on_click)
+            for name in ("controllers", "graph", "types", "water", "points", "gizmo"):
+                ui.remove(f"{root}/{name}")
+            with self.document.lock:
+                net = self.document.state.copy()
+            used = net.used_points()
+            if used:
+                xyz = net.resolve(T) if R is None else {**net.resolve(T), **R.corrected.xyz}
+                lift = 0.3 * cell
+                if self.show_controllers.value:
+                    from smartshapes.waterfalls import cardinal_spline
+
+                    segs, cols = [], []
+                    for c in net.controllers.values():
+                        P = np.array([xyz[p] for p in c.points])
+                        pts, _ = cardinal_spline(P[:, :2], net.params.samples_per_span, tension=net.params.tension, closed=c.type == "pool")
+                        z = np.interp(np.linspace(0, len(P) - (0 if c.type == "pool" else 1), len(pts)), np.arange(len(P) + (1 if c.type == "pool" else 0)), np.append(P[:, 2], P[0, 2]) if c.type == "pool" else P[:, 2])
+                        Q = np.column_stack([pts, z + lift])
+                        if c.type == "pool":
+                            Q = np.vstack([Q, Q[:1]])
+                        segs.append(np.stack([Q[:-1], Q[1:]], axis=1))
+                        cols.append(np.broadcast_to(np.array(TYPE_RGB[c.type], np.uint8), (len(Q) - 1, 2, 3)))
+                    ui.add_line_segments(f"{root}/controllers", np.concatenate(segs), np.concatenate(cols), thickness=3.0)
+                P = np.array([xyz[p] for p in used]) + [0, 0, lift]
+                ico = _icosphere()
+                colors = np.array([(255, 160, 0) if p == self.selected else (250, 250, 250) for p in used], np.uint8)
+                pnode = ui.add_batched_meshes(f"{root}/points", ico[0] * (0.6 * cell), ico[1], P, colors=colors)
+                self._point_ids = list(used)
+                pnode.on_click(self._on_point_click)
+                if self.selected in xyz:
+                    g = ui.add_gizmo(f"{root}/gizmo", scale=4 * cell, position=xyz[self.selected] + [0, 0, lift], rotations=False)
+                    g.on_change(self._on_gizmo)
+            if R is not None:
+                self._draw_result(R, cell)
+            self._draw_pending()
+        self._info()
+
+    def _draw_result(self, R, cell: float) -> None:
+        from smartshapes.waterfalls.classification import POOL_TYPE
+        from smartshapes.waterfalls.export import TYPE_COLORS
+
+        ui, root = self.ui, self.root
+        lift = 0.5 * cell
+        if self.show_graph.value and R.graph.arcs:
+            G = R.graph
+            fmax = max(a.flow for a in G.arcs)
+            bins = {}
+            for a in G.arcs:
+                k = int(np.clip(np.ceil(4 * a.flow / fmax), 1, 4))
+                p, q = G.nodes[a.origin].xyz, G.nodes[a.end].xyz
+                bins.setdefault(k, []).append([p + [0, 0, 3 * lift], q + [0, 0, 3 * lift]])
+            for k, segs in bins.items():
+                ui.add_line_segments(f"{root}/graph/flow{k}", np.array(segs), (8, 48, 107), thickness=1.5 * k)
+            N = np.array([n.xyz for n in G.nodes.values()]) + [0, 0, 3 * lift]
+            ncol = np.array([NODE_RGB[n.type] for n in G.nodes.values()], np.uint8)
+            ui.add_point_cloud(f"{root}/graph/nodes", N, ncol, point_size=1.5 * cell)
+        if self.show_types.value:
+            segs, cols = [], []
+            for a in R.waterfall.arcs.values():
+                P = a.xyz + [0, 0, 2 * lift]
+                if a.kind == "free_fall":
+                    segs.append(np.stack([P[:-1], P[1:]], axis=1))
+                    c = (255, 0, 0) if a.implausible[0] else tuple(TYPE_COLORS[a.kappa[0]])
+                    cols.append(np.broadcast_to(np.array(c, np.uint8), (len(P) - 1, 2, 3)))
+                else:
+                    segs.append(np.stack([P[:-1], P[1:]], axis=1))
+                    c = np.where(a.implausible[:, None], np.array([255, 0, 0]), TYPE_COLORS[a.kappa])
+                    cols.append(np.repeat(c[:, None, :], 2, axis=1).astype(np.uint8))
+            if segs:
+                ui.add_line_segments(f"{root}/types", np.concatenate(segs), np.concatenate(cols), thickness=4.0)
+        if self.show_water.value and R.mesh.faces.size:
+            M = R.mesh
+            mode = str(self.water_colour.value)
+            if mode == "speed":
+                col = _colormap(M.attributes["speed"], 0.0, max(float(M.attributes["speed"].max()), 1e-9))
+            elif mode == "foam":
+                col = _colormap(M.attributes["foam"], 0.0, 1.0)
+            else:
+                col = TYPE_COLORS[np.clip(M.attributes["type"], 0, POOL_TYPE)]
+            node = ui.add_mesh(f"{root}/water", M.vertices + [0, 0, 0.15 * cell], M.faces, vertex_colors=col, side="double")
+            node.on_click(self._on_click)
+
+    def _info(self) -> None:
+        R = self.result
+        with self.document.lock:
+            net = self.document.state
+            n_ctrl = len(net.controllers)
+        if R is None:
+            self.info.content = f"**{n_ctrl} controllers.** Pick a type and click on the terrain to place points."
+            self.timing.content = ""
+            return
+        ch = R.check()
+        kinds = [c.type for c in R.corrected.network.controllers.values()]
+        imp = len(ch["implausible"])
+        self.info.content = (
+            f"**{kinds.count('contact')} contacts, {kinds.count('free_fall')} falls, {kinds.count('pool')} pools**; "
+            f"{len(R.graph.nodes)} nodes, {len(R.graph.arcs)} arcs; flow conserved to {ch['conservation']['worst_m3s']:.1g} m3/s  \n"
+            + (f"**{imp} implausible segment(s)** (red)  \n" if imp else "")
+            + (f"{len(ch['downhill']['lowered_points'])} point(s) lowered to the minimum slope  \n" if ch["downhill"]["lowered_points"] else "")
+            + (f"loops removed: {', '.join(escape_markdown(lp['removed']) for lp in ch['loops'])}" if ch["loops"] else "")
+        )
+        t = R.timings
+        win = t.get("window_cells")
+        self.timing.content = (
+            f"**Last update {self.last_update_ms:.0f} ms**: G {1000 * t['G']:.0f}, W {1000 * t['W']:.0f}, M {1000 * t['M']:.0f}, "
+            f"terrain {1000 * t['terrain']:.0f}, speed {1000 * t['speed']:.0f}, maps {1000 * t['maps']:.0f} ms"
+            + (f"; {win} cells re-solved" if win is not None else "")
+        )
+
+    # --- callbacks -------------------------------------------------------------------------------
+    def _on_click(self, event: ClickEvent) -> None:
+        p = self.terrain_hit(event.ray_origin, event.ray_direction)
+        if p is None:
+            self.ui.report("click on the terrain to place a point")
+            return
+        self.place(p[:2])
+
+    def _on_point_click(self, event: ClickEvent) -> None:
+        ids = getattr(self, "_point_ids", [])
+        if event.instance_index is None or not 0 <= event.instance_index < len(ids):
+            return
+        pid = ids[event.instance_index]
+        if self.kind.value != "select":  # drawing: a click on a point reuses it (junction)
+            self.place(self._all_points()[pid])
+            return
+        self.select(pid)
+
+    def select(self, pid: str | None) -> None:
+        """Select a control point (its gizmo appears) or clear the selection."""
+        if pid is not None and pid not in self._all_points():
+            raise BadInput(f"no control point {pid!r}")
+        self.selected = pid
+        self.redraw()
+        if pid is not None:
+            self.ui.report(f"selected point {pid}: drag the gizmo to move it")
+
+    def _on_gizmo(self, event: GizmoEvent) -> None:
+        if event.phase != "end" or self.selected is None:
+            return
+        self.move(self.selected, event.position[:2])
+
+    def _on_finish(self, event: ValueEvent) -> None:
+        self.finish()
+
+    def _on_load_terrain(self, event: ValueEvent) -> None:
+        from smartshapes.core.io import load_heightmap
+        from smartshapes.waterfalls import metric_terrain
+
+        path = str(self.terrain_path.value).strip()
+        if not path:
+            raise EditorError("type the path of a heightmap in Terrain file first")
+        self.set_terrain(metric_terrain(load_heightmap(Path(path).expanduser())))
+        self.ui.set_camera(*self.camera())
+        self.ui.report(f"terrain {path} loaded")
+
+
+def _icosphere():
+    import trimesh
+
+    s = trimesh.creation.icosphere(subdivisions=1)
+    return np.asarray(s.vertices), np.asarray(s.faces)
+
+
+register_page("waterfalls", WaterfallsPage.title, WaterfallsPage, order=140)

@@ -1,0 +1,84 @@
+"""Vector editing of coherent waterfall scenes over real terrains (thesis 4.2; Emilien et al., CGF 2015).
+
+The pipeline of Fig. 4.2, one tested function per stage:
+
+1. :class:`ControllerNetwork` U -- cardinal-spline controllers (contact / free fall / pool) over
+   shared control points (:mod:`.controllers`; SCENE.json schema there);
+2. :func:`correct_slopes` -- loops removed, points lowered to the minimum slope (Fig. 4.4);
+3. :func:`build_hydraulic_graph` G -- source / well / branch / pool nodes, flows by Eqs. 4.1-4.2;
+4. :func:`build_waterfall_network` W -- fine trajectories (Eqs. 4.3-4.5), types by the slope-flow
+   classification (Table 4.1), speed, width (Eq. 4.6) and depth;
+5. :func:`build_integration_mesh` M -- ribbons, branch polygons, pools and falls, joined watertight;
+6. :func:`build_maps` -- water, foam, rocks, waves and the 2D speed (Eqs. 4.7-4.9, stable fluids);
+7. :func:`adapt_terrain` -- riverbanks, riverbeds and overhangs by constrained Poisson diffusion
+   of height differences (:mod:`.poisson`, a Numba geometric multigrid).
+
+:func:`build_scene` runs them all with per-stage timings; :class:`WaterfallScene` updates a scene
+incrementally after an edit; :func:`write_outputs` writes a build folder atomically.
+
+>>> from smartshapes.examples.terrain import fbm_terrain
+>>> from smartshapes.examples.waterfall_scene import example_network
+>>> T = metric_terrain(fbm_terrain((65, 65), seed=1))
+>>> scene = build_scene(example_network(T, seed=0), T)
+>>> scene.check()["conservation"]["worst_m3s"] < 1e-9
+True
+
+Threads: importing this package sets ``OMP_WAIT_POLICY=PASSIVE`` unless the environment already
+sets it, before Numba's OpenMP runtime starts. With the default (active) policy, idle OpenMP
+workers spin after every parallel kernel; on a two-core machine shared with other work they
+then take the core the next serial step needs, which measured 3-6x slower terrain adaptations.
+"""
+
+import os as _os
+
+_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+from smartshapes.waterfalls.classification import APPEARANCE, ARCHETYPES, TYPES, classify, segment_hydraulics
+from smartshapes.waterfalls.controllers import Controller, ControllerNetwork, ControlPoint, cardinal_spline, load_scene, save_scene
+from smartshapes.waterfalls.export import write_outputs
+from smartshapes.waterfalls.grid import TerrainGrid, metric_terrain
+from smartshapes.waterfalls.hydraulics import HydraulicGraph, build_hydraulic_graph
+from smartshapes.waterfalls.maps import ParameterMaps, build_maps
+from smartshapes.waterfalls.mesh import IntegrationMesh, build_integration_mesh
+from smartshapes.waterfalls.network import WaterfallNetwork, build_waterfall_network
+from smartshapes.waterfalls.params import WaterfallParams
+from smartshapes.waterfalls.pipeline import SceneResult, WaterfallScene, build_scene, check_scene
+from smartshapes.waterfalls.poisson import PoissonHierarchy, solve_constrained_poisson
+from smartshapes.waterfalls.slope import CorrectedNetwork, correct_slopes
+from smartshapes.waterfalls.terrain import TerrainAdaptation, adapt_terrain
+
+__all__ = [
+    "APPEARANCE",
+    "ARCHETYPES",
+    "TYPES",
+    "Controller",
+    "ControllerNetwork",
+    "ControlPoint",
+    "CorrectedNetwork",
+    "HydraulicGraph",
+    "IntegrationMesh",
+    "ParameterMaps",
+    "PoissonHierarchy",
+    "SceneResult",
+    "TerrainAdaptation",
+    "TerrainGrid",
+    "WaterfallNetwork",
+    "WaterfallParams",
+    "WaterfallScene",
+    "adapt_terrain",
+    "build_hydraulic_graph",
+    "build_integration_mesh",
+    "build_maps",
+    "build_scene",
+    "build_waterfall_network",
+    "cardinal_spline",
+    "check_scene",
+    "classify",
+    "correct_slopes",
+    "load_scene",
+    "metric_terrain",
+    "save_scene",
+    "segment_hydraulics",
+    "solve_constrained_poisson",
+    "write_outputs",
+]

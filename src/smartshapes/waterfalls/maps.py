@@ -1,0 +1,487 @@
+"""Parameter maps rendered top-down from the integration mesh (thesis 4.2.2.4, Figs. 4.10-4.12).
+
+The mesh is rasterised on the terrain's own grid (cell centres, row 0 north) like the road
+footprints of Bruneton & Neyret: every non-free-fall triangle writes its barycentric
+interpolation of the per-vertex attributes into the cells whose centre it covers (pools first,
+then ribbons, then branch polygons on top). Free falls are not rendered in the maps (4.2.2.4:
+their mesh is animated with a ballistic model instead).
+
+Maps (``(rows, cols)`` arrays unless said):
+
+Float maps are float32 and 0 where dry (read them with ``water``).
+
+* ``water``: the footprint mask; ``surface``: water height; ``kind``: part kind per cell
+  (-1 dry, else an index of :data:`~smartshapes.waterfalls.mesh.PART_KINDS`); ``type``: waterfall
+  type per cell (-1 dry);
+* ``foam``, ``rocks``, ``waves``: Table 4.1 values as grey levels, then filtered at type
+  transitions by a masked (normalised) Gaussian of ``params.filter_cells`` (constant within
+  one type, so only transitions change); in pools, the foam, rocks and waves of each inflow's
+  type fade from the inflow point with a Gaussian of twice the inflow width;
+* ``speed``: ``(2, rows, cols)`` top-view velocity in m/s:
+  contacts by Eq. 4.7 (``delta_c (1 - |x - c| / |b - c|)``, exactly the linear interpolation of
+  the ribbon's centre and bank vertices along a cross-section), branches by Eqs. 4.8-4.9 (the
+  constraint points ``p_i`` are the centres of the ribbon ends around the branch with their
+  velocities; each factor of Eq. 4.9 is clamped at 0 so that weights stay non-negative, with
+  Shepard inverse-square weights where every product vanishes), pools by
+  ``params.fluid_steps`` steps of Stam's stable fluids (1999) on the pool's cells, the inflow
+  and outflow velocities imposed where the arcs meet the pool;
+* ``halfwidth``, ``depth``: riverbed half width and depth, for the terrain's riverbed profile.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numba as nb
+import numpy as np
+
+from smartshapes.waterfalls.classification import APPEARANCE
+from smartshapes.waterfalls.mesh import PART_KINDS, IntegrationMesh
+from smartshapes.waterfalls.network import WaterfallNetwork
+
+__all__ = ["ParameterMaps", "rasterize_mesh", "build_maps", "stable_fluid", "masked_gaussian", "masked_blur", "CHANNELS"]
+
+#: interpolated channels, in order
+CHANNELS = ("surface", "vx", "vy", "foam", "rocks", "waves", "halfwidth", "depth", "flow")
+
+
+@nb.njit(cache=True)
+def _raster(tri, vals, ftype, fpart, fkind, rows, cols, r0, r1, c0, c1, out, type_map, part_map, kind_map):
+    """Scan-convert triangles (F, 3, 2) in fractional (row, col) coordinates over a window."""
+    K = vals.shape[2]
+    for f in range(tri.shape[0]):
+        ra, ca = tri[f, 0, 0], tri[f, 0, 1]
+        rb, cb = tri[f, 1, 0], tri[f, 1, 1]
+        rc, cc = tri[f, 2, 0], tri[f, 2, 1]
+        den = (rb - ra) * (cc - ca) - (cb - ca) * (rc - ra)
+        if abs(den) < 1e-14:
+            continue
+        rlo = max(int(np.ceil(min(ra, rb, rc) - 1e-9)), r0)
+        rhi = min(int(np.floor(max(ra, rb, rc) + 1e-9)), r1 - 1)
+        clo = max(int(np.ceil(min(ca, cb, cc) - 1e-9)), c0)
+        chi = min(int(np.floor(max(ca, cb, cc) + 1e-9)), c1 - 1)
+        for r in range(rlo, rhi + 1):
+            for c in range(clo, chi + 1):
+                wb = ((r - ra) * (cc - ca) - (c - ca) * (rc - ra)) / den
+                wc = ((rb - ra) * (c - ca) - (cb - ca) * (r - ra)) / den
+                wa = 1.0 - wb - wc
+                if wa < -1e-9 or wb < -1e-9 or wc < -1e-9:
+                    continue
+                for k in range(K):
+                    out[k, r - r0, c - c0] = wa * vals[f, 0, k] + wb * vals[f, 1, k] + wc * vals[f, 2, k]
+                if wa >= wb and wa >= wc:
+                    type_map[r - r0, c - c0] = ftype[f, 0]
+                elif wb >= wc:
+                    type_map[r - r0, c - c0] = ftype[f, 1]
+                else:
+                    type_map[r - r0, c - c0] = ftype[f, 2]
+                part_map[r - r0, c - c0] = fpart[f]
+                kind_map[r - r0, c - c0] = fkind[f]
+
+
+def rasterize_mesh(mesh: IntegrationMesh, terrain, *, window: tuple[int, int, int, int] | None = None) -> dict[str, np.ndarray]:
+    """Rasterise the non-fall parts of M on the terrain grid (or a window ``(r0, r1, c0, c1)`` of it).
+
+    Returns the :data:`CHANNELS` as (h, w) float32 arrays (0 where dry) plus ``type``, ``part``
+    and ``kind`` (h, w) int32 arrays (-1 where dry).
+    """
+    rows, cols = terrain.shape
+    r0, r1, c0, c1 = window if window is not None else (0, rows, 0, cols)
+    h, w = r1 - r0, c1 - c0
+    out = np.zeros((len(CHANNELS), h, w), dtype=np.float32)  # calloc: only covered cells are touched
+    type_map = np.full((h, w), -1, dtype=np.int32)
+    part_map = np.full((h, w), -1, dtype=np.int32)
+    kind_map = np.full((h, w), -1, dtype=np.int32)
+    if mesh.faces.size:
+        kinds = np.array([PART_KINDS.index(k) for _, k in mesh.parts])
+        fkind = kinds[mesh.face_part]
+        sel = fkind != PART_KINDS.index("free_fall")
+        order = np.argsort(np.select([fkind == 2, fkind == 0, fkind == 1], [0, 1, 2], 3)[sel], kind="stable")
+        F = mesh.faces[sel][order]
+        V = mesh.vertices
+        row, col = terrain.hm.world_to_index(V[:, 0], V[:, 1])
+        tri = np.stack([row[F], col[F]], axis=-1)
+        a = mesh.attributes
+        per_vertex = np.column_stack([V[:, 2], a["velocity"][:, 0], a["velocity"][:, 1], a["foam"], a["rocks"], a["waves"], a["halfwidth"], a["depth"], a["flow"]])
+        _raster(tri, per_vertex[F], a["type"][F].astype(np.int32), mesh.face_part[sel][order].astype(np.int32), fkind[sel][order].astype(np.int32), rows, cols, r0, r1, c0, c1, out, type_map, part_map, kind_map)
+    res = {name: out[k] for k, name in enumerate(CHANNELS)}
+    res.update(type=type_map, part=part_map, kind=kind_map)
+    return res
+
+
+@nb.njit(cache=True)
+def _masked_blur_cells(vals, mask, cells_r, cells_c, radius, wts, out):
+    """Normalised blur of several channels at the listed cells, over mask cells only."""
+    K = vals.shape[0]
+    rows, cols = mask.shape
+    acc = np.empty(K)
+    for n in range(cells_r.size):
+        r = cells_r[n]
+        c = cells_c[n]
+        for k in range(K):
+            acc[k] = 0.0
+        ws = 0.0
+        for dr in range(-radius, radius + 1):
+            rr = r + dr
+            if rr < 0 or rr >= rows:
+                continue
+            wr = wts[abs(dr)]
+            for dc in range(-radius, radius + 1):
+                cc = c + dc
+                if cc < 0 or cc >= cols or not mask[rr, cc]:
+                    continue
+                wgt = wr * wts[abs(dc)]
+                ws += wgt
+                for k in range(K):
+                    acc[k] += wgt * vals[k, rr, cc]
+        for k in range(K):
+            out[k, n] = acc[k] / ws if ws > 0 else vals[k, r, c]
+
+
+@nb.njit(cache=True)
+def _near_transitions(vals, mask, radius):
+    """Mask cells within ``radius`` (Chebyshev) of a cell whose 4-neighbour in the mask differs in a channel."""
+    K = vals.shape[0]
+    rows, cols = mask.shape
+    out = np.zeros((rows, cols), dtype=np.bool_)
+    for r in range(rows):
+        for c in range(cols):
+            if not mask[r, c]:
+                continue
+            edge = False
+            for dr, dc in ((1, 0), (0, 1)):
+                rr = r + dr
+                cc = c + dc
+                if rr < rows and cc < cols and mask[rr, cc]:
+                    for k in range(K):
+                        if vals[k, rr, cc] != vals[k, r, c]:
+                            edge = True
+                            break
+                if edge:
+                    break
+            if edge:
+                for rr in range(max(r - radius, 0), min(r + radius + 2, rows)):
+                    for cc in range(max(c - radius, 0), min(c + radius + 2, cols)):
+                        if mask[rr, cc]:
+                            out[rr, cc] = True
+    return out
+
+
+def masked_blur(channels: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
+    """:func:`masked_gaussian` of several channels (K, h, w) at once, computed on ``mask`` cells only.
+
+    Cells whose whole window holds one value per channel keep it exactly, so only type
+    transitions change. Returns a copy, unchanged outside ``mask``.
+    """
+    out = np.array(channels, dtype=np.float32, copy=True)
+    if sigma <= 0 or not mask.any():
+        return out
+    radius = max(1, int(np.ceil(3.0 * sigma)))
+    wts = np.exp(-0.5 * (np.arange(radius + 1) / sigma) ** 2)
+    ch = np.ascontiguousarray(channels, dtype=np.float32)
+    m = np.ascontiguousarray(mask, dtype=np.bool_)
+    # only cells near a change of value can change: the filter of a constant is that constant
+    rr, cc = np.nonzero(_near_transitions(ch, m, radius))
+    res = np.empty((channels.shape[0], rr.size))
+    _masked_blur_cells(ch, m, rr.astype(np.int64), cc.astype(np.int64), radius, wts, res)
+    out[:, rr, cc] = res
+    return out
+
+
+def masked_gaussian(values: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
+    """Normalised Gaussian filtering of ``values`` over ``mask`` cells only: (h, w) (NaN outside)."""
+    from scipy.ndimage import gaussian_filter
+
+    if sigma <= 0:
+        return np.where(mask, values, np.nan)
+    m = mask.astype(np.float64)
+    num = gaussian_filter(np.where(mask, values, 0.0), sigma, mode="nearest", truncate=3.0)
+    den = gaussian_filter(m, sigma, mode="nearest", truncate=3.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(mask, num / np.maximum(den, 1e-12), np.nan)
+
+
+# --------------------------------------------------------------------------------------------
+# Stable fluids (Stam 1999) on a masked grid
+# --------------------------------------------------------------------------------------------
+
+
+@nb.njit(cache=True)
+def _advect(q, u, v, mask, dt, out):
+    h, w = q.shape
+    for i in range(h):
+        for j in range(w):
+            if not mask[i, j]:
+                out[i, j] = 0.0
+                continue
+            # u is the velocity along columns (x), v along rows (down = south)
+            y = i - dt * v[i, j]
+            x = j - dt * u[i, j]
+            y = min(max(y, 0.0), h - 1.0)
+            x = min(max(x, 0.0), w - 1.0)
+            i0 = min(int(y), h - 2) if h > 1 else 0
+            j0 = min(int(x), w - 2) if w > 1 else 0
+            fy = y - i0
+            fx = x - j0
+            s = 0.0
+            ws = 0.0
+            for di in range(2):
+                for dj in range(2):
+                    ii = min(i0 + di, h - 1)
+                    jj = min(j0 + dj, w - 1)
+                    if mask[ii, jj]:
+                        wt = (fy if di else 1 - fy) * (fx if dj else 1 - fx)
+                        s += wt * q[ii, jj]
+                        ws += wt
+            out[i, j] = s / ws if ws > 1e-12 else q[i, j]
+
+
+@nb.njit(cache=True)
+def _project(u, v, mask, iters):
+    h, w = u.shape
+    div = np.zeros((h, w))
+    p = np.zeros((h, w))
+    for i in range(h):
+        for j in range(w):
+            if not mask[i, j]:
+                continue
+            # walls reflect the normal component (Stam's set_bnd), so no flow crosses them
+            ue = u[i, j + 1] if j + 1 < w and mask[i, j + 1] else -u[i, j]
+            uw = u[i, j - 1] if j > 0 and mask[i, j - 1] else -u[i, j]
+            vs = v[i + 1, j] if i + 1 < h and mask[i + 1, j] else -v[i, j]
+            vn = v[i - 1, j] if i > 0 and mask[i - 1, j] else -v[i, j]
+            div[i, j] = 0.5 * (ue - uw + vs - vn)
+    for _ in range(iters):
+        for color in range(2):
+            for i in range(h):
+                for j in range((i + color) % 2, w, 2):
+                    if not mask[i, j]:
+                        continue
+                    s = 0.0
+                    n = 0
+                    if i > 0 and mask[i - 1, j]:
+                        s += p[i - 1, j]
+                        n += 1
+                    if i + 1 < h and mask[i + 1, j]:
+                        s += p[i + 1, j]
+                        n += 1
+                    if j > 0 and mask[i, j - 1]:
+                        s += p[i, j - 1]
+                        n += 1
+                    if j + 1 < w and mask[i, j + 1]:
+                        s += p[i, j + 1]
+                        n += 1
+                    if n > 0:
+                        p[i, j] = (s - div[i, j]) / n
+    for i in range(h):
+        for j in range(w):
+            if not mask[i, j]:
+                u[i, j] = 0.0
+                v[i, j] = 0.0
+                continue
+            pe = p[i, j + 1] if j + 1 < w and mask[i, j + 1] else p[i, j]
+            pw = p[i, j - 1] if j > 0 and mask[i, j - 1] else p[i, j]
+            ps = p[i + 1, j] if i + 1 < h and mask[i + 1, j] else p[i, j]
+            pn = p[i - 1, j] if i > 0 and mask[i - 1, j] else p[i, j]
+            u[i, j] -= 0.5 * (pe - pw)
+            v[i, j] -= 0.5 * (ps - pn)
+
+
+def stable_fluid(mask: np.ndarray, forced: np.ndarray, forced_vel: np.ndarray, *, steps: int = 20, cell: float = 1.0, pressure_iters: int = 30) -> np.ndarray:
+    """Top-view velocity (2, h, w) (m/s, x east / y north) after ``steps`` stable-fluid steps.
+
+    Parameters
+    ----------
+    mask : (h, w) bool
+        Fluid cells (row 0 north); walls elsewhere.
+    forced : (h, w) bool
+        Cells whose velocity is imposed every step (inflows and outflows).
+    forced_vel : (2, h, w) float
+        Imposed top-view velocity (m/s, x east, y north) on ``forced`` cells.
+    steps : int
+        Fixed number of steps (advection, then pressure projection, Stam 1999).
+    cell : float
+        Cell size in metres.
+    """
+    mask = np.ascontiguousarray(mask, dtype=np.bool_)
+    u = np.zeros(mask.shape)  # cells per second along columns (east)
+    v = np.zeros(mask.shape)  # cells per second along rows (south)
+    fu = forced_vel[0] / cell
+    fv = -forced_vel[1] / cell
+    vmax = float(np.nanmax(np.hypot(fu, fv)[forced])) if forced.any() else 0.0
+    dt = 0.8 / vmax if vmax > 0 else 1.0  # at most 0.8 cell per step
+    tu = np.empty_like(u)
+    tv = np.empty_like(v)
+    for _ in range(max(int(steps), 0)):
+        u[forced] = fu[forced]
+        v[forced] = fv[forced]
+        _advect(u, u, v, mask, dt, tu)
+        _advect(v, u, v, mask, dt, tv)
+        u[...] = tu
+        v[...] = tv
+        _project(u, v, mask, pressure_iters)
+    u[forced] = fu[forced]
+    v[forced] = fv[forced]
+    return np.stack([u * cell, -v * cell])
+
+
+# --------------------------------------------------------------------------------------------
+# All maps
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class ParameterMaps:
+    """The maps of :func:`build_maps` (see the module docstring); ``window`` is (r0, r1, c0, c1)."""
+
+    water: np.ndarray
+    surface: np.ndarray
+    kind: np.ndarray
+    type: np.ndarray
+    part: np.ndarray
+    foam: np.ndarray
+    rocks: np.ndarray
+    waves: np.ndarray
+    speed: np.ndarray
+    halfwidth: np.ndarray
+    depth: np.ndarray
+    window: tuple[int, int, int, int]
+    timings: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, np.ndarray]:
+        return {k: getattr(self, k) for k in ("water", "surface", "kind", "type", "part", "foam", "rocks", "waves", "speed", "halfwidth", "depth")}
+
+
+def _branch_speed(mesh: IntegrationMesh, W: WaterfallNetwork, ras: dict, terrain, window, groups: dict) -> None:
+    """Eqs. 4.8-4.9 inside each branch polygon (writes ras['vx'], ras['vy'])."""
+    r0, _, c0, _ = window
+    xs, ys = terrain.hm.cell_centers()
+    for pi, (name, kind) in enumerate(mesh.parts):
+        if kind != "branch" or pi not in groups:
+            continue
+        rr, cc = groups[pi]
+        ids = np.unique(mesh.faces[mesh.face_part == pi])
+        moving = ids[np.linalg.norm(mesh.attributes["velocity"][ids], axis=1) > 0]  # ribbon-end centres
+        if moving.size == 0:
+            continue
+        P = mesh.vertices[moving, :2]
+        D = mesh.attributes["velocity"][moving]
+        X = np.column_stack([xs[cc + c0], ys[rr + r0]])
+        dxi = np.linalg.norm(X[:, None, :] - P[None], axis=2)  # (n, k) |x - p_i|
+        dij = np.linalg.norm(P[:, None] - P[None], axis=2)  # (k, k)
+        k = P.shape[0]
+        wt = np.ones((X.shape[0], k))
+        for i in range(k):
+            for j in range(k):
+                if i != j and dij[i, j] > 1e-12:
+                    wt[:, i] *= np.maximum(0.0, 1.0 - dxi[:, i] / dij[i, j])  # Eq. 4.9
+        tot = wt.sum(axis=1)
+        shep = 1.0 / np.maximum(dxi, 1e-9) ** 2
+        wt = np.where((tot > 1e-12)[:, None], wt / np.maximum(tot, 1e-300)[:, None], shep / shep.sum(axis=1, keepdims=True))  # Eq. 4.8
+        V = wt @ D
+        ras["vx"][rr, cc] = V[:, 0]
+        ras["vy"][rr, cc] = V[:, 1]
+
+
+def _pool_inflows(mesh: IntegrationMesh, W: WaterfallNetwork, pool_id: str):
+    """(point (2,), velocity (2,), width, type) of each arc entering or leaving a pool."""
+    node = f"pool:{pool_id}"
+    out = []
+    for a in W.arcs.values():
+        if node == a.end:
+            p = a.xyz[-1]
+            d = a.xyz[-1, :2] - a.xyz[-2, :2] if a.kind == "contact" else a.xyz[-1, :2] - a.xyz[0, :2]
+            sp = float(a.speed[-1])
+            typ = int(a.kappa[-1])
+        elif node == a.origin:
+            p = a.xyz[0]
+            d = a.xyz[1, :2] - a.xyz[0, :2]
+            sp = float(a.speed[0])
+            typ = int(a.kappa[0])
+        else:
+            continue
+        n = np.linalg.norm(d)
+        out.append((p[:2], sp * d / n if n > 1e-12 else np.zeros(2), float(a.width[-1 if node == a.end else 0]), typ, node == a.end))
+    return out
+
+
+def build_maps(mesh: IntegrationMesh, W: WaterfallNetwork, terrain, params, *, window: tuple[int, int, int, int] | None = None) -> ParameterMaps:
+    """All parameter maps of the scene on the terrain grid (or a window of it).
+
+    Work after the rasterisation is proportional to the water cells, not to the grid.
+    """
+    rows, cols = terrain.shape
+    window = window if window is not None else (0, rows, 0, cols)
+    r0, r1, c0, c1 = window
+    t0 = time.perf_counter()
+    ras = rasterize_mesh(mesh, terrain, window=window)
+    wi = np.flatnonzero(ras["part"] >= 0)
+    dry = wi[~terrain.valid[r0:r1, c0:c1].flat[wi]]  # nodata is never water, even under the mesh
+    for k in ("part", "kind", "type"):
+        ras[k].flat[dry] = -1
+    wi = np.setdiff1d(wi, dry, assume_unique=True)
+    water = ras["part"] >= 0
+    wcols = c1 - c0
+    parts = ras["part"].flat[wi]
+    order = np.argsort(parts, kind="stable")
+    bounds = np.flatnonzero(np.diff(parts[order])) + 1
+    groups = {}
+    for seg in np.split(order, bounds) if order.size else []:
+        cells = wi[seg]
+        groups[int(ras["part"].flat[cells[0]])] = (cells // wcols, cells % wcols)
+    t_raster = time.perf_counter() - t0
+    cell = terrain.cell
+    xs, ys = terrain.hm.cell_centers()
+    xs, ys = xs[c0:c1], ys[r0:r1]
+    foam, rocks, waves = ras["foam"], ras["rocks"], ras["waves"]
+    t1 = time.perf_counter()
+    _branch_speed(mesh, W, ras, terrain, window, groups)
+    vx, vy = ras["vx"], ras["vy"]
+    for pi, (name, kind) in enumerate(mesh.parts):
+        if kind != "pool" or pi not in groups:
+            continue
+        rr, cc = groups[pi]
+        a0, a1 = max(rr.min() - 1, 0), min(rr.max() + 2, r1 - r0)
+        b0, b1 = max(cc.min() - 1, 0), min(cc.max() + 2, c1 - c0)
+        sub = ras["part"][a0:a1, b0:b1] == pi
+        X, Y = np.meshgrid(xs[b0:b1], ys[a0:a1])
+        forced = np.zeros(sub.shape, bool)
+        fvel = np.zeros((2,) + sub.shape)
+        for p, vel, width, typ, incoming in _pool_inflows(mesh, W, name):
+            d = np.hypot(X - p[0], Y - p[1])
+            near = sub & (d <= max(0.5 * width, 1.5 * cell))
+            if not near.any():
+                k = np.argmin(np.where(sub, d, np.inf))
+                near = np.zeros_like(sub)
+                near.flat[k] = True
+            forced |= near
+            fvel[0][near] = vel[0]
+            fvel[1][near] = vel[1]
+            if incoming:
+                R = 2.0 * max(width, cell)
+                g = np.exp(-((d / R) ** 2)) * sub
+                app = APPEARANCE[typ]
+                for arr, val in ((foam, app[0]), (rocks, app[1]), (waves, app[2])):
+                    blk = arr[a0:a1, b0:b1]
+                    blk[sub] = np.maximum(blk[sub], (val * g)[sub])
+        V = stable_fluid(sub, forced, fvel, steps=params.fluid_steps, cell=cell)  # Stam 1999
+        vx[a0:a1, b0:b1][sub] = V[0][sub]
+        vy[a0:a1, b0:b1][sub] = V[1][sub]
+    t2 = time.perf_counter()
+    app = masked_blur(np.stack([foam, rocks, waves]), water, params.filter_cells)
+    return ParameterMaps(
+        water=water,
+        surface=ras["surface"],
+        kind=ras["kind"],
+        type=ras["type"],
+        part=ras["part"],
+        foam=app[0],
+        rocks=app[1],
+        waves=app[2],
+        speed=np.stack([vx, vy]),
+        halfwidth=ras["halfwidth"],
+        depth=ras["depth"],
+        window=window,
+        timings={"raster": t_raster, "speed": t2 - t1, "maps": time.perf_counter() - t2},
+    )

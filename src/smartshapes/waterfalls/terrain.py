@@ -1,0 +1,277 @@
+"""Terrain adaptation by constrained Poisson diffusion of height differences (thesis 4.2.2.4, Figs. 4.13-4.16).
+
+The terrain is a heightfield ``z``; we compute a deformation ``d`` and return ``z + d``. ``d`` is
+the solution of a Laplace problem (:mod:`~smartshapes.waterfalls.poisson`) whose Dirichlet cells
+are (the thesis's three constraint types, after Hnaidi et al. 2010, but diffusing *differences*
+so that the terrain's small details survive):
+
+* **riverbeds** -- every water cell (the footprint of M, the "dense sampling" of 4.2.2.4):
+  ``z + d = surface - f_d(dist)``, a triangular profile (the section of Fig. 4.7)
+  ``f_d = depth * min(1, dist / halfwidth)`` of the distance ``dist`` from the cell to the border
+  of the water (distance to the nearest dry cell centre minus half a cell, at least a quarter
+  cell), so the bed is strictly below the water surface;
+* **riverbanks** -- dry cells within ``params.bank_cells`` of the water: ``z + d = surface(nearest
+  water cell) + bank_slope * distance``, the terrain matching the mesh border and rising away
+  from it (the outward gradient constraint);
+* the **far field** -- dry cells farther than ``params.influence_cells`` from any water:
+  ``d = 0``, so the terrain there is unchanged (exactly: those cells are not unknowns).
+
+The remaining dry cells (the band between the banks and the influence distance) are free:
+``d`` is harmonic there. Nodata (NaN) cells are outside the domain: never constrained, never
+crossed, kept NaN.
+
+**Overhangs** (Figs. 4.15-4.16): a horizontal displacement map ``u`` solved the same way in a
+window around each free fall, ``+lambda u_f`` on the bank cells around the top of the fall and
+``-lambda u_f`` on the bank cells of the receiving pool behind the landing point (``u_f`` the
+fall's top-view direction), 0 beyond the influence distance from those cells. Displacing the
+terrain mesh's vertices by it (``x + u``, Gamito & Musgrave 2001) gives the flipped S of
+Fig. 4.16; the heightfield itself cannot hold an overhang, so it is returned as a map.
+
+Windows: :func:`adapt_terrain` can recompute a window only (the interactive editor): the
+constraints are rebuilt from the maps of a region ``influence`` cells larger than the window,
+the cells on the window's frame are fixed to the previous solution, and the previous solution is
+the warm start.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from smartshapes.waterfalls.distance import edt, nearest_within, water_border
+from smartshapes.waterfalls.poisson import PoissonHierarchy, PoissonInfo
+
+__all__ = ["TerrainAdaptation", "adapt_terrain", "overhang_displacement"]
+
+
+@dataclass
+class TerrainAdaptation:
+    """Result of :func:`adapt_terrain`.
+
+    Attributes
+    ----------
+    carved : (rows, cols) float
+        ``z + d`` (NaN on nodata).
+    deformation : (rows, cols) float
+        ``d`` (0 beyond the influence distance, NaN on nodata).
+    displacement : (2, rows, cols) float
+        Overhang displacement ``(u_x, u_y)`` in metres (x east, y north).
+    bed, bank, free : (rows, cols) bool
+        Riverbed-constrained, bank-constrained and free (diffused) cells.
+    info : PoissonInfo
+        Of the last height solve.
+    timings : dict
+        Seconds per sub-step.
+    """
+
+    carved: np.ndarray
+    deformation: np.ndarray
+    displacement: np.ndarray
+    bed: np.ndarray
+    bank: np.ndarray
+    free: np.ndarray
+    info: PoissonInfo | None
+    timings: dict = field(default_factory=dict)
+    fall_displacements: dict = field(default_factory=dict)
+
+
+def _constraints(z, valid, water, surface, halfwidth, depth, cell, params, sizes):
+    """Dirichlet values and masks on one region (all arrays the region's shape).
+
+    Sparse: the dense work is one distance transform and a few mask comparisons; values are
+    computed on the water, bank and band cells only.
+    """
+    c = float(np.sqrt(cell[0] * cell[1]))
+    water = water & valid
+    d_out, nr, nc = edt(water, cell)
+    dry = valid & ~water
+    bank = dry & (d_out <= sizes["bank_width"])
+    free = dry & ~bank & (d_out <= sizes["influence"])
+    value = np.zeros(z.shape, dtype=np.float32)
+    cols = z.shape[1]
+    # riverbed: triangular profile of the distance to the border (inside the water only)
+    wi = np.flatnonzero(water)
+    if wi.size:
+        border = water_border(water)
+        reach = float(np.nanmax(halfwidth.flat[wi])) + 2 * c
+        d_in, _ = nearest_within(border, water | border, cell, reach)
+        dist = d_in.flat[wi]
+        dist = np.maximum(np.where(np.isfinite(dist), dist, reach) - 0.5 * c, 0.25 * c)
+        hw = np.maximum(np.nan_to_num(halfwidth.flat[wi], nan=c), c)
+        dep = np.nan_to_num(depth.flat[wi], nan=0.0)
+        value.flat[wi] = surface.flat[wi] - dep * np.minimum(1.0, dist / hw) - z.flat[wi]
+    # banks: the nearest water cell's surface, rising outwards
+    bi = np.flatnonzero(bank)
+    if bi.size:
+        near = nr.flat[bi].astype(np.int64) * cols + nc.flat[bi]
+        value.flat[bi] = surface.flat[near] + params.bank_slope * d_out.flat[bi] - z.flat[bi]
+    # warm start in the band: the water's offset from the terrain fading to 0 at the influence distance
+    fi = np.flatnonzero(free)
+    if fi.size:
+        near = nr.flat[fi].astype(np.int64) * cols + nc.flat[fi]
+        fade = (sizes["influence"] - d_out.flat[fi]) / max(sizes["influence"] - sizes["bank_width"], 1e-9)
+        value.flat[fi] = (surface.flat[near] - z.flat[fi]) * np.clip(fade, 0.0, 1.0)
+    return value, water, bank, free
+
+
+def adapt_terrain(terrain, maps, W, params, *, window: tuple[int, int, int, int] | None = None, previous: TerrainAdaptation | None = None, tol: float = 1e-4) -> TerrainAdaptation:
+    """Carve the terrain under the water of ``maps`` (see the module docstring).
+
+    Parameters
+    ----------
+    terrain : TerrainGrid
+    maps : ParameterMaps
+        Full-grid maps (``water``, ``surface``, ``halfwidth``, ``depth``, ``part``, ``kind``).
+    W : WaterfallNetwork
+        For the free falls of the overhangs.
+    params : WaterfallParams
+    window : (r0, r1, c0, c1), optional
+        Recompute this window only (needs ``previous``).
+    previous : TerrainAdaptation, optional
+        Result to update in place of a full solve.
+    tol : float
+        Relative residual of the Poisson solves.
+
+    Returns
+    -------
+    TerrainAdaptation
+    """
+    t0 = time.perf_counter()
+    z_full = terrain.z
+    rows, cols = z_full.shape
+    cell = terrain.hm.cell_size
+    sizes = params.metres(terrain.cell)
+    infl_cells = int(np.ceil(sizes["influence"] / min(cell))) + 2
+    timings: dict[str, float] = {}
+    if window is None or previous is None:
+        window = (0, rows, 0, cols)
+        previous = None
+    r0, r1, c0, c1 = window
+    # region for the constraints: the window grown by the influence distance
+    g0, g1 = max(r0 - infl_cells, 0), min(r1 + infl_cells, rows)
+    h0, h1 = max(c0 - infl_cells, 0), min(c1 + infl_cells, cols)
+    reg = (slice(g0, g1), slice(h0, h1))
+    valid_r = terrain.valid[reg]
+    value, water, bank, free = _constraints(z_full[reg], valid_r, maps.water[reg], maps.surface[reg], maps.halfwidth[reg], maps.depth[reg], cell, params, sizes)
+    timings["constraints"] = time.perf_counter() - t0
+    # crop to the window
+    wr = (slice(r0 - g0, r1 - g0), slice(c0 - h0, c1 - h0))
+    x = np.ascontiguousarray(value[wr])
+    free_w, valid_w = free[wr], valid_r[wr]
+    if previous is not None:
+        prev_d = np.nan_to_num(previous.deformation[r0:r1, c0:c1]).astype(np.float32)
+        frame = np.zeros(free_w.shape, bool)
+        if r0 > 0:
+            frame[0] = True
+        if r1 < rows:
+            frame[-1] = True
+        if c0 > 0:
+            frame[:, 0] = True
+        if c1 < cols:
+            frame[:, -1] = True
+        frame &= free_w
+        x[free_w] = prev_d[free_w]  # warm start, and the frame's Dirichlet values
+        solve_free = free_w & ~frame
+    else:
+        solve_free = free_w
+    t1 = time.perf_counter()
+    H = PoissonHierarchy(valid_w, valid_w & ~solve_free)
+    info = H.solve(x, tol=tol)
+    timings["solve"] = time.perf_counter() - t1
+    if previous is not None:
+        d = previous.deformation.copy()
+        bed_m, bank_m, free_m = previous.bed.copy(), previous.bank.copy(), previous.free.copy()
+        d[r0:r1, c0:c1] = np.where(valid_w, x, np.nan)
+        bed_m[r0:r1, c0:c1] = water[wr]
+        bank_m[r0:r1, c0:c1] = bank[wr]
+        free_m[r0:r1, c0:c1] = free_w
+    else:
+        d = x.astype(np.float64)
+        d[~valid_w] = np.nan
+        bed_m, bank_m, free_m = water, bank, free
+    carved = z_full + d
+    t2 = time.perf_counter()
+    disp, per_fall = overhang_displacement(terrain, maps, W, params, previous=previous)
+    timings["overhang"] = time.perf_counter() - t2
+    timings["total"] = time.perf_counter() - t0
+    return TerrainAdaptation(carved, d, disp, bed_m, bank_m, free_m, info, timings, per_fall)
+
+
+def _fall_key(a) -> tuple:
+    return (a.controller, np.round(a.xyz[[0, -1]], 6).tobytes(), round(float(a.width[0]), 9))
+
+
+def overhang_displacement(terrain, maps, W, params, *, previous: TerrainAdaptation | None = None, tol: float = 1e-4) -> tuple[np.ndarray, dict]:
+    """Horizontal displacement ``(2, rows, cols)`` making overhangs at every free fall.
+
+    Each fall is solved in its own window; results are cached per fall geometry (``previous``)
+    and summed. Returns the map and the per-fall cache ``{key: (window, (2, h, w) array)}``.
+    """
+    rows, cols = terrain.shape
+    cell = terrain.hm.cell_size
+    c = terrain.cell
+    sizes = params.metres(c)
+    lam = sizes["overhang"]
+    infl = sizes["influence"]
+    disp = np.zeros((2, rows, cols))
+    cache_in = previous.fall_displacements if previous is not None else {}
+    cache_out: dict = {}
+    if lam <= 0:
+        return disp, cache_out
+    xs, ys = terrain.hm.cell_centers()
+    for a in W.arcs.values():
+        if a.kind != "free_fall":
+            continue
+        key = _fall_key(a)
+        if key in cache_in:
+            (wr0, wr1, wc0, wc1), block = cache_in[key]
+            disp[:, wr0:wr1, wc0:wc1] += block
+            cache_out[key] = cache_in[key]
+            continue
+        top, bot = a.xyz[0], a.xyz[-1]
+        u = bot[:2] - top[:2]
+        n = np.linalg.norm(u)
+        if n < 1e-9:
+            continue
+        u = u / n
+        R = max(float(a.width[0]), 2.0 * c)
+        pad = infl + n + 2 * R
+        rr, cc = terrain.cell_of(np.array([[top[0] - pad, top[1] + pad], [top[0] + pad, top[1] - pad], [bot[0] - pad, bot[1] + pad], [bot[0] + pad, bot[1] - pad]]))
+        wr0, wr1 = int(rr.min()), int(rr.max()) + 1
+        wc0, wc1 = int(cc.min()), int(cc.max()) + 1
+        if wr1 - wr0 < 3 or wc1 - wc0 < 3:
+            continue
+        X, Y = np.meshgrid(xs[wc0:wc1], ys[wr0:wr1])
+        z = terrain.z[wr0:wr1, wc0:wc1]
+        valid = np.isfinite(z)
+        water = maps.water[wr0:wr1, wc0:wc1] & valid
+        d_out, nr, nc = edt(water, cell)
+        bank = valid & ~water & (d_out <= max(sizes["bank_width"], 1.01 * c))
+        part = maps.part[wr0:wr1, wc0:wc1]
+        kind = maps.kind[wr0:wr1, wc0:wc1]
+        near_kind = np.where(nr >= 0, kind[np.clip(nr, 0, None), np.clip(nc, 0, None)], -1)
+        near_part = np.where(nr >= 0, part[np.clip(nr, 0, None), np.clip(nc, 0, None)], -1)
+        top_cells = bank & (np.hypot(X - top[0], Y - top[1]) <= R) & (near_kind != 2)
+        pool_part = int(part[np.clip(terrain.cell_of(bot[None, :2])[0][0] - wr0, 0, wr1 - wr0 - 1), np.clip(terrain.cell_of(bot[None, :2])[1][0] - wc0, 0, wc1 - wc0 - 1)])
+        behind = (X - bot[0]) * u[0] + (Y - bot[1]) * u[1] < 0
+        foot = bank & (near_kind == 2) & behind & (np.hypot(X - bot[0], Y - bot[1]) <= n + 2 * R)
+        if pool_part >= 0:
+            foot &= near_part == pool_part
+        if not top_cells.any() and not foot.any():
+            continue
+        cons = top_cells | foot
+        dc, _, _ = edt(cons, cell)
+        fixed = valid & (cons | (dc > infl))
+        block = np.zeros((2, wr1 - wr0, wc1 - wc0))
+        H = PoissonHierarchy(valid, fixed)  # one hierarchy for both components
+        for k in range(2):
+            x = np.zeros(z.shape, dtype=np.float32)
+            x[top_cells] = lam * u[k]
+            x[foot] = -lam * u[k]
+            H.solve(x, tol=tol)
+            block[k] = np.where(valid, x, 0.0)
+        disp[:, wr0:wr1, wc0:wc1] += block
+        cache_out[key] = ((wr0, wr1, wc0, wc1), block)
+    return disp, cache_out

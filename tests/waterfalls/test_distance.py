@@ -1,0 +1,33 @@
+"""The Felzenszwalb-Huttenlocher distance transform against scipy's exact EDT."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import ndimage
+
+from smartshapes.waterfalls.distance import edt
+
+
+@settings(max_examples=30, deadline=None)
+@given(rows=st.integers(1, 40), cols=st.integers(1, 40), p=st.floats(0.0, 0.3), dx=st.floats(0.1, 5.0), dy=st.floats(0.1, 5.0), seed=st.integers(0, 9999))
+def test_distances_match_scipy_and_indices_point_at_features(rows, cols, p, dx, dy, seed):
+    f = np.random.default_rng(seed).random((rows, cols)) < p
+    d, r, c = edt(f, (dx, dy))
+    if not f.any():
+        assert np.isinf(d).all() and (r == -1).all()
+        return
+    ref = ndimage.distance_transform_edt(~f, sampling=(dy, dx))
+    np.testing.assert_allclose(d, ref, atol=1e-9)
+    assert f[r, c].all()
+    again = np.hypot((np.arange(rows)[:, None] - r) * dy, (np.arange(cols)[None] - c) * dx)
+    np.testing.assert_allclose(again, d, atol=1e-9)
+
+
+def test_feature_cells_are_at_distance_zero_pointing_at_themselves():
+    f = np.zeros((5, 6), bool)
+    f[2, 3] = f[4, 0] = True
+    d, r, c = edt(f)
+    assert d[2, 3] == 0 and (r[2, 3], c[2, 3]) == (2, 3)
+    assert d[4, 0] == 0 and (r[4, 0], c[4, 0]) == (4, 0)

@@ -1,0 +1,94 @@
+"""Terrain adaptation: riverbeds below the water, banks above, the far field untouched, overhangs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from waterfalls.waterfall_scenes import exploradores_network, hugo_network
+from smartshapes.examples.waterfall_scene import example_network
+from smartshapes.waterfalls.distance import edt
+from smartshapes.waterfalls.pipeline import build_scene
+from smartshapes.waterfalls.poisson import laplacian_residual
+from smartshapes.waterfalls.terrain import adapt_terrain
+
+
+def _assert_carving(R):
+    T, m, A = R.terrain, R.maps, R.adaptation
+    z = T.z
+    valid = np.isfinite(z)
+    water = m.water
+    assert water.any()
+    # inside the water mask the carved bed is below the water surface
+    assert (A.carved[water] < m.surface[water]).all()
+    # on the bank ring it is above the surface of the nearest water
+    d, nr, nc = edt(water, T.hm.cell_size)
+    bank = A.bank
+    assert bank.any()
+    assert (A.carved[bank] > m.surface[nr[bank], nc[bank]]).all()
+    # beyond the influence distance nothing moved
+    infl = R.network.params.metres(T.cell)["influence"]
+    far = valid & (d > infl)
+    assert far.any()
+    assert np.abs(A.carved[far] - z[far]).max() <= 1e-6
+    # nodata stays nodata
+    assert np.isnan(A.carved[~valid]).all()
+    # the deformation is harmonic in the free band
+    res = laplacian_residual(np.nan_to_num(A.deformation), ~A.free, valid)
+    scale = max(1.0, np.nanmax(np.abs(A.deformation)))
+    assert np.abs(res[A.free]).max() < 2e-2 * scale
+
+
+def test_valley_is_carved_and_left_alone_elsewhere(valley_result):
+    _assert_carving(valley_result)
+
+
+@pytest.mark.parametrize("name", ["hugo", "frontrange", "zion", "exploradores"])
+def test_real_terrains_are_carved_under_example_networks(dem, name):
+    T = dem(name)
+    net = example_network(T, seed=0)
+    if name == "hugo":  # a 55 x 76 basin: keep a far field inside the grid
+        net.params = net.params.with_(influence_cells=8.0)
+    _assert_carving(build_scene(net, T))
+
+
+@pytest.mark.parametrize("make, name", [(hugo_network, "hugo"), (exploradores_network, "exploradores")])
+def test_real_terrains_are_carved_under_hand_placed_networks(dem, make, name):
+    net = make()
+    if name == "hugo":
+        net.params = net.params.with_(influence_cells=8.0)
+    _assert_carving(build_scene(net, dem(name)))
+
+
+def test_small_terrain_details_survive_outside_the_riverbed(valley_result):
+    R = valley_result
+    z, A = R.terrain.z, R.adaptation
+    # the deformation is smooth (harmonic): the terrain's own roughness is kept in the band
+    band = A.free
+    lap = lambda a: a[1:-1, 1:-1] * 4 - a[:-2, 1:-1] - a[2:, 1:-1] - a[1:-1, :-2] - a[1:-1, 2:]  # noqa: E731
+    inner = band[1:-1, 1:-1]
+    np.testing.assert_allclose(lap(A.carved)[inner], lap(z)[inner], atol=5e-2)
+
+
+def test_overhang_displacement_is_a_flipped_s_around_each_fall(dem):
+    R = build_scene(exploradores_network(), dem("exploradores"))
+    A, W = R.adaptation, R.waterfall
+    fall = W.arcs["fall"]
+    u = fall.xyz[-1, :2] - fall.xyz[0, :2]
+    u /= np.linalg.norm(u)
+    along = A.displacement[0] * u[0] + A.displacement[1] * u[1]
+    lam = R.network.params.metres(R.terrain.cell)["overhang"]
+    assert along.max() == pytest.approx(lam, rel=1e-6)  # +lambda u at the top of the fall
+    assert along.min() == pytest.approx(-lam, rel=1e-6)  # -lambda u at the foot, in the pool
+    r, c = R.terrain.cell_of(fall.xyz[[0, -1], :2])
+    top_side = along[max(r[0] - 2, 0) : r[0] + 3, c[0] - 2 : c[0] + 3].max()
+    assert top_side > 0
+
+
+def test_window_update_matches_a_full_solve(valley_result):
+    R = valley_result
+    T, m, W, p = R.terrain, R.maps, R.waterfall, R.network.params
+    rows, cols = T.shape
+    win = (20, rows - 20, 30, cols - 30)
+    again = adapt_terrain(T, m, W, p, window=win, previous=R.adaptation)
+    assert np.nanmax(np.abs(again.carved - R.adaptation.carved)) < 1e-2
