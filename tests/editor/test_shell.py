@@ -55,8 +55,13 @@ def test_browser_events_are_converted_and_run_in_order_on_one_thread(ui):
     seen = []
     handler = ui._handler(lambda e: seen.append((e.instance_index, threading.get_ident())), lambda e: ClickEvent(e.client_id, np.zeros(3), np.ones(3), (0.5, 0.5), e.i))
     events = [SimpleNamespace(client_id=7, i=i) for i in range(50)] + [SimpleNamespace(client_id=None, i=99)]
-    for e in events:
-        asyncio.run(handler(e))
+    # viser awaits handlers on its own event loop thread; do the same here (the main thread may
+    # already run Playwright's loop when browser tests ran first)
+    loop = asyncio.new_event_loop()
+    t = threading.Thread(target=lambda: [loop.run_until_complete(handler(e)) for e in events])
+    t.start()
+    t.join(60)
+    loop.close()
     ui.wait_idle()
     assert [i for i, _ in seen] == list(range(50))  # in order; the client-less echo is ignored
     assert len({t for _, t in seen}) == 1 and seen[0][1] != threading.get_ident()
