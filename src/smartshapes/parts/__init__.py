@@ -1,0 +1,65 @@
+"""Replaceable substructures: part-based synthesis of new assemblies (thesis 3.2; Liu et al., EG 2015).
+
+A segmented assembly (LDraw model, GLB/OBJ with one node or group per part, a mesh whose
+components are the parts, or a procedural one from :mod:`smartshapes.examples.assemblies`) is a
+2-level complex object: its **shape graph** G (one typed node per part, one edge per connection)
+carries its coherency as the **rule table** R of allowed type pairs. Two circuits of the **dual
+graph** G* with the same sequence of types (found by the depth-first search of Algorithm 1, with
+up to q **dummy edges**) cut out replaceable subgraphs S1 and S2; substituting them keeps every
+rule, and **boundary frames** plus **linear blend skinning** fit the geometry.
+
+Typical use::
+
+    from smartshapes.parts import load_assembly, matching_cuts, swap, learn_rules, check
+    a = load_assembly("tractor.mpd")
+    b = load_assembly("4096 - Micro Wheels - EB Tractor and Trailer.mpd")
+    cuts = matching_cuts(a.graph, b.graph, q=1).cuts
+    a2, b2 = swap(a, b, cuts[0])                # A', B' with their geometry
+    assert not check(a2.assembly.graph, learn_rules([a.graph, b.graph]))
+
+Modules: :mod:`.ldraw` (LDraw parser), :mod:`.assembly` (loading, saving), :mod:`.contact`
+(connections by contact), :mod:`.shape_graph` (G, R, check), :mod:`.dual_graph` (G*),
+:mod:`.matching` (Algorithm 1, cuts), :mod:`.skinning` (frames, LBS, distortion),
+:mod:`.substitute` (the three modes), :mod:`.variation` (vary), :mod:`.validators` (global
+coherency), :mod:`.render` (PNG pictures).
+"""
+
+from __future__ import annotations
+
+from smartshapes.parts.assembly import Assembly, assembly_from_parts, load_assembly, save_assembly
+from smartshapes.parts.dual_graph import DualGraph, dual_graph
+from smartshapes.parts.ldraw import find_library, read_ldraw
+from smartshapes.parts.matching import CutSearch, MatchingCut, brute_force_matching_cycles, matching_cuts, matching_cycles
+from smartshapes.parts.shape_graph import RuleTable, ShapeGraph, check, learn_rules, load_graph, load_rules, save_graph, save_rules
+from smartshapes.parts.skinning import boundary_frame, skin_parts
+from smartshapes.parts.substitute import SwapResult, in_object_swap, replace_substructure, swap
+from smartshapes.parts.validators import VALIDATORS, register_validator
+from smartshapes.parts.variation import Variation, VariationReport, vary
+
+__all__ = [
+    "Assembly", "load_assembly", "save_assembly", "assembly_from_parts",
+    "read_ldraw", "find_library",
+    "ShapeGraph", "RuleTable", "learn_rules", "check", "load_graph", "save_graph", "load_rules", "save_rules",
+    "DualGraph", "dual_graph",
+    "MatchingCut", "CutSearch", "matching_cuts", "matching_cycles", "brute_force_matching_cycles",
+    "boundary_frame", "skin_parts",
+    "SwapResult", "swap", "in_object_swap", "replace_substructure",
+    "vary", "Variation", "VariationReport",
+    "VALIDATORS", "register_validator",
+]
+
+
+def _describe_graph(obj: dict, path) -> dict:
+    from smartshapes.parts.shape_graph import graph_from_dict
+
+    g = graph_from_dict(obj, where=str(path))
+    return {"kind": "shape graph", "name": g.name, "parts": g.n, "connections": int(len(g.edges)), "types": g.type_set(), "mesh": g.mesh}
+
+
+def _register_describers() -> None:
+    from smartshapes.core import io as _io
+
+    _io.JSON_DESCRIBERS.setdefault("smartshapes.parts.graph", _describe_graph)
+
+
+_register_describers()

@@ -1,0 +1,262 @@
+"""``smartshapes parts ...``: shape graphs, rule tables, matching cuts, swaps and variations (thesis 3.2).
+
+Verbs (each is argument parsing, one call into :mod:`smartshapes.parts`, and output)::
+
+    smartshapes parts graph ASSEMBLY [--labels L.json] -o GRAPH.json
+    smartshapes parts rules GRAPH.json [GRAPH.json ...] -o RULES.json
+    smartshapes parts cuts A [B] [--q 0|1|2] [--max-length L] -o CUTS.json
+    smartshapes parts swap A B --cut K -o OUTDIR
+    smartshapes parts vary A [B] --mode cross|in|structural [--count N] [--seed S] -o OUTDIR
+    smartshapes parts check GRAPH.json --rules RULES.json
+    smartshapes parts generate KIND [--seed S] [--size N] -o NAME
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from smartshapes.errors import BadInput
+
+__all__ = ["register"]
+
+
+def _load_opts(p: argparse.ArgumentParser, *, labels: bool = True) -> None:
+    if labels:
+        p.add_argument("--labels", type=Path, default=None, help="JSON sidecar with part labels / connections / rigid parts (default: <stem>.labels.json if present)")
+    p.add_argument("--library", type=Path, default=None, help="LDraw library folder holding parts/ and p/ (default: $LDRAWDIR, else the folder above the model)")
+    p.add_argument("--skip", nargs="*", default=[], metavar="TYPE", help="part types to leave out (e.g. Minifig)")
+    p.add_argument("--rigid", default=None, help="'all', 'none' or comma-separated types/ids the skinning keeps rigid (default: LDraw all, else the sidecar's)")
+    p.add_argument("--contact-tol", type=float, default=None, help="contact tolerance as a fraction of the smaller part's box diagonal (default 0.02)")
+
+
+def _search_opts(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--q", type=int, default=1, choices=range(0, 5), metavar="{0,1,2,...}", help="ordering violations (dummy edges) allowed in each dual graph (default 1)")
+    p.add_argument("--max-length", type=int, default=8, help="longest cut, in connections crossed (default 8)")
+    p.add_argument("--method", choices=("join", "dfs"), default="join", help="join: per-graph DFS joined on type sequences (fast); dfs: Algorithm 1 in lockstep")
+
+
+def _rigid(value: str | None):
+    if value is None:
+        return None
+    if value in ("all", "none"):
+        return value
+    return [x.strip() for x in value.split(",") if x.strip()]
+
+
+def _load(path: Path, args: argparse.Namespace, *, labels: Path | None = None):
+    from smartshapes.parts.assembly import load_assembly
+
+    return load_assembly(path, labels=labels, library=args.library, rigid=_rigid(args.rigid), contact_tol=args.contact_tol, skip_types=args.skip)
+
+
+def _write_json(path: Path, obj) -> Path:
+    from smartshapes.core.io import write_json_atomic
+
+    return write_json_atomic(path, obj, indent=1)
+
+
+# --- verbs ---------------------------------------------------------------------------------------
+def _cmd_graph(args: argparse.Namespace) -> int:
+    from smartshapes.parts.shape_graph import save_graph
+
+    asm = _load(args.assembly, args, labels=args.labels)
+    g = asm.graph
+    out = save_graph(g, args.output)
+    print(f"{args.assembly}: {g.n} parts, {len(g.edges)} connections, {len(set(g.types))} types -> {out}")
+    return 0
+
+
+def _cmd_rules(args: argparse.Namespace) -> int:
+    from smartshapes.parts.shape_graph import learn_rules, load_graph, save_rules
+
+    R = learn_rules(load_graph(p) for p in args.graphs)
+    out = save_rules(R, args.output)
+    print(f"rules from {len(args.graphs)} graph(s): {len(R.types)} types, {len(R.pairs)} allowed type pairs -> {out}")
+    return 0
+
+
+def _cmd_cuts(args: argparse.Namespace) -> int:
+    from smartshapes.parts.matching import matching_cuts
+
+    a = _load(args.a, args)
+    b = _load(args.b, args) if args.b is not None else None
+    s = matching_cuts(a.graph, b.graph if b is not None else None, q=args.q, max_length=args.max_length, method=args.method, max_cuts=args.max_cuts)
+    d = s.to_dict(a.graph, (b or a).graph)
+    out = _write_json(args.output, d)
+    where = f"{a.name} and {b.name}" if b is not None else f"{a.name} (in-object)"
+    print(f"{len(s.cuts)} matching cuts between {where} (q={args.q}, length <= {args.max_length}) in {s.seconds:.3f} s -> {out}")
+    return 0
+
+
+def _pick_cut(args: argparse.Namespace, a, b):
+    from smartshapes.parts.matching import MatchingCut, matching_cuts
+
+    if args.cuts is not None:
+        from smartshapes.core.io import load_json
+
+        d = load_json(args.cuts)
+        cuts = d.get("cuts") if isinstance(d, dict) else None
+        if not isinstance(cuts, list):
+            raise BadInput(f"{args.cuts}: not a cuts file (write it with 'smartshapes parts cuts')")
+        if not 0 <= args.cut < len(cuts):
+            raise BadInput(f"--cut {args.cut}: {args.cuts} lists {len(cuts)} cuts (0..{len(cuts) - 1})")
+        return MatchingCut.from_dict(cuts[args.cut], a.graph, (b or a).graph, where=str(args.cuts))
+    s = matching_cuts(a.graph, b.graph if b is not None else None, q=args.q, max_length=args.max_length, method=args.method)
+    if not s.cuts:
+        raise BadInput(f"no matching cut between {a.name} and {(b or a).name} with q={args.q}, length <= {args.max_length}; try a larger --q or --max-length")
+    if not 0 <= args.cut < len(s.cuts):
+        raise BadInput(f"--cut {args.cut}: there are {len(s.cuts)} matching cuts (0..{len(s.cuts) - 1}); list them with 'smartshapes parts cuts'")
+    return s.cuts[args.cut]
+
+
+def _cmd_swap(args: argparse.Namespace) -> int:
+    from smartshapes.parts.assembly import save_assembly
+    from smartshapes.parts.substitute import in_object_swap, swap
+
+    a = _load(args.a, args)
+    b = _load(args.b, args) if args.b is not None else None
+    cut = _pick_cut(args, a, b)
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"{out}: -o must be a folder (a file has this name)")
+    out.mkdir(parents=True, exist_ok=True)
+    if b is None:
+        results = [in_object_swap(a, cut, structural=args.structural, name=f"{a.name}_swap{args.cut}")]
+    else:
+        results = list(swap(a, b, cut, structural=args.structural, names=(f"{a.name}_swap{args.cut}", f"{b.name}_swap{args.cut}")))
+    report = []
+    for r in results:
+        glb, js = save_assembly(r.assembly, out / _safe(r.assembly.name))
+        report.append({**r.summary(), "glb": glb.name, "graph": js.name})
+        print(f"{js} ({r.assembly.n} parts; distortion {r.distortion['score']:.3g}; frames land within {r.errors['mapped']['origin_max']:.3g})")
+    _write_json(out / "swap.json", {"cut": cut.to_dict(a.graph, (b or a).graph), "results": report})
+    return 0
+
+
+def _safe(name: str) -> str:
+    import re
+
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "result"
+
+
+def _cmd_vary(args: argparse.Namespace) -> int:
+    from smartshapes.parts.assembly import save_assembly
+    from smartshapes.parts.variation import vary
+
+    if args.pairs is not None or args.scheduler is not None or args.workers is not None:
+        from smartshapes.distributed.parts import cli_vary_many  # many pairs, optionally on Dask (issue 8)
+
+        return cli_vary_many(args)
+    if args.a is None:
+        raise BadInput("give the assemblies A [B] (or --pairs FILE)")
+    a = _load(args.a, args)
+    b = _load(args.b, args) if args.b is not None else None
+    rep = vary(
+        a, b, mode=args.mode, count=args.count, seed=args.seed, q=args.q, max_length=args.max_length, rounds=args.rounds,
+        validators=args.validators, max_distortion=args.max_distortion, keep=args.keep, change=args.change, progress=True,
+    )
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"{out}: -o must be a folder (a file has this name)")
+    out.mkdir(parents=True, exist_ok=True)
+    for v in rep.variations:
+        save_assembly(v.assembly, out / v.assembly.name)
+    _write_json(out / "vary.json", rep.to_dict())
+    c = rep.counts
+    print(f"{len(rep.variations)} distinct valid {args.mode} variations ({c['tried']} swaps tried, {c['duplicates']} duplicates, "
+          f"{c['invalid']} rejected by validators, {c['too_distorted']} too distorted) in {rep.seconds:.1f} s -> {out}")
+    return 0
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from smartshapes.parts.assembly import load_assembly
+    from smartshapes.parts.shape_graph import check, load_graph, load_rules
+
+    R = load_rules(args.rules)
+    g = load_graph(args.graph) if str(args.graph).lower().endswith(".json") else load_assembly(args.graph).graph
+    v = check(g, R)
+    json.dump({"graph": str(args.graph), "rules": str(args.rules), "ok": not v, "violations": v}, sys.stdout, indent=1)
+    sys.stdout.write("\n")
+    return 1 if v else 0
+
+
+def _cmd_generate(args: argparse.Namespace) -> int:
+    from smartshapes.examples.assemblies import generate
+    from smartshapes.parts.assembly import save_assembly
+
+    asm = generate(args.kind, args.seed, args.size)
+    glb, js = save_assembly(asm, args.output)
+    print(f"{args.kind} seed {args.seed}: {asm.n} parts, {len(asm.graph.edges)} connections -> {glb}, {js}")
+    return 0
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Fill the ``smartshapes parts`` sub-parser with its verbs."""
+    sub = parser.add_subparsers(dest="verb", metavar="VERB")
+    p = sub.add_parser("graph", help="the shape graph of an assembly: typed parts and their connections (3.2.1.1)")
+    p.add_argument("assembly", type=Path, help="LDraw .ldr/.mpd, GLB/glTF/OBJ (one node/group per part), PLY/STL/OFF (components), or a .graph.json")
+    _load_opts(p)
+    p.add_argument("-o", "--output", type=Path, required=True, help="GRAPH.json to write")
+    p.set_defaults(func=_cmd_graph)
+
+    p = sub.add_parser("rules", help="learn the rule table R (allowed type pairs, docking signatures) from graphs (Fig. 3.10)")
+    p.add_argument("graphs", type=Path, nargs="+", help="GRAPH.json files")
+    p.add_argument("-o", "--output", type=Path, required=True, help="RULES.json to write")
+    p.set_defaults(func=_cmd_rules)
+
+    p = sub.add_parser("cuts", help="matching cuts between two assemblies (or within one): Algorithm 1 on the dual graphs")
+    p.add_argument("a", type=Path, help="assembly or graph A")
+    p.add_argument("b", type=Path, nargs="?", default=None, help="assembly or graph B (omit: in-object cuts of A)")
+    _load_opts(p, labels=False)
+    _search_opts(p)
+    p.add_argument("--max-cuts", type=int, default=None, help="write at most this many cuts (best first)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="CUTS.json to write")
+    p.set_defaults(func=_cmd_cuts)
+
+    p = sub.add_parser("swap", help="swap the replaceable subgraphs of one matching cut: A' and B' as GLB + graph JSON")
+    p.add_argument("a", type=Path)
+    p.add_argument("b", type=Path, nargs="?", default=None, help="omit for an in-object swap")
+    _load_opts(p, labels=False)
+    _search_opts(p)
+    p.add_argument("--cut", type=int, required=True, help="index of the cut (as listed by 'parts cuts' with the same --q/--max-length)")
+    p.add_argument("--cuts", type=Path, default=None, help="read the cut from this CUTS.json instead of searching again")
+    p.add_argument("--structural", action="store_true", help="structural variation: keep the host's own part shapes (3.2.4.3)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
+    p.set_defaults(func=_cmd_swap)
+
+    p = sub.add_parser("vary", help="many distinct valid variations by iterated substitution (cross, in-object or structural)")
+    p.add_argument("a", type=Path, nargs="?", default=None, help="assembly A (optional with --pairs)")
+    p.add_argument("b", type=Path, nargs="?", default=None)
+    _load_opts(p, labels=False)
+    _search_opts(p)
+    p.add_argument("--mode", choices=("cross", "in", "structural"), required=True, help="cross-object (needs B), in-object, or structural variation")
+    p.add_argument("--count", type=int, default=10, help="most variations (default 10)")
+    p.add_argument("--rounds", type=int, default=3, help="results feed back as inputs this many times at most (default 3)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the order cuts are tried in (default 0)")
+    p.add_argument("--validators", nargs="*", default=["connected"], help="global validators: connected, entry-exit, no-collision (default connected)")
+    p.add_argument("--max-distortion", type=float, default=None, help="reject swaps whose distortion score is above this")
+    p.add_argument("--keep", nargs="*", default=[], metavar="ID", help="part ids of A that must stay")
+    p.add_argument("--change", nargs="*", default=[], metavar="ID", help="part ids of A of which at least one must be replaced")
+    p.add_argument("--pairs", type=Path, default=None, help="a file listing one 'A [B]' pair per line: vary each, drop duplicates across pairs")
+    p.add_argument("--total", type=int, default=None, help="with --pairs: most variations kept over all pairs")
+    from smartshapes.distributed.cluster import add_cluster_options
+
+    add_cluster_options(p)
+    p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
+    p.set_defaults(func=_cmd_vary)
+
+    p = sub.add_parser("check", help="violations of a rule table by a graph, as JSON; exit 1 if any")
+    p.add_argument("graph", type=Path, help="GRAPH.json (or an assembly)")
+    p.add_argument("--rules", type=Path, required=True, help="RULES.json")
+    p.set_defaults(func=_cmd_check)
+
+    p = sub.add_parser("generate", help="write a procedural assembly (ball_track, racetrack, castle, playground) as GLB + graph JSON")
+    p.add_argument("kind", choices=("ball_track", "racetrack", "castle", "playground"))
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--size", type=int, default=None, help="segments / road pieces / towers / platforms")
+    p.add_argument("-o", "--output", type=Path, required=True, help="NAME (writes NAME.glb and NAME.graph.json)")
+    p.set_defaults(func=_cmd_generate)
+    parser.set_defaults(func=lambda args, _p=parser: (_p.print_help(), 0)[1])
