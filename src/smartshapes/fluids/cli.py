@@ -42,6 +42,8 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
                    help="aggregation threshold: edges costing more than E (Eq. 4.22) are dropped (default 0.01)")
     g.add_argument("--split-merges", action="store_true", help="end a feature when a closed part (a drop) joins an open one")
     g.add_argument("--workers", type=int, default=None, help="processes for the per-frame work (default: CPU count)")
+    g.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="per-frame work on Dask: tcp://HOST:PORT, a scheduler JSON file, or 'local' (--workers processes)")
 
 
 def _params(args):
@@ -61,6 +63,12 @@ def _extract(args, seq):
     from smartshapes.fluids.extraction import extract_features
 
     eps = DEFAULT_EPSILON if args.threshold is None else args.threshold
+    if args.scheduler is not None:  # the same extraction, per-frame work as Dask tasks (smartshapes.distributed)
+        from smartshapes.distributed import dask_client, extract_features_distributed
+
+        with dask_client(args.scheduler, args.workers) as client:
+            return extract_features_distributed(seq, _params(args), client=client, epsilon=eps, link_closed_open=not args.split_merges,
+                                                show_progress=True)
     return extract_features(seq, _params(args), epsilon=eps, link_closed_open=not args.split_merges, workers=args.workers,
                             show_progress=True)
 

@@ -90,7 +90,18 @@ def _cmd_paste(args) -> int:
     out = _out(args, suffix=".json")
     world = wio.load_world(args.world)
     color = _palette_color(args, args.color)
-    new, rep = paste(world, color, _zone(args), influence=args.influence, rng=_rng(args))
+    if args.tile is None and args.scheduler is None and args.workers is None:
+        new, rep = paste(world, color, _zone(args), influence=args.influence, rng=_rng(args))
+    else:  # tiles with halos in checkerboard order, in-process or as Dask tasks (smartshapes.distributed)
+        from smartshapes.distributed import client_from_args, tiled_paste
+        from smartshapes.distributed.worldbrush import parse_tile
+
+        with client_from_args(args) as client:
+            new, rep = tiled_paste(world, color, _zone(args), influence=args.influence, rng=_rng(args), tile=parse_tile(args.tile),
+                                   client=client, show_progress=True)
+            where = "Dask" if client is not None else "this process"
+        g = rep["grid"]
+        print(f"paste: {g['nx']}x{g['ny']} tiles of side {g['side']:.4g} (halo {g['halo']:.4g}) painted on {where}")
     wio.save_world(new, out)
     print(f"paste: {args.color!r} into a zone of area {rep['zone_area']:.4g}: {_counts(rep)} elements; wrote {out}")
     return 0
@@ -221,6 +232,10 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--rect", help="synthesis zone X0,Y0,X1,Y1")
     p.add_argument("--polygon", help="or a closed polygon 'x,y x,y x,y ...'")
     p.add_argument("--influence", type=float, default=0.0, help="influence margin width around the zone (default 0)")
+    p.add_argument("--tile", default=None, metavar="SIDE|auto", help="paint a large zone in tiles with halos (implied by --scheduler/--workers)")
+    from smartshapes.distributed.cluster import add_cluster_options
+
+    add_cluster_options(p)
     p.add_argument("-o", "--output", required=True, help="output JSON world")
     _seed(p)
 

@@ -1,0 +1,102 @@
+"""Parts variations over many pairs as Dask tasks: loaded on the workers, deduplicated on the client."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from smartshapes.errors import BadFile, BadInput
+from shared_data import require_shared
+
+OPTS = {"count": 4, "max_cuts_per_pair": 40}
+
+
+@pytest.fixture(scope="module")
+def tracks(tmp_path_factory):
+    """Three procedural ball tracks saved as GLB + graph JSON; their paths."""
+    from smartshapes.examples.assemblies import ball_track
+    from smartshapes.parts.assembly import save_assembly
+
+    d = tmp_path_factory.mktemp("tracks")
+    return [str(save_assembly(ball_track(s), d / f"track{s}")[0]) for s in range(3)]
+
+
+@pytest.fixture(scope="module")
+def tractors():
+    return (str(require_shared("ldraw", "models", "tractor.mpd")),
+            str(require_shared("ldraw", "models", "4096 - Micro Wheels - EB Tractor and Trailer.mpd")))
+
+
+@pytest.fixture(scope="module")
+def pairs(tracks, tractors):
+    t0, t1, t2 = tracks
+    return [(t0, t1), (t1, t2), (t0, t1), tractors]  # pair 2 repeats pair 0 with another seed: duplicates across pairs
+
+
+@pytest.fixture(scope="module")
+def here(pairs):
+    from smartshapes.distributed.parts import vary_many
+
+    return vary_many(pairs, mode="cross", seed=4, **OPTS)
+
+
+def _fingerprint(rep):
+    return [(k, v.assembly.name, tuple(v.assembly.graph.ids), tuple(v.assembly.graph.types), v.distortion) for k, v in rep.variations]
+
+
+def test_variations_over_pairs_are_distinct_valid_and_each_pair_is_plain_vary(pairs, here):
+    from smartshapes.distributed.parts import pair_seed
+    from smartshapes.parts import check, load_assembly, vary
+    from smartshapes.parts.variation import IsomorphismIndex
+
+    rep = here
+    assert rep.counts["duplicates_across_pairs"] > 0 and len(rep.variations) >= 8
+    idx = IsomorphismIndex()
+    for a, b in pairs:
+        idx.add(load_assembly(a).graph), idx.add(load_assembly(b).graph)
+    for k, v in rep.variations:
+        assert idx.add(v.assembly.graph), f"pair {k}: {v.assembly.name} duplicates an input or an earlier variation"
+        assert check(v.assembly.graph, rep.pairs[k].report.rules) == []
+    made = [len(r.report.variations) for r in rep.pairs]
+    kept = [sum(1 for k, _ in rep.variations if k == i) for i in range(len(pairs))]
+    assert sum(made) == sum(kept) + rep.counts["duplicates_across_pairs"] and kept[2] < made[2]  # pair 2 repeats pair 0
+    a, b = (load_assembly(p) for p in pairs[3])
+    plain = vary(a, b, mode="cross", seed=pair_seed(4, 3), **OPTS)
+    assert [tuple(v.assembly.graph.ids) for v in plain.variations] == [tuple(v.assembly.graph.ids) for v in rep.pairs[3].report.variations]
+
+
+def test_vary_many_on_dask_gives_the_in_process_variations(client, pairs, here):
+    from smartshapes.distributed.parts import vary_many
+
+    dist = vary_many(pairs, mode="cross", seed=4, client=client, **OPTS)
+    assert _fingerprint(dist) == _fingerprint(here)
+    for (_, x), (_, y) in zip(dist.variations, here.variations):
+        assert all(np.array_equal(u, w) for u, w in zip(x.assembly.vertices, y.assembly.vertices))
+
+
+def test_vary_many_refuses_missing_partners_and_a_bad_pairs_file(tmp_path, tracks):
+    from smartshapes.distributed.parts import read_pairs, vary_many
+
+    with pytest.raises(BadInput, match="pair 1 has one"):
+        vary_many([(tracks[0], tracks[1]), (tracks[2], None)], mode="cross")
+    f = tmp_path / "pairs.txt"
+    f.write_text(f"{tracks[0]} {tracks[1]}\nmissing.glb\n")
+    with pytest.raises(BadFile, match="line 2: .*missing.glb does not exist"):
+        read_pairs(f)
+
+
+def test_cli_vary_with_pairs_on_a_scheduler_writes_the_in_process_results(client, tracks, tmp_path):
+    import json
+
+    from smartshapes.cli import main
+
+    f = tmp_path / "pairs.txt"
+    f.write_text("# A B\n" + "\n".join(f"{a} {b}" for a, b in [(tracks[0], tracks[1]), (tracks[1], tracks[2])]) + "\n")
+    common = ["-q", "parts", "vary", "--pairs", str(f), "--mode", "cross", "--count", "3", "--seed", "1"]
+    assert main(common + ["-o", str(tmp_path / "here")]) == 0
+    assert main(common + ["--scheduler", client.scheduler.address, "-o", str(tmp_path / "dask")]) == 0
+    a, b = (json.loads((tmp_path / d / "vary.json").read_text()) for d in ("here", "dask"))
+    strip = lambda d: [{k: v for k, v in x.items() if k != "seconds"} for x in d["variations"]]  # noqa: E731
+    assert a["count"] == b["count"] >= 3 and strip(a) == strip(b)
+    names = sorted(p.name for p in (tmp_path / "dask").glob("*.glb"))
+    assert names == sorted(p.name for p in (tmp_path / "here").glob("*.glb")) and len(names) == a["count"]
