@@ -142,7 +142,7 @@ def extract_features_distributed(
     """
     from smartshapes.fluids.aggregation import DEFAULT_EPSILON, DEFAULT_WEIGHTS, aggregate
     from smartshapes.fluids.detection import DetectionParams
-    from smartshapes.fluids.extraction import FeatureSet, characteristic_length, load_frame, open_sequence
+    from smartshapes.fluids.extraction import FeatureSet, characteristic_length, load_frame, normalise_paint, open_sequence
 
     epsilon = DEFAULT_EPSILON if epsilon is None else epsilon
     weights = DEFAULT_WEIGHTS if weights is None else weights
@@ -151,11 +151,7 @@ def extract_features_distributed(
         raise BadInput(f"frames_per_task must be a whole number >= 1, got {frames_per_task!r}")
     seq = open_sequence(source)
     params = params or DetectionParams()
-    # the same validation and normalisation as extract_features
-    paint = {int(t): (np.asarray(a, dtype=np.int64), np.asarray(r, dtype=np.int64)) for t, (a, r) in (paint or {}).items()}
-    for t in paint:
-        if not 0 <= t < len(seq):
-            raise BadInput(f"paint strokes for frame {t}, but the sequence has frames 0..{len(seq) - 1}")
+    paint = normalise_paint(paint, len(seq))  # the same validation as extract_features
     T = len(seq)
     if frames_per_task is None:
         frames_per_task = int(np.clip(T // (16 * max(1, worker_count(client))), 1, 64))

@@ -302,6 +302,15 @@ class FeatureSet:
         return write_json_atomic(path, self.to_dict(), indent=1)
 
 
+def normalise_paint(paint, n_frames: int) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Paint strokes ``{frame: (added vertex ids, removed vertex ids)}`` as int64 arrays, frames checked."""
+    out = {int(t): (np.asarray(a, dtype=np.int64), np.asarray(r, dtype=np.int64)) for t, (a, r) in (paint or {}).items()}
+    for t in out:
+        if not 0 <= t < n_frames:
+            raise BadInput(f"paint strokes for frame {t}, but the sequence has frames 0..{n_frames - 1}")
+    return out
+
+
 def extract_features(
     source: str | os.PathLike[str] | MeshSequence,
     params: DetectionParams | None = None,
@@ -331,10 +340,7 @@ def extract_features(
     """
     seq = open_sequence(source)
     params = params or DetectionParams()
-    paint = {int(t): (np.asarray(a, dtype=np.int64), np.asarray(r, dtype=np.int64)) for t, (a, r) in (paint or {}).items()}
-    for t in paint:
-        if not 0 <= t < len(seq):
-            raise BadInput(f"paint strokes for frame {t}, but the sequence has frames 0..{len(seq) - 1}")
+    paint = normalise_paint(paint, len(seq))
     T = len(seq)
     if workers is None:
         workers = min(os.cpu_count() or 1, 8)
