@@ -58,6 +58,38 @@ def test_drawing_a_contact_a_pool_and_a_fall_builds_the_whole_scene(wf, tmp_path
     assert load_scene(saved).to_dict() == page.document.state.to_dict()
 
 
+def test_cutting_and_merging_at_a_point_keep_the_flow_and_undo_exactly(wf):
+    app, page = wf
+    call = app.ui.call
+    xc, ys = _valley_points(page)
+    for r in (20, 30, 40, 50):
+        call(page.place, (xc[r], ys[r]))
+    call(page.finish)
+    net0 = page.document.state.to_dict()
+    (cid,) = page.document.state.controllers
+    mid = page.document.state.controllers[cid].points[2]
+    call(page.select, mid)
+    (new,) = call(page.cut_selected)
+    net = page.document.state
+    assert set(net.controllers) == {cid, new}
+    assert net.controllers[cid].points[-1] == mid == net.controllers[new].points[0]
+    R = page.result
+    assert len(R.graph.arcs) == 2 and any(n.type == "branch" for n in R.graph.nodes.values())
+    flows = sorted(a.flow for a in R.graph.arcs)
+    np.testing.assert_allclose(flows[0], flows[1], rtol=1e-12)  # one in, one out: the flow passes through
+    merged = call(page.merge_selected)
+    assert merged == cid and page.document.state.to_dict()["controllers"] == net0["controllers"]
+    assert call(app.undo) and set(page.document.state.controllers) == {cid, new}
+    assert call(app.undo) and page.document.state.to_dict() == net0
+    # an end point cannot be cut, a lone contact cannot be merged: reported, nothing changes
+    call(page.select, page.document.state.controllers[cid].points[0])
+    with pytest.raises(SmartShapesError, match="interior point"):
+        call(page.cut_selected)
+    with pytest.raises(SmartShapesError, match="exactly one of each"):
+        call(page.merge_selected)
+    assert page.document.state.to_dict() == net0
+
+
 def test_bad_actions_are_reported_not_raised(wf):
     app, page = wf
     with pytest.raises(SmartShapesError, match="off the terrain"):
@@ -66,6 +98,8 @@ def test_bad_actions_are_reported_not_raised(wf):
         app.ui.call(page.finish)
     with pytest.raises(SmartShapesError, match="select a control point"):
         app.ui.call(page.delete_selected)
+    with pytest.raises(SmartShapesError, match="select a control point"):
+        app.ui.call(page.cut_selected)
     # through the editor thread a bad click only shows in the status line
     app.ui.run(page.place, (-1e6, 0.0)).result(timeout=30)
     assert app.ui.status.level == "error" and "off the terrain" in app.ui.status.text

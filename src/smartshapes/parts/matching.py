@@ -841,7 +841,7 @@ def _cut_test(edges, n, cycles, lens):  # pragma: no cover - compiled
     return nsides, roots, labels, sizes, mins
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _pair_cuts(r1, r2, rot, dr, seq1, seq2, lens1, u1, u2, ns1, roots1, lab1, size1, min1, ns2, roots2, lab2, size2,
                E1, E2, pt1, pt2, n1, n2, m2, same, W):  # pragma: no cover - compiled
     """Check every cycle pair against each choice of sides; return the valid (pair, j1, j2) and keys.
@@ -1214,23 +1214,43 @@ def cut_cycles(D: DualGraph, *, max_length: int = DEFAULT_MAX_LENGTH, q: int = 0
     ``only_cuts`` each closed cycle must also separate a connected side (else every
     colouring-consistent cycle is returned).
     """
-    P = _prepared or _prepare(D, q)
-    E = np.ascontiguousarray(D.primal, dtype=np.int64)
-    args = (*P.csr, int(max_length), int(q), E, *_primal_csr(E, len(D.node_types)))
-    T = _threads(D.n)
+    return _cut_cycles_of([(D, _prepared or _prepare(D, q))], max_length=max_length, q=q, only_cuts=only_cuts)[0]
+
+
+def _cut_cycles_of(jobs: list[tuple[DualGraph, _Prepared]], *, max_length: int, q: int, only_cuts: bool = True) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """:func:`cut_cycles` of several dual graphs at once, on one pool of threads.
+
+    The start nodes of every graph are dealt into interleaved strides (a few per thread, so
+    a costly stride does not leave the other threads idle) and all strides of all graphs share
+    the pool (numba releases the GIL). Records are put back in the single-thread order (by
+    start node, DFS order within a start), so the result does not depend on the threads.
+    """
+    T = max(_threads(D.n) for D, _ in jobs)
+    tasks = []  # (job, first start node, stride)
+    calls = []
+    for j, (D, P) in enumerate(jobs):
+        E = np.ascontiguousarray(D.primal, dtype=np.int64)
+        calls.append((*P.csr, int(max_length), int(q), E, *_primal_csr(E, len(D.node_types))))
+        k = 1 if T == 1 else min(4 * T, max(D.n, 1))
+        tasks += [(j, f, k) for f in range(k)]
     if T == 1:
-        seq, lens, viols = _cut_cycles(*args, 0, 1, bool(only_cuts))
-    else:  # start nodes interleaved over threads (numba releases the GIL)
+        parts = [_cut_cycles(*calls[j], f, k, bool(only_cuts)) for j, f, k in tasks]
+    else:
         from concurrent.futures import ThreadPoolExecutor
 
         with ThreadPoolExecutor(max_workers=T) as ex:
-            parts = list(ex.map(lambda k: _cut_cycles(*args, k, T, bool(only_cuts)), range(T)))
-        seq = np.concatenate([p[0] for p in parts])
-        lens = np.concatenate([p[1] for p in parts])
-        viols = np.concatenate([p[2] for p in parts])
-        order = np.lexsort((np.arange(len(lens)), seq[:, 0]))  # the single-thread order: by start node
-        seq, lens, viols = seq[order], lens[order], viols[order]
-    return _unique_rows(seq, lens, viols)
+            parts = list(ex.map(lambda t: _cut_cycles(*calls[t[0]], t[1], t[2], bool(only_cuts)), tasks))
+    out = []
+    for j in range(len(jobs)):
+        mine = [p for t, p in zip(tasks, parts) if t[0] == j]
+        seq = np.concatenate([p[0] for p in mine])
+        lens = np.concatenate([p[1] for p in mine])
+        viols = np.concatenate([p[2] for p in mine])
+        if len(mine) > 1:
+            order = np.lexsort((np.arange(len(lens)), seq[:, 0]))  # the single-thread order: by start node
+            seq, lens, viols = seq[order], lens[order], viols[order]
+        out.append(_unique_rows(seq, lens, viols))
+    return out
 
 
 def _threads(n: int) -> int:
@@ -1310,11 +1330,11 @@ def matching_cuts(
         S1 = _side(g1, np.where(np.arange(W)[None, :] < lens[:, None], seq1, -1), lens1, v1)
         S2 = _side(g2, np.where(np.arange(W)[None, :] < lens[:, None], seq2, -1), lens2, v2)
     else:
-        seq1, lens1, v1 = cut_cycles(D1, max_length=W, q=q, _prepared=P1)
         if same:
+            ((seq1, lens1, v1),) = _cut_cycles_of([(D1, P1)], max_length=W, q=q)
             seq2, lens2, v2 = seq1, lens1, v1
         else:
-            seq2, lens2, v2 = cut_cycles(D2, max_length=W, q=q, _prepared=P2)
+            (seq1, lens1, v1), (seq2, lens2, v2) = _cut_cycles_of([(D1, P1), (D2, P2)], max_length=W, q=q)
         S1 = _side(g1, seq1, lens1, v1)
         S2 = S1 if same else _side(g2, seq2, lens2, v2)
         parts = []
@@ -1332,9 +1352,22 @@ def matching_cuts(
         n_pairs = len(r1)
     t_search = time.perf_counter() - t0
     if n_pairs:
-        out, keys = _pair_cuts(r1, r2, rot, dr, seq1, seq2, lens1, S1.uinv, S2.uinv, S1.nsides, S1.roots, S1.labels, S1.sizes, S1.mins,
-                               S2.nsides, S2.roots, S2.labels, S2.sizes, np.ascontiguousarray(g1.edges), np.ascontiguousarray(g2.edges), pt1, pt2,
-                               g1.n, g2.n, max(len(g2.edges), 1), same, W)
+        rest = (seq1, seq2, lens1, S1.uinv, S2.uinv, S1.nsides, S1.roots, S1.labels, S1.sizes, S1.mins,
+                S2.nsides, S2.roots, S2.labels, S2.sizes, np.ascontiguousarray(g1.edges), np.ascontiguousarray(g2.edges), pt1, pt2,
+                g1.n, g2.n, max(len(g2.edges), 1), same, W)
+        T = _threads(max(D1.n, D2.n)) if n_pairs >= 20_000 else 1
+        if T == 1:
+            out, keys = _pair_cuts(r1, r2, rot, dr, *rest)
+        else:  # contiguous chunks of pairs, concatenated in order: the single-thread result
+            from concurrent.futures import ThreadPoolExecutor
+
+            cuts = np.linspace(0, n_pairs, T + 1).astype(np.int64)
+            with ThreadPoolExecutor(max_workers=T) as ex:
+                parts = list(ex.map(lambda k: _pair_cuts(r1[cuts[k]:cuts[k + 1]], r2[cuts[k]:cuts[k + 1]], rot[cuts[k]:cuts[k + 1]], dr[cuts[k]:cuts[k + 1]], *rest), range(T)))
+            for k, (o, _) in enumerate(parts):
+                o[:, 0] += cuts[k]
+            out = np.concatenate([o for o, _ in parts])
+            keys = np.concatenate([kk for _, kk in parts])
     else:
         out, keys = np.zeros((0, 3), np.int64), np.zeros((0, 5 + W), np.int64)
     # one cut per (sides, correspondence); among equal ones, the fewest violations

@@ -13,6 +13,9 @@ Interaction:
 * in **select** mode, **click a control point** to select it, then **drag the gizmo** to move it
   (the point keeps its offset above the terrain); in the drawing modes a click on a point
   reuses it;
+* **Cut at selected point** splits the contact or fall through the selected point into two
+  controllers sharing it; **Merge at selected point** joins the contact ending there with the one
+  starting there (:meth:`~smartshapes.waterfalls.ControllerNetwork.cut` / ``merge``);
 * **Project to terrain** puts every point on the terrain (pools at their contour's mean height);
 * layer toggles: controllers, hydraulic graph (line width = flow), types (Fig. 4.21 colours,
   implausible segments in red), water mesh (coloured by speed, foam or type), carved terrain.
@@ -88,6 +91,8 @@ class WaterfallsPage(Page):
         self.ui.button("Project to terrain", lambda e: self.project(), hint="put every point on the terrain; pools at their contour's mean height")
         self.ui.button("Example network", lambda e: self.example(), hint="a network following the terrain's drainage (undoable)")
         self.ui.button("Delete selected point's controllers", lambda e: self.delete_selected(), hint="remove every controller using the selected point")
+        self.ui.button("Cut at selected point", lambda e: self.cut_selected(), hint="cut the contact or fall passing through the selected point into two controllers sharing it")
+        self.ui.button("Merge at selected point", lambda e: self.merge_selected(), hint="merge the contact ending at the selected point with the one starting there")
         self.show_controllers = self.ui.checkbox("Controllers", True, lambda e: self.redraw())
         self.show_graph = self.ui.checkbox("Hydraulic graph", True, lambda e: self.redraw())
         self.show_types = self.ui.checkbox("Types", True, lambda e: self.redraw())
@@ -263,6 +268,45 @@ class WaterfallsPage(Page):
             net.remove_controller(cid)
         self.selected = None
         self.document.set_state(net, label=f"delete {', '.join(gone)}")
+
+    def _selected_point(self) -> str:
+        if self.selected is None:
+            raise EditorError("select a control point first (pick 'select', then click a point)")
+        return self.selected
+
+    def cut_selected(self) -> list[str]:
+        """Cut every controller that passes through the selected point (interior point) there; one edit.
+
+        Returns the ids of the new (downstream) controllers. :meth:`ControllerNetwork.cut` does the work.
+        """
+        pid = self._selected_point()
+        with self.document.lock:
+            net = self.document.copy_state()
+        through = [cid for cid, c in net.controllers.items() if c.is_arc and pid in c.points[1:-1]]
+        if not through:
+            raise EditorError(f"no contact or fall passes through point {pid} (it must be an interior point, not an end)")
+        new = [net.cut(cid, pid)[1] for cid in through]
+        self.document.set_state(net, label=f"cut {', '.join(through)} at {pid}")
+        self.ui.report(f"cut {', '.join(through)} at {pid}: new {', '.join(new)}")
+        return new
+
+    def merge_selected(self) -> str:
+        """Merge the contact ending at the selected point with the contact starting there; one edit.
+
+        The point must join exactly one incoming and one outgoing contact (not a branch node);
+        :meth:`ControllerNetwork.merge` does the work. Returns the merged controller's id.
+        """
+        pid = self._selected_point()
+        with self.document.lock:
+            net = self.document.copy_state()
+        ins = [cid for cid, c in net.controllers.items() if c.type == "contact" and c.points[-1] == pid]
+        outs = [cid for cid, c in net.controllers.items() if c.type == "contact" and c.points[0] == pid]
+        if len(ins) != 1 or len(outs) != 1:
+            raise EditorError(f"point {pid} joins {len(ins)} incoming and {len(outs)} outgoing contacts; merging needs exactly one of each")
+        a = net.merge(ins[0], outs[0])
+        self.document.set_state(net, label=f"merge {outs[0]} into {a}")
+        self.ui.report(f"merged {outs[0]} into {a}")
+        return a
 
     # --- pipeline ------------------------------------------------------------------------------
     def _rebuild(self) -> None:
