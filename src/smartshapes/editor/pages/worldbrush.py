@@ -13,11 +13,25 @@ is a mouse drag on the ground:
 * **stretch**: drag a rectangle; it is stretched along *Axis* by *Amount*;
 * **move**: drag a rectangle to select, then drag from anywhere by the displacement wanted.
 
-The palette panel lists the colors; *Blend t* and *Add blended color* interpolate *Color* and
-*Color B* (1D optimal transport). Every edit is one undoable step of the page's document (world
-and palette together); File > Open reads JSON worlds and point CSVs, Save writes a JSON world.
-The page starts on the example world (:func:`smartshapes.examples.world.village_world`) with an
-empty strip east of it to paint in, and three colors learned from it.
+The **Palette** folder lists the colors and edits them:
+
+* *Blend t* and *Add blended color* interpolate *Color* and *Color B* (1D optimal transport);
+* *Rename color* renames the selected *Color* to *Rename to*; *Delete color* removes it (the
+  last color cannot be deleted: the tools need one to paint);
+* *Palette file* is a path on the server's disk (``palette.json``: in the editor's current
+  folder); *Save palette* writes the palette there atomically
+  (:func:`smartshapes.worldbrush.io.save_palette`), *Load palette* reads one
+  (:func:`~smartshapes.worldbrush.io.load_palette`) and replaces the palette with it -- or, with
+  *Merge* ticked, adds its colors (same names replaced). A loaded color without a calibrated
+  synthesis model is calibrated as the pipette does, so it can paint at once. A bad file shows
+  the loader's error (naming the file) and changes nothing; *Download palette* sends the
+  palette's JSON to the browser, named after *Palette file*.
+
+Every edit is one undoable step of the page's document (world and palette together: loading,
+merging, renaming and deleting colors included); File > Open reads JSON worlds and point CSVs,
+Save writes a JSON world. The page starts on the example world
+(:func:`smartshapes.examples.world.village_world`) with an empty strip east of it to paint in, and
+three colors learned from it.
 """
 
 from __future__ import annotations
@@ -31,12 +45,15 @@ import numpy as np
 from smartshapes.editor.adapter import DragEvent, ValueEvent, escape_markdown
 from smartshapes.editor.document import ChangeEvent, Document
 from smartshapes.editor.pages import Page, register_page, temporary_download
-from smartshapes.errors import BadInput, EditorError
+from smartshapes.errors import BadFile, BadInput, EditorError, SmartShapesError
 
 __all__ = ["WorldbrushPage", "WorldbrushState", "TOOLS", "example_state"]
 
 TOOLS = ("brush", "paste", "pipette", "gradient", "stretch", "move")
 _DISC_SIDES = 8
+#: calibration of colors the pipette learns or a palette file brings without a model (fast, as the CLI's)
+_CALIBRATION = dict(iterations=8, repeats=1)
+DEFAULT_PALETTE_FILE = "palette.json"
 
 
 @dataclass
@@ -92,6 +109,17 @@ def _summary(rep: dict) -> str:
     return ", ".join(parts)[:200]
 
 
+def _renamed_to(value: str, before, after: list[str]) -> str:
+    """What a dropdown showing ``value`` shows once its options go from ``before`` to ``after``.
+
+    ``value`` is gone: if exactly one name left and one came (a rename, or its undo), the
+    dropdown follows the color to its new name; otherwise it shows the first color.
+    """
+    gone = [n for n in before if n not in after]
+    came = [n for n in after if n not in before]
+    return came[0] if gone == [value] and len(came) == 1 else after[0]
+
+
 def _save(state: WorldbrushState, path: Path) -> None:
     from smartshapes.worldbrush.io import save_world
 
@@ -124,9 +152,18 @@ class WorldbrushPage(Page):
         self.axis = ui.dropdown("Axis", ["x", "y"], "x", hint="stretch direction")
         self.amount = ui.number("Amount", 30.0, min=0.01, step=1.0, hint="stretch distance")
         self.color_name = ui.text("Color name", "my color", hint="name of the color the pipette learns")
-        self.blend = ui.slider("Blend t", 0.0, 1.0, 0.05, 0.5, hint="interpolation between Color (0) and Color B (1)")
-        ui.button("Add blended color", self._on_blend, hint="add the interpolated color to the palette (undoable)")
-        self.palette_info = ui.markdown("")
+        with ui.folder("Palette"):
+            self.palette_info = ui.markdown("")
+            self.blend = ui.slider("Blend t", 0.0, 1.0, 0.05, 0.5, hint="interpolation between Color (0) and Color B (1)")
+            ui.button("Add blended color", self._on_blend, hint="add the interpolated color to the palette (undoable)")
+            self.rename_to = ui.text("Rename to", "", hint="the new name of the selected Color")
+            ui.button("Rename color", self._on_rename, hint="rename the selected Color to 'Rename to' (undoable)")
+            ui.button("Delete color", self._on_delete, hint="remove the selected Color from the palette (undoable)")
+            self.palette_file = ui.text("Palette file", DEFAULT_PALETTE_FILE, hint="a palette JSON on the server's disk (relative: the editor's current folder)")
+            self.merge = ui.checkbox("Merge", False, hint="Load palette adds the file's colors (same names replaced) instead of replacing the palette")
+            ui.button("Save palette", self._on_save_palette, hint="write the palette to 'Palette file' (atomic)")
+            ui.button("Load palette", self._on_load_palette, hint="read 'Palette file' into the palette (undoable)")
+            ui.button("Download palette", self._on_download_palette, hint="download the palette as JSON")
         self.redraw()
 
     # --- the tool API the drags call (also used by tests) -----------------------------------------
@@ -172,7 +209,7 @@ class WorldbrushPage(Page):
                     name = str(self.color_name.value).strip()
                     if not name:
                         raise BadInput("type a name for the new color in 'Color name'")
-                    c = pipette(world, rect, name).calibrated(rng=rng, iterations=8, repeats=1)
+                    c = pipette(world, rect, name).calibrated(rng=rng, **_CALIBRATION)
                     palette = palette.copy()
                     palette.add(c)
                     zone, rep, label = rect, {"color": name, "types": c.types}, f"pipette {name}"
@@ -217,6 +254,121 @@ class WorldbrushPage(Page):
         self.document.set_state(new, label=f"blend {c.name}")
         return c.name
 
+    # --- the palette panel: files, rename, delete (also used by tests) -------------------------------
+    def _palette_path(self, path: str | Path | None) -> Path:
+        text = str(self.palette_file.value if path is None else path).strip()
+        if not text:
+            raise EditorError(f"type a palette file path in 'Palette file' first (e.g. {DEFAULT_PALETTE_FILE})")
+        return Path(text).expanduser()
+
+    def save_palette_file(self, path: str | Path | None = None) -> Path:
+        """Write the palette to ``path`` (default: *Palette file*) atomically; returns the absolute path.
+
+        Goes through :func:`smartshapes.worldbrush.io.save_palette` (a ``.json`` name; the folder
+        must exist), so a failed save leaves any previous file intact.
+        """
+        from smartshapes.worldbrush.io import save_palette
+
+        p = self._palette_path(path)
+        with self.document.lock:
+            save_palette(self.state.palette, p)
+        return p.absolute()
+
+    def load_palette_file(self, path: str | Path | None = None, *, merge: bool | None = None) -> dict:
+        """Read the palette file at ``path`` (default: *Palette file*) as one undoable edit.
+
+        ``merge`` (default: the *Merge* checkbox) adds the file's colors to the palette, a color
+        of the same name being replaced; otherwise the file's palette replaces the current one.
+        Colors without a synthesis model are calibrated (as the pipette does). A bad file raises
+        the loader's :class:`~smartshapes.errors.BadFile` naming it, and nothing changes.
+
+        Returns
+        -------
+        dict
+            ``path`` (absolute), ``merge``, ``loaded`` (colors read), ``replaced`` (names
+            overwritten by a merge), ``calibrated`` (how many were calibrated), ``colors``
+            (palette size after the edit).
+        """
+        from smartshapes.worldbrush import Palette
+        from smartshapes.worldbrush.io import load_palette
+
+        p = self._palette_path(path)
+        merge = bool(self.merge.value if merge is None else merge)
+        loaded = load_palette(p)
+        if len(loaded) == 0 and not merge:
+            raise BadFile(p, "holds no colors, and the page needs at least one to paint", "choose a palette with colors (or tick Merge, which then adds nothing)")
+        rng = self._rng()
+        fresh, calibrated = [], 0
+        for c in loaded:  # a handful of colors, each calibrated at most once
+            if c.model is None:
+                try:
+                    c = c.calibrated(rng=rng, **_CALIBRATION)
+                except (SmartShapesError, ValueError, TypeError, IndexError, ZeroDivisionError) as exc:
+                    raise BadFile(p, f"color {c.name!r} cannot be calibrated for painting ({exc})", "learn it again with the pipette") from None
+                calibrated += 1
+            fresh.append(c)
+        with self.document.lock:
+            st = self.state
+            if merge:
+                pal = st.palette.copy()
+                replaced = [c.name for c in fresh if c.name in pal]
+                for c in fresh:
+                    pal.add(c)
+            else:
+                pal, replaced = Palette(fresh), []
+            rep = {"path": str(p.absolute()), "merge": merge, "loaded": len(fresh), "replaced": replaced, "calibrated": calibrated, "colors": len(pal)}
+            new = WorldbrushState(st.world, pal, st.zone, st.selection, {"palette": p.name, "loaded": len(fresh), "colors": len(pal)})
+        self.document.set_state(new, label=f"{'merge' if merge else 'load'} palette {p.name}")
+        return rep
+
+    def rename_color(self, new_name: str | None = None, name: str | None = None) -> str:
+        """Rename the color ``name`` (default: the selected *Color*) to ``new_name`` (default: *Rename to*).
+
+        One undoable edit; the color keeps its place in the palette and its calibrated model.
+        Returns the new name.
+        """
+        from smartshapes.worldbrush import Palette
+
+        old = str(self.color.value if name is None else name)
+        new = str(self.rename_to.value if new_name is None else new_name).strip()
+        if not new:
+            raise BadInput("type the color's new name in 'Rename to'")
+        with self.document.lock:
+            st = self.state
+            st.palette.get(old)  # the error lists the palette's colors
+            if new == old:
+                raise BadInput(f"the color is already called {old!r}; type another name in 'Rename to'")
+            if new in st.palette:
+                raise BadInput(f"the palette already has a color named {new!r}; choose another name or delete that color first")
+            pal = Palette(c.renamed(new) if c.name == old else c for c in st.palette)
+            state = WorldbrushState(st.world, pal, st.zone, st.selection, {"renamed": old, "to": new})
+        self.document.set_state(state, label=f"rename color {old} -> {new}")
+        return new
+
+    def delete_color(self, name: str | None = None) -> str:
+        """Remove the color ``name`` (default: the selected *Color*) as one undoable edit; returns it."""
+        name = str(self.color.value if name is None else name)
+        with self.document.lock:
+            st = self.state
+            st.palette.get(name)
+            if len(st.palette) == 1:
+                raise EditorError(f"{name!r} is the palette's only color and the tools need one to paint; learn another with the pipette (or load a palette) first")
+            pal = st.palette.copy()
+            pal.remove(name)
+            state = WorldbrushState(st.world, pal, st.zone, st.selection, {"deleted": name})
+        self.document.set_state(state, label=f"delete color {name}")
+        return name
+
+    def palette_download(self) -> tuple[str, bytes]:
+        """``(file name, bytes)`` of the palette JSON: named after *Palette file*, written by ``save_palette``."""
+        from smartshapes.worldbrush.io import save_palette
+
+        name = Path(str(self.palette_file.value).strip()).name
+        if Path(name).suffix.lower() != ".json":
+            name = DEFAULT_PALETTE_FILE
+        with self.document.lock:
+            return name, temporary_download(save_palette, self.state.palette, name)
+
     # --- drawing -----------------------------------------------------------------------------------
     def redraw(self) -> None:
         from smartshapes.worldbrush.render import render_world, type_color
@@ -252,7 +404,7 @@ class WorldbrushPage(Page):
         self._drawn_types = drawn
         self.ui.remove(f"{self.root}/stroke")
         for w in (self.color, self.color_b):
-            keep = w.value if w.value in names else names[0]
+            keep = w.value if w.value in names else _renamed_to(w.value, w.options, names)
             w.options = names
             w.value = keep
         legend = ", ".join(f"{t} {counts[t]}" for t in world.types)
@@ -261,7 +413,7 @@ class WorldbrushPage(Page):
         if rep:
             last = "  \nLast edit: " + escape_markdown(_summary(rep))
         self.info.content = f"**{len(world)} elements** ({escape_markdown(legend)}) in {W:g} x {H:g}.{sel}{last}"
-        self.palette_info.content = "**Palette:** " + escape_markdown(", ".join(names))
+        self.palette_info.content = f"**{len(names)} color{'s' if len(names) != 1 else ''}:** " + escape_markdown(", ".join(names))
 
     def camera(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         x0, x1, y0, y1 = getattr(self, "_extent", (0.0, 1.0, 0.0, 1.0))
@@ -313,6 +465,40 @@ class WorldbrushPage(Page):
     def _on_blend(self, event: ValueEvent) -> None:
         name = self.add_blend()
         self.ui.report(f"added the blended color {name!r} to the palette (Undo removes it)")
+
+    def _on_rename(self, event: ValueEvent) -> None:
+        old = str(self.color.value)
+        new = self.rename_color()
+        self.ui.report(f"renamed the color {old!r} to {new!r} (Undo renames it back)")
+
+    def _on_delete(self, event: ValueEvent) -> None:
+        name = self.delete_color()
+        self.ui.report(f"deleted the color {name!r} (Undo brings it back)")
+
+    def _on_save_palette(self, event: ValueEvent) -> None:
+        with self.document.lock:  # the count is the one written
+            target = self.save_palette_file()
+            n = len(self.state.palette)
+        self.ui.report(f"saved the palette ({n} color{'s' if n != 1 else ''}) to {target}")
+
+    def _on_load_palette(self, event: ValueEvent) -> None:
+        rep = self.load_palette_file()
+        n, k = rep["loaded"], rep["colors"]
+        what = f"{n} color{'s' if n != 1 else ''}"
+        if rep["merge"]:
+            text = f"merged {what} from {rep['path']} ({len(rep['replaced'])} replaced); the palette has {k}"
+        else:
+            text = f"loaded {what} from {rep['path']}, replacing the palette"
+        if rep["calibrated"]:
+            text += f"; calibrated {rep['calibrated']} that had no synthesis model"
+        self.ui.report(text + " (Undo restores the previous palette)")
+
+    def _on_download_palette(self, event: ValueEvent) -> None:
+        with self.document.lock:
+            name, data = self.palette_download()
+            n = len(self.state.palette)
+        self.ui.send_download(name, data, client_id=event.client_id)
+        self.ui.report(f"sent {name} ({n} color{'s' if n != 1 else ''}, {len(data) / 1024:.0f} kB)")
 
     def _changed(self, event: ChangeEvent) -> None:
         if event.reason != "save":
