@@ -240,13 +240,6 @@ def test_download_palette_sends_the_palette_json_named_after_the_palette_file(wb
     assert sent[-1][0] == "palette.json"
 
 
-def _page_dropdown(editor_page, label: str, option: str) -> None:
-    """Pick ``option`` in the Worldbrush page's dropdown ``label`` (the shell has a 'Tool' menu too)."""
-    boxes = editor_page.page.get_by_role("combobox", name=label)
-    boxes.nth(boxes.count() - 1).click()  # the page's folder comes after the shell's menu
-    editor_page.page.get_by_role("option", name=option, exact=True).click()
-
-
 @pytest.mark.browser
 def test_a_pipetted_color_saves_to_a_typed_path_and_a_bad_load_changes_nothing_in_the_browser(editor_page, tmp_path):
     ep = editor_page
@@ -254,7 +247,7 @@ def test_a_pipetted_color_saves_to_a_typed_path_and_a_bad_load_changes_nothing_i
     page = app.ui.call(app.activate, "worldbrush", timeout=180)
     ep.wait_page_camera()
     ep.wait_for_picture()
-    _page_dropdown(ep, "Tool", "pipette")
+    ep.choose("Paint tool", "pipette")
     ep.fill_text("Color name", "meadow")
     ep.wait_for(lambda: page.tool.value == "pipette" and page.color_name.value == "meadow", 10, what="the pipette to be chosen")
     ep.drag_world((15.0, 15.0, 0.0), (120.0, 70.0, 0.0), steps=8)

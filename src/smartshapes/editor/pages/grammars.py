@@ -73,7 +73,7 @@ class GrammarsPage(Page):
         self.kind = self.ui.dropdown("Object", KINDS, KINDS[0], hint="the kind of complex object a new object is")
         self.seed = self.ui.number("Object seed", 0, min=0, step=1, hint="seed of the procedural generator")
         self.ui.button("New object", self._on_new, hint="replace the object by a new one of the chosen kind (undoable)")
-        self.tool = self.ui.dropdown("Tool", TOOLS, "sculpt", hint="what a drag does: sculpt brush, affine, translate, scale, radius brush, paint")
+        self.tool = self.ui.dropdown("Drag tool", TOOLS, "sculpt", hint="what a drag does: sculpt brush, affine, translate, scale, radius brush, paint")
         self.radius = self.ui.slider("Brush radius", 0.2, 40.0, 0.1, 2.0, hint="falloff radius of the sculpt, radius and paint brushes (m)")
         self.paint = self.ui.dropdown("Paint colour", tuple(PAINTS), "autumn red", hint="colour of the paint tool")
         self.local = self.ui.checkbox("Local edit", False, hint="a drag edits only the element it starts on (bilateral rules keep the rest coherent)")

@@ -142,7 +142,7 @@ class WorldbrushPage(Page):
         self.document.on_change(self._changed)
         ui = self.ui
         self.info = ui.markdown("")
-        self.tool = ui.dropdown("Tool", list(TOOLS), "brush", hint="what a drag on the ground does")
+        self.tool = ui.dropdown("Paint tool", list(TOOLS), "brush", hint="what a drag on the ground does")
         names = self.document.state.palette.names()
         self.color = ui.dropdown("Color", names, "forest" if "forest" in names else names[0], hint="the color painted (and the gradient's start)")
         self.color_b = ui.dropdown("Color B", names, "village" if "village" in names else names[-1], hint="the gradient's end; the blend's other color")
