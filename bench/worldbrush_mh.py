@@ -11,6 +11,14 @@ element (distances to all, bin lookup, sum of log h), the same proposals, in thi
 compute identical log ratios (checked on the first proposals; ``same=True``).
 
 Targets: <= 2 us per step at 10k (spatstat's C rmh: ~20 us per step at 900 points).
+
+``rmh_step_us`` (only where ``Rscript`` with spatstat is installed, e.g. Debian's
+``r-cran-spatstat``; not needed in CI): spatstat's ``rmh`` on the *same* lookup model
+(``cif="lookup"``, the same table h and bin edges, beta = 1) in the same square, started from
+the same number of uniform points; ``p=1`` (shift proposals only: a random point moved to a
+uniform new location, our ``pair`` mode) and ``p=0`` (birth or death, our ``free`` mode). The
+cost per step is the slope between a short and a long run, so R's start-up and rmh's set-up
+are not counted against it.
 """
 
 from __future__ import annotations
@@ -118,9 +126,48 @@ def check_same(S, rng, k=200) -> bool:
     return bool(np.array_equal(np.isfinite(ours), fin) and np.allclose(ours[fin], ref[fin], rtol=1e-12, atol=1e-9))
 
 
+_RMH_SCRIPT = r"""
+suppressMessages(library(spatstat))
+a <- commandArgs(trailingOnly=TRUE)
+n <- as.integer(a[1]); w <- as.numeric(a[2]); p <- as.numeric(a[3]); T <- as.integer(a[4])
+h <- scan(a[5], quiet=TRUE)
+L <- sqrt(n); W <- square(L)
+set.seed(0)
+X0 <- runifpoint(n, W)
+mod <- rmhmodel(cif="lookup", par=list(beta=1, h=h, r=(seq_along(h))*w), w=W)
+for (k in c(T %/% 20, T)) {
+  t <- system.time(X <- rmh(mod, start=list(x.start=X0), control=list(nrep=k, p=p, expand=1), verbose=FALSE))
+  cat(k, t[["elapsed"]], "\n")
+}
+"""
+
+
+def run_rmh(n: int, w: float, h: np.ndarray, T: int, p: float) -> float | None:
+    """spatstat ``rmh`` microseconds per step on the lookup model, or None without R/spatstat."""
+    import shutil
+    import subprocess
+    import tempfile
+
+    if shutil.which("Rscript") is None:
+        return None
+    with tempfile.TemporaryDirectory() as d:
+        script, table_file = Path(d) / "rmh.R", Path(d) / "h.txt"
+        script.write_text(_RMH_SCRIPT)
+        table_file.write_text(" ".join(f"{x:.17g}" for x in h))
+        try:
+            out = subprocess.run(["Rscript", str(script), str(n), repr(w), repr(p), str(T), str(table_file)],
+                                 capture_output=True, text=True, timeout=900, check=True).stdout.split()
+        except (subprocess.SubprocessError, OSError) as exc:
+            print(f"# rmh skipped: {exc}", flush=True)
+            return None
+    (k1, t1), (k2, t2) = (out[0:2], out[2:4])
+    return (float(t2) - float(t1)) / (float(k2) - float(k1)) * 1e6
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer steps (a smoke run)")
+    ap.add_argument("--no-rmh", action="store_true", help="do not run spatstat's rmh even where R is installed")
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     import numba
@@ -141,6 +188,12 @@ def main() -> None:
         neigh = math.pi * S["qr"] ** 2
         line("mh_step_us", n=n, neighbours=round(neigh, 1), mode="pair", ours=ours, brute_numpy=brute, ratio=brute / ours, same=same)
         line("mh_step_us", n=n, neighbours=round(neigh, 1), mode="free", ours=ours_free, brute_numpy=brute / 2, ratio=brute / 2 / ours_free)
+        if n <= 10_000 and not args.no_rmh:
+            Tr = (20_000 if args.quick else 200_000) if n <= 1000 else (10_000 if args.quick else 100_000)
+            for mode, p, mine in (("pair", 1.0, ours), ("free", 0.0, ours_free)):
+                r = run_rmh(n, S["w"], S["h"], Tr, p)
+                if r is not None:
+                    line("rmh_step_us", n=n, mode=mode, spatstat_rmh=r, ours=mine, ratio=r / mine)
 
 
 if __name__ == "__main__":
