@@ -44,6 +44,10 @@ def test_drawing_a_contact_a_pool_and_a_fall_builds_the_whole_scene(wf, tmp_path
     assert R.graph.nodes["pool:pool2"].type == "pool" if "pool:pool2" in R.graph.nodes else any(n.type == "pool" for n in R.graph.nodes.values())
     assert R.maps.water.any() and np.nanmax(np.abs(R.adaptation.carved - page.terrain.z)) > 0
     assert page.timing.content.startswith("**Last update")
+    # the fall's splash emitter is drawn at its foot, and the water can be coloured by particles
+    assert len(R.emitters) == 1 and np.hypot(*(R.emitters.position[0, :2] - [cx, cy])) < 3 * page.terrain.cell
+    page.water_colour.value = "particles"
+    call(page.redraw)
     # moving a point is one undoable edit and updates incrementally
     net = page.document.state
     pid = net.controllers["c1"].points[1]

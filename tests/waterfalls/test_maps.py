@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from waterfalls.waterfall_scenes import plane_terrain
 from smartshapes.waterfalls.classification import APPEARANCE
@@ -93,3 +94,93 @@ def test_appearance_maps_take_table_4_1_values_away_from_transitions(valley_resu
         if core.any():
             np.testing.assert_allclose(np.median(m.foam[core]), APPEARANCE[k, 0], atol=1e-6)
             np.testing.assert_allclose(np.median(m.rocks[core]), APPEARANCE[k, 1], atol=1e-6)
+
+
+# --------------------------------------------------------------------------------------------
+# Particles (Table 4.1) and the splash emitters at the fall ends (4.2.4)
+# --------------------------------------------------------------------------------------------
+
+#: flows (m^3/s, max_flow 10) of one free fall of each type: ribbon, plunge, ledge, cataract
+FALL_FLOWS = {"ribbon": 1.0, "plunge": 2.0, "ledge": 5.0, "cataract": 8.0}
+
+
+@pytest.fixture(scope="module")
+def cliff_falls():
+    from waterfalls.waterfall_scenes import cliff_fall_network, cliff_terrain
+
+    from smartshapes.waterfalls.pipeline import build_scene
+
+    T = cliff_terrain()
+    return {name: build_scene(cliff_fall_network("fall", flow=f), T) for name, f in FALL_FLOWS.items()}
+
+
+@pytest.mark.parametrize("name", list(FALL_FLOWS))
+def test_particles_map_is_the_table_4_1_value_inside_a_fall_of_each_type(cliff_falls, name):
+    from scipy.ndimage import binary_dilation
+
+    from smartshapes.waterfalls.classification import TYPES
+    from smartshapes.waterfalls.maps import rasterize_falls
+
+    R = cliff_falls[name]
+    fall = R.waterfall.arcs["f"]
+    assert TYPES[int(fall.kappa[0])] == name
+    val = APPEARANCE[TYPES.index(name), 3]
+    raw, foot = rasterize_falls(R.mesh, R.terrain)
+    reach = int(np.ceil(3 * R.network.params.filter_cells)) + 1
+    # the fall's own cells (not the strip from its lip section, shared with the contact above),
+    # out of the filter's reach of anything else: exactly the table value
+    own = foot & (np.abs(raw - val) < 1e-6)
+    core = own & ~binary_dilation((R.maps.water | foot) & ~own, structure=np.ones((3, 3), bool), iterations=reach)
+    assert core.sum() >= 10
+    np.testing.assert_allclose(R.maps.particles[core], val, atol=1e-6)
+
+
+def test_particles_map_is_zero_on_contacts_away_from_the_falls(cliff_falls):
+    from scipy.ndimage import binary_dilation
+
+    from smartshapes.waterfalls.maps import rasterize_falls
+
+    for R in cliff_falls.values():
+        m = R.maps
+        _, foot = rasterize_falls(R.mesh, R.terrain)
+        reach = int(np.ceil(3 * R.network.params.filter_cells)) + 1
+        far = (m.kind == 0) & ~binary_dilation(foot, structure=np.ones((3, 3), bool), iterations=reach)
+        assert far.sum() > 100 and (APPEARANCE[np.unique(m.type[far]), 3] == 0).all()
+        assert (m.particles[far] == 0).all()
+        assert (m.particles[~(m.water | foot)] == 0).all()  # nothing on dry land outside the falls
+
+
+def test_particles_change_only_near_type_transitions_like_foam(cliff_falls):
+    m = cliff_falls["cataract"].maps
+    assert m.particles.dtype == np.float32 and m.particles.shape == m.foam.shape
+    assert 0 < m.particles.max() <= 1.0 and m.particles.min() >= 0.0
+    vals = np.unique(np.round(m.particles[m.particles > 0], 6))
+    assert 1.0 in vals and len(vals) > 3  # the table value and a filtered transition
+
+
+def test_one_splash_emitter_per_fall_at_its_end(cliff_falls, valley_result):
+    for R in list(cliff_falls.values()) + [valley_result]:
+        falls = [a for a in R.waterfall.arcs.values() if a.kind == "free_fall"]
+        e = R.mesh.emitters
+        assert sorted(e.controller) == sorted(a.controller for a in falls) and len(e) == len(falls)
+        for k, cid in enumerate(e.controller):
+            end = R.waterfall.arcs[cid].xyz[-1]
+            assert np.linalg.norm(e.position[k] - end) <= R.terrain.cell
+            v = e.velocity[k]
+            assert v[2] < 0 and np.linalg.norm(v) >= R.waterfall.arcs[cid].speed[0]  # falling, faster than at the lip
+        assert R.emitters is e
+
+
+def test_splash_rate_is_flow_times_particles_and_grows_with_flow(cliff_falls):
+    from smartshapes.waterfalls.classification import TYPES
+
+    rates, flows = [], []
+    for name in FALL_FLOWS:
+        e = cliff_falls[name].mesh.emitters
+        np.testing.assert_allclose(e.rate, e.flow * APPEARANCE[e.type, 3])
+        assert TYPES[int(e.type[0])] == name
+        rates.append(float(e.rate[0]))
+        flows.append(float(e.flow[0]))
+    assert np.all(np.diff(flows) > 0) and np.all(np.diff(rates) >= 0) and rates[-1] > rates[1] > 0
+    json = cliff_falls["ledge"].mesh.emitters.to_json()
+    assert json[0]["type"] == "ledge" and len(json[0]["position"]) == 3 and json[0]["rate"] == pytest.approx(5.0 * 0.5)

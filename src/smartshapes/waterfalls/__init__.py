@@ -39,7 +39,7 @@ from smartshapes.waterfalls.export import write_outputs
 from smartshapes.waterfalls.grid import TerrainGrid, metric_terrain
 from smartshapes.waterfalls.hydraulics import HydraulicGraph, build_hydraulic_graph
 from smartshapes.waterfalls.maps import ParameterMaps, build_maps
-from smartshapes.waterfalls.mesh import IntegrationMesh, build_integration_mesh
+from smartshapes.waterfalls.mesh import IntegrationMesh, SplashEmitters, build_integration_mesh
 from smartshapes.waterfalls.network import WaterfallNetwork, build_waterfall_network
 from smartshapes.waterfalls.params import WaterfallParams
 from smartshapes.waterfalls.pipeline import SceneResult, WaterfallScene, build_scene, check_scene
@@ -60,6 +60,7 @@ __all__ = [
     "ParameterMaps",
     "PoissonHierarchy",
     "SceneResult",
+    "SplashEmitters",
     "TerrainAdaptation",
     "TerrainGrid",
     "WaterfallNetwork",

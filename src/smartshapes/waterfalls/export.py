@@ -7,10 +7,14 @@
   (``type``, ``slope``, ``angle``, ``flow``, ``speed``, ``width``, ``depth``, ``implausible``,
   ``controller``, ``index``, ``p0``, ``p1``) and the corrected control points;
 * ``water.glb`` -- the integration mesh with glTF custom vertex attributes ``_TYPE``, ``_FLOW``,
-  ``_SPEED``, ``_VELOCITY_X/_Y``, ``_FOAM``, ``_ROCKS``, ``_WAVES``, ``_HALFWIDTH``, ``_DEPTH``;
+  ``_SPEED``, ``_VELOCITY_X/_Y``, ``_FOAM``, ``_ROCKS``, ``_WAVES``, ``_PARTICLES``, ``_HALFWIDTH``,
+  ``_DEPTH``;
+* ``splashes.json`` -- the splash emitters at the free-fall ends (thesis 4.2.4): ``emitters``
+  with ``controller``, ``type``, ``position`` (m), ``velocity`` (incoming, m/s), ``rate``
+  (flow x Particles of the type) and ``flow``;
 * ``terrain.npy``, ``terrain.png`` (16-bit, metric range in its text chunk), ``terrain.asc`` --
   the carved terrain on the input's grid and cell size (degrees stay degrees), NaN nodata kept;
-* ``maps/`` -- ``water.png``, ``foam.png``, ``rocks.png``, ``waves.png`` (8-bit, value x 255),
+* ``maps/`` -- ``water.png``, ``foam.png``, ``rocks.png``, ``waves.png``, ``particles.png`` (8-bit, value x 255),
   ``types.png`` (colours of :data:`TYPE_COLORS`), ``speed.png`` (R, G = x, y velocity mapped from
   ``[-vmax, vmax]``, B = water), ``speed_magnitude.png``, ``overhang.png`` and ``maps.npz`` with
   every map as float arrays (``vmax`` included);
@@ -120,7 +124,10 @@ def write_outputs(result, outdir: str | os.PathLike[str], *, extra_report: dict 
             save_heightmap(carved, tmp / f"terrain.{ext}")
         m = result.maps
         (tmp / "maps" / "water.png").write_bytes(_png(m.water.astype(np.uint8) * 255))
-        for name in ("foam", "rocks", "waves"):
+        (tmp / "splashes.json").write_text(
+            json.dumps({"format": "smartshapes.waterfalls.splashes", "version": 1, "emitters": result.mesh.emitters.to_json()}, indent=1), encoding="utf-8"
+        )
+        for name in ("foam", "rocks", "waves", "particles"):
             (tmp / "maps" / f"{name}.png").write_bytes(_png(_grey(getattr(m, name))))
         (tmp / "maps" / "types.png").write_bytes(_png(type_image(m)))
         sp = m.speed
@@ -140,6 +147,7 @@ def write_outputs(result, outdir: str | os.PathLike[str], *, extra_report: dict 
             foam=m.foam,
             rocks=m.rocks,
             waves=m.waves,
+            particles=m.particles,
             speed=m.speed,
             vmax=np.float64(vmax),
             deformation=result.adaptation.deformation,
@@ -158,6 +166,7 @@ def write_outputs(result, outdir: str | os.PathLike[str], *, extra_report: dict 
                 "segments": int(sum(a.segments for a in result.waterfall.arcs.values())),
                 "mesh_vertices": int(result.mesh.vertices.shape[0]),
                 "mesh_faces": int(result.mesh.faces.shape[0]),
+                "splash_emitters": len(result.mesh.emitters),
                 "water_cells": int(m.water.sum()),
                 "poisson_iterations": int(result.adaptation.info.iterations) if result.adaptation.info else 0,
             },

@@ -17,6 +17,12 @@ Float maps are float32 and 0 where dry (read them with ``water``).
   transitions by a masked (normalised) Gaussian of ``params.filter_cells`` (constant within
   one type, so only transitions change); in pools, the foam, rocks and waves of each inflow's
   type fade from the inflow point with a Gaussian of twice the inflow width;
+* ``particles``: the Particles column of Table 4.1, rendered the same way, and also under the
+  top view of every free fall (its footprint from the lip to the foot, where the splash
+  particles fly; the only map that is not zero on those dry cells: only falls have a non-zero
+  Particles value). It is filtered like the others, over the water cells and the fall
+  footprints. The emitters themselves are
+  :attr:`IntegrationMesh.emitters <smartshapes.waterfalls.mesh.IntegrationMesh>`;
 * ``speed``: ``(2, rows, cols)`` top-view velocity in m/s:
   contacts by Eq. 4.7 (``delta_c (1 - |x - c| / |b - c|)``, exactly the linear interpolation of
   the ribbon's centre and bank vertices along a cross-section), branches by Eqs. 4.8-4.9 (the
@@ -36,14 +42,14 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
-from smartshapes.waterfalls.classification import APPEARANCE
+from smartshapes.waterfalls.classification import APPEARANCE, POOL_TYPE
 from smartshapes.waterfalls.mesh import PART_KINDS, IntegrationMesh
 from smartshapes.waterfalls.network import WaterfallNetwork
 
-__all__ = ["ParameterMaps", "rasterize_mesh", "build_maps", "stable_fluid", "masked_gaussian", "masked_blur", "CHANNELS"]
+__all__ = ["ParameterMaps", "rasterize_mesh", "rasterize_falls", "build_maps", "stable_fluid", "masked_gaussian", "masked_blur", "CHANNELS"]
 
 #: interpolated channels, in order
-CHANNELS = ("surface", "vx", "vy", "foam", "rocks", "waves", "halfwidth", "depth", "flow")
+CHANNELS = ("surface", "vx", "vy", "foam", "rocks", "waves", "particles", "halfwidth", "depth", "flow")
 
 
 @nb.njit(cache=True)
@@ -103,11 +109,75 @@ def rasterize_mesh(mesh: IntegrationMesh, terrain, *, window: tuple[int, int, in
         row, col = terrain.hm.world_to_index(V[:, 0], V[:, 1])
         tri = np.stack([row[F], col[F]], axis=-1)
         a = mesh.attributes
-        per_vertex = np.column_stack([V[:, 2], a["velocity"][:, 0], a["velocity"][:, 1], a["foam"], a["rocks"], a["waves"], a["halfwidth"], a["depth"], a["flow"]])
+        per_vertex = np.column_stack([V[:, 2], a["velocity"][:, 0], a["velocity"][:, 1], a["foam"], a["rocks"], a["waves"], _particles(mesh), a["halfwidth"], a["depth"], a["flow"]])
         _raster(tri, per_vertex[F], a["type"][F].astype(np.int32), mesh.face_part[sel][order].astype(np.int32), fkind[sel][order].astype(np.int32), rows, cols, r0, r1, c0, c1, out, type_map, part_map, kind_map)
     res = {name: out[k] for k, name in enumerate(CHANNELS)}
     res.update(type=type_map, part=part_map, kind=kind_map)
     return res
+
+
+def _particles(mesh: IntegrationMesh) -> np.ndarray:
+    """Per-vertex Particles value (Table 4.1), from the attribute or, when absent, from the type."""
+    p = mesh.attributes.get("particles")
+    if p is not None:
+        return p
+    t = np.asarray(mesh.attributes["type"], dtype=np.int64)
+    return APPEARANCE[np.clip(t, 0, POOL_TYPE), 3]
+
+
+def _index_box(mesh: IntegrationMesh, terrain, ids: np.ndarray, window) -> tuple[int, int, int, int] | None:
+    """Window-local cell box (r0, r1, c0, c1) around some vertices, None when it misses the window."""
+    r0, r1, c0, c1 = window
+    row, col = terrain.hm.world_to_index(mesh.vertices[ids, 0], mesh.vertices[ids, 1])
+    a0, a1 = max(int(np.floor(row.min())), r0), min(int(np.ceil(row.max())) + 1, r1)
+    b0, b1 = max(int(np.floor(col.min())), c0), min(int(np.ceil(col.max())) + 1, c1)
+    if a0 >= a1 or b0 >= b1:
+        return None
+    return a0 - r0, a1 - r0, b0 - c0, b1 - c0
+
+
+def _fall_raster(mesh: IntegrationMesh, terrain, window) -> tuple[tuple[int, int, int, int] | None, np.ndarray, np.ndarray]:
+    """(box, particles, footprint) of the free falls on the window-local cell box around them."""
+    empty = (None, np.zeros((0, 0), np.float32), np.zeros((0, 0), bool))
+    if not mesh.faces.size:
+        return empty
+    sel = mesh.part_faces("free_fall")
+    if not sel.any():
+        return empty
+    F = mesh.faces[sel]
+    box = _index_box(mesh, terrain, np.unique(F), window)
+    if box is None:
+        return empty
+    rows, cols = terrain.shape
+    r0, _, c0, _ = window
+    a0, a1, b0, b1 = box[0] + r0, box[1] + r0, box[2] + c0, box[3] + c0
+    V = mesh.vertices
+    row, col = terrain.hm.world_to_index(V[:, 0], V[:, 1])
+    tri = np.stack([row[F], col[F]], axis=-1)
+    sh = (a1 - a0, b1 - b0)
+    out = np.zeros((1,) + sh, dtype=np.float32)
+    part = np.full(sh, -1, dtype=np.int32)
+    nf = F.shape[0]
+    z = np.zeros(nf, np.int32)
+    _raster(tri, _particles(mesh)[F][:, :, None], np.zeros((nf, 3), np.int32), z, z, rows, cols, a0, a1, b0, b1, out, np.empty(sh, np.int32), part, np.empty(sh, np.int32))
+    return box, out[0], part >= 0
+
+
+def rasterize_falls(mesh: IntegrationMesh, terrain, *, window: tuple[int, int, int, int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Top view of the free-fall parts of M: their Particles value (h, w) float32 and footprint (h, w) bool.
+
+    Cells whose centre the top view of a fall triangle covers take the barycentric
+    interpolation of its vertices' ``particles``; a vertical fall has no footprint.
+    """
+    rows, cols = terrain.shape
+    window = window if window is not None else (0, rows, 0, cols)
+    vals = np.zeros((window[1] - window[0], window[3] - window[2]), dtype=np.float32)
+    mask = np.zeros(vals.shape, dtype=bool)
+    box, fv, fm = _fall_raster(mesh, terrain, window)
+    if box is not None:
+        vals[box[0] : box[1], box[2] : box[3]] = fv
+        mask[box[0] : box[1], box[2] : box[3]] = fm
+    return vals, mask
 
 
 @nb.njit(cache=True)
@@ -343,6 +413,7 @@ class ParameterMaps:
     foam: np.ndarray
     rocks: np.ndarray
     waves: np.ndarray
+    particles: np.ndarray
     speed: np.ndarray
     halfwidth: np.ndarray
     depth: np.ndarray
@@ -350,7 +421,7 @@ class ParameterMaps:
     timings: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, np.ndarray]:
-        return {k: getattr(self, k) for k in ("water", "surface", "kind", "type", "part", "foam", "rocks", "waves", "speed", "halfwidth", "depth")}
+        return {k: getattr(self, k) for k in ("water", "surface", "kind", "type", "part", "foam", "rocks", "waves", "particles", "speed", "halfwidth", "depth")}
 
 
 def _branch_speed(mesh: IntegrationMesh, W: WaterfallNetwork, ras: dict, terrain, window, groups: dict) -> None:
@@ -406,6 +477,67 @@ def _pool_inflows(mesh: IntegrationMesh, W: WaterfallNetwork, pool_id: str):
     return out
 
 
+def _particles_map(particles: np.ndarray, water: np.ndarray, mesh: IntegrationMesh, terrain, window, sigma: float, boxes: list) -> np.ndarray:
+    """The particles map: water values, the fall footprints on top, filtered at transitions.
+
+    Only falls, the parts they touch and the pools they feed (``boxes``) have non-zero
+    values, so all the work is on the cell boxes around those parts, grown by twice the
+    filter's reach (a constant filters to itself) and merged where they overlap.
+    """
+    h, w = particles.shape
+    g = 2 * max(1, int(np.ceil(3.0 * sigma))) + 2
+    grow = lambda b: (max(b[0] - g, 0), min(b[1] + g, h), max(b[2] - g, 0), min(b[3] + g, w))  # noqa: E731
+    items = [(grow(b), None) for b in boxes]
+    if mesh.faces.size:
+        pf = _particles(mesh)
+        fk = np.array([k == "free_fall" for _, k in mesh.parts])[mesh.face_part]
+        hot = (pf[mesh.faces] > 0).any(axis=1) | fk
+        order = np.argsort(mesh.face_part[hot], kind="stable")
+        Fh, Ph = mesh.faces[hot][order], mesh.face_part[hot][order]
+        for seg in np.split(np.arange(Ph.size), np.flatnonzero(np.diff(Ph)) + 1) if Ph.size else []:
+            b = _index_box(mesh, terrain, np.unique(Fh[seg]), window)
+            if b is not None:
+                items.append((grow(b), Fh[seg] if fk[hot][order][seg[0]] else None))
+    merged: list[list] = []  # [box, [fall faces]]
+    for b, F in items:
+        group = [b, [] if F is None else [F]]
+        again = True
+        while again:
+            again = False
+            for m in merged:
+                mb = m[0]
+                if mb[0] < group[0][1] and group[0][0] < mb[1] and mb[2] < group[0][3] and group[0][2] < mb[3]:
+                    group = [(min(mb[0], group[0][0]), max(mb[1], group[0][1]), min(mb[2], group[0][2]), max(mb[3], group[0][3])), m[1] + group[1]]
+                    merged.remove(m)
+                    again = True
+                    break
+        merged.append(group)
+    rows, cols = terrain.shape
+    r0, _, c0, _ = window
+    V = mesh.vertices
+    row = col = None
+    for (a0, a1, b0, b1), falls in merged:
+        sub = particles[a0:a1, b0:b1]
+        mask = water[a0:a1, b0:b1].copy()
+        if falls:
+            if row is None:
+                row, col = terrain.hm.world_to_index(V[:, 0], V[:, 1])
+            F = np.vstack(falls)
+            sh = sub.shape
+            out = np.zeros((1,) + sh, dtype=np.float32)
+            part = np.full(sh, -1, dtype=np.int32)
+            z = np.zeros(F.shape[0], np.int32)
+            tri = np.stack([row[F], col[F]], axis=-1)
+            _raster(tri, pf[F][:, :, None], np.zeros((F.shape[0], 3), np.int32), z, z, rows, cols, a0 + r0, a1 + r0, b0 + c0, b1 + c0, out, np.empty(sh, np.int32), part, np.empty(sh, np.int32))
+            fm = part >= 0
+            sub[fm] = np.maximum(sub[fm], out[0][fm])
+            mask |= fm
+        sub[~mask] = 0.0
+        if sigma > 0:
+            sub[...] = masked_blur(sub[None], mask, sigma)[0]
+    return particles
+
+
 def build_maps(mesh: IntegrationMesh, W: WaterfallNetwork, terrain, params, *, window: tuple[int, int, int, int] | None = None) -> ParameterMaps:
     """All parameter maps of the scene on the terrain grid (or a window of it).
 
@@ -434,7 +566,8 @@ def build_maps(mesh: IntegrationMesh, W: WaterfallNetwork, terrain, params, *, w
     cell = terrain.cell
     xs, ys = terrain.hm.cell_centers()
     xs, ys = xs[c0:c1], ys[r0:r1]
-    foam, rocks, waves = ras["foam"], ras["rocks"], ras["waves"]
+    foam, rocks, waves, particles = ras["foam"], ras["rocks"], ras["waves"], ras["particles"]
+    hot_pools = []  # cell boxes of the pools that particles flow into
     t1 = time.perf_counter()
     _branch_speed(mesh, W, ras, terrain, window, groups)
     vx, vy = ras["vx"], ras["vy"]
@@ -462,14 +595,17 @@ def build_maps(mesh: IntegrationMesh, W: WaterfallNetwork, terrain, params, *, w
                 R = 2.0 * max(width, cell)
                 g = np.exp(-((d / R) ** 2)) * sub
                 app = APPEARANCE[typ]
-                for arr, val in ((foam, app[0]), (rocks, app[1]), (waves, app[2])):
+                for arr, val in ((foam, app[0]), (rocks, app[1]), (waves, app[2]), (particles, app[3])):
                     blk = arr[a0:a1, b0:b1]
                     blk[sub] = np.maximum(blk[sub], (val * g)[sub])
+                if app[3] > 0:
+                    hot_pools.append((a0, a1, b0, b1))
         V = stable_fluid(sub, forced, fvel, steps=params.fluid_steps, cell=cell)  # Stam 1999
         vx[a0:a1, b0:b1][sub] = V[0][sub]
         vy[a0:a1, b0:b1][sub] = V[1][sub]
     t2 = time.perf_counter()
     app = masked_blur(np.stack([foam, rocks, waves]), water, params.filter_cells)
+    particles = _particles_map(particles, water, mesh, terrain, window, params.filter_cells, hot_pools)
     return ParameterMaps(
         water=water,
         surface=ras["surface"],
@@ -479,6 +615,7 @@ def build_maps(mesh: IntegrationMesh, W: WaterfallNetwork, terrain, params, *, w
         foam=app[0],
         rocks=app[1],
         waves=app[2],
+        particles=particles,
         speed=np.stack([vx, vy]),
         halfwidth=ras["halfwidth"],
         depth=ras["depth"],

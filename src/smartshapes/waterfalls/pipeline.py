@@ -58,6 +58,11 @@ class SceneResult:
     timings: dict = field(default_factory=dict)
     dirty: tuple[int, int, int, int] | None = None
 
+    @property
+    def emitters(self):
+        """The splash emitters at the free-fall ends (:class:`~smartshapes.waterfalls.mesh.SplashEmitters`, 4.2.4)."""
+        return self.mesh.emitters
+
     def check(self) -> dict:
         """The coherency report: downhill, loops, flow conservation, implausible segments."""
         return check_scene(self.corrected, self.graph, self.waterfall)

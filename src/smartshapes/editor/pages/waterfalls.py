@@ -18,7 +18,8 @@ Interaction:
   starting there (:meth:`~smartshapes.waterfalls.ControllerNetwork.cut` / ``merge``);
 * **Project to terrain** puts every point on the terrain (pools at their contour's mean height);
 * layer toggles: controllers, hydraulic graph (line width = flow), types (Fig. 4.21 colours,
-  implausible segments in red), water mesh (coloured by speed, foam or type), carved terrain.
+  implausible segments in red), water mesh (coloured by speed, foam, particles or type; the
+  splash emitters at the fall ends as white points), carved terrain.
 
 All of it calls the same API as ``smartshapes waterfalls``; every edit is one undoable step.
 """
@@ -97,7 +98,7 @@ class WaterfallsPage(Page):
         self.show_graph = self.ui.checkbox("Hydraulic graph", True, lambda e: self.redraw())
         self.show_types = self.ui.checkbox("Types", True, lambda e: self.redraw())
         self.show_water = self.ui.checkbox("Water mesh", True, lambda e: self.redraw())
-        self.water_colour = self.ui.dropdown("Water colour", ["speed", "foam", "type"], "speed", lambda e: self.redraw())
+        self.water_colour = self.ui.dropdown("Water colour", ["speed", "foam", "particles", "type"], "speed", lambda e: self.redraw())
         self.show_carved = self.ui.checkbox("Carved terrain", True, lambda e: self.redraw())
         self.terrain_path = self.ui.text("Terrain file", "", hint="path of a .asc/.tif/.png/.npy heightmap on the server")
         self.ui.button("Load terrain", self._on_load_terrain, hint="use that heightmap (the scene's points must lie on it)")
@@ -433,12 +434,15 @@ class WaterfallsPage(Page):
             mode = str(self.water_colour.value)
             if mode == "speed":
                 col = _colormap(M.attributes["speed"], 0.0, max(float(M.attributes["speed"].max()), 1e-9))
-            elif mode == "foam":
-                col = _colormap(M.attributes["foam"], 0.0, 1.0)
+            elif mode in ("foam", "particles"):
+                col = _colormap(M.attributes[mode], 0.0, 1.0)
             else:
                 col = TYPE_COLORS[np.clip(M.attributes["type"], 0, POOL_TYPE)]
             node = ui.add_mesh(f"{root}/water", M.vertices + [0, 0, 0.15 * cell], M.faces, vertex_colors=col, side="double")
             node.on_click(self._on_click)
+            S = M.emitters
+            if len(S):  # splash emitters at the free-fall ends (4.2.4), white
+                ui.add_point_cloud(f"{root}/water/splashes", S.position + [0, 0, 0.5 * cell], (255, 255, 255), point_size=2.0 * cell)
 
     def _info(self) -> None:
         R = self.result
