@@ -63,8 +63,9 @@ def test_select_copy_paste_trajectory_and_undo_on_the_example(app, page):
     from smartshapes.examples.liquid import bump_animation
 
     flat = bump_animation(frames=40, resolution=128).frames[20][0]
-    diff = np.linalg.norm(page.state.store[20].vertices - flat, axis=1)
-    moved = page.state.store[20].vertices[diff > 1e-3]
+    V20 = page.state.store[20].vertices[: len(flat)]  # the refinement appends its vertices after the target's
+    diff = np.linalg.norm(V20 - flat, axis=1)
+    moved = V20[diff > 1e-3]
     # target frame 20 shows source frame (20 - 2) / 1.5 = 12 of the bump, which has moved 12 x 3 cm along x
     assert diff.max() > 0.03 and np.allclose(np.median(moved[:, [0, 2]], axis=0), [0.3 + 0.36, -0.3], atol=0.03)
     before = page.document.history.undo_labels[-1]

@@ -30,7 +30,8 @@ def test_features_copy_paste_cut_render_round_trip(tmp_path, capsys):
                  "--fade-in", "2", "--scale", "0.5", "-o", str(tmp_path / "pasted")]) == 0
     out, seq = MeshSequence(tmp_path / "pasted"), MeshSequence(src)
     assert out.frame_numbers == seq.frame_numbers and out.format == seq.format
-    lift = [float(np.abs(out[t].vertices - seq[t].vertices).max()) for t in range(12)]
+    # a refined frame appends vertices after the target's own, which keep their order
+    lift = [float(np.abs(out[t].vertices[: len(seq[t].vertices)] - seq[t].vertices).max()) for t in range(12)]
     assert lift[0] == lift[1] == lift[2] == 0.0 and lift[4] > 0.02  # faded in from frame 2 (weight 0 there)
     assert main(["fluids", "cut", str(src), "--workers", "1", "--feature", "0", "-o", str(tmp_path / "cut")]) == 0
     cut = MeshSequence(tmp_path / "cut")

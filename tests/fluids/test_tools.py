@@ -99,6 +99,56 @@ def test_the_crown_pasted_twice_into_the_ocean_keeps_its_displacement_magnitudes
     assert np.array_equal(res[0].vertices, ocean_frame.vertices)  # nothing pasted before frame 2
 
 
+def _ratios(rp: PasteReport, pastes, rep) -> np.ndarray:
+    """(k, 4) target frame, paste, peak ratio and p90 ratio of each full-weight, unblended texture entry."""
+    rows = []
+    for e in rp.entries:
+        tr, f = pastes[e["paste"]][1], rep.frames[e["k"]]
+        if f.kind == "mesh" or e["blend"] is not None or e["weight"] == 0:
+            continue
+        s = tr.scale * e["weight"]
+        rows.append((e["target_frame"], e["paste"], e["max_displacement"] / (s * f.max_displacement()),
+                     e["p90_displacement"] / (s * f.displacement_quantile(0.9))))
+    return np.array(rows)
+
+
+def _edge_counts(F):
+    E = np.sort(F[:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1)
+    return np.unique(E, axis=0, return_counts=True)
+
+
+def test_refining_the_patch_keeps_the_crowns_peaks_in_the_coarse_ocean(ocean, crown_rep):
+    """Π refined to the texel size (insertion.py's ``refine``, our addition): the crown's 5-10 mm fingers
+    survive in a 3 cm ocean. Measured: peak ratio min 0.60 -> 0.83, median 0.76 -> 0.94; p90 0.86-1.11 -> 0.91-1.03."""
+    folder, _ = ocean
+    rep = crown_rep
+    pastes = [(rep, SpaceTimeTransform((-0.8, 0.0, -0.6), start_frame=2, time_scale=2.0, fade_out=8)),
+              (rep, SpaceTimeTransform((0.9, 0.0, 0.7), rotation=(0, 45, 0), scale=1.3, start_frame=15, fade_in=4))]
+    plain_rp = PasteReport()
+    list(paste_frames(folder, pastes, report=plain_rp, refine=False))
+    rp = PasteReport()
+    out = list(paste_frames(folder, pastes, report=rp))  # refine=True is the default
+    plain, ref = _ratios(plain_rp, pastes, rep), _ratios(rp, pastes, rep)
+    assert len(ref) >= 20 and np.array_equal(plain[:, :2], ref[:, :2])
+    assert (ref[:, 2] >= plain[:, 2] - 1e-12).all()  # never lower: the target's own vertices move as before
+    assert ref[:, 2].min() >= 0.8 and np.median(ref[:, 2]) >= 0.9, ref[:, 2]
+    assert np.median(ref[:, 2]) - np.median(plain[:, 2]) >= 0.1
+    assert ((0.85 < ref[:, 3]) & (ref[:, 3] < 1.15)).all(), ref[:, 3]  # the p90 magnitudes still match within 15 %
+    seq = MeshSequence(folder)
+    for t in (0, 1, *range(47, 60)):  # frames no paste touches are byte-identical
+        assert np.array_equal(out[t][0], seq[t].vertices) and np.array_equal(out[t][1], seq[t].faces)
+    V, F = out[30]  # both pastes are texture frames here: refined, still a conforming manifold
+    V0, F0 = seq[30].vertices, seq[30].faces
+    moved = np.abs(V[:len(V0)] - V0).max(axis=1) > 0
+    assert len(V) > len(V0) + 1000 and 0 < moved.sum() < 0.2 * len(V0)  # new vertices appended; the ocean's own move only in Π
+    E, c = _edge_counts(F)
+    E0, c0 = _edge_counts(F0)
+    assert c.max() == 2 and (c == 1).sum() >= (c0 == 1).sum()
+    assert len(np.unique(F)) - len(E) + len(F) == len(np.unique(F0)) - len(E0) + len(F0)  # Euler characteristic
+    bl = lambda V, E: np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1).sum()
+    assert bl(V, E[c == 1]) == pytest.approx(bl(V0.astype(np.float64), E0[c0 == 1]), rel=1e-6)  # the same open border
+
+
 def test_a_cut_crown_leaves_a_smooth_surface(splash_path, splash_features, crown_rep, tmp_path):
     fs = splash_features
     fid = crown_rep.feature_id

@@ -155,7 +155,7 @@ def _cmd_paste(args) -> int:
     out = _out_folder(args, seq.source)
     rep = load_feature(args.feature_file)
     report = PasteReport()
-    write_frames_like(seq, paste_frames(seq, [(rep, tr)], report=report), out, overwrite=args.overwrite)
+    write_frames_like(seq, paste_frames(seq, [(rep, tr)], report=report, refine=not args.no_refine), out, overwrite=args.overwrite)
     touched = [e["target_frame"] for e in report.entries]
     print(f"paste: {len(rep)}-frame feature pasted at {tr.position} into frames {touched[0]}..{touched[-1]} "
           f"(time scale {tr.time_scale:g}, fade in {tr.fade_in}, fade out {tr.fade_out}); {len(seq)} frames written to {out}")
@@ -274,6 +274,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--fade-in", type=int, default=0, metavar="N", help="frames over which it grows in (default 0)")
     p.add_argument("--fade-out", type=int, default=0, metavar="N", help="frames over which it fades out (default 0)")
     p.add_argument("--keep-orientation", action="store_true", help="do not align the feature with the target surface's normal")
+    p.add_argument("--no-refine", action="store_true", help="do not refine the target patch to the feature's texel size (the thesis's insertion as written; vertex counts unchanged)")
     p.add_argument("--overwrite", action="store_true", help="replace frames already in OUT_SEQ")
     p.add_argument("-o", "--output", type=Path, required=True, help="OUT_SEQ/ folder")
     p.set_defaults(func=_cmd_paste)

@@ -81,6 +81,7 @@ def fluids_section(out_dir: Path, seed: int) -> list[DemoItem]:
     tiles = []
     for t in frames:
         P, O = pseq[t].vertices, oseq[t].vertices
+        O = np.concatenate([O, P[len(O):]])  # vertices the refinement added: compared with themselves (not moved)
         moved = np.clip(np.linalg.norm(P - O, axis=1) / 0.03, 0, 1)[:, None]  # orange where the paste moved the ocean
         col = (WATER * (1 - moved) + np.array([240, 140, 40]) * moved).astype(np.uint8)
         tiles.append(render_frame(P, pseq[t].faces, zoom, colors=col, size=(240, 170)))

@@ -19,10 +19,35 @@ A :class:`Placement` maps the feature's local coordinates to the target's world 
 
 Frames are blended in time when the placement time falls between two texture frames
 (``blend``): both textures are sampled and mixed linearly.
+
+**Refinement of Π (our addition; the thesis does not refine).** The texture is only read at the
+target's vertices, so a target coarser than the copied feature loses the feature's fine detail:
+the crown of the drop splash (a rim and fingers one or two 5-10 mm texels wide) pasted into a 3 cm
+ocean keeps only 0.60-0.99 of its peak displacement. With ``refine=True`` the faces of Π (faces
+whose three vertices are in Π) whose edges on Π' are longer than ``refine_texels`` texels
+(``scale * step``, world units) and whose (u, v) box reaches a covered texel (elsewhere the
+displacement is zero: refining there adds nothing) are split 1-to-4, up to ``refine_levels``
+times, with a conforming red-green closure on the ring just outside
+(:func:`smartshapes.fluids.refine.refine_faces`): no T-junction, and a watertight manifold target
+stays so. The new vertices are edge midpoints of Π; their Π' positions and normals are the same
+midpoints of Π' (normals renormalised), so the old vertices of Π move exactly as without
+refinement and the new ones add the texture's detail between them; new vertices on the border of
+the refined region are fixed like Π's border. They are appended after the target's vertices
+(``InsertResult.added``); faces that were not split keep their index. A frame no paste touches,
+or a paste of weight 0, is never refined. Measured on the crown pasted twice into the 128 x 128
+ocean (tests/fluids/test_tools.py): peak ratio min 0.60 -> 0.83, median 0.76 -> 0.94; one paste
+stays under the 50 ms target (bench/fluids_paste.py). Peaks that are a single texel wide need a
+vertex within about 0.1 texel of that texel's centre to be kept above 0.9, which uniform
+refinement cannot give at this cost (0.5-texel edges: 100k new vertices, 0.2 s, min 0.88).
+
+``insert_frame`` is the thesis's step as written unless ``refine=True``; the tools that paste
+(:func:`~smartshapes.fluids.tools.paste_frames`, ``smartshapes fluids paste``, the editor) refine
+by default (``--no-refine`` / ``refine=False`` to turn it off).
 """
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +55,8 @@ import numpy as np
 from smartshapes.core.mesh import vertex_normals
 from smartshapes.errors import BadInput
 from smartshapes.fluids import operators as ops
-from smartshapes.fluids.patch import grow_part, part_border, rotate_between, sample_bilinear, smooth_part
+from smartshapes.fluids.patch import grow_part, part_border, rotate_between, sample_bilinear, smooth_part, texture_reach
+from smartshapes.fluids.refine import Refinement, refine_faces
 from smartshapes.fluids.representation import FeatureRepresentation, MeshFrame, TextureFrame
 
 __all__ = ["Placement", "InsertResult", "insert_frame", "TargetFrame"]
@@ -76,19 +102,20 @@ class InsertResult:
 
     vertices: np.ndarray  #: (n', 3) new positions (meshes appended after the target's vertices)
     faces: np.ndarray  #: (m', 3)
-    moved: np.ndarray  #: (k,) target vertex ids displaced (Π), empty for a mesh frame
+    moved: np.ndarray  #: (k,) vertex ids displaced (Π, refined: ids of the output), empty for a mesh frame
     displacement: np.ndarray  #: (k, 3) their displacement
-    added: int  #: number of vertices appended (mesh frames)
+    added: int  #: number of vertices appended (a mesh frame's copy, or the refinement's new vertices)
     coverage: np.ndarray = None  # type: ignore[assignment]  #: (k,) texture coverage (0..1) at the moved vertices
+    refinement: Refinement | None = None  #: how Π was refined (None when it was not)
 
 
 def _texture_sample(rep: FeatureRepresentation, k: int, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     f = rep.frames[k]
     assert isinstance(f, TextureFrame)
     lo = f.lo + rep.offsets[k][:2]
-    d = sample_bilinear(f.disp.astype(np.float64), uv, lo, f.step)
-    n = sample_bilinear(f.normal.astype(np.float64), uv, lo, f.step)
-    m = sample_bilinear(f.mask[..., None].astype(np.float64), uv, lo, f.step)[:, 0]
+    tex = np.concatenate([f.disp, f.normal, f.mask[..., None]], axis=2).astype(np.float64)  # one lookup for all channels
+    s = sample_bilinear(tex, uv, lo, f.step)
+    d, n, m = s[:, :3], s[:, 3:6], s[:, 6]
     d = d + rep.offsets[k][2] * m[:, None] * np.array([0.0, 0.0, 1.0])  # a normal trajectory edit lifts the patch
     return d, n, m
 
@@ -102,6 +129,9 @@ def insert_frame(
     weight: float = 1.0,
     blend: tuple[int, float] | None = None,
     smoothing: int = 20,
+    refine: bool = False,
+    refine_levels: int = 3,
+    refine_texels: float = 1.0,
 ) -> InsertResult:
     """Paste frame ``k`` of ``rep`` into one target frame (thesis 4.3.4.2).
 
@@ -114,6 +144,9 @@ def insert_frame(
     weight : float in [0, 1], the fade weight (4.3.5): scales the displacement / the mesh
     blend : (k2, w2), optional, mix frame ``k`` with texture frame ``k2`` by ``w2`` (time resampling)
     smoothing : int, umbrella smoothing iterations that make Π' from Π
+    refine : bool, refine the covered faces of Π to the texel size first (module docstring; our addition)
+    refine_levels : int in 0..6, most 1-to-4 splits of a face of Π
+    refine_texels : float > 0, the longest edge a refined face keeps, in texels of the texture
 
     Returns
     -------
@@ -123,6 +156,11 @@ def insert_frame(
         raise BadInput(f"feature frame {k} out of range 0..{len(rep.frames) - 1}")
     if not np.isfinite(weight) or not 0 <= weight <= 1:
         raise BadInput(f"fade weight must be in [0, 1], got {weight!r}")
+    if isinstance(refine_levels, bool) or not isinstance(refine_levels, (int, np.integer)) or not 0 <= refine_levels <= 6:
+        raise BadInput(f"refine_levels must be a whole number in 0..6, got {refine_levels!r}")
+    if (isinstance(refine_texels, bool) or not isinstance(refine_texels, numbers.Real) or not np.isfinite(refine_texels)
+            or refine_texels <= 0):
+        raise BadInput(f"refine_texels must be a positive number of texels, got {refine_texels!r}")
     f = rep.frames[k]
     V, F = target.vertices, target.faces
     empty = np.zeros(0, dtype=np.int64)
@@ -149,26 +187,61 @@ def insert_frame(
     # normals of Π' : vertex normals of the target with Π replaced by Π'
     Vp = V.copy()
     Vp[ids] = Pp
-    sub_faces = F[inside[F].any(axis=1)]
+    inF = np.take(inside, F)  # (m, 3): which corners of each face are in Π
+    sub_faces = np.compress(inF[:, 0] | inF[:, 1] | inF[:, 2], F, axis=0)
     nrm = vertex_normals(Vp, sub_faces)[ids]
     uv = placement.to_local(Pp)[:, :2]
+    ks, w2 = [k], 0.0
+    if blend is not None and isinstance(rep.frames[blend[0]], TextureFrame) and blend[1] > 0:
+        ks, w2 = [k, blend[0]], float(blend[1])
+    is_fixed = fixed[ids]
+    info = None
+    region = inF[:, 0] & inF[:, 1] & inF[:, 2] if refine and refine_levels > 0 and weight > 0 else None  # the faces of Π
+    if region is not None and region.any():
+        texs = [(rep.frames[kk].mask, rep.frames[kk].lo + rep.offsets[kk][:2], rep.frames[kk].step) for kk in ks]
+        uv_of = [np.zeros((0, 2))]  # (u, v) of the refined Π' vertices, extended as refinement adds them
+
+        def covered(X, T):  # split only the faces whose (u, v) box reads a covered texel
+            if len(uv_of[0]) < len(X):
+                uv_of[0] = np.concatenate([uv_of[0], placement.to_local(X[len(uv_of[0]):])[:, :2]])
+            uv_c = np.take(uv_of[0], T, axis=0)
+            hit = np.zeros(len(T), dtype=bool)
+            for msk, lo, st in texs:
+                hit |= texture_reach(msk, uv_c, lo, st)
+            return hit
+
+        max_edge = refine_texels * placement.scale * min(st for _, _, st in texs)  # a texel, world units
+        Vp2, F2, info = refine_faces(Vp, F, region, max_edge, int(refine_levels), split_if=covered)  # refined Π'
+        if info.n_new:
+            n = len(V)
+            new = np.arange(n, n + info.n_new)
+            VN = np.zeros((n, 6))
+            VN[:, :3] = V
+            VN[ids, 3:] = nrm
+            VN = info.interpolate(VN)  # positions of Π and normals of Π' carried to the new vertices (midpoints)
+            nrm_new = VN[n:, 3:]
+            ln = np.sqrt(np.einsum("ij,ij->i", nrm_new, nrm_new))[:, None]
+            nrm = np.concatenate([nrm, np.divide(nrm_new, ln, out=np.zeros_like(nrm_new), where=ln > 1e-12)])
+            uv = np.concatenate([uv, placement.to_local(Vp2[n:])[:, :2]])
+            ids = np.concatenate([ids, new])
+            is_fixed = np.concatenate([is_fixed, info.on_border])  # the refined region's border stays too
+            V, F = np.ascontiguousarray(VN[:, :3]), F2
+        else:
+            info = None
     d0, m0, cov = _texture_sample(rep, k, uv)
-    if blend is not None:
-        k2, w2 = blend
-        f2 = rep.frames[k2]
-        if isinstance(f2, TextureFrame) and w2 > 0:
-            d2, m2, cov2 = _texture_sample(rep, k2, uv)
-            d0 = (1 - w2) * d0 + w2 * d2
-            m0 = (1 - w2) * m0 + w2 * m2
-            cov = np.maximum(cov, cov2)
+    if len(ks) == 2:
+        d2, m2, cov2 = _texture_sample(rep, ks[1], uv)
+        d0 = (1 - w2) * d0 + w2 * d2
+        m0 = (1 - w2) * m0 + w2 * m2
+        cov = np.maximum(cov, cov2)
     R = placement.rotation
     disp_w = d0 @ R.T  # local -> world directions
     norm_w = m0 @ R.T
     disp_w = rotate_between(norm_w, nrm, disp_w)  # rot(norm0, norm(Π'))
     disp_w *= weight * placement.scale
-    disp_w[~fixed[ids] & (cov <= 0)] = 0.0
-    disp_w[fixed[ids]] = 0.0  # the border of Π stays in place: the patch joins the surface
-    out = V.copy()
+    disp_w[~is_fixed & (cov <= 0)] = 0.0
+    disp_w[is_fixed] = 0.0  # the border of Π stays in place: the patch joins the surface
+    out = V.copy() if info is None else V  # a refined V is already a new array
     out[ids] += disp_w
-    cov = np.where(fixed[ids], 0.0, cov)
-    return InsertResult(out, F.copy(), ids, disp_w, 0, cov)
+    cov = np.where(is_fixed, 0.0, cov)
+    return InsertResult(out, F.copy() if info is None else F, ids, disp_w, 0 if info is None else info.n_new, cov, info)

@@ -8,7 +8,8 @@
   smoothing, which is what makes a cut "leave a smooth surface" measurable.
 - :func:`grow_part`: Eq. 4.24's region Π, grown breadth-first from a seed vertex over the vertices
   inside an oriented box.
-- :func:`sample_bilinear` / :func:`rasterise_uv`: texture sampling and texture rasterisation.
+- :func:`sample_bilinear` / :func:`rasterise_uv`: texture sampling and texture rasterisation;
+  :func:`texture_reach`: the faces whose (u, v) box reads a covered texel (where a paste refines Π).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import scipy.sparse.linalg as spla
 
 from smartshapes.errors import BadInput
 
-__all__ = ["part_border", "smooth_part", "grow_part", "rasterise_uv", "sample_bilinear", "rotate_between"]
+__all__ = ["part_border", "smooth_part", "grow_part", "rasterise_uv", "sample_bilinear", "texture_reach", "rotate_between"]
 
 
 @numba.njit(cache=True)
@@ -242,6 +243,7 @@ def rasterise_uv(UV: np.ndarray, height: np.ndarray, F: np.ndarray, attrs: np.nd
 def sample_bilinear(tex: np.ndarray, uv: np.ndarray, lo, step: float) -> np.ndarray:
     """Bilinear lookup of a ``(R, R, C)`` texture at points ``uv`` (k, 2); zero outside the texture."""
     R = tex.shape[0]
+    flat = np.ascontiguousarray(tex).reshape(R * R, tex.shape[2])
     x = (uv[:, 0] - lo[0]) / step - 0.5
     y = (uv[:, 1] - lo[1]) / step - 0.5
     j0 = np.floor(x).astype(np.int64)
@@ -253,9 +255,40 @@ def sample_bilinear(tex: np.ndarray, uv: np.ndarray, lo, step: float) -> np.ndar
         for dj, wx in ((0, 1 - fx), (1, fx)):
             i, j = i0 + di, j0 + dj
             ok = (i >= 0) & (i < R) & (j >= 0) & (j < R)
-            w = (wx * wy)[ok]
-            out[ok] += w[:, None] * tex[i[ok], j[ok]]
+            w = np.where(ok, wx * wy, 0.0)  # texels outside the texture weigh nothing
+            out += w[:, None] * np.take(flat, np.where(ok, i * R + j, 0), axis=0)  # np.take: a flat gather, fast
     return out
+
+
+def texture_reach(mask: np.ndarray, uv: np.ndarray, lo, step: float) -> np.ndarray:
+    """Faces whose (u, v) bounding box reaches a covered texel through :func:`sample_bilinear`.
+
+    Parameters
+    ----------
+    mask : (R, R) bool, covered texels (texel ``(i, j)`` centred at ``lo + (j + 0.5, i + 0.5) step``)
+    uv : (k, 3, 2) float, texture-plane coordinates of each face's corners, length units
+    lo : (2,), step : float, the texture's corner and texel size, length units
+
+    Returns
+    -------
+    (k,) bool. A face's box holds the texels any bilinear lookup inside it reads, so a face reported
+    False reads only uncovered texels (zero displacement) wherever it is sampled. A summed-area
+    table makes each test O(1).
+    """
+    R = mask.shape[0]
+    uv = np.asarray(uv, dtype=np.float64)
+    if len(uv) == 0 or not mask.any():
+        return np.zeros(len(uv), dtype=bool)
+    S = np.zeros((R + 1, R + 1), dtype=np.int64)
+    S[1:, 1:] = np.asarray(mask, dtype=np.int64).cumsum(axis=0).cumsum(axis=1)
+    x = (uv[..., 0] - lo[0]) / step - 0.5
+    y = (uv[..., 1] - lo[1]) / step - 0.5
+    j0, j1 = np.floor(x.min(axis=1)), np.floor(x.max(axis=1)) + 1  # bilinear reads floor(x) and floor(x) + 1
+    i0, i1 = np.floor(y.min(axis=1)), np.floor(y.max(axis=1)) + 1
+    inside = (j1 >= 0) & (j0 <= R - 1) & (i1 >= 0) & (i0 <= R - 1)
+    j0, j1, i0, i1 = (np.clip(a, 0, R - 1).astype(np.int64) for a in (j0, j1, i0, i1))
+    count = S[i1 + 1, j1 + 1] - S[i0, j1 + 1] - S[i1 + 1, j0] + S[i0, j0]
+    return inside & (count > 0)
 
 
 def rotate_between(a: np.ndarray, b: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -267,14 +300,24 @@ def rotate_between(a: np.ndarray, b: np.ndarray, v: np.ndarray) -> np.ndarray:
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
-    na = np.linalg.norm(a, axis=1, keepdims=True)
-    nb = np.linalg.norm(b, axis=1, keepdims=True)
-    ok = (na[:, 0] > 1e-12) & (nb[:, 0] > 1e-12)
+    na = np.sqrt(np.einsum("ij,ij->i", a, a))
+    nb = np.sqrt(np.einsum("ij,ij->i", b, b))
+    ok = (na > 1e-12) & (nb > 1e-12)
     out = v.copy()
     if not ok.any():
         return out
-    from smartshapes.core.transforms import rotation_between
+    au = a / np.where(ok, na, 1.0)[:, None]
+    bu = b / np.where(ok, nb, 1.0)[:, None]
+    c = np.einsum("ij,ij->i", au, bu)
+    far = ok & (c > -0.99)  # R v = v + w x v + w x (w x v) / (1 + c), w = a x b: exact, stable away from a = -b
+    w = np.cross(au, bu)
+    wv = np.cross(w, v)
+    rv = v + wv + np.cross(w, wv) / np.where(far, 1.0 + c, 1.0)[:, None]
+    out[far] = rv[far]
+    near = ok & ~far
+    if near.any():  # nearly opposite: the quaternion construction handles the half turn
+        from smartshapes.core.transforms import rotation_between
 
-    R = rotation_between(a[ok] / na[ok], b[ok] / nb[ok])
-    out[ok] = np.einsum("kij,kj->ki", R, v[ok])
+        R = rotation_between(au[near], bu[near])
+        out[near] = np.einsum("kij,kj->ki", R, v[near])
     return out

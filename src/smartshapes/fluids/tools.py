@@ -269,7 +269,7 @@ def _paste_plans(n: int, pastes) -> list[dict[int, PasteFrame]]:
     return plans
 
 
-def _paste_into(V, F, t, pastes, plans, placements, report):
+def _paste_into(V, F, t, pastes, plans, placements, report, refine=True):
     tf = None
     for j, (rep, tr) in enumerate(pastes):
         pf = plans[j].get(t)
@@ -284,7 +284,7 @@ def _paste_into(V, F, t, pastes, plans, placements, report):
             if blend is not None and blend[1] >= 0.5:
                 k = blend[0]
             blend = None
-        res: InsertResult = insert_frame(tf, rep, k, placements[j], weight=pf.weight, blend=blend)
+        res: InsertResult = insert_frame(tf, rep, k, placements[j], weight=pf.weight, blend=blend, refine=refine)
         if report is not None:
             mags = np.linalg.norm(res.displacement, axis=1) if len(res.displacement) else np.zeros(0)
             inside = mags[res.coverage > 0.5] if len(mags) else mags
@@ -299,7 +299,7 @@ def _paste_into(V, F, t, pastes, plans, placements, report):
 
 
 def paste_frames(target: MeshSequence | str | os.PathLike, pastes: Sequence[tuple[FeatureRepresentation, SpaceTimeTransform]],
-                 *, report: PasteReport | None = None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+                 *, report: PasteReport | None = None, refine: bool = True) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """Paste (4.3.5): every frame of ``target`` with the features pasted, in order.
 
     Parameters
@@ -307,17 +307,23 @@ def paste_frames(target: MeshSequence | str | os.PathLike, pastes: Sequence[tupl
     target : the target sequence
     pastes : (representation, transform) pairs; a feature may be pasted several times
     report : PasteReport, filled with one entry per paste and touched frame
+    refine : bool, default True
+        Refine the target patch to the texture's texel size before displacing it (our addition,
+        see :mod:`smartshapes.fluids.insertion`): a coarse target keeps the feature's fine detail
+        (the crown into the 3 cm ocean: median peak ratio 0.76 -> 0.94). A refined frame has more
+        vertices than the target's; its first ``len(target)`` vertices are the target's, in order.
+        ``False`` is the thesis's insertion as written (vertex counts unchanged by texture frames).
     """
     seq = open_sequence(target)
     plans = _paste_plans(len(seq), pastes)
     placements: list[Placement | None] = [None] * len(pastes)
     for t in range(len(seq)):
         fr = load_frame(seq, t)
-        yield _paste_into(fr.vertices, fr.faces, t, pastes, plans, placements, report)
+        yield _paste_into(fr.vertices, fr.faces, t, pastes, plans, placements, report, refine)
 
 
 def paste_edits(target: MeshSequence | str | os.PathLike, pastes: Sequence[tuple[FeatureRepresentation, SpaceTimeTransform]],
-                *, report: PasteReport | None = None) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+                *, report: PasteReport | None = None, refine: bool = True) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     """Paste (4.3.5), only the frames it changes: ``{frame: (V, F)}`` (see :func:`paste_frames`)."""
     seq = open_sequence(target)
     plans = _paste_plans(len(seq), pastes)
@@ -325,7 +331,7 @@ def paste_edits(target: MeshSequence | str | os.PathLike, pastes: Sequence[tuple
     out = {}
     for t in sorted(set().union(*[set(p) for p in plans])):
         fr = load_frame(seq, t)
-        out[t] = _paste_into(fr.vertices, fr.faces, t, pastes, plans, placements, report)
+        out[t] = _paste_into(fr.vertices, fr.faces, t, pastes, plans, placements, report, refine)
     return out
 
 

@@ -174,6 +174,7 @@ class FluidsPage(Page):
             self.scale_field = ui.number("Scale", 1.0, min=0.01, step=0.05)
             self.fin_field = ui.number("Fade in", 0, min=0, step=1, hint="frames")
             self.fout_field = ui.number("Fade out", 0, min=0, step=1, hint="frames")
+            self.refine_field = ui.checkbox("Refine patch", True, hint="refine the target patch to the feature's texel size first, so a coarse target keeps the fine detail")
             ui.button("Paste", lambda e: self.paste())
         with ui.folder("Trajectory"):
             self.kframe_field = ui.number("Feature frame", 0, min=0, step=1, hint="frame of the current feature to move")
@@ -435,7 +436,7 @@ class FluidsPage(Page):
         st = self.state
         if st.clipboard is None:
             raise EditorError("there is no current feature: Copy or Cut one, or upload a .stf file")
-        edits = paste_edits(st.store, [(st.clipboard, self.transform())])
+        edits = paste_edits(st.store, [(st.clipboard, self.transform())], refine=bool(self.refine_field.value))
         self._set(replace(st, store=st.store.with_frames(edits), features=None, selected=None), f"paste into {len(edits)} frames")
         self.ui.report(f"pasted the current feature into frames {min(edits)}..{max(edits)}")
         return sorted(edits)
