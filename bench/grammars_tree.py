@@ -8,7 +8,11 @@ as the editor does at every drag event. ``ours`` is the median time of one updat
 apply, rules: cylinders, attachment, no-intersection guard, split of elongated branches);
 ``baseline`` is the naive per-vertex deformation of the same edit on the same tree's mesh (every
 vertex of every cylinder and leaf cluster mapped by d; thesis Fig. 3.4), in the same process.
-Also printed: a local edit of one branch (bilateral rules) and the radius-brush reading.
+Also printed: a local edit of one branch (bilateral rules), the radius-brush reading, and a
+drag of a branch straight into a branch of another main limb (``tree_clamped_drag_ms``): the
+no-intersection rule (every branch against every other, thesis 3.4.4.2) holds it back, so most
+of those updates are clamped (``clamped`` counts the updates whose branch end moved less than
+asked). Every line checks that the tree it leaves has no intersecting branches.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ import time
 
 import numpy as np
 
-from smartshapes.grammars import RadiusChange, Sculpt, deform, get_grammar
+from smartshapes.grammars import RadiusChange, Sculpt, Translate, deform, get_grammar
 from smartshapes.grammars.library.tree import tree_of_size
 from smartshapes.grammars.render import object_meshes
 
@@ -69,7 +73,29 @@ def main() -> None:
     ours = median_ms(lambda i: deform(g, work3, brush[i], inplace=True, measure=False), n)
     cpu = CPU[-1]
     base_r = median_ms(lambda i: brush[i].factor(V), n)
+    assert g.checks.violations(work3) == [], "the radius brush must leave the tree coherent"
     print(f"tree_radius_update_ms branches={branches} ours={ours:.2f} cpu={cpu:.2f} baseline={base_r:.2f} ratio={ours / base_r:.2f} target=16 met={ours < 16}")
+
+    # a depth-2 branch dragged in small steps toward a depth-2 branch of another main limb
+    work4 = tree.copy()
+    limbs = work4.children[0].children
+    b, q = limbs[0].children[0], limbs[1].children[0]
+    goal = 0.5 * (np.asarray(q.params["start"]) + np.asarray(q.params["end"]))
+    step = (goal - np.asarray(b.params["end"])) / n
+    clamped: list[float] = []
+
+    def drag_into(i: int) -> None:
+        before = np.array(work4.find(b.id).params["end"])
+        t0 = time.perf_counter()
+        deform(g, work4, Translate(step), element=b.id, inplace=True, measure=False)
+        if np.linalg.norm(work4.find(b.id).params["end"] - before) < 0.999 * np.linalg.norm(step):
+            clamped.append(1e3 * (time.perf_counter() - t0))
+
+    ours = median_ms(drag_into, n)
+    assert g.checks.violations(work4) == [], "the clamped drag must leave the tree coherent"
+    when = f"{np.median(clamped):.2f}" if clamped else "-"
+    print(f"tree_clamped_drag_ms branches={branches} element={b.id} into={q.id} subtree={len(list(b.preorder()))} ours={ours:.2f} cpu={CPU[-1]:.2f} "
+          f"clamped={len(clamped)}/{n} clamped_median={when} target=16 met={ours < 16}")
 
 
 if __name__ == "__main__":

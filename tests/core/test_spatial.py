@@ -634,3 +634,17 @@ def test_bad_points_and_grid_parameters_raise_bad_input():
     with pytest.raises(BadInput, match="reserve"):
         grid.reserve(-1)
     check_grid_structure(grid)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 60), st.floats(0.01, 2.0), st.integers(0, 2**31 - 1))
+def test_box_pairs_are_exactly_the_overlapping_pairs_once(m, size, seed):
+    rng = np.random.default_rng(seed)
+    lo = rng.uniform(-3, 3, (m, 3))
+    hi = lo + rng.uniform(0, size, (m, 3)) * rng.choice([0.0, 1.0, 5.0], (m, 1))  # flat, normal and large boxes
+    a, b = spatial.box_pairs(lo, hi)
+    got = sorted(zip(a.tolist(), b.tolist()))
+    assert len(got) == len(set(got)) and all(i < j for i, j in got)  # each pair once, a < b
+    ov = np.all((lo[:, None, :] <= hi[None, :, :]) & (lo[None, :, :] <= hi[:, None, :]), axis=2)
+    want = [(i, j) for i, j in zip(*np.nonzero(np.triu(ov, 1)))]
+    assert got == sorted((int(i), int(j)) for i, j in want)

@@ -77,6 +77,7 @@ from scipy.spatial import cKDTree
 from smartshapes.errors import BadInput
 
 __all__ = [
+    "box_pairs",
     "NeighbourIndex",
     "KDTreeIndex",
     "UniformGrid",
@@ -1211,3 +1212,72 @@ class UniformGrid(_IndexBase):
             return np.zeros((0, 2), dtype=np.int64)
         pr = _grid_pairs(self._g, R[0])
         return np.ascontiguousarray(pr[np.lexsort((pr[:, 1], pr[:, 0]))])
+
+
+def _no_pairs() -> tuple[np.ndarray, np.ndarray]:
+    return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+
+
+def box_pairs(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs ``(a, b)``, ``a < b``, of overlapping axis-aligned boxes ``[lo, hi]`` (each (m, 3), any unit).
+
+    Returns two (k,) int64 arrays, each pair once, ``a`` increasing within a cell (no global order).
+
+    A uniform grid: every box is entered in each cell it covers (cell size: 1.5 median box
+    extents, enlarged if that makes more than 16 entries per box); two boxes are paired by the
+    cell holding the low corner of their overlap, so each pair comes out once without a sort.
+    """
+    m = len(lo)
+    if m < 2:
+        return _no_pairs()
+    ext = (hi - lo).max(axis=1)
+    h = 1.5 * float(np.median(ext))  # cells a little larger than most boxes
+    if not h > 0:
+        h = float(ext.max()) if ext.max() > 0 else 1.0
+    for _ in range(8):
+        c0 = np.floor(lo / h).astype(np.int64)
+        n3 = np.floor(hi / h).astype(np.int64) - c0 + 1
+        cnt = n3[:, 0] * n3[:, 1] * n3[:, 2]
+        total = int(cnt.sum())
+        if total <= 16 * m:
+            break
+        h *= (total / (8.0 * m)) ** (1.0 / 3.0)
+    owner = np.repeat(np.arange(m), cnt)
+    local = np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    e3 = n3[owner]
+    q = local // e3[:, 2]
+    cell = c0[owner]
+    cell[:, 0] += q // e3[:, 1]
+    cell[:, 1] += q % e3[:, 1]
+    cell[:, 2] += local % e3[:, 2]
+    base = cell.min(axis=0)
+    span = cell.max(axis=0) - base + 1
+    key = ((cell[:, 0] - base[0]) * span[1] + (cell[:, 1] - base[1])) * span[2] + (cell[:, 2] - base[2])
+    order = np.argsort(key, kind="stable")  # stable: owners stay increasing inside a cell
+    key = key[order]
+    first = np.r_[True, key[1:] != key[:-1]]
+    starts = np.flatnonzero(first)
+    glen = np.diff(np.r_[starts, total])
+    busy = np.repeat(glen > 1, glen)  # only cells holding two boxes or more make pairs
+    if not busy.any():
+        return _no_pairs()
+    order = order[busy]
+    glen = glen[glen > 1]
+    gend = np.repeat(np.cumsum(glen), glen)
+    p = np.arange(len(order))
+    counts = gend - p - 1
+    tot = int(counts.sum())
+    I = np.repeat(p, counts)
+    J = I + 1 + (np.arange(tot) - np.repeat(np.cumsum(counts) - counts, counts))
+    oi = order[I]
+    a, b = owner[oi], owner[order[J]]
+    once = np.ones(len(a), dtype=bool)
+    for k in range(3):  # columns one by one: much faster than reductions over (m, 3) arrays
+        ck = c0[:, k]
+        once &= cell[oi, k] == np.maximum(ck[a], ck[b])
+    a, b = a[once], b[once]
+    ov = np.ones(len(a), dtype=bool)
+    for k in range(3):
+        lk, hk = lo[:, k], hi[:, k]
+        ov &= (lk[a] <= hk[b]) & (lk[b] <= hk[a])
+    return a[ov], b[ov]
