@@ -94,6 +94,42 @@ def test_cutting_and_merging_at_a_point_keep_the_flow_and_undo_exactly(wf):
     assert page.document.state.to_dict() == net0
 
 
+def test_a_branch_strength_shifts_the_split_and_keeps_flow_conserved(wf):
+    app, page = wf
+    call = app.ui.call
+    xc, ys = _valley_points(page)
+    for r in (20, 40):
+        call(page.place, (xc[r], ys[r]))
+    call(page.finish)
+    for dx in (-25.0, 25.0):
+        call(page.place, (xc[40], ys[40]))  # the magnet reuses the junction
+        call(page.place, (xc[60] + dx, ys[60]))
+        call(page.finish)
+    net = page.document.state
+    assert len(net.controllers) == 3
+
+    def shares():
+        G = page.result.graph
+        out = {a.controller: a.flow for a in G.arcs}
+        (trunk,) = [c for c in net.controllers if c not in branches]
+        assert abs(sum(out[b] for b in branches) - out[trunk]) < 1e-9 * out[trunk]  # conserved at the junction
+        return {b: out[b] / out[trunk] for b in branches}
+
+    branches = [cid for cid, c in net.controllers.items() if c.points[0] == net.controllers["c1"].points[-1]]
+    assert len(branches) == 2
+    before = shares()
+    call(page.select, net.controllers[branches[1]].points[-1])
+    assert call(page.set_strength_selected, 3.0) == branches[1]
+    after = shares()
+    assert after[branches[1]] > before[branches[1]] + 0.1 and page.document.state.controllers[branches[1]].strength == 3.0
+    with pytest.raises(SmartShapesError, match="positive"):
+        call(page.set_strength_selected, -1.0)
+    call(page.select, net.controllers["c1"].points[0])  # a source: on no branch after its first point
+    with pytest.raises(SmartShapesError, match="select a point inside the branch"):
+        call(page.set_strength_selected, 2.0)
+    assert call(app.undo) and shares() == pytest.approx(before)
+
+
 def test_bad_actions_are_reported_not_raised(wf):
     app, page = wf
     with pytest.raises(SmartShapesError, match="off the terrain"):

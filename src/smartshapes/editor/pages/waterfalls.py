@@ -16,6 +16,8 @@ Interaction:
 * **Cut at selected point** splits the contact or fall through the selected point into two
   controllers sharing it; **Merge at selected point** joins the contact ending there with the one
   starting there (:meth:`~smartshapes.waterfalls.ControllerNetwork.cut` / ``merge``);
+  **Set strength of selected branch** gives the contact or fall through the selected point the
+  *Strength* (its relative share where flows split, Eqs. 4.1-4.2);
 * **Project to terrain** puts every point on the terrain (pools at their contour's mean height);
 * layer toggles: controllers, hydraulic graph (line width = flow), types (Fig. 4.21 colours,
   implausible segments in red), water mesh (coloured by speed, foam, particles or type; the
@@ -94,6 +96,8 @@ class WaterfallsPage(Page):
         self.ui.button("Delete selected point's controllers", lambda e: self.delete_selected(), hint="remove every controller using the selected point")
         self.ui.button("Cut at selected point", lambda e: self.cut_selected(), hint="cut the contact or fall passing through the selected point into two controllers sharing it")
         self.ui.button("Merge at selected point", lambda e: self.merge_selected(), hint="merge the contact ending at the selected point with the one starting there")
+        self.strength = self.ui.number("Strength", 1.0, min=0.01, step=0.1, hint="relative share of the flow where branches split (Eqs. 4.1-4.2)")
+        self.ui.button("Set strength of selected branch", lambda e: self.set_strength_selected(), hint="give the contact or fall through the selected point that strength")
         self.show_controllers = self.ui.checkbox("Controllers", True, lambda e: self.redraw())
         self.show_graph = self.ui.checkbox("Hydraulic graph", True, lambda e: self.redraw())
         self.show_types = self.ui.checkbox("Types", True, lambda e: self.redraw())
@@ -308,6 +312,30 @@ class WaterfallsPage(Page):
         self.document.set_state(net, label=f"merge {outs[0]} into {a}")
         self.ui.report(f"merged {outs[0]} into {a}")
         return a
+
+    def set_strength_selected(self, value: float | None = None) -> str:
+        """Set the relative flow strength of the controller the selected point belongs to; one edit.
+
+        The point must lie on exactly one contact or fall after its first point (a point inside
+        a branch, or its end), so that the choice is not ambiguous at a junction. ``value``
+        defaults to the *Strength* field. Returns the controller's id.
+        """
+        from dataclasses import replace
+
+        pid = self._selected_point()
+        v = float(self.strength.value if value is None else value)
+        if not np.isfinite(v) or v <= 0:
+            raise EditorError(f"a strength must be a positive number, got {v!r}")
+        with self.document.lock:
+            net = self.document.copy_state()
+        owners = [cid for cid, c in net.controllers.items() if c.is_arc and pid in c.points[1:]]
+        if len(owners) != 1:
+            raise EditorError(f"point {pid} ends or lies on {len(owners)} contacts/falls (a source, or a confluence); select a point inside the branch to weigh")
+        cid = owners[0]
+        net.controllers[cid] = replace(net.controllers[cid], strength=v)
+        self.document.set_state(net, label=f"strength {v:g} on {cid}")
+        self.ui.report(f"{cid} now has strength {v:g}")
+        return cid
 
     # --- pipeline ------------------------------------------------------------------------------
     def _rebuild(self) -> None:
