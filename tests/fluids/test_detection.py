@@ -9,7 +9,7 @@ import trimesh
 from smartshapes.errors import BadInput
 from smartshapes.examples.liquid import bump_animation, grid_faces
 from smartshapes.fluids import operators as ops
-from smartshapes.fluids.detection import DetectionParams, FrameDetector, curvature
+from smartshapes.fluids.detection import DetectionParams, FrameDetector
 
 
 def _sphere(r=0.25, sub=4):
