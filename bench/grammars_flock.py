@@ -11,13 +11,14 @@ drag; ``baseline``: the naive per-vertex deformation of the same edit on the flo
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 
 from smartshapes.examples.flock import flock
-from smartshapes.grammars import Sculpt, deform, get_grammar
+from smartshapes.grammars import Sculpt, get_grammar
 from smartshapes.grammars.render import object_meshes
+
+from grammars_common import naive_ms, time_drag
 
 
 def main() -> None:
@@ -32,20 +33,9 @@ def main() -> None:
     V = np.concatenate([p[0] for p in object_meshes(f).values()])
     c = np.mean([b.params["position"] for b in f.children], axis=0)
     drag = [Sculpt(c + [0.3 * i - 6.0, 0.0, 0.0], [0.3, 0.0, 0.0], 8.0) for i in range(n)]
-    deform(g, f.copy(), drag[0], inplace=True, measure=False)
-    ts, cs = [], []
-    for d in drag:
-        c0, t0 = time.process_time(), time.perf_counter()
-        deform(g, f, d, inplace=True, measure=False)
-        ts.append(time.perf_counter() - t0)
-        cs.append(time.process_time() - c0)
+    ts, cs = time_drag(g, f, drag)
     ours = 1e3 * float(np.median(ts))
-    tb = []
-    for d in drag:
-        t0 = time.perf_counter()
-        d(V)
-        tb.append(time.perf_counter() - t0)
-    base = 1e3 * float(np.median(tb))
+    base = naive_ms(drag, V)
     assert g.checks.violations(f) == [], "the bench drag must leave the flock coherent"
     print(f"flock_sculpt_update_ms birds={n0} mesh_vertices={len(V)} updates={n} merged={n0 - len(f.children)} ours={ours:.2f} cpu={1e3 * float(np.median(cs)):.2f} max={1e3 * max(ts):.2f} baseline={base:.2f} ratio={ours / base:.2f} target=30 met={ours < 30}")
 

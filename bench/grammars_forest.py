@@ -12,13 +12,14 @@ of the same edit on the forest's mesh (every trunk and crown vertex mapped by d)
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 
 from smartshapes.examples.forest import forest
-from smartshapes.grammars import Sculpt, deform, get_grammar
+from smartshapes.grammars import Sculpt, get_grammar
 from smartshapes.grammars.render import object_meshes
+
+from grammars_common import naive_ms, time_drag
 
 
 def main() -> None:
@@ -33,24 +34,22 @@ def main() -> None:
     V = np.concatenate([p[0] for p in object_meshes(f).values()])
     R = 12.0
     drag = [Sculpt([0.5 * i - 10.0, 0.0, 0.0], [0.5, 0.0, 0.0], R) for i in range(n)]
-    deform(g, f.copy(), drag[0], inplace=True, measure=False)
-    ts, cs, merged, born = [], [], 0, 0
-    for d in drag:
+    counts = {"merged": 0, "born": 0}
+    seen: list[set] = []
+
+    def tally() -> None:  # before an update: remember the ids; after it: count merged and inserted trees
         ids = {c.id for c in f.children}
-        c0, t0 = time.process_time(), time.perf_counter()
-        deform(g, f, d, inplace=True, measure=False)
-        ts.append(time.perf_counter() - t0)
-        cs.append(time.process_time() - c0)
-        now = {c.id for c in f.children}
-        merged += len(ids - now)
-        born += len(now - ids)
+        if seen:
+            counts["merged"] += len(seen[0] - ids)
+            counts["born"] += len(ids - seen[0])
+            seen.clear()
+        else:
+            seen.append(ids)
+
+    ts, cs = time_drag(g, f, drag, between=tally)
+    merged, born = counts["merged"], counts["born"]
     ours = 1e3 * float(np.median(ts))
-    tb = []
-    for d in drag:
-        t0 = time.perf_counter()
-        d(V)
-        tb.append(time.perf_counter() - t0)
-    base = 1e3 * float(np.median(tb))
+    base = naive_ms(drag, V)
     assert g.checks.violations(f) == [], "the bench drag must leave the forest coherent"
     print(f"forest_sculpt_update_ms trees={n0} mesh_vertices={len(V)} updates={n} merged={merged} inserted={born} ours={ours:.2f} cpu={1e3 * float(np.median(cs)):.2f} max={1e3 * max(ts):.2f} baseline={base:.2f} ratio={ours / base:.2f} target=50 met={ours < 50}")
 

@@ -12,13 +12,14 @@ per-vertex deformation of the same edit on the whole scene's mesh, same process.
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 
 from smartshapes.examples.scene import scene
-from smartshapes.grammars import Sculpt, deform, get_grammar
+from smartshapes.grammars import Sculpt, get_grammar
 from smartshapes.grammars.render import object_meshes
+
+from grammars_common import naive_ms, time_drag
 
 
 def main() -> None:
@@ -38,20 +39,9 @@ def main() -> None:
     birds_z = float(np.mean([b.params["position"][2] for b in s.children[2].children]))
     c0 = np.array([hc[0] - 20.0, hc[1], 0.5 * birds_z])
     drag = [Sculpt(c0 + [0.4 * i, 0.0, 0.0], [0.4, 0.0, 0.0], 25.0) for i in range(n)]
-    deform(g, s.copy(), drag[0], inplace=True, measure=False)
-    ts, cs = [], []
-    for d in drag:
-        c0, t0 = time.process_time(), time.perf_counter()
-        deform(g, s, d, inplace=True, measure=False)
-        ts.append(time.perf_counter() - t0)
-        cs.append(time.process_time() - c0)
+    ts, cs = time_drag(g, s, drag)
     ours = 1e3 * float(np.median(ts))
-    tb = []
-    for d in drag:
-        t0 = time.perf_counter()
-        d(V)
-        tb.append(time.perf_counter() - t0)
-    base = 1e3 * float(np.median(tb))
+    base = naive_ms(drag, V)
     assert g.checks.violations(s) == [], "the bench drag must leave the scene coherent"
     print(f"scene_sculpt_update_ms trees={counts[0]} houses={counts[1]} birds={counts[2]} mesh_vertices={len(V)} updates={n} ours={ours:.2f} cpu={1e3 * float(np.median(cs)):.2f} max={1e3 * max(ts):.2f} baseline={base:.2f} ratio={ours / base:.2f} target=50 met={ours < 50}")
 

@@ -539,14 +539,12 @@ def _ring_shadowed(c: np.ndarray, keys: list[tuple[int, int]], secs: list[np.nda
 
 
 def _inside_polygon(Q: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """Bool (k,) of points p (k, 2) strictly inside the closed polygon Q (m, 2) (even-odd rule)."""
-    a = Q
-    b = np.roll(Q, -1, axis=0)
-    px, py = p[:, 0][:, None], p[:, 1][:, None]
-    cond = (a[None, :, 1] > py) != (b[None, :, 1] > py)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xint = a[None, :, 0] + (py - a[None, :, 1]) * (b[None, :, 0] - a[None, :, 0]) / (b[None, :, 1] - a[None, :, 1])
-    return (np.count_nonzero(cond & (px < xint), axis=1) % 2) == 1
+    """Bool (k,) of points p (k, 2) strictly inside the closed polygon Q (m, 2) (GEOS, as the pools' triangulation)."""
+    import shapely
+
+    if len(p) == 0:
+        return np.zeros(0, dtype=bool)
+    return np.asarray(shapely.contains_xy(shapely.Polygon(Q), p[:, 0], p[:, 1]), dtype=bool)
 
 
 def _split_piece(pts: np.ndarray, pieces: list[list[int]], sec: tuple[int, int, int]) -> bool:

@@ -918,6 +918,15 @@ def _rigid_follow_batch(elements: Sequence[Element], d: Deformation, anchor: str
     return Translate(d(A) - A)
 
 
+def _bend_emitter(sym: Symbol, what: str) -> Symbol:
+    """``(S, B, e)``: the emitter S (the edited branch or trunk) bends by B, which keeps its start and takes its end where d does (Eqs. 3.14, 3.15)."""
+    e = sym.emitter
+    assert e is not None
+    s, t = (np.asarray(e.params[k], dtype=np.float64) for k in ("start", "end"))
+    B = bend_matrix(s, t, sym.deformation(t[None])[0], what=f"{what} {e.id}")
+    return Symbol((e,), Affine(B), (sym.element,), Relation.PARENT)
+
+
 def install_tree_rules(g: Grammar) -> Grammar:
     """Add the tree rules, appliers, types and checks to ``g`` (see the module docstring)."""
     g.declare("tree", points=("origin",), colours=("foliage", "bark"), anchor=_tree_anchor, doc="a tree: origin (foot), bark and foliage colours; children: its trunk")
@@ -989,11 +998,7 @@ def install_tree_rules(g: Grammar) -> Grammar:
     @g.rule("tree", GEOM, "child", name="tree.child")
     def tree_child(sym: Symbol, ctx: Context):
         """The trunk was edited locally: it keeps its foot on the origin and bends as d (Eq. 3.15)."""
-        trunk = sym.emitter
-        assert trunk is not None
-        s, t = (np.asarray(trunk.params[k], dtype=np.float64) for k in ("start", "end"))
-        B = bend_matrix(s, t, sym.deformation(t[None])[0], what=f"trunk {trunk.id}")
-        return [Symbol((trunk,), Affine(B), (sym.element,), Relation.PARENT)]
+        return [_bend_emitter(sym, "trunk")]
 
     # -- branches ------------------------------------------------------------------------------
     @g.rule("branch", GEOM, "none", name="branch.up")
@@ -1004,11 +1009,7 @@ def install_tree_rules(g: Grammar) -> Grammar:
     @g.rule("branch", GEOM, "child", name="branch.keep_attached")
     def branch_keep_attached(sym: Symbol, ctx: Context):
         """``R(branch, d, child): (e, d, S) -> (S, B, e)``: B keeps S's start on e's end (Eqs. 3.14, 3.15)."""
-        child = sym.emitter
-        assert child is not None
-        s, t = (np.asarray(child.params[k], dtype=np.float64) for k in ("start", "end"))
-        B = bend_matrix(s, t, sym.deformation(t[None])[0], what=f"branch {child.id}")
-        return [Symbol((child,), Affine(B), (sym.element,), Relation.PARENT)]
+        return [_bend_emitter(sym, "branch")]
 
     def _down(sym: Symbol, ctx: Context, guard: bool):
         keep, pers = _persistent_split(sym)
