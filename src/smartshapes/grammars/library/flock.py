@@ -10,12 +10,25 @@ this case, a grid-based acceleration structure was used to compute element neigh
 
 The rule ``flock.merge_on_contact`` is array-level: all birds move with d at once (positions by
 d, headings by d's differential), contacts are found with a uniform grid
-(:class:`smartshapes.core.spatial.UniformGrid`, cell = the largest contact distance), and each
-group of birds in contact merges into one bird at their volume-weighted centre, of volume the sum
-of theirs (``size^3`` adds up), heading their mean -- repeated until no two birds touch (merged
-birds are bigger). Persistent birds are pinned: birds touching one are absorbed by it, and it keeps
-its size and place. ``flock.move_birds`` is the fallback when the rule is off. A bird edited locally
-(``flock.edited_bird``) moves with d; birds it reaches are absorbed by it.
+(:class:`smartshapes.core.spatial.UniformGrid`, cell = the largest contact distance), and then
+(:func:`resolve_contacts`):
+
+1. a squeeze first *packs* the birds: those in contact are pushed apart, each staying within
+   ``PACK_REACH`` (one contact radius) of where d put it
+   (:mod:`smartshapes.grammars.library.packing`), so the flock gets denser, not bigger;
+2. only where packing cannot fit the birds do they merge: the deepest remaining overlaps
+   (``>= MERGE_DEEPEST`` of the deepest), pairwise, into one bird at the volume-weighted centre,
+   heading the mean, size volume-preserving but capped at ``MERGE_CAP = 1.5`` times the nominal
+   bird (:func:`merged_size`), so all birds stay similar (Fig. 3.39) -- then the flock packs again.
+
+Our reading: the first version merged every connected group in contact at once, at the summed
+volume; merged birds were bigger, touched more and merged again, so a squeeze by 0.6 left 12 birds
+of which the largest was 4.5-5.7 times the median. Now 200 birds squeezed by 0.8, 0.6 or 0.5 are all
+kept (the packing fits them), and by 0.35 about 50 remain, every one within 1.5x of the others (see
+BENCHMARKS.md). Persistent birds are pinned: they do not move while packing, birds they cannot push
+away are absorbed by them, and they keep their size and place. ``flock.move_birds`` is the fallback
+when the rule is off. A bird edited locally (``flock.edited_bird``) is pinned the same way: it pushes
+the birds it reaches aside and absorbs those it lands on.
 
 Checks (:data:`FLOCK_CHECKS`): ``flock.no_contact`` (no interpenetration), ``bird.unit_heading``,
 ``bird.positive_size``.
@@ -24,18 +37,18 @@ Checks (:data:`FLOCK_CHECKS`): ``flock.no_contact`` (no interpenetration), ``bir
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from smartshapes.core.coherency import CoherencyChecks
 from smartshapes.core.element import Element, Relation
 from smartshapes.grammars.deformations import Deformation, Delete, Translate
 from smartshapes.grammars.geometry import gather
 from smartshapes.grammars.library.forest import delete_children
+from smartshapes.grammars.library.packing import pack_spheres, sphere_overlaps
 from smartshapes.grammars.rules import Context, Grammar
 from smartshapes.grammars.symbols import PHASE_TOPOLOGY, Symbol
 
-__all__ = ["flock_grammar", "install_flock_rules", "FLOCK_CHECKS", "contacts", "resolve_contacts", "flock_state"]
+__all__ = ["flock_grammar", "install_flock_rules", "FLOCK_CHECKS", "contacts", "resolve_contacts", "flock_state", "merged_size", "MERGE_CAP", "PACK_REACH"]
 
 GEOM = "geometric"
 
@@ -121,53 +134,141 @@ def contacts(P: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return ContactIndex(np.asarray(P, dtype=np.float64), np.asarray(radii, dtype=np.float64)).all_pairs()
 
 
-def resolve_contacts(P: np.ndarray, H: np.ndarray, S: np.ndarray, r0: float, pinned: np.ndarray, *, max_rounds: int = 1000):
-    """Merge birds in contact until none touch; returns new ``(P, H, S, alive)`` (inputs untouched).
+#: A merged bird is at most MERGE_CAP times the nominal bird (size 1): 1.5 in size, 3.4 in volume.
+MERGE_CAP = 1.5
+#: A squeezed bird may end up to PACK_REACH times its contact radius away from where d put it.
+PACK_REACH = 1.0
+#: After a packing, only the overlaps at least this fraction of the deepest one are merged, then the flock packs again.
+MERGE_DEEPEST = 0.5
 
-    A connected group of touching birds becomes one bird: at the volume-weighted centre with the
-    summed volume (``size^3``) and the mean heading -- unless the group holds pinned birds, which
-    keep their place and size and absorb the rest (two pinned birds in contact are left as they
-    are). After the first sweep only the birds that merged are looked at again.
+
+def merged_size(sizes: np.ndarray, *, size_cap: float = MERGE_CAP) -> float:
+    """Size of the bird that replaces ``sizes``: volume-preserving (``(sum s^3)^(1/3)``), capped at ``size_cap``.
+
+    The cap keeps "all bird instances similar" (Fig. 3.39): past it the merge loses volume. A bird
+    already bigger than the cap (from an older file) is never shrunk by a merge.
+
+    >>> merged_size(np.array([1.0, 1.0])) == 2 ** (1 / 3)
+    True
+    >>> merged_size(np.array([1.0, 1.0, 1.0, 1.0]))
+    1.5
+    """
+    vol = float(np.sum(np.asarray(sizes, dtype=np.float64) ** 3))
+    return max(float(np.max(sizes)), min(vol ** (1.0 / 3.0), float(size_cap)))
+
+
+def _candidate_pairs(P: np.ndarray, alive: np.ndarray, seeds: np.ndarray, reach_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The live birds within ``reach_m`` of a seed (the region that may move), and every pair (i < j) of live birds within ``reach_m`` of each other around it.
+
+    Pairs are taken among the live birds within ``2 reach_m`` of a seed, so every pair with a region
+    bird in it is there (pairs of two birds outside the region are there too; they do not move).
+    """
+    live = np.flatnonzero(alive)
+    # live birds in the cells (of side 2 reach_m) around the seeds' cells: a superset of those within 2 reach_m
+    h = 2.0 * reach_m
+    o = P[seeds].min(axis=0)
+    cl = np.floor((P[live] - o) / h).astype(np.int64)
+    cs = np.floor((P[seeds] - o) / h).astype(np.int64)
+    span = np.maximum(cl.max(axis=0), cs.max(axis=0)) - np.minimum(cl.min(axis=0), cs.min(axis=0)) + 3
+    base = np.minimum(cl.min(axis=0), cs.min(axis=0)) - 1
+
+    def key(c):
+        c = c - base
+        return (c[:, 0] * span[1] + c[:, 1]) * span[2] + c[:, 2]
+
+    around = np.stack(np.meshgrid(*([np.arange(-1, 2)] * 3), indexing="ij"), axis=-1).reshape(-1, 3)
+    want = np.unique(key((cs[:, None, :] + around[None]).reshape(-1, 3)))
+    sub = live[np.isin(key(cl), want)]
+    d, _ = cKDTree(P[seeds]).query(P[sub], k=1, distance_upper_bound=reach_m)
+    region = sub[np.isfinite(d)]
+    pr = cKDTree(P[sub]).query_pairs(reach_m, output_type="ndarray")
+    return region, sub[pr].astype(np.int64, copy=False) if len(pr) else np.zeros((0, 2), dtype=np.int64)
+
+
+def resolve_contacts(
+    P: np.ndarray,
+    H: np.ndarray,
+    S: np.ndarray,
+    r0: float,
+    pinned: np.ndarray,
+    *,
+    reach: float = PACK_REACH,
+    size_cap: float = MERGE_CAP,
+    max_rounds: int = 100_000,
+):
+    """Pack birds in contact apart, merge those packing cannot fit; returns new ``(P, H, S, alive)`` (inputs untouched).
+
+    P : (n, 3) positions where the deformation put the birds (m); H : (n, 3) unit headings;
+    S : (n,) sizes (contact radius ``r0 * S`` m); pinned : (n,) bool, persistent or edited birds.
+
+    1. *Pack* (:func:`smartshapes.grammars.library.packing.pack_spheres`): the birds around each
+       contact are pushed apart, each staying within ``reach * r0 * S_i`` of its deformed position
+       (pinned birds do not move). A squeeze thus packs the flock more densely than it was.
+    2. *Merge* only the pairs still interpenetrating: deepest first, each bird in at most one merge
+       per round; the two become one bird at their volume-weighted centre, with the mean heading and
+       :func:`merged_size` (volume-preserving, capped at ``size_cap``). A pinned bird absorbs the
+       other and keeps its place and size; two pinned birds in contact are left as they are.
+    3. Repeat around the merged birds until no two (not both pinned) birds touch.
+
+    With ``reach = 0`` nothing is packed and every contact merges (pairwise, capped).
     """
     P, H, S = P.copy(), H.copy(), S.copy()
-    alive = np.ones(len(P), dtype=bool)
-    if len(P) < 2:
+    n = len(P)
+    alive = np.ones(n, dtype=bool)
+    if n < 2:
         return P, H, S, alive
+    pinned = np.asarray(pinned, dtype=bool)
+    T = P.copy()
     R = r0 * S
-    index = ContactIndex(P, R)
-    pr, _ = index.all_pairs()
+    pr, _ = contacts(P, R)
+    pr = pr[~(pinned[pr[:, 0]] & pinned[pr[:, 1]])] if len(pr) else pr
+    if len(pr) == 0:
+        return P, H, S, alive
+    seeds = np.unique(pr.ravel())
     for _ in range(max_rounds):
-        both = pinned[pr[:, 0]] & pinned[pr[:, 1]] if len(pr) else np.zeros(0, dtype=bool)
-        pr = pr[~both]
-        if len(pr) == 0:
+        rmax = float(R[alive].max())
+        # a region bird may move 2 reach from where this round starts, and so may its partner
+        region, pairs = _candidate_pairs(P, alive, seeds, 2.0 * rmax * (1.0 + 2.0 * reach) + 1e-9)
+        if reach > 0 and len(pairs):
+            movable = np.zeros(n, dtype=bool)
+            movable[region] = True
+            movable &= ~pinned
+            pack_spheres(P, T, R, movable, reach * R, pairs)
+        res, depth = sphere_overlaps(P, R, pairs, tol=1e-10)
+        if len(res):
+            keep = ~(pinned[res[:, 0]] & pinned[res[:, 1]])
+            res, depth = res[keep], depth[keep]
+        if len(res) == 0:
             break
-        nodes, inv = np.unique(pr.ravel(), return_inverse=True)
-        m = len(nodes)
-        A = coo_matrix((np.ones(len(pr)), (inv[0::2], inv[1::2])), shape=(m, m))
-        ncomp, lab = connected_components(A, directed=False)
-        changed, gone = [], []
-        for c in range(ncomp):
-            g = nodes[lab == c]
-            pins = g[pinned[g]]
-            if len(pins):
-                gone.extend(g[~pinned[g]].tolist())
+        used = np.zeros(n, dtype=bool)
+        merged: list[int] = []
+        order = np.argsort(-depth, kind="stable")
+        if reach > 0:  # merge only the worst crowding, then pack again
+            order = order[depth[order] >= MERGE_DEEPEST * depth[order[0]]]
+        for k in order:
+            i, j = int(res[k, 0]), int(res[k, 1])
+            if used[i] or used[j]:
                 continue
-            vol = S[g] ** 3
-            keep = int(g[0])
-            P[keep] = (vol[:, None] * P[g]).sum(axis=0) / vol.sum()
-            h = (vol[:, None] * H[g]).sum(axis=0)
-            n = np.linalg.norm(h)
-            H[keep] = h / n if n > 1e-12 else H[keep]
-            S[keep] = float(vol.sum() ** (1.0 / 3.0))
-            R[keep] = r0 * S[keep]
-            changed.append(keep)
-            gone.extend(g[1:].tolist())
-        gone_a = np.asarray(gone, dtype=np.int64)
-        alive[gone_a] = False
-        index.remove(gone_a)
-        ch = np.asarray(changed, dtype=np.int64)
-        index.move(ch)
-        pr, _ = index.pairs_of(ch)
+            used[i] = used[j] = True
+            if pinned[i] or pinned[j]:
+                kept, gone = (i, j) if pinned[i] else (j, i)
+            else:
+                kept, gone = i, j
+                vol = S[[i, j]] ** 3
+                P[i] = (vol[:, None] * P[[i, j]]).sum(axis=0) / vol.sum()
+                T[i] = (vol[:, None] * T[[i, j]]).sum(axis=0) / vol.sum()
+                h = (vol[:, None] * H[[i, j]]).sum(axis=0)
+                hn = np.linalg.norm(h)
+                H[i] = h / hn if hn > 1e-12 else H[i]
+                S[i] = merged_size(S[[i, j]], size_cap=size_cap)
+                R[i] = r0 * S[i]
+            alive[gone] = False
+            merged.append(kept)
+        left = res[~(used[res[:, 0]] | used[res[:, 1]])].ravel()
+        seeds = np.unique(np.concatenate([np.asarray(merged, dtype=np.int64), left]))
+        seeds = seeds[alive[seeds]]
+        if len(seeds) == 0:
+            break
     return P, H, S, alive
 
 
