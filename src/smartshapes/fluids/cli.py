@@ -213,7 +213,7 @@ def _cmd_temporality(args) -> int:
         print(json.dumps(r.to_dict()))
     else:
         extra = f", period {r.period} frames" if r.period else ""
-        print(f"temporality: {r.kind} (confidence {r.confidence:.2f}{extra}; recurrence {r.recurrence:.2f}, drift {r.trend:.2f})")
+        print(f"temporality: {r.kind} (confidence {r.confidence:.2f}{extra}; recurrence {r.recurrence:.2f}, drift {r.trend:.2f}, change {r.change:.2f} in {r.changing or '-'})")
     return 0
 
 
