@@ -127,3 +127,97 @@ def test_info_describes_a_feature_file_and_rejects_a_corrupt_one(small_rep, blob
     bad.write_bytes(blob[: len(blob) // 2])
     with pytest.raises(SmartShapesError, match="cut.stf"):
         describe(bad)
+
+
+def _zero_texture_file(R: int, *, fps=30.0, version: int = 2, blocks: bool = True) -> bytes:
+    """A valid .stf of one R x R texture frame of zeros, written without ever holding R x R x 3 floats.
+
+    ``blocks=False`` writes empty blocks instead (a file that can only be refused from its header).
+    """
+    header = {"kind": "smartshapes.fluids.feature", "source": "crafted", "feature_id": 0, "fps": fps,
+              "axes": np.eye(3).tolist(), "origin": [0.0, 0.0, 0.0], "offsets": [[0.0, 0.0, 0.0]],
+              "frames": [{"kind": "texture", "frame": 0, "centre": [0.0, 0.0, 0.0], "size": R, "half_size": 1.0, "height": 0.0, "base": 0.0}]}
+    import json
+
+    hb = json.dumps(header).encode()
+    out = [MAGIC, struct.pack("<HHI", version, 0, len(hb)), hb, struct.pack("<I", zlib.crc32(hb))]
+    chunk = bytes(1 << 22)
+    for nbytes in (12 * R * R, 12 * R * R, R * R) if blocks else (0, 0, 0):
+        c, crc, left, parts = zlib.compressobj(6), 0, nbytes, []
+        while left:
+            piece = chunk[: min(left, len(chunk))]
+            parts.append(c.compress(piece))
+            crc = zlib.crc32(piece, crc)
+            left -= len(piece)
+        parts.append(c.flush())
+        comp = b"".join(parts)
+        out += [struct.pack("<I", len(comp)), comp, struct.pack("<I", crc)]
+    out.append(b"SSTF-END")
+    return b"".join(out)
+
+
+def _peak_bytes(fn):
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        fn()
+    finally:
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    return peak
+
+
+def test_a_texture_bomb_is_refused_before_anything_is_allocated():
+    from smartshapes.fluids.fileformat import MAX_DECODED_BYTES
+
+    # issue 17: a 1.6 MB file announcing one 8192^2 zero texture (1.7 GB decoded) peaked at 2.7 GB
+    bomb = _zero_texture_file(8192, blocks=False)  # refused from its header: the blocks are never read
+    def load():
+        with pytest.raises(BadFile, match="out of range|limit"):
+            feature_from_bytes(bomb, where="bomb.stf")
+    assert _peak_bytes(load) < 3 * len(bomb) + 1_000_000
+    # within the texture range but past the decoded-size limit: refused the same way
+    big = _zero_texture_file(4096, blocks=False)
+    with pytest.raises(BadFile, match="limit"):
+        feature_from_bytes(big, where="big.stf", max_bytes=MAX_DECODED_BYTES // 4)
+
+
+def test_a_large_genuine_file_loads_at_about_the_size_of_its_arrays():
+    R = 2048
+    blob = _zero_texture_file(R)
+    decoded = 25 * R * R  # 105 MB of arrays from a ~100 kB file
+    got = []
+    peak = _peak_bytes(lambda: got.append(feature_from_bytes(blob)))
+    assert got[0].frames[0].disp.shape == (R, R, 3) and got[0].frames[0].disp.flags.writeable
+    assert peak < 1.15 * decoded + 20_000_000  # never the 2-3x of inflating then copying
+    with pytest.raises(BadFile, match=r"limit of 50000000 bytes"):
+        feature_from_bytes(blob, where="crafted.stf", max_bytes=50_000_000)
+
+
+@pytest.mark.parametrize("fps", [-24.0, 0.0, float("nan"), "24", True])
+def test_a_frame_rate_must_be_positive_or_unknown(fps):
+    import json
+
+    blob = _zero_texture_file(8, fps=fps if not isinstance(fps, float) or np.isfinite(fps) else None)
+    if isinstance(fps, float) and not np.isfinite(fps):  # JSON has no NaN: write it the way Python would
+        hlen = struct.unpack("<I", blob[12:16])[0]
+        h = json.loads(blob[16:16 + hlen])
+        h["fps"] = float("nan")
+        hb = json.dumps(h).encode()
+        blob = blob[:12] + struct.pack("<I", len(hb)) + hb + struct.pack("<I", zlib.crc32(hb)) + blob[16 + hlen + 4:]
+    with pytest.raises(BadFile, match="fps"):
+        feature_from_bytes(blob, where="x.stf")
+
+
+def test_an_unknown_frame_rate_reads_as_unknown_and_version_1_files_still_load(small_rep):
+    import copy
+
+    rep = copy.deepcopy(small_rep)
+    rep.fps = 0.0
+    back = feature_from_bytes(feature_to_bytes(rep))
+    assert back.fps == 0.0  # written as null
+    v1 = _zero_texture_file(8, fps=0.0, version=1)  # what the first version wrote for "unknown"
+    assert feature_from_bytes(v1).fps == 0.0
+    with pytest.raises(BadFile, match="fps"):
+        feature_from_bytes(_zero_texture_file(8, fps=0.0, version=2))

@@ -42,7 +42,7 @@ from smartshapes.fluids import operators as ops
 from smartshapes.fluids.patch import part_border, rasterise_uv, smooth_part
 from smartshapes.fluids.segmentation import FrameFeature
 
-__all__ = ["MeshFrame", "TextureFrame", "FrameRep", "FeatureRepresentation", "represent_feature", "feature_patch", "auto_texture_size"]
+__all__ = ["MeshFrame", "TextureFrame", "FrameRep", "FeatureRepresentation", "represent_feature", "feature_patch", "open_patches", "auto_texture_size"]
 
 
 @dataclass(eq=False)
@@ -219,33 +219,8 @@ def _local_frame(normal: np.ndarray) -> np.ndarray:
     return np.stack([u, np.cross(n, u), n])
 
 
-def represent_feature(
-    frames: list[tuple[np.ndarray, np.ndarray, FrameFeature]],
-    *,
-    margin: int = 2,
-    texture_size: int | None = None,
-    up=(0.0, 1.0, 0.0),
-    source: str = "",
-    feature_id: int = -1,
-    fps: float = 0.0,
-) -> FeatureRepresentation:
-    """Copy (4.3.5): build the representation of a space-time feature.
-
-    Parameters
-    ----------
-    frames : list of (V, F, frame feature), the feature's frames in time order
-    margin : int, rings of dilation around each open frame feature (module docstring)
-    texture_size : int, texture resolution R (default :func:`auto_texture_size` per frame)
-    up : (3,), the normal axis when the feature has no open frame
-
-    Returns
-    -------
-    FeatureRepresentation
-    """
-    if not frames:
-        raise BadInput("cannot represent an empty feature")
-    if texture_size is not None and (isinstance(texture_size, bool) or not isinstance(texture_size, (int, np.integer)) or not 4 <= texture_size <= 1024):
-        raise BadInput(f"texture_size must be a whole number in 4..1024, got {texture_size!r}")
+def open_patches(frames: list[tuple[np.ndarray, np.ndarray, FrameFeature]], *, margin: int = 2) -> tuple[list[_Patch | None], np.ndarray]:
+    """The patch ``(S, S')`` of every open frame feature (None for closed ones), and the sum of their ``S'`` face normals (area-weighted)."""
     patches: list[_Patch | None] = []
     nsum = np.zeros(3)
     for V, F, ff in frames:
@@ -258,9 +233,51 @@ def represent_feature(
             e1 = p.Sp[p.faces[:, 1]] - p.Sp[p.faces[:, 0]]
             e2 = p.Sp[p.faces[:, 2]] - p.Sp[p.faces[:, 0]]
             nsum += np.cross(e1, e2).sum(axis=0)  # area-weighted mean normal of S'
-    normal = nsum if np.linalg.norm(nsum) > 1e-12 else np.asarray(up, dtype=np.float64)
-    axes = _local_frame(normal)
-    origin = np.asarray(frames[0][2].centroid, dtype=np.float64)
+    return patches, nsum
+
+
+def represent_feature(
+    frames: list[tuple[np.ndarray, np.ndarray, FrameFeature]],
+    *,
+    margin: int = 2,
+    texture_size: int | None = None,
+    up=(0.0, 1.0, 0.0),
+    source: str = "",
+    feature_id: int = -1,
+    fps: float = 0.0,
+    axes: np.ndarray | None = None,
+    origin: np.ndarray | None = None,
+    patches: list | None = None,
+) -> FeatureRepresentation:
+    """Copy (4.3.5): build the representation of a space-time feature.
+
+    Parameters
+    ----------
+    frames : list of (V, F, frame feature), the feature's frames in time order
+    margin : int, rings of dilation around each open frame feature (module docstring)
+    texture_size : int, texture resolution R (default :func:`auto_texture_size` per frame)
+    up : (3,), the normal axis when the feature has no open frame
+    axes, origin : (3, 3) and (3,), optional, a local frame to use instead of the feature's own
+        (a feature group shares one, :func:`smartshapes.fluids.groups.copy_group`)
+    patches : the :func:`open_patches` of ``frames``, if already computed
+
+    Returns
+    -------
+    FeatureRepresentation
+    """
+    if not frames:
+        raise BadInput("cannot represent an empty feature")
+    if texture_size is not None and (isinstance(texture_size, bool) or not isinstance(texture_size, (int, np.integer)) or not 4 <= texture_size <= 1024):
+        raise BadInput(f"texture_size must be a whole number in 4..1024, got {texture_size!r}")
+    if patches is None:
+        patches, nsum = open_patches(frames, margin=margin)
+    else:
+        nsum = np.zeros(3)
+    if axes is None:
+        normal = nsum if np.linalg.norm(nsum) > 1e-12 else np.asarray(up, dtype=np.float64)
+        axes = _local_frame(normal)
+    axes = np.asarray(axes, dtype=np.float64).reshape(3, 3)
+    origin = np.asarray(frames[0][2].centroid if origin is None else origin, dtype=np.float64).reshape(3)
     reps: list[FrameRep] = []
     for (V, F, ff), p in zip(frames, patches):
         centre = (np.asarray(ff.centroid) - origin) @ axes.T
