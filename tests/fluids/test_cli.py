@@ -58,7 +58,7 @@ def test_temporality_verb_prints_json(tmp_path, capsys):
     (["fluids", "features", "{missing}", "-o", "{tmp}/f.json"], "does not exist"),
     (["fluids", "features", "{bumps}", "--beta", "-1", "-o", "{tmp}/f.json"], "beta"),
     (["fluids", "copy", "{bumps}", "--feature", "99", "--workers", "1", "-o", "{tmp}/x.stf"], "no space-time feature 99"),
-    (["fluids", "copy", "{bumps}", "--workers", "1", "-o", "{tmp}/x.stf"], "--feature ID, or with --pick"),
+    (["fluids", "copy", "{bumps}", "--workers", "1", "-o", "{tmp}/x.stf"], "--feature ID[,ID...], or with --pick"),
     (["fluids", "paste", "{bumps}", "{tmp}/bad.stf", "--at", "0,0", "--frame", "0", "-o", "{tmp}/p"], "three numbers"),
     (["fluids", "paste", "{bumps}", "{tmp}/bad.stf", "--at", "0,0,0", "--frame", "0", "-o", "{tmp}/p"], "magic"),
     (["fluids", "cut", "{bumps}", "--feature", "0", "--workers", "1", "-o", "{bumps}"], "never modified"),
@@ -84,3 +84,43 @@ def test_a_broken_frame_gives_no_traceback_from_the_real_command(tmp_path):
     r = subprocess.run([sys.executable, "-m", "smartshapes", "-q", "fluids", "features", str(seq), "--workers", "1", "-o",
                         str(tmp_path / "f.json")], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "Traceback" not in r.stderr and "f_1.obj" in r.stderr
+
+
+def test_groups_paths_paint_and_the_thesis_threshold_from_the_cli(tmp_path, capsys):
+    from smartshapes.core.io import describe
+    from smartshapes.fluids.fileformat import load_feature
+    from smartshapes.fluids.groups import FeatureGroup
+
+    src = tmp_path / "bumps"
+    assert main(["fluids", "example", "bumps", "--frames", "12", "-o", str(src)]) == 0  # bumps A (0..11) and B (5..11)
+    # a feature group: both bumps in one .stf
+    assert main(["fluids", "copy", str(src), "--workers", "1", "--feature", "0,1", "-o", str(tmp_path / "g.stf")]) == 0
+    assert "group of 2 features 0,1 (frames 0..11" in capsys.readouterr().out
+    g = load_feature(tmp_path / "g.stf")
+    assert isinstance(g, FeatureGroup) and g.feature_ids == [0, 1] and describe(tmp_path / "g.stf")["features"] == [0, 1]
+    # the same group picked by clicks
+    assert main(["fluids", "copy", str(src), "--workers", "1", "--pick=0.6,0.06,0.3", "--pick=-0.45,0.06,-0.5", "--frame", "5",
+                 "-o", str(tmp_path / "g2.stf")]) == 0
+    assert load_feature(tmp_path / "g2.stf").feature_ids == [1, 0]
+    # paste it with a trajectory key lifting bump B by 0.1 at target frame 8 (held to the end, ramped from frame 5)
+    base = ["fluids", "paste", str(src), str(tmp_path / "g.stf"), "--at=-0.5,0,-0.4", "--frame", "0", "--keep-orientation", "--no-refine"]
+    assert main(base + ["-o", str(tmp_path / "p0")]) == 0
+    assert main(base + ["--path", "0,0,0@5", "--path", "0,0.1,0@8", "--path-relative", "--path-features", "1", "-o", str(tmp_path / "p1")]) == 0
+    assert "trajectory through 2 key(s)" in capsys.readouterr().out.splitlines()[-1]
+    p0, p1 = MeshSequence(tmp_path / "p0"), MeshSequence(tmp_path / "p1")
+    lift = [float(p1[t].vertices[:, 1].max() - p0[t].vertices[:, 1].max()) for t in range(12)]
+    assert max(abs(x) for x in lift[:6]) < 1e-6 and lift[8] > 0.05 and lift[11] > 0.05
+    # paint: a stroke on the flat water far from both bumps adds a frame feature there; one on bump A removes it
+    assert main(["fluids", "features", str(src), "--workers", "1", "-o", str(tmp_path / "f0.json")]) == 0
+    assert main(["fluids", "features", str(src), "--workers", "1", "--paint-in=0.7,0,-0.7@3", "--brush", "0.08",
+                 "--paint-out=-0.51,0.08,-0.5@3", "-o", str(tmp_path / "f1.json")]) == 0
+    f0, f1 = (json.loads((tmp_path / n).read_text()) for n in ("f0.json", "f1.json"))
+    at3 = lambda d: sorted((round(fr["centroid"][0], 1), round(fr["centroid"][2], 1)) for f in d["features"] for fr in f["frames"] if fr["frame"] == 3)
+    assert at3(f0) == [(-0.5, -0.5)] and at3(f1) == [(0.7, -0.7)]
+    assert f1["paint"]["3"]["add"] and f1["paint"]["3"]["remove"]
+    # the thesis's threshold, read literally
+    assert main(["fluids", "features", str(src), "--workers", "1", "--thesis-threshold", "-o", str(tmp_path / "ft.json")]) == 0
+    ft = json.loads((tmp_path / "ft.json").read_text())
+    assert ft["aggregation"]["epsilon"] == pytest.approx(0.3 * ft["sequence"]["characteristic_length"])
+    assert main(["fluids", "paste", str(src), str(tmp_path / "g.stf"), "--at", "0,0,0", "--frame", "0", "--path", "0,0,0@x", "-o", str(tmp_path / "bad")]) == 2
+    assert "X,Y,Z@T" in capsys.readouterr().err

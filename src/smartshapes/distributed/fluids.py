@@ -140,7 +140,7 @@ def extract_features_distributed(
     FeatureSet
         Equal to the local path's, bit for bit (frame features, vertex ids, space-time features).
     """
-    from smartshapes.fluids.aggregation import DEFAULT_EPSILON, DEFAULT_WEIGHTS, aggregate
+    from smartshapes.fluids.aggregation import DEFAULT_EPSILON, DEFAULT_WEIGHTS, aggregate, resolve_epsilon
     from smartshapes.fluids.detection import DetectionParams
     from smartshapes.fluids.extraction import FeatureSet, characteristic_length, load_frame, normalise_paint, open_sequence
 
@@ -182,6 +182,7 @@ def extract_features_distributed(
     boxes = np.array([results[t][1] for t in range(T)])
     bounds = np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
     w = tuple(float(x) for x in weights)
+    epsilon = resolve_epsilon(epsilon, characteristic_length(bounds))  # a number, or "thesis" (0.3 L(M))
     feats = aggregate(frame_features, characteristic_length(bounds), epsilon=epsilon, weights=w, link_closed_open=link_closed_open)
     return FeatureSet(str(seq.source), seq.frame_numbers, params, float(epsilon), w, bounds, frame_features, feats, paint,
                       bool(link_closed_open))

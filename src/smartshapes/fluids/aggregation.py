@@ -14,7 +14,11 @@ Decisions (tested in ``tests/fluids/test_aggregation.py``):
 * **Threshold.** Edges whose cost is *above* ``epsilon`` are dropped (the reading of the caption of
   Fig. 4.25; the text's "below" would keep only bad matches). The thesis's ``ε = 0.3 × l`` mixes a
   length with a dimensionless cost; the default here is ``epsilon = 0.01``, the cost of a jump of
-  about 13 % of the scene's diagonal between two frames at equal area.
+  about 13 % of the scene's diagonal between two frames at equal area. ``epsilon="thesis"`` (CLI
+  ``--thesis-threshold``) takes the thesis's value literally, the number ``0.3 × l`` (0.48 on the
+  shared drop splash: it lets a frame feature link to one up to ~90 % of the scene away, so fewer,
+  longer features, some of them jumping between unrelated droplets). Both readings are compared on
+  the shared sequences in BENCHMARKS.md (``bench/fluids_aggregation.py``).
 * **Path cover.** Algorithm 3 adds edges by increasing cost when "both endpoints have fewer than two
   neighbours"; with undirected degrees a feature could link to two features of the next frame
   (a path t+1 <- t -> t+1). Here an edge is added when its tail has **no successor yet** and its
@@ -38,10 +42,26 @@ import numpy as np
 from smartshapes.errors import BadInput
 from smartshapes.fluids.segmentation import FrameFeature
 
-__all__ = ["DEFAULT_WEIGHTS", "DEFAULT_EPSILON", "SpaceTimeFeature", "edge_costs", "path_cover", "aggregate"]
+__all__ = ["DEFAULT_WEIGHTS", "DEFAULT_EPSILON", "THESIS_EPSILON_FACTOR", "resolve_epsilon", "SpaceTimeFeature", "edge_costs",
+           "path_cover", "aggregate"]
 
 DEFAULT_WEIGHTS = (0.6, 0.2, 0.2)
 DEFAULT_EPSILON = 0.01
+#: The thesis's threshold "0.3 x l" (4.3.3.4), read literally: epsilon = THESIS_EPSILON_FACTOR * L(M).
+THESIS_EPSILON_FACTOR = 0.3
+
+
+def resolve_epsilon(epsilon: float | str, l: float) -> float:
+    """The aggregation threshold as a number: ``epsilon`` itself, or ``0.3 * l`` for ``"thesis"`` (module docstring)."""
+    if isinstance(epsilon, str):
+        if epsilon == "thesis":
+            return THESIS_EPSILON_FACTOR * float(l)
+        if epsilon == "default":
+            return DEFAULT_EPSILON
+        raise BadInput(f"aggregation threshold must be a number, 'thesis' or 'default', got {epsilon!r}")
+    if isinstance(epsilon, bool) or not isinstance(epsilon, (int, float, np.floating, np.integer)) or not np.isfinite(epsilon) or epsilon < 0:
+        raise BadInput(f"the aggregation threshold epsilon must be a non-negative number, got {epsilon!r}")
+    return float(epsilon)
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,18 @@ def _vec3(text: str, what: str) -> tuple[float, float, float]:
     return tuple(parts)  # type: ignore[return-value]
 
 
+def _at(text: str, what: str) -> tuple[tuple[float, float, float], int]:
+    """``X,Y,Z@T`` -> ((x, y, z), t)."""
+    point, sep, frame = str(text).partition("@")
+    try:
+        t = int(frame)
+    except ValueError:
+        t = -1
+    if not sep or t < 0:
+        raise BadInput(f"{what}: expected X,Y,Z@T (a point and a 0-based frame), got {text!r}")
+    return _vec3(point, what), t
+
+
 def _detection_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("detection (thesis 4.3.3.2) and aggregation (4.3.3.4)")
     g.add_argument("--beta", type=int, default=10, help="diffusion iterations of the curvature, Eq. 4.19 (default 10)")
@@ -38,8 +50,16 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
     m.add_argument("--open", type=int, metavar="K", help="opening of order K after the threshold instead of the closure")
     m.add_argument("--no-morphology", action="store_true", help="no erosion/dilation after the threshold")
     g.add_argument("--min-vertices", type=int, default=20, help="drop frame features with fewer vertices (default 20)")
-    g.add_argument("--threshold", type=float, default=None, metavar="E",
+    t = g.add_mutually_exclusive_group()
+    t.add_argument("--threshold", type=float, default=None, metavar="E",
                    help="aggregation threshold: edges costing more than E (Eq. 4.22) are dropped (default 0.01)")
+    t.add_argument("--thesis-threshold", action="store_true",
+                   help="the thesis's threshold read literally, E = 0.3 x L(M) (L the bounding-box diagonal; fewer, longer features)")
+    g.add_argument("--paint-in", action="append", default=[], metavar="X,Y,Z@T",
+                   help="paint the vertices within --brush of X,Y,Z at frame T into the region of interest (repeatable)")
+    g.add_argument("--paint-out", action="append", default=[], metavar="X,Y,Z@T",
+                   help="paint them out of it (repeatable; strokes apply in the order given, ins first)")
+    g.add_argument("--brush", type=float, default=0.02, metavar="R", help="paint radius, length units (default 0.02)")
     g.add_argument("--split-merges", action="store_true", help="end a feature when a closed part (a drop) joins an open one")
     g.add_argument("--workers", type=int, default=None, help="processes for the per-frame work (default: CPU count)")
     g.add_argument("--scheduler", metavar="ADDRESS", default=None,
@@ -58,35 +78,54 @@ def _params(args):
     return DetectionParams(beta=args.beta, gamma=args.gamma, morphology=morph, curvature=args.curvature, min_vertices=args.min_vertices)
 
 
+def _paint(args, seq):
+    from smartshapes.fluids.extraction import paint_strokes
+
+    strokes = [(t, p, args.brush, True) for p, t in (_at(x, "--paint-in") for x in args.paint_in)]
+    strokes += [(t, p, args.brush, False) for p, t in (_at(x, "--paint-out") for x in args.paint_out)]
+    return paint_strokes(seq, strokes) if strokes else None
+
+
 def _extract(args, seq):
     from smartshapes.fluids.aggregation import DEFAULT_EPSILON
     from smartshapes.fluids.extraction import extract_features
 
-    eps = DEFAULT_EPSILON if args.threshold is None else args.threshold
+    eps = "thesis" if args.thesis_threshold else (DEFAULT_EPSILON if args.threshold is None else args.threshold)
+    paint = _paint(args, seq)
     if args.scheduler is not None:  # the same extraction, per-frame work as Dask tasks (smartshapes.distributed)
         from smartshapes.distributed import dask_client, extract_features_distributed
 
         with dask_client(args.scheduler, args.workers) as client:
-            return extract_features_distributed(seq, _params(args), client=client, epsilon=eps, link_closed_open=not args.split_merges,
-                                                show_progress=True)
-    return extract_features(seq, _params(args), epsilon=eps, link_closed_open=not args.split_merges, workers=args.workers,
+            return extract_features_distributed(seq, _params(args), client=client, epsilon=eps, paint=paint,
+                                                link_closed_open=not args.split_merges, show_progress=True)
+    return extract_features(seq, _params(args), epsilon=eps, paint=paint, link_closed_open=not args.split_merges, workers=args.workers,
                             show_progress=True)
 
 
-def _which(args, seq, fs) -> int:
+def _which(args, seq, fs) -> list[int]:
+    """The selected feature ids: ``--feature 2,3,7``, or the features under each ``--pick`` at ``--frame``."""
+    from smartshapes.fluids.groups import feature_ids, parse_feature_ids
+
     if args.feature is not None:
-        return fs.feature(args.feature).id
-    if args.pick is None or args.frame is None:
-        raise BadInput("choose the feature with --feature ID, or with --pick X,Y,Z --frame T")
+        return feature_ids(fs, parse_feature_ids(args.feature))
+    if not args.pick or args.frame is None:
+        raise BadInput("choose the feature(s) with --feature ID[,ID...], or with --pick X,Y,Z [--pick ...] --frame T")
     from smartshapes.fluids.extraction import load_frame
 
     t = fs._frame_index(args.frame)
-    return fs.select(_vec3(args.pick, "--pick"), t, load_frame(seq, t).vertices)
+    V = load_frame(seq, t).vertices
+    ids: list[int] = []
+    for text in args.pick:
+        fid = fs.select(_vec3(text, "--pick"), t, V)
+        if fid not in ids:
+            ids.append(fid)
+    return ids
 
 
 def _selection(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--feature", type=int, help="id of the space-time feature (see 'features')")
-    p.add_argument("--pick", metavar="X,Y,Z", help="select the feature under this point ...")
+    p.add_argument("--feature", metavar="IDS", help="id(s) of the space-time feature(s), e.g. 3 or 2,3,7 or 4-9 (see 'features'); "
+                   "several make a feature group, handled as one")
+    p.add_argument("--pick", action="append", default=[], metavar="X,Y,Z", help="select the feature under this point (repeatable: a group) ...")
     p.add_argument("--frame", type=int, metavar="T", help="... at this frame (0-based)")
 
 
@@ -113,18 +152,20 @@ def _cmd_features(args) -> int:
 def _cmd_copy(args) -> int:
     from smartshapes.fluids.extraction import open_sequence
     from smartshapes.fluids.fileformat import save_feature
-    from smartshapes.fluids.tools import copy_feature
+    from smartshapes.fluids.groups import FeatureGroup
+    from smartshapes.fluids.tools import copy_features
 
     out = Path(args.output)
     if out.suffix.lower() != ".stf":
         raise BadInput(f"-o {out}: a feature file ends in .stf")
     seq = open_sequence(args.seq)
     fs = _extract(args, seq)
-    fid = _which(args, seq, fs)
-    rep = copy_feature(seq, fs, fid, margin=args.margin, texture_size=args.texture_size)
-    save_feature(rep, out)
-    print(f"copy: feature {fid} (frames {rep.first_frame}..{rep.frames[-1].frame}, {rep.kinds.count('m')} mesh and "
-          f"{rep.kinds.count('t')} texture frames, largest displacement {rep.max_displacements().max():.4g}) saved to {out}")
+    ids = _which(args, seq, fs)
+    rep = copy_features(seq, fs, ids, margin=args.margin, texture_size=args.texture_size)
+    what = f"group of {len(ids)} features {','.join(map(str, ids))}" if isinstance(rep, FeatureGroup) else f"feature {ids[0]}"
+    print(f"copy: {what} (frames {rep.first_frame}..{rep.last_frame if isinstance(rep, FeatureGroup) else rep.frames[-1].frame}, "
+          f"{rep.kinds.count('m')} mesh and {rep.kinds.count('t')} texture frames, largest displacement {rep.max_displacements().max():.4g}) "
+          f"saved to {save_feature(rep, out)}")
     return 0
 
 
@@ -135,10 +176,11 @@ def _cmd_cut(args) -> int:
     seq = open_sequence(args.seq)
     out = _out_folder(args, seq.source)
     fs = _extract(args, seq)
-    fid = _which(args, seq, fs)
+    ids = _which(args, seq, fs)
     rep = CutReport()
-    write_frames_like(seq, cut_frames(seq, fs, fid, margin=args.margin, report=rep), out, overwrite=args.overwrite)
-    print(f"cut: feature {fid} removed from frames {rep.frames[0]}..{rep.frames[-1]} ({sum(rep.smoothed)} vertices smoothed, "
+    write_frames_like(seq, cut_frames(seq, fs, ids, margin=args.margin, report=rep), out, overwrite=args.overwrite)
+    what = f"features {','.join(map(str, ids))}" if len(ids) > 1 else f"feature {ids[0]}"
+    print(f"cut: {what} removed from frames {rep.frames[0]}..{rep.frames[-1]} ({sum(rep.smoothed)} vertices smoothed, "
           f"{sum(rep.deleted)} deleted, up to {max(rep.max_removed):.4g} removed); {len(seq)} frames written to {out}")
     return 0
 
@@ -146,19 +188,25 @@ def _cmd_cut(args) -> int:
 def _cmd_paste(args) -> int:
     from smartshapes.fluids.extraction import open_sequence
     from smartshapes.fluids.fileformat import load_feature
+    from smartshapes.fluids.groups import FeatureGroup, parse_feature_ids
     from smartshapes.fluids.tools import PasteReport, SpaceTimeTransform, paste_frames, write_frames_like
 
+    path = tuple((t, p) for p, t in (_at(x, "--path") for x in args.path))
     tr = SpaceTimeTransform(_vec3(args.at, "--at"), rotation=_vec3(args.rotate, "--rotate"), scale=args.scale,
                             start_frame=args.frame, time_scale=args.time_scale, fade_in=args.fade_in, fade_out=args.fade_out,
-                            align=not args.keep_orientation)
+                            align=not args.keep_orientation, path=path,
+                            path_features=tuple(parse_feature_ids(args.path_features)) if args.path_features else None,
+                            path_relative=args.path_relative)
     seq = open_sequence(args.target)
     out = _out_folder(args, seq.source)
     rep = load_feature(args.feature_file)
     report = PasteReport()
     write_frames_like(seq, paste_frames(seq, [(rep, tr)], report=report, refine=not args.no_refine), out, overwrite=args.overwrite)
-    touched = [e["target_frame"] for e in report.entries]
-    print(f"paste: {len(rep)}-frame feature pasted at {tr.position} into frames {touched[0]}..{touched[-1]} "
-          f"(time scale {tr.time_scale:g}, fade in {tr.fade_in}, fade out {tr.fade_out}); {len(seq)} frames written to {out}")
+    touched = sorted({e["target_frame"] for e in report.entries})
+    what = f"group of {len(rep.members)} features" if isinstance(rep, FeatureGroup) else "feature"
+    moved = f", trajectory through {len(path)} key(s)" if path else ""
+    print(f"paste: {len(rep)}-frame {what} pasted at {tr.position} into frames {touched[0]}..{touched[-1]} "
+          f"(time scale {tr.time_scale:g}, fade in {tr.fade_in}, fade out {tr.fade_out}{moved}); {len(seq)} frames written to {out}")
     return 0
 
 
@@ -274,6 +322,11 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--fade-in", type=int, default=0, metavar="N", help="frames over which it grows in (default 0)")
     p.add_argument("--fade-out", type=int, default=0, metavar="N", help="frames over which it fades out (default 0)")
     p.add_argument("--keep-orientation", action="store_true", help="do not align the feature with the target surface's normal")
+    p.add_argument("--path", action="append", default=[], metavar="X,Y,Z@T",
+                   help="trajectory editing: at target frame T the feature's centre passes through X,Y,Z (repeatable; the offset is "
+                        "interpolated between keys and held outside them)")
+    p.add_argument("--path-features", metavar="IDS", help="the group's features the path moves (source ids, e.g. 4,5,9; default all)")
+    p.add_argument("--path-relative", action="store_true", help="read the --path points as offsets DX,DY,DZ instead of positions")
     p.add_argument("--no-refine", action="store_true", help="do not refine the target patch to the feature's texel size (the thesis's insertion as written; vertex counts unchanged)")
     p.add_argument("--overwrite", action="store_true", help="replace frames already in OUT_SEQ")
     p.add_argument("-o", "--output", type=Path, required=True, help="OUT_SEQ/ folder")

@@ -36,11 +36,12 @@ from smartshapes.core.io import load_json, write_json_atomic
 from smartshapes.core.progress import progress
 from smartshapes.core.sequence import MeshSequence
 from smartshapes.errors import BadFile, BadInput
-from smartshapes.fluids.aggregation import DEFAULT_EPSILON, DEFAULT_WEIGHTS, SpaceTimeFeature, aggregate
+from smartshapes.fluids.aggregation import DEFAULT_EPSILON, DEFAULT_WEIGHTS, SpaceTimeFeature, aggregate, resolve_epsilon
 from smartshapes.fluids.detection import DetectionParams, FrameDetector
 from smartshapes.fluids.segmentation import FrameFeature, segment
 
-__all__ = ["FEATURES_FORMAT", "FeatureSet", "open_sequence", "load_frame", "detect_frame", "extract_features", "load_features", "characteristic_length", "map_frames"]
+__all__ = ["FEATURES_FORMAT", "FeatureSet", "open_sequence", "load_frame", "detect_frame", "extract_features", "load_features", "characteristic_length",
+           "map_frames", "paint_stroke", "paint_strokes"]
 
 FEATURES_FORMAT = "smartshapes.fluids.features"
 FEATURES_VERSION = 1
@@ -311,11 +312,51 @@ def normalise_paint(paint, n_frames: int) -> dict[int, tuple[np.ndarray, np.ndar
     return out
 
 
+def paint_stroke(paint: Paint | None, vertices: np.ndarray, frame: int, point, radius: float, *,
+                 add: bool) -> tuple[dict[int, tuple[np.ndarray, np.ndarray]], np.ndarray]:
+    """Paint (4.3.3.2): the vertices of ``frame`` within ``radius`` of ``point`` painted into (``add``) or out of ``R^t``.
+
+    The nearest vertex is painted when none is within the radius. Returns the new paint dict
+    ``{frame: (added ids, removed ids)}`` (``paint`` is not modified; painting in a vertex takes it
+    off the removed list and the reverse) and the ids the brush covered.
+    """
+    p = np.asarray(point, dtype=np.float64).reshape(-1)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise BadInput(f"paint point must be three finite numbers X,Y,Z, got {point!r}")
+    if isinstance(radius, bool) or not np.isfinite(radius) or radius < 0:
+        raise BadInput(f"paint radius must be a number >= 0, got {radius!r}")
+    V = np.asarray(vertices, dtype=np.float64)
+    d2 = np.einsum("ij,ij->i", V - p, V - p)
+    ids = np.flatnonzero(d2 <= float(radius) ** 2)
+    if ids.size == 0:
+        ids = np.array([int(np.argmin(d2))])
+    out = dict(paint or {})
+    a, rm = out.get(int(frame), (np.zeros(0, np.int64), np.zeros(0, np.int64)))
+    if add:
+        a, rm = np.union1d(a, ids), np.setdiff1d(rm, ids)
+    else:
+        a, rm = np.setdiff1d(a, ids), np.union1d(rm, ids)
+    out[int(frame)] = (a.astype(np.int64), rm.astype(np.int64))
+    return out, ids
+
+
+def paint_strokes(source: str | os.PathLike[str] | MeshSequence, strokes: Sequence[tuple[int, Any, float, bool]],
+                  paint: Paint | None = None) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Apply ``strokes`` ``(frame, point, radius, add)`` in order with :func:`paint_stroke` (the CLI's ``--paint-in`` / ``--paint-out``)."""
+    seq = open_sequence(source)
+    out = normalise_paint(paint, len(seq))
+    for t, point, radius, add in strokes:
+        if isinstance(t, bool) or not isinstance(t, (int, np.integer)) or not 0 <= int(t) < len(seq):
+            raise BadInput(f"paint stroke at frame {t!r}: the sequence has frames 0..{len(seq) - 1}")
+        out, _ = paint_stroke(out, load_frame(seq, int(t)).vertices, int(t), point, radius, add=add)
+    return out
+
+
 def extract_features(
     source: str | os.PathLike[str] | MeshSequence,
     params: DetectionParams | None = None,
     *,
-    epsilon: float = DEFAULT_EPSILON,
+    epsilon: float | str = DEFAULT_EPSILON,
     weights: Sequence[float] = DEFAULT_WEIGHTS,
     paint: Paint | None = None,
     link_closed_open: bool = True,
@@ -328,8 +369,10 @@ def extract_features(
     ----------
     source : folder / ``.npz`` / MeshSequence
     params : DetectionParams, default ``DetectionParams()``
-    epsilon, weights : aggregation threshold and Eq. 4.22 weights
-    paint : {frame: (added ids, removed ids)}, the user's paint strokes
+    epsilon, weights : aggregation threshold and Eq. 4.22 weights; ``epsilon="thesis"`` is the
+        thesis's ``0.3 * L(M)`` (:func:`~smartshapes.fluids.aggregation.resolve_epsilon`; the set
+        records the number)
+    paint : {frame: (added ids, removed ids)}, the user's paint strokes (:func:`paint_stroke`)
     link_closed_open : keep aggregation edges between closed and open frame features
     workers : int, processes (default: the CPU count, at most 8); 1 runs in this process
     show_progress : bool, a progress bar on stderr
@@ -341,6 +384,8 @@ def extract_features(
     seq = open_sequence(source)
     params = params or DetectionParams()
     paint = normalise_paint(paint, len(seq))
+    if not isinstance(epsilon, str):
+        resolve_epsilon(epsilon, 1.0)  # a bad number fails before the detection runs
     T = len(seq)
     if workers is None:
         workers = min(os.cpu_count() or 1, 8)
@@ -361,6 +406,7 @@ def extract_features(
     boxes = np.array([results[t][1] for t in range(T)])
     bounds = np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
     w = tuple(float(x) for x in weights)
+    epsilon = resolve_epsilon(epsilon, characteristic_length(bounds))
     feats = aggregate(frame_features, characteristic_length(bounds), epsilon=epsilon, weights=w, link_closed_open=link_closed_open)
     return FeatureSet(str(seq.source), seq.frame_numbers, params, float(epsilon), w, bounds, frame_features, feats, paint,
                       bool(link_closed_open))

@@ -362,21 +362,11 @@ class FluidsPage(Page):
 
     def paint_at(self, point, *, add: bool, t: int | None = None) -> int:
         """Paint the vertices within the brush radius of ``point`` into (or out of) ``R^t``."""
+        from smartshapes.fluids.extraction import paint_stroke
+
         st = self.state
         t = self.frame if t is None else int(t)
-        V = st.store[t].vertices
-        r = float(self.brush_field.value)
-        d2 = np.einsum("ij,ij->i", V - point, V - point)
-        ids = np.flatnonzero(d2 <= r * r)
-        if ids.size == 0:
-            ids = np.array([int(np.argmin(d2))])
-        a, rm = st.paint.get(t, (np.zeros(0, np.int64), np.zeros(0, np.int64)))
-        if add:
-            a, rm = np.union1d(a, ids), np.setdiff1d(rm, ids)
-        else:
-            a, rm = np.setdiff1d(a, ids), np.union1d(rm, ids)
-        paint = dict(st.paint)
-        paint[t] = (a.astype(np.int64), rm.astype(np.int64))
+        paint, ids = paint_stroke(st.paint, st.store[t].vertices, t, point, float(self.brush_field.value), add=add)
         self._set(replace(st, paint=paint), f"paint {'in' if add else 'out'} {ids.size} vertices at frame {t}")
         return int(ids.size)
 
