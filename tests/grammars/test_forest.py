@@ -160,3 +160,110 @@ def test_random_edit_sequences_keep_the_forest_coherent(seed, edits):
         state = deform(g, state, d, element=eid).root
         v = g.checks.violations(state)
         assert v == [], f"after {tool} on {eid or 'the forest'}: {[str(x) for x in v[:3]]}"
+
+
+# --- branches of neighbouring trees --------------------------------------------------------------
+def _all_pairs_depth(trees):
+    """Brute force: every capsule of every tree against every capsule of every other tree."""
+    from smartshapes.grammars.geometry import segment_distance
+    from smartshapes.grammars.library.crowns import tree_capsules
+
+    S, E, R, own = tree_capsules(trees)
+    I, J = np.triu_indices(len(R), 1)
+    keep = own[I] != own[J]
+    I, J = I[keep], J[keep]
+    dep = R[I] + R[J] - segment_distance(S[I], E[I], S[J], E[J])
+    out = {}
+    for i, j, x in zip(own[I].tolist(), own[J].tolist(), dep.tolist()):
+        if x > 0:
+            k = (min(i, j), max(i, j))
+            out[k] = max(out.get(k, 0.0), x)
+    return out
+
+
+def test_crown_collisions_on_the_grid_match_brute_force_and_templates():
+    from smartshapes.grammars.library.crowns import template_capsules, tree_collisions
+    from smartshapes.grammars.library.tree import tree_template
+
+    f = forest_from_points(*_raw_points(60), untangle=False)
+    trees = f.children
+    got = {(i, j): x for i, j, x in tree_collisions(trees)}
+    want = _all_pairs_depth(trees)
+    assert got.keys() == want.keys() and all(abs(got[k] - want[k]) < 1e-12 for k in got)
+    assert len(want) > 0  # crowds of raw templates do meet
+    for t, (S, E, R) in zip(trees[:15], template_capsules(trees[:15])):  # the vectorised turtle reads the templates exactly
+        br = [b for b in tree_template(t).descendants() if b.type == "branch"]
+        np.testing.assert_allclose(S + t.params["origin"], [b.params["start"] for b in br], atol=1e-12)
+        np.testing.assert_allclose(R, [b.params["radius"] for b in br], atol=1e-15)
+
+
+def _raw_points(n):
+    from smartshapes.examples.forest import hex_points
+
+    P, outline = hex_points(n, 3.0, rng=np.random.default_rng(9))
+    return P, outline
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_generated_forests_start_with_no_two_crowns_intersecting(seed):
+    from smartshapes.grammars.library.crowns import tree_collisions
+
+    raw = forest_from_points(*_raw_points(300), seed=seed, untangle=False)
+    f = forest_from_points(*_raw_points(300), seed=seed)
+    assert len(tree_collisions(raw.children)) > 5  # what the generator used to give
+    assert tree_collisions(f.children) == [] and f.params["crown_overlap"] == 0.0
+    assert get_grammar("forest").checks.violations(f) == []
+
+
+def _crown_depth(f, a, b):
+    from smartshapes.grammars.library.crowns import tree_collisions
+
+    got = [x for i, j, x in tree_collisions([f.find(a), f.find(b)])]
+    return got[0] if got else 0.0
+
+
+def test_a_tree_bent_into_its_neighbour_stops_short_of_its_branches():
+    g = get_grammar("forest")
+    f = forest(200, seed=3)
+    trees, P = forest_positions(f)
+    i = len(trees) // 2
+    j = int(np.argsort(np.linalg.norm(P - P[i], axis=1))[1])
+    t, nb = trees[i], trees[j]
+    top = t.params["origin"] + np.array([0, 0, 0.75 * t.params["height"]])
+    push = (P[j] - P[i]) * np.array([1.0, 1.0, 0.0])
+    d = Sculpt(top, 0.9 * push, 3.5)  # would carry the crown most of the way into the neighbour's
+    out = deform(g, f, d, element=t.id).root
+    assert g.checks.violations(out) == []
+    assert _crown_depth(out, t.id, nb.id) <= _crown_depth(f, t.id, nb.id) + 1e-9
+    # it did bend towards the neighbour, only less than the same edit of the tree alone, which goes into it
+    from smartshapes.grammars.library.crowns import tree_collisions
+    from smartshapes.grammars.library.tree import tree_template
+
+    alone = deform(get_grammar("tree"), tree_template(t), d).root
+    alone.id = t.id
+    assert tree_collisions([alone, nb])[0][2] > _crown_depth(f, t.id, nb.id) + 0.01
+    ends = lambda e: np.array([b.params["end"] for b in e.of_type("branch")]).mean(axis=0)
+    u = push / np.linalg.norm(push)
+    moved = (ends(out.find(t.id)) - ends(tree_template(t))) @ u
+    free = (ends(alone) - ends(tree_template(t))) @ u
+    assert 0.1 * free < moved < 0.95 * free
+
+
+@pytest.mark.parametrize("seed", [1, 4])
+def test_a_squeeze_never_pushes_two_crowns_into_each_other(seed):
+    from smartshapes.grammars.library.crowns import tree_collisions
+    from smartshapes.grammars.library.distribution import maintain
+
+    g = get_grammar("forest")
+    f = forest(300, seed=seed)
+    d = Scale([0.6, 0.6, 1.0], [0.0, 0.0, 0.0])
+    out = deform(g, f, d).root
+    assert g.checks.violations(out) == []
+    assert tree_collisions(out.children) == []
+    # the distribution alone (feet kept d_detail / 2 apart, crowns ignored) does push crowns together
+    trees, P = forest_positions(f)
+    res = maintain(d(P)[:, :2], boundary=d(np.column_stack([f.params["boundary"], np.zeros(len(f.params["boundary"]))]))[:, :2],
+                   d_min=0.5 * f.params["d_detail"], r_max=f.params["r_max"])
+    kept = [trees[k] for k in np.flatnonzero(res.alive)]
+    O = np.column_stack([res.positions[res.alive], np.zeros(len(kept))])
+    assert len(tree_collisions(kept, origins=O)) >= 1

@@ -81,10 +81,17 @@ def square_boundary(side: float, *, per_edge: int = 24, center=(0.0, 0.0)) -> np
     return rectangle_boundary(c - side / 2, c + side / 2, per_edge=per_edge)
 
 
-def forest_from_points(points: np.ndarray, boundary: np.ndarray, *, seed: int = 0, ground: float = 0.0, height: float = 4.5, heights: np.ndarray | None = None, id_prefix: str = "forest") -> Element:
+def forest_from_points(points: np.ndarray, boundary: np.ndarray, *, seed: int = 0, ground: float = 0.0, height: float = 4.5, heights: np.ndarray | None = None,
+                       id_prefix: str = "forest", untangle: bool = True) -> Element:
     """A forest whose trees stand at ``points`` (n, 2), inside ``boundary`` (k, 2); spacing learned from them.
 
     ``heights`` (n,) gives each tree's height (m); by default they are ``height`` times U(0.8, 1.2).
+    With ``untangle`` (default) trees whose crowns would intersect a neighbour's get another seed
+    (:func:`smartshapes.grammars.library.crowns.untangle_forest`), so a generated forest starts with
+    no two trees' branches intersecting. Where trees stand too close for any crown (real stands:
+    saplings 0.5 m apart), the deepest overlap left is learned as the forest's ``crown_overlap``
+    (m), like ``d_detail``: the check ``forest.no_tree_intersection`` allows that much, so an input
+    is coherent by construction, and edits never make a pair intersect deeper than it was.
     """
     from smartshapes.grammars.library.distribution import learn_spacing
     from smartshapes.grammars.library.tree import BARK
@@ -125,6 +132,12 @@ def forest_from_points(points: np.ndarray, boundary: np.ndarray, *, seed: int = 
                 id=f"{id_prefix}.t{k}",
             )
         )
+    from smartshapes.grammars.library.crowns import tree_collisions, untangle_forest
+
+    if untangle:
+        untangle_forest(root.children, seed=seed)
+    left = tree_collisions(root.children)
+    root.params["crown_overlap"] = float(max((x for _, _, x in left), default=0.0))
     return root
 
 

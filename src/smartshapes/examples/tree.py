@@ -128,10 +128,17 @@ def derive(
     return [("F", args) if sym == "A" else (sym, args) for sym, args in word]  # p2
 
 
+def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of two (3,) vectors, the same products in the same order, without its overhead (hot in the turtle)."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
     """Rodrigues' rotation of vector ``v`` (3,) about unit ``axis`` by ``angle`` radians."""
     c, s = np.cos(angle), np.sin(angle)
-    return v * c + np.cross(axis, v) * s + axis * (axis @ v) * (1.0 - c)
+    return v * c + _cross3(axis, v) * s + axis * (axis @ v) * (1.0 - c)
 
 
 def interpret(word: list[Module], *, origin=(0.0, 0.0, 0.0), tropism: float = 0.2, id_prefix: str = "tree") -> Element:
@@ -163,7 +170,7 @@ def interpret(word: list[Module], *, origin=(0.0, 0.0, 0.0), tropism: float = 0.
             current = branch
             pos = branch.params["end"].copy()  # the next start is bit-identical to this end
             # tropism: bend H towards +z by tropism * |H x z| radians (ABOP 2.3)
-            axis = np.cross(H, _UP)
+            axis = _cross3(H, _UP)
             sin = float(np.linalg.norm(axis))
             if tropism and sin > 1e-12:
                 axis /= sin

@@ -102,7 +102,7 @@ def settle_scene(s: Element, d: Deformation) -> None:
     """Phase-2 terminal of the scene: trees yield to houses, the forest refills, birds rise above obstacles."""
     from smartshapes.grammars.library.distribution import maintain, obstacle_distance
     from smartshapes.grammars.library.flock import resolve_contacts
-    from smartshapes.grammars.library.forest import forest_positions, new_tree
+    from smartshapes.grammars.library.forest import _resolve_crowns, forest_positions, new_tree
 
     margin = float(s.params.get("margin", 1.5))
     forests, villages, flocks = _parts(s)
@@ -145,22 +145,26 @@ def settle_scene(s: Element, d: Deformation) -> None:
             P = P[keep]
             res = maintain(P[:, :2], boundary=np.asarray(f.params["boundary"]), d_min=0.5 * float(f.params["d_detail"]), r_max=r_max,
                            pinned=np.array([t.persistent for t in trees], dtype=bool), region=region, obstacles=grown)
+            k0 = int(f.params.get("next_tree", len(trees)))
+            born = [new_tree(f, k0 + j, xy) for j, xy in enumerate(res.inserted)]
+            # branches of neighbouring trees kept apart, as the forest does (crowns redrawn or trees held back)
+            Qf, reseed = _resolve_crowns(f, trees, P, res.positions, res.alive, born, None)
+            for i, sd in reseed.items():
+                trees[i].params["seed"] = sd
             for i in np.flatnonzero(~res.alive):
                 trees[i].detach()
-            for i in np.flatnonzero(res.alive & np.any(res.positions != P[:, :2], axis=1)):
-                delta = np.r_[res.positions[i] - P[i, :2], 0.0]
+            for i in np.flatnonzero(res.alive & np.any(Qf != P[:, :2], axis=1)):
+                delta = np.r_[Qf[i] - P[i, :2], 0.0]
                 for e in trees[i].preorder():
                     for k in ("origin", "start", "end"):
                         if k in e.params:
                             e.params[k] = np.asarray(e.params[k], dtype=np.float64) + delta
-            k0 = int(f.params.get("next_tree", len(trees)))
-            born = [new_tree(f, k0 + j, xy) for j, xy in enumerate(res.inserted)]
             for t in born:
                 f.add_child(t)
             f.params["next_tree"] = k0 + len(born)
             alive = res.alive
             trees = [t for t, a in zip(trees, alive) if a] + born
-            P = np.vstack([np.column_stack([res.positions[alive], P[alive, 2]])] + [t.params["origin"][None] for t in born])
+            P = np.vstack([np.column_stack([Qf[alive], P[alive, 2]])] + [t.params["origin"][None] for t in born])
         H = np.array([float(t.params.get("height", 4.5)) for t in trees])
         TXY.append(P[:, :2])
         TR.append(crown_radius(H))

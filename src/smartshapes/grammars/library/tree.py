@@ -111,6 +111,10 @@ __all__ = [
     "branch_intersections",
     "untangle",
     "SIBLING_TRIM",
+    "neighbour_obstacles",
+    "MERGED",
+    "RESEEDED",
+    "BORN",
 ]
 
 #: bark colour of the library's trees (RGB in [0, 1]); paint never changes it (3.4.4.5)
@@ -256,6 +260,21 @@ class _Table:
     def __len__(self) -> int:
         return len(self.els)
 
+    def with_obstacles(self, S: np.ndarray, E: np.ndarray, R: np.ndarray) -> "_Table":
+        """A copy with static capsules appended (branches of neighbouring trees): group -1, parent -2, no element.
+
+        Pairs are tested within a tree and between a tree and an obstacle, never between two obstacles.
+        """
+        t = object.__new__(_Table)
+        k = len(R)
+        t.els = list(self.els) + [None] * k
+        t.parent = np.r_[self.parent, np.full(k, -2, dtype=np.int64)]
+        t.depth = np.r_[self.depth, np.zeros(k, dtype=np.int64)]
+        t.group = np.r_[self.group, np.full(k, -1, dtype=np.int64)]
+        t.S, t.E, t.R = np.vstack([self.S, S]), np.vstack([self.E, E]), np.r_[self.R, R]
+        t._index, t._ends = None, {}
+        return t
+
     def end(self, i: int) -> int:
         """One past the last row of the subtree of row ``i`` (the next row at its depth or above)."""
         got = self._ends.get(i)
@@ -299,6 +318,12 @@ def _near_pairs(tab: _Table, S: np.ndarray, E: np.ndarray, R: np.ndarray, active
     return _boxes_near(tab, np.minimum(S, E) - R[:, None], np.maximum(S, E) + R[:, None], active)
 
 
+def _pairable(group: np.ndarray, I: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """Pairs tested: two branches of one tree, or a branch and an obstacle (group -1), never two obstacles."""
+    gi, gj = group[I], group[J]
+    return np.where((gi < 0) | (gj < 0), (gi < 0) != (gj < 0), gi == gj)
+
+
 def _boxes_near(tab: _Table, lo: np.ndarray, hi: np.ndarray, active: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`_near_pairs` for given boxes ``[lo, hi]`` (n, 3) of the branches."""
     if active is None:
@@ -313,7 +338,7 @@ def _boxes_near(tab: _Table, lo: np.ndarray, hi: np.ndarray, active: np.ndarray 
                 ov &= (lo[A, k][:, None] <= hi[None, :, k]) & (hi[A, k][:, None] >= lo[None, :, k])
             ai, J = np.nonzero(ov)
             I = A[ai]
-            keep = (I != J) & (~active[J] | (I < J)) & (tab.group[I] == tab.group[J])
+            keep = (I != J) & (~active[J] | (I < J)) & _pairable(tab.group, I, J)
             return I[keep], J[keep]
         alo, ahi = lo[A].min(axis=0), hi[A].max(axis=0)
         near = np.ones(len(lo), dtype=bool)
@@ -322,7 +347,7 @@ def _boxes_near(tab: _Table, lo: np.ndarray, hi: np.ndarray, active: np.ndarray 
         rows = np.flatnonzero(active | near)
     a, b = box_pairs(lo[rows], hi[rows])
     I, J = rows[a], rows[b]
-    keep = tab.group[I] == tab.group[J]
+    keep = _pairable(tab.group, I, J)
     if active is not None:
         keep &= active[I] | active[J]
     return I[keep], J[keep]
@@ -491,7 +516,8 @@ class _Plan:
         self.table, self.S1, self.E1 = table, S1, E1
 
 
-def _plan_motions(tops: Sequence[Element], d: Deformation) -> _Plan:
+def _plan_motions(tops: Sequence[Element], d: Deformation, exclude: set | frozenset = frozenset(), reseeded: dict | None = None,
+                  born: dict | None = None) -> _Plan:
     """Decide how each branch below ``tops`` moves so that no two branches newly intersect (3.4.4.2).
 
     The thesis's rule propagates the deformation "down the hierarchy only if it does not
@@ -509,9 +535,16 @@ def _plan_motions(tops: Sequence[Element], d: Deformation) -> _Plan:
     global edit), the edit itself is faded (:class:`_Faded`) by bisection to the largest fraction
     that intersects nothing new: a drag into another branch stops short of it.
 
+    The branches of the neighbouring trees of a forest are static obstacles (:func:`_obstacles`;
+    ``exclude``: ids of trees this edit merges away): a branch pushed into a neighbour's is held
+    back the same way, and a drag of the edited branch into a neighbour stops short of it.
+
     Returns a :class:`_Plan`: the rules then only read it (:func:`_guarded_children`).
     """
     tab = _Table(_containers(tops))
+    obstacles = _obstacles(_containers(tops), tab, d, exclude, reseeded, born)
+    if obstacles is not None:
+        tab = tab.with_obstacles(*obstacles)
     n = len(tab)
     idx = tab.index
     T = np.array([idx[id(t)] for t in tops], dtype=np.int64)
@@ -657,6 +690,68 @@ def _plan_motions(tops: Sequence[Element], d: Deformation) -> _Plan:
     return _Plan({id(els[i]) for i in sc.tolist()}, held, lam, tt, tab, S1, E1)
 
 
+#: ctx.memo key: ids of the trees an edit merges away (they are no obstacle to the trees it bends)
+MERGED = "forest.merged"
+#: ctx.memo key: {id(tree): seed} of lightweight trees the edit gives a new crown (obstacles read the new one)
+RESEEDED = "forest.reseeded"
+#: ctx.memo key: {id(forest): [trees]} the edit inserts into a forest (obstacles before they are inserted)
+BORN = "forest.born"
+
+
+def neighbour_obstacles(tree: Element, exclude: set | frozenset = frozenset(), box: tuple[np.ndarray, np.ndarray] | None = None,
+                        reseeded: dict | None = None, born: dict | None = None):
+    """The branches of the trees around ``tree`` in its forest as capsules ``(S, E, R)``, or None (not in a forest).
+
+    Trees are pre-selected on their feet (within their reach bound of ``box``, default the tree's
+    own reach around its foot), lightweight ones read as their templates
+    (:mod:`smartshapes.grammars.library.crowns`); ``exclude`` holds ids of trees to leave out.
+    """
+    from smartshapes.grammars.library.crowns import crown_reach, tree_capsules
+
+    f = tree._parent  # noqa: SLF001
+    if f is None or f.type != "forest":
+        return None
+    others = [t for t in f._children if t.type == "tree" and t is not tree and id(t) not in exclude]  # noqa: SLF001
+    others += list((born or {}).get(id(f), ()))  # trees this edit is about to insert
+    if not others:
+        return None
+    if box is None:
+        o = np.asarray(tree.params["origin"], dtype=np.float64)
+        r = float(crown_reach([tree])[0])
+        box = (o - r, o + r)
+    lo, hi = np.asarray(box[0], dtype=np.float64), np.asarray(box[1], dtype=np.float64)
+    O = np.array([t.params["origin"] for t in others], dtype=np.float64)
+    h = np.array([float(t.params.get("height", 4.0)) for t in others])
+    pad = 1.1 * h + 1.0
+    near = np.flatnonzero(np.all((O[:, :2] >= lo[None, :2] - pad[:, None]) & (O[:, :2] <= hi[None, :2] + pad[:, None]), axis=1))
+    if not near.size:
+        return None
+    pick = [others[i] for i in near.tolist()]
+    if reseeded:
+        pick = [Element("tree", {**t.params, "seed": reseeded[id(t)]}, id=t.id) if id(t) in reseeded else t for t in pick]
+    S, E, R, _ = tree_capsules(pick)
+    inside = np.all((np.minimum(S, E) - R[:, None] <= hi) & (np.maximum(S, E) + R[:, None] >= lo), axis=1)
+    return (S[inside], E[inside], R[inside]) if inside.any() else None
+
+
+def _obstacles(containers: Sequence[Element], tab: _Table, d: Deformation, exclude, reseeded=None, born=None) -> tuple | None:
+    """Neighbouring trees' branches that the motion of ``containers``' branches under ``d`` can reach (static obstacles)."""
+    if len(containers) != 1 or containers[0].type != "tree":
+        return None
+    c = containers[0]
+    if len(tab) == 0:
+        return None
+    P = np.vstack([tab.S, tab.E])
+    Q = np.vstack([P, d(P)])
+    lo, hi = Q.min(axis=0) - tab.R.max(), Q.max(axis=0) + tab.R.max()
+    given = c.params.get("neighbours")  # a template being grown: its tree's neighbours, found by tree.instantiate
+    if given is not None:
+        S, E, R = given
+        inside = np.all((np.minimum(S, E) - R[:, None] <= hi) & (np.maximum(S, E) + R[:, None] >= lo), axis=1)
+        return (S[inside], E[inside], R[inside]) if inside.any() else None
+    return neighbour_obstacles(c, exclude, (lo, hi), reseeded, born)
+
+
 def _register_plan(ctx: Context, plan: _Plan) -> None:
     ctx.memo.setdefault(_PLAN, []).append(plan)  # several when one edit reaches several trees
 
@@ -799,8 +894,16 @@ def _apply_split(elements: list[Element], d: Split) -> None:
 
 
 def _drop_crossing_sprouts(sprouts: list[Element]) -> None:
-    """Detach every sprout whose branches intersect another branch (or another sprout) of its tree."""
-    tab = _Table(_containers(sprouts))
+    """Detach every sprout whose branches intersect another branch (or another sprout) of its tree, or a neighbouring tree's."""
+    cs = _containers(sprouts)
+    tab = _Table(cs)
+    if len(cs) == 1 and cs[0].type == "tree":
+        obs = cs[0].params.get("neighbours")
+        if obs is None:
+            lo, hi = np.minimum(tab.S, tab.E).min(axis=0) - tab.R.max(), np.maximum(tab.S, tab.E).max(axis=0) + tab.R.max()
+            obs = neighbour_obstacles(cs[0], box=(lo, hi))
+        if obs is not None and len(obs[2]):
+            tab = tab.with_obstacles(*obs)
     owner = np.full(len(tab), -1, dtype=np.int64)
     for k, sp in enumerate(sprouts):
         r = tab.index[id(sp)]
@@ -967,6 +1070,12 @@ def install_tree_rules(g: Grammar) -> Grammar:
             e = sym.elements[i]
             d = sym.deformation.row(i)
             template = tree_template(e)
+            P = np.array([b.params[k] for b in template.descendants() if b.type == "branch" for k in ("start", "end")])
+            Q = np.vstack([P, d(P)])
+            got = neighbour_obstacles(e, ctx.memo.get(MERGED, frozenset()), (Q.min(axis=0) - 1.0, Q.max(axis=0) + 1.0), ctx.memo.get(RESEEDED),
+                                      ctx.memo.get(BORN))
+            if got is not None:
+                template.params["neighbours"] = got  # read by the no-intersection plan of the template's trunk
             it = _interpret(ctx.grammar, template, d, rules_off=ctx.off)
             apply_terminals(it.terminals)
             trunk = template.children[0]
@@ -1048,7 +1157,7 @@ def install_tree_rules(g: Grammar) -> Grammar:
         d = sym.deformation
         if d.aligned() is not None or (d.is_rigid() and all(_holds_whole_tree(e) for e in sym.elements)):
             return _down(sym, ctx, False)  # whole trees moved rigidly: nothing can newly intersect
-        plan = _plan_motions(sym.elements, d)
+        plan = _plan_motions(sym.elements, d, ctx.memo.get(MERGED, frozenset()), ctx.memo.get(RESEEDED), ctx.memo.get(BORN))
         _register_plan(ctx, plan)
         if plan.lam >= 1.0:
             return _down(sym, ctx, True)
