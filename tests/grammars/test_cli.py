@@ -97,3 +97,20 @@ def test_export_writes_glb_and_obj(tmp_path, capsys):
 def test_rules_lists_each_rule_with_its_key(capsys):
     code, out, _ = run(capsys, "rules", "house")
     assert code == 0 and "house.scale_last_floor" in out and "(house, scale, self)" in out
+
+
+@pytest.mark.parametrize("shape, corners", [("L", 6), ("T", 8), ("U", 8)])
+def test_new_house_with_a_polygonal_footprint_and_a_wall_drag(tmp_path, capsys, shape, corners):
+    from smartshapes.grammars import load_object
+
+    obj, out = tmp_path / "h.json", tmp_path / "out.json"
+    assert run(capsys, "new", "house", "--footprint", shape, "--seed", "1", "-o", str(obj))[0] == 0
+    h = load_object(obj)
+    f0 = next(c for c in h.children if c.type == "floor")
+    assert len(f0.params["corners"]) == corners
+    assert run(capsys, "check", str(obj))[1].strip() == "[]"
+    wall = next(w for w in f0.children if w.id.endswith(".w2"))
+    assert run(capsys, "deform", str(obj), "--tool", "translate", "--element", wall.id, "--by", "0.6,0.4,0", "-o", str(out))[0] == 0
+    assert run(capsys, "check", str(out))[1].strip() == "[]"
+    code, _, err = run(capsys, "new", "tree", "--footprint", "L", "-o", str(tmp_path / "t.json"))
+    assert code == 2 and "--footprint is for houses" in err

@@ -60,7 +60,7 @@ def test_wall_drag_is_a_horizontal_extrusion_and_rebuilds_the_roof(g):
     h = house(seed=3, floors=2)
     wall = floors(h)[0].children[1]  # side 1, along +u
     out = deform(g, h, Translate([2.0, 0.0, 0.7]), element=wall.id)
-    assert out.rules_used == {"wall.up": 1, "floor.wall_drag": 1, "house.extrude": 1}
+    assert {"wall.up", "floor.wall_drag", "house.extrude", "floor.extrude", "wall.extrude", "roof.refit"} <= set(out.rules_used)
     assert g.checks.violations(out.root) == []
     u = np.array([np.cos(h.params["yaw"]), np.sin(h.params["yaw"]), 0.0])
     assert out.root.params["width"] == pytest.approx(h.params["width"] + 2.0 * u[0])
@@ -69,9 +69,91 @@ def test_wall_drag_is_a_horizontal_extrusion_and_rebuilds_the_roof(g):
     assert not np.allclose(r0, r1)
 
 
+def _walls(h):
+    return {w.id: w for f in floors(h) for w in f.children if w.type == "wall"}
+
+
+def _windows(h):
+    return {x.id: x for f in floors(h) for w in f.children if w.type == "wall" for x in w.children if x.type == "window"}
+
+
+@pytest.mark.parametrize("shape, wings", [("rect", 1), ("L", 2), ("T", 2), ("U", 3)])
+def test_polygonal_footprints_are_orthogonal_with_a_gable_per_wing(g, shape, wings):
+    from shapely.geometry import Polygon
+    from shapely.ops import unary_union
+
+    h = house(seed=7, floors=2, footprint=shape)
+    assert g.checks.violations(h) == []
+    C = np.asarray(floors(h)[0].params["corners"])
+    assert len(C) == {"rect": 4, "L": 6, "T": 8, "U": 8}[shape]
+    e = np.roll(C, -1, axis=0) - C
+    assert np.abs(np.einsum("ij,ij->i", e, np.roll(e, -1, axis=0))).max() < 1e-9  # every corner a right angle
+    roof = h.children[-1]
+    assert len(roof.params["wings"]) == wings
+    union = unary_union([Polygon(w[:, :2]) for w in roof.params["wings"]])
+    assert union.symmetric_difference(Polygon(C)).area < 1e-9 * Polygon(C).area  # the wings cover the footprint exactly
+    assert all(len(w.children) >= 0 for w in _walls(h).values()) and _windows(h)  # windows live on walls
+
+
+@pytest.mark.parametrize("shape", ["L", "T", "U"])
+def test_a_wall_drag_moves_that_wall_and_its_windows_and_the_floors_follow(g, shape):
+    h = house(seed=11, floors=3, footprint=shape)
+    f0 = floors(h)[0]
+    k = len(f0.params["corners"])
+    j = 2  # an inner or outer wall of each shape
+    wall = next(w for w in f0.children if w.id.endswith(f".w{j}"))
+    a, b = np.asarray(wall.params["start"]), np.asarray(wall.params["end"])
+    e = b - a
+    n = np.array([e[1], -e[0], 0.0]) / np.hypot(e[0], e[1])
+    out = deform(g, h, Translate(0.8 * n + [0.0, 0.0, 0.3]), element=wall.id).root
+    assert g.checks.violations(out) == []
+    W0, W1 = _walls(h), _walls(out)
+    N0, N1 = _windows(h), _windows(out)
+    assert W0.keys() == W1.keys() and N0.keys() == N1.keys()  # nothing rebuilt
+    for wid, w in W0.items():
+        i = int(wid.rsplit(".w", 1)[1])
+        ds = np.asarray(W1[wid].params["start"]) - np.asarray(w.params["start"])
+        de = np.asarray(W1[wid].params["end"]) - np.asarray(w.params["end"])
+        if i == j:  # on every floor the dragged wall moved out by 0.8 m along its normal
+            np.testing.assert_allclose(ds, 0.8 * n, atol=1e-9)
+            np.testing.assert_allclose(de, 0.8 * n, atol=1e-9)
+        elif i == (j - 1) % k:
+            np.testing.assert_allclose(ds, 0, atol=1e-12)
+            np.testing.assert_allclose(de, 0.8 * n, atol=1e-9)
+        elif i == (j + 1) % k:
+            np.testing.assert_allclose(ds, 0.8 * n, atol=1e-9)
+            np.testing.assert_allclose(de, 0, atol=1e-12)
+        else:
+            np.testing.assert_allclose(ds, 0, atol=1e-12)
+            np.testing.assert_allclose(de, 0, atol=1e-12)
+    moved = 0
+    for wid, x in N0.items():
+        d = np.asarray(N1[wid].params["center"]) - np.asarray(x.params["center"])
+        if int(x.params["wall"]) == j:  # its windows went with it
+            np.testing.assert_allclose(d, 0.8 * n, atol=1e-9)
+            moved += 1
+        elif int(x.params["wall"]) not in ((j - 1) % k, (j + 1) % k):
+            np.testing.assert_allclose(d, 0, atol=1e-12)
+    assert moved > 0 or not any(int(x.params["wall"]) == j for x in N0.values())
+    assert heights(out) == heights(h)
+
+
+def test_a_wall_dragged_through_the_house_stops_before_the_footprint_breaks(g):
+    h = house(seed=2, floors=1, footprint="L")
+    f0 = floors(h)[0]
+    wall = next(w for w in f0.children if w.id.endswith(".w3"))  # the L's inner wall along its wing
+    a, b = np.asarray(wall.params["start"]), np.asarray(wall.params["end"])
+    e = b - a
+    n = np.array([e[1], -e[0], 0.0]) / np.hypot(e[0], e[1])
+    out = deform(g, h, Translate(-20.0 * n), element=wall.id).root  # far inwards, through the other walls
+    assert g.checks.violations(out) == []
+    C = np.asarray(floors(out)[0].params["corners"])
+    assert np.linalg.norm(np.roll(C, -1, axis=0) - C, axis=1).min() >= 1.5 - 1e-9
+
+
 def test_window_slides_along_its_wall_and_stays_inside(g):
     h = house(seed=4, floors=1)
-    win = next(c for c in floors(h)[0].children if c.type == "window")
+    win = next(x for w in floors(h)[0].children for x in w.children if x.type == "window")
     out = deform(g, h, Translate([50.0, 50.0, 3.0]), element=win.id).root
     assert g.checks.violations(out) == []
     assert out.find(win.id).params["t"] != win.params["t"]
@@ -91,11 +173,12 @@ def test_house_generator_is_deterministic():
     assert not house(seed=9).same_as(house(seed=10))
 
 
-@settings(max_examples=15)
-@given(seed=st.integers(0, 40), edits=st.lists(edit_strategy(("sculpt", "affine", "translate", "scale", "color")), min_size=1, max_size=5))
-def test_random_edit_sequences_keep_the_house_coherent(seed, edits):
+@settings(max_examples=25)
+@given(seed=st.integers(0, 40), shape=st.sampled_from(["rect", "L", "T", "U"]),
+       edits=st.lists(edit_strategy(("sculpt", "affine", "translate", "scale", "color")), min_size=1, max_size=5))
+def test_random_edit_sequences_keep_the_house_coherent(seed, shape, edits):
     g = get_grammar("house")
-    state = house(seed=seed)
+    state = house(seed=seed, footprint=shape)
     for tool, which, u in edits:
         ids = [e.id for e in state.preorder()]
         eid = pick_element(ids, which)

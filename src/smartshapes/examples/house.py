@@ -19,8 +19,10 @@ from smartshapes.errors import BadInput
 __all__ = ["house", "village"]
 
 
-def house(*, seed: int = 0, floors: int | None = None, origin=(0.0, 0.0, 0.0), id: str = "house") -> Element:
+def house(*, seed: int = 0, floors: int | None = None, origin=(0.0, 0.0, 0.0), footprint: str = "rect", id: str = "house") -> Element:
     """A random coherent house (deterministic in ``seed``); ``floors`` defaults to 1-3 at random.
+
+    ``footprint``: "rect", "L", "T" or "U" (orthogonal polygons, :func:`smartshapes.grammars.library.house.footprint_polygon`).
 
     >>> h = house(seed=2, floors=3)
     >>> [c.type for c in h.children]
@@ -41,6 +43,7 @@ def house(*, seed: int = 0, floors: int | None = None, origin=(0.0, 0.0, 0.0), i
         floor_height=float(rng.uniform(2.7, 3.3)),
         roof_height=float(rng.uniform(2.0, 3.2)),
         windows_per_wall=int(rng.integers(1, 3)),
+        footprint=footprint,
         id=id,
     )
 

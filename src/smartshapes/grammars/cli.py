@@ -48,7 +48,7 @@ def _cmd_new(args: argparse.Namespace) -> int:
     from smartshapes.grammars import save_object
     from smartshapes.grammars.tools import new_object
 
-    root = new_object(args.kind, seed=args.seed, size=args.size)
+    root = new_object(args.kind, seed=args.seed, size=args.size, footprint=args.footprint)
     save_object(root, args.output)
     print(f"wrote {args.output}: a {root.type} of {len(root)} elements (seed {args.seed})")
     return 0
@@ -139,6 +139,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("kind", choices=sorted(KINDS), help="; ".join(f"{k}: --size counts {v[0]}" for k, v in KINDS.items()))
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same object; default 0)")
     p.add_argument("--size", type=int, default=None, help="how big (see kind); defaults: " + ", ".join(f"{k} {v[1]}" for k, v in KINDS.items()))
+    p.add_argument("--footprint", choices=("rect", "L", "T", "U"), default=None,
+                   help="house only: the ground plan, a rectangle or an orthogonal L, T or U (default rect)")
     p.add_argument("-o", "--output", type=Path, required=True, help="OBJ.json to write")
     p.set_defaults(func=_cmd_new)
 

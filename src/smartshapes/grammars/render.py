@@ -166,7 +166,7 @@ def _walls(parts: _Parts, walls: list[Element], thickness: float = 0.25) -> None
 
 
 def _windows(parts: _Parts, windows: list[Element]) -> None:
-    good = [w for w in windows if w.parent is not None and "corners" in w.parent.params]
+    good = [w for w in windows if w.parent is not None and (w.parent.type == "wall" or "corners" in w.parent.params)]
     if not good:
         return
     C = np.array([w.params["center"] for w in good], dtype=np.float64)
@@ -174,9 +174,12 @@ def _windows(parts: _Parts, windows: list[Element]) -> None:
     Hh = np.array([float(w.params["height"]) for w in good])
     along = []
     for w in good:
-        corners = np.asarray(w.parent.params["corners"], dtype=np.float64)
-        k = int(w.params["wall"])
-        e = corners[(k + 1) % 4] - corners[k]
+        if w.parent.type == "wall":  # windows are openings of their wall
+            e = (np.asarray(w.parent.params["end"], dtype=np.float64) - np.asarray(w.parent.params["start"], dtype=np.float64))[:2]
+        else:  # older files: windows under the floor, wall k from corner k
+            corners = np.asarray(w.parent.params["corners"], dtype=np.float64)
+            k = int(w.params["wall"])
+            e = corners[(k + 1) % len(corners)] - corners[k]
         along.append(np.r_[e / max(np.linalg.norm(e), 1e-12), 0.0])
     u = np.array(along)
     out = np.column_stack([u[:, 1], -u[:, 0], np.zeros(len(u))]) * 0.03
@@ -190,21 +193,36 @@ def _windows(parts: _Parts, windows: list[Element]) -> None:
     parts.add("windows", V, F, _colours(PART_COLOURS["windows"], 2, len(good)), good, 2)
 
 
+def _gable(C: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, list[list[int]]]:
+    """A gable prism on eave rectangle C (4, 3) with ridge R (2, 3): 6 vertices, 6 faces."""
+    if np.linalg.norm(R[0, :2] - 0.5 * (C[0, :2] + C[3, :2])) < np.linalg.norm(R[0, :2] - 0.5 * (C[0, :2] + C[1, :2])):
+        F = [[0, 1, 5], [0, 5, 4], [2, 3, 4], [2, 4, 5], [3, 0, 4], [1, 2, 5]]
+    else:
+        F = [[1, 2, 5], [1, 5, 4], [3, 0, 4], [3, 4, 5], [0, 1, 4], [2, 3, 5]]
+    return np.vstack([C, R]), F
+
+
 def _roofs(parts: _Parts, roofs: list[Element]) -> None:
+    """One gable prism per wing of each roof (6 faces a wing; the faces of a roof all belong to it)."""
     if not roofs:
         return
-    Vs, Fs = [], []
-    for i, r in enumerate(roofs):
-        C = np.asarray(r.params["corners"], dtype=np.float64)
-        R = np.asarray(r.params["ridge"], dtype=np.float64)
-        # which pair of opposite sides the ridge runs between
-        if np.linalg.norm(R[0, :2] - 0.5 * (C[0, :2] + C[3, :2])) < np.linalg.norm(R[0, :2] - 0.5 * (C[0, :2] + C[1, :2])):
-            F = [[0, 1, 5], [0, 5, 4], [2, 3, 4], [2, 4, 5], [3, 0, 4], [1, 2, 5]]
-        else:
-            F = [[1, 2, 5], [1, 5, 4], [3, 0, 4], [3, 4, 5], [0, 1, 4], [2, 3, 5]]
-        Vs.append(np.vstack([C, R]))
-        Fs.append(np.asarray(F) + 6 * i)
-    parts.add("roofs", np.concatenate(Vs), np.concatenate(Fs), _colours(PART_COLOURS["roofs"], 6, len(roofs)), roofs, 6)
+    Vs, Fs, owners, per = [], [], [], []
+    off = 0
+    for r in roofs:
+        wings = r.params.get("wings")
+        ridges = r.params.get("ridges")
+        if wings is None or ridges is None:
+            wings = [np.asarray(r.params["corners"], dtype=np.float64)]
+            ridges = [np.asarray(r.params["ridge"], dtype=np.float64)]
+        for Cw, Rw in zip(np.asarray(wings, dtype=np.float64), np.asarray(ridges, dtype=np.float64)):
+            V, F = _gable(Cw, Rw)
+            Vs.append(V)
+            Fs.append(np.asarray(F) + off)
+            off += 6
+            owners.append(r)
+    V = np.concatenate(Vs)
+    F = np.concatenate(Fs)
+    parts.add("roofs", V, F, _colours(PART_COLOURS["roofs"], 6, len(owners)), owners, 6)
 
 
 def _birds(parts: _Parts, birds: list[Element], radius: dict[str, float]) -> None:

@@ -97,10 +97,15 @@ def default_radius(root: Element, element: Element | None = None) -> float:
     return max(0.2 * size, 0.5)
 
 
-def new_object(kind: str, *, seed: int = 0, size: int | None = None) -> Element:
-    """A new example object of ``kind`` (one of :data:`KINDS`), deterministic in ``seed``."""
+def new_object(kind: str, *, seed: int = 0, size: int | None = None, footprint: str | None = None) -> Element:
+    """A new example object of ``kind`` (one of :data:`KINDS`), deterministic in ``seed``.
+
+    ``footprint`` (houses only): "rect", "L", "T" or "U" (orthogonal polygons).
+    """
     if kind not in KINDS:
         raise BadInput(f"unknown object kind {kind!r}; choose one of {', '.join(KINDS)}")
+    if footprint is not None and kind != "house":
+        raise BadInput(f"--footprint is for houses, not for a {kind}")
     n = KINDS[kind][1] if size is None else size
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise BadInput(f"--size must be a positive integer, got {n!r}")
@@ -115,7 +120,9 @@ def new_object(kind: str, *, seed: int = 0, size: int | None = None) -> Element:
     if kind == "house":
         from smartshapes.examples.house import house
 
-        return house(seed=int(seed), floors=int(n))
+        if n > 60:
+            raise BadInput(f"a house of {n} floors is too tall (limit 60)")
+        return house(seed=int(seed), floors=int(n), footprint=footprint or "rect")
     if kind == "forest":
         from smartshapes.examples.forest import forest
 

@@ -1,23 +1,30 @@
 """The house grammar: a man-made object whose walls stay orthogonal and floors bounded (thesis 3.4.4.3, Fig. 3.36).
 
-Hierarchy: ``house`` (params ``origin`` (3,) ground centre, ``yaw`` (rad), ``width`` and ``depth``
-(m, along the house's axes), ``h_min`` / ``h_max`` (floor height bounds, m), ``roof_height`` (m))
--> ``floor`` elements bottom to top (``z0``, ``height``, ``corners`` (4, 2) footprint,
-counter-clockwise) and one ``roof`` (``corners`` (4, 3) eaves, ``ridge`` (2, 3), ``height``).
-A floor holds four ``wall`` elements (``start`` / ``end`` (3,) bottom edge, ``height``; wall ``k``
-runs from corner ``k`` to corner ``k + 1``) and ``window`` elements (``wall`` index, ``t`` position
-along it in (0, 1), ``width``, and the derived ``center`` (3,), ``height``, ``sill``).
+Hierarchy: ``house`` (params ``origin`` (3,) ground centre, ``yaw`` (rad), ``footprint`` (k, 2)
+the ground polygon in the house's own axes (u along ``yaw``, v to its left; counter-clockwise,
+every edge along u or v, its bounding box centred on the origin), ``width`` and ``depth`` (m, the
+footprint's bounding box), ``h_min`` / ``h_max`` (floor height bounds, m), ``roof_height`` (m))
+-> ``floor`` elements bottom to top (``z0``, ``height``, ``corners`` (k, 2) footprint in the world)
+and one ``roof`` -> each floor holds ``k`` ``wall`` elements (``start`` / ``end`` (3,) bottom edge,
+``height``; wall ``j`` runs from corner ``j`` to corner ``j + 1``) -> each wall holds its
+``window`` elements (openings: ``wall`` index, ``t`` position along it in (0, 1), ``width``, and
+the derived ``center`` (3,), ``height``, ``sill``). A footprint is a rectangle (4 corners) or an
+orthogonal polygon: ``build_house(footprint="L" | "T" | "U")`` (:func:`footprint_polygon`). The
+roof (``corners`` (k, 3) eaves, ``wings`` (m, 4, 3), ``ridges`` (m, 2, 3), ``height``) is one gable
+per wing, the wings being the rectangles of the footprint's slab decomposition (:func:`roof_wings`;
+an L has two, a T two, a U three); ``ridge`` is the first wing's.
 
 Coherency (:data:`HOUSE_CHECKS`): "Adjacent walls must be orthogonal, the maximum height of each
 floor is bounded, and the roof is positioned at the top of the last floor" -- and floors are
-stacked from the ground with the house's rectangular footprint, walls close each floor, windows
-sit inside their wall.
+stacked from the ground with the house's footprint, walls close each floor, windows sit inside
+their wall, the footprint is a simple polygon with walls at least ``MIN_WALL`` long.
 
 Rules ("element specific deformation interpretation"):
 
 * ``house.reshape`` (house, d, none/parent): the closest coherent change to d: the footprint
-  slides with d at its centre (on the ground), turns with d about the vertical, each side moves
-  out or in by d at its middle; the height change at the top scales the last floor.
+  slides with d at its centre (on the ground), turns with d about the vertical, each wall moves
+  out or in by d at its middle (along its normal, so the walls stay orthogonal); the height change
+  at the top scales the last floor.
 * ``house.persistent`` (house, d, parent): a persistent house follows rigidly.
 * ``roof.up`` (roof, d, none) -> ``(house, d, roof)``; ``house.roof_drag`` (house, d, child from
   the roof): "a vertical translation of the roof is propagated to the house object and
@@ -25,16 +32,30 @@ Rules ("element specific deformation interpretation"):
   ``house.scale_last_floor`` (house, scale, self): "a house scaling is interpreted as a scaling of
   the last floor".
 * ``floor.up`` / ``house.floor_drag``: a floor dragged up or down changes its own height.
-* ``wall.up`` (wall, d, none) -> ``(floor, d, wall)``; ``floor.wall_drag`` (floor, d, child):
-  "a translation of a wall piece is interpreted a horizontal wall extrusion" ->
-  ``(house, extrude(side, s), floor)``; ``house.extrude`` (house, extrude, child): that side of
-  every floor moves by ``s`` "which also results in a re-generation of the roof".
+* "A translation of a wall piece is interpreted a horizontal wall extrusion, which also results in
+  a re-generation of the roof thanks to our bilateral grammar rules" -- *downward*, element by
+  element: ``wall.up`` (wall, d, none) -> ``(floor, d, wall)``; ``floor.wall_drag`` (floor, d,
+  child) -> ``(house, extrude(j, s), floor)``; ``house.extrude`` (house, extrude, child): the
+  footprint's edge ``j`` moves ``s`` along its normal (clamped so the polygon stays simple and no
+  wall gets shorter than ``MIN_WALL``), then ``⊕ (floor, extrude, house)`` for every floor and
+  ``(roof, extrude, house)``; ``floor.extrude`` (floor, extrude, parent): its corners ``j`` and
+  ``j + 1`` move, then ``⊕ (wall, extrude, floor)`` for walls ``j - 1``, ``j``, ``j + 1``;
+  ``wall.extrude`` (wall, extrude, parent): wall ``j`` translates and so do its windows
+  (``window.follow``), walls ``j +- 1`` lengthen or shorten and their windows keep their place
+  (``window.refit``, pushed back inside if the wall got too short); ``roof.refit`` rebuilds the
+  roof on the new footprint. Nothing else of the house is touched (ids, other walls, windows).
 * ``window.slide`` (window, d, none): a window slides along its wall, kept inside it.
 * floors: "A floor higher than a given threshold splits into two floors on top of each other, an
   in return a floor too low is merged with the underlying one" (:func:`normalise_heights`).
 
-Every house-level rule computes a new :class:`HouseLayout` and emits one topological terminal
-that rebuilds the floors, walls, windows and roof from it (keeping element ids).
+The rules that change the floors' number (reshape, roof drag, floor drag) compute a new
+:class:`HouseLayout` and emit one topological terminal that rebuilds the floors, walls, windows and
+roof from it (keeping element ids).
+
+Our reading: the thesis's house is a box; the issue asked for orthogonal polygonal footprints and
+for the wall drag to go down the hierarchy. A roof over an L, T or U is not described; one gable
+per wing of the slab decomposition (cut along the axis that gives fewer wings) is what real L-
+and T-shaped houses have, with ridges meeting where the wings cross.
 """
 
 from __future__ import annotations
@@ -55,6 +76,12 @@ from smartshapes.grammars.symbols import PHASE_TOPOLOGY, Symbol
 __all__ = [
     "Extrude",
     "HouseLayout",
+    "FOOTPRINTS",
+    "MIN_WALL",
+    "footprint_polygon",
+    "house_corners",
+    "roof_wings",
+    "move_wall",
     "house_grammar",
     "install_house_rules",
     "build_house",
@@ -68,8 +95,12 @@ __all__ = [
 ]
 
 GEOM = "geometric"
-#: smallest footprint side (m)
+#: smallest footprint side (m): each side of the footprint's bounding box
 MIN_SIDE = 3.0
+#: shortest wall (m) of a polygonal footprint
+MIN_WALL = 1.5
+#: footprint shapes :func:`footprint_polygon` makes
+FOOTPRINTS = ("rect", "L", "T", "U")
 #: window sill and height as fractions of the floor height; margin (m) kept at wall ends
 SILL, WIN_H, WIN_MARGIN = 0.3, 0.45, 0.3
 
@@ -77,7 +108,7 @@ SILL, WIN_H, WIN_MARGIN = 0.3, 0.45, 0.3
 @register_deformation
 @dataclass(frozen=True, eq=False, repr=False)
 class Extrude(Deformation):
-    """A horizontal wall extrusion: side ``side`` (0-3) of a house moves out by ``amount`` m (in if < 0).
+    """A horizontal wall extrusion: wall ``side`` (0 to k - 1) of a house moves out by ``amount`` m (in if < 0).
 
     A deformation type of the house grammar's own (thesis 3.4.4.3), registered like any user type.
     """
@@ -87,8 +118,8 @@ class Extrude(Deformation):
     amount: float = 0.0
 
     def __post_init__(self) -> None:
-        if int(self.side) not in (0, 1, 2, 3):
-            raise BadInput(f"a house has sides 0 to 3, got {self.side!r}")
+        if isinstance(self.side, bool) or not isinstance(self.side, (int, np.integer)) or int(self.side) < 0:
+            raise BadInput(f"a house's walls are numbered from 0, got {self.side!r}")
         a = float(self.amount)
         if not np.isfinite(a):
             raise BadInput("extrusion amount must be finite")
@@ -115,13 +146,156 @@ class HouseLayout:
     floor_ids: list[str]
     windows: list[list[tuple[str, int, float, float]]] = field(default_factory=list)
     next_floor: int | None = None
+    footprint: np.ndarray | None = None  #: (k, 2) local polygon; None: the width x depth rectangle
+
+    def local_footprint(self) -> np.ndarray:
+        if self.footprint is None:
+            hw, hd = self.width / 2, self.depth / 2
+            return np.array([[-hw, -hd], [hw, -hd], [hw, hd], [-hw, hd]])
+        return np.asarray(self.footprint, dtype=np.float64)
+
+    def corners(self) -> np.ndarray:
+        return house_corners(self.origin, self.yaw, self.local_footprint())
 
     def total_height(self) -> float:
         return float(sum(self.heights))
 
 
+def footprint_polygon(kind: str, width: float, depth: float) -> np.ndarray:
+    """(k, 2) counter-clockwise orthogonal footprint ``kind`` ("rect", "L", "T", "U") of bounding box ``width`` x ``depth``, centred.
+
+    L: a bar along the front (0.45 of the depth) and a wing up the left side (0.45 of the width);
+    T: a bar along the back (0.45 of the depth) on a centred stem (0.4 of the width); U: a bar along
+    the front (0.45 of the depth) with two wings up the sides (0.33 of the width each).
+    """
+    if kind not in FOOTPRINTS:
+        raise BadInput(f"unknown footprint {kind!r}; choose one of {', '.join(FOOTPRINTS)}")
+    w, d = float(width) / 2, float(depth) / 2
+    if kind == "rect":
+        return np.array([[-w, -d], [w, -d], [w, d], [-w, d]])
+    if kind == "L":
+        tw, td = 0.45 * width, 0.45 * depth
+        return np.array([[-w, -d], [w, -d], [w, -d + td], [-w + tw, -d + td], [-w + tw, d], [-w, d]])
+    if kind == "T":
+        sw, td = 0.4 * width, 0.45 * depth
+        return np.array([[-sw / 2, -d], [sw / 2, -d], [sw / 2, d - td], [w, d - td], [w, d], [-w, d], [-w, d - td], [-sw / 2, d - td]])
+    tw, td = 0.33 * width, 0.45 * depth
+    return np.array([[-w, -d], [w, -d], [w, d], [w - tw, d], [w - tw, -d + td], [-w + tw, -d + td], [-w + tw, d], [-w, d]])
+
+
+def house_corners(origin: np.ndarray, yaw: float, footprint: np.ndarray) -> np.ndarray:
+    """(k, 2) world corners of a local footprint (k, 2) placed at ``origin`` turned by ``yaw``."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    F = np.asarray(footprint, dtype=np.float64)
+    o = np.asarray(origin, dtype=np.float64)[:2]
+    return o + F[:, :1] * np.array([c, s]) + F[:, 1:2] * np.array([-s, c])
+
+
+def _slabs(F: np.ndarray, axis: int) -> list[tuple[float, float, float, float]]:
+    """Rectangles (lo_a, hi_a, lo_b, hi_b) of an orthogonal polygon cut at every vertex coordinate along ``axis``; merged when stacked alike."""
+    b = 1 - axis
+    cuts = np.unique(np.round(F[:, axis], 12))
+    E0, E1 = F, np.roll(F, -1, axis=0)
+    across = np.abs(E0[:, axis] - E1[:, axis]) > 1e-12  # edges crossing the slabs (parallel to ``axis``)
+    rows = []
+    for lo, hi in zip(cuts[:-1], cuts[1:]):
+        m = 0.5 * (lo + hi)
+        hit = across & (np.minimum(E0[:, axis], E1[:, axis]) < m) & (np.maximum(E0[:, axis], E1[:, axis]) > m)
+        xs = np.sort(E0[hit, b])
+        rows.append((lo, hi, [(float(xs[i]), float(xs[i + 1])) for i in range(0, len(xs) - 1, 2)]))
+    out = []
+    open_: dict[tuple[float, float], float] = {}
+    for lo, hi, ivs in rows:
+        keys = [(round(a, 9), round(c, 9)) for a, c in ivs]
+        for k in list(open_):
+            if k not in keys:
+                out.append((open_.pop(k), lo, k[0], k[1]))
+        for k in keys:
+            open_.setdefault(k, lo)
+    last = rows[-1][1] if rows else 0.0
+    out += [(start, last, k[0], k[1]) for k, start in open_.items()]
+    return out
+
+
+def roof_wings(footprint: np.ndarray) -> np.ndarray:
+    """(m, 4, 2) local rectangles covering an orthogonal footprint: its slab decomposition with the fewer pieces."""
+    F = np.asarray(footprint, dtype=np.float64)
+    best = None
+    for axis in (1, 0):
+        sl = _slabs(F, axis)
+        rects = []
+        for lo, hi, a, c in sl:
+            if axis == 1:  # slabs in v, intervals in u
+                rects.append([[a, lo], [c, lo], [c, hi], [a, hi]])
+            else:
+                rects.append([[lo, a], [hi, a], [hi, c], [lo, c]])
+        if best is None or len(rects) < len(best):
+            best = rects
+    return np.asarray(best, dtype=np.float64)
+
+
+def _polygon_problem(F: np.ndarray) -> str | None:
+    """Why a local footprint is not a coherent house footprint, or None."""
+    from shapely.geometry import Polygon
+
+    P = Polygon(F)
+    if not P.is_valid or not P.exterior.is_simple or P.area <= 0:
+        return "the footprint is not a simple polygon"
+    if Polygon(F).exterior.is_ccw is False:
+        return "the footprint is not counter-clockwise"
+    e = np.roll(F, -1, axis=0) - F
+    if np.any((np.abs(e[:, 0]) > 1e-9) & (np.abs(e[:, 1]) > 1e-9)):
+        return "a wall is not along the house's axes"
+    if np.linalg.norm(e, axis=1).min() < MIN_WALL - 1e-9:
+        return f"a wall is shorter than {MIN_WALL} m"
+    ext = F.max(axis=0) - F.min(axis=0)
+    if ext.min() < MIN_SIDE - 1e-9:
+        return f"the footprint is narrower than {MIN_SIDE} m"
+    return None
+
+
+def move_wall(footprint: np.ndarray, j: int, s: float) -> tuple[np.ndarray, float]:
+    """Wall ``j`` of a local footprint moved ``s`` m out along its normal (in if < 0): corners ``j``, ``j + 1`` move.
+
+    Adjacent walls lengthen or shorten, so every wall stays along the axes. ``s`` is clamped (by
+    bisection) to the largest part that keeps a coherent footprint (:func:`_polygon_problem`).
+    Returns the new footprint and the ``s`` applied.
+    """
+    F = np.asarray(footprint, dtype=np.float64)
+    k = len(F)
+    e = F[(j + 1) % k] - F[j]
+    n = np.array([e[1], -e[0]]) / max(float(np.hypot(*e)), 1e-12)  # outward for a ccw polygon
+
+    def moved(x: float) -> np.ndarray:
+        G = F.copy()
+        G[j] += x * n
+        G[(j + 1) % k] += x * n
+        return G
+
+    if _polygon_problem(moved(s)) is None:
+        return moved(s), float(s)
+    ok, bad = 0.0, 1.0
+    for _ in range(40):
+        mid = 0.5 * (ok + bad)
+        if _polygon_problem(moved(mid * s)) is None:
+            ok = mid
+        else:
+            bad = mid
+    return moved(ok * s), float(ok * s)
+
+
+def _recentred(lay: "HouseLayout", F: np.ndarray) -> "HouseLayout":
+    """``lay`` with local footprint ``F``, its bounding box re-centred on the origin (world corners unchanged)."""
+    lo, hi = F.min(axis=0), F.max(axis=0)
+    c = 0.5 * (lo + hi)
+    co, si = math.cos(lay.yaw), math.sin(lay.yaw)
+    o = np.asarray(lay.origin, dtype=np.float64) + np.array([c[0] * co - c[1] * si, c[0] * si + c[1] * co, 0.0])
+    G = F - c
+    return replace(lay, origin=o, footprint=G, width=float(hi[0] - lo[0]), depth=float(hi[1] - lo[1]))
+
+
 def house_rectangle(origin: np.ndarray, yaw: float, width: float, depth: float) -> np.ndarray:
-    """(4, 2) counter-clockwise footprint corners of a house."""
+    """(4, 2) counter-clockwise corners of the rectangle ``width`` x ``depth`` at ``origin`` (a house's bounding footprint)."""
     c, s = math.cos(yaw), math.sin(yaw)
     u, v = np.array([c, s]), np.array([-s, c])
     o = np.asarray(origin, dtype=np.float64)[:2]
@@ -155,13 +329,16 @@ def normalise_heights(heights: list[float], index: int, dz: float, h_min: float,
 
 
 def read_layout(house: Element) -> HouseLayout:
-    """The layout of an existing house element."""
+    """The layout of an existing house element (windows read from its walls, or from its floors in older files)."""
     p = house.params
     floors = [c for c in house.children if c.type == "floor"]
     roof = next((c for c in house.children if c.type == "roof"), None)
     windows = []
     for f in floors:
-        windows.append([(w.id, int(w.params["wall"]), float(w.params["t"]), float(w.params["width"])) for w in f.children if w.type == "window"])
+        wins = [w for wall in f.children if wall.type == "wall" for w in wall.children if w.type == "window"]
+        wins += [w for w in f.children if w.type == "window"]
+        windows.append([(w.id, int(w.params["wall"]), float(w.params["t"]), float(w.params["width"])) for w in wins])
+    fp = p.get("footprint")
     return HouseLayout(
         np.asarray(p["origin"], dtype=np.float64).copy(),
         float(p["yaw"]),
@@ -173,11 +350,13 @@ def read_layout(house: Element) -> HouseLayout:
         float(p["h_max"]),
         [f.id for f in floors],
         windows,
+        footprint=None if fp is None else np.asarray(fp, dtype=np.float64).copy(),
     )
 
 
 def _window_params(corners: np.ndarray, z0: float, h: float, wall: int, t: float, width: float) -> dict[str, Any]:
-    a, b = corners[wall], corners[(wall + 1) % 4]
+    k = len(corners)
+    a, b = corners[wall % k], corners[(wall + 1) % k]
     L = float(np.linalg.norm(b - a))
     width = min(width, max(0.2, L - 2 * WIN_MARGIN))
     lo = (WIN_MARGIN + width / 2) / L
@@ -187,33 +366,47 @@ def _window_params(corners: np.ndarray, z0: float, h: float, wall: int, t: float
     return {"wall": int(wall), "t": t, "width": float(width), "height": wh, "sill": sill, "center": np.array([xy[0], xy[1], z0 + sill + wh / 2])}
 
 
-def _floor_children(fid: str, corners: np.ndarray, z0: float, h: float, windows: list[tuple[str, int, float, float]]) -> list[tuple[str, str, dict]]:
-    out = []
-    for k in range(4):
-        a, b = corners[k], corners[(k + 1) % 4]
-        out.append((f"{fid}.w{k}", "wall", {"start": np.array([a[0], a[1], z0]), "end": np.array([b[0], b[1], z0]), "height": float(h)}))
-    for wid, wall, t, width in windows:
-        out.append((wid, "window", _window_params(corners, z0, h, wall, t, width)))
-    return out
+def _wall_params(corners: np.ndarray, j: int, z0: float, h: float) -> dict[str, Any]:
+    a, b = corners[j], corners[(j + 1) % len(corners)]
+    return {"start": np.array([a[0], a[1], z0]), "end": np.array([b[0], b[1], z0]), "height": float(h)}
 
 
-def _roof_params(corners: np.ndarray, z: float, height: float, width: float, depth: float) -> dict[str, Any]:
-    C = np.column_stack([corners, np.full(4, z)])
-    if width >= depth:  # ridge along the long axis, between the middles of the short sides
-        r0, r1 = 0.5 * (C[0] + C[3]), 0.5 * (C[1] + C[2])
+def _roof_params(corners: np.ndarray, z: float, height: float, width: float, depth: float, *, footprint: np.ndarray | None = None,
+                 origin: np.ndarray | None = None, yaw: float = 0.0) -> dict[str, Any]:
+    """Eaves, wings and ridges of the roof on ``corners`` (k, 2) at height ``z`` (one gable per wing, ridge along its long side)."""
+    C = np.column_stack([corners, np.full(len(corners), z)])
+    if footprint is None or origin is None:
+        wings_w = [np.asarray(corners, dtype=np.float64)] if len(corners) == 4 else []
     else:
-        r0, r1 = 0.5 * (C[0] + C[1]), 0.5 * (C[2] + C[3])
-    r0[2] = r1[2] = z + height
-    return {"corners": C, "ridge": np.stack([r0, r1]), "height": float(height)}
+        wings_w = [house_corners(origin, yaw, r) for r in roof_wings(footprint)]
+    W, Rg = [], []
+    for r in wings_w:
+        R3 = np.column_stack([r, np.full(4, z)])
+        a, b = np.linalg.norm(R3[1] - R3[0]), np.linalg.norm(R3[2] - R3[1])
+        if a >= b:  # ridge along the long axis, between the middles of the short sides
+            r0, r1 = 0.5 * (R3[0] + R3[3]), 0.5 * (R3[1] + R3[2])
+        else:
+            r0, r1 = 0.5 * (R3[0] + R3[1]), 0.5 * (R3[2] + R3[3])
+        r0[2] = r1[2] = z + height
+        W.append(R3)
+        Rg.append(np.stack([r0, r1]))
+    return {"corners": C, "wings": np.array(W), "ridges": np.array(Rg), "ridge": Rg[0].copy(), "height": float(height)}
+
+
+def _roof_for(lay: "HouseLayout") -> dict[str, Any]:
+    z = float(lay.origin[2]) + lay.total_height()
+    return _roof_params(lay.corners(), z, lay.roof_height, lay.width, lay.depth, footprint=lay.local_footprint(), origin=lay.origin, yaw=lay.yaw)
 
 
 def apply_layout(house: Element, lay: HouseLayout) -> None:
     """Rebuild the floors, walls, windows and roof of ``house`` from ``lay``, keeping ids where they exist."""
     p = house.params
-    p.update(origin=np.asarray(lay.origin, dtype=np.float64).copy(), yaw=float(lay.yaw), width=float(lay.width), depth=float(lay.depth), roof_height=float(lay.roof_height))
+    p.update(origin=np.asarray(lay.origin, dtype=np.float64).copy(), yaw=float(lay.yaw), width=float(lay.width), depth=float(lay.depth),
+             roof_height=float(lay.roof_height), footprint=lay.local_footprint().copy())
     if lay.next_floor is not None:
         p["next_floor"] = int(lay.next_floor)
-    corners = house_rectangle(lay.origin, lay.yaw, lay.width, lay.depth)
+    corners = lay.corners()
+    k = len(corners)
     old = {c.id: c for c in house.children}
     roof = next((c for c in house.children if c.type == "roof"), None)
     for c in list(house.children):
@@ -226,20 +419,36 @@ def apply_layout(house: Element, lay: HouseLayout) -> None:
         f.params.update(z0=z, height=float(h), corners=corners.copy(), level=i)
         kids = {c.id: c for c in f.children}
         for c in list(f.children):
+            kids.update({w.id: w for w in c.children})
             c.detach()
-        for cid, ctype, params in _floor_children(fid, corners, z, h, lay.windows[i] if i < len(lay.windows) else []):
-            e = kids.get(cid)
-            if e is None or e.type != ctype:
-                e = Element(ctype, id=cid)
+        for c in kids.values():
+            if c.parent is not None:
+                c.detach()
+        walls = []
+        for j in range(k):
+            wid = f"{fid}.w{j}"
+            w = kids.get(wid)
+            if w is None or w.type != "wall":
+                w = Element("wall", id=wid)
+            w.params.clear()
+            w.params.update(_wall_params(corners, j, z, h))
+            f.add_child(w)
+            walls.append(w)
+        for wid, wall, t, width in (lay.windows[i] if i < len(lay.windows) else []):
+            if not 0 <= wall < k:
+                continue
+            e = kids.get(wid)
+            if e is None or e.type != "window":
+                e = Element("window", id=wid)
             e.params.clear()
-            e.params.update(params)
-            f.add_child(e)
+            e.params.update(_window_params(corners, z, h, wall, t, width))
+            walls[wall].add_child(e)
         house.add_child(f)
         z += float(h)
     if roof is None:
         roof = Element("roof", id=f"{house.id}.roof")
     roof.params.clear()
-    roof.params.update(_roof_params(corners, z, lay.roof_height, lay.width, lay.depth))
+    roof.params.update(_roof_for(lay))
     house.add_child(roof)
 
 
@@ -255,9 +464,14 @@ def build_house(
     h_min: float = 2.0,
     h_max: float = 4.2,
     windows_per_wall: int = 2,
+    footprint: str | np.ndarray = "rect",
     id: str = "house",
 ) -> Element:
-    """A coherent house element (see the module docstring); ``windows_per_wall`` evenly spaced windows."""
+    """A coherent house element (see the module docstring); ``windows_per_wall`` evenly spaced windows per wall long enough.
+
+    ``footprint``: a shape of :data:`FOOTPRINTS` within the ``width`` x ``depth`` box, or a local
+    polygon (k, 2) (counter-clockwise, edges along the axes; its box is re-centred on ``origin``).
+    """
     o = np.asarray(origin, dtype=np.float64)
     if o.shape != (3,) or not np.all(np.isfinite(o)):
         raise BadInput(f"house origin must be 3 finite numbers, got {origin!r}")
@@ -270,23 +484,37 @@ def build_house(
         raise BadInput(f"floor_height {floor_height} m is outside [{h_min}, {h_max}]")
     if isinstance(floors, bool) or not isinstance(floors, (int, np.integer)) or not 1 <= floors <= 60:
         raise BadInput(f"floors must be an integer from 1 to 60, got {floors!r}")
+    F = footprint_polygon(footprint, width, depth) if isinstance(footprint, str) else np.asarray(footprint, dtype=np.float64)
+    if F.ndim != 2 or F.shape[1] != 2 or len(F) < 4 or not np.all(np.isfinite(F)):
+        raise BadInput(f"a footprint is a (k >= 4, 2) polygon, got shape {F.shape}")
+    problem = _polygon_problem(F)
+    if problem is not None:
+        raise BadInput(f"house footprint: {problem}")
     house = Element("house", {"origin": o, "yaw": float(yaw), "width": float(width), "depth": float(depth), "h_min": float(h_min), "h_max": float(h_max), "roof_height": float(roof_height), "next_floor": int(floors)}, id=id)
     fids = [f"{id}.f{i}" for i in range(floors)]
+    lay = _recentred(HouseLayout(o, float(yaw), float(width), float(depth), [float(floor_height)] * floors, float(roof_height), float(h_min), float(h_max), fids, []), F)
+    L = np.linalg.norm(np.roll(lay.local_footprint(), -1, axis=0) - lay.local_footprint(), axis=1)
     wins = []
     for fid in fids:
         row = []
-        for k in range(4):
-            for j in range(windows_per_wall):
-                row.append((f"{fid}.n{k}{j}", k, (j + 1) / (windows_per_wall + 1), 1.1))
+        for k in range(len(L)):
+            n = min(windows_per_wall, int((L[k] - 2 * WIN_MARGIN) // 2.2))  # a window needs ~2 m of wall
+            for j in range(n):
+                row.append((f"{fid}.n{k}{j}", k, (j + 1) / (n + 1), 1.1))
         wins.append(row)
-    apply_layout(house, HouseLayout(o, float(yaw), float(width), float(depth), [float(floor_height)] * floors, float(roof_height), float(h_min), float(h_max), fids, wins))
+    apply_layout(house, replace(lay, windows=wins))
     return house
 
 
 def floor_area(house: Element) -> float:
     """Total floor area (m^2): footprint area times number of floors."""
     n = sum(1 for c in house.children if c.type == "floor")
-    return float(house.params["width"]) * float(house.params["depth"]) * n
+    F = house.params.get("footprint")
+    if F is None:
+        return float(house.params["width"]) * float(house.params["depth"]) * n
+    F = np.asarray(F, dtype=np.float64)
+    area = 0.5 * float(np.sum(F[:, 0] * np.roll(F[:, 1], -1) - np.roll(F[:, 0], -1) * F[:, 1]))
+    return area * n
 
 
 # --- layout changes ------------------------------------------------------------------------------
@@ -323,18 +551,9 @@ def _change_floor(house: Element, lay: HouseLayout, index: int, dz: float) -> Ho
 
 
 def _extrude(lay: HouseLayout, side: int, amount: float) -> HouseLayout:
-    """Side ``side`` moves out by ``amount`` (clamped so the footprint keeps MIN_SIDE)."""
-    c, s = math.cos(lay.yaw), math.sin(lay.yaw)
-    u, v = np.array([c, s, 0.0]), np.array([-s, c, 0.0])
-    # outward normals: side 0 -v, side 1 +u, side 2 +v, side 3 -u
-    normal = [-v, u, v, -u][side]
-    along_width = side in (1, 3)
-    cur = lay.width if along_width else lay.depth
-    amount = max(float(amount), MIN_SIDE - cur)
-    o = lay.origin + 0.5 * amount * normal
-    if along_width:
-        return replace(lay, origin=o, width=cur + amount)
-    return replace(lay, origin=o, depth=cur + amount)
+    """Wall ``side`` moves out by ``amount`` along its normal (clamped, :func:`move_wall`); the footprint is re-centred."""
+    F, _ = move_wall(lay.local_footprint(), int(side) % len(lay.local_footprint()), float(amount))
+    return _recentred(lay, F)
 
 
 def _slide(house: Element, t: np.ndarray) -> None:
@@ -342,7 +561,7 @@ def _slide(house: Element, t: np.ndarray) -> None:
     t2 = t[:2]
     for e in house.preorder():
         p = e.params
-        for k in ("origin", "start", "end", "center", "corners", "ridge"):
+        for k in ("origin", "start", "end", "center", "corners", "ridge", "ridges", "wings"):
             v = p.get(k)
             if v is None:
                 continue
@@ -358,29 +577,32 @@ def _terminal(ctx: Context, house: Element, lay: HouseLayout, d: Deformation):
 
 
 def reshape_layout(house: Element, d: Deformation) -> HouseLayout:
-    """The closest coherent layout to ``d`` applied to ``house`` (slide, turn, side extrusions, last-floor scale)."""
+    """The closest coherent layout to ``d`` applied to ``house`` (slide, turn, each wall moved along its normal, last-floor scale)."""
     lay = read_layout(house)
     o = lay.origin
-    corners = house_rectangle(o, lay.yaw, lay.width, lay.depth)
+    corners = lay.corners()
+    k = len(corners)
     top = o + np.array([0.0, 0.0, lay.total_height()])
     mids = 0.5 * (corners + np.roll(corners, -1, axis=0))
-    pts = np.vstack([o, o + np.array([math.cos(lay.yaw), math.sin(lay.yaw), 0.0]), top, np.column_stack([mids, np.full(4, o[2])])])
+    pts = np.vstack([o, o + np.array([math.cos(lay.yaw), math.sin(lay.yaw), 0.0]), top, np.column_stack([mids, np.full(k, o[2])])])
     q = d(pts)
     new_o = np.array([q[0, 0], q[0, 1], o[2]])
     axis = q[1, :2] - q[0, :2]
     yaw = math.atan2(axis[1], axis[0]) if np.linalg.norm(axis) > 1e-12 else lay.yaw
     lay = replace(lay, origin=new_o, yaw=yaw)
-    c, s = math.cos(yaw), math.sin(yaw)
-    u, v = np.array([c, s]), np.array([-s, c])
-    normals = [-v, u, v, -u]
-    half = [lay.depth / 2, lay.width / 2, lay.depth / 2, lay.width / 2]
-    for side in range(4):
-        # how far the middle of this side moved away from the (moved) centre, along its normal
-        out = float((q[3 + side, :2] - new_o[:2]) @ normals[side]) - half[side]
+    F = lay.local_footprint()
+    # each wall's middle, moved by d, in the moved house's axes: how far out along its normal
+    c, s_ = math.cos(yaw), math.sin(yaw)
+    rel = q[3:, :2] - new_o[:2]
+    local = np.column_stack([rel @ np.array([c, s_]), rel @ np.array([-s_, c])])
+    for j in range(k):
+        e = F[(j + 1) % k] - F[j]
+        n = np.array([e[1], -e[0]]) / max(float(np.hypot(*e)), 1e-12)
+        mid = 0.5 * (F[j] + F[(j + 1) % k])
+        out = float((local[j] - mid) @ n)
         if abs(out) > 1e-12:
-            lay = _extrude(lay, side, out)
-            half = [lay.depth / 2, lay.width / 2, lay.depth / 2, lay.width / 2]
-            new_o = lay.origin
+            F, _ = move_wall(F, j, out)
+    lay = _recentred(lay, F)
     dz = float((q[2, 2] - q[0, 2]) - lay.total_height())
     if abs(dz) > 1e-12:
         lay = _change_floor(house, lay, len(lay.heights) - 1, dz)
@@ -396,7 +618,7 @@ def install_house_rules(g: Grammar) -> Grammar:
     g.declare("floor", anchor=lambda e: np.r_[np.asarray(e.params["corners"]).mean(axis=0), float(e.params["z0"]) + float(e.params["height"])], doc="a storey: z0, height, footprint corners")
     g.declare("wall", points=("start", "end"), anchor=lambda e: 0.5 * (np.asarray(e.params["start"]) + np.asarray(e.params["end"])) + np.array([0, 0, 0.5 * float(e.params["height"])]), doc="a wall: bottom edge start-end, height")
     g.declare("window", points=("center",), doc="a window on a wall: position t, width; derived centre")
-    g.declare("roof", points=("corners", "ridge"), anchor=lambda e: np.asarray(e.params["ridge"]).mean(axis=0), doc="a gable roof: eave corners and ridge")
+    g.declare("roof", points=("corners", "ridge", "ridges", "wings"), anchor=lambda e: np.asarray(e.params["ridge"]).mean(axis=0), doc="a roof of one gable per wing: eave corners, wings, ridges")
     g.checks = g.checks.merge(HOUSE_CHECKS)
 
     @g.rule("house", GEOM, "parent", name="house.persistent", priority=2, when=lambda s: any(e.persistent for e in s.elements))
@@ -482,20 +704,142 @@ def install_house_rules(g: Grammar) -> Grammar:
 
     @g.rule("house", "extrude", "child", name="house.extrude")
     def house_extrude(sym: Symbol, ctx: Context):
-        """That side moves out on every floor; walls lengthen, windows keep their place, the roof is rebuilt."""
+        """Wall ``j`` of the footprint moves out (clamped); the extrusion goes down to every floor and to the roof."""
         h = sym.element
         d = sym.deformation
-        return [_terminal(ctx, h, _extrude(read_layout(h), d.side, d.amount), d)]  # type: ignore[attr-defined]
+        lay = read_layout(h)
+        F0 = lay.local_footprint()
+        j = int(d.side) % len(F0)  # type: ignore[attr-defined]
+        F, amount = move_wall(F0, j, float(d.amount))  # type: ignore[attr-defined]
+        new = _recentred(lay, F)
+        C = lay.corners()
+        e = C[(j + 1) % len(C)] - C[j]
+        n = np.array([e[1], -e[0], 0.0]) / max(float(np.hypot(e[0], e[1])), 1e-12)
+        dd = Extrude(j, amount)
+        params = {"origin": new.origin, "width": new.width, "depth": new.depth, "footprint": new.local_footprint().copy()}
+
+        def apply(elements, _d):
+            elements[0].params.update({k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in params.items()})
+
+        out: list = [ctx.terminal((h,), dd, apply)]
+        floors = tuple(c for c in h.children if c.type == "floor")
+        if floors:
+            sf = Symbol(floors, dd, (h,) * len(floors), Relation.PARENT)
+            sf.data = {"normal": n}
+            out.append(sf)
+        roofs = tuple(c for c in h.children if c.type == "roof")
+        if roofs:
+            sr = Symbol(roofs, dd, (h,) * len(roofs), Relation.PARENT)
+            sr.data = {"roof": _roof_for(new)}  # "a re-generation of the roof": on the new footprint
+            out.append(sr)
+        return out
+
+    @g.rule("floor", "extrude", "parent", name="floor.extrude")
+    def floor_extrude(sym: Symbol, ctx: Context):
+        """Corners ``j`` and ``j + 1`` of the floor move with the wall; walls ``j - 1``, ``j``, ``j + 1`` get the extrusion."""
+        d = sym.deformation
+        j, amount = int(d.side), float(d.amount)  # type: ignore[attr-defined]
+        n = np.asarray(sym.data["normal"], dtype=np.float64)
+        out: list = []
+        for f in sym.elements:
+            C = np.asarray(f.params["corners"], dtype=np.float64)
+            k = len(C)
+            C2 = C.copy()
+            C2[j % k] += amount * n[:2]
+            C2[(j + 1) % k] += amount * n[:2]
+
+            def apply(elements, _d, C2=C2):
+                elements[0].params["corners"] = C2.copy()
+
+            out.append(ctx.terminal((f,), d, apply))
+            walls = [c for c in f.children if c.type == "wall"]
+            touched = tuple(walls[i % k] for i in sorted({(j - 1) % k, j % k, (j + 1) % k}) if i % k < len(walls))
+            if touched:
+                sw = Symbol(touched, d, (f,) * len(touched), Relation.PARENT)
+                sw.data = {"normal": n, "corners": C2, "z0": float(f.params["z0"]), "height": float(f.params["height"])}
+                out.append(sw)
+        return out
+
+    @g.rule("wall", "extrude", "parent", name="wall.extrude")
+    def wall_extrude(sym: Symbol, ctx: Context):
+        """The dragged wall translates and its windows follow; its two neighbours lengthen or shorten, their windows stay put."""
+        d = sym.deformation
+        j, amount = int(d.side), float(d.amount)  # type: ignore[attr-defined]
+        C2, z0, hgt, n = sym.data["corners"], sym.data["z0"], sym.data["height"], np.asarray(sym.data["normal"], dtype=np.float64)
+        k = len(C2)
+        out: list = []
+        for w in sym.elements:
+            i = int(w.id.rsplit(".w", 1)[-1]) if ".w" in w.id else [c for c in w.parent.children if c.type == "wall"].index(w)
+            params = _wall_params(C2, i, z0, hgt)
+
+            def apply(elements, _d, params=params):
+                elements[0].params.update({kk: (v.copy() if isinstance(v, np.ndarray) else v) for kk, v in params.items()})
+
+            out.append(ctx.terminal((w,), d, apply))
+            wins = tuple(c for c in w.children if c.type == "window")
+            if not wins:
+                continue
+            if i == j % k:  # the wall moved as a whole: its openings move with it
+                out.append(Symbol(wins, Translate(amount * n), (w,) * len(wins), Relation.PARENT))
+            else:
+                sv = Symbol(wins, d, (w,) * len(wins), Relation.PARENT)
+                sv.data = {"corners": C2, "z0": z0, "height": hgt}
+                out.append(sv)
+        return out
+
+    @g.rule("window", GEOM, "parent", name="window.follow")
+    def window_follow(sym: Symbol, ctx: Context):
+        """A window follows its wall's motion (its place along the wall unchanged)."""
+        out: list = []
+        for win in sym.elements:
+            c = np.asarray(win.params["center"], dtype=np.float64)
+            q = sym.deformation(c[None])[0]
+
+            def apply(elements, _d, q=q):
+                elements[0].params["center"] = q.copy()
+
+            out.append(ctx.terminal((win,), sym.deformation, apply))
+        return out
+
+    @g.rule("window", "extrude", "parent", name="window.refit")
+    def window_refit(sym: Symbol, ctx: Context):
+        """Its wall changed length: the window keeps its place along it, pushed back inside if the wall got too short."""
+        C2, z0, hgt = sym.data["corners"], sym.data["z0"], sym.data["height"]
+        k = len(C2)
+        out: list = []
+        for win in sym.elements:
+            i = int(win.params["wall"]) % k
+            a, b = C2[i], C2[(i + 1) % k]
+            c = np.asarray(win.params["center"], dtype=np.float64)
+            t = float((c[:2] - a) @ (b - a) / max(float((b - a) @ (b - a)), 1e-12))
+            params = _window_params(C2, z0, hgt, i, t, float(win.params["width"]))
+
+            def apply(elements, _d, params=params):
+                elements[0].params.update(params)
+
+            out.append(ctx.terminal((win,), sym.deformation, apply))
+        return out
+
+    @g.rule("roof", "extrude", "parent", name="roof.refit")
+    def roof_refit(sym: Symbol, ctx: Context):
+        """The roof is re-generated on the extruded footprint (bilateral rules, 3.4.4.3)."""
+        params = sym.data["roof"]
+
+        def apply(elements, _d):
+            elements[0].params.clear()
+            elements[0].params.update({kk: (v.copy() if isinstance(v, np.ndarray) else v) for kk, v in params.items()})
+
+        return [ctx.terminal(sym.elements, sym.deformation, apply)]
 
     @g.rule("window", GEOM, "none", name="window.slide")
     def window_slide(sym: Symbol, ctx: Context):
         """A window slides along its wall and stays inside it (its floor and wall are unchanged)."""
         out: list = []
         for win in sym.elements:
-            f = win.parent
+            f = _floor_of(win)
             corners = np.asarray(f.params["corners"], dtype=np.float64)
             k = int(win.params["wall"])
-            a, b = corners[k], corners[(k + 1) % 4]
+            a, b = corners[k], corners[(k + 1) % len(corners)]
             c = np.asarray(win.params["center"], dtype=np.float64)
             q = sym.deformation(c[None])[0]
             t = float((q[:2] - a) @ (b - a) / max(float((b - a) @ (b - a)), 1e-12))
@@ -514,7 +858,8 @@ def install_house_rules(g: Grammar) -> Grammar:
         if not d.geometric:
             return
         for f in elements:
-            C = np.column_stack([np.asarray(f.params["corners"]), np.full(4, float(f.params["z0"]))])
+            C0 = np.asarray(f.params["corners"])
+            C = np.column_stack([C0, np.full(len(C0), float(f.params["z0"]))])
             q = d(C)
             f.params["corners"] = q[:, :2]
             f.params["z0"] = float(q[:, 2].mean())
@@ -550,25 +895,44 @@ def floors_stacked(h: Element) -> list[tuple[str, float]]:
 
 @HOUSE_CHECKS.hierarchical("house", name="house.footprint", tolerance=1e-9, unit="m")
 def footprint(h: Element) -> list[tuple[str, float]]:
-    """Each floor's corners are the house's rectangle (so floors are aligned and corners right-angled)."""
-    R = house_rectangle(h.params["origin"], float(h.params["yaw"]), float(h.params["width"]), float(h.params["depth"]))
-    return [(f"floor {f.id}", float(np.abs(np.asarray(f.params["corners"], dtype=np.float64) - R).max())) for f in _floors(h)]
+    """Each floor's corners are the house's footprint placed (so floors are aligned, walls along the house's axes)."""
+    R = read_layout(h).corners()
+    out = []
+    for f in _floors(h):
+        C = np.asarray(f.params["corners"], dtype=np.float64)
+        out.append((f"floor {f.id}", float(np.abs(C - R).max()) if C.shape == R.shape else float("inf")))
+    return out
+
+
+@HOUSE_CHECKS.internal("house", name="house.footprint_simple", tolerance=0.0, unit="")
+def footprint_simple(h: Element) -> float:
+    """0 when the footprint is a simple, counter-clockwise polygon with walls along the axes, at least MIN_WALL long; else inf."""
+    return 0.0 if _polygon_problem(read_layout(h).local_footprint()) is None else float("inf")
 
 
 @HOUSE_CHECKS.hierarchical("house", name="house.roof_on_top", tolerance=1e-9, unit="m")
 def roof_on_top(h: Element) -> list[tuple[str, float]]:
-    """The roof's eaves are the last floor's top, and there is exactly one roof."""
+    """The roof's eaves are the last floor's top, its wings and ridges those of the footprint, and there is exactly one roof."""
     roofs = [c for c in h.children if c.type == "roof"]
     fl = _floors(h)
     if len(roofs) != 1 or not fl:
         return [("roof count", float("inf"))]
     top = fl[-1]
     z = float(top.params["z0"]) + float(top.params["height"])
-    want = np.column_stack([np.asarray(top.params["corners"]), np.full(4, z)])
+    C = np.asarray(top.params["corners"])
+    want = np.column_stack([C, np.full(len(C), z)])
     r = roofs[0]
-    dev = float(np.abs(np.asarray(r.params["corners"], dtype=np.float64) - want).max())
-    ridge_z = float(np.abs(np.asarray(r.params["ridge"], dtype=np.float64)[:, 2] - (z + float(r.params["height"]))).max())
-    return [(f"roof {r.id}", max(dev, ridge_z))]
+    got = np.asarray(r.params["corners"], dtype=np.float64)
+    if got.shape != want.shape:
+        return [(f"roof {r.id}", float("inf"))]
+    dev = float(np.abs(got - want).max())
+    lay = read_layout(h)
+    ideal = _roof_params(C, z, float(r.params["height"]), lay.width, lay.depth, footprint=lay.local_footprint(), origin=lay.origin, yaw=lay.yaw)
+    ridges = np.asarray(r.params.get("ridges", np.asarray(r.params["ridge"])[None]), dtype=np.float64)
+    if ridges.shape != ideal["ridges"].shape:
+        return [(f"roof {r.id}", float("inf"))]
+    dev = max(dev, float(np.abs(ridges - ideal["ridges"]).max()))
+    return [(f"roof {r.id}", dev)]
 
 
 @HOUSE_CHECKS.internal("floor", name="floor.height_bounds", tolerance=1e-9, unit="m")
@@ -587,12 +951,12 @@ def walls_closed(f: Element) -> list[tuple[str, float]]:
     C = np.asarray(f.params["corners"], dtype=np.float64)
     z0, h = float(f.params["z0"]), float(f.params["height"])
     walls = [c for c in f.children if c.type == "wall"]
-    if len(walls) != 4:
+    if len(walls) != len(C):
         return [("wall count", float("inf"))]
     out = []
     for k, w in enumerate(walls):
         a = np.r_[C[k], z0]
-        b = np.r_[C[(k + 1) % 4], z0]
+        b = np.r_[C[(k + 1) % len(C)], z0]
         dev = max(float(np.abs(np.asarray(w.params["start"]) - a).max()), float(np.abs(np.asarray(w.params["end"]) - b).max()), abs(float(w.params["height"]) - h))
         out.append((f"wall {w.id}", dev))
     return out
@@ -602,35 +966,46 @@ def walls_closed(f: Element) -> list[tuple[str, float]]:
 def walls_orthogonal(f: Element) -> list[tuple[str, float]]:
     """|cos| of the angle between adjacent walls (0 when orthogonal) -- and the walls are horizontal."""
     walls = [c for c in f.children if c.type == "wall"]
-    if len(walls) != 4:
+    if len(walls) < 4:
         return [("wall count", float("inf"))]
     D = [np.asarray(w.params["end"], dtype=np.float64) - np.asarray(w.params["start"], dtype=np.float64) for w in walls]
     out = []
-    for k in range(4):
-        a, b = D[k], D[(k + 1) % 4]
+    n = len(walls)
+    for k in range(n):
+        a, b = D[k], D[(k + 1) % n]
         na, nb = np.linalg.norm(a), np.linalg.norm(b)
         if na < 1e-12 or nb < 1e-12:
             out.append((f"walls {walls[k].id}", float("inf")))
             continue
-        out.append((f"walls {walls[k].id} / {walls[(k + 1) % 4].id}", max(abs(float(a @ b) / (na * nb)), abs(a[2]) / na)))
+        out.append((f"walls {walls[k].id} / {walls[(k + 1) % n].id}", max(abs(float(a @ b) / (na * nb)), abs(a[2]) / na)))
     return out
 
 
 @HOUSE_CHECKS.internal("wall", name="wall.min_length", tolerance=1e-9, unit="m")
 def wall_min_length(w: Element) -> float:
-    """How much shorter than MIN_SIDE the wall is."""
-    return max(0.0, MIN_SIDE - float(np.linalg.norm(np.asarray(w.params["end"]) - np.asarray(w.params["start"]))))
+    """How much shorter than MIN_WALL the wall is."""
+    return max(0.0, MIN_WALL - float(np.linalg.norm(np.asarray(w.params["end"]) - np.asarray(w.params["start"]))))
+
+
+def _floor_of(win: Element) -> Element | None:
+    """The floor of a window (its wall's parent; older files hold windows directly under floors)."""
+    p = win.parent
+    if p is not None and p.type == "wall":
+        p = p.parent
+    return p if p is not None and p.type == "floor" else None
 
 
 @HOUSE_CHECKS.internal("window", name="window.on_wall", tolerance=1e-9, unit="m")
 def window_on_wall(win: Element) -> float:
     """Distance from the window's centre to its place on its wall, plus how far it overflows the wall."""
-    f = win.parent
-    if f is None or f.type != "floor":
+    f = _floor_of(win)
+    if f is None:
         return float("inf")
     C = np.asarray(f.params["corners"], dtype=np.float64)
     k = int(win.params["wall"])
-    a, b = C[k], C[(k + 1) % 4]
+    if not 0 <= k < len(C) or (win.parent.type == "wall" and not win.parent.id.endswith(f".w{k}")):
+        return float("inf")
+    a, b = C[k], C[(k + 1) % len(C)]
     L = float(np.linalg.norm(b - a))
     t, w = float(win.params["t"]), float(win.params["width"])
     h = float(f.params["height"])

@@ -221,7 +221,8 @@ def _layout_for(house: Element, centre: np.ndarray, yaw: float, w: float, d: flo
         ids.append(fid)
         wins.append([(f"{fid}.n{x[0].rsplit('.n', 1)[-1]}", x[1], x[2], x[3]) for x in (wins[-1] if wins else [])])
     ids, wins = ids[: len(heights)], wins[: len(heights)]
-    return replace(lay, origin=np.array([centre[0], centre[1], ground]), yaw=float(yaw), width=float(w), depth=float(d), heights=[float(h) for h in heights], floor_ids=ids, windows=wins, next_floor=counter)
+    return replace(lay, origin=np.array([centre[0], centre[1], ground]), yaw=float(yaw), width=float(w), depth=float(d), heights=[float(h) for h in heights], floor_ids=ids,
+                   windows=[[x for x in row if x[1] < 4] for row in wins], next_floor=counter, footprint=None)  # a village house is a rectangle
 
 
 def _plan_terminals(ctx: Context, v: Element, plan: _Plan, d: Deformation, moved_only: np.ndarray, P0: np.ndarray) -> list:
