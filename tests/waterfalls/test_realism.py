@@ -1,0 +1,50 @@
+"""The issue-13 measurements (realism.measure_scene) measure what they say."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from smartshapes.waterfalls.realism import failures, measure_scene, with_nodata_patches
+
+
+def _with_carved(R, carved):
+    A = dataclasses.replace(R.adaptation, carved=carved, deformation=carved - R.terrain.z)
+    return dataclasses.replace(R, adaptation=A)
+
+
+def test_measures_read_the_terrain_change(valley_result):
+    R = valley_result
+    z = R.terrain.z
+    base = measure_scene(_with_carved(R, z.copy()))
+    assert base["deepest_carve_m"] == 0 and base["p95_change_m"] == 0 and base["raised_pct"] == 0
+    carved = z.copy()
+    carved[3, 3] -= 40.0  # one cell dug 40 m
+    carved[5:9, 5:9] += 2.0  # 16 cells raised 2 m
+    m = measure_scene(_with_carved(R, carved))
+    assert np.isclose(m["deepest_carve_m"], 40.0)
+    assert np.isclose(m["raised_pct"], 100 * 16 / np.isfinite(z).sum())
+    assert m["changed_cells"] == 17
+    assert any(f.startswith("deepest_carve_m") for f in failures(m))
+
+
+def test_water_gap_is_the_distance_of_the_column_from_bed_to_depth(valley_result):
+    R = valley_result
+    w = R.maps.water
+    carved = R.adaptation.carved.copy()
+    m0 = measure_scene(R)
+    assert m0["water_gap_m"] < 1e-3  # the pipeline's own bed: surface between bed and bed + depth
+    carved[w] = R.maps.surface[w] + 5.0  # water buried 5 m under its bed
+    assert np.isclose(measure_scene(_with_carved(R, carved))["water_gap_m"], 5.0, atol=1e-4)
+    carved[w] = R.maps.surface[w] - R.maps.depth[w] - 3.0  # water floating 3 m above bed + depth
+    assert np.isclose(measure_scene(_with_carved(R, carved))["water_gap_m"], 3.0, atol=1e-4)
+
+
+def test_nodata_patches_are_masked_in(dem):
+    hm = dem("exploradores").source_hm
+    out = with_nodata_patches(hm, seed=3, patches=4, radius_cells=5)
+    added = np.isnan(out.z) & np.isfinite(hm.z)
+    assert 4 * 50 < added.sum() <= 4 * np.pi * 36
+    assert len(out.meta["nodata_patches"]) == 4
+    assert np.array_equal(out.z[~np.isnan(out.z)], hm.z[~np.isnan(out.z)])
