@@ -62,10 +62,10 @@ def test_check_reports_and_exits_1_when_the_scene_needs_correction(dem, tmp_path
     scene = save_scene(net, tmp_path / "h.json")
     assert main(["waterfalls", "check", str(scene), "--terrain", str(terrain)]) == 1
     text = capsys.readouterr().out
-    assert "n1" in text and "below the minimum slope" in text
+    assert "n1" in text and "off the minimum slope" in text
     assert main(["waterfalls", "check", str(scene), "--terrain", str(terrain), "--json"]) == 1
     rep = json.loads(capsys.readouterr().out)
-    assert rep["downhill"]["lowered_points"][0]["point"] == "n1"
+    assert "n1" in [x["point"] for x in rep["downhill"]["lowered_points"]]
     assert rep["conservation"]["worst_m3s"] <= 1e-9
 
 

@@ -1,4 +1,4 @@
-"""Minimum-slope correction (Fig. 4.4) and loop removal."""
+"""Minimum-slope correction with the least change (our departure from Fig. 4.4) and loop removal."""
 
 from __future__ import annotations
 
@@ -22,38 +22,106 @@ def _deficits(C):
     return np.array(out)
 
 
-def test_a_rising_chain_is_lowered_point_by_point_to_the_minimum_slope():
+def _qp(t, w, edges, gaps):
+    """Reference solution of the least-change problem by SLSQP."""
+    from scipy.optimize import minimize
+
+    cons = [{"type": "ineq", "fun": (lambda z, a=a, b=b, g=g: z[a] - z[b] - g), "jac": (lambda z, a=a, b=b: np.eye(len(t))[a] - np.eye(len(t))[b])} for (a, b), g in zip(edges, gaps)]
+    res = minimize(lambda z: np.sum(w * (z - t) ** 2), t.copy(), jac=lambda z: 2 * w * (z - t), constraints=cons, method="SLSQP", options={"ftol": 1e-12, "maxiter": 500})
+    return res.x
+
+
+def test_a_rising_chain_is_fixed_with_the_least_change():
     T = plane_terrain((30, 30))
     params = WaterfallParams(min_slope=0.1)
     net = net_from({"a": (1, 1, 10.0), "b": (11, 1, 12.0), "c": (21, 1, 5.0)}, [("r", "contact", ["a", "b", "c"])], params)
     C = correct_slopes(net, T)
-    assert C.xyz["a"][2] == 10.0
-    assert C.xyz["b"][2] == pytest.approx(9.0)  # 10 - 0.1 * 10
-    assert C.xyz["c"][2] == pytest.approx(5.0)  # already low enough: untouched
-    assert [x["point"] for x in C.report.lowered] == ["b"]
+    # weights 5, 10, 5 (half the adjacent spans); u = z + cumulated drops = 10, 13, 7 -> PAVA 12, 12, 7
+    assert [C.xyz[k][2] for k in "abc"] == pytest.approx([12.0, 11.0, 5.0])
+    assert [x["point"] for x in C.report.raised] == ["a"] and [x["point"] for x in C.report.lowered] == ["b"]
+    assert (_deficits(C) <= 1e-9).all()
+    # it changes less (weighted squares) than the thesis's lowering of b to 9
+    w = np.array([5.0, 10.0, 5.0])
+    ours = np.sum(w * (np.array([12.0, 11.0, 5.0]) - [10, 12, 5]) ** 2)
+    thesis = np.sum(w * (np.array([10.0, 9.0, 5.0]) - [10, 12, 5]) ** 2)
+    assert ours < thesis
 
 
-def test_junction_takes_the_lowest_requirement_of_all_incoming_controllers():
+def test_a_pit_is_bridged_not_dug():
+    T = plane_terrain((60, 60))
+    # a river on the terrain, with a 30 m deep pit at its third point
+    zs = [100.0, 99.0, 70.0, 97.0, 96.0, 95.0]
+    pts = {f"p{i}": (2 + 10 * i, 5, z) for i, z in enumerate(zs)}
+    net = net_from(pts, [("r", "contact", list(pts))], WaterfallParams(min_slope=0.01))
+    C = correct_slopes(net, T)
+    z = np.array([C.xyz[f"p{i}"][2] for i in range(6)])
+    assert (_deficits(C) <= 1e-9).all()
+    # the pit is raised by most of its depth, the points after it come down a little: the
+    # least-squares level of the block; the thesis's lowering would take them all below 70 m
+    assert z[2] - 70.0 > 15.0
+    assert z.min() > 85.0
+    assert np.abs(z - zs).max() == pytest.approx(z[2] - 70.0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_least_change_matches_a_quadratic_programme_on_random_networks(seed):
+    from smartshapes.waterfalls.isotonic import least_change_chain, least_change_dag
+
+    rng = np.random.default_rng(seed)
+    n = 12
+    t = rng.normal(0, 5, n).cumsum() * 0.3 - np.arange(n)
+    w = rng.uniform(0.5, 3.0, n)
+    # a chain: PAVA is exact
+    g = rng.uniform(0.0, 1.0, n - 1)
+    chain = least_change_chain(t, g, w)
+    ref = _qp(t, w, [(i, i + 1) for i in range(n - 1)], g)
+    assert np.abs(chain - ref).max() < 1e-4
+    # a DAG (a tree with a split and a confluence): the dual ascent
+    edges = [(i, i + 1) for i in range(n - 1)] + [(0, 5), (2, 9), (4, 11)]
+    gaps = rng.uniform(0.0, 1.0, len(edges))
+    z, _ = least_change_dag(t, w, np.array(edges), gaps, np.arange(n))
+    ref = _qp(t, w, edges, gaps)
+    assert all(z[a] - z[b] >= gg - 1e-9 for (a, b), gg in zip(edges, gaps))
+    assert np.sum(w * (z - t) ** 2) <= np.sum(w * (ref - t) ** 2) + 1e-5
+
+
+def test_pinned_chain_stays_between_its_ends():
+    from smartshapes.waterfalls.isotonic import least_change_chain
+
+    t = np.array([10.0, 12.0, 3.0, 8.0, 1.0])
+    z = least_change_chain(t, np.full(4, 0.5), first=9.0, last=2.0)
+    assert z[0] == 9.0 and z[-1] == 2.0
+    assert (np.diff(z) <= -0.5 + 1e-12).all()
+    z = least_change_chain(t, np.full(4, 5.0), first=9.0, last=7.0)  # not enough room: gaps shrink to fit
+    assert z[0] == 9.0 and z[-1] == 7.0 and (np.diff(z) < 0).all()
+
+
+def test_junction_heights_are_the_least_change_of_all_incoming_controllers():
     T = plane_terrain((40, 40))
     params = WaterfallParams(min_slope=0.1)
     pts = {"a": (1, 1, 10.0), "b": (1, 21, 6.0), "j": (11, 11, 20.0), "o": (30, 11, 0.0)}
     net = net_from(pts, [("r1", "contact", ["a", "j"]), ("r2", "contact", ["b", "j"]), ("out", "contact", ["j", "o"])], params)
     C = correct_slopes(net, T)
-    d = np.hypot(10, 10)
-    assert C.xyz["j"][2] == pytest.approx(6.0 - 0.1 * d)
     assert (_deficits(C) <= 1e-9).all()
+    d = np.hypot(10, 10)
+    ids = ["a", "b", "j", "o"]
+    w = np.array([d / 2, d / 2, d + 9.5, 9.5])
+    t = np.array([10.0, 6.0, 20.0, 0.0])
+    ref = _qp(t, w, [(0, 2), (1, 2), (2, 3)], [0.1 * d, 0.1 * d, 1.9])
+    assert [C.xyz[k][2] for k in ids] == pytest.approx(ref, abs=1e-4)
 
 
-def test_pool_planes_are_lowered_and_attached_points_take_the_level():
+def test_pool_planes_move_with_the_network_and_attached_points_take_the_level():
     T = plane_terrain((40, 40))
     pts = {"a": (5, 35, 8.0), "top": (20, 25, 7.0), "bot": (20, 15, 50.0), "o": (35, 5, 0.0)}
     for k in range(6):
         pts[f"q{k}"] = (20 + 5 * np.cos(k), 15 + 5 * np.sin(k), 9.0)
     net = net_from(pts, [("c", "contact", ["a", "top"]), ("f", "free_fall", ["top", "bot"]), ("p", "pool", [f"q{k}" for k in range(6)]), ("out", "contact", ["bot", "o"])])
     C = correct_slopes(net, T)
-    assert C.levels["p"] < 7.0
+    assert C.levels["p"] < C.xyz["top"][2]
     assert C.xyz["bot"][2] == pytest.approx(C.levels["p"])
     assert C.report.pools_lowered and C.report.pools_lowered[0]["pool"] == "p"
+    assert (_deficits(C) <= 1e-9).all()
 
 
 def test_loops_are_detected_and_the_latest_controller_is_removed():

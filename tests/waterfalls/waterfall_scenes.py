@@ -118,7 +118,7 @@ def _ring(cx, cy, radius, n, prefix="q"):
 
 def exploradores_branch_fall_network() -> ControllerNetwork:
     """San Valentin: two streams meet at the cliff edge and fall together (a fall from a 3-arc branch) into a pool."""
-    pts = {"u0": (_EX(170), _EY(584)), "u1": (_EX(171), _EY(590)), "w0": (_EX(186), _EY(590)), "w1": (_EX(179), _EY(594)), "top": (_EX(171), _EY(596))}
+    pts = {"u0": (_EX(170), _EY(584)), "u1": (_EX(171), _EY(590)), "w0": (_EX(176), _EY(590)), "w1": (_EX(179), _EY(594)), "top": (_EX(171), _EY(596))}
     pts["bot"] = (_EX(171), _EY(604))
     pts["o1"] = (_EX(173), _EY(614))
     pts.update(_ring(_EX(171), _EY(604), 80.0, 8))

@@ -78,8 +78,9 @@ def _cmd_build(args: argparse.Namespace) -> int:
 def _summary(check: dict) -> str:
     parts = []
     low = check["downhill"]["lowered_points"] + check["downhill"]["lowered_pools"]
-    if low:
-        parts.append(f"{len(low)} point(s)/pool(s) lowered to the minimum slope")
+    up = check["downhill"]["raised_points"] + check["downhill"]["raised_pools"]
+    if low or up:
+        parts.append(f"{len(low)} point(s)/pool(s) lowered and {len(up)} raised to the minimum slope (least change)")
     if check["loops"]:
         parts.append(f"{len(check['loops'])} loop(s) removed: " + ", ".join(lp["removed"] for lp in check["loops"]))
     if check["conservation"]["worst_m3s"] > 1e-9:
@@ -107,7 +108,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
         print(json.dumps(rep, indent=2, default=float))
     else:
         d = rep["downhill"]
-        print(f"downhill: {len(d['lowered_points'])} point(s) and {len(d['lowered_pools'])} pool(s) below the minimum slope" + ("" if not d["lowered_points"] else ": " + ", ".join(f"{x['point']} ({x['from']:.2f} -> {x['to']:.2f} m)" for x in d["lowered_points"][:8])))
+        moved = d["lowered_points"] + d["raised_points"]
+        print(f"downhill: {len(moved)} point(s) and {len(d['lowered_pools']) + len(d['raised_pools'])} pool(s) off the minimum slope, moved with the least change" + ("" if not moved else ": " + ", ".join(f"{x['point']} ({x['from']:.2f} -> {x['to']:.2f} m)" for x in moved[:8])))
         print(f"loops: {len(rep['loops'])}" + ("" if not rep["loops"] else " (removed " + ", ".join(lp["removed"] for lp in rep["loops"]) + ")"))
         print(f"flow conservation: worst |in - out| = {rep['conservation']['worst_m3s']:.3g} m3/s over {len(rep['conservation']['per_node'])} node(s)")
         imp = rep["implausible"]

@@ -73,7 +73,8 @@ def check_scene(corrected: CorrectedNetwork, graph: HydraulicGraph, W: Waterfall
 
     Returns a dict with ``downhill`` (worst slope deficit over corrected arcs, metres, and the
     points the correction lowered), ``loops`` (removed), ``conservation`` (worst
-    ``|in - out|``, m^3/s, per node), ``implausible`` (segments outside their category) and
+    ``|in - out|``, m^3/s, per node; the points the least-change correction raised are under
+    ``raised_points`` / ``raised_pools``), ``implausible`` (segments outside their category) and
     ``ok`` (nothing to report: no lowering needed, no loop, conserved, nothing implausible).
     """
     net, xyz = corrected.network, corrected.xyz
@@ -92,7 +93,7 @@ def check_scene(corrected: CorrectedNetwork, graph: HydraulicGraph, W: Waterfall
     rep = corrected.report
     return {
         "ok": not rep.changed and worst_c <= tol * max(1.0, max((n.inflow for n in graph.nodes.values()), default=1.0)) and not implausible and worst <= 1e-9,
-        "downhill": {"worst_deficit_m": worst, "lowered_points": rep.lowered, "lowered_pools": rep.pools_lowered},
+        "downhill": {"worst_deficit_m": worst, "lowered_points": rep.lowered, "lowered_pools": rep.pools_lowered, "raised_points": rep.raised, "raised_pools": rep.pools_raised},
         "loops": rep.loops,
         "conservation": {"worst_m3s": worst_c, "per_node": cons},
         "implausible": implausible,

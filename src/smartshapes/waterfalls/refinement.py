@@ -27,11 +27,16 @@ ribbon over itself; the thesis's Fig. 4.6 shows no such case). When every candid
 the midpoint stays. All the segments of one subdivision level are solved at
 once (NumPy over segments x candidates x samples).
 
-Heights: the fine path follows the terrain between control points, ``z = terrain + offset`` with
-the control points' offsets above the terrain interpolated along each span, clamped so that it
-descends from each control point to the next by at least ``s_eff`` per metre of path, where
-``s_eff = min(min_slope, drop / (2 * path length))`` (the path is longer than the chord used by
-the slope correction). Control points keep their corrected heights exactly.
+Heights: the fine path follows the terrain between control points: its target is
+``terrain + offset`` with the control points' offsets above the terrain interpolated along each
+span, and its heights are the profile closest to that target (weighted by the length each
+sample stands for) that descends from each control point to the next by at least ``s_eff``
+per metre of path, ``s_eff = min(min_slope, drop / (2 * path length))`` (the path is longer
+than the chord used by the slope correction): the least-change isotonic regression of
+:func:`~smartshapes.waterfalls.isotonic.least_change_chain` with both ends pinned, so a bump
+of the terrain between two control points is cut as little as a pit is filled (the thesis's
+lowering would dig every sample after a pit down to it). Control points keep their corrected
+heights exactly.
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ import numpy as np
 
 from smartshapes.examples.noise import perlin2
 from smartshapes.waterfalls.controllers import cardinal_spline
+from smartshapes.waterfalls.isotonic import least_change_chain
 from smartshapes.waterfalls.params import WaterfallParams
 
 __all__ = ["initial_path", "subdivide", "assign_heights", "refine_contact", "fall_curve", "costs"]
@@ -190,10 +196,8 @@ def assign_heights(terrain, P: np.ndarray, is_ctrl: np.ndarray, ctrl_z: np.ndarr
         drop = zA - zB
         s_eff = min(params.min_slope, 0.5 * drop / Lp) if Lp > 0 else 0.0
         s_eff = max(s_eff, 0.0)
-        u = np.minimum.accumulate(np.minimum(target, zA) + s_eff * S)  # forward: z_k <= z_k-1 - s_eff d_k
-        zz = u - s_eff * S
-        zz = np.maximum(zz, zB + s_eff * (Lp - S))  # backward: room to reach zB
-        zz[0], zz[-1] = zA, zB
+        wts = np.concatenate([[0.0], d]) + np.concatenate([d, [0.0]])  # twice the length each sample stands for
+        zz = least_change_chain(target, s_eff * d, np.maximum(wts, 1e-9), first=zA, last=zB)
         z[i0 : i1 + 1] = zz
     return z
 
