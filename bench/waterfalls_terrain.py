@@ -81,7 +81,7 @@ def main() -> None:
         print(f"terrain_adapt_ms n={n} controllers={len(net.controllers)} free_cells={A.info.free_cells} ours={1000 * med:.0f} (min {1000 * best:.0f}){extra} {load_note()}", flush=True)
         m = R.maps
         sizes = p.metres(T.cell)
-        value, water, bank, free = _constraints(T.z, T.valid, m.water, m.surface, m.halfwidth, m.depth, T.hm.cell_size, p, sizes)
+        value, water, bank, free, _, _ = _constraints(T.z, T.valid, m.water, m.surface, m.halfwidth, m.depth, T.hm.cell_size, p, sizes, bed=m.bed, coverage=m.coverage, kind=m.kind)
         valid = T.valid
         fixed = valid & ~free
 

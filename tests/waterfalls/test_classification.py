@@ -50,8 +50,19 @@ def test_type_is_the_nearest_archetype_of_its_category(s, f, ff):
 
 @settings(max_examples=40, deadline=None)
 @given(s=st.floats(1e-3, 1.0), g=st.floats(1e-3, 50.0))
-def test_hydraulics_satisfy_eq_4_6_before_the_clamp(s, g):
-    speed, width, depth = segment_hydraulics(np.array([s]), np.array([g]), k=10.0)
+def test_literal_hydraulics_satisfy_eq_4_6_before_the_clamp(s, g):
+    speed, width, depth = segment_hydraulics(np.array([s]), np.array([g]), k=10.0, model="eq46")
     assert speed[0] == pytest.approx(10 * s)
     assert depth[0] == pytest.approx(g / 2)
     assert g == pytest.approx(speed[0] * width[0] * depth[0] / 2)
+    assert width[0] == pytest.approx(4 / (10 * s))  # the thesis's width ignores the flow
+
+
+@settings(max_examples=40, deadline=None)
+@given(s=st.floats(1e-4, 1.0), g=st.floats(1e-3, 5000.0), r=st.floats(1.01, 100.0))
+def test_hydraulic_geometry_widths_grow_with_flow_and_depths_stay_bounded(s, g, r):
+    speed, width, depth = segment_hydraulics(np.array([s, s]), np.array([g, g * r]), max_depth=6.0)
+    assert width[1] > width[0]
+    assert width[1] / width[0] == pytest.approx(r**0.5)  # Leopold & Maddock, b = 0.5
+    assert (depth <= 6.0).all() and depth[1] >= depth[0]
+    assert np.allclose(speed * width * depth / 2, [g, g * r])  # Eq. 4.6 holds exactly

@@ -52,7 +52,7 @@ def test_branch_speed_interpolates_the_ribbon_end_velocities(valley_result):
     assert br.any()
     sp = np.hypot(*m.speed)
     ends = [a.speed.max() for a in R.waterfall.arcs.values() if "a2" in (a.origin, a.end)]
-    assert 0 < sp[br].max() <= max(ends) + 1e-9  # a convex combination (Eq. 4.8) never exceeds its constraints
+    assert 0 < sp[br].max() <= max(ends) * (1 + 1e-6)  # a convex combination (Eq. 4.8) never exceeds its constraints (float32 maps)
 
 
 def test_stable_fluid_keeps_walls_closed_and_carries_the_inflow():

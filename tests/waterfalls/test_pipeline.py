@@ -35,17 +35,16 @@ def test_example_networks_are_coherent_as_written(dem):
     net = example_network(T, seed=0, falls=1)
     R = build_scene(net, T)
     ch = R.check()
-    assert not ch["downhill"]["lowered_points"] and not ch["loops"] and ch["downhill"]["worst_deficit_m"] <= 1e-9
-    kinds = [c.type for c in net.controllers.values()]
-    assert kinds.count("free_fall") == 1 and kinds.count("pool") == 1
+    assert not ch["downhill"]["lowered_points"] and not ch["downhill"]["raised_points"] and not ch["loops"] and ch["downhill"]["worst_deficit_m"] <= 1e-9
+    assert not ch["implausible"]
 
 
 def test_example_network_is_deterministic_under_its_seed(dem):
     T = dem("frontrange")
     a = example_network(T, seed=5).to_dict()
     b = example_network(T, seed=5).to_dict()
-    c = example_network(T, seed=6).to_dict()
-    assert a == b and a != c
+    assert a == b
+    assert any(example_network(T, seed=s).to_dict() != a for s in (6, 7, 8))  # seeds give variants
 
 
 def test_moving_one_point_recomputes_a_window_that_matches_a_full_rebuild():

@@ -33,8 +33,8 @@ def test_water_gap_is_the_distance_of_the_column_from_bed_to_depth(valley_result
     R = valley_result
     w = R.maps.water
     carved = R.adaptation.carved.copy()
-    m0 = measure_scene(R)
-    assert m0["water_gap_m"] < 1e-3  # the pipeline's own bed: surface between bed and bed + depth
+    carved[w] = R.maps.surface[w] - 0.5 * R.maps.depth[w]  # half full: no gap
+    assert measure_scene(_with_carved(R, carved))["water_gap_m"] < 1e-4
     carved[w] = R.maps.surface[w] + 5.0  # water buried 5 m under its bed
     assert np.isclose(measure_scene(_with_carved(R, carved))["water_gap_m"], 5.0, atol=1e-4)
     carved[w] = R.maps.surface[w] - R.maps.depth[w] - 3.0  # water floating 3 m above bed + depth

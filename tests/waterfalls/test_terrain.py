@@ -14,29 +14,51 @@ from smartshapes.waterfalls.terrain import adapt_terrain
 
 
 def _assert_carving(R):
+    """The terrain-change contract: beds at or under the water, bounded by the riverbed, banks
+    never lowered, the far field untouched, nodata kept, the band harmonic where not bounded."""
     T, m, A = R.terrain, R.maps, R.adaptation
+    p = R.network.params
+    t = p.bank_transition
     z = T.z
     valid = np.isfinite(z)
     water = m.water
     assert water.any()
-    # inside the water mask the carved bed is below the water surface
-    assert (A.carved[water] < m.surface[water]).all()
-    # on the bank ring it is above the surface of the nearest water
-    d, nr, nc = edt(water, T.hm.cell_size)
+    d = A.carved - z
+    zeta = m.depth
+    # riverbeds: never raised above the terrain, never cut deeper than zeta (1 + t)
+    assert (d[water] <= 1e-5).all()
+    assert (d[water] >= -zeta[water] * (1 + t) - 1e-4).all()
+    # where the bound did not bite, the bed lies at or under the water surface (a cell the
+    # water only partly covers keeps its dry part: its mean height is that much higher)
+    free_bed = water & ~A.bounded
+    dry_part = (1 - m.coverage) * np.maximum(z - m.surface, 0)
+    assert (A.carved[free_bed] <= (m.surface + dry_part)[free_bed] + 1e-3).all()
+    dist, nr, nc = edt(water, T.hm.cell_size)
+    zn = zeta[nr, nc]
+    # banks: never lowered, raised at most t times the nearest riverbed depth
     bank = A.bank
     assert bank.any()
-    assert (A.carved[bank] > m.surface[nr[bank], nc[bank]]).all()
+    assert (d[bank] >= -1e-5).all() and (d[bank] <= t * zn[bank] + 1e-4).all()
+    # banks below the water are raised towards it (the water is held in)
+    low = bank & (z < m.surface[nr, nc]) & ~A.bounded
+    assert (A.carved[low] >= m.surface[nr, nc][low] - 1e-3).all()
+    # the band moves at most t times the nearest riverbed depth
+    assert (np.abs(d[A.free]) <= t * zn[A.free] + 1e-4).all()
     # beyond the influence distance nothing moved
-    infl = R.network.params.metres(T.cell)["influence"]
-    far = valid & (d > infl)
+    infl = p.metres(T.cell)["influence"]
+    far = valid & (dist > infl)
     assert far.any()
     assert np.abs(A.carved[far] - z[far]).max() <= 1e-6
     # nodata stays nodata
     assert np.isnan(A.carved[~valid]).all()
-    # the deformation is harmonic in the free band
+    # the deformation is harmonic in the free band, away from the bounded cells
+    from scipy.ndimage import binary_dilation
+
     res = laplacian_residual(np.nan_to_num(A.deformation), ~A.free, valid)
+    near_bound = binary_dilation(A.bounded, iterations=1)
     scale = max(1.0, np.nanmax(np.abs(A.deformation)))
-    assert np.abs(res[A.free]).max() < 2e-2 * scale
+    check = A.free & ~near_bound
+    assert np.abs(res[check]).max() < 2e-2 * scale
 
 
 def test_valley_is_carved_and_left_alone_elsewhere(valley_result):
@@ -64,7 +86,9 @@ def test_small_terrain_details_survive_outside_the_riverbed(valley_result):
     R = valley_result
     z, A = R.terrain.z, R.adaptation
     # the deformation is smooth (harmonic): the terrain's own roughness is kept in the band
-    band = A.free
+    from scipy.ndimage import binary_dilation
+
+    band = A.free & ~binary_dilation(A.bounded, iterations=1)
     lap = lambda a: a[1:-1, 1:-1] * 4 - a[:-2, 1:-1] - a[2:, 1:-1] - a[1:-1, :-2] - a[1:-1, 2:]  # noqa: E731
     inner = band[1:-1, 1:-1]
     np.testing.assert_allclose(lap(A.carved)[inner], lap(z)[inner], atol=5e-2)
@@ -78,8 +102,8 @@ def test_overhang_displacement_is_a_flipped_s_around_each_fall(dem):
     u /= np.linalg.norm(u)
     along = A.displacement[0] * u[0] + A.displacement[1] * u[1]
     lam = R.network.params.metres(R.terrain.cell)["overhang"]
-    assert along.max() == pytest.approx(lam, rel=1e-6)  # +lambda u at the top of the fall
-    assert along.min() == pytest.approx(-lam, rel=1e-6)  # -lambda u at the foot, in the pool
+    assert along.max() == pytest.approx(lam, rel=1e-5)  # +lambda u at the top of the fall (float32 solve)
+    assert along.min() == pytest.approx(-lam, rel=1e-5)  # -lambda u at the foot, in the pool
     r, c = R.terrain.cell_of(fall.xyz[[0, -1], :2])
     top_side = along[max(r[0] - 2, 0) : r[0] + 3, c[0] - 2 : c[0] + 3].max()
     assert top_side > 0

@@ -7,6 +7,7 @@ import numpy as np
 from smartshapes.core.heightmap import Heightmap
 from smartshapes.waterfalls.controllers import Controller, ControllerNetwork
 from smartshapes.waterfalls.grid import metric_terrain
+from smartshapes.waterfalls.params import WaterfallParams
 
 DEMS = {
     "hugo": "hugo_site.asc",
@@ -70,7 +71,7 @@ def exploradores_network() -> ControllerNetwork:
 
 
 def valley_scene(seed: int = 0, shape=(129, 129)):
-    """The procedural valley with a tributary, a free fall into a pool and the outflow."""
+    """The procedural valley with a tributary, a free fall into a pool and the outflow (rivers of 30 and 10 m^3/s: 13-25 m wide on 10 m cells)."""
     from smartshapes.examples.terrain import fbm_terrain
 
     hm = fbm_terrain(shape, cell_size=10.0, seed=seed)
@@ -92,13 +93,14 @@ def valley_scene(seed: int = 0, shape=(129, 129)):
     net = net_from(
         pts,
         [
-            ("main", "contact", ["a0", "a1", "a2", "a3"]),
-            ("trib", "contact", ["t1", "t2", "a2"]),
+            ("main", "contact", ["a0", "a1", "a2", "a3"], {"flow": 30.0}),
+            ("trib", "contact", ["t1", "t2", "a2"], {"flow": 10.0}),
             ("c2", "contact", ["a3", "f0"]),
             ("fall", "free_fall", ["f0", "f1"]),
             ("pool", "pool", [f"q{k}" for k in range(6)]),
             ("out", "contact", ["q3", "o1"]),
         ],
+        WaterfallParams(max_flow=100.0),
     )
     return T, net
 

@@ -1,23 +1,36 @@
 """A plausible waterfall controller network over any terrain (``smartshapes waterfalls example``).
 
-Where water would go is read from the terrain itself:
+Where water would go is read from the terrain itself, in physical units, so the same rules hold
+for cells of 1 m to 100 m:
 
 1. depressions are filled by priority flood with a tiny epsilon (Barnes, Lehman & Mulla 2014),
    nodata and the grid edge being outlets, so every cell drains;
-2. D8 flow directions (steepest descent) and flow accumulation (upstream area, in cells);
-3. channels are the cells draining at least ``threshold`` cells; the threshold starts at 2 % of
-   the largest accumulation and rises until the channel tree has at most ``max_controllers``
-   reaches (one reach = from a channel head or junction to the next junction or outlet);
-4. each reach becomes a contact controller through its cells every ``spacing`` cells (junction
-   cells are shared points, so junctions and flow splits follow automatically);
-5. the ``falls`` steepest short drops along the reaches (1 to 3 cells, grade above
-   ``fall_grade``) become free falls, each landing in a round pool that extends downstream of
-   the landing point (the fall's top stays outside it); the reach continues from the landing
-   point.
+2. D8 flow directions (steepest descent on the filled grid) and flow accumulation (upstream
+   area, m^2);
+3. channels are the cells draining at least ``threshold`` m^2; the threshold starts at 2 % of
+   the largest upstream area (times a seeded factor in [0.85, 1.15], so seeds give variants)
+   and rises until the channel tree has at most ``max_controllers`` reaches (one reach = from a
+   channel head or junction to the next junction or outlet): the controllers are on the main
+   channels;
+4. each reach becomes contact controllers through **every cell centre** of its D8 path, on the
+   *filled* terrain (``offset = filled - terrain``), so the water lies on the drainage: the
+   slope correction then has almost nothing left to do;
+5. along a reach, a **filled depression** (cells where the filled surface is more than
+   ``pond_depth`` above the terrain) becomes a **pool** at its spill level when it is at most
+   ``max_pool_depth`` deep and its contour is clean (up to ``max_pools`` of them, the largest
+   first); deeper ones (a DEM "dam" across a canyon narrower than a cell, hummocks of a raw
+   stereo DEM) are not water: the reach is cut there and starts again below the spill point;
+6. a **free fall** where the channel is steeper than the contact archetypes allow: a span of 1
+   to 3 cells steeper than the steepest contact archetype of Table 4.1 (50 degrees), or whose
+   inclination and flow are nearest to a free-fall archetype (or, with ``fall_grade``, whose
+   grade exceeds it), the steepest ``falls`` of them, each landing in a round plunge pool that
+   extends downstream of the landing point;
+7. flows from the drainage: an arc leaving a source carries ``runoff`` (m^3/s per km^2) times
+   the upstream area at its last cell, confluences add them up (Eq. 4.2), and
+   ``params.max_flow`` is set so that the largest arc is 80 % of it (Table 4.1's cataract);
+8. never over nodata: a controller whose curve touches a nodata cell is cut around it.
 
-Points are placed on the terrain (``offset`` 0), so the scene adapts when the terrain changes.
-Control points are jittered by at most a quarter cell with the seeded generator, which also
-breaks ties between equally steep fall candidates: the same seed gives the same scene.
+The same seed gives the same scene.
 """
 
 from __future__ import annotations
@@ -184,7 +197,67 @@ def _reaches(down: np.ndarray, channel: np.ndarray) -> list[list[int]]:
     return reaches
 
 
-def example_network(terrain, *, seed: int = 0, max_controllers: int = 12, spacing: int | None = None, falls: int = 1, fall_grade: float = 0.35):
+def _fill_regions(z: np.ndarray, f: np.ndarray, depth: float) -> tuple[np.ndarray, int]:
+    """Labels (8-connected) of the filled depressions deeper than ``depth`` somewhere: (labels, n)."""
+    from scipy import ndimage
+
+    wet = np.isfinite(z) & (f - z > 1e-3)
+    lab, n = ndimage.label(wet, structure=np.ones((3, 3), bool))
+    if n == 0:
+        return lab, 0
+    deepest = ndimage.maximum(np.where(wet, f - z, 0.0), lab, index=np.arange(1, n + 1))
+    keep = np.concatenate([[False], np.asarray(deepest) > depth])
+    lab = np.where(keep[lab], lab, 0)
+    return lab, n
+
+
+def _region_contour(mask: np.ndarray, hm, valid: np.ndarray, max_points: int = 64) -> np.ndarray | None:
+    """A simple closed contour (k, 2) in world metres enclosing the cells of ``mask`` (None if none fits).
+
+    The union of the cells grown by 0.3 cell and simplified within 0.2 cell: every cell centre of
+    the mask stays at least 0.6 cell inside, and the neighbouring cells' centres outside.
+    """
+    import shapely
+    from shapely.geometry import box
+
+    rr, cc = np.nonzero(mask)
+    xs, ys = hm.cell_centers()
+    dx, dy = hm.cell_size
+    c = min(dx, dy)
+    cells = [box(xs[q] - dx / 2, ys[r] - dy / 2, xs[q] + dx / 2, ys[r] + dy / 2) for r, q in zip(rr, cc)]
+    poly = shapely.union_all(cells).buffer(0.3 * c, join_style="mitre")
+    if poly.is_empty or poly.geom_type != "Polygon":
+        return None
+    simp = shapely.Polygon(poly.exterior).simplify(0.2 * c)
+    if simp.geom_type != "Polygon" or not simp.is_valid:
+        return None
+    ring = shapely.LineString(simp.exterior.coords)
+    n = int(min(max_points, max(8, np.ceil(ring.length / (0.75 * c)))))
+    if ring.length / n > 1.5 * c:
+        return None  # too large a depression for a contour of max_points points
+    # points every <= 0.75 cell along the polygon: the cardinal spline through them stays
+    # within a few hundredths of a cell of it (through the corners alone it would bulge out)
+    pts = np.asarray([ring.interpolate(t, normalized=True).coords[0] for t in np.arange(n) / n])
+    if pts.shape[0] < 3:
+        return None
+    if not shapely.LinearRing(pts).is_ccw:
+        pts = pts[::-1]
+    return pts
+
+
+def example_network(
+    terrain,
+    *,
+    seed: int = 0,
+    max_controllers: int = 12,
+    spacing: int | None = None,
+    falls: int = 1,
+    fall_grade: float | None = None,
+    runoff: float = 0.02,
+    pond_depth: float = 1.5,
+    max_pool_depth: float = 12.0,
+    max_pools: int = 4,
+):
     """A controller network following the terrain's main drainage (see the module docstring).
 
     Parameters
@@ -192,21 +265,32 @@ def example_network(terrain, *, seed: int = 0, max_controllers: int = 12, spacin
     terrain : TerrainGrid
         Metric terrain (:func:`smartshapes.waterfalls.grid.metric_terrain`).
     seed : int
-        Seeds the control-point jitter and the choice among equally steep falls.
+        Seeds the channel threshold's factor and the choice among equally steep falls.
     max_controllers : int
-        Most contact reaches (each free fall adds a fall and a pool).
+        Most channel reaches (each may be split at a fall, a pool or a cut).
     spacing : int, optional
-        Cells between control points (default: grid size / 40, at least 3).
+        Cells between control points along a reach (default 1: every cell of the D8 path).
     falls : int
-        How many free falls with their pools to place (if steep spans exist).
-    fall_grade : float
-        Minimum grade (drop / horizontal distance) of a span to become a free fall.
+        Most free falls with their plunge pools.
+    fall_grade : float, optional
+        A span steeper than this grade (drop / horizontal distance) is a fall candidate too;
+        by default only the slope-flow classification decides (steeper than the contact types).
+    runoff : float
+        Flow per drainage area, m^3/s per km^2 (0.02: a bankfull-like 20 l/s/km^2).
+    pond_depth : float
+        Metres of fill above which a depression along a reach is a pool (or a cut); shallower
+        pits are bridged by the contact (the water is that much deeper there).
+    max_pool_depth : float
+        Deepest depression (m) that becomes a pool; deeper ones cut the reach.
+    max_pools : int
+        Most pools in depressions (the largest first; the others cut their reach).
 
     Returns
     -------
     ControllerNetwork
     """
-    from smartshapes.waterfalls.controllers import Controller, ControllerNetwork, polygon_contains
+    from smartshapes.waterfalls.classification import classify
+    from smartshapes.waterfalls.controllers import Controller, ControllerNetwork, cardinal_spline, polygon_contains
 
     if max_controllers < 1:
         raise BadInput(f"max_controllers must be >= 1, got {max_controllers}")
@@ -215,117 +299,260 @@ def example_network(terrain, *, seed: int = 0, max_controllers: int = 12, spacin
     rows, cols = hm.shape
     if min(rows, cols) < 8:
         raise BadInput(f"{hm.source}: the terrain is too small for an example network ({rows} x {cols} cells; need 8 x 8)")
-    spacing = int(spacing) if spacing else max(3, int(max(rows, cols) / 40))
+    step = max(1, int(spacing)) if spacing else 1
+    dx, dy = (float(v) for v in hm.cell_size)
+    cell = float(np.sqrt(dx * dy))
     f, down, acc = d8_accumulation(hm.z, hm.cell_size)
-    valid = np.isfinite(hm.z)
-    amax = float(acc[valid].max())
-    thr = max(0.02 * amax, 4.0 * spacing)
-    for _ in range(60):
-        reaches = _reaches(down, (acc >= thr) & valid)
+    area = acc * dx * dy  # m^2
+    valid = terrain.valid
+    amax = float(area[valid].max())
+    thr = 0.02 * amax * float(rng.uniform(0.85, 1.15))
+    thr = max(thr, 6.0 * dx * dy)
+    for _ in range(80):
+        reaches = _reaches(down, (area >= thr) & valid)
         if len(reaches) <= max_controllers:
             break
-        thr *= 1.25
+        thr *= 1.2
     reaches = [r for r in reaches if len(r) > 2]
     if not reaches:
         raise BadInput(f"{hm.source}: found no drainage channel to place water on (is the terrain flat?)")
+    z = hm.z
+    fill = np.where(valid, f - z, 0.0)
+    lab, _ = _fill_regions(z, f, pond_depth)
     xs, ys = hm.cell_centers()
     net = ControllerNetwork()
-    jitter = 0.25 * np.array(hm.cell_size)
+    params = net.params
 
-    def pid(q: int, shared: bool) -> str:
-        r, c = divmod(int(q), cols)
+    def rc(q: int) -> tuple[int, int]:
+        return divmod(int(q), cols)
+
+    def pid(q: int) -> str:
+        r, c = rc(q)
         name = f"r{r}c{c}"
         if name not in net.points:
-            j = np.zeros(2) if shared else rng.uniform(-1, 1, 2) * jitter
-            net.add_point(name, (xs[c] + j[0], ys[r] + j[1]), offset=0.0)
+            net.add_point(name, (xs[c], ys[r]), offset=float(fill[r, c]))
         return name
 
-    ends = {q for r in reaches for q in (r[0], r[-1])}
-    ctrl_paths = []
-    ctrl_pos = []
-    for reach in reaches:
-        idx = list(range(0, len(reach), spacing))
-        if idx[-1] != len(reach) - 1:
-            if len(reach) - 1 - idx[-1] < spacing // 2 and len(idx) > 1:
-                idx[-1] = len(reach) - 1
-            else:
-                idx.append(len(reach) - 1)
-        ctrl_pos.append(idx)
-        ctrl_paths.append([pid(reach[i], reach[i] in ends) for i in idx])
-    # free falls: the steepest short drops (1 to 3 cells) along the reaches
-    z = hm.z
-    dxy = np.array(hm.cell_size)
+    # --- depressions along the reaches: pools (the largest, shallow enough) or cuts -----------
+    regions: dict[int, dict] = {}
+    for ri, reach in enumerate(reaches):
+        for i, q in enumerate(reach):
+            L = int(lab.flat[q])
+            if L:
+                reg = regions.setdefault(L, {"depth": float(np.max(fill[lab == L])), "cells": int((lab == L).sum()), "hits": []})
+                reg["hits"].append((ri, i))
+    pool_regions = sorted((L for L, g in regions.items() if g["depth"] <= max_pool_depth), key=lambda L: -regions[L]["cells"])[: max(0, int(max_pools))]
+    # --- falls: spans whose inclination is nearest a free-fall archetype -----------------------
+    from smartshapes.waterfalls.classification import ARCHETYPES, CONTACT_TYPES, TYPES
+
+    steepest_contact = float(max(ARCHETYPES[TYPES.index(t), 0] for t in CONTACT_TYPES))
     cand = []
     for ri, reach in enumerate(reaches):
-        rc = np.array([divmod(int(q), cols) for q in reach])
-        zr = z[rc[:, 0], rc[:, 1]]
+        RC = np.array([rc(q) for q in reach])
+        zr = z[RC[:, 0], RC[:, 1]]
         n = len(reach)
+        flow_pct = 100.0 * 0.8 * float(area.flat[reach[-1]]) / amax
         for span in (1, 2, 3):
-            if n < span + 2 * spacing:
+            if n < span + 4:
                 continue
-            i = np.arange(spacing, n - span - spacing)
+            i = np.arange(2, n - span - 2)
             j = i + span
-            horiz = np.hypot((rc[j, 1] - rc[i, 1]) * dxy[0], (rc[j, 0] - rc[i, 0]) * dxy[1])
+            horiz = np.hypot((RC[j, 1] - RC[i, 1]) * dx, (RC[j, 0] - RC[i, 0]) * dy)
             g = (zr[i] - zr[j]) / np.maximum(horiz, 1e-9)
-            for a, b, gg in zip(i, j, g):
-                if gg >= fall_grade:
-                    cand.append((float(gg) + 1e-9 * rng.random(), ri, int(a), int(b)))
+            ang = np.degrees(np.arctan(np.maximum(g, 0.0)))
+            _, steep = classify(ang, np.full(ang.size, flow_pct), False)
+            steep |= ang > steepest_contact  # no contact archetype is this steep
+            if fall_grade is not None:
+                steep |= g >= fall_grade
+            for a_, b_, gg, st in zip(i, j, g, steep):
+                if st and not (lab.flat[reach[a_]] or lab.flat[reach[b_]]):
+                    cand.append((float(gg) + 1e-9 * rng.random(), ri, int(a_), int(b_)))
     cand.sort(reverse=True)
     fall_at: dict[int, tuple[int, int]] = {}
-    for g, ri, a, b in cand:
+    for g, ri, a_, b_ in cand:
         if len(fall_at) >= falls:
             break
         if ri not in fall_at:
-            fall_at[ri] = (a, b)
+            fall_at[ri] = (a_, b_)
+    # --- pieces: the reaches cut at deep depressions, split at pools and falls ------------------
+    pieces: list[dict] = []  # {"cells": [...], "start": ("source"|"pool"|"fall"), ...}
+    pools_made: dict[int, str] = {}
+    n_pool = 0
+
+    def make_pool(L: int) -> str | None:
+        nonlocal n_pool
+        if L in pools_made:
+            return pools_made[L]
+        mask = lab == L
+        contour = _region_contour(mask, hm, valid)
+        if contour is None:
+            pools_made[L] = None
+            return None
+        dense, _ = cardinal_spline(contour, params.samples_per_span, tension=params.tension, closed=True)
+        if not (terrain.inside(dense).all() and np.isfinite(terrain.height(dense)).all()):
+            pools_made[L] = None
+            return None
+        n_pool += 1
+        name = f"pond{n_pool}"
+        ids = []
+        for k, p in enumerate(contour):
+            pname = f"{name}_{k}"
+            net.add_point(pname, p, offset=0.0)
+            ids.append(pname)
+        level = float(np.max(f[mask]))
+        pools_made[L] = (name, tuple(ids), level, contour)
+        return pools_made[L]
+
+    for ri, reach in enumerate(reaches):
+        cur: list[int] = []
+        start_kind = "source"
+        i = 0
+        fa = fall_at.get(ri)
+        while i < len(reach):
+            q = reach[i]
+            L = int(lab.flat[q])
+            if fa is not None and i == fa[0]:
+                cur.append(q)
+                pieces.append({"cells": cur, "start": start_kind, "end": "fall", "fall": (reach[fa[0]], reach[fa[1]])})
+                cur = [reach[fa[1]]]
+                start_kind = "fall"
+                i = fa[1] + 1
+                continue
+            if L:
+                j = i
+                while j < len(reach) and int(lab.flat[reach[j]]) == L:
+                    j += 1
+                pool = make_pool(L) if L in pool_regions else None
+                if pool:
+                    cur.append(q)
+                    pieces.append({"cells": cur, "start": start_kind, "end": "pool", "pool": pool})
+                    cur = [reach[j - 1]]
+                    start_kind = "pool"
+                else:
+                    pieces.append({"cells": cur, "start": start_kind, "end": "cut"})
+                    cur = []
+                    start_kind = "source"
+                i = j
+                continue
+            cur.append(q)
+            i += 1
+        pieces.append({"cells": cur, "start": start_kind, "end": "outlet"})
+    # --- controllers -----------------------------------------------------------------------------
     n_ctrl = 0
-    for ri, (reach, pts) in enumerate(zip(reaches, ctrl_paths)):
-        if ri not in fall_at:
-            net.add_controller(Controller(f"c{n_ctrl + 1}", "contact", tuple(pts)))
+    n_fall = 0
+    pool_ctrl_done: set[str] = set()
+
+    def sample(cells: list[int]) -> list[int]:
+        idx = list(range(0, len(cells), step))
+        if idx[-1] != len(cells) - 1:
+            idx.append(len(cells) - 1)
+        return [cells[k] for k in idx]
+
+    for pc in pieces:
+        cells = pc["cells"]
+        if len(cells) < 2 and not (pc["start"] in ("pool", "fall") and len(cells) >= 1 and pc["end"] != "outlet"):
+            if pc["end"] == "fall" or pc["end"] == "pool":
+                pass
+            else:
+                continue
+        names = [pid(q) for q in sample(cells)] if cells else []
+        if pc["end"] == "pool":
+            name, ids, level, contour = pc["pool"]
+            if name not in pool_ctrl_done:
+                net.add_controller(Controller(name, "pool", ids, level=level))
+                pool_ctrl_done.add(name)
+        if len(names) >= 2:
             n_ctrl += 1
+            net.add_controller(Controller(f"c{n_ctrl}", "contact", tuple(names)))
+        if pc["end"] == "fall" and names:
+            top, bot = pc["fall"]
+            tname, bname = pid(top), pid(bot)
+            B, A = net.points[bname], net.points[tname]
+            u = B.xy - A.xy
+            span = float(np.linalg.norm(u))
+            u = u / max(span, 1e-9)
+            radius = min(1.5 * cell, 0.9 * span / 0.45)  # the fall's top must stay outside its pool
+            centre = B.xy + 0.55 * radius * u
+            contour = np.array([centre + radius * np.array([np.cos(2 * np.pi * j / 8), np.sin(2 * np.pi * j / 8)]) for j in range(8)])
+            dense, _ = cardinal_spline(contour, params.samples_per_span, tension=params.tension, closed=True)
+            if terrain.inside(dense).all() and np.isfinite(terrain.height(dense)).all() and not polygon_contains(contour, A.xy[None])[0]:
+                n_fall += 1
+                ids = []
+                for j, p in enumerate(contour):
+                    nm = f"fall{n_fall}_pool{j}"
+                    net.add_point(nm, p, offset=0.0)
+                    ids.append(nm)
+                net.add_controller(Controller(f"fall{n_fall}", "free_fall", (tname, bname)))
+                net.add_controller(Controller(f"pool{n_fall}", "pool", tuple(ids)))
+            else:  # no room for a plunge pool: the channel goes on as a contact down the step
+                n_ctrl += 1
+                net.add_controller(Controller(f"c{n_ctrl}", "contact", (tname, bname)))
+    # --- never over nodata: cut contacts around spans that touch it ------------------------------
+    for cid, c in list(net.controllers.items()):
+        if c.type != "contact":
             continue
-        a, b = fall_at[ri]
-        top, bot = pid(reach[a], True), pid(reach[b], True)
-        pos = ctrl_pos[ri]
-        ids_before = [p for p, i in zip(pts, pos) if i < a] + [top]
-        ids_after = [bot] + [p for p, i in zip(pts, pos) if i > b]
-        B, A = net.points[bot], net.points[top]
-        u = B.xy - A.xy
-        span = float(np.linalg.norm(u))
-        u = u / max(span, 1e-9)
-        radius = 0.75 * max(hm.cell_size) * max(3.0, net.params.min_width_cells)
-        radius = min(radius, 0.9 * span / 0.45)  # the fall's top must stay outside its pool
-        centre = B.xy + 0.55 * radius * u  # the pool extends downstream of the landing point
-        contour = []
-        for j in range(8):
-            ang = 2 * np.pi * j / 8
-            name = f"{bot}_pool{j}"
-            net.add_point(name, centre + radius * np.array([np.cos(ang), np.sin(ang)]), offset=0.0)
-            contour.append(name)
-        cx = np.array([net.points[p].xy for p in contour])
-        ok = bool(terrain.inside(cx).all() and np.isfinite(terrain.height(cx)).all())
-        while len(ids_after) > 2 and polygon_contains(cx, net.points[ids_after[1]].xy[None])[0]:
-            ids_after = [ids_after[0]] + ids_after[2:]
-        if not ok or len(ids_after) < 2 or len(ids_before) < 2:
-            for p in contour:
-                del net.points[p]
-            net.add_controller(Controller(f"c{n_ctrl + 1}", "contact", tuple(pts)))
-            n_ctrl += 1
+        P = np.array([net.points[p].xy for p in c.points])
+        dense, span_of = cardinal_spline(P, params.samples_per_span, tension=params.tension)
+        ok = terrain.inside(dense) & np.isfinite(terrain.height(dense))
+        rr, cc_ = terrain.cell_of(dense)
+        ok &= valid[rr, cc_]
+        if ok.all():
             continue
-        net.add_controller(Controller(f"c{n_ctrl + 1}", "contact", tuple(ids_before)))
-        nf = sum(c.type == "free_fall" for c in net.controllers.values()) + 1
-        net.add_controller(Controller(f"fall{nf}", "free_fall", (top, bot)))
-        net.add_controller(Controller(f"pool{nf}", "pool", tuple(contour)))
-        net.add_controller(Controller(f"c{n_ctrl + 2}", "contact", tuple(ids_after)))
-        n_ctrl += 2
-    # drop points nobody uses
+        bad_spans = set(np.floor(span_of[~ok]).astype(int).clip(0, len(c.points) - 2).tolist())
+        del net.controllers[cid]
+        run: list[str] = [c.points[0]]
+        k = 0
+        for s_ in range(len(c.points) - 1):
+            if s_ in bad_spans:
+                if len(run) >= 2:
+                    k += 1
+                    net.add_controller(Controller(f"{cid}.{k}", "contact", tuple(run)))
+                run = [c.points[s_ + 1]]
+            else:
+                run.append(c.points[s_ + 1])
+        if len(run) >= 2:
+            k += 1
+            net.add_controller(Controller(f"{cid}.{k}", "contact", tuple(run)))
+    if not any(c.type == "contact" for c in net.controllers.values()):
+        raise BadInput(f"{hm.source}: found no drainage channel clear of depressions and nodata to place water on")
+    # --- flows from the drainage area ----------------------------------------------------------------
+    cell_of_point = {}
+    for name in net.points:
+        if name.startswith("r") and "c" in name[1:] and name[1:].replace("c", "", 1).isdigit():
+            r_, c_ = name[1:].split("c")
+            cell_of_point[name] = int(r_) * cols + int(c_)
+    ends_in = {}
+    for c in net.controllers.values():
+        if c.is_arc:
+            ends_in.setdefault(c.points[-1], []).append(c.id)
     used = set(net.used_points())
     for p in [p for p in net.points if p not in used]:
         del net.points[p]
-    # write the minimum-slope heights back as offsets, so the scene is coherent as written
+    # write the corrected heights back as offsets, so the scene is coherent as written
     from smartshapes.waterfalls.slope import correct_slopes
 
     corrected = correct_slopes(net, terrain)
     net = corrected.network
+    graph_in = {}
+    for c in net.controllers.values():
+        if c.is_arc:
+            graph_in.setdefault(corrected.attach.get(c.points[-1], c.points[-1]), []).append(c.id)
+    qmax = 0.0
+    for c in net.controllers.values():
+        if not c.is_arc:
+            continue
+        start = corrected.attach.get(c.points[0], c.points[0])
+        if start in graph_in:
+            continue  # fed from upstream: Eqs. 4.1-4.2 give its flow
+        last = c.points[-1]
+        q = cell_of_point.get(last, cell_of_point.get(c.points[0]))
+        a_m2 = float(area.flat[q]) if q is not None else float(thr)
+        c.flow = max(runoff * a_m2 / 1e6, 1e-6)
+    from smartshapes.waterfalls.hydraulics import build_hydraulic_graph
+
+    g = build_hydraulic_graph(correct_slopes(net, terrain))
+    qmax = max((a.flow for a in g.arcs), default=1.0)
+    net.params = net.params.with_(max_flow=float(qmax / 0.8), source_flow=float(max(runoff * thr / 1e6, 1e-6)))
     for pid_, p in corrected.xyz.items():
         h = float(terrain.height(p[None, :2])[0])
         net.points[pid_].offset = float(p[2] - h)
@@ -333,4 +560,3 @@ def example_network(terrain, *, seed: int = 0, max_controllers: int = 12, spacin
     for cid, lev in corrected.levels.items():
         net.controllers[cid].level = float(lev)
     return net
-

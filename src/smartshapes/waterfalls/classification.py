@@ -12,10 +12,13 @@ archetype over all ten belongs to the other category the segment is **implausibl
 red, 4.2.2.3): a free fall over flat ground, a contact down a cliff.
 
 Hydraulics (4.2.2.3, Fig. 4.7): a segment is a closed pipe of triangular section with
-``gamma = delta * epsilon * zeta / 2`` (Eq. 4.6), speed ``delta = k s`` (``k = 10``) and depth
-``zeta = f_d = gamma / 2``, so ``epsilon = 2 gamma / (delta zeta)``. The slope ``s`` here is the
-drop per unit length of the segment (the sine of its inclination), which keeps ``delta`` finite
-for vertical falls and equals the grade for gentle ones.
+``gamma = delta * epsilon * zeta / 2`` (Eq. 4.6). The thesis sets ``delta = k s`` (``k = 10``)
+and ``zeta = f_d = gamma / 2``, so ``epsilon = 2 gamma / (delta zeta) = 4 / (k s)``: a width
+that ignores the flow, against its own Fig. 4.8. By default width and depth come from Leopold
+and Maddock's hydraulic geometry instead and the speed from Eq. 4.6 (see
+:func:`segment_hydraulics`; the literal reading is ``params.hydraulics = "eq46"``). The slope
+``s`` here is the drop per unit length of the segment (the sine of its inclination), which
+keeps ``delta`` finite for vertical falls and equals the grade for gentle ones.
 """
 
 from __future__ import annotations
@@ -129,8 +132,17 @@ def classify(slope_deg: np.ndarray, flow_pct: np.ndarray, free_fall: np.ndarray 
     return kappa.astype(np.int64), implausible
 
 
-def segment_hydraulics(slope: np.ndarray, flow: np.ndarray, *, k: float = 10.0, width_range: tuple[float, float] = (0.0, np.inf)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Speed, width and depth of segments from slope and flow (Eq. 4.6).
+def segment_hydraulics(
+    slope: np.ndarray,
+    flow: np.ndarray,
+    *,
+    k: float = 10.0,
+    width_range: tuple[float, float] = (0.0, np.inf),
+    model: str = "geometry",
+    geometry: tuple[float, float, float, float] = (4.0, 0.5, 0.35, 0.4),
+    max_depth: float = 10.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Speed, width and depth of segments from slope and flow (Fig. 4.7, Eq. 4.6).
 
     Parameters
     ----------
@@ -138,21 +150,52 @@ def segment_hydraulics(slope: np.ndarray, flow: np.ndarray, *, k: float = 10.0, 
         Drop per unit length, > 0.
     flow : (n,) float
         m^3/s, > 0.
+    model : {"geometry", "eq46"}
+        ``"geometry"`` (default, our reading; issue 13): Leopold & Maddock's hydraulic geometry
+        (1953), width ``epsilon = a Q^b`` and *mean* depth ``Y = c Q^f`` (``geometry = (a, b,
+        c, f)``, default ``(4.0, 0.5, 0.35, 0.4)``: a 1 m^3/s stream 4 m wide and 0.35 m deep, a
+        100 m^3/s river 40 m wide and 2.2 m deep); the triangular section of Fig. 4.7 has its
+        deepest point at twice its mean depth, ``zeta = min(2 Y, max_depth)``; the speed then
+        follows from Eq. 4.6 exactly, ``delta = 2 gamma / (epsilon zeta)`` (``Q^0.1 / (a c)``, a
+        velocity exponent ``m = 1 - b - f = 0.1`` as in Leopold & Maddock). Width grows with flow
+        as ``Q^0.5`` whatever the grid; no clamp (water narrower than a cell is rasterised with
+        fractional coverage, :mod:`~smartshapes.waterfalls.maps`).
+        ``"eq46"``: the thesis literally, ``delta = k s``, ``zeta = f_d = gamma / 2`` and
+        ``epsilon = 2 gamma / (delta zeta) = 4 / (k s)`` from Eq. 4.6, clamped to
+        ``width_range``; the width then does not depend on the flow at all, which contradicts
+        the thesis's own Fig. 4.8 ("a bigger flow implies a larger fall").
     k : float
-        ``delta = k s``.
+        ``delta = k s`` (``"eq46"`` only).
     width_range : (min, max)
-        Clamp of the width (metres).
+        Clamp of the width in metres (``"eq46"`` only).
+    max_depth : float
+        Upper bound of ``zeta`` (metres, ``"geometry"``).
 
     Returns
     -------
-    speed (m/s), width (m), depth (m): (n,) arrays, with ``flow = speed * width_eq6 * depth / 2``
-    before the clamp.
+    speed (m/s), width (m), depth (m): (n,) arrays; ``flow = speed * width * depth / 2``
+    (Eq. 4.6) holds exactly for ``"geometry"``, and before the clamp for ``"eq46"``.
+
+    Examples
+    --------
+    >>> _, w, d = segment_hydraulics(np.array([0.01, 0.01]), np.array([1.0, 100.0]))
+    >>> w.round(2).tolist(), d.round(2).tolist()
+    ([4.0, 40.0], [0.7, 4.41])
     """
     s = np.maximum(np.asarray(slope, dtype=np.float64), 1e-6)
-    g = np.asarray(flow, dtype=np.float64)
-    speed = k * s
-    depth = g / 2.0  # f_d(epsilon, gamma) = gamma / 2
+    g = np.maximum(np.asarray(flow, dtype=np.float64), 0.0)
+    if model == "eq46":
+        speed = k * s
+        depth = g / 2.0  # f_d(epsilon, gamma) = gamma / 2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            width = np.where(depth > 0, 2.0 * g / (speed * depth), width_range[0])  # Eq. 4.6 solved for epsilon
+        width = np.clip(width, width_range[0], width_range[1])
+        return speed, width, depth
+    if model != "geometry":
+        raise BadInput(f"hydraulics model must be 'geometry' or 'eq46', got {model!r}")
+    a, b, c, f = (float(v) for v in geometry)
+    width = a * g**b  # Leopold & Maddock: w = a Q^b
+    depth = np.minimum(2.0 * c * g**f, max_depth)  # triangular section: deepest = 2 x mean depth c Q^f
     with np.errstate(divide="ignore", invalid="ignore"):
-        width = np.where(depth > 0, 2.0 * g / (speed * depth), width_range[0])  # Eq. 4.6 solved for epsilon
-    width = np.clip(width, width_range[0], width_range[1])
+        speed = np.where(width * depth > 0, 2.0 * g / (width * depth), 0.0)  # Eq. 4.6 solved for delta
     return speed, width, depth

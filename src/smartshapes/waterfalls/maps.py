@@ -31,7 +31,17 @@ Float maps are float32 and 0 where dry (read them with ``water``).
   Shepard inverse-square weights where every product vanishes), pools by
   ``params.fluid_steps`` steps of Stam's stable fluids (1999) on the pool's cells, the inflow
   and outflow velocities imposed where the arcs meet the pool;
-* ``halfwidth``, ``depth``: riverbed half width and depth, for the terrain's riverbed profile.
+* ``halfwidth``, ``depth``: riverbed half width and depth ``zeta`` (of the segment, or the pool);
+* ``coverage``: the fraction of each cell under the water's top view (``k x k`` samples per cell,
+  :func:`samples_per_cell`): water narrower than a cell covers the cells it crosses by the
+  fraction it covers, without any clamp of its width to a number of cells. A cell is a
+  ``water`` cell when its centre is under the water (a stream narrower than a cell is water
+  in the cells whose centre it passes); the fringe cells that a shore or a sub-cell stream
+  only touches keep their coverage and stay dry;
+* ``bed``: the mean depth of the riverbed below the surface over each water cell, the
+  triangular section of Fig. 4.7 (``zeta`` times the mesh's ``section``) integrated over the
+  cell's wet samples and divided by all of them (0 on pools, whose bed the terrain draws from
+  the distance to the shore).
 """
 
 from __future__ import annotations
@@ -50,6 +60,109 @@ __all__ = ["ParameterMaps", "rasterize_mesh", "rasterize_falls", "build_maps", "
 
 #: interpolated channels, in order
 CHANNELS = ("surface", "vx", "vy", "foam", "rocks", "waves", "particles", "halfwidth", "depth", "flow")
+
+
+@nb.njit(cache=True)
+def _raster_cov(tri, vals, bedv, ftype, fpart, fkind, rows, cols, r0, r1, c0, c1, k, out, type_map, part_map, kind_map, bits, centre, vol):
+    """Scan-convert triangles (F, 3, 2) with k x k samples per cell (fractional coverage).
+
+    ``bits`` (h, w) uint64 gets one bit per covered sample (the union over all triangles, so
+    overlapping parts are not counted twice); ``vol`` (h, w) the sum over newly covered samples
+    of the interpolated ``bedv`` (riverbed depth x section), divided by ``k^2`` at the end by
+    the caller. The channels ``out`` take the barycentric interpolation at the cell centre: of
+    the last triangle covering the centre, else (the centre is dry: a sub-cell stream, or a
+    border cell) of the last triangle covering any sample, its weights clamped to the triangle.
+    """
+    K = vals.shape[2]
+    inv = 1.0 / k
+    for f in range(tri.shape[0]):
+        ra, ca = tri[f, 0, 0], tri[f, 0, 1]
+        rb, cb = tri[f, 1, 0], tri[f, 1, 1]
+        rc, cc = tri[f, 2, 0], tri[f, 2, 1]
+        den = (rb - ra) * (cc - ca) - (cb - ca) * (rc - ra)
+        if abs(den) < 1e-14:
+            continue
+        rlo = max(int(np.floor(min(ra, rb, rc) + 0.5)), r0)
+        rhi = min(int(np.floor(max(ra, rb, rc) + 0.5)), r1 - 1)
+        clo = max(int(np.floor(min(ca, cb, cc) + 0.5)), c0)
+        chi = min(int(np.floor(max(ca, cb, cc) + 0.5)), c1 - 1)
+        for r in range(rlo, rhi + 1):
+            for c in range(clo, chi + 1):
+                i = r - r0
+                j = c - c0
+                new = np.uint64(0)
+                got = False
+                acc = 0.0
+                for si in range(k):
+                    y = r - 0.5 + (si + 0.5) * inv
+                    for sj in range(k):
+                        x = c - 0.5 + (sj + 0.5) * inv
+                        wb = ((y - ra) * (cc - ca) - (x - ca) * (rc - ra)) / den
+                        wc = ((rb - ra) * (x - ca) - (cb - ca) * (y - ra)) / den
+                        wa = 1.0 - wb - wc
+                        if wa < -1e-9 or wb < -1e-9 or wc < -1e-9:
+                            continue
+                        got = True
+                        bit = np.uint64(1) << np.uint64(si * k + sj)
+                        if (bits[i, j] & bit) == 0 and (new & bit) == 0:
+                            new |= bit
+                            acc += wa * bedv[f, 0] + wb * bedv[f, 1] + wc * bedv[f, 2]
+                if not got:
+                    continue
+                bits[i, j] |= new
+                vol[i, j] += acc
+                wb = ((r - ra) * (cc - ca) - (c - ca) * (rc - ra)) / den
+                wc = ((rb - ra) * (c - ca) - (cb - ca) * (r - ra)) / den
+                wa = 1.0 - wb - wc
+                inside = wa >= -1e-9 and wb >= -1e-9 and wc >= -1e-9
+                if not inside:
+                    if centre[i, j]:
+                        continue
+                    wa = max(wa, 0.0)
+                    wb = max(wb, 0.0)
+                    wc = max(wc, 0.0)
+                    t = wa + wb + wc
+                    wa /= t
+                    wb /= t
+                    wc /= t
+                else:
+                    centre[i, j] = True
+                for q in range(K):
+                    out[q, i, j] = wa * vals[f, 0, q] + wb * vals[f, 1, q] + wc * vals[f, 2, q]
+                if wa >= wb and wa >= wc:
+                    type_map[i, j] = ftype[f, 0]
+                elif wb >= wc:
+                    type_map[i, j] = ftype[f, 1]
+                else:
+                    type_map[i, j] = ftype[f, 2]
+                part_map[i, j] = fpart[f]
+                kind_map[i, j] = fkind[f]
+
+
+@nb.njit(cache=True)
+def _popcount(bits):
+    out = np.zeros(bits.shape, dtype=np.int64)
+    for i in range(bits.shape[0]):
+        for j in range(bits.shape[1]):
+            b = bits[i, j]
+            n = 0
+            while b:
+                b &= b - np.uint64(1)
+                n += 1
+            out[i, j] = n
+    return out
+
+
+def samples_per_cell(mesh: IntegrationMesh, cell: float) -> int:
+    """Samples per cell side for the coverage: 2 when every ribbon is at least 4 cells wide, 4
+    down to one cell, 8 for narrower water (8 x 8 = 64 samples, one bit each)."""
+    hw = mesh.attributes.get("halfwidth")
+    if hw is None or hw.size == 0:
+        return 2
+    kinds = np.array([k for _, k in mesh.parts] or ["contact"])
+    ids = np.unique(mesh.faces[kinds[mesh.face_part] == "contact"]) if mesh.faces.size else np.zeros(0, np.int64)
+    w = 2.0 * float(hw[ids].min()) if ids.size else 4.0 * cell
+    return 2 if w >= 4.0 * cell else (4 if w >= cell else 8)
 
 
 @nb.njit(cache=True)
@@ -86,11 +199,18 @@ def _raster(tri, vals, ftype, fpart, fkind, rows, cols, r0, r1, c0, c1, out, typ
                 kind_map[r - r0, c - c0] = fkind[f]
 
 
-def rasterize_mesh(mesh: IntegrationMesh, terrain, *, window: tuple[int, int, int, int] | None = None) -> dict[str, np.ndarray]:
+def rasterize_mesh(mesh: IntegrationMesh, terrain, *, window: tuple[int, int, int, int] | None = None, samples: int | None = None) -> dict[str, np.ndarray]:
     """Rasterise the non-fall parts of M on the terrain grid (or a window ``(r0, r1, c0, c1)`` of it).
 
-    Returns the :data:`CHANNELS` as (h, w) float32 arrays (0 where dry) plus ``type``, ``part``
-    and ``kind`` (h, w) int32 arrays (-1 where dry).
+    Each cell is sampled ``samples x samples`` times (default :func:`samples_per_cell`), so water
+    narrower than a cell still covers the cells it crosses, by the fraction it covers.
+
+    Returns the :data:`CHANNELS` as (h, w) float32 arrays (0 where dry), ``coverage`` (h, w)
+    float32 in [0, 1] (fraction of the cell's samples under the water), ``bed`` (h, w) float32
+    (the cell's mean riverbed depth below the surface: ``depth * section`` averaged over the
+    whole cell, 0 on its dry part; pools give 0 here, see :mod:`.terrain`), ``centre`` (h, w)
+    bool (the cell centre is under the water) plus ``type``, ``part`` and ``kind`` (h, w) int32
+    arrays (-1 where no sample is wet).
     """
     rows, cols = terrain.shape
     r0, r1, c0, c1 = window if window is not None else (0, rows, 0, cols)
@@ -99,8 +219,12 @@ def rasterize_mesh(mesh: IntegrationMesh, terrain, *, window: tuple[int, int, in
     type_map = np.full((h, w), -1, dtype=np.int32)
     part_map = np.full((h, w), -1, dtype=np.int32)
     kind_map = np.full((h, w), -1, dtype=np.int32)
+    bits = np.zeros((h, w), dtype=np.uint64)
+    centre = np.zeros((h, w), dtype=np.bool_)
+    vol = np.zeros((h, w), dtype=np.float64)
+    k = int(samples) if samples is not None else samples_per_cell(mesh, terrain.cell)
     if mesh.faces.size:
-        kinds = np.array([PART_KINDS.index(k) for _, k in mesh.parts])
+        kinds = np.array([PART_KINDS.index(kk) for _, kk in mesh.parts])
         fkind = kinds[mesh.face_part]
         sel = fkind != PART_KINDS.index("free_fall")
         order = np.argsort(np.select([fkind == 2, fkind == 0, fkind == 1], [0, 1, 2], 3)[sel], kind="stable")
@@ -110,9 +234,12 @@ def rasterize_mesh(mesh: IntegrationMesh, terrain, *, window: tuple[int, int, in
         tri = np.stack([row[F], col[F]], axis=-1)
         a = mesh.attributes
         per_vertex = np.column_stack([V[:, 2], a["velocity"][:, 0], a["velocity"][:, 1], a["foam"], a["rocks"], a["waves"], _particles(mesh), a["halfwidth"], a["depth"], a["flow"]])
-        _raster(tri, per_vertex[F], a["type"][F].astype(np.int32), mesh.face_part[sel][order].astype(np.int32), fkind[sel][order].astype(np.int32), rows, cols, r0, r1, c0, c1, out, type_map, part_map, kind_map)
-    res = {name: out[k] for k, name in enumerate(CHANNELS)}
-    res.update(type=type_map, part=part_map, kind=kind_map)
+        sec = a.get("section")
+        bedv = (a["depth"] * (sec if sec is not None else 0.0))[F]
+        _raster_cov(tri, per_vertex[F], np.ascontiguousarray(bedv), a["type"][F].astype(np.int32), mesh.face_part[sel][order].astype(np.int32), fkind[sel][order].astype(np.int32), rows, cols, r0, r1, c0, c1, k, out, type_map, part_map, kind_map, bits, centre, vol)
+    res = {name: out[q] for q, name in enumerate(CHANNELS)}
+    n = _popcount(bits)
+    res.update(type=type_map, part=part_map, kind=kind_map, coverage=(n / float(k * k)).astype(np.float32), bed=(vol / float(k * k)).astype(np.float32), centre=centre)
     return res
 
 
@@ -417,11 +544,13 @@ class ParameterMaps:
     speed: np.ndarray
     halfwidth: np.ndarray
     depth: np.ndarray
+    coverage: np.ndarray
+    bed: np.ndarray
     window: tuple[int, int, int, int]
     timings: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, np.ndarray]:
-        return {k: getattr(self, k) for k in ("water", "surface", "kind", "type", "part", "foam", "rocks", "waves", "particles", "speed", "halfwidth", "depth")}
+        return {k: getattr(self, k) for k in ("water", "surface", "kind", "type", "part", "foam", "rocks", "waves", "particles", "speed", "halfwidth", "depth", "coverage", "bed")}
 
 
 def _branch_speed(mesh: IntegrationMesh, W: WaterfallNetwork, ras: dict, terrain, window, groups: dict) -> None:
@@ -548,8 +677,18 @@ def build_maps(mesh: IntegrationMesh, W: WaterfallNetwork, terrain, params, *, w
     r0, r1, c0, c1 = window
     t0 = time.perf_counter()
     ras = rasterize_mesh(mesh, terrain, window=window)
+    valid_w = terrain.valid[r0:r1, c0:c1]
+    wet = ras["part"] >= 0
+    ras["coverage"][~valid_w] = 0.0
+    ras["bed"][~valid_w] = 0.0
+    # a water cell: its centre is under the water (the thesis's top-down rendering at cell
+    # centres); the fringe cells that a shore or a sub-cell stream only touches keep their
+    # coverage but stay dry land (their centre, where the terrain is sampled, is dry)
+    fringe = wet & ~ras["centre"]
+    for k in ("part", "kind", "type"):
+        ras[k][fringe] = -1
     wi = np.flatnonzero(ras["part"] >= 0)
-    dry = wi[~terrain.valid[r0:r1, c0:c1].flat[wi]]  # nodata is never water, even under the mesh
+    dry = wi[~valid_w.flat[wi]]  # nodata is never water, even under the mesh
     for k in ("part", "kind", "type"):
         ras[k].flat[dry] = -1
     wi = np.setdiff1d(wi, dry, assume_unique=True)
@@ -619,6 +758,8 @@ def build_maps(mesh: IntegrationMesh, W: WaterfallNetwork, terrain, params, *, w
         speed=np.stack([vx, vy]),
         halfwidth=ras["halfwidth"],
         depth=ras["depth"],
+        coverage=ras["coverage"],
+        bed=np.where(water, ras["bed"], 0.0).astype(np.float32),
         window=window,
         timings={"raster": t_raster, "speed": t2 - t1, "maps": time.perf_counter() - t2},
     )

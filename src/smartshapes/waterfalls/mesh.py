@@ -60,7 +60,10 @@ for pools), ``flow``, ``speed`` (Eq. 4.7 across ribbons: the segment speed on th
 the 2D fluid of the speed map), ``velocity`` (top-view vector), ``foam``, ``rocks``, ``waves``,
 ``particles`` (Table 4.1; a cross-section shared by a fall and a contact takes the smaller
 Particles value, so that the particles stay on the fall), ``halfwidth`` and ``depth`` (for the
-riverbed profile).
+riverbed profile) and ``section``, the relative depth of the triangular cross-section of
+Fig. 4.7 (1 on the centre line, 0 on the banks; interpolated across a ribbon it is
+``1 - |lateral position|``, so the riverbed under a point is ``depth * section``; 0 on pools,
+whose bed profile the terrain adaptation draws from the distance to the shore).
 
 ``emitters`` (:class:`SplashEmitters`): one splash emitter per free fall at its end, with the
 incoming velocity and a rate of flow times the Particles value of its type (4.2.4: "splashes at
@@ -136,7 +139,7 @@ class IntegrationMesh:
 class _Builder:
     def __init__(self) -> None:
         self.V: list[np.ndarray] = []
-        self.A: dict[str, list] = {k: [] for k in ("type", "flow", "speed", "vx", "vy", "halfwidth", "depth")}
+        self.A: dict[str, list] = {k: [] for k in ("type", "flow", "speed", "vx", "vy", "halfwidth", "depth", "section")}
         self.F: list[np.ndarray] = []
         self.FP: list[np.ndarray] = []
         self.parts: list[tuple[str, str]] = []
@@ -144,7 +147,7 @@ class _Builder:
         self.particles: dict[int, float] = {}  # vertex -> Particles value other than its type's
         self.n = 0
 
-    def add(self, xyz: np.ndarray, *, type_, flow, speed, vel, halfwidth, depth) -> np.ndarray:
+    def add(self, xyz: np.ndarray, *, type_, flow, speed, vel, halfwidth, depth, section=0.0) -> np.ndarray:
         xyz = np.atleast_2d(np.asarray(xyz, dtype=np.float64))
         k = xyz.shape[0]
         idx = np.arange(self.n, self.n + k)
@@ -159,6 +162,7 @@ class _Builder:
         self.A["vy"].append(vel[:, 1])
         self.A["halfwidth"].append(b(halfwidth))
         self.A["depth"].append(b(depth))
+        self.A["section"].append(b(section))
         return idx
 
     def positions(self) -> np.ndarray:
@@ -202,6 +206,7 @@ class _Builder:
             "particles": app[:, 3].copy(),
             "halfwidth": cat["halfwidth"],
             "depth": cat["depth"],
+            "section": cat["section"],
         }
         if self.particles:
             attrs["particles"][list(self.particles)] = list(self.particles.values())
@@ -878,6 +883,7 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
             vel=np.array([[0, 0], speed * t, [0, 0]]),
             halfwidth=h,
             depth=max(A.depth[kA], Bp.depth[kB]),
+            section=np.array([0.0, 1.0, 0.0]),
         )
         sec = _Section(int(idx[0]), int(idx[1]), int(idx[2]))
         # a section shared by a fall and a contact takes the smaller Particles value: the splash
@@ -979,7 +985,7 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
         last = m - 1 if (cid, "end") in shared else m
         rng = slice(first, last)
         Li = B.add(Lxyz[rng], type_=kap[rng], flow=a.flow, speed=0.0 if a.kind == "contact" else sp[rng], vel=0.0, halfwidth=h[rng], depth=dep[rng])
-        Ci = B.add(P[rng], type_=kap[rng], flow=a.flow, speed=sp[rng], vel=sp[rng, None] * t[rng], halfwidth=h[rng], depth=dep[rng])
+        Ci = B.add(P[rng], type_=kap[rng], flow=a.flow, speed=sp[rng], vel=sp[rng, None] * t[rng], halfwidth=h[rng], depth=dep[rng], section=1.0)
         Ri = B.add(Rxyz[rng], type_=kap[rng], flow=a.flow, speed=0.0 if a.kind == "contact" else sp[rng], vel=0.0, halfwidth=h[rng], depth=dep[rng])
         Ls, Cs, Rs = list(Li), list(Ci), list(Ri)
         if first:
@@ -1042,7 +1048,7 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
             ids = np.concatenate(sec_ids)
             ang = np.arctan2(V[ids, 1] - c[1], V[ids, 0] - c[0])
             order = ids[np.argsort(ang, kind="stable")]
-            ci = B.add(c, type_=ma.kappa[-1], flow=node.inflow, speed=0.0, vel=0.0, halfwidth=float(B.attr("halfwidth", ids).mean()), depth=node.depth)
+            ci = B.add(c, type_=ma.kappa[-1], flow=node.inflow, speed=0.0, vel=0.0, halfwidth=float(B.attr("halfwidth", ids).mean()), depth=node.depth, section=1.0)
             B.faces(np.column_stack([np.full(ids.size, ci[0]), order, np.roll(order, -1)]), part)
             joins[node_id] = {"kind": "branch", "watertight": False, "note": "ribbon ends overlap even at the longest trims (arcs too short): fan from the node"}
             V = B.positions()

@@ -5,12 +5,15 @@ subdivision of :mod:`~smartshapes.waterfalls.refinement`, free falls by their ba
 A fine segment ``S_i = (s_i, gamma_i, kappa_i, delta_i, epsilon_i, zeta_i)`` has the flow of its
 arc, a slope ``s`` (drop per unit length; for classification and width the mean over
 ``params.slope_window`` neighbouring segments of the same arc), its type by the slope-flow
-classification, speed ``delta = k s``, width from Eq. 4.6 (clamped, see
-:class:`~smartshapes.waterfalls.params.WaterfallParams`) and depth ``f_d = gamma / 2``. A free fall
+classification, and its width, depth and speed from
+:func:`~smartshapes.waterfalls.classification.segment_hydraulics` (hydraulic geometry and
+Eq. 4.6 by default, the thesis's literal ``delta = k s``, ``f_d = gamma / 2`` with
+``params.hydraulics = "eq46"``). A free fall
 is one segment (its chord) for the classification: its slope is the fall's overall inclination.
 Consecutive segments of an arc meet at implicit one-in one-out branch nodes; arcs meet at the
 nodes ``B_j = (mu_j, gamma_j, zeta_j)`` of the hydraulic graph (type, inflow, depth = deepest
-adjacent segment; pools ``pool_depth_factor`` times that).
+adjacent segment; pools ``pool_depth_factor`` times that, or the depth of the terrain under the
+pool's plane when that is deeper: a pool filling a depression is as deep as the depression).
 """
 
 from __future__ import annotations
@@ -166,6 +169,25 @@ def _segments(xyz: np.ndarray) -> np.ndarray:
     return np.clip(np.where(L > 0, drop / np.maximum(L, 1e-12), 0.0), 1e-6, 1.0)
 
 
+def _depression_depth(terrain, contour: np.ndarray, level: float) -> float:
+    """How deep the terrain lies under a pool's plane: ``level - min(terrain)`` over the cells
+    whose centre is inside the contour (0 when the terrain is above the level everywhere)."""
+    from smartshapes.waterfalls.controllers import polygon_contains
+
+    xs, ys = terrain.hm.cell_centers()
+    x0, x1 = float(contour[:, 0].min()), float(contour[:, 0].max())
+    y0, y1 = float(contour[:, 1].min()), float(contour[:, 1].max())
+    cs = np.flatnonzero((xs >= x0) & (xs <= x1))
+    rs = np.flatnonzero((ys >= y0) & (ys <= y1))
+    if cs.size == 0 or rs.size == 0:
+        return 0.0
+    X, Y = np.meshgrid(xs[cs], ys[rs])
+    inside = polygon_contains(contour, np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
+    zz = terrain.z[np.ix_(rs, cs)][inside]
+    zz = zz[np.isfinite(zz)]
+    return float(max(0.0, level - zz.min())) if zz.size else 0.0
+
+
 def arc_cache_key(ctrl_xyz: np.ndarray, flow: float, kind: str) -> tuple:
     """Cache key of an arc's fine path: its corrected control points, flow and kind."""
     return (kind, np.round(np.asarray(ctrl_xyz, dtype=np.float64), 9).tobytes(), round(float(flow), 12))
@@ -209,7 +231,15 @@ def build_waterfall_network(corrected: CorrectedNetwork, graph: HydraulicGraph, 
             s = _smooth(s_raw, params.slope_window)
         angle = np.degrees(np.arcsin(s))
         kappa, bad = classify(angle, np.full(s.size, 100.0 * arc.flow / params.max_flow), c.type == "free_fall")
-        speed, width, depth = segment_hydraulics(s, np.full(s.size, arc.flow), k=params.k_speed, width_range=(sizes["min_width"], sizes["max_width"]))
+        speed, width, depth = segment_hydraulics(
+            s,
+            np.full(s.size, arc.flow),
+            k=params.k_speed,
+            width_range=(sizes["min_width"], sizes["max_width"]),
+            model=params.hydraulics,
+            geometry=(params.width_coef, params.width_exp, params.depth_coef, params.depth_exp),
+            max_depth=params.max_depth,
+        )
         arcs[c.id] = ArcPath(c.id, c.type, arc.origin, arc.end, arc.flow, path, s_raw if c.type == "free_fall" else s, angle, kappa, bad, speed, width, depth)
     nodes: dict[str, WaterfallNode] = {}
     pool_depth: dict[str, float] = {}
@@ -218,6 +248,7 @@ def build_waterfall_network(corrected: CorrectedNetwork, graph: HydraulicGraph, 
         deepest = max((float(arcs[a].depth.max()) for a in adj), default=params.source_flow / 2)
         depth = params.pool_depth_factor * deepest if n.type == "pool" else deepest
         if n.type == "pool":
+            depth = max(depth, _depression_depth(terrain, net.pool_contour(n.pool, xyz), corrected.levels[n.pool]))
             pool_depth[n.pool] = depth
         nodes[n.id] = WaterfallNode(n.id, n.type, n.inflow, depth, n.xyz.copy())
     return WaterfallNetwork(arcs, nodes, pool_depth)

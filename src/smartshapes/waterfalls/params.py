@@ -28,7 +28,9 @@ class WaterfallParams:
     ----------
     min_slope : float
         Minimum grade (drop / horizontal distance) between a control point and each successor
-        (4.2.2.1; the thesis gives no value).
+        (4.2.2.1; the thesis gives no value). 0.001 (1 m per km, a lowland river): steeper
+        rivers follow their terrain, and a long reach on a flat valley floor is not forced
+        into a trench.
     min_drop : float
         Minimum drop in metres along any arc, for free falls whose ends are vertically aligned.
     source_flow : float
@@ -57,9 +59,20 @@ class WaterfallParams:
         (0 = Catmull-Rom).
     samples_per_span : int
         Samples per spline span for display and for pool contours.
+    hydraulics : str
+        ``"geometry"`` (default): width ``a Q^b`` and mean depth ``c Q^f`` (Leopold & Maddock
+        1953, coefficients ``width_coef``, ``width_exp``, ``depth_coef``, ``depth_exp``), speed
+        from Eq. 4.6; ``"eq46"``: the thesis's literal ``delta = k s``, ``f_d = flow / 2`` and
+        Eq. 4.6 for the width, clamped to ``[min_width_cells, max_width_cells]`` (see
+        :func:`~smartshapes.waterfalls.classification.segment_hydraulics`).
+    width_coef, width_exp, depth_coef, depth_exp : float
+        ``a, b, c, f`` of the hydraulic geometry (metres and m^3/s): 4.0, 0.5, 0.35, 0.4.
+    max_depth : float
+        Bound of the riverbed depth ``zeta`` in metres (``"geometry"``).
     min_width_cells, max_width_cells : float
-        Riverbed width from Eq. 4.6 is clamped to this range (cells): Eq. 4.6 with ``f_d = flow/2``
-        gives ``width = 4 / delta``, which only a clamp keeps visible on coarse DEMs.
+        Clamp of the width (cells) with ``hydraulics = "eq46"`` only: Eq. 4.6 with
+        ``f_d = flow/2`` gives ``width = 4 / delta``, which only a clamp keeps visible on coarse
+        DEMs. The pools' own rim half width is ``min_width_cells / 2`` cells in both models.
     slope_window : int
         Slopes used for the type and width are averaged over this many neighbouring segments
         (odd), so one cell of terrain noise does not flip a segment's type.
@@ -69,6 +82,10 @@ class WaterfallParams:
         Rise per metre of the riverbank constraint just outside the water (4.2.2.4).
     bank_cells : float
         Width in cells of the bank ring that carries that constraint.
+    bank_transition : float
+        Bound of the terrain change, in riverbed depths: a riverbed cell moves by at most
+        ``zeta (1 + bank_transition)``, a bank or band cell by ``zeta_near * bank_transition``
+        (``zeta_near`` the depth of the nearest water; see :mod:`.terrain`).
     influence_cells : float
         Terrain farther than this (cells) from any water is left unchanged.
     overhang : float or None
@@ -83,7 +100,7 @@ class WaterfallParams:
         Seed of the Perlin noise of the random cost.
     """
 
-    min_slope: float = 0.02
+    min_slope: float = 0.001
     min_drop: float = 0.01
     source_flow: float = 1.0
     max_flow: float = 10.0
@@ -98,12 +115,19 @@ class WaterfallParams:
     k_speed: float = 10.0
     tension: float = 0.0
     samples_per_span: int = 8
+    hydraulics: str = "geometry"
+    width_coef: float = 4.0
+    width_exp: float = 0.5
+    depth_coef: float = 0.35
+    depth_exp: float = 0.4
+    max_depth: float = 10.0
     min_width_cells: float = 3.0
     max_width_cells: float = 24.0
     slope_window: int = 5
     pool_depth_factor: float = 2.0
     bank_slope: float = 0.25
     bank_cells: float = 1.5
+    bank_transition: float = 1.0
     influence_cells: float = 24.0
     overhang: float | None = None
     fluid_steps: int = 20
@@ -118,14 +142,16 @@ class WaterfallParams:
             if not ok:
                 raise BadInput(f"params.{name} must be a {'non-negative' if allow_zero else 'positive'} number, got {v!r}")
 
-        for name in ("max_turn", "min_slope", "source_flow", "max_flow", "sigma", "min_detail_cells", "start_spacing", "k_speed", "min_width_cells", "max_width_cells", "pool_depth_factor", "bank_cells", "influence_cells"):
+        for name in ("max_turn", "min_slope", "source_flow", "max_flow", "sigma", "min_detail_cells", "start_spacing", "k_speed", "min_width_cells", "max_width_cells", "pool_depth_factor", "bank_cells", "influence_cells", "width_coef", "width_exp", "depth_coef", "depth_exp", "max_depth"):
             positive(name)
-        for name in ("min_drop", "w_g", "w_a", "w_r", "bank_slope", "filter_cells"):
+        for name in ("min_drop", "w_g", "w_a", "w_r", "bank_slope", "filter_cells", "bank_transition"):
             positive(name, allow_zero=True)
         for name in ("candidates", "samples_per_span", "slope_window", "fluid_steps", "fall_samples", "seed"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise BadInput(f"params.{name} must be a non-negative integer, got {v!r}")
+        if self.hydraulics not in ("geometry", "eq46"):
+            raise BadInput(f"params.hydraulics must be 'geometry' or 'eq46', got {self.hydraulics!r}")
         if self.candidates < 3 or self.candidates % 2 == 0:
             raise BadInput(f"params.candidates must be an odd integer >= 3, got {self.candidates}")
         if self.slope_window < 1 or self.slope_window % 2 == 0:

@@ -6,13 +6,27 @@ are (the thesis's three constraint types, after Hnaidi et al. 2010, but diffusin
 so that the terrain's small details survive):
 
 * **riverbeds** -- every water cell (the footprint of M, the "dense sampling" of 4.2.2.4):
-  ``z + d = surface - f_d(dist)``, a triangular profile (the section of Fig. 4.7)
-  ``f_d = depth * min(1, dist / halfwidth)`` of the distance ``dist`` from the cell to the border
-  of the water (distance to the nearest dry cell centre minus half a cell, at least a quarter
-  cell), so the bed is strictly below the water surface;
-* **riverbanks** -- dry cells within ``params.bank_cells`` of the water: ``z + d = surface(nearest
-  water cell) + bank_slope * distance``, the terrain matching the mesh border and rising away
-  from it (the outward gradient constraint);
+  the cell's mean height ``surface - bed + (1 - coverage) max(z - surface, 0)``: its wet part
+  on the riverbed, its dry part (a cell that a sub-cell stream crosses) on its own terrain.
+  ``bed`` is the triangular section of Fig. 4.7 integrated over the cell (the ``bed`` map:
+  ``zeta`` times the mesh's ``section``, 1 on the centre line and 0 on the banks); in pools it
+  is the profile ``zeta * min(1, dist / halfwidth)`` of the distance to the shore (distance to
+  the nearest dry cell centre minus half a cell, at least a quarter cell);
+* **riverbanks** -- dry cells within ``params.bank_cells`` of the water:
+  ``z + d = max(z, surface(nearest water cell) + min(bank_slope * distance, zeta_near))``
+  (``distance`` from the water cell's edge): the terrain just outside the water is higher than
+  its border (the outward gradient constraint). We read it as an inequality: a bank already
+  above the water stays as it is (the thesis also pins it to the border height, which on a
+  coarse DEM pulls whole valley sides down to the water);
+
+**Carving bounded by the riverbed** (our addition, issue 13): a riverbed is never raised above
+the terrain (a pit under the water stays: the water is deeper there, like a pool), never cut
+more than ``zeta * (1 + bank_transition)`` below it, and banks and the band move by at most
+``zeta_near * bank_transition`` (``zeta_near`` the depth of the nearest water), so the change at
+a cell never exceeds the local bed depth plus the bank transition, whatever the water's
+height; dry cells are raised by at most ``bank_transition`` times the deepest river depth (a
+pool's depth is that of its depression, and a levee that high would be a dam). The thesis's constraints are exact; on a real DEM a water surface a few metres off
+the terrain then carves a trench as deep as the offset, wider than the river.
 * the **far field** -- dry cells farther than ``params.influence_cells`` from any water:
   ``d = 0``, so the terrain there is unchanged (exactly: those cells are not unknowns).
 
@@ -41,6 +55,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from smartshapes.waterfalls.distance import edt, nearest_within, water_border
+from smartshapes.waterfalls.mesh import PART_KINDS
 from smartshapes.waterfalls.poisson import PoissonHierarchy, PoissonInfo
 
 __all__ = ["TerrainAdaptation", "adapt_terrain", "overhang_displacement"]
@@ -62,6 +77,9 @@ class TerrainAdaptation:
         Riverbed-constrained, bank-constrained and free (diffused) cells.
     info : PoissonInfo
         Of the last height solve.
+    bounded : (rows, cols) bool
+        Cells whose change the riverbed bound limited (a bed cut at ``zeta (1 + t)``, a bank
+        raised to its cap, a band cell clipped after the solve).
     timings : dict
         Seconds per sub-step.
     """
@@ -75,45 +93,86 @@ class TerrainAdaptation:
     info: PoissonInfo | None
     timings: dict = field(default_factory=dict)
     fall_displacements: dict = field(default_factory=dict)
+    bounded: np.ndarray | None = None
 
 
-def _constraints(z, valid, water, surface, halfwidth, depth, cell, params, sizes):
-    """Dirichlet values and masks on one region (all arrays the region's shape).
+def _constraints(z, valid, water, surface, halfwidth, depth, cell, params, sizes, *, bed=None, coverage=None, kind=None, max_raise=None):
+    """Dirichlet values, masks and change bounds on one region (all arrays the region's shape).
 
     Sparse: the dense work is one distance transform and a few mask comparisons; values are
-    computed on the water, bank and band cells only.
+    computed on the water, bank and band cells only. Returns ``(value, water, bank, free,
+    lo, hi)`` where ``lo <= d <= hi`` bounds the change of every cell (module docstring).
     """
     c = float(np.sqrt(cell[0] * cell[1]))
+    t = float(params.bank_transition)
     water = water & valid
     d_out, nr, nc = edt(water, cell)
     dry = valid & ~water
     bank = dry & (d_out <= sizes["bank_width"])
     free = dry & ~bank & (d_out <= sizes["influence"])
     value = np.zeros(z.shape, dtype=np.float32)
+    lo = np.zeros(z.shape, dtype=np.float32)
+    hi = np.zeros(z.shape, dtype=np.float32)
     cols = z.shape[1]
-    # riverbed: triangular profile of the distance to the border (inside the water only)
     wi = np.flatnonzero(water)
     if wi.size:
-        border = water_border(water)
-        reach = float(np.nanmax(halfwidth.flat[wi])) + 2 * c
-        d_in, _ = nearest_within(border, water | border, cell, reach)
-        dist = d_in.flat[wi]
-        dist = np.maximum(np.where(np.isfinite(dist), dist, reach) - 0.5 * c, 0.25 * c)
-        hw = np.maximum(np.nan_to_num(halfwidth.flat[wi], nan=c), c)
-        dep = np.nan_to_num(depth.flat[wi], nan=0.0)
-        value.flat[wi] = surface.flat[wi] - dep * np.minimum(1.0, dist / hw) - z.flat[wi]
-    # banks: the nearest water cell's surface, rising outwards
+        zw = z.flat[wi]
+        sw = surface.flat[wi]
+        zeta = np.maximum(np.nan_to_num(depth.flat[wi], nan=0.0), 0.0)
+        cov = np.ones(wi.size) if coverage is None else np.clip(coverage.flat[wi], 0.0, 1.0)
+        bedd = np.zeros(wi.size) if bed is None else np.nan_to_num(bed.flat[wi], nan=0.0).astype(np.float64)
+        pool = np.ones(wi.size, bool) if bed is None else (kind.flat[wi] == PART_KINDS.index("pool") if kind is not None else np.zeros(wi.size, bool))
+        if pool.any():
+            # pools (and every water cell when no bed map is given): the triangular profile of
+            # the distance to the shore, zeta * min(1, dist / halfwidth)
+            border = water_border(water)
+            reach = float(np.nanmax(halfwidth.flat[wi])) + 2 * c
+            d_in, _ = nearest_within(border, water | border, cell, reach)
+            dist = d_in.flat[wi[pool]]
+            dist = np.maximum(np.where(np.isfinite(dist), dist, reach) - 0.5 * c, 0.25 * c)
+            hw = np.maximum(np.nan_to_num(halfwidth.flat[wi[pool]], nan=c), c)
+            bedd[pool] = zeta[pool] * np.minimum(1.0, dist / hw) * cov[pool]
+        # the cell's mean height: its wet part on the riverbed, its dry part on its own terrain
+        # (at least the water level); never above the terrain (a pit under the water stays, a
+        # deeper pool), never deeper than zeta (1 + bank_transition) below it
+        target = sw - bedd + (1.0 - cov) * np.maximum(zw - sw, 0.0)
+        target = np.minimum(target, zw)
+        lo.flat[wi] = -zeta * (1.0 + t)
+        value.flat[wi] = np.maximum(target - zw, lo.flat[wi])
     bi = np.flatnonzero(bank)
     if bi.size:
+        # banks (4.2.2.4): at least the nearest water's surface, rising outwards by
+        # bank_slope per metre from the water's edge (up to zeta_near): a one-sided constraint,
+        # "the terrain just outside the water is higher than its border"; never lowered
         near = nr.flat[bi].astype(np.int64) * cols + nc.flat[bi]
-        value.flat[bi] = surface.flat[near] + params.bank_slope * d_out.flat[bi] - z.flat[bi]
-    # warm start in the band: the water's offset from the terrain fading to 0 at the influence distance
+        bound = t * np.nan_to_num(depth.flat[near], nan=0.0)
+        up = bound if max_raise is None else np.minimum(bound, max_raise)
+        lo.flat[bi] = 0.0
+        hi.flat[bi] = up
+        zeta_n = np.nan_to_num(depth.flat[near], nan=0.0)
+        rise = np.minimum(params.bank_slope * np.maximum(d_out.flat[bi] - 0.5 * c, 0.0), zeta_n)
+        value.flat[bi] = np.clip(surface.flat[near] + rise - z.flat[bi], 0.0, up)
     fi = np.flatnonzero(free)
     if fi.size:
+        # the band: harmonic between the banks and the far field; bounded like the banks; warm
+        # start the water's offset from the terrain fading to 0 at the influence distance
         near = nr.flat[fi].astype(np.int64) * cols + nc.flat[fi]
+        bound = t * np.nan_to_num(depth.flat[near], nan=0.0)
+        up = bound if max_raise is None else np.minimum(bound, max_raise)
+        lo.flat[fi] = -bound
+        hi.flat[fi] = up
         fade = (sizes["influence"] - d_out.flat[fi]) / max(sizes["influence"] - sizes["bank_width"], 1e-9)
-        value.flat[fi] = (surface.flat[near] - z.flat[fi]) * np.clip(fade, 0.0, 1.0)
-    return value, water, bank, free
+        value.flat[fi] = np.clip((surface.flat[near] - z.flat[fi]) * np.clip(fade, 0.0, 1.0), -bound, up)
+    return value, water, bank, free, lo, hi
+
+
+def _max_raise(W, params) -> float | None:
+    """Most a dry cell may be raised: ``bank_transition`` times the deepest *river* (segment) depth.
+
+    Banks rise to hold the water in (4.2.2.4); next to a pool the nearest depth is the pool's,
+    which can be the depth of a whole depression, and a levee that high would be a dam."""
+    d = [float(np.max(a.depth)) for a in W.arcs.values() if a.kind == "contact" and a.depth.size]
+    return float(params.bank_transition) * max(d) if d else None
 
 
 def adapt_terrain(terrain, maps, W, params, *, window: tuple[int, int, int, int] | None = None, previous: TerrainAdaptation | None = None, tol: float = 1e-4) -> TerrainAdaptation:
@@ -154,7 +213,9 @@ def adapt_terrain(terrain, maps, W, params, *, window: tuple[int, int, int, int]
     h0, h1 = max(c0 - infl_cells, 0), min(c1 + infl_cells, cols)
     reg = (slice(g0, g1), slice(h0, h1))
     valid_r = terrain.valid[reg]
-    value, water, bank, free = _constraints(z_full[reg], valid_r, maps.water[reg], maps.surface[reg], maps.halfwidth[reg], maps.depth[reg], cell, params, sizes)
+    value, water, bank, free, lo, hi = _constraints(
+        z_full[reg], valid_r, maps.water[reg], maps.surface[reg], maps.halfwidth[reg], maps.depth[reg], cell, params, sizes, bed=maps.bed[reg], coverage=maps.coverage[reg], kind=maps.kind[reg], max_raise=_max_raise(W, params)
+    )
     timings["constraints"] = time.perf_counter() - t0
     # crop to the window
     wr = (slice(r0 - g0, r1 - g0), slice(c0 - h0, c1 - h0))
@@ -179,10 +240,16 @@ def adapt_terrain(terrain, maps, W, params, *, window: tuple[int, int, int, int]
     t1 = time.perf_counter()
     H = PoissonHierarchy(valid_w, valid_w & ~solve_free)
     info = H.solve(x, tol=tol)
+    lo_w, hi_w = lo[wr], hi[wr]
+    bounded_w = solve_free & ((x < lo_w) | (x > hi_w))
+    np.clip(x, lo_w, hi_w, out=x, where=solve_free)  # the band stays within its bound too
+    bounded_w |= ~solve_free & valid_w & ((x <= lo_w + 1e-6) & (lo_w < 0) | (x >= hi_w - 1e-6) & (hi_w > 0))
     timings["solve"] = time.perf_counter() - t1
     if previous is not None:
         d = previous.deformation.copy()
         bed_m, bank_m, free_m = previous.bed.copy(), previous.bank.copy(), previous.free.copy()
+        bnd_m = previous.bounded.copy()
+        bnd_m[r0:r1, c0:c1] = bounded_w
         d[r0:r1, c0:c1] = np.where(valid_w, x, np.nan)
         bed_m[r0:r1, c0:c1] = water[wr]
         bank_m[r0:r1, c0:c1] = bank[wr]
@@ -191,12 +258,13 @@ def adapt_terrain(terrain, maps, W, params, *, window: tuple[int, int, int, int]
         d = x.astype(np.float64)
         d[~valid_w] = np.nan
         bed_m, bank_m, free_m = water, bank, free
+        bnd_m = bounded_w
     carved = z_full + d
     t2 = time.perf_counter()
     disp, per_fall = overhang_displacement(terrain, maps, W, params, previous=previous)
     timings["overhang"] = time.perf_counter() - t2
     timings["total"] = time.perf_counter() - t0
-    return TerrainAdaptation(carved, d, disp, bed_m, bank_m, free_m, info, timings, per_fall)
+    return TerrainAdaptation(carved, d, disp, bed_m, bank_m, free_m, info, timings, per_fall, bnd_m)
 
 
 def _fall_key(a) -> tuple:
