@@ -48,3 +48,59 @@ def test_nodata_patches_are_masked_in(dem):
     assert 4 * 50 < added.sum() <= 4 * np.pi * 36
     assert len(out.meta["nodata_patches"]) == 4
     assert np.array_equal(out.z[~np.isnan(out.z)], hm.z[~np.isnan(out.z)])
+
+
+# ------------------------------------------------------------------------------------------
+# Issue 13, "Done when": example + build on every shared real DEM, and at other cell sizes
+# ------------------------------------------------------------------------------------------
+
+import pytest  # noqa: E402
+
+from shared_data import require_shared  # noqa: E402
+from smartshapes.core.io import load_heightmap  # noqa: E402
+from smartshapes.examples.waterfall_scene import example_network  # noqa: E402
+from smartshapes.waterfalls.grid import metric_terrain  # noqa: E402
+from smartshapes.waterfalls.pipeline import build_scene  # noqa: E402
+from smartshapes.waterfalls.realism import TARGETS  # noqa: E402
+from waterfalls.waterfall_scenes import DEMS  # noqa: E402
+
+CASES = [
+    ("hugo", None, False),
+    ("frontrange", None, False),
+    ("zion", None, False),
+    ("exploradores", None, False),
+    ("exploradores", None, True),  # with nodata patches masked in
+    ("zion", 100.0, True),  # the same grids taken at other cell sizes: 100 m, 30 m, 3 m with nodata
+    ("frontrange", 30.0, False),
+    ("hugo", 3.0, True),
+    ("exploradores", 3.0, True),
+]
+
+
+@pytest.mark.parametrize("name, cell, nodata", CASES, ids=[f"{n}-{c or 'file'}m{'-nodata' if d else ''}" for n, c, d in CASES])
+def test_example_and_build_meet_the_realism_targets(name, cell, nodata):
+    hm = load_heightmap(require_shared("terrain", DEMS[name]))
+    if nodata:
+        hm = with_nodata_patches(hm, seed=1)
+    T = metric_terrain(hm, cell_size=cell)
+    R = build_scene(example_network(T, seed=0), T)
+    m = measure_scene(R)
+    assert not failures(m), (failures(m), {k: m[k] for k in TARGETS})
+    assert m["water_cells"] > 0 and m["mesh_vertices_over_nodata"] == 0
+    # the riverbeds are real: some terrain was carved, and nothing far from the water moved
+    assert m["changed_cells"] > 0
+
+
+def test_cli_example_then_build_meets_the_targets(tmp_path):
+    from smartshapes.cli import main
+    from smartshapes.waterfalls.controllers import load_scene
+
+    dem = require_shared("terrain", DEMS["frontrange"])
+    scene = tmp_path / "scene.json"
+    assert main(["waterfalls", "example", "--terrain", str(dem), "-o", str(scene)]) == 0
+    assert main(["waterfalls", "build", str(scene), "--terrain", str(dem), "-o", str(tmp_path / "out")]) == 0
+    T = metric_terrain(load_heightmap(dem))
+    R = build_scene(load_scene(scene), T)
+    assert not failures(measure_scene(R))
+    carved = np.load(tmp_path / "out" / "terrain.npy")
+    np.testing.assert_allclose(carved, R.adaptation.carved, atol=1e-3, equal_nan=True)

@@ -24,7 +24,8 @@ for cells of 1 m to 100 m:
    to 3 cells steeper than the steepest contact archetype of Table 4.1 (50 degrees), or whose
    inclination and flow are nearest to a free-fall archetype (or, with ``fall_grade``, whose
    grade exceeds it), the steepest ``falls`` of them, each landing in a round plunge pool that
-   extends downstream of the landing point;
+   extends downstream of the landing point when one fits (its plane at the highest terrain
+   inside it, at most ``max_pool_depth`` above the lowest, below the lip), else on the terrain;
 7. flows from the drainage: an arc leaving a source carries ``runoff`` (m^3/s per km^2) times
    the upstream area at its last cell, confluences add them up (Eq. 4.2), and
    ``params.max_flow`` is set so that the largest arc is 80 % of it (Table 4.1's cataract);
@@ -211,11 +212,12 @@ def _fill_regions(z: np.ndarray, f: np.ndarray, depth: float) -> tuple[np.ndarra
     return lab, n
 
 
-def _region_contour(mask: np.ndarray, hm, valid: np.ndarray, max_points: int = 64) -> np.ndarray | None:
+def _region_contour(mask: np.ndarray, hm, valid: np.ndarray, max_points: int = 160) -> np.ndarray | None:
     """A simple closed contour (k, 2) in world metres enclosing the cells of ``mask`` (None if none fits).
 
-    The union of the cells grown by 0.3 cell and simplified within 0.2 cell: every cell centre of
-    the mask stays at least 0.6 cell inside, and the neighbouring cells' centres outside.
+    The union of the cells grown by 0.25 cell and simplified within 0.15 cell: every cell centre
+    of the mask stays at least 0.6 cell inside, and the neighbouring cells' centres at least
+    0.1 cell outside.
     """
     import shapely
     from shapely.geometry import box
@@ -225,21 +227,23 @@ def _region_contour(mask: np.ndarray, hm, valid: np.ndarray, max_points: int = 6
     dx, dy = hm.cell_size
     c = min(dx, dy)
     cells = [box(xs[q] - dx / 2, ys[r] - dy / 2, xs[q] + dx / 2, ys[r] + dy / 2) for r, q in zip(rr, cc)]
-    poly = shapely.union_all(cells).buffer(0.3 * c, join_style="mitre")
+    poly = shapely.union_all(cells).buffer(0.25 * c, join_style="mitre")
     if poly.is_empty or poly.geom_type != "Polygon":
         return None
-    simp = shapely.Polygon(poly.exterior).simplify(0.2 * c)
+    simp = shapely.Polygon(poly.exterior).simplify(0.15 * c)
     if simp.geom_type != "Polygon" or not simp.is_valid:
         return None
-    ring = shapely.LineString(simp.exterior.coords)
-    n = int(min(max_points, max(8, np.ceil(ring.length / (0.75 * c)))))
-    if ring.length / n > 1.5 * c:
-        return None  # too large a depression for a contour of max_points points
-    # points every <= 0.75 cell along the polygon: the cardinal spline through them stays
-    # within a few hundredths of a cell of it (through the corners alone it would bulge out)
-    pts = np.asarray([ring.interpolate(t, normalized=True).coords[0] for t in np.arange(n) / n])
-    if pts.shape[0] < 3:
-        return None
+    # every vertex of the polygon, and points every <= 0.75 cell along its edges: the cardinal
+    # spline through them stays within a few hundredths of a cell of it (through the corners
+    # alone it would bulge out by a good part of a cell)
+    V = np.asarray(simp.exterior.coords)[:-1]
+    out = []
+    for a, b in zip(V, np.roll(V, -1, axis=0)):
+        k = max(1, int(np.ceil(np.linalg.norm(b - a) / (0.75 * c))))
+        out.extend(a + (b - a) * (np.arange(k) / k)[:, None])
+    pts = np.asarray(out)
+    if not 3 <= pts.shape[0] <= max_points:
+        return None  # too large or too intricate a depression for a pool controller
     if not shapely.LinearRing(pts).is_ccw:
         pts = pts[::-1]
     return pts
@@ -320,6 +324,7 @@ def example_network(
     fill = np.where(valid, f - z, 0.0)
     lab, _ = _fill_regions(z, f, pond_depth)
     xs, ys = hm.cell_centers()
+    XS, YS = np.meshgrid(xs, ys)
     net = ControllerNetwork()
     params = net.params
 
@@ -475,18 +480,28 @@ def example_network(
             centre = B.xy + 0.55 * radius * u
             contour = np.array([centre + radius * np.array([np.cos(2 * np.pi * j / 8), np.sin(2 * np.pi * j / 8)]) for j in range(8)])
             dense, _ = cardinal_spline(contour, params.samples_per_span, tension=params.tension, closed=True)
+            level = None
             if terrain.inside(dense).all() and np.isfinite(terrain.height(dense)).all() and not polygon_contains(contour, A.xy[None])[0]:
-                n_fall += 1
+                # the plunge pool's plane: no cell inside it above the water (none is dug away),
+                # below the lip, and not deeper than a depression pool may be
+                inside = polygon_contains(contour, np.column_stack([XS.ravel(), YS.ravel()])).reshape(XS.shape) & valid
+                if inside.any():
+                    zin = z[inside]
+                    lev = float(np.max(zin))
+                    top_z = float(f.flat[top])
+                    if lev - float(np.min(zin)) <= max_pool_depth and lev < top_z - params.min_drop:
+                        level = lev
+            n_fall += 1
+            net.add_controller(Controller(f"fall{n_fall}", "free_fall", (tname, bname)))
+            if level is not None:
                 ids = []
                 for j, p in enumerate(contour):
                     nm = f"fall{n_fall}_pool{j}"
                     net.add_point(nm, p, offset=0.0)
                     ids.append(nm)
-                net.add_controller(Controller(f"fall{n_fall}", "free_fall", (tname, bname)))
-                net.add_controller(Controller(f"pool{n_fall}", "pool", tuple(ids)))
-            else:  # no room for a plunge pool: the channel goes on as a contact down the step
-                n_ctrl += 1
-                net.add_controller(Controller(f"c{n_ctrl}", "contact", (tname, bname)))
+                net.add_controller(Controller(f"pool{n_fall}", "pool", tuple(ids), level=level))
+            # else: no clean plunge pool fits (the ground below is a slope): the fall lands on
+            # the terrain and the channel goes on as a contact from its foot
     # --- never over nodata: cut contacts around spans that touch it ------------------------------
     for cid, c in list(net.controllers.items()):
         if c.type != "contact":

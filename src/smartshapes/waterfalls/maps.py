@@ -40,8 +40,9 @@ Float maps are float32 and 0 where dry (read them with ``water``).
   only touches keep their coverage and stay dry;
 * ``bed``: the mean depth of the riverbed below the surface over each water cell, the
   triangular section of Fig. 4.7 (``zeta`` times the mesh's ``section``) integrated over the
-  cell's wet samples and divided by all of them (0 on pools, whose bed the terrain draws from
-  the distance to the shore).
+  cell's wet samples and divided by all of them; on pools the amplitude of the carved
+  profile (``WaterfallNetwork.pool_bed``), which the terrain draws from the distance to the
+  shore.
 """
 
 from __future__ import annotations
@@ -739,6 +740,9 @@ def build_maps(mesh: IntegrationMesh, W: WaterfallNetwork, terrain, params, *, w
                     blk[sub] = np.maximum(blk[sub], (val * g)[sub])
                 if app[3] > 0:
                     hot_pools.append((a0, a1, b0, b1))
+        if name in W.pool_depth:  # a pool is as deep as its depression everywhere (the fall feet spliced in carry their own)
+            ras["depth"][rr, cc] = W.pool_depth[name]
+            ras["bed"][rr, cc] = W.pool_bed.get(name, W.pool_depth[name])  # the amplitude of its carved profile
         V = stable_fluid(sub, forced, fvel, steps=params.fluid_steps, cell=cell)  # Stam 1999
         vx[a0:a1, b0:b1][sub] = V[0][sub]
         vy[a0:a1, b0:b1][sub] = V[1][sub]
@@ -759,7 +763,7 @@ def build_maps(mesh: IntegrationMesh, W: WaterfallNetwork, terrain, params, *, w
         halfwidth=ras["halfwidth"],
         depth=ras["depth"],
         coverage=ras["coverage"],
-        bed=np.where(water, ras["bed"], 0.0).astype(np.float32),
+        bed=np.where(water, ras["bed"], 0.0).astype(np.float32),  # pools: set above
         window=window,
         timings={"raster": t_raster, "speed": t2 - t1, "maps": time.perf_counter() - t2},
     )

@@ -99,11 +99,18 @@ class WaterfallNode:
 
 @dataclass
 class WaterfallNetwork:
-    """W: the fine paths per arc (controller order) and the nodes."""
+    """W: the fine paths per arc (controller order) and the nodes.
+
+    ``pool_depth``: per pool, its water depth (the deepest of ``pool_depth_factor`` times the
+    deepest adjacent arc and the depression under its plane); ``pool_bed``: the depth of the
+    riverbed profile the terrain adaptation carves into it (``pool_depth_factor`` times the
+    deepest adjacent arc: a pool filling a natural depression is not dug to its full depth).
+    """
 
     arcs: dict[str, ArcPath]
     nodes: dict[str, WaterfallNode]
     pool_depth: dict[str, float] = field(default_factory=dict)
+    pool_bed: dict[str, float] = field(default_factory=dict)
 
     def segment_table(self) -> dict[str, np.ndarray]:
         """All segments as columns: controller, kind, type, slope, angle, flow, speed, width, depth, implausible, p0, p1."""
@@ -243,12 +250,14 @@ def build_waterfall_network(corrected: CorrectedNetwork, graph: HydraulicGraph, 
         arcs[c.id] = ArcPath(c.id, c.type, arc.origin, arc.end, arc.flow, path, s_raw if c.type == "free_fall" else s, angle, kappa, bad, speed, width, depth)
     nodes: dict[str, WaterfallNode] = {}
     pool_depth: dict[str, float] = {}
+    pool_bed: dict[str, float] = {}
     for n in graph.nodes.values():
         adj = [graph.arcs[i].controller for i in n.arcs_in + n.arcs_out]
         deepest = max((float(arcs[a].depth.max()) for a in adj), default=params.source_flow / 2)
         depth = params.pool_depth_factor * deepest if n.type == "pool" else deepest
         if n.type == "pool":
+            pool_bed[n.pool] = depth
             depth = max(depth, _depression_depth(terrain, net.pool_contour(n.pool, xyz), corrected.levels[n.pool]))
             pool_depth[n.pool] = depth
         nodes[n.id] = WaterfallNode(n.id, n.type, n.inflow, depth, n.xyz.copy())
-    return WaterfallNetwork(arcs, nodes, pool_depth)
+    return WaterfallNetwork(arcs, nodes, pool_depth, pool_bed)

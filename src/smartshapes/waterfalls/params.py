@@ -87,7 +87,9 @@ class WaterfallParams:
         ``zeta (1 + bank_transition)``, a bank or band cell by ``zeta_near * bank_transition``
         (``zeta_near`` the depth of the nearest water; see :mod:`.terrain`).
     influence_cells : float
-        Terrain farther than this (cells) from any water is left unchanged.
+        Terrain farther than this (cells) from any water is left unchanged. 8: the change is
+        bounded by the riverbed depth (:mod:`.terrain`), so its transition needs a few cells
+        only; on a 90 m DEM a wider band would spread a metre-high bank over kilometres.
     overhang : float or None
         ``lambda`` of the overhang displacement, metres (None: 1.5 cells).
     fluid_steps : int
@@ -128,7 +130,7 @@ class WaterfallParams:
     bank_slope: float = 0.25
     bank_cells: float = 1.5
     bank_transition: float = 1.0
-    influence_cells: float = 24.0
+    influence_cells: float = 8.0
     overhang: float | None = None
     fluid_steps: int = 20
     filter_cells: float = 1.5

@@ -118,7 +118,8 @@ def measure_scene(result, *, raise_tol: float = 1.0, change_tol: float = 1e-3) -
         flat = np.unique(M.faces[kinds[M.face_part] != "free_fall"])
         if flat.size:
             V = M.vertices[flat, :2]
-            inside = T.inside(V)
+            x0, x1, y0, y1 = T.hm.extent  # cell edges: a bank vertex may lie beyond the last cell centre
+            inside = (V[:, 0] >= x0) & (V[:, 0] <= x1) & (V[:, 1] >= y0) & (V[:, 1] <= y1)
             r, c = T.cell_of(V)
             over = int((~inside | ~valid[r, c]).sum())
     return {

@@ -10,8 +10,9 @@ so that the terrain's small details survive):
   on the riverbed, its dry part (a cell that a sub-cell stream crosses) on its own terrain.
   ``bed`` is the triangular section of Fig. 4.7 integrated over the cell (the ``bed`` map:
   ``zeta`` times the mesh's ``section``, 1 on the centre line and 0 on the banks); in pools it
-  is the profile ``zeta * min(1, dist / halfwidth)`` of the distance to the shore (distance to
-  the nearest dry cell centre minus half a cell, at least a quarter cell);
+  is the profile ``b * min(1, dist / halfwidth)`` of the distance to the shore (distance to
+  the nearest dry cell centre minus half a cell, at least a quarter cell), ``b`` the pool's
+  ``pool_bed`` (a pool over a natural depression keeps its deeper floor);
 * **riverbanks** -- dry cells within ``params.bank_cells`` of the water:
   ``z + d = max(z, surface(nearest water cell) + min(bank_slope * distance, zeta_near))``
   (``distance`` from the water cell's edge): the terrain just outside the water is higher than
@@ -131,7 +132,8 @@ def _constraints(z, valid, water, surface, halfwidth, depth, cell, params, sizes
             dist = d_in.flat[wi[pool]]
             dist = np.maximum(np.where(np.isfinite(dist), dist, reach) - 0.5 * c, 0.25 * c)
             hw = np.maximum(np.nan_to_num(halfwidth.flat[wi[pool]], nan=c), c)
-            bedd[pool] = zeta[pool] * np.minimum(1.0, dist / hw) * cov[pool]
+            amp = np.where(bedd[pool] > 0, np.minimum(bedd[pool], zeta[pool]), zeta[pool])  # the pool's carved profile depth
+            bedd[pool] = amp * np.minimum(1.0, dist / hw) * cov[pool]
         # the cell's mean height: its wet part on the riverbed, its dry part on its own terrain
         # (at least the water level); never above the terrain (a pit under the water stays, a
         # deeper pool), never deeper than zeta (1 + bank_transition) below it
