@@ -1,7 +1,8 @@
 """``smartshapes waterfalls <verb>``: build, check and generate waterfall scenes over a terrain.
 
 * ``build SCENE.json --terrain T -o OUTDIR``: the whole pipeline; OUTDIR gets network.json,
-  water.glb, terrain.npy/.png/.asc, maps/*.png and report.json (written all at once);
+  water.glb, terrain.npy/.png/.asc, maps/*.png, render.png (an oblique 3D view) and report.json
+  (written all at once);
 * ``check SCENE.json --terrain T``: the coherency report (downhill, loops, flow conservation,
   implausible segments); exit code 0 when there is nothing to report, 1 otherwise;
 * ``example --terrain T -o SCENE.json``: a plausible network following the terrain's drainage.

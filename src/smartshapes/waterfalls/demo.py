@@ -32,6 +32,9 @@ def waterfalls_section(out_dir: Path, seed: int) -> list[DemoItem]:
     scene_path = save_scene(net, out_dir / "scene.json")
     R = build_scene(net, T)
     build = write_outputs(R, out_dir / "build", timings=False)
+    import json
+
+    R_render = json.loads((build / "report.json").read_text())["render"]
     layers = render_layers(R, out_dir)
     check = R.check()
     kinds = [c.type for c in net.controllers.values()]
@@ -56,7 +59,7 @@ def waterfalls_section(out_dir: Path, seed: int) -> list[DemoItem]:
         "controllers": f"{figs['contacts']} contacts, {figs['free_falls']} free falls and {figs['pools']} pools placed along the terrain's drainage (flow routing on the filled DEM); cardinal splines through shared control points.",
         "graph": f"{len(R.graph.nodes)} nodes and {len(R.graph.arcs)} arcs; flows by Eqs. 4.1-4.2 at branches, equal shares at pools; conserved to {check['conservation']['worst_m3s']:.1g} m3/s.",
         "types": f"{n_seg} fine segments typed by the slope-flow diagram (Table 4.1): {', '.join(types)}; {len(check['implausible'])} implausible.",
-        "carved": f"Constrained Poisson diffusion of height differences: beds below the water, banks above, the far field untouched; deepest cut {figs['deepest_cut_m']:.2f} m.",
+        "carved": f"Constrained Poisson diffusion of height differences, bounded by the riverbed: beds under the water, banks never lowered, the far field untouched; deepest cut {figs['deepest_cut_m']:.2f} m.",
         "speed": "Eq. 4.7 across ribbons, Eqs. 4.8-4.9 in branches, stable fluids in pools (free falls are animated ballistically instead).",
         "foam": "Table 4.1 foam values per type, Gaussian-filtered at type transitions; pools inherit the foam of the falls that feed them.",
     }
@@ -65,6 +68,7 @@ def waterfalls_section(out_dir: Path, seed: int) -> list[DemoItem]:
         DemoItem("Scene (SCENE.json)", scene_path, "The controller network as a scene file: named control points and typed controllers.", {"points": len(net.points)}),
         DemoItem("Water mesh (GLB)", build / "water.glb", f"The integration mesh M with per-vertex type, flow, speed, foam, rocks and waves: {R.mesh.vertices.shape[0]} vertices, {R.mesh.faces.shape[0]} triangles; {figs['watertight_joins']} of {figs['joins']} joins watertight.", {"vertices": int(R.mesh.vertices.shape[0]), "faces": int(R.mesh.faces.shape[0])}),
         DemoItem("Hydraulic and waterfall network (JSON)", build / "network.json", "Nodes (source / well / branch / pool), arcs with flows, and every fine segment's type, slope, flow, speed, width and depth."),
+        DemoItem("3D view (render.png)", build / "render.png", f"Oblique offscreen 3D view of the carved terrain (heights x{R_render['exaggeration']:.1f}) with the water mesh coloured by type and whitened by its foam (Table 4.1), as in the thesis's Figs. 4.19-4.21; drawn by a Numba z-buffer rasteriser, no GPU.", {"water_pixels": R_render["water_pixels"]}),
         DemoItem("Carved terrain (16-bit PNG)", build / "terrain.png", "The adapted heightfield on the input grid, metric range in the PNG text chunk (also terrain.npy, terrain.asc)."),
         DemoItem("Types map (PNG)", build / "maps" / "types.png", "The type of each water cell, rendered top-down at the terrain resolution."),
         DemoItem("Build report (JSON)", build / "report.json", "Coherency check, counts, mesh joins and parameters of this build."),

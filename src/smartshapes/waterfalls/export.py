@@ -18,6 +18,8 @@
   ``types.png`` (colours of :data:`TYPE_COLORS`), ``speed.png`` (R, G = x, y velocity mapped from
   ``[-vmax, vmax]``, B = water), ``speed_magnitude.png``, ``overhang.png`` and ``maps.npz`` with
   every map as float arrays (``vmax`` included);
+* ``render.png`` -- an oblique 3D view of the carved terrain with the water mesh coloured by
+  type, with foam (:mod:`~smartshapes.waterfalls.render3d`; the thesis's Figs. 4.19-4.21);
 * ``report.json`` -- per-stage ``timings`` (Table 4.2 names), the coherency check, the slope
   report, counts, the terrain's cell-size decision and the parameters.
 
@@ -98,11 +100,11 @@ def network_json(result) -> dict:
     }
 
 
-def write_outputs(result, outdir: str | os.PathLike[str], *, extra_report: dict | None = None, timings: bool = True) -> Path:
+def write_outputs(result, outdir: str | os.PathLike[str], *, extra_report: dict | None = None, timings: bool = True, render: bool = True) -> Path:
     """Write everything listed in the module docstring to ``outdir`` atomically; returns it.
 
     ``timings=False`` leaves the timings out of report.json, so that the same scene gives the
-    same bytes (``smartshapes demo``).
+    same bytes (``smartshapes demo``); ``render=False`` skips render.png.
     """
     from smartshapes.core.io import save_heightmap
 
@@ -153,6 +155,11 @@ def write_outputs(result, outdir: str | os.PathLike[str], *, extra_report: dict 
             deformation=result.adaptation.deformation,
             displacement=disp,
         )
+        render_stats = None
+        if render:
+            from smartshapes.waterfalls.render3d import write_render
+
+            _, render_stats = write_render(result, tmp / "render.png")
         check = result.check()
         report = {
             "format": "smartshapes.waterfalls.report",
@@ -172,6 +179,7 @@ def write_outputs(result, outdir: str | os.PathLike[str], *, extra_report: dict 
             },
             "check": check,
             "joins": result.mesh.joins,
+            "render": render_stats,
             "types": list(TYPES) + ["pool"],
             "params": result.network.params.to_dict(),
         }
