@@ -87,6 +87,8 @@ def _heap_pop(hv, hi, n):
 def _priority_flood(z, eps):
     rows, cols = z.shape
     out = z.copy()
+    order = np.empty(rows * cols, dtype=np.int64)  # cells as they leave the queue: downstream first
+    m = 0
     done = np.zeros((rows, cols), dtype=np.uint8)
     N = rows * cols
     hv = np.empty(N + 1)
@@ -109,6 +111,8 @@ def _priority_flood(z, eps):
                 n = _heap_push(hv, hi, n, z[r, c], r * cols + c)
     while n > 0:
         v, q, n = _heap_pop(hv, hi, n)
+        order[m] = q
+        m += 1
         r = q // cols
         c = q - r * cols
         for k in range(8):
@@ -119,12 +123,12 @@ def _priority_flood(z, eps):
             h = max(z[rr, cc], v + eps)
             out[rr, cc] = h
             n = _heap_push(hv, hi, n, h, rr * cols + cc)
-    return out
+    return out, order[:m]
 
 
 def fill_depressions(z: np.ndarray, *, eps: float = 1e-4) -> np.ndarray:
     """Priority-flood depression filling; every valid cell then drains to an outlet (NaN kept)."""
-    return _priority_flood(np.asarray(z, dtype=np.float64), float(eps))
+    return _priority_flood(np.asarray(z, dtype=np.float64), float(eps))[0]
 
 
 @nb.njit(cache=True)
@@ -149,25 +153,27 @@ def _d8(f, dx, dy):
 
 
 @nb.njit(cache=True)
-def _accumulate(f, down):
-    rows, cols = f.shape
-    acc = np.ones(rows * cols)
-    flat = f.ravel()
-    order = np.argsort(-np.where(np.isfinite(flat), flat, -np.inf))
-    for q in order:
-        if not np.isfinite(flat[q]):
-            continue
-        d = down.ravel()[q]
+def _accumulate(order, down, n):
+    """Upstream area (cells) by the reverse of the flood's order (every cell after its receiver)."""
+    acc = np.ones(n)
+    for k in range(order.size - 1, -1, -1):
+        q = order[k]
+        d = down[q]
         if d >= 0:
             acc[d] += acc[q]
-    return acc.reshape(rows, cols)
+    return acc
 
 
 def d8_accumulation(z: np.ndarray, cell: tuple[float, float] = (1.0, 1.0)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Filled heights, D8 receivers (flat index, -1 at outlets) and accumulation (cells) of a grid."""
-    f = fill_depressions(z)
+    """Filled heights, D8 receivers (flat index, -1 at outlets) and accumulation (cells) of a grid.
+
+    The accumulation visits the cells in the reverse of the priority flood's order: a cell
+    leaves the flood's queue after the cell it drains to (its filled height is at least the
+    receiver's plus epsilon), so no sort is needed.
+    """
+    f, order = _priority_flood(np.asarray(z, dtype=np.float64), 1e-4)
     down = _d8(f, float(cell[0]), float(cell[1]))
-    return f, down, _accumulate(f, down)
+    return f, down, _accumulate(order, down.ravel(), f.size).reshape(f.shape)
 
 
 def _reaches(down: np.ndarray, channel: np.ndarray) -> list[list[int]]:
@@ -340,11 +346,18 @@ def example_network(
 
     # --- depressions along the reaches: pools (the largest, shallow enough) or cuts -----------
     regions: dict[int, dict] = {}
+    if lab.any():
+        from scipy import ndimage
+
+        nlab = int(lab.max())
+        sizes_ = np.bincount(lab.ravel(), minlength=nlab + 1)
+        depths_ = np.asarray(ndimage.maximum(fill, lab, index=np.arange(nlab + 1)))
+        objs = ndimage.find_objects(lab)
     for ri, reach in enumerate(reaches):
         for i, q in enumerate(reach):
             L = int(lab.flat[q])
             if L:
-                reg = regions.setdefault(L, {"depth": float(np.max(fill[lab == L])), "cells": int((lab == L).sum()), "hits": []})
+                reg = regions.setdefault(L, {"depth": float(depths_[L]), "cells": int(sizes_[L]), "hits": []})
                 reg["hits"].append((ri, i))
     pool_regions = sorted((L for L, g in regions.items() if g["depth"] <= max_pool_depth), key=lambda L: -regions[L]["cells"])[: max(0, int(max_pools))]
     # --- falls: spans whose inclination is nearest a free-fall archetype -----------------------
@@ -388,7 +401,9 @@ def example_network(
         nonlocal n_pool
         if L in pools_made:
             return pools_made[L]
-        mask = lab == L
+        sl = objs[L - 1]
+        mask = np.zeros(lab.shape, bool)
+        mask[sl] = lab[sl] == L
         contour = _region_contour(mask, hm, valid)
         if contour is None:
             pools_made[L] = None
@@ -404,7 +419,7 @@ def example_network(
             pname = f"{name}_{k}"
             net.add_point(pname, p, offset=0.0)
             ids.append(pname)
-        level = float(np.max(f[mask]))
+        level = float(np.max(f[sl][mask[sl]]))
         pools_made[L] = (name, tuple(ids), level, contour)
         return pools_made[L]
 

@@ -107,7 +107,10 @@ def _constraints(z, valid, water, surface, halfwidth, depth, cell, params, sizes
     c = float(np.sqrt(cell[0] * cell[1]))
     t = float(params.bank_transition)
     water = water & valid
-    d_out, nr, nc = edt(water, cell)
+    # distance to the nearest water cell, within the influence distance only (a brushfire: its
+    # cost is the band's, not the grid's)
+    d_out, near_w = nearest_within(water, valid, cell, sizes["influence"] + c)
+    nr, nc = np.divmod(np.maximum(near_w, 0), z.shape[1])
     dry = valid & ~water
     bank = dry & (d_out <= sizes["bank_width"])
     free = dry & ~bank & (d_out <= sizes["influence"])
