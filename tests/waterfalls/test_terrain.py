@@ -33,8 +33,16 @@ def _assert_carving(R):
     free_bed = water & ~A.bounded
     dry_part = (1 - m.coverage) * np.maximum(z - m.surface, 0)
     assert (A.carved[free_bed] <= (m.surface + dry_part)[free_bed] + 1e-3).all()
-    dist, nr, nc = edt(water, T.hm.cell_size)
-    zn = zeta[nr, nc]
+    dist, _, _ = edt(water, T.hm.cell_size)
+    from scipy.ndimage import maximum_filter
+
+    from smartshapes.waterfalls.distance import nearest_within
+
+    # the nearest water as the adaptation finds it (a brushfire within the influence distance,
+    # which breaks ties between equally near water cells its own way: bounds with the deepest around)
+    _, near = nearest_within(water, valid, T.hm.cell_size, p.metres(T.cell)["influence"] + T.cell)
+    nr, nc = np.divmod(np.maximum(near, 0), z.shape[1])
+    zn = maximum_filter(zeta[nr, nc], size=5)
     # banks: never lowered, raised at most t times the nearest riverbed depth
     bank = A.bank
     assert bank.any()
