@@ -184,3 +184,29 @@ def test_splash_rate_is_flow_times_particles_and_grows_with_flow(cliff_falls):
     assert np.all(np.diff(flows) > 0) and np.all(np.diff(rates) >= 0) and rates[-1] > rates[1] > 0
     json = cliff_falls["ledge"].mesh.emitters.to_json()
     assert json[0]["type"] == "ledge" and len(json[0]["position"]) == 3 and json[0]["rate"] == pytest.approx(5.0 * 0.5)
+
+
+def test_water_narrower_than_a_cell_covers_its_cells_by_the_fraction_it_covers():
+    """A 0.4 m ribbon on 1 m cells: no clamp to a number of cells, fractional coverage instead."""
+    T = plane_terrain((20, 40))
+    xs, ys = T.hm.cell_centers()
+    y0 = ys[10]  # along the centres of row 10
+    n = 9
+    x = np.linspace(2.0, 38.0, n)
+    h = 0.2
+    V = np.concatenate([np.column_stack([x, np.full(n, y0 + s), np.full(n, 5.0)]) for s in (h, 0.0, -h)])
+    L, C, R = np.arange(n), np.arange(n, 2 * n), np.arange(2 * n, 3 * n)
+    F = []
+    for i in range(n - 1):
+        F += [[L[i], C[i], C[i + 1]], [L[i], C[i + 1], L[i + 1]], [C[i], R[i], R[i + 1]], [C[i], R[i + 1], C[i + 1]]]
+    attrs = {k: np.zeros(3 * n) for k in ("flow", "speed", "foam", "rocks", "waves")}
+    attrs.update(type=np.full(3 * n, 5), velocity=np.zeros((3 * n, 2)), halfwidth=np.full(3 * n, h), depth=np.full(3 * n, 1.0), section=np.concatenate([np.zeros(n), np.ones(n), np.zeros(n)]))
+    M = IntegrationMesh(V, np.array(F), attrs, np.zeros(len(F), int), [("c", "contact")])
+    r = rasterize_mesh(M, T, samples=8)
+    cols = (xs > 3) & (xs < 37)
+    cov = r["coverage"][10, cols]
+    np.testing.assert_allclose(cov, 2 * h, atol=1 / 8 + 1e-9)  # 0.4 of each cell, to one sample row
+    assert r["centre"][10, cols].all() and not r["centre"][9].any() and not r["centre"][11].any()
+    # the cell's mean bed depth: the triangular section (mean depth zeta / 2) over the wet fraction
+    np.testing.assert_allclose(r["bed"][10, cols], 2 * h * 0.5, atol=0.03)
+    assert (r["coverage"][[9, 11]] == 0).all()  # the neighbouring rows stay dry

@@ -27,7 +27,7 @@ for cells of 1 m to 100 m:
    extends downstream of the landing point when one fits (its plane at the highest terrain
    inside it, at most ``max_pool_depth`` above the lowest, below the lip), else on the terrain;
 7. flows from the drainage: an arc leaving a source carries ``runoff`` (m^3/s per km^2) times
-   the upstream area at its last cell, confluences add them up (Eq. 4.2), and
+   the upstream area at its last cell before its end, confluences add them up (Eq. 4.2), and
    ``params.max_flow`` is set so that the largest arc is 80 % of it (Table 4.1's cataract);
 8. never over nodata: a controller whose curve touches a nodata cell is cut around it.
 
@@ -574,7 +574,11 @@ def example_network(
         start = corrected.attach.get(c.points[0], c.points[0])
         if start in graph_in:
             continue  # fed from upstream: Eqs. 4.1-4.2 give its flow
-        last = c.points[-1]
+        # the area just above its end (its end may be a junction, whose area counts the
+        # other branches too)
+        last = c.points[-2] if len(c.points) > 2 else c.points[-1]
+        if c.type == "free_fall" or len(c.points) == 2:
+            last = c.points[0]
         q = cell_of_point.get(last, cell_of_point.get(c.points[0]))
         a_m2 = float(area.flat[q]) if q is not None else float(thr)
         c.flow = max(runoff * a_m2 / 1e6, 1e-6)
