@@ -1,6 +1,6 @@
 """Benchmark: realism of ``waterfalls example`` + ``build`` on every shared real DEM (issue 13).
 
-Run: ``PYTHONPATH=src python bench/waterfalls_realism.py [--seed 0] [--json out.json]``
+Run: ``PYTHONPATH=src python bench/waterfalls_realism.py [--seed 0] [--json out.json] [--renders DIR]``
 
 For each DEM of ``shared/data/terrain`` (and Exploradores with six nodata patches masked in),
 generates the example network, builds the scene and prints the measurements of
@@ -51,6 +51,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--renders", type=Path, default=None, help="write render_<dem>.png (the oblique 3D view of build) into this folder")
     args = ap.parse_args()
     out = {}
     for name, T in terrains():
@@ -59,6 +60,11 @@ def main() -> None:
         R = build_scene(net, T)
         m = measure_scene(R)
         m["seconds"] = time.perf_counter() - t0
+        if args.renders:
+            from smartshapes.waterfalls.render3d import write_render
+
+            args.renders.mkdir(parents=True, exist_ok=True)
+            write_render(R, args.renders / f"render_{name.replace('+', '_')}.png", size=(960, 600))
         out[name] = m
         bad = failures(m)
         print(
