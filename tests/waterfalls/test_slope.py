@@ -143,3 +143,24 @@ def test_every_arc_goes_downhill_with_the_minimum_slope_on_real_terrains(dem, na
         p.offset = (p.offset or 0.0) + 5.0 * (i % 4)
     C = correct_slopes(net, T)
     assert (_deficits(C) <= 1e-9).all()
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_fine_path_spans_are_each_the_pinned_least_change_profile(seed):
+    from smartshapes.waterfalls.isotonic import least_change_chain, least_change_spans
+
+    rng = np.random.default_rng(seed)
+    m = 40
+    step = rng.uniform(0.5, 2.0, m - 1)
+    target = 50 - np.cumsum(np.concatenate([[0], step])) * 0.05 + rng.normal(0, 1.0, m)
+    ci = np.array([0, 7, 15, 16, 30, m - 1])
+    ctrl_z = np.sort(rng.uniform(40, 50, ci.size))[::-1]
+    z = least_change_spans(target, step, ci, ctrl_z, 0.01)
+    for k in range(ci.size - 1):
+        i0, i1 = ci[k], ci[k + 1]
+        d = step[i0:i1]
+        s_eff = max(0.0, min(0.01, 0.5 * (ctrl_z[k] - ctrl_z[k + 1]) / d.sum()))
+        w = np.concatenate([[0.0], d]) + np.concatenate([d, [0.0]])
+        ref = least_change_chain(target[i0 : i1 + 1], s_eff * d, np.maximum(w, 1e-9), first=ctrl_z[k], last=ctrl_z[k + 1])
+        np.testing.assert_allclose(z[i0 : i1 + 1], ref, atol=1e-9)
+        assert (np.diff(z[i0 : i1 + 1]) <= -s_eff * d + 1e-9).all()

@@ -392,6 +392,8 @@ class ControllerNetwork:
         if not pools:
             return {}
         contours = {c.id: self.pool_contour(c.id, xyz) for c in pools}
+        boxes = {k: (Q[:, 0].min() - tol, Q[:, 0].max() + tol, Q[:, 1].min() - tol, Q[:, 1].max() + tol) for k, Q in contours.items()}
+        members = {c.id: set(c.points) for c in pools}
         out: dict[str, str] = {}
         for c in self.controllers.values():
             if not c.is_arc:
@@ -399,8 +401,10 @@ class ControllerNetwork:
             for pid in (c.points[0], c.points[-1]):
                 if pid in out:
                     continue
+                x, y = xyz[pid][0], xyz[pid][1]
                 for pool in pools:
-                    if pid in pool.points or polygon_contains(contours[pool.id], xyz[pid][None, :2], tol=tol)[0]:
+                    b = boxes[pool.id]
+                    if pid in members[pool.id] or (b[0] <= x <= b[1] and b[2] <= y <= b[3] and polygon_contains(contours[pool.id], xyz[pid][None, :2], tol=tol)[0]):
                         out[pid] = pool.id
                         break
         return out

@@ -31,7 +31,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["pava_nonincreasing", "least_change_chain", "least_change_dag"]
+__all__ = ["pava_nonincreasing", "least_change_chain", "least_change_spans", "least_change_dag"]
 
 
 @nb.njit(cache=True)
@@ -118,6 +118,71 @@ def least_change_chain(t: np.ndarray, gaps: np.ndarray, w: np.ndarray | None = N
     if last is not None:
         z[-1] = last
     return z
+
+
+@nb.njit(cache=True)
+def _spans(target, step, ci, ctrl_z, min_slope):
+    m = target.size
+    z = np.empty(m)
+    for k in range(ci.size - 1):
+        i0 = ci[k]
+        i1 = ci[k + 1]
+        zA = ctrl_z[k]
+        zB = ctrl_z[k + 1]
+        n = i1 - i0 + 1
+        Lp = 0.0
+        for i in range(i0, i1):
+            Lp += step[i]
+        s_eff = 0.0
+        if Lp > 0:
+            s_eff = min(min_slope, 0.5 * (zA - zB) / Lp)
+            if s_eff < 0:
+                s_eff = 0.0
+        g = np.empty(n - 1)
+        need = 0.0
+        for i in range(n - 1):
+            g[i] = s_eff * step[i0 + i]
+            need += g[i]
+        room = zA - zB
+        if need > room and need > 0:
+            f = max(room, 0.0) / need
+            for i in range(n - 1):
+                g[i] *= f
+        C = np.zeros(n)
+        for i in range(1, n):
+            C[i] = C[i - 1] + g[i - 1]
+        y = np.empty(n)
+        w = np.empty(n)
+        for i in range(n):
+            y[i] = target[i0 + i] + C[i]
+            a = step[i0 + i - 1] if i > 0 else 0.0
+            b = step[i0 + i] if i < n - 1 else 0.0
+            w[i] = max(a + b, 1e-9)
+        u = _pava(y, w)
+        hi = zA + C[0]
+        lo = zB + C[n - 1]
+        for i in range(n):
+            v = u[i]
+            if lo <= hi:
+                v = min(max(v, lo), hi)
+            else:
+                v = 0.5 * (lo + hi)
+            z[i0 + i] = v - C[i]
+        z[i0] = zA
+        z[i1] = zB
+    return z
+
+
+def least_change_spans(target: np.ndarray, step: np.ndarray, ci: np.ndarray, ctrl_z: np.ndarray, min_slope: float) -> np.ndarray:
+    """:func:`least_change_chain` on every span of a path between pinned control points, at once.
+
+    ``target`` (m,) heights along the path, ``step`` (m - 1,) horizontal lengths of its segments,
+    ``ci`` (n,) indices of the control points (first 0, last m - 1) and ``ctrl_z`` (n,) their
+    heights. On each span the minimum drop per metre is ``s_eff = min(min_slope, drop / (2 L))``
+    (``L`` the span's path length), the weights twice the length each sample stands for.
+    Returns (m,) heights.
+    """
+    return _spans(np.ascontiguousarray(target, dtype=np.float64), np.ascontiguousarray(step, dtype=np.float64), np.ascontiguousarray(ci, dtype=np.int64), np.ascontiguousarray(ctrl_z, dtype=np.float64), float(min_slope))
 
 
 @nb.njit(cache=True)

@@ -33,7 +33,7 @@ span, and its heights are the profile closest to that target (weighted by the le
 sample stands for) that descends from each control point to the next by at least ``s_eff``
 per metre of path, ``s_eff = min(min_slope, drop / (2 * path length))`` (the path is longer
 than the chord used by the slope correction): the least-change isotonic regression of
-:func:`~smartshapes.waterfalls.isotonic.least_change_chain` with both ends pinned, so a bump
+:func:`~smartshapes.waterfalls.isotonic.least_change_spans` with both ends pinned, so a bump
 of the terrain between two control points is cut as little as a pit is filled (the thesis's
 lowering would dig every sample after a pit down to it). Control points keep their corrected
 heights exactly.
@@ -45,7 +45,7 @@ import numpy as np
 
 from smartshapes.examples.noise import perlin2
 from smartshapes.waterfalls.controllers import cardinal_spline
-from smartshapes.waterfalls.isotonic import least_change_chain
+from smartshapes.waterfalls.isotonic import least_change_spans
 from smartshapes.waterfalls.params import WaterfallParams
 
 __all__ = ["initial_path", "subdivide", "assign_heights", "refine_contact", "fall_curve", "costs"]
@@ -185,20 +185,12 @@ def assign_heights(terrain, P: np.ndarray, is_ctrl: np.ndarray, ctrl_z: np.ndarr
     h = np.where(np.isfinite(h), h, np.interp(np.arange(P.shape[0]), ci, ctrl_z))
     off_c = ctrl_z - h[ci]
     step = np.hypot(*np.diff(P, axis=0).T)
-    for k in range(ci.size - 1):
-        i0, i1 = ci[k], ci[k + 1]
-        zA, zB = float(ctrl_z[k]), float(ctrl_z[k + 1])
-        d = step[i0:i1]
-        S = np.concatenate([[0.0], np.cumsum(d)])
-        Lp = S[-1]
-        frac = S / Lp if Lp > 0 else np.zeros_like(S)
-        target = h[i0 : i1 + 1] + off_c[k] + frac * (off_c[k + 1] - off_c[k])
-        drop = zA - zB
-        s_eff = min(params.min_slope, 0.5 * drop / Lp) if Lp > 0 else 0.0
-        s_eff = max(s_eff, 0.0)
-        wts = np.concatenate([[0.0], d]) + np.concatenate([d, [0.0]])  # twice the length each sample stands for
-        zz = least_change_chain(target, s_eff * d, np.maximum(wts, 1e-9), first=zA, last=zB)
-        z[i0 : i1 + 1] = zz
+    # the target: the terrain plus the control points' offsets interpolated along each span
+    S = np.concatenate([[0.0], np.cumsum(step)])
+    k = np.clip(np.searchsorted(ci, np.arange(P.shape[0]), side="right") - 1, 0, ci.size - 2)
+    frac = (S - S[ci[k]]) / np.maximum(S[ci[k + 1]] - S[ci[k]], 1e-300)
+    target = h + off_c[k] + frac * (off_c[k + 1] - off_c[k])
+    z = least_change_spans(target, step, ci, np.asarray(ctrl_z, dtype=np.float64), params.min_slope)
     return z
 
 
