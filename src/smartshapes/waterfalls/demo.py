@@ -28,7 +28,9 @@ def waterfalls_section(out_dir: Path, seed: int) -> list[DemoItem]:
     from smartshapes.waterfalls.render import render_layers
 
     T = metric_terrain(fbm_terrain((161, 161), cell_size=5.0, seed=seed, relief=220.0))
-    net = example_network(T, seed=seed, max_controllers=10, falls=2, fall_grade=0.25)
+    # runoff 10 m^3/s per km^2, a flash flood (small catchments record such peaks): on this 0.8 km
+    # map the channels drain 0.1 km^2 at most, and at the usual 0.02 their 1 m width would not read
+    net = example_network(T, seed=seed, max_controllers=10, falls=2, fall_grade=0.25, runoff=10.0)
     scene_path = save_scene(net, out_dir / "scene.json")
     R = build_scene(net, T)
     build = write_outputs(R, out_dir / "build", timings=False)
