@@ -177,3 +177,15 @@ def test_any_mask_matches_the_direct_solve(rows, cols, seed, p_fixed, p_void):
     keep = valid & ~H.orphans
     ref = direct_solve(v, fixed, keep)
     np.testing.assert_allclose(x[keep], ref[keep], atol=1e-6)
+
+
+def test_zero_data_gives_zero_whatever_the_warm_start():
+    from smartshapes.waterfalls.poisson import PoissonHierarchy
+
+    valid = np.ones((16, 16), bool)
+    fixed = np.zeros((16, 16), bool)
+    fixed[0] = fixed[-1] = True
+    x = np.zeros((16, 16), np.float32)
+    x[5:9, 5:9] = 3.0  # a warm start on free cells, all the data zero
+    info = PoissonHierarchy(valid, fixed).solve(x, tol=1e-6)
+    assert info.converged and np.abs(x).max() == 0.0

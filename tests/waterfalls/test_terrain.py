@@ -124,3 +124,44 @@ def test_window_update_matches_a_full_solve(valley_result):
     win = (20, rows - 20, 30, cols - 30)
     again = adapt_terrain(T, m, W, p, window=win, previous=R.adaptation)
     assert np.nanmax(np.abs(again.carved - R.adaptation.carved)) < 1e-2
+
+
+def test_carving_is_bounded_by_the_riverbed_even_for_water_far_below_the_terrain():
+    """A river the user put 40 m under a plane: the thesis's exact constraints would dig a 40 m
+    trench; ours cut at most zeta (1 + bank_transition) and leave the rest of the terrain."""
+    from waterfalls.waterfall_scenes import net_from, plane_terrain
+
+    T = plane_terrain((80, 80), cell=2.0, slope=(0.0, -0.05), z0=100.0)
+    xs, ys = T.hm.cell_centers()
+    h = lambda x, y: float(T.height(np.array([[x, y]]))[0])  # noqa: E731
+    pts = {f"p{i}": (xs[40], ys[r], h(xs[40], ys[r]) - 40.0) for i, r in enumerate((5, 40, 75))}
+    net = net_from(pts, [("r", "contact", ["p0", "p1", "p2"], {"flow": 20.0})])
+    R = build_scene(net, T)
+    A, m = R.adaptation, R.maps
+    d = A.carved - T.z
+    zeta = float(R.waterfall.arcs["r"].depth.max())
+    t = net.params.bank_transition
+    assert -d.min() <= zeta * (1 + t) + 1e-4  # not 40 m
+    assert d.max() <= 1e-5 + t * zeta
+    assert A.bounded[m.water].all()  # every bed cell hit its bound: the water stays buried, measured as a gap
+    from smartshapes.waterfalls.realism import measure_scene
+
+    assert measure_scene(R)["water_gap_m"] > 30
+
+
+def test_the_literal_eq_4_6_keeps_one_width_whatever_the_flow(valley):
+    from smartshapes.waterfalls.realism import measure_scene
+
+    T, net = valley
+    lit = net.copy()
+    lit.params = lit.params.with_(hydraulics="eq46")
+    R = build_scene(lit, T)
+    W = R.waterfall
+    c = T.cell
+    lo, hi = lit.params.min_width_cells * c, lit.params.max_width_cells * c
+    for a in W.arcs.values():
+        if a.kind == "contact":
+            np.testing.assert_allclose(a.width, np.clip(4.0 / (lit.params.k_speed * a.slope), lo, hi), rtol=1e-9)
+    rho_lit = measure_scene(R)["spearman_flow_width"]
+    rho_geo = measure_scene(build_scene(net, T))["spearman_flow_width"]
+    assert rho_geo >= 0.99 and not rho_lit >= 0.5  # Fig. 4.8 needs widths that grow with flow

@@ -545,6 +545,9 @@ class PoissonHierarchy:
         r0 = math.sqrt(rr)
         if not warm:
             ref = r0
+        if ref == 0.0:  # zero data: the solution is zero on the free cells, whatever the warm start
+            np.copyto(x, 0, where=f.free[1:-1, 1:-1].view(bool), casting="unsafe")
+            return PoissonInfo(0, 0.0, nlev, self.free_cells, True, n_orph, [0.0])
         hist = [r0 / ref if ref > 0 else 0.0]
         if r0 == 0.0 or r0 <= tol * ref:
             return PoissonInfo(0, hist[0], nlev, self.free_cells, True, n_orph, hist)
