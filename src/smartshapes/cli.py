@@ -13,6 +13,7 @@ import argparse
 import importlib
 import json
 import logging
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -71,6 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", nargs="?", type=Path, default=None, help="file to open in that page")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
     p.add_argument("--port", type=int, default=8080, help="port to listen on (default 8080)")
+    p.add_argument("--root", type=Path, default=None, help="working folder: Open and Save in the browser reach files inside it only (default: the current folder)")
     p.set_defaults(func=_cmd_edit)
 
     p = sub.add_parser("info", help="say what a file is: mesh stats, heightmap stats, sequence frame count", formatter_class=_Formatter)
@@ -106,7 +108,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_edit(args: argparse.Namespace) -> int:
     from smartshapes.editor import serve
 
-    serve(tool=args.tool, path=args.file, host=args.host, port=args.port)
+    token = os.environ.get("SMARTSHAPES_EDITOR_TOKEN") or None  # for scripts that must know the URL in advance
+    serve(tool=args.tool, path=args.file, host=args.host, port=args.port, root=args.root, token=token)
     return 0
 
 

@@ -88,6 +88,7 @@ def test_demo_command_writes_the_gallery(tmp_path):
 def test_edit_serves_the_editor_on_localhost_and_stops_on_sigterm(shared):
     import re
     import signal
+    import urllib.error
     import urllib.request
 
     dem = shared("terrain", "hugo_site.asc")
@@ -97,10 +98,12 @@ def test_edit_serves_the_editor_on_localhost_and_stops_on_sigterm(shared):
     )
     try:
         line = p.stdout.readline()
-        m = re.search(r"(http://127\.0\.0\.1:\d+)", line)
+        m = re.search(r"(http://127\.0\.0\.1:\d+)(/[A-Za-z0-9_-]{32,}/)", line)
         assert m, line + p.stderr.read()
-        with urllib.request.urlopen(m.group(1), timeout=30) as r:
+        with urllib.request.urlopen(m.group(1) + m.group(2), timeout=30) as r:  # the URL with its token
             assert r.status == 200 and b"<html" in r.read(2000).lower()
+        with pytest.raises(urllib.error.HTTPError, match="403"):  # and nothing without it
+            urllib.request.urlopen(m.group(1) + "/", timeout=30)
         p.send_signal(signal.SIGTERM)
         assert p.wait(timeout=30) == 0
     finally:

@@ -136,12 +136,13 @@ class EditorPage:
         """Save a full-page PNG to ``test-artifacts/editor/<test>-<name>.png`` and return its path."""
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)
         path = SCREENSHOTS / f"{self.name}-{name}.png"
-        self.page.screenshot(path=str(path))
+        self.page.screenshot(path=str(path), timeout=RENDER_TIMEOUT * 1000)
         return path
 
     def frame(self) -> bytes:
         """The page as JPEG bytes, for polling (several times cheaper than a PNG under SwiftShader)."""
-        return self.page.screenshot(type="jpeg", quality=85)
+        # a frame under SwiftShader can take tens of seconds on a loaded 2-core machine
+        return self.page.screenshot(type="jpeg", quality=85, timeout=RENDER_TIMEOUT * 1000)
 
     is_not_blank = staticmethod(is_not_blank)
     image_difference = staticmethod(image_difference)
@@ -271,10 +272,14 @@ def browser() -> Iterator[Any]:
 
 @pytest.fixture
 def editor_app() -> Iterator[Any]:
-    """A running editor on a free port of 127.0.0.1 (in this process)."""
+    """A running editor on a free port of 127.0.0.1 (in this process).
+
+    Its working folder is ``/`` so that the page tests can open the shared data and their own
+    temporary files; ``test_security.py`` checks the confinement with a narrow root.
+    """
     from smartshapes.editor.app import EditorApp
 
-    app = EditorApp(host="127.0.0.1", port=0)
+    app = EditorApp(host="127.0.0.1", port=0, root="/")
     app.start()
     try:
         yield app

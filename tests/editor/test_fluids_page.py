@@ -19,7 +19,7 @@ from smartshapes.errors import BadInput, EditorError
 def app():
     from smartshapes.editor.app import EditorApp
 
-    a = EditorApp(host="127.0.0.1", port=0)
+    a = EditorApp(host="127.0.0.1", port=0, root="/")  # the tests open shared data and tmp files
     a.start()
     try:
         yield a

@@ -181,7 +181,7 @@ def test_terrain_display_mesh_never_exceeds_the_side_limit():
 def app():
     from smartshapes.editor.app import EditorApp
 
-    a = EditorApp(port=0)
+    a = EditorApp(port=0, root="/")  # the tests open shared data and tmp files
     a.start()
     yield a
     a.stop()

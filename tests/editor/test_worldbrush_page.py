@@ -119,8 +119,10 @@ def test_save_palette_writes_every_color_atomically_to_the_typed_path_and_says_w
     for c in back:
         assert _same_color(c, page.state.palette.get(c.name)) and c.model is not None
     assert sorted(q.name for q in tmp_path.iterdir()) == ["colors.json"]  # no temporary file left
-    # the default is palette.json in the editor's current folder
-    monkeypatch.chdir(tmp_path)
+    # the default is palette.json in the editor's working folder (the current folder unless --root)
+    from smartshapes.editor.security import Workspace
+
+    monkeypatch.setattr(app.ui, "workspace", Workspace(tmp_path))
     _set(app, page.palette_file, "palette.json")
     assert call(page.save_palette_file) == tmp_path / "palette.json"
     assert load_palette(tmp_path / "palette.json").names() == ORIGINAL

@@ -428,32 +428,60 @@ class ViserAdapter:
         self.messages: deque[StatusMessage] = deque(maxlen=200)
         self.host = "127.0.0.1"
         self.port: int | None = None
+        self.guard: Any = None  # the AccessGuard of the running server
+        self.workspace: Any = None  # the Workspace server-side paths are confined to (set by the app)
 
     # --- lifecycle --------------------------------------------------------------------------------
-    def start(self, host: str = "127.0.0.1", port: int = 8080) -> str:
+    def start(self, host: str = "127.0.0.1", port: int = 8080, token: str | None = None) -> str:
         """Start the server (``port=0``: any free port; a busy port moves to the next free one).
 
-        Returns the URL to open in a browser.
+        Every request must carry the session ``token`` in its path and every WebSocket
+        handshake must come from the editor's own origin (:class:`~smartshapes.editor.security.AccessGuard`);
+        a new random token is drawn when none is given. Returns the URL to open in a browser,
+        token included.
         """
+        from smartshapes.editor.security import AccessGuard, new_token
+
         if self._server is not None:
             raise EditorError(f"the editor server is already running at {self.url}")
-        if not isinstance(port, int) or not 0 <= port <= 65535:
+        if not isinstance(port, int) or isinstance(port, bool) or not 0 <= port <= 65535:
             raise BadInput(f"port must be an integer in 0..65535, got {port!r}")
-        with contextlib.redirect_stdout(io.StringIO()):  # viser prints its own banner; we print the URL
+        self.guard = AccessGuard(token or new_token(), host)
+        with _guarded_websockets(self.guard), contextlib.redirect_stdout(io.StringIO()):
+            # viser prints its own banner; we print the URL
             self._server = viser.ViserServer(host=host, port=port, label=self.label, verbose=False)
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="smartshapes-editor")
         self._worker_thread = self._worker.submit(threading.get_ident).result()
         self.host = host
         self.port = int(self._server.get_port())
+        self.guard.port = self.port
         self._server.scene.set_up_direction("+z")
         return self.url
 
     @property
     def url(self) -> str:
-        if self.port is None:
+        """``http://HOST:PORT/TOKEN/``: the address of the editor page, session token included."""
+        if self.port is None or self.guard is None:
             raise EditorError("the editor server is not running")
-        host = "127.0.0.1" if self.host in ("0.0.0.0", "") else self.host
-        return f"http://{host}:{self.port}"
+        host = "127.0.0.1" if self.host in ("0.0.0.0", "", "::") else self.host
+        if ":" in host and not host.startswith("["):
+            host = f"[{host}]"
+        return f"http://{host}:{self.port}/{self.guard.token}/"
+
+    def resolve_path(self, path: Any, *, purpose: str = "open") -> Any:
+        """A server-side path typed in the browser, confined to the editor's working folder.
+
+        Pages call this for every path field (see :class:`~smartshapes.editor.security.Workspace`);
+        without a workspace (a bare adapter in tests) the path is only expanded.
+        """
+        from pathlib import Path
+
+        if self.workspace is None:
+            text = str(path).strip()
+            if not text:
+                raise EditorError(f"type a path to {purpose} first")
+            return Path(text).expanduser()
+        return self.workspace.resolve(path, purpose=purpose)
 
     @property
     def running(self) -> bool:
@@ -891,3 +919,60 @@ class ViserAdapter:
             handle.max = max
             if handle.value > max or handle.value < min:
                 handle.value = float(np.clip(handle.value, min, max)) if isinstance(handle.value, float) else type(handle.value)(np.clip(handle.value, min, max))
+
+
+# --- the access guard's hook into viser's server ------------------------------------------------
+_GUARD_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _guarded_websockets(guard: Any):
+    """Make the ``websockets`` server viser creates inside this block check ``guard`` first.
+
+    viser 1.1.1 builds its server with ``websockets.asyncio.server.serve(handler, ...,
+    process_request=viser_http_server)`` in its own thread and offers no hook for the handshake.
+    While viser starts (until its port is bound, which :class:`viser.ViserServer` waits for) we
+    swap ``serve`` for a wrapper that puts :meth:`AccessGuard.check` in front of viser's
+    ``process_request``: refused requests get 403 and never reach viser; accepted HTTP requests
+    reach it with the token removed from the path. Nothing connects before the guard is in place.
+    """
+    import websockets.asyncio.server as ws_server
+    from websockets.datastructures import Headers
+    from websockets.http11 import Request, Response
+
+    def guarded(viser_process_request: Any) -> Callable[[Any, Any], Any]:
+        def process_request(connection: Any, request: Any) -> Any:
+            try:
+                decision = guard.check(request.headers, request.path)
+            except Exception:  # never let a malformed request reach viser unchecked
+                log.exception("editor access check failed")
+                decision = (500, "access check failed")
+            if isinstance(decision, tuple):
+                status, reason = decision
+                log.warning("editor: refused a request (%s)", reason)
+                body = guard.refused_body() if status == 403 else reason.encode()
+                return Response(status, "Forbidden" if status == 403 else reason, Headers({"Content-Type": "text/html; charset=utf-8", "Content-Length": str(len(body))}), body)
+            if (request.headers.get("Upgrade") or "").lower() == "websocket":
+                return None  # the handshake goes on, to viser's handler
+            response = viser_process_request(connection, Request(path=decision, headers=request.headers)) if viser_process_request else None
+            if response is not None:
+                response.headers["X-Frame-Options"] = "DENY"
+                response.headers["Content-Security-Policy"] = "frame-ancestors 'none'"
+                response.headers["Referrer-Policy"] = "no-referrer"
+                response.headers["Cache-Control"] = "no-store"
+            return response
+
+        return process_request
+
+    original = ws_server.serve
+
+    def serve(*args: Any, **kwargs: Any) -> Any:
+        kwargs["process_request"] = guarded(kwargs.get("process_request"))
+        return original(*args, **kwargs)
+
+    with _GUARD_LOCK:
+        ws_server.serve = serve  # type: ignore[assignment]
+        try:
+            yield
+        finally:
+            ws_server.serve = original  # type: ignore[assignment]

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from smartshapes.editor.adapter import Container, SceneNode, UploadEvent, ValueEvent, ViserAdapter, Widget
 from smartshapes.editor.pages import Page, PageSpec, get_page_spec, registered_pages
+from smartshapes.editor.security import Workspace
 from smartshapes.errors import BadInput, EditorError
 
 __all__ = ["EditorApp", "serve"]
@@ -39,7 +40,16 @@ class EditorApp:
         Page to show first (``"tree"``, ``"terrain"``, ...); default: the page that opens
         ``path``, else Home. A file name given as ``tool`` (no ``path``) is taken as the path.
     path : str or os.PathLike, optional
-        File to open at start; a bad file makes :meth:`start` raise (the CLI prints it).
+        File to open at start; a bad file makes :meth:`start` raise (the CLI prints it). It may
+        lie outside ``root`` (the local user named it) and can be saved back to itself.
+    root : str or os.PathLike, optional
+        The working folder: File > Open and Save, and every page's path field, only reach files
+        inside it, symlinks resolved (default: the current directory). See
+        :class:`~smartshapes.editor.security.Workspace`.
+    token : str, optional
+        The session token every request must carry in its path (default: a new random one).
+        Connections without it, or WebSocket handshakes from another origin, are refused
+        (:class:`~smartshapes.editor.security.AccessGuard`).
 
     Examples
     --------
@@ -48,14 +58,26 @@ class EditorApp:
     >>> app.stop()                   # doctest: +SKIP
     """
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 8080, tool: str | None = None, path: str | os.PathLike[str] | None = None):
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        tool: str | None = None,
+        path: str | os.PathLike[str] | None = None,
+        *,
+        root: str | os.PathLike[str] | None = None,
+        token: str | None = None,
+    ):
         self.host, self.port = host, port
+        self.token = token
         self.ui = ViserAdapter(label="smartshapes editor")
+        self.workspace = Workspace(root)
+        self.ui.workspace = self.workspace
         self.specs: list[PageSpec] = registered_pages()
         if tool and path is None and tool not in {s.name for s in self.specs} and Path(tool).suffix:
             tool, path = None, tool  # `smartshapes edit terrain.asc`: the file picks the page
         self._initial_tool = get_page_spec(tool).name if tool else None
-        self._initial_path = Path(path).expanduser() if path is not None else None
+        self._initial_path = self.workspace.trust(path) if path is not None else None
         self.pages: dict[str, Page] = {}
         self._folders: dict[str, Container] = {}
         self._roots: dict[str, SceneNode] = {}
@@ -66,7 +88,7 @@ class EditorApp:
     # --- lifecycle ------------------------------------------------------------------------------
     def start(self) -> str:
         """Start serving and return the URL."""
-        url = self.ui.start(self.host, self.port)
+        url = self.ui.start(self.host, self.port, token=self.token)
         try:
             self.ui.call(self._build_shell)
             first = self._initial_tool or (self._page_for(self._initial_path).name if self._initial_path else "home")
@@ -166,7 +188,7 @@ class EditorApp:
         text = str(path).strip()
         if not text:
             raise EditorError("type the path of a file on the server in File > Path first")
-        p = Path(text).expanduser()
+        p = self.ui.resolve_path(text, purpose="open")
         page = self._page_for(p)
         page.open_path(p)  # a bad file raises here and nothing changes
         if page is not self.active:
@@ -180,7 +202,14 @@ class EditorApp:
         """Save the active page's document to ``path`` (default: where it came from)."""
         page = self._document_page("save")
         text = str(path).strip() if path is not None else ""
-        target = page.document.save(text or None)
+        if text:
+            target_path = self.ui.resolve_path(text, purpose="save")
+        elif page.document.path is not None:
+            # where the document came from: a confined open, or a file named on the command line
+            target_path = self.ui.resolve_path(page.document.path, purpose="save")
+        else:
+            target_path = None  # the document raises "no file yet; enter a path"
+        target = page.document.save(target_path)
         self.ui.report(f"saved {target}")
         return target
 
@@ -229,11 +258,22 @@ class EditorApp:
         self.ui.report(f"sent {name}")
 
 
-def serve(tool: str | None = None, path: str | os.PathLike[str] | None = None, host: str = "127.0.0.1", port: int = 8080) -> None:
-    """Run the editor until Ctrl-C: print its URL, then block (``smartshapes edit``)."""
-    app = EditorApp(host=host, port=port, tool=tool, path=path)
+def serve(
+    tool: str | None = None,
+    path: str | os.PathLike[str] | None = None,
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    *,
+    root: str | os.PathLike[str] | None = None,
+    token: str | None = None,
+) -> None:
+    """Run the editor until Ctrl-C: print its URL (with its session token), then block (``smartshapes edit``)."""
+    app = EditorApp(host=host, port=port, tool=tool, path=path, root=root, token=token)
     url = app.start()
     print(f"smartshapes editor: open {url} in a browser (Ctrl-C to stop)", flush=True)
+    print(f"  files: Open and Save reach {app.workspace.root} only (choose another folder with --root DIR)", flush=True)
+    if not app.ui.guard.loopback_only:
+        print("  listening on every interface: anyone on the network who has this URL can edit; keep the token secret", flush=True)
     stop = threading.Event()
     previous = signal.signal(signal.SIGTERM, lambda *_: stop.set()) if threading.current_thread() is threading.main_thread() else None
     try:

@@ -243,7 +243,7 @@ class FluidsPage(Page):
         text = str(path or "").strip()
         if not text:
             raise BadInput("type the path of a sequence (a folder of frames or an .npz) in Sequence first")
-        seq = open_sequence(MeshSequence(Path(text).expanduser(), cache_size=16))
+        seq = open_sequence(MeshSequence(self.ui.resolve_path(text, purpose="open"), cache_size=16))
         spec = str(frames or "").strip()
         if spec:
             try:

@@ -541,7 +541,7 @@ class WaterfallsPage(Page):
         path = str(self.terrain_path.value).strip()
         if not path:
             raise EditorError("type the path of a heightmap in Terrain file first")
-        self.set_terrain(metric_terrain(load_heightmap(Path(path).expanduser())))
+        self.set_terrain(metric_terrain(load_heightmap(self.ui.resolve_path(path, purpose="open"))))
         self.ui.set_camera(*self.camera())
         self.ui.report(f"terrain {path} loaded")
 

@@ -259,7 +259,7 @@ class WorldbrushPage(Page):
         text = str(self.palette_file.value if path is None else path).strip()
         if not text:
             raise EditorError(f"type a palette file path in 'Palette file' first (e.g. {DEFAULT_PALETTE_FILE})")
-        return Path(text).expanduser()
+        return self.ui.resolve_path(text, purpose="open or save")
 
     def save_palette_file(self, path: str | Path | None = None) -> Path:
         """Write the palette to ``path`` (default: *Palette file*) atomically; returns the absolute path.
