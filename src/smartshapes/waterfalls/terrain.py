@@ -110,7 +110,6 @@ def _constraints(z, valid, water, surface, halfwidth, depth, cell, params, sizes
     # distance to the nearest water cell, within the influence distance only (a brushfire: its
     # cost is the band's, not the grid's)
     d_out, near_w = nearest_within(water, valid, cell, sizes["influence"] + c)
-    nr, nc = np.divmod(np.maximum(near_w, 0), z.shape[1])
     dry = valid & ~water
     bank = dry & (d_out <= sizes["bank_width"])
     free = dry & ~bank & (d_out <= sizes["influence"])
@@ -149,7 +148,7 @@ def _constraints(z, valid, water, surface, halfwidth, depth, cell, params, sizes
         # banks (4.2.2.4): at least the nearest water's surface, rising outwards by
         # bank_slope per metre from the water's edge (up to zeta_near): a one-sided constraint,
         # "the terrain just outside the water is higher than its border"; never lowered
-        near = nr.flat[bi].astype(np.int64) * cols + nc.flat[bi]
+        near = near_w.flat[bi]
         bound = t * np.nan_to_num(depth.flat[near], nan=0.0)
         up = bound if max_raise is None else np.minimum(bound, max_raise)
         lo.flat[bi] = 0.0
@@ -161,7 +160,7 @@ def _constraints(z, valid, water, surface, halfwidth, depth, cell, params, sizes
     if fi.size:
         # the band: harmonic between the banks and the far field; bounded like the banks; warm
         # start the water's offset from the terrain fading to 0 at the influence distance
-        near = nr.flat[fi].astype(np.int64) * cols + nc.flat[fi]
+        near = near_w.flat[fi]
         bound = t * np.nan_to_num(depth.flat[near], nan=0.0)
         up = bound if max_raise is None else np.minimum(bound, max_raise)
         lo.flat[fi] = -bound
