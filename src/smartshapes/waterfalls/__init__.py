@@ -4,14 +4,20 @@ The pipeline of Fig. 4.2, one tested function per stage:
 
 1. :class:`ControllerNetwork` U -- cardinal-spline controllers (contact / free fall / pool) over
    shared control points (:mod:`.controllers`; SCENE.json schema there);
-2. :func:`correct_slopes` -- loops removed, points lowered to the minimum slope (Fig. 4.4);
+2. :func:`correct_slopes` -- loops removed, points moved to the minimum slope with the least
+   change (weighted isotonic regression, :mod:`.isotonic`; our departure from Fig. 4.4);
 3. :func:`build_hydraulic_graph` G -- source / well / branch / pool nodes, flows by Eqs. 4.1-4.2;
 4. :func:`build_waterfall_network` W -- fine trajectories (Eqs. 4.3-4.5), types by the slope-flow
-   classification (Table 4.1), speed, width (Eq. 4.6) and depth;
+   classification (Table 4.1), width and depth by hydraulic geometry and speed by Eq. 4.6;
 5. :func:`build_integration_mesh` M -- ribbons, branch polygons, pools and falls, joined watertight;
-6. :func:`build_maps` -- water, foam, rocks, waves and the 2D speed (Eqs. 4.7-4.9, stable fluids);
+6. :func:`build_maps` -- water (with its fractional coverage of each cell), foam, rocks, waves and
+   the 2D speed (Eqs. 4.7-4.9, stable fluids);
 7. :func:`adapt_terrain` -- riverbanks, riverbeds and overhangs by constrained Poisson diffusion
-   of height differences (:mod:`.poisson`, a Numba geometric multigrid).
+   of height differences, bounded by the riverbed (:mod:`.poisson`, a Numba geometric multigrid).
+
+:mod:`.render3d` draws the oblique 3D view of a build (``render.png``); :mod:`.realism` measures a
+build on real terrain (carve depth, raised cells, water against its bed, flow against width,
+nodata) against the targets of issue 13.
 
 :func:`build_scene` runs them all with per-stage timings; :class:`WaterfallScene` updates a scene
 incrementally after an edit; :func:`write_outputs` writes a build folder atomically.

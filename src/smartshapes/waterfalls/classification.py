@@ -180,7 +180,7 @@ def segment_hydraulics(
     --------
     >>> _, w, d = segment_hydraulics(np.array([0.01, 0.01]), np.array([1.0, 100.0]))
     >>> w.round(2).tolist(), d.round(2).tolist()
-    ([4.0, 40.0], [0.7, 4.41])
+    ([4.0, 40.0], [0.7, 4.42])
     """
     s = np.maximum(np.asarray(slope, dtype=np.float64), 1e-6)
     g = np.maximum(np.asarray(flow, dtype=np.float64), 0.0)

@@ -131,7 +131,9 @@ def _cmd_example(args: argparse.Namespace) -> int:
     if out.resolve() == Path(args.terrain).resolve():
         raise BadInput(f"-o {out} is the terrain file; choose another output name")
     terrain = _load_terrain(args)
-    net = example_network(terrain, seed=args.seed, max_controllers=args.controllers, falls=args.falls)
+    if not (args.runoff > 0):
+        raise BadInput(f"--runoff must be positive (m^3/s per km^2), got {args.runoff}")
+    net = example_network(terrain, seed=args.seed, max_controllers=args.controllers, falls=args.falls, runoff=args.runoff)
     save_scene(net, out)
     kinds = [c.type for c in net.controllers.values()]
     print(f"waterfalls example: {kinds.count('contact')} contacts, {kinds.count('free_fall')} free falls, {kinds.count('pool')} pools, {len(net.points)} points -> {out}")
@@ -155,11 +157,12 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=None, help="seed of the random cost (default: the scene's)")
     p.set_defaults(func=_cmd_check)
 
-    p = sub.add_parser("example", help="generate a plausible controller network following the terrain's drainage")
+    p = sub.add_parser("example", help="generate a controller network on the terrain's drainage (channels, pools in depressions, falls where steep)")
     _terrain_args(p)
     p.add_argument("--output", "-o", required=True, type=Path, help="SCENE.json to write")
     p.add_argument("--seed", type=int, default=0, help="random seed: the same seed gives the same scene (default 0)")
     p.add_argument("--controllers", type=int, default=12, help="most contact reaches (default 12)")
-    p.add_argument("--falls", type=int, default=1, help="free falls with their pools to place on the steepest spans (default 1)")
+    p.add_argument("--falls", type=int, default=1, help="most free falls, where a channel is steeper than every contact type (default 1)")
+    p.add_argument("--runoff", type=float, default=0.02, help="flow per drainage area, m^3/s per km^2 (default 0.02, bankfull-like; widths grow as sqrt(flow))")
     p.set_defaults(func=_cmd_example)
     parser.set_defaults(func=lambda args, _p=parser: (_p.print_help(), 0)[1])
