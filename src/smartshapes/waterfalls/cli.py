@@ -1,7 +1,8 @@
 """``smartshapes waterfalls <verb>``: build, check and generate waterfall scenes over a terrain.
 
 * ``build SCENE.json --terrain T -o OUTDIR``: the whole pipeline; OUTDIR gets network.json,
-  water.glb, terrain.npy/.png/.asc, maps/*.png and report.json (written all at once);
+  water.glb, terrain.npy/.png/.asc, maps/*.png, render.png (an oblique 3D view) and report.json
+  (written all at once);
 * ``check SCENE.json --terrain T``: the coherency report (downhill, loops, flow conservation,
   implausible segments); exit code 0 when there is nothing to report, 1 otherwise;
 * ``example --terrain T -o SCENE.json``: a plausible network following the terrain's drainage.
@@ -78,8 +79,9 @@ def _cmd_build(args: argparse.Namespace) -> int:
 def _summary(check: dict) -> str:
     parts = []
     low = check["downhill"]["lowered_points"] + check["downhill"]["lowered_pools"]
-    if low:
-        parts.append(f"{len(low)} point(s)/pool(s) lowered to the minimum slope")
+    up = check["downhill"]["raised_points"] + check["downhill"]["raised_pools"]
+    if low or up:
+        parts.append(f"{len(low)} point(s)/pool(s) lowered and {len(up)} raised to the minimum slope (least change)")
     if check["loops"]:
         parts.append(f"{len(check['loops'])} loop(s) removed: " + ", ".join(lp["removed"] for lp in check["loops"]))
     if check["conservation"]["worst_m3s"] > 1e-9:
@@ -107,7 +109,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
         print(json.dumps(rep, indent=2, default=float))
     else:
         d = rep["downhill"]
-        print(f"downhill: {len(d['lowered_points'])} point(s) and {len(d['lowered_pools'])} pool(s) below the minimum slope" + ("" if not d["lowered_points"] else ": " + ", ".join(f"{x['point']} ({x['from']:.2f} -> {x['to']:.2f} m)" for x in d["lowered_points"][:8])))
+        moved = d["lowered_points"] + d["raised_points"]
+        print(f"downhill: {len(moved)} point(s) and {len(d['lowered_pools']) + len(d['raised_pools'])} pool(s) off the minimum slope, moved with the least change" + ("" if not moved else ": " + ", ".join(f"{x['point']} ({x['from']:.2f} -> {x['to']:.2f} m)" for x in moved[:8])))
         print(f"loops: {len(rep['loops'])}" + ("" if not rep["loops"] else " (removed " + ", ".join(lp["removed"] for lp in rep["loops"]) + ")"))
         print(f"flow conservation: worst |in - out| = {rep['conservation']['worst_m3s']:.3g} m3/s over {len(rep['conservation']['per_node'])} node(s)")
         imp = rep["implausible"]
@@ -128,7 +131,9 @@ def _cmd_example(args: argparse.Namespace) -> int:
     if out.resolve() == Path(args.terrain).resolve():
         raise BadInput(f"-o {out} is the terrain file; choose another output name")
     terrain = _load_terrain(args)
-    net = example_network(terrain, seed=args.seed, max_controllers=args.controllers, falls=args.falls)
+    if not (args.runoff > 0):
+        raise BadInput(f"--runoff must be positive (m^3/s per km^2), got {args.runoff}")
+    net = example_network(terrain, seed=args.seed, max_controllers=args.controllers, falls=args.falls, runoff=args.runoff)
     save_scene(net, out)
     kinds = [c.type for c in net.controllers.values()]
     print(f"waterfalls example: {kinds.count('contact')} contacts, {kinds.count('free_fall')} free falls, {kinds.count('pool')} pools, {len(net.points)} points -> {out}")
@@ -152,11 +157,12 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=None, help="seed of the random cost (default: the scene's)")
     p.set_defaults(func=_cmd_check)
 
-    p = sub.add_parser("example", help="generate a plausible controller network following the terrain's drainage")
+    p = sub.add_parser("example", help="generate a controller network on the terrain's drainage (channels, pools in depressions, falls where steep)")
     _terrain_args(p)
     p.add_argument("--output", "-o", required=True, type=Path, help="SCENE.json to write")
     p.add_argument("--seed", type=int, default=0, help="random seed: the same seed gives the same scene (default 0)")
     p.add_argument("--controllers", type=int, default=12, help="most contact reaches (default 12)")
-    p.add_argument("--falls", type=int, default=1, help="free falls with their pools to place on the steepest spans (default 1)")
+    p.add_argument("--falls", type=int, default=1, help="most free falls, where a channel is steeper than every contact type (default 1)")
+    p.add_argument("--runoff", type=float, default=0.02, help="flow per drainage area, m^3/s per km^2 (default 0.02, bankfull-like; widths grow as sqrt(flow))")
     p.set_defaults(func=_cmd_example)
     parser.set_defaults(func=lambda args, _p=parser: (_p.print_help(), 0)[1])
