@@ -7,6 +7,7 @@ import numpy as np
 from smartshapes.core.heightmap import Heightmap
 from smartshapes.waterfalls.controllers import Controller, ControllerNetwork
 from smartshapes.waterfalls.grid import metric_terrain
+from smartshapes.waterfalls.params import WaterfallParams
 
 DEMS = {
     "hugo": "hugo_site.asc",
@@ -70,7 +71,7 @@ def exploradores_network() -> ControllerNetwork:
 
 
 def valley_scene(seed: int = 0, shape=(129, 129)):
-    """The procedural valley with a tributary, a free fall into a pool and the outflow."""
+    """The procedural valley with a tributary, a free fall into a pool and the outflow (rivers of 30 and 10 m^3/s: 13-25 m wide on 10 m cells)."""
     from smartshapes.examples.terrain import fbm_terrain
 
     hm = fbm_terrain(shape, cell_size=10.0, seed=seed)
@@ -92,13 +93,14 @@ def valley_scene(seed: int = 0, shape=(129, 129)):
     net = net_from(
         pts,
         [
-            ("main", "contact", ["a0", "a1", "a2", "a3"]),
-            ("trib", "contact", ["t1", "t2", "a2"]),
+            ("main", "contact", ["a0", "a1", "a2", "a3"], {"flow": 30.0}),
+            ("trib", "contact", ["t1", "t2", "a2"], {"flow": 10.0}),
             ("c2", "contact", ["a3", "f0"]),
             ("fall", "free_fall", ["f0", "f1"]),
             ("pool", "pool", [f"q{k}" for k in range(6)]),
             ("out", "contact", ["q3", "o1"]),
         ],
+        WaterfallParams(max_flow=100.0),
     )
     return T, net
 
@@ -118,7 +120,7 @@ def _ring(cx, cy, radius, n, prefix="q"):
 
 def exploradores_branch_fall_network() -> ControllerNetwork:
     """San Valentin: two streams meet at the cliff edge and fall together (a fall from a 3-arc branch) into a pool."""
-    pts = {"u0": (_EX(170), _EY(584)), "u1": (_EX(171), _EY(590)), "w0": (_EX(186), _EY(590)), "w1": (_EX(179), _EY(594)), "top": (_EX(171), _EY(596))}
+    pts = {"u0": (_EX(170), _EY(584)), "u1": (_EX(171), _EY(590)), "w0": (_EX(176), _EY(590)), "w1": (_EX(179), _EY(594)), "top": (_EX(171), _EY(596))}
     pts["bot"] = (_EX(171), _EY(604))
     pts["o1"] = (_EX(173), _EY(614))
     pts.update(_ring(_EX(171), _EY(604), 80.0, 8))
