@@ -298,7 +298,7 @@ def editor_page(browser: Any, editor_app: Any, request: pytest.FixtureRequest) -
     try:
         page.goto(editor_app.url)
         page.wait_for_function("() => document.querySelector('canvas') && !document.body.innerText.includes('Connecting')", timeout=60_000)
-        wait_for(lambda: editor_app.ui.clients(), 30, what="the browser to connect to the editor")
+        wait_for(lambda: editor_app.clients(), 30, what="the browser to connect to the editor")
         helper.wait_page_camera()
         helper.wait_for_picture()
         yield helper

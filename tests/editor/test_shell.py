@@ -197,7 +197,7 @@ def test_tree_saves_and_reopens_as_the_same_complex_object(app, tmp_path: Path):
     app.ui.call(tree.regenerate, 6)
     app.ui.call(app.open_path, path)
     assert tree.document.state.same_as(saved) and not tree.document.can_undo
-    assert app.ui.status.text == f"opened {path}"
+    assert app.ui.status.text == f"opened {path} in Tree (complex object)"
 
 
 def test_opening_a_file_routes_it_to_the_page_that_reads_it(app, tmp_path: Path):

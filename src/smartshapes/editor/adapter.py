@@ -28,20 +28,22 @@ Python (e.g. to show the seed of the state an undo restored) updates the browser
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import io
 import logging
 import re
 import threading
 from collections import deque
-from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import trimesh
 import viser
 
+from smartshapes.editor.jobs import DEFAULT_BUDGET, JobRunner, check_cancelled, protected
 from smartshapes.errors import BadInput, EditorError, SmartShapesError
 
 __all__ = [
@@ -179,25 +181,109 @@ def _rgb(color: Any) -> Color:
     return (int(c[0]), int(c[1]), int(c[2]))
 
 
+# --- field validation -------------------------------------------------------------------------------
+#: seconds an invalid typed value stays in its field before the field shows the value in use again
+REVERT_AFTER = 1.0
+
+
+def number_rule(label: str, *, min: float | None = None, max: float | None = None, gt: float | None = None, integer: bool = False) -> Callable[[Any], Any]:
+    """A validator for a number field: returns the value to use, or raises BadInput (CLI wording).
+
+    ``min``/``max`` are inclusive bounds, ``gt`` an exclusive lower bound, ``integer`` asks for a
+    whole number (returned as ``int``).
+    """
+
+    def describe() -> str:
+        parts = []
+        if gt is not None:
+            parts.append(f"> {gt:g}")
+        if min is not None and max is not None:
+            parts.append(f"in {min:g}..{max:g}")
+        elif min is not None:
+            parts.append(f">= {min:g}")
+        elif max is not None:
+            parts.append(f"<= {max:g}")
+        return ("a whole number" if integer else "a number") + (" " + " and ".join(parts) if parts else "")
+
+    def rule(value: Any) -> Any:
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise BadInput(f"{label} must be {describe()}, got {value!r}") from None
+        if isinstance(value, bool) or not np.isfinite(v) or (integer and not v.is_integer()):
+            raise BadInput(f"{label} must be {describe()}, got {value!r}")
+        if (gt is not None and not v > gt) or (min is not None and v < min) or (max is not None and v > max):
+            raise BadInput(f"{label} must be {describe()}, got {value:g}")
+        return int(v) if integer else v
+
+    return rule
+
+
 # --- wrappers -------------------------------------------------------------------------------------
 class Widget:
     """A GUI input or display element (button, slider, text, markdown, ...).
 
     ``value`` reads and writes the element's value; writing does not fire :meth:`on_change`.
+
+    A field with a validation ``rule`` (see :meth:`ViserAdapter.number`) checks every value typed
+    in the browser at once: a bad one is reported in the status line and never reaches the page
+    (``value`` keeps the last good one, which the field shows again after :data:`REVERT_AFTER` s),
+    so what the field shows is what the tools use.
     """
 
-    def __init__(self, adapter: "ViserAdapter", handle: Any, label: str = ""):
+    def __init__(self, adapter: "ViserAdapter", handle: Any, label: str = "", rule: Callable[[Any], Any] | None = None):
         self._adapter = adapter
         self._handle = handle
         self.label = label
+        self._rule = rule
+        self._listeners: list[Callable[[ValueEvent], None]] = []
+        self._revert: threading.Timer | None = None
+        if rule is not None:
+            self._accepted = rule(handle.value)
+            handle.on_update(self._validate)
 
     @property
     def value(self) -> Any:
-        return self._handle.value
+        return self._accepted if self._rule is not None else self._handle.value
 
     @value.setter
     def value(self, value: Any) -> None:
-        self._handle.value = value
+        with self._adapter._guard():
+            if self._rule is not None:
+                self._accepted = self._rule(value)
+                value = self._accepted
+            self._handle.value = value
+
+    async def _validate(self, event: Any) -> None:
+        """viser's update callback of a validated field (on viser's event loop)."""
+        if getattr(event, "client_id", None) is None:
+            return  # our own assignment echoed
+        raw = event.target.value
+        if self._revert is not None:
+            self._revert.cancel()
+            self._revert = None
+        try:
+            good = self._rule(raw)
+        except BadInput as exc:
+            shown = self._accepted
+            self._adapter.report(f"{exc}; still using {shown:g}", level="error", client_id=event.client_id)
+
+            def revert() -> None:
+                try:
+                    if self._adapter.running and self._handle.value != self._accepted:
+                        self._handle.value = self._accepted
+                except Exception:  # the tab may have gone
+                    log.debug("could not restore %s", self.label, exc_info=True)
+
+            self._revert = threading.Timer(REVERT_AFTER, revert)
+            self._revert.daemon = True
+            self._revert.start()
+            return
+        self._accepted = good
+        if good != raw and isinstance(good, (int, float)):
+            self._handle.value = good  # e.g. 3.0 -> 3: show the value used
+        for fn in self._listeners:
+            self._adapter.run(fn, ValueEvent(event.client_id, good, self.label), client_id=event.client_id, label=self.label)
 
     @property
     def visible(self) -> bool:
@@ -205,7 +291,8 @@ class Widget:
 
     @visible.setter
     def visible(self, visible: bool) -> None:
-        self._handle.visible = bool(visible)
+        with self._adapter._guard():
+            self._handle.visible = bool(visible)
 
     @property
     def disabled(self) -> bool:
@@ -213,7 +300,8 @@ class Widget:
 
     @disabled.setter
     def disabled(self, disabled: bool) -> None:
-        self._handle.disabled = bool(disabled)
+        with self._adapter._guard():
+            self._handle.disabled = bool(disabled)
 
     @property
     def content(self) -> str:
@@ -222,7 +310,9 @@ class Widget:
 
     @content.setter
     def content(self, content: str) -> None:
-        self._handle.content = content
+        with self._adapter._guard():
+            if self._handle.content != content:
+                self._handle.content = content
 
     @property
     def options(self) -> tuple[str, ...]:
@@ -231,16 +321,24 @@ class Widget:
 
     @options.setter
     def options(self, options: Sequence[str]) -> None:
-        self._handle.options = tuple(options)
+        with self._adapter._guard():
+            if tuple(self._handle.options) != tuple(options):
+                self._handle.options = tuple(options)
 
-    def on_change(self, fn: Callable[[ValueEvent], None]) -> Callable[[ValueEvent], None]:
+    def on_change(self, fn: Callable[[ValueEvent], None], *, urgent: bool = False) -> Callable[[ValueEvent], None]:
         """Call ``fn(ValueEvent)`` when the user changes the value in the browser (decorator)."""
-        self._handle.on_update(self._adapter._handler(fn, self._value_event))
+        if self._rule is not None:
+            self._listeners.append(fn)
+        else:
+            self._handle.on_update(self._adapter._handler(fn, self._value_event, label=self.label, urgent=urgent))
         return fn
 
-    def on_click(self, fn: Callable[[ValueEvent], None]) -> Callable[[ValueEvent], None]:
-        """Call ``fn(ValueEvent)`` when the user presses this button (decorator)."""
-        self._handle.on_click(self._adapter._handler(fn, self._value_event))
+    def on_click(self, fn: Callable[[ValueEvent], None], *, urgent: bool = False) -> Callable[[ValueEvent], None]:
+        """Call ``fn(ValueEvent)`` when the user presses this button (decorator).
+
+        ``urgent`` buttons (Cancel, Undo) first stop the job running in the session.
+        """
+        self._handle.on_click(self._adapter._handler(fn, self._value_event, label=self.label, urgent=urgent))
         return fn
 
     def on_upload(self, fn: Callable[[UploadEvent], None]) -> Callable[[UploadEvent], None]:
@@ -250,14 +348,15 @@ class Widget:
             f = event.target.value
             return UploadEvent(event.client_id, str(f.name), bytes(f.content))
 
-        self._handle.on_upload(self._adapter._handler(fn, convert))
+        self._handle.on_upload(self._adapter._handler(fn, convert, label=self.label))
         return fn
 
     def _value_event(self, event: Any) -> ValueEvent:
         return ValueEvent(event.client_id, event.target.value, self.label)
 
     def remove(self) -> None:
-        self._handle.remove()
+        with self._adapter._guard():
+            self._handle.remove()
 
     def __repr__(self) -> str:
         return f"Widget({type(self._handle).__name__}, label={self.label!r})"
@@ -283,7 +382,8 @@ class Container:
 
     @visible.setter
     def visible(self, visible: bool) -> None:
-        self._handle.visible = bool(visible)
+        if bool(getattr(self._handle, "visible", True)) != bool(visible):
+            self._handle.visible = bool(visible)
 
     def tab(self, label: str) -> "Container":
         """A new tab of a tab group (only for containers made by :meth:`ViserAdapter.tab_group`)."""
@@ -315,7 +415,10 @@ class SceneNode:
 
     @visible.setter
     def visible(self, visible: bool) -> None:
-        self._handle.visible = bool(visible)
+        with self._adapter._guard():
+            if bool(self._handle.visible) != bool(visible):
+                self._adapter._touched(self.name)
+                self._handle.visible = bool(visible)
 
     @property
     def position(self) -> np.ndarray:
@@ -323,7 +426,9 @@ class SceneNode:
 
     @position.setter
     def position(self, position: Any) -> None:
-        self._handle.position = tuple(_vec(position, 3))
+        with self._adapter._guard():
+            self._adapter._touched(self.name)
+            self._handle.position = tuple(_vec(position, 3))
 
     @property
     def wxyz(self) -> np.ndarray:
@@ -331,14 +436,17 @@ class SceneNode:
 
     @wxyz.setter
     def wxyz(self, wxyz: Any) -> None:
-        self._handle.wxyz = tuple(_vec(wxyz, 4))
+        with self._adapter._guard():
+            self._adapter._touched(self.name)
+            self._handle.wxyz = tuple(_vec(wxyz, 4))
 
     def update(self, **props: Any) -> None:
         """Reassign node properties (``points=``, ``colors=``, ``image=``, ``batched_positions=``...).
 
         viser resends the whole array of each property, so update big geometry sparingly.
         """
-        with self._adapter.atomic():
+        with self._adapter._guard(), self._adapter.atomic():
+            self._adapter._touched(self.name)
             for key, value in props.items():
                 if not hasattr(self._handle, key):
                     raise EditorError(f"scene node {self.name} ({type(self._handle).__name__}) has no property {key!r}")
@@ -359,13 +467,21 @@ class SceneNode:
                 name,
             )
 
-        self._handle.on_click(self._adapter._handler(fn, convert))
+        if not self._adapter._claim(self, "click", fn):
+            return fn
+        self._handle.on_click(self._adapter._handler(fn, convert, label=f"click on {name}"))
         return fn
 
     def on_drag(
-        self, fn: Callable[[DragEvent], None], *, button: str = "left", modifier: str | None = None
+        self, fn: Callable[[DragEvent], None], *, button: str = "left", modifier: str | None = None, coalesce: bool = True
     ) -> Callable[[DragEvent], None]:
-        """Call ``fn(DragEvent)`` for each phase of a drag that starts on this node."""
+        """Call ``fn(DragEvent)`` for each phase of a drag that starts on this node.
+
+        With ``coalesce`` (the default) an ``update`` still waiting while the editor handles the
+        previous one is replaced by the newer one, so a slow redraw plays the drag at the pace
+        the editor can draw, not event by event; ``start`` and ``end`` are always delivered.
+        Pass ``coalesce=False`` when every pointer position matters (a brush stroke).
+        """
         name = self.name
 
         def convert(e: Any) -> DragEvent:
@@ -382,7 +498,9 @@ class SceneNode:
                 e.modifier,
             )
 
-        self._handle.on_drag(button, modifier=modifier)(self._adapter._handler(fn, convert))
+        if not self._adapter._claim(self, f"drag-{button}-{modifier}", fn):
+            return fn
+        self._handle.on_drag(button, modifier=modifier)(self._adapter._handler(fn, convert, label=f"drag on {name}", coalesce=f"drag {name}" if coalesce else None))
         return fn
 
     def on_change(self, fn: Callable[[GizmoEvent], None]) -> Callable[[GizmoEvent], None]:
@@ -392,24 +510,72 @@ class SceneNode:
         def convert(e: Any) -> GizmoEvent:
             return GizmoEvent(e.client_id, str(e.phase), name, _vec(e.target.position, 3), _vec(e.target.wxyz, 4))
 
-        self._handle.on_update(self._adapter._handler(fn, convert))
+        if not self._adapter._claim(self, "gizmo", fn):
+            return fn
+        self._handle.on_update(self._adapter._handler(fn, convert, label=f"move {name}", coalesce=f"gizmo {name}"))
         return fn
 
     def remove(self) -> None:
-        self._handle.remove()
+        with self._adapter._guard():
+            self._adapter._forget(self.name)
+            self._handle.remove()
 
     def __repr__(self) -> str:
         return f"SceneNode({type(self._handle).__name__}, {self.name!r})"
 
 
 # --- the adapter -----------------------------------------------------------------------------------
+class _Core:
+    """What every adapter bound to one viser server shares."""
+
+    def __init__(self, label: str):
+        self.label = label
+        self.server: Any = None
+        self.guard: Any = None
+        self.workspace: Any = None
+        self.host = "127.0.0.1"
+        self.port: int | None = None
+        self.bound: list["ViserAdapter"] = []
+        self.lock = threading.Lock()
+
+
+@dataclass
+class _Sent:
+    """What a scene node was last sent with (to skip resending the same geometry)."""
+
+    digest: str
+    node: SceneNode
+    callbacks: dict = field(default_factory=dict)
+
+
+def _digest(*parts: Any) -> str:
+    h = hashlib.blake2b(digest_size=16)
+    for p in parts:
+        if isinstance(p, np.ndarray):
+            a = np.ascontiguousarray(p)
+            h.update(str((a.dtype.str, a.shape)).encode())
+            h.update(a.data)
+        else:
+            h.update(repr(p).encode())
+        h.update(b"|")
+    return h.hexdigest()
+
+
 class ViserAdapter:
-    """A viser server and everything the editor pages need from it.
+    """A viser server (or one browser tab of it) and everything the editor pages need from it.
+
+    The adapter made by ``ViserAdapter()`` owns the server (:meth:`start`, :meth:`stop`). Each
+    editor session gets its own adapter from :meth:`bind`: one **scope** (one browser tab's own
+    scene and GUI, or the server's, which every tab shows) with its own :class:`JobRunner`,
+    status line and notifications. Pages only ever see their session's adapter, so they need
+    not know whether they are shared.
 
     Parameters
     ----------
     label : str
         Title shown at the top of the GUI panel.
+    budget : float
+        Seconds a job (one event's handler) may run before it is cancelled.
 
     Examples
     --------
@@ -419,17 +585,59 @@ class ViserAdapter:
     >>> ui.stop()                       # doctest: +SKIP
     """
 
-    def __init__(self, label: str = "smartshapes"):
-        self.label = label
-        self._server: Any = None
-        self._worker: ThreadPoolExecutor | None = None
-        self._worker_thread: int | None = None
+    def __init__(self, label: str = "smartshapes", *, budget: float = DEFAULT_BUDGET, _core: _Core | None = None, _audience: Any = "all"):
+        self._core = _core or _Core(label)
+        self.label = self._core.label
+        self.budget = float(budget)
+        self._audience = _audience  # "all" (the server's scope), a client id (one tab), or "none" (hidden)
+        self._runner: JobRunner | None = None
         self._status_widget: Widget | None = None
+        self._busy_widget: Widget | None = None
+        self._cancel_widget: Widget | None = None
         self.messages: deque[StatusMessage] = deque(maxlen=200)
-        self.host = "127.0.0.1"
-        self.port: int | None = None
-        self.guard: Any = None  # the AccessGuard of the running server
-        self.workspace: Any = None  # the Workspace server-side paths are confined to (set by the app)
+        self._toasts: list[Any] = []
+        self._sent: dict[str, _Sent] = {}
+        self._closed = False
+        self.on_cancelled: Callable[[Any], None] | None = None  # the session redraws after a cancel
+        self.camera_request: tuple[np.ndarray, np.ndarray] | None = None  # the last set_camera (any scope)
+        self.options: dict[str, Any] = {}  # editor-wide settings pages may read (e.g. "library")
+
+    # --- shared state ---------------------------------------------------------------------------
+    @property
+    def guard(self) -> Any:
+        """The :class:`~smartshapes.editor.security.AccessGuard` of the running server."""
+        return self._core.guard
+
+    @guard.setter
+    def guard(self, guard: Any) -> None:
+        self._core.guard = guard
+
+    @property
+    def workspace(self) -> Any:
+        """The :class:`~smartshapes.editor.security.Workspace` server-side paths are confined to."""
+        return self._core.workspace
+
+    @workspace.setter
+    def workspace(self, workspace: Any) -> None:
+        self._core.workspace = workspace
+
+    @property
+    def host(self) -> str:
+        return self._core.host
+
+    @property
+    def port(self) -> int | None:
+        return self._core.port
+
+    @property
+    def client_id(self) -> int | None:
+        """The browser tab this adapter draws in (None: the server's scope, every tab)."""
+        return self._audience if isinstance(self._audience, int) else None
+
+    @property
+    def shared(self) -> bool:
+        """True when this adapter's scene and GUI are the server's, seen by every tab."""
+        return self._audience == "all"
 
     # --- lifecycle --------------------------------------------------------------------------------
     def start(self, host: str = "127.0.0.1", port: int = 8080, token: str | None = None) -> str:
@@ -442,31 +650,65 @@ class ViserAdapter:
         """
         from smartshapes.editor.security import AccessGuard, new_token
 
-        if self._server is not None:
+        core = self._core
+        if core.server is not None:
             raise EditorError(f"the editor server is already running at {self.url}")
         if not isinstance(port, int) or isinstance(port, bool) or not 0 <= port <= 65535:
             raise BadInput(f"port must be an integer in 0..65535, got {port!r}")
-        self.guard = AccessGuard(token or new_token(), host)
-        with _guarded_websockets(self.guard), contextlib.redirect_stdout(io.StringIO()):
+        core.guard = AccessGuard(token or new_token(), host)
+        with _guarded_websockets(core.guard), contextlib.redirect_stdout(io.StringIO()):
             # viser prints its own banner; we print the URL
-            self._server = viser.ViserServer(host=host, port=port, label=self.label, verbose=False)
-        self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="smartshapes-editor")
-        self._worker_thread = self._worker.submit(threading.get_ident).result()
-        self.host = host
-        self.port = int(self._server.get_port())
-        self.guard.port = self.port
-        self._server.scene.set_up_direction("+z")
+            core.server = viser.ViserServer(host=host, port=port, label=core.label, verbose=False)
+        self._start_runner()
+        core.host = host
+        core.port = int(core.server.get_port())
+        core.guard.port = core.port
+        core.server.scene.set_up_direction("+z")
         return self.url
+
+    def _start_runner(self) -> None:
+        name = "smartshapes-editor" if self.client_id is None else f"smartshapes-tab{self.client_id}"
+        self._runner = JobRunner(self.budget, on_error=self._job_failed, on_busy=self._job_busy, on_cancel=self._job_cancelled, name=name)
+
+    def bind(self, client_id: int | None = None, *, hidden: bool = False) -> "ViserAdapter":
+        """An adapter for one session: browser tab ``client_id``'s own scene and GUI, or (None) the
+        server's scope -- shown to every tab, or to none with ``hidden`` (a script's session).
+
+        It shares this adapter's server and gets its own job runner and status line; close it
+        with :meth:`close`.
+        """
+        core = self._core
+        if core.server is None:
+            raise EditorError("the editor server is not running; call start() first")
+        audience = client_id if client_id is not None else ("none" if hidden else "all")
+        if isinstance(audience, int) and audience not in core.server.get_clients():
+            raise EditorError(f"browser tab {client_id} is not connected")
+        child = ViserAdapter(core.label, budget=self.budget, _core=core, _audience=audience)
+        child._start_runner()
+        with core.lock:
+            core.bound.append(child)
+        return child
+
+    def close(self) -> None:
+        """Stop this session's jobs (never waiting for a running one); the server keeps running."""
+        self._closed = True
+        runner, self._runner = self._runner, None
+        if runner is not None:
+            runner.stop()
+        with self._core.lock:
+            if self in self._core.bound:
+                self._core.bound.remove(self)
 
     @property
     def url(self) -> str:
         """``http://HOST:PORT/TOKEN/``: the address of the editor page, session token included."""
-        if self.port is None or self.guard is None:
+        core = self._core
+        if core.port is None or core.guard is None:
             raise EditorError("the editor server is not running")
-        host = "127.0.0.1" if self.host in ("0.0.0.0", "", "::") else self.host
+        host = "127.0.0.1" if core.host in ("0.0.0.0", "", "::") else core.host
         if ":" in host and not host.startswith("["):
             host = f"[{host}]"
-        return f"http://{host}:{self.port}/{self.guard.token}/"
+        return f"http://{host}:{core.port}/{core.guard.token}/"
 
     def resolve_path(self, path: Any, *, purpose: str = "open") -> Any:
         """A server-side path typed in the browser, confined to the editor's working folder.
@@ -485,78 +727,130 @@ class ViserAdapter:
 
     @property
     def running(self) -> bool:
-        return self._server is not None
+        return self._core.server is not None and not self._closed
 
     def stop(self) -> None:
-        """Stop the server and the editor thread (idempotent)."""
-        server, worker = self._server, self._worker
-        self._server = self._worker = None
-        self._worker_thread = None
-        if worker is not None:
-            worker.shutdown(wait=True, cancel_futures=True)
-        if server is not None:
+        """Stop the server, every bound session and their jobs (idempotent, never waits for a job)."""
+        core = self._core
+        if self._core.bound and self not in core.bound:
+            for child in list(core.bound):
+                child.close()
+        runner, self._runner = self._runner, None
+        if runner is not None:
+            runner.stop()
+        server, core.server = core.server, None
+        if server is not None and self._audience == "all" and self not in core.bound:
             with contextlib.redirect_stdout(io.StringIO()):
                 server.stop()
+        elif server is not None:
+            core.server = server  # a bound adapter only closes itself
+            self.close()
 
     @property
     def server(self) -> Any:
         """The viser server (for this module; pages use the adapter's methods)."""
-        if self._server is None:
+        if self._core.server is None:
             raise EditorError("the editor server is not running; call start() first")
-        return self._server
+        return self._core.server
 
-    # --- the editor thread ------------------------------------------------------------------------
-    def _handler(self, fn: Callable[[Any], None], convert: Callable[[Any], Any]) -> Callable[[Any], Any]:
-        """An ``async`` viser callback that queues ``fn(convert(event))`` on the editor thread.
+    def _client(self) -> Any:
+        clients = self.server.get_clients()
+        if self.client_id not in clients:
+            raise EditorError("this browser tab has disconnected")
+        return clients[self.client_id]
 
-        Events with no client (viser echoing a value assigned from Python) are ignored.
+    # --- jobs -------------------------------------------------------------------------------------
+    @property
+    def runner(self) -> JobRunner:
+        if self._runner is None:
+            raise EditorError("the editor server is not running")
+        return self._runner
+
+    def _handler(self, fn: Callable[[Any], None], convert: Callable[[Any], Any], *, label: str = "", urgent: bool = False, coalesce: str | None = None) -> Callable[[Any], Any]:
+        """An ``async`` viser callback that queues ``fn(convert(event))`` as a job of this session.
+
+        Events with no client (viser echoing a value assigned from Python) are ignored. Drag and
+        gizmo ``update`` events with a ``coalesce`` key replace a still-waiting one.
         """
 
         async def handler(event: Any) -> None:
             client_id = getattr(event, "client_id", None)
-            if client_id is None:
+            if client_id is None or self._runner is None:
                 return
             try:
                 converted = convert(event)
             except Exception as exc:  # a malformed event must not reach viser's loop
                 self.report_exception(exc, client_id=client_id)
                 return
-            self.run(fn, converted, client_id=client_id)
+            key = coalesce if coalesce is not None and getattr(converted, "phase", None) == "update" else None
+            try:
+                self._runner.submit(fn, converted, label=label, client_id=client_id, urgent=urgent, coalesce=key)
+            except EditorError:
+                pass  # the session has stopped
 
         handler.__name__ = getattr(fn, "__name__", "handler")
         return handler
 
-    def run(self, fn: Callable[..., Any], *args: Any, client_id: int | None = None) -> Future:
-        """Run ``fn(*args)`` on the editor thread, showing any error; returns its future.
+    def run(self, fn: Callable[..., Any], *args: Any, client_id: int | None = None, label: str = "", urgent: bool = False) -> Future:
+        """Queue ``fn(*args)`` as a job of this session, showing any error; returns its future.
 
         The future's result is ``fn``'s return value, or ``None`` when it raised (the error was
         reported in the status line).
         """
-        worker = self._worker
-        if worker is None:
-            raise EditorError("the editor server is not running")
-        return worker.submit(self._run_safely, fn, args, client_id)
+        return self.runner.submit(fn, *args, client_id=client_id, label=label, urgent=urgent)
 
     def call(self, fn: Callable[..., Any], *args: Any, timeout: float = 60.0) -> Any:
-        """Run ``fn(*args)`` on the editor thread and wait for it; errors are raised, not reported.
+        """Run ``fn(*args)`` as a job of this session and wait for it; errors are raised, not reported.
 
         Scripts and tests use this to act as the user would, serialised with browser events.
         """
-        if self._worker is None or threading.get_ident() == self._worker_thread:
+        if self._runner is None:
             return fn(*args)
-        return self._worker.submit(fn, *args).result(timeout=timeout)
+        return self._runner.call(fn, *args, timeout=timeout)
 
     def wait_idle(self, timeout: float = 60.0) -> None:
-        """Block until every callback queued so far has finished."""
-        if self._worker is not None and threading.get_ident() != self._worker_thread:
-            self._worker.submit(lambda: None).result(timeout=timeout)
+        """Block until every job queued so far has finished."""
+        if self._runner is not None:
+            self._runner.wait_idle(timeout)
 
-    def _run_safely(self, fn: Callable[..., Any], args: tuple[Any, ...], client_id: int | None) -> Any:
-        try:
-            return fn(*args)
-        except Exception as exc:
-            self.report_exception(exc, client_id=client_id)
-            return None
+    def cancel(self, reason: str = "cancelled") -> Any:
+        """Cancel the running job (and drop the waiting ones); returns it, or None when idle."""
+        return self._runner.cancel(reason) if self._runner is not None else None
+
+    def _job_failed(self, exc: BaseException, job: Any) -> None:
+        self.report_exception(exc, client_id=job.client_id)
+
+    def _job_busy(self, job: Any) -> None:
+        if self._busy_widget is None or self._closed:
+            return
+        if job is None:
+            self._busy_widget.content = ""
+            if self._cancel_widget is not None:
+                self._cancel_widget.disabled = True
+            return
+        self._busy_widget.content = f"**Working:** {escape_markdown(job.label)} ({job.elapsed:.0f} s of {self.budget:g}); Cancel stops it"
+        if self._cancel_widget is not None:
+            self._cancel_widget.disabled = False
+
+    def _job_cancelled(self, job: Any) -> None:
+        if self._closed:
+            return
+        self._job_busy(None)
+        self.report(f"stopped {job.label}: {job.reason}; nothing changed", level="warning", client_id=job.client_id)
+        if self.on_cancelled is not None and self._runner is not None:
+            self._runner.submit(self.on_cancelled, job, label="redraw after cancel")
+
+    def add_busy_line(self, cancel: Callable[[ValueEvent], None]) -> Widget:
+        """The "Working: ..." line and the Cancel button (enabled while a job runs)."""
+        self._busy_widget = self.markdown("")
+        self._cancel_widget = self.button("Cancel", cancel, hint="stop the job that is running (nothing changes)", disabled=True, urgent=True)
+        return self._cancel_widget
+
+    @contextlib.contextmanager
+    def _guard(self) -> Iterator[None]:
+        """A viser call: never interrupted half-way by a cancellation; refused in a cancelled job."""
+        with protected():
+            yield
 
     # --- status and notifications -----------------------------------------------------------------
     def add_status_line(self, initial: str = "Ready.") -> Widget:
@@ -578,14 +872,15 @@ class ViserAdapter:
     def report(self, text: str, *, level: str = "info", client_id: int | None = None, notify: bool | None = None) -> None:
         """Show ``text`` in the status line (and, for warnings/errors, as a notification).
 
-        ``client_id`` sends the notification to that browser only; ``None`` to every browser.
+        ``client_id`` sends the notification to that browser only; ``None`` to every browser
+        of this session. A report never raises out of a cancelled job's cleanup.
         """
         if level not in ("info", "warning", "error"):
             raise BadInput(f"status level must be info, warning or error, got {level!r}")
         msg = StatusMessage(level, str(text))
         self.messages.append(msg)
         getattr(log, {"info": "info", "warning": "warning", "error": "error"}[level])("%s", msg.text)
-        if self._server is None:
+        if not self.running:
             return
         if self._status_widget is not None:
             self._status_widget.content = self._status_markdown(msg)
@@ -603,34 +898,56 @@ class ViserAdapter:
             text = f"internal error: {type(exc).__name__}: {exc} (the traceback is in the log)"
         try:
             self.report(text, level="error", client_id=client_id)
-        except Exception:  # reporting must never raise out of a callback
+        except BaseException:  # reporting must never raise out of a callback
             log.exception("could not show an error in the status line")
 
+    def _audience_clients(self, client_id: int | None = None) -> list[Any]:
+        if self._core.server is None or self._audience == "none":
+            return []
+        clients = self._core.server.get_clients()
+        if isinstance(self._audience, int):
+            return [clients[self._audience]] if self._audience in clients else []
+        return [c for cid, c in clients.items() if client_id is None or cid == client_id]
+
     def notify(self, title: str, body: str, *, color: str | None = None, client_id: int | None = None, auto_close_seconds: float | None = 8.0) -> None:
-        """A notification (toast) at the top left of one browser (``client_id``) or all of them."""
-        for cid, client in self.server.get_clients().items():
-            if client_id is None or cid == client_id:
-                client.add_notification(title, body, color=color, auto_close_seconds=auto_close_seconds)
+        """A notification (toast) at the top left of this session's browser(s) (``client_id``: one)."""
+        self._toasts = self._toasts[-20:]
+        for client in self._audience_clients(client_id):
+            self._toasts.append(client.add_notification(title, body, color=color, auto_close_seconds=auto_close_seconds))
+
+    def clear_notifications(self) -> None:
+        """Close every notification this session showed (on a page switch: old errors are stale)."""
+        toasts, self._toasts = self._toasts, []
+        for t in toasts:
+            try:
+                t.remove()
+            except Exception:  # already closed, or the tab went away
+                log.debug("notification already gone", exc_info=True)
 
     def send_download(self, filename: str, content: bytes, *, client_id: int | None = None) -> None:
         """Offer ``content`` to the browser as a file download named ``filename``."""
         clients = self.server.get_clients()
-        if client_id is not None:
-            if client_id not in clients:
+        target = self.client_id if self.client_id is not None else client_id
+        if target is not None:
+            if target not in clients:
                 raise EditorError("the browser that asked for the download has disconnected")
-            clients[client_id].send_file_download(filename, content, save_immediately=True)
+            clients[target].send_file_download(filename, content, save_immediately=True)
         else:
             self.server.send_file_download(filename, content, save_immediately=True)
 
     # --- clients and camera -----------------------------------------------------------------------
     def clients(self) -> list[int]:
-        """Ids of the connected browsers."""
-        return sorted(self.server.get_clients()) if self._server is not None else []
+        """Ids of the connected browsers (all of them, whatever this adapter's scope)."""
+        return sorted(self._core.server.get_clients()) if self._core.server is not None else []
 
     def client_camera(self, client_id: int | None = None) -> CameraView | None:
-        """The camera of a browser (the first one by default), ``None`` until it reported one."""
+        """The camera of a browser (this tab's, else the first one), ``None`` until it reported one."""
+        if self._core.server is None:
+            return None
         clients = self.server.get_clients()
-        if not clients:
+        if client_id is None:
+            client_id = self.client_id
+        if not clients or (client_id is not None and client_id not in clients):
             return None
         client = clients[client_id] if client_id is not None else clients[min(clients)]
         cam = client.camera
@@ -647,7 +964,7 @@ class ViserAdapter:
             return None
 
     def set_camera(self, position: Any, look_at: Any, *, up: Any = (0.0, 0.0, 1.0), fov: float | None = None) -> None:
-        """Point the camera of every browser (and of browsers that connect later).
+        """Point the camera of this session's browser(s) (a shared session: also of later ones).
 
         The clipping planes follow the view distance ``d`` (near ``d / 2000``, far ``50 d``, at
         least viser's 1000), so a kilometre-wide terrain is not cut off.
@@ -656,35 +973,45 @@ class ViserAdapter:
         distance = float(np.linalg.norm(position - look_at))
         if not np.isfinite(distance) or distance <= 0:
             raise BadInput(f"camera position {position.tolist()} and look_at {look_at.tolist()} must be finite and differ")
+        self.camera_request = (position, look_at)
         near, far = max(1e-3, distance / 2000.0), max(1000.0, 50.0 * distance)
-        cam = self.server.initial_camera
-        cam.position, cam.look_at, cam.up = tuple(position), tuple(look_at), tuple(up)
-        cam.near, cam.far = near, far
-        if fov is not None:
-            cam.fov = float(fov)
-        for client in self.server.get_clients().values():
-            with client.atomic():
-                c = client.camera
-                c.near, c.far = near, far
-                c.up_direction = tuple(up)
-                c.position = tuple(position)
-                c.look_at = tuple(look_at)  # after position: setting position shifts look_at
+        with self._guard():
+            if self._audience == "all":
+                cam = self.server.initial_camera
+                cam.position, cam.look_at, cam.up = tuple(position), tuple(look_at), tuple(up)
+                cam.near, cam.far = near, far
                 if fov is not None:
-                    c.fov = float(fov)
+                    cam.fov = float(fov)
+            for client in self._audience_clients():
+                with client.atomic():
+                    c = client.camera
+                    c.near, c.far = near, far
+                    c.up_direction = tuple(up)
+                    c.position = tuple(position)
+                    c.look_at = tuple(look_at)  # after position: setting position shifts look_at
+                    if fov is not None:
+                        c.fov = float(fov)
 
     def atomic(self) -> contextlib.AbstractContextManager[None]:
         """Group scene/GUI updates so browsers apply them together (e.g. visibility toggles)."""
-        if self._server is None:
+        if self._core.server is None:
             return contextlib.nullcontext()
-        return self._server.atomic()
+        if isinstance(self._audience, int):
+            try:
+                return self._client().atomic()
+            except EditorError:
+                return contextlib.nullcontext()
+        return self._core.server.atomic()
 
     # --- scene ------------------------------------------------------------------------------------
     @property
     def _scene(self) -> Any:
-        return self.server.scene
+        check_cancelled()
+        return self._client().scene if isinstance(self._audience, int) else self.server.scene
 
     def set_up_direction(self, direction: str = "+z") -> None:
-        self._scene.set_up_direction(direction)
+        with self._guard():
+            self._scene.set_up_direction(direction)
 
     def on_scene_click(self, fn: Callable[[ClickEvent], None]) -> Callable[[ClickEvent], None]:
         """Call ``fn(ClickEvent)`` (``node=None``) for clicks anywhere in the 3D view."""
@@ -692,13 +1019,62 @@ class ViserAdapter:
         def convert(e: Any) -> ClickEvent:
             return ClickEvent(e.client_id, _vec(e.ray_origin, 3), _vec(e.ray_direction, 3), (float(e.screen_pos[0]), float(e.screen_pos[1])), None, e.modifier, None)
 
-        self._scene.on_click()(self._handler(fn, convert))
+        self._scene.on_click()(self._handler(fn, convert, label="click"))
         return fn
+
+    def _cached(self, name: str, digest: str) -> SceneNode | None:
+        """The node already sent under ``name`` with this content (None: send it)."""
+        sent = self._sent.get(name)
+        if sent is not None and sent.digest == digest:
+            return sent.node
+        return None
+
+    def _remember(self, name: str, digest: str, node: SceneNode) -> SceneNode:
+        prefix = name.rstrip("/") + "/"
+        for other in [k for k in self._sent if k.startswith(prefix)]:
+            del self._sent[other]  # viser replaced the node: its children went with it
+        self._sent[name] = _Sent(digest, node)
+        return node
+
+    def _touched(self, name: str) -> None:
+        """A node changed after it was sent: the next add under its name sends it again."""
+        sent = self._sent.get(name)
+        if sent is not None:
+            sent.digest = ""
+
+    def _forget(self, name: str) -> None:
+        prefix = name.rstrip("/") + "/"
+        for other in [k for k in self._sent if k == name or k.startswith(prefix)]:
+            del self._sent[other]
+
+    def _claim(self, node: SceneNode, kind: str, fn: Callable[..., Any]) -> bool:
+        """False when ``fn`` already handles ``kind`` events of this very (unchanged, not resent) node."""
+        sent = self._sent.get(node.name)
+        if sent is None or sent.node is not node:
+            return True
+        key = (kind, getattr(fn, "__func__", fn), id(getattr(fn, "__self__", None)))
+        if key in sent.callbacks:
+            return False
+        sent.callbacks[key] = True
+        return True
+
+    @property
+    def sent_nodes(self) -> int:
+        """How many scene nodes were actually (re)sent to the browser so far (for latency tests)."""
+        return self._sends
+
+    _sends = 0
+
+    def _count_send(self) -> None:
+        self._sends += 1
 
     def add_frame(self, name: str, *, visible: bool = True, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0), show_axes: bool = False) -> SceneNode:
         """A group node: its children follow its pose and visibility."""
-        h = self._scene.add_frame(name, show_axes=show_axes, visible=visible, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)))
-        return SceneNode(self, h, name)
+        with self._guard():
+            h = self._scene.add_frame(name, show_axes=show_axes, visible=visible, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)))
+            self._forget(name)
+            self._count_send()
+            return SceneNode(self, h, name)
 
     def add_mesh(
         self,
@@ -717,6 +1093,10 @@ class ViserAdapter:
     ) -> SceneNode:
         """A triangle mesh, one colour or per-vertex colours.
 
+        A mesh sent again under the same name with the same arrays and options is not resent
+        (the browser already shows it): pages may redraw everything and only what changed
+        travels.
+
         Parameters
         ----------
         vertices : (V, 3) float array
@@ -730,23 +1110,35 @@ class ViserAdapter:
         """
         V, F, kept = self._mesh_arrays(name, vertices, faces)
         pose = {"visible": visible, "position": tuple(_vec(position, 3)), "wxyz": tuple(_vec(wxyz, 4))}
-        if vertex_colors is None:
-            h = self._scene.add_mesh_simple(name, V, F, color=_rgb(color), flat_shading=flat_shading, opacity=opacity, side=side, **pose)
-            return SceneNode(self, h, name)
-        colors = np.asarray(vertex_colors)
-        if colors.shape[0] != np.asarray(vertices).shape[0] or colors.ndim != 2 or colors.shape[1] not in (3, 4):
-            raise BadInput(f"{name}: vertex_colors must be (V, 3) or (V, 4) with V = {np.asarray(vertices).shape[0]}, got {colors.shape}")
-        colors = colors[kept]
-        if colors.dtype.kind == "f":
-            colors = np.clip(np.round(colors * 255.0), 0, 255)
-        colors = colors.astype(np.uint8)
-        mesh = trimesh.Trimesh(V, F, vertex_colors=colors, process=False)
-        return self.add_trimesh(name, mesh, **pose)
+        colors = None
+        if vertex_colors is not None:
+            colors = np.asarray(vertex_colors)
+            if colors.shape[0] != np.asarray(vertices).shape[0] or colors.ndim != 2 or colors.shape[1] not in (3, 4):
+                raise BadInput(f"{name}: vertex_colors must be (V, 3) or (V, 4) with V = {np.asarray(vertices).shape[0]}, got {colors.shape}")
+            colors = colors[kept]
+            if colors.dtype.kind == "f":
+                colors = np.clip(np.round(colors * 255.0), 0, 255)
+            colors = colors.astype(np.uint8)
+        digest = _digest("mesh", V, F, colors if colors is not None else _rgb(color), flat_shading, opacity, side, pose)
+        with self._guard():
+            cached = self._cached(name, digest)
+            if cached is not None:
+                return cached
+            if colors is None:
+                h = self._scene.add_mesh_simple(name, V, F, color=_rgb(color), flat_shading=flat_shading, opacity=opacity, side=side, **pose)
+            else:
+                mesh = trimesh.Trimesh(V, F, vertex_colors=colors, process=False)
+                h = self._scene.add_mesh_trimesh(name, mesh, **pose)
+            self._count_send()
+            return self._remember(name, digest, SceneNode(self, h, name))
 
     def add_trimesh(self, name: str, mesh: trimesh.Trimesh, *, visible: bool = True, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0)) -> SceneNode:
         """A :class:`trimesh.Trimesh` with its visuals (vertex colours, texture), sent as GLB."""
-        h = self._scene.add_mesh_trimesh(name, mesh, visible=visible, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)))
-        return SceneNode(self, h, name)
+        with self._guard():
+            h = self._scene.add_mesh_trimesh(name, mesh, visible=visible, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)))
+            self._forget(name)
+            self._count_send()
+            return SceneNode(self, h, name)
 
     @staticmethod
     def _mesh_arrays(name: str, vertices: Any, faces: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -784,7 +1176,8 @@ class ViserAdapter:
         """``N`` instances of one mesh in one node; clicks and drags report ``instance_index``.
 
         positions : (N, 3); wxyzs : (N, 4), identity by default; scales : (N,) or (N, 3);
-        colors : one (3,) colour or (N, 3) uint8.
+        colors : one (3,) colour or (N, 3) uint8. When only the instances change (same mesh,
+        same count), the node is updated in place: only the instance arrays travel.
         """
         V, F, _ = self._mesh_arrays(name, vertices, faces)
         P = np.asarray(positions, dtype=np.float32).reshape(-1, 3)
@@ -792,19 +1185,44 @@ class ViserAdapter:
         Q = np.tile(np.array([1, 0, 0, 0], np.float32), (n, 1)) if wxyzs is None else np.asarray(wxyzs, np.float32).reshape(n, 4)
         C = np.asarray(colors)
         batched_colors = _rgb(C) if C.ndim == 1 else C.astype(np.uint8).reshape(n, 3)
-        h = self._scene.add_batched_meshes_simple(
-            name, V, F, batched_wxyzs=Q, batched_positions=P, batched_scales=None if scales is None else np.asarray(scales, np.float32),
-            batched_colors=batched_colors, lod="off", visible=visible,
-        )
-        return SceneNode(self, h, name)
+        S = None if scales is None else np.asarray(scales, np.float32)
+        shape = _digest("batch-shape", V, F, n, S is None, C.ndim, visible)
+        digest = shape + ":" + _digest("batch", P, Q, S if S is not None else 0, np.asarray(batched_colors))
+        with self._guard():
+            cached = self._cached(name, digest)
+            if cached is not None:
+                return cached
+            sent = self._sent.get(name)
+            if sent is not None and sent.digest.startswith(shape + ":"):  # same mesh and count: move the instances
+                h = sent.node._handle
+                with self.atomic():
+                    h.batched_positions, h.batched_wxyzs = P, Q
+                    if S is not None:
+                        h.batched_scales = S
+                    h.batched_colors = np.asarray(batched_colors, np.uint8)
+                sent.digest = digest
+                self._count_send()
+                return sent.node
+            h = self._scene.add_batched_meshes_simple(
+                name, V, F, batched_wxyzs=Q, batched_positions=P, batched_scales=S,
+                batched_colors=batched_colors, lod="off", visible=visible,
+            )
+            self._count_send()
+            return self._remember(name, digest, SceneNode(self, h, name))
 
     def add_point_cloud(self, name: str, points: np.ndarray, colors: Any, *, point_size: float = 0.05, visible: bool = True) -> SceneNode:
         """Points (N, 3) with one colour or (N, 3) uint8 colours. Point clouds cannot be clicked."""
         P = np.asarray(points, dtype=np.float32).reshape(-1, 3)
         C = np.asarray(colors)
         C = np.broadcast_to(np.asarray(_rgb(C), np.uint8), P.shape) if C.ndim == 1 else C.astype(np.uint8)
-        h = self._scene.add_point_cloud(name, P, np.ascontiguousarray(C), point_size=float(point_size), precision="float32", visible=visible)
-        return SceneNode(self, h, name)
+        digest = _digest("points", P, np.ascontiguousarray(C), float(point_size), visible)
+        with self._guard():
+            cached = self._cached(name, digest)
+            if cached is not None:
+                return cached
+            h = self._scene.add_point_cloud(name, P, np.ascontiguousarray(C), point_size=float(point_size), precision="float32", visible=visible)
+            self._count_send()
+            return self._remember(name, digest, SceneNode(self, h, name))
 
     def add_line_segments(self, name: str, segments: np.ndarray, colors: Any = (20, 20, 20), *, thickness: float = 2.0, screen_units: bool = True, visible: bool = True) -> SceneNode:
         """Line segments (N, 2, 3); ``thickness`` in pixels (``screen_units``) or world units."""
@@ -813,98 +1231,165 @@ class ViserAdapter:
             raise BadInput(f"{name}: segments must be (N, 2, 3), got {S.shape}")
         C = np.asarray(colors)
         C = _rgb(C) if C.ndim == 1 else C.astype(np.uint8)
-        h = self._scene.add_line_segments(name, S, C, thickness=float(thickness), thickness_units="screen" if screen_units else "world", visible=visible)
-        return SceneNode(self, h, name)
+        digest = _digest("lines", S, C if isinstance(C, np.ndarray) else np.asarray(C), float(thickness), screen_units, visible)
+        with self._guard():
+            cached = self._cached(name, digest)
+            if cached is not None:
+                return cached
+            h = self._scene.add_line_segments(name, S, C, thickness=float(thickness), thickness_units="screen" if screen_units else "world", visible=visible)
+            self._count_send()
+            return self._remember(name, digest, SceneNode(self, h, name))
 
     def add_spline(self, name: str, points: np.ndarray, *, color: Any = (20, 20, 20), thickness: float = 3.0, closed: bool = False, visible: bool = True) -> SceneNode:
         """A Catmull-Rom spline through ``points`` (N, 3); thickness in pixels."""
         P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        h = self._scene.add_spline_catmull_rom(name, P, closed=closed, thickness=float(thickness), thickness_units="screen", color=_rgb(color), visible=visible)
-        return SceneNode(self, h, name)
+        with self._guard():
+            h = self._scene.add_spline_catmull_rom(name, P, closed=closed, thickness=float(thickness), thickness_units="screen", color=_rgb(color), visible=visible)
+            self._forget(name)
+            self._count_send()
+            return SceneNode(self, h, name)
 
     def add_image(self, name: str, image: np.ndarray, width: float, height: float, *, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0), visible: bool = True) -> SceneNode:
-        """An (H, W, 3|4) uint8 image as a ``width`` x ``height`` rectangle in the node's xy plane."""
-        h = self._scene.add_image(name, np.asarray(image), float(width), float(height), position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)), visible=visible)
-        return SceneNode(self, h, name)
+        """An (H, W, 3|4) uint8 image as a ``width`` x ``height`` rectangle in the node's xy plane.
+
+        Row 0 of ``image`` is drawn at the rectangle's **+y** edge and column 0 at its -x edge, so
+        a north-up picture (row 0 = north) seen from above (z up) is the right way up. viser's
+        image node shows row 0 at -y (it is a camera-frustum image, y down), so the rows are
+        flipped here.
+        """
+        img = np.ascontiguousarray(np.asarray(image)[::-1])
+        digest = _digest("image", img, float(width), float(height), tuple(_vec(position, 3)), tuple(_vec(wxyz, 4)), visible)
+        with self._guard():
+            cached = self._cached(name, digest)
+            if cached is not None:
+                return cached
+            h = self._scene.add_image(name, img, float(width), float(height), position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)), visible=visible)
+            self._count_send()
+            return self._remember(name, digest, SceneNode(self, h, name))
 
     def add_gizmo(self, name: str, *, scale: float = 1.0, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0), rotations: bool = True, visible: bool = True) -> SceneNode:
         """Transform controls; listen with :meth:`SceneNode.on_change`."""
-        h = self._scene.add_transform_controls(name, scale=float(scale), disable_rotations=not rotations, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)), visible=visible)
-        return SceneNode(self, h, name)
+        with self._guard():
+            h = self._scene.add_transform_controls(name, scale=float(scale), disable_rotations=not rotations, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)), visible=visible)
+            self._forget(name)
+            self._count_send()
+            return SceneNode(self, h, name)
 
     def add_label(self, name: str, text: str, *, position: Any = (0, 0, 0), visible: bool = True) -> SceneNode:
-        h = self._scene.add_label(name, str(text), position=tuple(_vec(position, 3)), visible=visible)
-        return SceneNode(self, h, name)
+        with self._guard():
+            h = self._scene.add_label(name, str(text), position=tuple(_vec(position, 3)), visible=visible)
+            self._forget(name)
+            self._count_send()
+            return SceneNode(self, h, name)
 
     def add_grid(self, name: str, *, width: float = 10.0, height: float = 10.0, cell_size: float = 1.0, position: Any = (0, 0, 0), visible: bool = True) -> SceneNode:
-        h = self._scene.add_grid(name, width=float(width), height=float(height), plane="xy", cell_size=float(cell_size), section_size=float(cell_size) * 5, position=tuple(_vec(position, 3)), visible=visible)
-        return SceneNode(self, h, name)
+        with self._guard():
+            h = self._scene.add_grid(name, width=float(width), height=float(height), plane="xy", cell_size=float(cell_size), section_size=float(cell_size) * 5, position=tuple(_vec(position, 3)), visible=visible)
+            self._forget(name)
+            self._count_send()
+            return SceneNode(self, h, name)
 
     def remove(self, name: str) -> None:
         """Remove the scene node called ``name`` (and its children); no-op if there is none."""
-        handle = self._scene.get_handle_by_name(name)
-        if handle is not None:
-            handle.remove()
+        with self._guard():
+            self._forget(name)
+            handle = self._scene.get_handle_by_name(name)
+            if handle is not None:
+                handle.remove()
 
     # --- GUI --------------------------------------------------------------------------------------
     @property
     def _gui(self) -> Any:
-        return self.server.gui
+        check_cancelled()
+        return self._client().gui if isinstance(self._audience, int) else self.server.gui
 
     def folder(self, label: str, *, expanded: bool = True, visible: bool = True) -> Container:
-        return Container(self._gui.add_folder(label, expand_by_default=expanded, visible=visible), label)
+        with self._guard():
+            return Container(self._gui.add_folder(label, expand_by_default=expanded, visible=visible), label)
 
     def tab_group(self) -> Container:
         """Tabs: ``with group.tab("Tree"): ...``."""
-        return Container(self._gui.add_tab_group(), "tabs")
+        with self._guard():
+            return Container(self._gui.add_tab_group(), "tabs")
 
     def modal(self, title: str) -> Container:
         """A modal dialog; put widgets in it with ``with``, close it with ``remove()``."""
-        return Container(self._gui.add_modal(title), title)
+        with self._guard():
+            return Container(self._gui.add_modal(title), title)
 
     def markdown(self, content: str, *, visible: bool = True) -> Widget:
-        return Widget(self, self._gui.add_markdown(content, visible=visible))
+        with self._guard():
+            return Widget(self, self._gui.add_markdown(content, visible=visible))
 
-    def button(self, label: str, on_click: Callable[[ValueEvent], None] | None = None, *, hint: str | None = None, color: str | None = None, disabled: bool = False) -> Widget:
-        w = Widget(self, self._gui.add_button(label, hint=hint, color=color, disabled=disabled), label)
+    def button(self, label: str, on_click: Callable[[ValueEvent], None] | None = None, *, hint: str | None = None, color: str | None = None, disabled: bool = False, urgent: bool = False) -> Widget:
+        with self._guard():
+            w = Widget(self, self._gui.add_button(label, hint=hint, color=color, disabled=disabled), label)
         if on_click is not None:
-            w.on_click(on_click)
+            w.on_click(on_click, urgent=urgent)
         return w
 
     def slider(self, label: str, min: float, max: float, step: float, value: float, on_change: Callable[[ValueEvent], None] | None = None, *, hint: str | None = None) -> Widget:
-        w = Widget(self, self._gui.add_slider(label, min=min, max=max, step=step, initial_value=value, hint=hint), label)
+        with self._guard():
+            w = Widget(self, self._gui.add_slider(label, min=min, max=max, step=step, initial_value=value, hint=hint), label)
         if on_change is not None:
             w.on_change(on_change)
         return w
 
-    def number(self, label: str, value: float, on_change: Callable[[ValueEvent], None] | None = None, *, min: float | None = None, max: float | None = None, step: float | None = None, hint: str | None = None) -> Widget:
-        w = Widget(self, self._gui.add_number(label, initial_value=value, min=min, max=max, step=step, hint=hint), label)
+    def number(
+        self,
+        label: str,
+        value: float,
+        on_change: Callable[[ValueEvent], None] | None = None,
+        *,
+        min: float | None = None,
+        max: float | None = None,
+        gt: float | None = None,
+        integer: bool | None = None,
+        step: float | None = None,
+        hint: str | None = None,
+    ) -> Widget:
+        """A number field whose every typed value is checked at once (see :class:`Widget`).
+
+        ``min``/``max`` are inclusive, ``gt`` an exclusive lower bound; ``integer`` (default:
+        an integer ``value`` with a whole ``step``) asks for a whole number. The browser's field
+        is not clamped: a bad value is refused with a message naming the field and the rule, and
+        the field shows the value in use again.
+        """
+        if integer is None:
+            integer = isinstance(value, (int, np.integer)) and not isinstance(value, bool) and (step is None or float(step).is_integer())
+        rule = number_rule(label, min=min, max=max, gt=gt, integer=bool(integer))
+        with self._guard():
+            w = Widget(self, self._gui.add_number(label, initial_value=value, step=step, hint=hint), label, rule=rule)
         if on_change is not None:
             w.on_change(on_change)
         return w
 
     def text(self, label: str, value: str = "", on_change: Callable[[ValueEvent], None] | None = None, *, hint: str | None = None) -> Widget:
-        w = Widget(self, self._gui.add_text(label, initial_value=value, hint=hint), label)
+        with self._guard():
+            w = Widget(self, self._gui.add_text(label, initial_value=value, hint=hint), label)
         if on_change is not None:
             w.on_change(on_change)
         return w
 
-    def dropdown(self, label: str, options: Sequence[str], value: str | None = None, on_change: Callable[[ValueEvent], None] | None = None, *, hint: str | None = None) -> Widget:
+    def dropdown(self, label: str, options: Sequence[str], value: str | None = None, on_change: Callable[[ValueEvent], None] | None = None, *, hint: str | None = None, urgent: bool = False) -> Widget:
         if not options:
             raise BadInput(f"dropdown {label!r} needs at least one option")
-        w = Widget(self, self._gui.add_dropdown(label, tuple(options), initial_value=value, hint=hint), label)
+        with self._guard():
+            w = Widget(self, self._gui.add_dropdown(label, tuple(options), initial_value=value, hint=hint), label)
         if on_change is not None:
-            w.on_change(on_change)
+            w.on_change(on_change, urgent=urgent)
         return w
 
     def checkbox(self, label: str, value: bool = False, on_change: Callable[[ValueEvent], None] | None = None, *, hint: str | None = None) -> Widget:
-        w = Widget(self, self._gui.add_checkbox(label, initial_value=bool(value), hint=hint), label)
+        with self._guard():
+            w = Widget(self, self._gui.add_checkbox(label, initial_value=bool(value), hint=hint), label)
         if on_change is not None:
             w.on_change(on_change)
         return w
 
     def upload_button(self, label: str, on_upload: Callable[[UploadEvent], None] | None = None, *, mime_type: str = "*/*", hint: str | None = None) -> Widget:
-        w = Widget(self, self._gui.add_upload_button(label, mime_type=mime_type, hint=hint), label)
+        with self._guard():
+            w = Widget(self, self._gui.add_upload_button(label, mime_type=mime_type, hint=hint), label)
         if on_upload is not None:
             w.on_upload(on_upload)
         return w
@@ -914,9 +1399,11 @@ class ViserAdapter:
         if not (np.isfinite(min) and np.isfinite(max)) or max < min:
             raise BadInput(f"slider range must be finite with min <= max, got {min!r}..{max!r}")
         handle = widget._handle
-        with self.atomic():
-            handle.min = min
-            handle.max = max
+        with self._guard(), self.atomic():
+            if handle.min != min:
+                handle.min = min
+            if handle.max != max:
+                handle.max = max
             if handle.value > max or handle.value < min:
                 handle.value = float(np.clip(handle.value, min, max)) if isinstance(handle.value, float) else type(handle.value)(np.clip(handle.value, min, max))
 

@@ -12,12 +12,18 @@ A *command* is either
 * any object with ``apply(state) -> state`` and ``revert(state) -> state`` (see :class:`Command`),
   for edits whose snapshots would be too large (a brush stroke on a 100k-point world).
 
-viser runs plain ``def`` callbacks on a thread pool, so several handlers may edit one document at
-once; every method that reads or writes the state takes the document's :class:`threading.RLock`
-(:attr:`Document.lock`). A page that mutates ``doc.state`` in place must hold it too::
+The editor runs each session's handlers one at a time (:mod:`smartshapes.editor.jobs`), but
+scripts and tests may edit a document from other threads, so every method that reads or writes
+the state takes the document's :class:`threading.RLock` (:attr:`Document.lock`). A page that
+mutates ``doc.state`` in place must hold it too::
 
     with doc.lock:
         ...
+
+Never hold the lock during a long computation: compute on a copy, then :meth:`Document.set_state`
+(a cancelled job can then always be abandoned, and Undo never waits). Every change happens in a
+:func:`~smartshapes.editor.jobs.protected` section: a cancelled job cannot change the document,
+and a cancellation never lands half-way through a change.
 
 Change listeners (:meth:`Document.on_change`) are called after each change, outside the lock,
 so a page can redraw its scene without blocking other editors.
@@ -44,6 +50,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
+from smartshapes.editor.jobs import protected
 from smartshapes.errors import BadInput, EditorError
 
 __all__ = ["Command", "Snapshot", "History", "Document", "ChangeEvent"]
@@ -192,7 +199,8 @@ class ChangeEvent:
     """What a change listener is told: the document and why it changed.
 
     ``reason`` is one of ``"do"``, ``"undo"``, ``"redo"``, ``"replace"`` (a file was opened or the
-    state was reset) and ``"save"``; ``label`` is the command's label (or the path for
+    state was reset), ``"restore"`` (a replace failed and the previous state is back) and
+    ``"save"``; ``label`` is the command's label (or the path for
     open/save).
     """
 
@@ -292,8 +300,9 @@ class Document:
             raise BadInput(f"a command needs apply(state) and revert(state) methods, got {type(command).__name__}")
         with self.lock:
             new_state = command.apply(self._state)
-            self._state = new_state
-            self.history.push(command)
+            with protected():  # a cancelled job changes nothing; a cancel never lands half-way
+                self._state = new_state
+                self.history.push(command)
         self._notify("do", _label_of(command))
         return new_state
 
@@ -305,14 +314,15 @@ class Document:
         """
         with self.lock:
             command = Snapshot.of(self._state, new_state, label, copy=self._copy)
-            self._state = new_state
-            self.history.push(command)
+            with protected():
+                self._state = new_state
+                self.history.push(command)
         self._notify("do", label)
         return new_state
 
     def undo(self) -> bool:
         """Revert the last command; False (and no change) when there is nothing to undo."""
-        with self.lock:
+        with self.lock, protected():
             if not self.history.can_undo:
                 return False
             entry = self.history.pop_undo()
@@ -327,7 +337,7 @@ class Document:
 
     def redo(self) -> bool:
         """Re-apply the last undone command; False when there is nothing to redo."""
-        with self.lock:
+        with self.lock, protected():
             if not self.history.can_redo:
                 return False
             entry = self.history.pop_redo()
@@ -341,13 +351,31 @@ class Document:
         return True
 
     def replace(self, state: Any, *, path: str | os.PathLike[str] | None = None) -> None:
-        """Start over from ``state`` (a file was opened): the history is cleared, not dirty."""
-        with self.lock:
+        """Start over from ``state`` (a file was opened): the history is cleared, not dirty.
+
+        Transactional: if a change listener fails on the new state (the page cannot draw it),
+        the previous state, path and history come back, the listeners are told again, and the
+        error propagates -- nothing changed.
+        """
+        with self.lock, protected():
+            before = (self._state, self._path, self.history, self._saved_position)
             self._state = state
             self._path = Path(path) if path is not None else None
+            fresh = History(self.history.max_depth)
+            fresh._serials = self.history._serials
+            self.history = fresh
             self.history.clear()
             self._saved_position = self.history.position
-        self._notify("replace", str(path or ""))
+        try:
+            self._notify("replace", str(path or ""))
+        except BaseException:
+            with self.lock, protected():
+                self._state, self._path, self.history, self._saved_position = before
+            try:
+                self._notify("restore", str(before[1] or ""))
+            except Exception:
+                log.exception("%s: could not redraw the previous state after a failed open", self.name)
+            raise
 
     # --- files --------------------------------------------------------------------------------
     def to_bytes(self) -> bytes:

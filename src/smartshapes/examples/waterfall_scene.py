@@ -237,7 +237,11 @@ def example_network(terrain, *, seed: int = 0, max_controllers: int = 12, spacin
         name = f"r{r}c{c}"
         if name not in net.points:
             j = np.zeros(2) if shared else rng.uniform(-1, 1, 2) * jitter
-            net.add_point(name, (xs[c] + j[0], ys[r] + j[1]), offset=0.0)
+            # points stay a cell inside the border, so a channel along the edge (and the spline
+            # through its points) stays on the terrain (TerrainGrid.inside: cell-centre rectangle)
+            x = float(np.clip(xs[c] + j[0], min(xs[1], xs[-2]), max(xs[1], xs[-2])))
+            y = float(np.clip(ys[r] + j[1], min(ys[1], ys[-2]), max(ys[1], ys[-2])))
+            net.add_point(name, (x, y), offset=0.0)
         return name
 
     ends = {q for r in reaches for q in (r[0], r[-1])}

@@ -41,7 +41,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from smartshapes.core.mesh import ray_triangle_hit  # noqa: F401  (re-exported for pages)
-from smartshapes.errors import BadInput, EditorError
+from smartshapes.errors import BadFile, BadInput, EditorError, SmartShapesError
 
 if TYPE_CHECKING:
     from smartshapes.editor.adapter import ViserAdapter
@@ -77,6 +77,7 @@ class Page:
         self.ui = ui
         self.root = root
         self.document: Document | None = None
+        self.session: Any = None  # the editor Session showing this page (set by the shell)
 
     # --- to override ----------------------------------------------------------------------------
     def build(self) -> None:
@@ -92,25 +93,50 @@ class Page:
 
     # --- provided -------------------------------------------------------------------------------
     def open_path(self, path: str | os.PathLike[str]) -> None:
-        """Load ``path`` (:meth:`load`) and make it the document, with a fresh history."""
+        """Load ``path`` (:meth:`load`) and make it the document, with a fresh history.
+
+        Transactional: the document is replaced only once the file has loaded completely (and
+        the page has drawn it); otherwise nothing changes and the error names the file.
+        """
         path = Path(path).expanduser()
-        state = self.load(path)
         if self.document is None:
             raise EditorError(f"the {self.title} page has no document to open {path} into")
+        state = self.read(path)
         self.document.replace(state, path=path)
 
     def open_bytes(self, name: str, content: bytes) -> None:
         """Load an uploaded file (written to a temporary file for :meth:`load`); it has no path yet."""
         suffix = Path(name).suffix.lower()
         if self.file_types and suffix not in self.file_types:
-            raise EditorError(f"{name}: the {self.title} page opens {', '.join(self.file_types)} files, not {suffix or 'files without an extension'}")
+            raise EditorError(f"{name}: the {self.title} page opens {', '.join(t or 'folder' for t in self.file_types)} files, not {suffix or 'files without an extension'}")
         if self.document is None:
             raise EditorError(f"the {self.title} page has no document to open {name} into")
         with tempfile.TemporaryDirectory(prefix="smartshapes-upload-") as d:
             tmp = Path(d) / Path(name).name
             tmp.write_bytes(content)
-            state = self.load(tmp)
+            try:
+                state = self.read(tmp)
+            except BadFile as exc:  # name the upload, not the temporary file
+                raise BadFile(name, exc.problem, exc.fix) from None
+            except SmartShapesError as exc:
+                raise BadFile(name, str(exc).replace(str(tmp), name)) from None
         self.document.replace(state, path=None)
+
+    def read(self, path: Path) -> Any:
+        """:meth:`load` with every error naming the file (what the open and upload paths call).
+
+        A :class:`~smartshapes.errors.SmartShapesError` that does not name the file gets the
+        file in front; any other exception a reader lets out becomes a
+        :class:`~smartshapes.errors.BadFile` (the file is not what this page reads).
+        """
+        try:
+            return self.load(path)
+        except SmartShapesError as exc:
+            if str(path) in str(exc) or path.name in str(exc):
+                raise
+            raise BadFile(path, f"cannot be opened in the {self.title} page: {exc}") from None
+        except (ValueError, KeyError, IndexError, TypeError, OSError, EOFError, AttributeError) as exc:
+            raise BadFile(path, f"cannot be opened in the {self.title} page ({type(exc).__name__}: {exc})") from None
 
     def activated(self) -> None:
         """Called after the page became visible."""

@@ -6,6 +6,11 @@ load through :func:`smartshapes.core.io.load_heightmap` and save through
 shows its error in the status line and the current terrain stays. Grids larger than
 :data:`MAX_SIDE` x :data:`MAX_SIDE` samples are drawn with a stride (the document keeps every
 cell), so the browser's software renderer stays responsive.
+
+Lat/long grids (degree cells, metre heights: SRTM, ASTER) are **drawn in metres**, converted by
+:func:`smartshapes.waterfalls.metric_terrain` -- the same function the Waterfalls page and
+``smartshapes waterfalls`` use -- so the view has the right proportions (no needle). The
+document keeps the grid as loaded, so Save writes it back with its own georeference.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ from smartshapes.editor.adapter import escape_markdown
 from smartshapes.editor.document import ChangeEvent, Document
 from smartshapes.editor.pages import Page, register_page, temporary_download
 
-__all__ = ["TerrainPage", "MAX_SIDE", "display_stride", "terrain_display_mesh"]
+__all__ = ["TerrainPage", "MAX_SIDE", "display_stride", "terrain_display_mesh", "metric_view"]
 
 #: most samples per side drawn in the 3D view
 MAX_SIDE = 129
@@ -32,14 +37,27 @@ def display_stride(shape: tuple[int, int], max_side: int = MAX_SIDE) -> int:
     return max(1, math.ceil((max(shape) - 1) / (max_side - 1)))
 
 
+def metric_view(hm: Heightmap) -> tuple[Heightmap, str]:
+    """The heightmap the editor draws: ``hm`` itself for metric grids; for degree-cell grids its
+    metric view (:func:`smartshapes.waterfalls.metric_terrain`), with the conversion note."""
+    from smartshapes.waterfalls import metric_terrain
+
+    if not np.isfinite(hm.z).any():
+        return hm, ""
+    t = metric_terrain(hm)
+    return (t.hm, t.note) if t.geographic else (hm, "")
+
+
 def terrain_display_mesh(hm: Heightmap, *, max_side: int = MAX_SIDE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Decimated mesh of a heightmap with per-vertex colours by height (hillshaded).
 
     Returns vertices (V, 3) in world units (z up), faces (F, 3) and colours (V, 3) uint8, with
-    ``V <= max_side**2``. NaN cells are left out of the faces.
+    ``V <= max_side**2``. NaN cells are left out of the faces. A degree-cell grid is drawn in
+    metres (:func:`metric_view`).
     """
     from smartshapes.examples.terrain import terrain_colors
 
+    hm = metric_view(hm)[0]
     stride = display_stride(hm.shape, max_side)
     V, F = hm.to_mesh(stride=stride)
     colors = terrain_colors(hm)[::stride, ::stride].reshape(-1, 3)
@@ -80,18 +98,21 @@ class TerrainPage(Page):
         """Send the current heightmap's decimated mesh and show its numbers."""
         with self.document.lock:
             hm = self.document.state
-            V, F, colors = terrain_display_mesh(hm)
-            stats = hm.stats()
-            stride = display_stride(hm.shape)
+        shown, note = metric_view(hm)
+        V, F, colors = terrain_display_mesh(shown)
+        stats = hm.stats()
+        stride = display_stride(hm.shape)
         finite = np.isfinite(V).all(axis=1)
         self._bounds = (V[finite].min(axis=0), V[finite].max(axis=0))
         self.ui.add_mesh(f"{self.root}/mesh", V, F, vertex_colors=colors)
         rows, cols = stats["shape"]
         drawn = f", drawn every {stride} cells" if stride > 1 else ""
+        self.note = note
         self.info.content = (
             f"**{escape_markdown(hm.source)}**  \n{rows} x {cols} cells of {stats['cell_size'][0]:g} x {stats['cell_size'][1]:g}{drawn}; "
             f"height {stats['min']:.1f} to {stats['max']:.1f}"
             + (f"; {stats['nodata_cells']} nodata cells" if stats["nodata_cells"] else "")
+            + (f"  \nDrawn in metres: {escape_markdown(note)}" if note else "")
         )
 
     def camera(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:

@@ -54,6 +54,8 @@ _DISC_SIDES = 8
 #: calibration of colors the pipette learns or a palette file brings without a model (fast, as the CLI's)
 _CALIBRATION = dict(iterations=8, repeats=1)
 DEFAULT_PALETTE_FILE = "palette.json"
+#: most dabs one brush stroke may paint (a radius far smaller than the stroke is refused before any work)
+MAX_DABS = 400
 
 
 @dataclass
@@ -146,11 +148,11 @@ class WorldbrushPage(Page):
         names = self.document.state.palette.names()
         self.color = ui.dropdown("Color", names, "forest" if "forest" in names else names[0], hint="the color painted (and the gradient's start)")
         self.color_b = ui.dropdown("Color B", names, "village" if "village" in names else names[-1], hint="the gradient's end; the blend's other color")
-        self.radius = ui.number("Radius", 20.0, min=0.01, step=1.0, hint="brush dab radius (world units)")
+        self.radius = ui.number("Radius", 20.0, gt=0, step=1.0, hint="brush dab radius (world units, > 0)")
         self.influence = ui.number("Influence", 10.0, min=0.0, step=1.0, hint="paste: width of the influence margin (0 = none)")
-        self.slices = ui.number("Slices", 5, min=1, step=1, hint="gradient: number of slices")
+        self.slices = ui.number("Slices", 5, min=1, max=100, step=1, hint="gradient: number of slices (1-100)")
         self.axis = ui.dropdown("Axis", ["x", "y"], "x", hint="stretch direction")
-        self.amount = ui.number("Amount", 30.0, min=0.01, step=1.0, hint="stretch distance")
+        self.amount = ui.number("Amount", 30.0, gt=0, step=1.0, hint="stretch distance (> 0)")
         self.color_name = ui.text("Color name", "my color", hint="name of the color the pipette learns")
         with ui.folder("Palette"):
             self.palette_info = ui.markdown("")
@@ -175,8 +177,20 @@ class WorldbrushPage(Page):
         self._seed += 1
         return np.random.default_rng(self._seed)
 
-    def _color(self, name: str):
-        return self.state.palette.get(name)
+    @staticmethod
+    def _color(palette, name: str):
+        return palette.get(name)
+
+    def check_stroke(self, stroke: np.ndarray, radius: float) -> int:
+        """The number of dabs a brush stroke paints; refuses a radius too small for the stroke
+        (more than :data:`MAX_DABS` dabs) before any work."""
+        from smartshapes.worldbrush.tools import stroke_dabs
+
+        n = len(stroke_dabs(stroke, radius))
+        if n > MAX_DABS:
+            length = float(np.linalg.norm(np.diff(np.asarray(stroke, float).reshape(-1, 2), axis=0), axis=1).sum())
+            raise BadInput(f"Radius {radius:g} would paint {n} dabs along this {length:.0f}-long stroke (at most {MAX_DABS}); use a radius of at least {length / MAX_DABS:.2g}")
+        return n
 
     def apply_tool(self, tool: str, start, end, *, stroke=None) -> dict:
         """Apply ``tool`` to a drag from world point ``start`` to ``end`` (stroke points for the brush)."""
@@ -188,53 +202,54 @@ class WorldbrushPage(Page):
         b = np.asarray(end, dtype=np.float64).reshape(-1)[:2]
         if not (np.isfinite(a).all() and np.isfinite(b).all()):
             raise EditorError("the drag did not hit the ground; drag on the world")
-        with self.document.lock:
+        with self.document.lock:  # the tools make new worlds: compute outside the lock (Undo never waits)
             st = self.state
-            world, palette = st.world, st.palette
-            rng = self._rng()
-            zone = None
-            selection = None
-            if tool == "brush":
-                pts = np.asarray(stroke if stroke is not None and len(stroke) else [a, b], dtype=np.float64).reshape(-1, 2)
-                radius = float(self.radius.value)
-                world, rep = brush(world, self._color(self.color.value), pts, radius, rng=rng)
-                zone = rep.pop("zone")
-                label = f"brush {self.color.value} ({sum(d['added'] for d in rep['dabs'])} elements)"
-            else:
-                if tool != "move" or st.selection is None:
-                    if abs(a[0] - b[0]) < 1e-9 or abs(a[1] - b[1]) < 1e-9:
-                        raise EditorError(f"drag a rectangle for the {tool} tool (the drag had no width or height)")
-                    rect = rect_zone(a[0], a[1], b[0], b[1])
-                if tool == "pipette":
-                    name = str(self.color_name.value).strip()
-                    if not name:
-                        raise BadInput("type a name for the new color in 'Color name'")
-                    c = pipette(world, rect, name).calibrated(rng=rng, **_CALIBRATION)
-                    palette = palette.copy()
-                    palette.add(c)
-                    zone, rep, label = rect, {"color": name, "types": c.types}, f"pipette {name}"
-                elif tool == "paste":
-                    world, rep = paste(world, self._color(self.color.value), rect, influence=float(self.influence.value), rng=rng)
-                    zone, label = rect, f"paste {self.color.value}"
-                elif tool == "gradient":
-                    k = self.slices.value
-                    if not float(k).is_integer():
-                        raise BadInput(f"Slices must be a whole number, got {k}")
-                    world, rep = gradient(world, self._color(self.color.value), self._color(self.color_b.value), rect, int(k), rng=rng)
-                    zone, label = rect, f"gradient {self.color.value} -> {self.color_b.value}"
-                elif tool == "stretch":
-                    world, rep = stretch(world, rect, str(self.axis.value), float(self.amount.value), rng=rng)
-                    zone, label = rect, f"stretch by {float(self.amount.value):g} along {self.axis.value}"
-                else:  # move: first drag selects, second drag moves
-                    if st.selection is None:
-                        selection = (rect.rect[0], rect.rect[1], rect.rect[2], rect.rect[3])
-                        new = WorldbrushState(world, palette, rect, selection, {"tool": "move", "selected": int(rect.contains(world.xy).sum())})
-                        self.document.set_state(new, label="select for move")
-                        return new.last_report
-                    sel = rect_zone(*st.selection)
-                    world, rep = move(world, sel, (b - a), rng=rng)
-                    x0, y0, x1, y1 = st.selection
-                    zone, label = rect_zone(x0 + b[0] - a[0], y0 + b[1] - a[1], x1 + b[0] - a[0], y1 + b[1] - a[1]), f"move ({rep['kept_identity']} kept their identity)"
+        world, palette = st.world, st.palette
+        rng = self._rng()
+        zone = None
+        selection = None
+        if tool == "brush":
+            pts = np.asarray(stroke if stroke is not None and len(stroke) else [a, b], dtype=np.float64).reshape(-1, 2)
+            radius = float(self.radius.value)
+            self.check_stroke(pts, radius)
+            world, rep = brush(world, self._color(st.palette, self.color.value), pts, radius, rng=rng)
+            zone = rep.pop("zone")
+            label = f"brush {self.color.value} ({sum(d['added'] for d in rep['dabs'])} elements)"
+        else:
+            if tool != "move" or st.selection is None:
+                if abs(a[0] - b[0]) < 1e-9 or abs(a[1] - b[1]) < 1e-9:
+                    raise EditorError(f"drag a rectangle for the {tool} tool (the drag had no width or height)")
+                rect = rect_zone(a[0], a[1], b[0], b[1])
+            if tool == "pipette":
+                name = str(self.color_name.value).strip()
+                if not name:
+                    raise BadInput("type a name for the new color in 'Color name'")
+                c = pipette(world, rect, name).calibrated(rng=rng, **_CALIBRATION)
+                palette = palette.copy()
+                palette.add(c)
+                zone, rep, label = rect, {"color": name, "types": c.types}, f"pipette {name}"
+            elif tool == "paste":
+                world, rep = paste(world, self._color(palette, self.color.value), rect, influence=float(self.influence.value), rng=rng)
+                zone, label = rect, f"paste {self.color.value}"
+            elif tool == "gradient":
+                k = self.slices.value
+                if not float(k).is_integer():
+                    raise BadInput(f"Slices must be a whole number, got {k}")
+                world, rep = gradient(world, self._color(palette, self.color.value), self._color(palette, self.color_b.value), rect, int(k), rng=rng)
+                zone, label = rect, f"gradient {self.color.value} -> {self.color_b.value}"
+            elif tool == "stretch":
+                world, rep = stretch(world, rect, str(self.axis.value), float(self.amount.value), rng=rng)
+                zone, label = rect, f"stretch by {float(self.amount.value):g} along {self.axis.value}"
+            else:  # move: first drag selects, second drag moves
+                if st.selection is None:
+                    selection = (rect.rect[0], rect.rect[1], rect.rect[2], rect.rect[3])
+                    new = WorldbrushState(world, palette, rect, selection, {"tool": "move", "selected": int(rect.contains(world.xy).sum())})
+                    self.document.set_state(new, label="select for move")
+                    return new.last_report
+                sel = rect_zone(*st.selection)
+                world, rep = move(world, sel, (b - a), rng=rng)
+                x0, y0, x1, y1 = st.selection
+                zone, label = rect_zone(x0 + b[0] - a[0], y0 + b[1] - a[1], x1 + b[0] - a[0], y1 + b[1] - a[1]), f"move ({rep['kept_identity']} kept their identity)"
         rep = {k: v for k, v in rep.items() if k != "zone"}
         self.document.set_state(WorldbrushState(world, palette, zone, selection, rep), label=label)
         return rep
@@ -385,7 +400,7 @@ class WorldbrushPage(Page):
         W, H = x1 - x0, y1 - y0
         self._extent = (x0, x1, y0, y1)
         self.ground = self.ui.add_image(f"{self.root}/ground", img, W, H, position=((x0 + x1) / 2, (y0 + y1) / 2, 0.0))
-        self.ground.on_drag(self._on_drag)
+        self.ground.on_drag(self._on_drag, coalesce=False)  # every pointer position is a stroke point
         lam = max(len(world), 1) / (W * H)
         V, F = _disc_mesh(min(0.35 / math.sqrt(lam), 0.02 * max(W, H)))
         drawn = set()
