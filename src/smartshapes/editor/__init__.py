@@ -2,7 +2,9 @@
 
 * :mod:`~smartshapes.editor.adapter`: the only module that imports viser;
 * :mod:`~smartshapes.editor.document`: a page's edited state, undo/redo history and lock;
-* :mod:`~smartshapes.editor.app`: the shell (tool menu, File, Edit, status line) and :func:`serve`;
+* :mod:`~smartshapes.editor.jobs`: every event as a cancellable job with a time budget;
+* :mod:`~smartshapes.editor.app`: one session per browser tab (tool menu, File, Edit, Cancel,
+  status line) and :func:`serve`;
 * :mod:`~smartshapes.editor.security`: the session token, Origin and Host checks, and the working folder;
 * :mod:`~smartshapes.editor.pages`: the page registry and one module per tool.
 
@@ -28,8 +30,12 @@ def serve(
     *,
     root: str | os.PathLike[str] | None = None,
     token: str | None = None,
+    shared: bool = False,
+    library: str | os.PathLike[str] | None = None,
+    budget: float | None = None,
 ) -> None:
-    """Serve the editor on ``host:port``, print its URL (with its session token) and block until Ctrl-C.
+    """Serve the editor on ``host:port``, print its URL (with its session token) and block until
+    Ctrl-C or SIGTERM.
 
     Parameters
     ----------
@@ -44,10 +50,18 @@ def serve(
     token : str, optional
         Session token of the URL (default: a new random one). Only the editor's own page, with
         its token, can connect (see :mod:`smartshapes.editor.security`).
+    shared : bool
+        One session for every browser tab; by default each tab has its own documents and undo.
+    library : str or os.PathLike, optional
+        LDraw library folder for the Parts page (default: ``$LDRAWDIR``).
+    budget : float, optional
+        Seconds an editor job may run before it is stopped (default
+        :data:`smartshapes.editor.jobs.DEFAULT_BUDGET`).
     """
     from smartshapes.editor.app import serve as _serve
+    from smartshapes.editor.jobs import DEFAULT_BUDGET
 
-    _serve(tool=tool, path=path, host=host, port=port, root=root, token=token)
+    _serve(tool=tool, path=path, host=host, port=port, root=root, token=token, shared=shared, library=library, budget=budget or DEFAULT_BUDGET)
 
 
 def __getattr__(name: str) -> Any:

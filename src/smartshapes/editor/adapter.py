@@ -338,7 +338,7 @@ class Widget:
 
         ``urgent`` buttons (Cancel, Undo) first stop the job running in the session.
         """
-        self._handle.on_click(self._adapter._handler(fn, self._value_event, label=self.label, urgent=urgent))
+        self._handle.on_click(self._adapter._handler(self._adapter._reporting(fn, self.label), self._value_event, label=self.label, urgent=urgent))
         return fn
 
     def on_upload(self, fn: Callable[[UploadEvent], None]) -> Callable[[UploadEvent], None]:
@@ -595,6 +595,7 @@ class ViserAdapter:
         self._busy_widget: Widget | None = None
         self._cancel_widget: Widget | None = None
         self.messages: deque[StatusMessage] = deque(maxlen=200)
+        self._reports = 0
         self._toasts: list[Any] = []
         self._sent: dict[str, _Sent] = {}
         self._closed = False
@@ -840,6 +841,20 @@ class ViserAdapter:
         if self.on_cancelled is not None and self._runner is not None:
             self._runner.submit(self.on_cancelled, job, label="redraw after cancel")
 
+    def _reporting(self, fn: Callable[[Any], Any], label: str) -> Callable[[Any], Any]:
+        """``fn`` that says ``"<label>: done"`` when it finished without reporting anything, so the
+        status line never shows the message of an earlier action as if it were this one's."""
+
+        def run(event: Any) -> Any:
+            before = self._reports
+            out = fn(event)
+            if self._reports == before:
+                self.report(f"{label}: done")
+            return out
+
+        run.__name__ = getattr(fn, "__name__", "handler")
+        return run
+
     def add_busy_line(self, cancel: Callable[[ValueEvent], None]) -> Widget:
         """The "Working: ..." line and the Cancel button (enabled while a job runs)."""
         self._busy_widget = self.markdown("")
@@ -879,6 +894,7 @@ class ViserAdapter:
             raise BadInput(f"status level must be info, warning or error, got {level!r}")
         msg = StatusMessage(level, str(text))
         self.messages.append(msg)
+        self._reports += 1
         getattr(log, {"info": "info", "warning": "warning", "error": "error"}[level])("%s", msg.text)
         if not self.running:
             return

@@ -33,6 +33,7 @@ import logging
 import os
 import signal
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -237,8 +238,9 @@ class Session:
         return done
 
     def cancel(self) -> None:
-        """The Cancel button: it ran urgently, so any running job is already stopped."""
-        if self.ui.status is None or "stopped" not in self.ui.status.text:
+        """The Cancel button: it runs urgently, so the running job (if any) is already stopped."""
+        last = self.ui.runner.last_cancel
+        if last is None or time.monotonic() - last[1] > 2.0:
             self.ui.report("nothing is running")
 
     def _after_cancel(self, job: Any) -> None:

@@ -18,7 +18,7 @@ switch while it runs, see ``urgent`` in :meth:`JobRunner.submit`) or by its **ti
    the process can always exit (SIGTERM included).
 
 Jobs waiting behind a cancelled one are dropped (they were meant for the state that job would
-have made). Documents change only inside :func:`protected` sections, which a cancellation never
+have made); a job stopped by its budget lets the waiting ones run. Documents change only inside :func:`protected` sections, which a cancellation never
 interrupts, so a document is always either before or after an edit, never half-way.
 
 >>> runner = JobRunner(budget=5.0)
@@ -164,6 +164,8 @@ class JobRunner:
         self._stopped = False
         self._busy_shown = False
         self.coalesced = 0  #: how many waiting jobs were replaced by newer ones (drag updates)
+        self.last_cancel: tuple[Job, float] | None = None  #: the last cancelled job and when
+        self._just_cancelled: Job | None = None
         self._threads = 0
         self._worker_ids: set[int] = set()
         self._spawn()
@@ -183,18 +185,28 @@ class JobRunner:
         matters while the editor is still drawing the previous one).
         """
         job = Job(fn, args, label or getattr(fn, "__name__", "job"), client_id, Future(), report_errors, coalesce)
-        with self._cv:
-            if self._stopped:
-                raise EditorError("the editor session has stopped")
-            if urgent and (self._running is not None or self._queue):
-                self._cancel_locked("stopped by " + job.label)
-            if coalesce is not None and self._queue and self._queue[-1].coalesce == coalesce and self._queue[-1].fn == fn:
-                last = self._queue[-1]
-                last.args = args
-                self.coalesced += 1
-                return last.future
-            self._queue.append(job)
-            self._cv.notify_all()
+        cancelled = None
+        try:
+            with self._cv:
+                return self._enqueue(job, urgent, coalesce)
+        finally:
+            cancelled, self._just_cancelled = self._just_cancelled, None
+            if cancelled is not None and self.on_cancel is not None:
+                self._safe(self.on_cancel, cancelled)
+
+    def _enqueue(self, job: Job, urgent: bool, coalesce: str | None) -> Future:
+        fn, args = job.fn, job.args
+        if self._stopped:
+            raise EditorError("the editor session has stopped")
+        if urgent and (self._running is not None or self._queue):
+            self._cancel_locked("stopped by " + job.label)
+        if coalesce is not None and self._queue and self._queue[-1].coalesce == coalesce and self._queue[-1].fn == fn:
+            last = self._queue[-1]
+            last.args = args
+            self.coalesced += 1
+            return last.future
+        self._queue.append(job)
+        self._cv.notify_all()
         return job.future
 
     def call(self, fn: Callable[..., Any], *args: Any, timeout: float | None = 60.0, label: str = "", urgent: bool = False) -> Any:
@@ -235,13 +247,19 @@ class JobRunner:
 
     def cancel(self, reason: str = "cancelled") -> Job | None:
         """Cancel the running job and drop the waiting ones; returns the cancelled job (or None)."""
-        with self._cv:
-            return self._cancel_locked(reason)
+        try:
+            with self._cv:
+                return self._cancel_locked(reason)
+        finally:
+            cancelled, self._just_cancelled = self._just_cancelled, None
+            if cancelled is not None and self.on_cancel is not None:
+                self._safe(self.on_cancel, cancelled)
 
-    def _cancel_locked(self, reason: str) -> Job | None:
-        for waiting in self._queue:
-            waiting.future.cancel()
-        self._queue.clear()
+    def _cancel_locked(self, reason: str, *, drop_queue: bool = True) -> Job | None:
+        if drop_queue:
+            for waiting in self._queue:
+                waiting.future.cancel()
+            self._queue.clear()
         job = self._running
         if job is None:
             return None
@@ -256,14 +274,15 @@ class JobRunner:
         if not job.future.done():
             job.future.cancel() if not job.future.running() else job.future.set_exception(JobCancelled(reason))
         self._cv.notify_all()
-        if self.on_cancel is not None:
-            threading.Thread(target=self._safe, args=(self.on_cancel, job), daemon=True).start()
+        self._just_cancelled = job  # told to on_cancel once the lock is released
+        self.last_cancel = (job, time.monotonic())
         return job
 
     def stop(self) -> None:
         """Cancel everything and let the workers go (never waits for a running job)."""
         with self._cv:
             self._cancel_locked("the editor is stopping")
+            self._just_cancelled = None  # nobody to tell
             self._stopped = True
             self._cv.notify_all()
 
@@ -335,7 +354,10 @@ class JobRunner:
                 job = self._running
                 over = job is not None and job.elapsed > self.budget
                 if over:
-                    self._cancel_locked(f"took longer than its {self.budget:g} s budget")
+                    self._cancel_locked(f"took longer than its {self.budget:g} s budget", drop_queue=False)
+            cancelled, self._just_cancelled = self._just_cancelled, None
+            if cancelled is not None and self.on_cancel is not None:
+                self._safe(self.on_cancel, cancelled)
             if self.on_busy is None or over:
                 continue
             now = time.monotonic()

@@ -86,6 +86,13 @@ def example_state() -> FluidsState:
     return FluidsState(FrameStore(ex.frames, name="example: moving bumps"), DetectionParams())
 
 
+def _checked(seq):
+    """``seq`` once every frame has been read (a truncated or corrupt frame raises here, naming its
+    file, before the document changes: opening is all or nothing)."""
+    seq.summary()
+    return seq
+
+
 def _save(state: FluidsState, path: Path) -> None:
     path = Path(path)
     if path.suffix.lower() == ".stf":
@@ -214,7 +221,7 @@ class FluidsPage(Page):
         from smartshapes.fluids.extraction import open_sequence
         from smartshapes.fluids.store import FrameStore
 
-        seq = open_sequence(MeshSequence(path, cache_size=16))
+        seq = _checked(open_sequence(MeshSequence(path, cache_size=16)))
         return replace(self.state, store=FrameStore(seq), paint={}, features=None, selected=None)
 
     def open_path(self, path) -> None:
@@ -256,6 +263,7 @@ class FluidsPage(Page):
             seq = seq[sl]
             if len(seq) == 0:
                 raise BadInput(f"Frames {spec} selects no frame")
+        seq = _checked(seq)
         state = replace(self.state, store=FrameStore(seq, name=f"{text}[{spec}]" if spec else text), paint={}, features=None, selected=None)
         self.document.replace(state, path=None)
         self.frame = 0

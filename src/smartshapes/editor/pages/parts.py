@@ -14,6 +14,10 @@ of :func:`smartshapes.parts.vary` results in the rows after that.
   above the threshold. **Results as inputs** makes A' and B' the new A and B (iterated synthesis).
 * **Export** (and the shell's Download) gives a zip of every result as ``NAME.glb`` +
   ``NAME.graph.json``.
+* **Inputs**: *Open A* / *Open B* read a model file from the server (the path beside each), *Upload
+  A* / *Upload B* one from your computer (File > Open and Upload replace A). LDraw models find
+  their parts in the **Library folder** (default: ``smartshapes edit --library``, else
+  ``$LDRAWDIR``; empty: the folder above the model that holds ``parts/`` and ``p/``).
 
 Swaps, variations and loads are undoable edits of the page's document.
 """
@@ -122,8 +126,8 @@ class PartsPage(Page):
         self.info = self.ui.markdown("")
         self.example = self.ui.dropdown("Example", list(EXAMPLES), "ball tracks", hint="procedural pairs (thesis Figs 3.12-3.15) or the LDraw tractors")
         self.ui.button("Load example", self._on_example, hint="replace A and B by the example pair (undoable)")
-        self.q = self.ui.number("q (violations)", 1, self._on_search_params, min=0, max=2, step=1, hint="dummy edges each cut may use in each dual graph")
-        self.max_length = self.ui.number("Max cut length", 6, self._on_search_params, min=3, max=10, step=1, hint="most connections a cut crosses")
+        self.q = self.ui.number("q (violations)", 1, self._on_search_params, min=0, max=2, step=1, hint="dummy edges each cut may use in each dual graph (0-2)")
+        self.max_length = self.ui.number("Max cut length", 6, self._on_search_params, min=3, max=10, step=1, hint="most connections a cut crosses (3-10)")
         self.cut_menu = self.ui.dropdown("Cut", [NO_CUT], NO_CUT, self._on_cut, hint="a matching cut: S1 is highlighted in A, S2 in B")
         self.cut_info = self.ui.markdown("")
         self.threshold = self.ui.slider("Max distortion", 0.0, 3.0, 0.05, 1.0, hint="swaps above this distortion score are rejected by Vary (and flagged by Swap)")
@@ -134,6 +138,15 @@ class PartsPage(Page):
         self.ui.button("Vary", self._on_vary, hint="fill the gallery with distinct valid variations (undoable)")
         self.ui.button("Results as inputs", self._on_promote, hint="make A' and B' the new A and B (iterate)")
         self.ui.button("Export", self._on_export, hint="download every result as GLB + graph JSON (zip)")
+        with self.ui.folder("Inputs"):
+            lib = self.ui.options.get("library") or os.environ.get("LDRAWDIR") or ""
+            self.library = self.ui.text("Library folder", str(lib), hint="LDraw library (holding parts/ and p/) for LDraw models; empty: the folder above the model")
+            self.path_a = self.ui.text("A file", "", hint="a model on the server (.ldr, .mpd, .glb, .obj, ...)")
+            self.ui.button("Open A", lambda e: self._on_open_input("a"), hint="replace A by that model (undoable)")
+            self.ui.upload_button("Upload A", lambda e: self._on_upload_input("a", e), hint="replace A by a model from your computer")
+            self.path_b = self.ui.text("B file", "", hint="a model on the server (.ldr, .mpd, .glb, .obj, ...)")
+            self.ui.button("Open B", lambda e: self._on_open_input("b"), hint="replace B by that model (undoable)")
+            self.ui.upload_button("Upload B", lambda e: self._on_upload_input("b", e), hint="replace B by a model from your computer")
         self.redraw()
 
     # --- the tool API the widgets (and tests) call ----------------------------------------------------
@@ -346,12 +359,72 @@ class PartsPage(Page):
 
     def load(self, path: Path) -> PartsSession:
         """Open an assembly as A (B stays)."""
-        from smartshapes.parts.assembly import load_assembly
-
-        a = load_assembly(path)
+        a = self.read_assembly(path)
         with self.document.lock:
             st = self.document.state
         return PartsSession(a, st.b, f"{Path(path).name} and {st.b.name}")
+
+    def library_folder(self) -> Path | None:
+        """The LDraw library of the *Library folder* field (None: search above each model)."""
+        text = str(self.library.value).strip()
+        if not text:
+            return None
+        given = self.ui.options.get("library")
+        if given is not None and Path(text).expanduser() == Path(given):
+            return Path(given)  # named on the command line: trusted
+        env = os.environ.get("LDRAWDIR")
+        if env and text == env:
+            return Path(env)
+        return self.ui.resolve_path(text, purpose="read the LDraw library from")
+
+    def read_assembly(self, path: Path, *, name: str | None = None):
+        """A model file as an assembly, LDraw parts from :meth:`library_folder`."""
+        from smartshapes.errors import MissingFile
+        from smartshapes.parts.assembly import load_assembly
+
+        try:
+            return load_assembly(path, library=self.library_folder())
+        except MissingFile as exc:
+            if "LDraw library" in str(exc):
+                raise MissingFile(name or path, exc.problem, "type the folder holding parts/ and p/ in Parts > Inputs > Library folder "
+                                  "(or start the editor with --library FOLDER or LDRAWDIR set)") from None
+            raise
+
+    def open_input(self, which: str, path: str | Path, *, name: str | None = None) -> PartsSession:
+        """Replace input ``which`` ("a" or "b") by the model at ``path`` (one undoable edit; the
+        swap and gallery, made from the old pair, are dropped)."""
+        if which not in ("a", "b"):
+            raise BadInput(f"the inputs are 'a' and 'b', not {which!r}")
+        asm = self.read_assembly(Path(path), name=name)
+        with self.document.lock:
+            st = self.document.state
+        a, b = (asm, st.b) if which == "a" else (st.a, asm)
+        shown = name or Path(path).name
+        new = PartsSession(a, b, f"{shown if which == 'a' else a.name} and {shown if which == 'b' else b.name}")
+        return self.document.set_state(new, label=f"open {shown} as {which.upper()}")
+
+    def _on_open_input(self, which: str) -> None:
+        field = self.path_a if which == "a" else self.path_b
+        text = str(field.value).strip()
+        if not text:
+            raise EditorError(f"type the path of a model in '{which.upper()} file' first")
+        p = self.ui.resolve_path(text, purpose="open")
+        st = self.open_input(which, p)
+        self.ui.set_camera(*self.camera())
+        self.ui.report(f"opened {p} as {which.upper()} ({(st.a if which == 'a' else st.b).n} parts; Undo restores the previous one)")
+
+    def _on_upload_input(self, which: str, event) -> None:
+        import tempfile
+
+        suffix = Path(event.name).suffix.lower()
+        if suffix not in self.file_types:
+            raise EditorError(f"{event.name}: the Parts page opens {', '.join(self.file_types)} models, not {suffix or 'files without an extension'}")
+        with tempfile.TemporaryDirectory(prefix="smartshapes-upload-") as d:
+            tmp = Path(d) / Path(event.name).name
+            tmp.write_bytes(event.content)
+            st = self.open_input(which, tmp, name=event.name)
+        self.ui.set_camera(*self.camera())
+        self.ui.report(f"opened the uploaded {event.name} as {which.upper()} ({(st.a if which == 'a' else st.b).n} parts)")
 
     # --- callbacks -----------------------------------------------------------------------------------
     @staticmethod
@@ -371,6 +444,8 @@ class PartsPage(Page):
 
     def _on_search_params(self, event: ValueEvent) -> None:
         self.redraw()
+        s = self.search()
+        self.ui.report(f"{len(s.cuts)} matching cuts with q = {s.q} and length <= {s.max_length}")
 
     def _on_cut(self, event: ValueEvent) -> None:
         v = str(event.value)

@@ -5,14 +5,21 @@ is the page's (the procedural valley by default, or a heightmap loaded from a pa
 goes through :class:`~smartshapes.waterfalls.WaterfallScene`, which recomputes only the stages
 and the terrain window the edit reaches, and the timings of the last update are shown.
 
-Interaction:
+Interaction (the *What a click does* line under the menu always says it for the current state;
+viser sends no hover events, so the hint is in the panel):
 
 * pick a controller type and **click on the terrain** to place its control points; a free
   fall is made at its second point, a contact or a pool by **Finish controller**;
 * with **Magnet** on, a click near an existing point reuses it (a junction);
-* in **select** mode, **click a control point** to select it, then **drag the gizmo** to move it
-  (the point keeps its offset above the terrain); in the drawing modes a click on a point
-  reuses it;
+* **drag a control point** to move it (one undoable edit; it keeps its offset above the
+  terrain), or drag the gizmo of the selected point;
+* **click a control point** to select it (its gizmo appears); click it again to start a
+  controller from it; while a controller is being drawn, a click on a point adds it (a junction);
+* **Load terrain** (or File > Open of a heightmap) changes the terrain: a lat/long grid is
+  converted to metres (:func:`~smartshapes.waterfalls.metric_terrain`), and when the scene has
+  controllers a dialog offers to **project** them onto the new terrain (same x, y, clamped
+  inside it), **fit** them into it (scaled and centred) or **clear** them -- one undoable edit
+  with the terrain, so Undo brings back both. The camera refits to the terrain;
 * **Cut at selected point** splits the contact or fall through the selected point into two
   controllers sharing it; **Merge at selected point** joins the contact ending there with the one
   starting there (:meth:`~smartshapes.waterfalls.ControllerNetwork.cut` / ``merge``);
@@ -70,8 +77,9 @@ class WaterfallsPage(Page):
 
     name = "waterfalls"
     title = "Waterfalls"
-    file_types = (".json",)
+    file_types = (".json", ".asc", ".tif", ".tiff", ".png", ".npy")  # scenes, and terrains
     download_name = "scene.json"
+    terrain_types = (".asc", ".tif", ".tiff", ".png", ".npy")
 
     # --- set-up -------------------------------------------------------------------------------
     def build(self) -> None:
@@ -87,12 +95,13 @@ class WaterfallsPage(Page):
         self.document = Document(ControllerNetwork(), encode=_encode, copy=_copy, name="waterfall scene")
         self.document.on_change(self._changed)
         self.info = self.ui.markdown("")
-        self.kind = self.ui.dropdown("Controller type", ["contact", "free_fall", "pool", "select"], "contact", hint="what the next clicks draw; 'select' picks points to move")
+        self.kind = self.ui.dropdown("Controller type", ["contact", "free_fall", "pool", "select"], "contact", lambda e: self._hint(), hint="what the next clicks on the terrain draw; 'select': clicks only select points")
+        self.click_hint = self.ui.markdown("")
         self.magnet = self.ui.checkbox("Magnet", True, hint="a click near an existing point reuses it (junctions)")
         self.ui.button("Finish controller", self._on_finish, hint="make the contact or pool from the points placed so far")
         self.ui.button("Cancel drawing", lambda e: self.cancel(), hint="forget the points of the controller being drawn")
         self.ui.button("Project to terrain", lambda e: self.project(), hint="put every point on the terrain; pools at their contour's mean height")
-        self.ui.button("Example network", lambda e: self.example(), hint="a network following the terrain's drainage (undoable)")
+        self.ui.button("Example network", self._on_example, hint="a network following the terrain's drainage (undoable)")
         self.ui.button("Delete selected point's controllers", lambda e: self.delete_selected(), hint="remove every controller using the selected point")
         self.ui.button("Cut at selected point", lambda e: self.cut_selected(), hint="cut the contact or fall passing through the selected point into two controllers sharing it")
         self.ui.button("Merge at selected point", lambda e: self.merge_selected(), hint="merge the contact ending at the selected point with the one starting there")
@@ -104,9 +113,13 @@ class WaterfallsPage(Page):
         self.show_water = self.ui.checkbox("Water mesh", True, lambda e: self.redraw())
         self.water_colour = self.ui.dropdown("Water colour", ["speed", "foam", "particles", "type"], "speed", lambda e: self.redraw())
         self.show_carved = self.ui.checkbox("Carved terrain", True, lambda e: self.redraw())
-        self.terrain_path = self.ui.text("Terrain file", "", hint="path of a .asc/.tif/.png/.npy heightmap on the server")
-        self.ui.button("Load terrain", self._on_load_terrain, hint="use that heightmap (the scene's points must lie on it)")
+        self.terrain_path = self.ui.text("Terrain file", "", hint="path of a .asc/.tif/.png/.npy heightmap on the server (lat/long grids are converted to metres)")
+        self.ui.button("Load terrain", self._on_load_terrain, hint="use that heightmap; with controllers, a dialog offers to project, fit or clear them")
         self.timing = self.ui.markdown("")
+        self._offer = None  # the open "new terrain" dialog
+        self._pending_terrain = None
+        self._drag: dict | None = None
+        self._drawn_terrain = self.terrain
         self.redraw()
 
     @staticmethod
@@ -117,15 +130,155 @@ class WaterfallsPage(Page):
         return metric_terrain(fbm_terrain((129, 129), cell_size=10.0, seed=0))
 
     def set_terrain(self, terrain, *, redraw: bool = True) -> None:
-        """Use another terrain (a :class:`~smartshapes.waterfalls.TerrainGrid`); the scene is rebuilt."""
+        """Use another terrain (a :class:`~smartshapes.waterfalls.TerrainGrid`); the scene is rebuilt.
+
+        Not an edit: the controllers stay as they are (see :meth:`change_terrain` for the editor's
+        way, which offers to project, fit or clear them, undoably).
+        """
+        self._use_terrain(terrain)
+        if redraw:
+            self._rebuild()
+
+    def _use_terrain(self, terrain) -> None:
         from smartshapes.editor.pages.terrain import terrain_display_mesh
 
         self.terrain = terrain
         V, F, C = terrain_display_mesh(terrain.hm)
         self._terrain_mesh = (V, F, C)
         self.scene = None
-        if redraw:
-            self._rebuild()
+
+    def read_terrain(self, path) -> Any:
+        """The metric terrain of a heightmap file (lat/long grids converted to metres)."""
+        from smartshapes.core.io import load_heightmap
+        from smartshapes.waterfalls import metric_terrain
+
+        return metric_terrain(load_heightmap(path))
+
+    def change_terrain(self, terrain, how: str | None = None, *, name: str = "") -> str:
+        """Use ``terrain`` for the scene; ``how`` says what happens to the controllers.
+
+        ``"project"`` keeps every point's x, y (clamped a cell inside the new terrain) and puts it
+        on the new surface; ``"fit"`` scales and centres the network's extent into the new
+        terrain first; ``"clear"`` removes every controller. With no controller the terrain just
+        changes. ``how=None`` with controllers opens the dialog that asks (and returns
+        ``"asked"``). Terrain and controllers change together as one undoable edit; a choice whose
+        network cannot be built on the new terrain raises, and nothing changes.
+        """
+        with self.document.lock:
+            net = self.document.state
+        if net.controllers and how is None:
+            self._ask(terrain, name)
+            return "asked"
+        if how not in (None, "project", "fit", "clear"):
+            raise BadInput(f"a new terrain's controllers can be projected, fitted or cleared, not {how!r}")
+        new = self.adapt_network(net, terrain, how or "project")
+        if new.controllers:
+            from smartshapes.waterfalls import WaterfallScene
+
+            try:
+                WaterfallScene(terrain, new)  # the whole pipeline runs on it, or nothing changes
+            except BadInput as exc:
+                raise EditorError(f"the controllers cannot be {how or 'projected'}{'ed' if how == 'project' else ''} onto {name or 'the new terrain'}: {exc}; try fit or clear") from None
+        self.pending, self.pending_points, self.selected = [], {}, None
+        what = "clear" if how == "clear" else (how or "keep")
+        self.document.do(_TerrainChange(self, self.terrain, terrain, new, f"new terrain {name}".strip() + (f" ({what} controllers)" if net.controllers else "")))
+        return how or "project"
+
+    def adapt_network(self, net, terrain, how: str):
+        """``net``'s controllers on ``terrain``: projected, fitted or cleared (see :meth:`change_terrain`)."""
+        from smartshapes.waterfalls import ControllerNetwork
+
+        if how == "clear" or not net.controllers:
+            out = ControllerNetwork()
+            out.params = net.params
+            return out
+        xs, ys = terrain.hm.cell_centers()
+        lo = np.array([min(xs[1], xs[-2]), min(ys[1], ys[-2])])
+        hi = np.array([max(xs[1], xs[-2]), max(ys[1], ys[-2])])
+        used = net.used_points()
+        P = np.array([net.points[p].xy for p in used])
+        out = net.copy()
+        if how == "fit":
+            a, b = P.min(axis=0), P.max(axis=0)
+            size = np.maximum(b - a, 1e-9)
+            room = 0.8 * (hi - lo)
+            k = float(np.min(room / size))
+            centre_new, centre_old = (lo + hi) / 2, (a + b) / 2
+            Q = centre_new + (P - centre_old) * k
+        else:
+            Q = P
+        Q = np.clip(Q, lo, hi)
+        for pid, q in zip(used, Q):
+            p = out.points[pid]
+            p.xy = np.asarray(q, dtype=np.float64)
+            p.z = None
+            p.offset = p.offset or 0.0
+        return out.project_to_terrain(terrain)
+
+    def _ask(self, terrain, name: str) -> None:
+        """The "new terrain" dialog: project, fit or clear the controllers, or keep the old terrain."""
+        with self.document.lock:
+            net = self.document.state
+        fits = True
+        try:
+            net.validate_on(terrain)
+        except BadInput:
+            fits = False
+        self._close_offer()
+        self._pending_terrain = (terrain, name)
+        modal = self.ui.modal("New terrain")
+        with modal:
+            self.ui.markdown(
+                f"**{escape_markdown(name or 'The new terrain')}** ({terrain.hm.shape[1]} x {terrain.hm.shape[0]} cells of {terrain.cell:.3g} m"
+                + (", converted from degrees" if terrain.geographic else "") + f"). The scene has {len(net.controllers)} controllers"
+                + (", all on the new terrain." if fits else ", some off the new terrain.") + " What should happen to them?"
+            )
+            self.ui.button("Project controllers", lambda e: self._answer("project"), hint="keep their x, y (clamped inside the terrain) and put them on the new surface")
+            self.ui.button("Fit controllers", lambda e: self._answer("fit"), hint="scale and centre the network into the new terrain")
+            self.ui.button("Clear controllers", lambda e: self._answer("clear"), hint="start with no controller on the new terrain")
+            self.ui.button("Keep the old terrain", lambda e: self._answer(None), hint="change nothing")
+        self._offer = modal
+        self.ui.report(f"{name or 'new terrain'}: choose what happens to the {len(net.controllers)} controllers (project, fit or clear)")
+
+    def _close_offer(self) -> None:
+        if self._offer is not None:
+            self._offer.remove()
+        self._offer = None
+
+    def _answer(self, how: str | None) -> None:
+        pending, self._pending_terrain = self._pending_terrain, None
+        self._close_offer()
+        if pending is None:
+            return
+        if how is None:
+            self.ui.report("kept the old terrain; nothing changed")
+            return
+        terrain, name = pending
+        self.change_terrain(terrain, how, name=name)
+        self.ui.report(f"terrain {name}: controllers {'cleared' if how == 'clear' else how + ('ed' if how == 'project' else 'ted')} (Undo brings back the old terrain and controllers)")
+
+    def open_path(self, path) -> None:
+        """A scene (.json) replaces the controllers; a heightmap changes the terrain (:meth:`change_terrain`)."""
+        from pathlib import Path as _P
+
+        p = _P(path).expanduser()
+        if p.suffix.lower() in self.terrain_types:
+            self.change_terrain(self.read_terrain(p), name=p.name)
+            return
+        super().open_path(p)
+
+    def open_bytes(self, name: str, content: bytes) -> None:
+        from pathlib import Path as _P
+        import tempfile
+
+        if _P(name).suffix.lower() in self.terrain_types:
+            with tempfile.TemporaryDirectory(prefix="smartshapes-upload-") as d:
+                tmp = _P(d) / _P(name).name
+                tmp.write_bytes(content)
+                terrain = self.read_terrain(tmp)
+            self.change_terrain(terrain, name=name)
+            return
+        super().open_bytes(name, content)
 
     def camera(self):
         hm = self.terrain.hm
@@ -260,7 +413,13 @@ class WaterfallsPage(Page):
         from smartshapes.examples.waterfall_scene import example_network
 
         net = example_network(self.terrain, seed=0, max_controllers=8, falls=1)
+        self.pending, self.pending_points, self.selected = [], {}, None
         self.document.set_state(net, label="example network")
+
+    def _on_example(self, event: ValueEvent) -> None:
+        self.example()
+        kinds = [c.type for c in self.document.state.controllers.values()]
+        self.ui.report(f"example network: {kinds.count('contact')} contacts, {kinds.count('free_fall')} falls, {kinds.count('pool')} pools (Undo restores the previous network)")
 
     def delete_selected(self) -> None:
         """Remove the controllers that use the selected point (one edit)."""
@@ -361,6 +520,11 @@ class WaterfallsPage(Page):
                 self.scene = None
                 self.redraw()
                 raise EditorError(f"the scene cannot be built on this terrain: {exc}") from exc
+            finally:
+                if self._drawn_terrain is not self.terrain:  # the terrain changed (or an undo brought one back)
+                    self._drawn_terrain = self.terrain
+                    if self.session is not None and self.session.active is self:
+                        self.ui.set_camera(*self.camera())
 
     # --- drawing -------------------------------------------------------------------------------
     def _draw_pending(self) -> None:
@@ -370,6 +534,8 @@ class WaterfallsPage(Page):
         if self.pending:
             P = np.array([[*pts[p], float(self.terrain.height(pts[p][None])[0]) + 2 * self.terrain.cell * 0.1] for p in self.pending])
             self.ui.add_point_cloud(node, P, (255, 60, 60), point_size=self.terrain.cell)
+        if hasattr(self, "click_hint"):
+            self._hint()
 
     def redraw(self) -> None:
         """Send every layer of the current scene to the browser."""
@@ -388,8 +554,7 @@ class WaterfallsPage(Page):
             else:
                 node = ui.add_mesh(f"{root}/terrain", V, F, vertex_colors=C)
             node.on_click(self._on_click)
-            for name in ("controllers", "graph", "types", "water", "points", "gizmo"):
-                ui.remove(f"{root}/{name}")
+            drawn: set[str] = set()  # layers sent now; the others are removed (unchanged ones are not resent)
             with self.document.lock:
                 net = self.document.state.copy()
             used = net.used_points()
@@ -410,19 +575,56 @@ class WaterfallsPage(Page):
                         segs.append(np.stack([Q[:-1], Q[1:]], axis=1))
                         cols.append(np.broadcast_to(np.array(TYPE_RGB[c.type], np.uint8), (len(Q) - 1, 2, 3)))
                     ui.add_line_segments(f"{root}/controllers", np.concatenate(segs), np.concatenate(cols), thickness=3.0)
+                    drawn.add("controllers")
                 P = np.array([xyz[p] for p in used]) + [0, 0, lift]
-                ico = _icosphere()
-                colors = np.array([(255, 160, 0) if p == self.selected else (250, 250, 250) for p in used], np.uint8)
-                pnode = ui.add_batched_meshes(f"{root}/points", ico[0] * (0.6 * cell), ico[1], P, colors=colors)
                 self._point_ids = list(used)
-                pnode.on_click(self._on_point_click)
+                self._point_xyz = P
+                self._draw_points(P)
+                drawn.add("points")
                 if self.selected in xyz:
-                    g = ui.add_gizmo(f"{root}/gizmo", scale=4 * cell, position=xyz[self.selected] + [0, 0, lift], rotations=False)
-                    g.on_change(self._on_gizmo)
+                    self._draw_gizmo(xyz[self.selected] + [0, 0, lift])
+                    drawn.add("gizmo")
             if R is not None:
-                self._draw_result(R, cell)
+                drawn |= self._draw_result(R, cell)
+            for name in ("controllers", "graph", "types", "water", "points", "gizmo"):
+                if name not in drawn:
+                    ui.remove(f"{root}/{name}")
             self._draw_pending()
         self._info()
+        self._hint()
+
+    def _draw_points(self, P: np.ndarray) -> None:
+        """The control points as one batch of spheres: click to select, drag to move."""
+        ico = _icosphere()
+        colors = np.array([(255, 160, 0) if p == self.selected else (250, 250, 250) for p in self._point_ids], np.uint8)
+        pnode = self.ui.add_batched_meshes(f"{self.root}/points", ico[0] * (0.6 * self.terrain.cell), ico[1], P, colors=colors)
+        pnode.on_click(self._on_point_click)
+        pnode.on_drag(self._on_point_drag)
+
+    def _draw_gizmo(self, at: np.ndarray) -> None:
+        g = self.ui.add_gizmo(f"{self.root}/gizmo", scale=4 * self.terrain.cell, position=at, rotations=False)
+        g.on_change(self._on_gizmo)
+
+    def click_action(self, on_point: bool = False) -> str:
+        """What a click does now (the hint line): on the terrain, or on a control point."""
+        kind = str(self.kind.value).replace("_", " ")
+        if on_point:
+            if self.pending:
+                return f"adds the point to the {kind} being drawn (a junction)"
+            return "selects the point (click the selected point again to start a " + (kind if kind != "select" else "contact") + " from it)"
+        if kind == "select":
+            return "clears the selection"
+        if self.pending:
+            what = "ends the fall there" if kind == "free fall" else f"adds point {len(self.pending) + 1} of the {kind}"
+            return what + ("" if kind == "free fall" else " (Finish controller makes it)")
+        return f"starts a {kind} there" + (" (a point within the magnet reach is reused)" if self.magnet.value else "")
+
+    def _hint(self) -> None:
+        sel = f" The selected point **{escape_markdown(self.selected)}**: drag it (or its gizmo) to move it; Cut, Merge, Strength and Delete act on it." if self.selected else ""
+        self.click_hint.content = (
+            f"**A click on the terrain** {escape_markdown(self.click_action(False))}. **On a point** it {escape_markdown(self.click_action(True))}. "
+            f"**Drag a point** to move it.{sel}"
+        )
 
     def _draw_result(self, R, cell: float) -> None:
         from smartshapes.waterfalls.classification import POOL_TYPE
@@ -430,7 +632,10 @@ class WaterfallsPage(Page):
 
         ui, root = self.ui, self.root
         lift = 0.5 * cell
+        drawn: set[str] = set()
         if self.show_graph.value and R.graph.arcs:
+            drawn.add("graph")
+            self.ui.remove(f"{root}/graph")  # its flow bins change with the network
             G = R.graph
             fmax = max(a.flow for a in G.arcs)
             bins = {}
@@ -457,6 +662,7 @@ class WaterfallsPage(Page):
                     cols.append(np.repeat(c[:, None, :], 2, axis=1).astype(np.uint8))
             if segs:
                 ui.add_line_segments(f"{root}/types", np.concatenate(segs), np.concatenate(cols), thickness=4.0)
+                drawn.add("types")
         if self.show_water.value and R.mesh.faces.size:
             M = R.mesh
             mode = str(self.water_colour.value)
@@ -468,9 +674,13 @@ class WaterfallsPage(Page):
                 col = TYPE_COLORS[np.clip(M.attributes["type"], 0, POOL_TYPE)]
             node = ui.add_mesh(f"{root}/water", M.vertices + [0, 0, 0.15 * cell], M.faces, vertex_colors=col, side="double")
             node.on_click(self._on_click)
+            drawn.add("water")
             S = M.emitters
             if len(S):  # splash emitters at the free-fall ends (4.2.4), white
                 ui.add_point_cloud(f"{root}/water/splashes", S.position + [0, 0, 0.5 * cell], (255, 255, 255), point_size=2.0 * cell)
+            else:
+                ui.remove(f"{root}/water/splashes")
+        return drawn
 
     def _info(self) -> None:
         R = self.result
@@ -505,14 +715,23 @@ class WaterfallsPage(Page):
         if p is None:
             self.ui.report("click on the terrain to place a point")
             return
+        if self.kind.value == "select":
+            if self.selected is not None:
+                self.select(None)
+                self.ui.report("selection cleared")
+            return
         self.place(p[:2])
 
     def _on_point_click(self, event: ClickEvent) -> None:
         ids = getattr(self, "_point_ids", [])
         if event.instance_index is None or not 0 <= event.instance_index < len(ids):
             return
-        pid = ids[event.instance_index]
-        if self.kind.value != "select":  # drawing: a click on a point reuses it (junction)
+        self.click_point(ids[event.instance_index])
+
+    def click_point(self, pid: str) -> None:
+        """A click on control point ``pid``: while drawing, add it (a junction); else select it, and
+        a click on the selected point starts a controller from it."""
+        if self.pending or (self.selected == pid and self.kind.value != "select"):
             self.place(self._all_points()[pid])
             return
         self.select(pid)
@@ -524,7 +743,44 @@ class WaterfallsPage(Page):
         self.selected = pid
         self.redraw()
         if pid is not None:
-            self.ui.report(f"selected point {pid}: drag the gizmo to move it")
+            self.ui.report(f"selected point {pid}: drag it to move it; click it again to start a {str(self.kind.value).replace('_', ' ') if self.kind.value != 'select' else 'contact'} from it")
+
+    def drag_target(self, client_id: int | None, screen_point: np.ndarray) -> np.ndarray | None:
+        """Where the pointer ray through the drag's world point meets the terrain (x, y, z), or None."""
+        cam = self.ui.client_camera(client_id) if self.ui.running else None
+        if cam is None:
+            return None
+        d = np.asarray(screen_point, float) - cam.position
+        n = float(np.linalg.norm(d))
+        return None if n == 0 else self.terrain_hit(cam.position, d / n)
+
+    def _on_point_drag(self, event) -> None:
+        ids = getattr(self, "_point_ids", [])
+        if event.phase == "start":
+            if event.instance_index is None or not 0 <= event.instance_index < len(ids):
+                self._drag = None
+                return
+            pid = ids[event.instance_index]
+            self._drag = {"pid": pid, "index": event.instance_index, "xy": None}
+            if self.selected != pid:
+                self.selected = pid
+            return
+        drag = self._drag
+        if drag is None:
+            return
+        hit = self.drag_target(event.client_id, event.end_position)
+        if hit is not None:
+            drag["xy"] = hit[:2]
+            P = self._point_xyz.copy()
+            P[drag["index"]] = hit + [0, 0, 0.3 * self.terrain.cell]
+            self._draw_points(P)  # same spheres: only the instance positions travel
+        if event.phase == "end":
+            self._drag = None
+            if drag["xy"] is None:
+                self.redraw()
+                return
+            self.move(drag["pid"], drag["xy"])
+            self.ui.report(f"moved point {drag['pid']} (Undo puts it back)")
 
     def _on_gizmo(self, event: GizmoEvent) -> None:
         if event.phase != "end" or self.selected is None:
@@ -535,15 +791,30 @@ class WaterfallsPage(Page):
         self.finish()
 
     def _on_load_terrain(self, event: ValueEvent) -> None:
-        from smartshapes.core.io import load_heightmap
-        from smartshapes.waterfalls import metric_terrain
-
         path = str(self.terrain_path.value).strip()
         if not path:
             raise EditorError("type the path of a heightmap in Terrain file first")
-        self.set_terrain(metric_terrain(load_heightmap(self.ui.resolve_path(path, purpose="open"))))
-        self.ui.set_camera(*self.camera())
-        self.ui.report(f"terrain {path} loaded")
+        p = self.ui.resolve_path(path, purpose="open")
+        terrain = self.read_terrain(p)
+        if self.change_terrain(terrain, name=p.name) != "asked":
+            self.ui.report(f"terrain {p.name} loaded" + (f" ({terrain.note})" if terrain.geographic else ""))
+
+
+class _TerrainChange:
+    """One undoable edit: the page's terrain and its controller network change together."""
+
+    def __init__(self, page: WaterfallsPage, old_terrain, new_terrain, new_net, label: str):
+        self.page, self.old_terrain, self.new_terrain, self.new_net, self.label = page, old_terrain, new_terrain, new_net, label
+        self.old_net = None
+
+    def apply(self, net):
+        self.old_net = net.copy() if self.old_net is None else self.old_net
+        self.page._use_terrain(self.new_terrain)
+        return self.new_net.copy()
+
+    def revert(self, net):
+        self.page._use_terrain(self.old_terrain)
+        return self.old_net.copy()
 
 
 def _icosphere():
