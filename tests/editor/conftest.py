@@ -126,10 +126,26 @@ def project(camera: Any, point: Any, canvas: tuple[float, float, float, float]) 
 class EditorPage:
     """The editor open in a browser tab, with the actions a test needs."""
 
-    def __init__(self, page: Any, app: Any, name: str):
+    def __init__(self, page: Any, app: Any, name: str, client_id: int | None = None):
         self.page = page
         self.app = app
         self.name = name
+        self.client_id = client_id
+        self._browser: Any = None
+
+    @property
+    def session(self) -> Any:
+        """This tab's editor session (its pages, documents, undo and status)."""
+        return self.app.session(self.client_id)
+
+    @property
+    def ui(self) -> Any:
+        """This tab's session adapter (its job runner, camera, status)."""
+        return self.session.ui
+
+    def new_tab(self, name: str = "tab2") -> "EditorPage":
+        """Another tab of the same browser on the same editor (closed with this one's context)."""
+        return _open_tab(self.page.context, self.app, f"{self.name}-{name}")
 
     # pictures
     def screenshot(self, name: str) -> Path:
@@ -163,16 +179,16 @@ class EditorPage:
     # waiting
     wait_for = staticmethod(wait_for)
 
-    def idle(self) -> None:
-        """Wait until the editor thread has handled every event received so far."""
-        self.app.ui.wait_idle()
+    def idle(self, timeout: float = 120.0) -> None:
+        """Wait until this tab's session has handled every event received so far."""
+        self.ui.wait_idle(timeout)
 
     def wait_camera(self, position: Any, look_at: Any, timeout: float = 30.0) -> Any:
         """Wait until the browser reports a camera at ``position`` looking at ``look_at``."""
         scale = max(1e-6, float(np.linalg.norm(np.subtract(position, look_at))))
 
         def arrived():
-            cam = self.app.ui.client_camera()
+            cam = self.ui.client_camera()
             if cam is None:
                 return None
             close = np.linalg.norm(cam.position - position) < 1e-3 * scale and np.linalg.norm(cam.look_at - look_at) < 1e-3 * scale
@@ -183,7 +199,8 @@ class EditorPage:
     def wait_page_camera(self) -> Any:
         """Wait until the browser's camera is the one the active page asked for."""
         self.idle()
-        return self.wait_camera(*self.app.ui.call(self.app.active.camera))
+        s = self.session
+        return self.wait_camera(*s.ui.call(lambda: s.active.camera()))
 
     # pointer
     def canvas_box(self) -> tuple[float, float, float, float]:
@@ -192,7 +209,7 @@ class EditorPage:
         return box["x"], box["y"], box["width"], box["height"]
 
     def to_screen(self, point: Any) -> tuple[float, float]:
-        cam = self.app.ui.client_camera()
+        cam = self.ui.client_camera()
         assert cam is not None, "the browser has not reported its camera yet"
         return project(cam, point, self.canvas_box())
 
@@ -237,6 +254,23 @@ class EditorPage:
         """Text of the editor's status line (``Status: ...`` / ``Error: ...``)."""
         line = self.page.locator("p", has=self.page.locator("strong", has_text=re.compile(r"^(Status|Warning|Error):$"))).last
         return line.inner_text()
+
+    def wait_status(self, pattern: str, timeout: float = RENDER_TIMEOUT) -> str:
+        """Wait until the status line (in the browser) contains ``pattern``; returns its text."""
+        return wait_for(lambda: (t := self.status_text()) and pattern in t and t, timeout, interval=0.1, what=f"the status line to say {pattern!r} (it says {self.status_text()!r})")
+
+    def field_value(self, label: str) -> str:
+        """What the browser's field labelled ``label`` shows."""
+        return self._input(label).input_value()
+
+    def upload(self, label: str, path: Any) -> None:
+        """Upload a file through the upload button labelled ``label``."""
+        with self.page.expect_file_chooser() as chooser:
+            self.click_text(label)
+        chooser.value.set_files(str(path))
+
+    def visible_text(self, text: str) -> bool:
+        return self.page.get_by_text(text).first.is_visible()
 
 
 # --- fixtures -------------------------------------------------------------------------------------
@@ -287,20 +321,37 @@ def editor_app() -> Iterator[Any]:
         app.stop()
 
 
+def _open_tab(context: Any, app: Any, name: str) -> EditorPage:
+    """A new tab of ``context`` on ``app``: connected, its session built, camera and picture there."""
+    before = set(app.clients())
+    page = context.new_page()
+    page.set_default_timeout(30_000)
+    page.goto(app.url)
+    page.wait_for_function("() => document.querySelector('canvas') && !document.body.innerText.includes('Connecting')", timeout=120_000)
+    new = wait_for(lambda: set(app.clients()) - before, 60, what="the browser to connect to the editor")
+    helper = EditorPage(page, app, name, client_id=max(new))
+    wait_for(lambda: helper.session.ready.is_set(), RENDER_TIMEOUT, what="the tab's editor session")
+    helper.wait_page_camera()
+    helper.wait_for_picture()
+    return helper
+
+
+def open_editor(browser: Any, app: Any, name: str) -> tuple[Any, EditorPage]:
+    """``(context, tab)``: ``app`` (started) open in a new browser context; close the context after."""
+    context = browser.new_context(viewport=VIEWPORT)
+    try:
+        return context, _open_tab(context, app, name)
+    except BaseException:
+        context.close()
+        raise
+
+
 @pytest.fixture
 def editor_page(browser: Any, editor_app: Any, request: pytest.FixtureRequest) -> Iterator[EditorPage]:
     """The editor open in a new tab: connected, camera reported and the first picture rendered."""
-    context = browser.new_context(viewport=VIEWPORT)
-    page = context.new_page()
-    page.set_default_timeout(30_000)
     name = re.sub(r"[^A-Za-z0-9_.-]+", "_", request.node.name)
-    helper = EditorPage(page, editor_app, name)
+    context, helper = open_editor(browser, editor_app, name)
     try:
-        page.goto(editor_app.url)
-        page.wait_for_function("() => document.querySelector('canvas') && !document.body.innerText.includes('Connecting')", timeout=60_000)
-        wait_for(lambda: editor_app.clients(), 30, what="the browser to connect to the editor")
-        helper.wait_page_camera()
-        helper.wait_for_picture()
         yield helper
     finally:
         context.close()

@@ -21,6 +21,7 @@ def drag(app, page, points, node="/grammars/object/bark"):
     phases = ["start"] + ["update"] * (len(P) - 2) + ["end"]
     for ph, p in zip(phases, P):
         app.ui.call(page._on_drag, DragEvent(1, ph, node, P[0], p, (0.5, 0.5), (0.5, 0.5)))
+    app.ui.wait_idle()  # the coherency checks run as their own job after the drag
 
 
 def test_a_drag_is_one_coherent_undoable_edit_and_naive_breaks_the_tree(gp):

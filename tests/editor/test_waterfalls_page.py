@@ -176,7 +176,11 @@ def test_clicking_a_contact_and_a_fall_into_a_pool_in_the_browser(editor_page):
     editor_page.wait_for(lambda: any(c.type == "pool" for c in page.document.state.controllers.values()), 120, what="the pool")
     editor_page.choose("Controller type", "free_fall")
     editor_page.idle()
-    click(xc[55], ys[55])
+    click(xc[55], ys[55])  # on the contact's last point: selects it (a click on the terrain next to it: the magnet starts the fall)
+    if not page.pending:
+        assert page.selected is not None
+        click(xc[55], ys[55])  # a second click on the selected point starts the fall from it
+    assert len(page.pending) == 1
     editor_page.click_world((cx, cy, z(cx, cy)))
     editor_page.wait_for(lambda: page.result is not None and any(a.kind == "free_fall" for a in page.result.graph.arcs), 120, what=f"the free fall (status: {app.ui.status}, pending {page.pending})")
     editor_page.idle()

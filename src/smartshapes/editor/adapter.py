@@ -1135,6 +1135,8 @@ class ViserAdapter:
             if colors.dtype.kind == "f":
                 colors = np.clip(np.round(colors * 255.0), 0, 255)
             colors = colors.astype(np.uint8)
+            if len(colors) and colors.shape[1] == 3 and (colors == colors[0]).all():
+                color, colors = tuple(int(c) for c in colors[0]), None  # one colour: a plain mesh, no GLB to encode and parse
         digest = _digest("mesh", V, F, colors if colors is not None else _rgb(color), flat_shading, opacity, side, pose)
         with self._guard():
             cached = self._cached(name, digest)
@@ -1375,7 +1377,10 @@ class ViserAdapter:
             integer = isinstance(value, (int, np.integer)) and not isinstance(value, bool) and (step is None or float(step).is_integer())
         rule = number_rule(label, min=min, max=max, gt=gt, integer=bool(integer))
         with self._guard():
-            w = Widget(self, self._gui.add_number(label, initial_value=value, step=step, hint=hint), label, rule=rule)
+            h = self._gui.add_number(label, initial_value=value, step=step, hint=hint)
+            if not integer and getattr(h, "precision", 4) < 4:
+                h.precision = 4  # viser limits typed decimals to the step's: a radius of 0.5 must be typeable
+            w = Widget(self, h, label, rule=rule)
         if on_change is not None:
             w.on_change(on_change)
         return w

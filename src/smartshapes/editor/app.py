@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from smartshapes.editor.adapter import Container, SceneNode, UploadEvent, ValueEvent, ViserAdapter, Widget
-from smartshapes.editor.jobs import DEFAULT_BUDGET, JobRunner
+from smartshapes.editor.jobs import DEFAULT_BUDGET, JobRunner, current_job
 from smartshapes.editor.pages import Page, PageSpec, get_page_spec, registered_pages
 from smartshapes.editor.security import Workspace
 from smartshapes.errors import BadInput, EditorError, SmartShapesError
@@ -223,7 +223,19 @@ class Session:
         self.ui.report(f"saved {target}")
         return target
 
+    def _stopped_an_edit(self, action: str) -> bool:
+        """True (and said) when this Undo/Redo stopped an edit the user had started: that edit,
+        which changed nothing, is what gets undone."""
+        job = current_job()
+        pre = job.preempted if job is not None else None
+        if pre is None or pre.client_id is None:  # nothing stopped, or only a follow-up job
+            return False
+        self.ui.report(f"stopped {pre.label} before it changed anything ({action} again to {action.lower()} the edit before it)")
+        return True
+
     def undo(self) -> bool:
+        if self._stopped_an_edit("Undo"):
+            return False
         doc = self._document_page("undo").document
         label = doc.history.undo_labels[-1] if doc.can_undo else ""
         done = doc.undo()
@@ -231,6 +243,8 @@ class Session:
         return done
 
     def redo(self) -> bool:
+        if self._stopped_an_edit("Redo"):
+            return False
         doc = self._document_page("redo").document
         label = doc.history.redo_labels[-1] if doc.can_redo else ""
         done = doc.redo()
@@ -447,6 +461,10 @@ class EditorApp:
         """The session of tab ``client_id``; by default the one running the calling job, else the
         shared one (``shared``), else the newest tab's, else the script session. Waits (up to
         ``timeout`` s) until that session's shell is built."""
+        deadline = time.monotonic() + timeout
+        if client_id is not None and not self.shared:  # viser lists a tab a moment before its connect callback runs
+            while client_id not in self.sessions and client_id in self.clients() and time.monotonic() < deadline:
+                time.sleep(0.02)
         with self._lock:
             s: Session | None
             if client_id is not None:

@@ -67,6 +67,7 @@ class Job:
     future: Future
     report_errors: bool = True
     coalesce: str | None = None
+    preempted: "Job | None" = None  #: the job this urgent one stopped
     started: float | None = None
     thread: int | None = None
     cancelled: bool = False
@@ -199,7 +200,7 @@ class JobRunner:
         if self._stopped:
             raise EditorError("the editor session has stopped")
         if urgent and (self._running is not None or self._queue):
-            self._cancel_locked("stopped by " + job.label)
+            job.preempted = self._cancel_locked("stopped by " + job.label)
         if coalesce is not None and self._queue and self._queue[-1].coalesce == coalesce and self._queue[-1].fn == fn:
             last = self._queue[-1]
             last.args = args

@@ -229,13 +229,18 @@ class GrammarsPage(Page):
                 if name not in parts:
                     self.ui.remove(f"{self.root}/object/{name}")
 
-    def redraw(self) -> None:
-        """Draw the document's object and refresh the readouts."""
+    def redraw(self, *, checks: bool = True) -> None:
+        """Draw the document's object and refresh the readouts.
+
+        ``checks=False`` leaves the coherency checks to :meth:`check` (the end of a drag: the view
+        answers first, the readout follows).
+        """
         with self.document.lock:
             root = self.document.state
             self.ensure_grammar(root)
             self.draw(root)
-            self.last_violations = self.grammar.checks.violations(root)
+            if checks:
+                self.last_violations = self.grammar.checks.violations(root)
             n = len(root)
             counts: dict[str, int] = {}
             for e in root.preorder():
@@ -244,12 +249,24 @@ class GrammarsPage(Page):
         source = escape_markdown(str(self.document.path)) if self.document.path else "generated"
         kinds = ", ".join(f"{v} {k}" for k, v in counts.items())
         self.info.content = f"**{root.type}** ({source}): {n} elements ({escape_markdown(kinds)}), grammar **{self.grammar_name}**."
-        self._readout()
+        self._readout(checking=not checks)
         self.select(keep, announce=False)
 
-    def _readout(self) -> None:
+    def check(self, label: str = "") -> list:
+        """Run the coherency checks on the current object, show them (and say so for ``label``)."""
+        with self.document.lock:
+            root = self.document.state
+        self.last_violations = self.grammar.checks.violations(root)
+        self._readout()
+        if label:
+            self.ui.report(f"{label}: {len(self.last_violations)} coherency violations")
+        return self.last_violations
+
+    def _readout(self, *, checking: bool = False) -> None:
         v = self.last_violations
         coh = "coherent (0 violations)" if not v else f"**{len(v)} violations**: " + escape_markdown("; ".join(sorted({x.check for x in v}))[:300])
+        if checking:
+            coh = "checking..."
         fa = self.last_faithfulness
         fa_txt = "n/a (naive or no edit yet)" if fa is None else escape_markdown(f"rms {fa.rms:.3g}, max {fa.max:.3g} ({fa.quantity}), relative {fa.relative:.3g}, {fa.inserted} inserted, {fa.removed} removed")
         self.readout.content = f"Coherency: {coh}  \nFaithfulness of the last edit: {fa_txt}"
@@ -320,14 +337,21 @@ class GrammarsPage(Page):
             self._drag = None
             if drag["edits"]:
                 label = f"{drag['tool']} drag" + (f" on {drag['target']}" if drag["target"] else "")
-                self.document.set_state(drag["work"], label=label)
-                self.ui.report(f"{label}: {len(self.last_violations)} coherency violations")
+                self._quick = True  # the view answers now; the coherency checks follow as their own job
+                try:
+                    self.document.set_state(drag["work"], label=label)
+                finally:
+                    self._quick = False
+                self.ui.report(f"{label} done (checking coherency)")
+                self.ui.run(self.check, label, label=f"check the {label}")
             else:
                 self.redraw()
 
+    _quick = False
+
     def _changed(self, event: ChangeEvent) -> None:
         if event.reason != "save":
-            self.redraw()
+            self.redraw(checks=not self._quick)
 
 
 register_page("grammars", GrammarsPage.title, GrammarsPage, order=100)

@@ -52,12 +52,12 @@ def terrain_display_mesh(hm: Heightmap, *, max_side: int = MAX_SIDE) -> tuple[np
     """Decimated mesh of a heightmap with per-vertex colours by height (hillshaded).
 
     Returns vertices (V, 3) in world units (z up), faces (F, 3) and colours (V, 3) uint8, with
-    ``V <= max_side**2``. NaN cells are left out of the faces. A degree-cell grid is drawn in
-    metres (:func:`metric_view`).
+    ``V <= max_side**2``. NaN cells are left out of the faces. The grid is drawn as it is: pass
+    :func:`metric_view` of a degree-cell grid (a metric grid made from one still says
+    ``crs_kind: geographic`` in its meta, so it must not be converted twice).
     """
     from smartshapes.examples.terrain import terrain_colors
 
-    hm = metric_view(hm)[0]
     stride = display_stride(hm.shape, max_side)
     V, F = hm.to_mesh(stride=stride)
     colors = terrain_colors(hm)[::stride, ::stride].reshape(-1, 3)

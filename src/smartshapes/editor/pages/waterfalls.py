@@ -178,7 +178,9 @@ class WaterfallsPage(Page):
             try:
                 WaterfallScene(terrain, new)  # the whole pipeline runs on it, or nothing changes
             except BadInput as exc:
-                raise EditorError(f"the controllers cannot be {how or 'projected'}{'ed' if how == 'project' else ''} onto {name or 'the new terrain'}: {exc}; try fit or clear") from None
+                done = {"project": "projected", "fit": "fitted"}.get(how or "project", how)
+                others = " or ".join(o for o in ("fit", "clear") if o != how)
+                raise EditorError(f"the controllers cannot be {done} onto {name or 'the new terrain'}: {exc}; try {others}") from None
         self.pending, self.pending_points, self.selected = [], {}, None
         what = "clear" if how == "clear" else (how or "keep")
         self.document.do(_TerrainChange(self, self.terrain, terrain, new, f"new terrain {name}".strip() + (f" ({what} controllers)" if net.controllers else "")))
@@ -197,23 +199,36 @@ class WaterfallsPage(Page):
         hi = np.array([max(xs[1], xs[-2]), max(ys[1], ys[-2])])
         used = net.used_points()
         P = np.array([net.points[p].xy for p in used])
-        out = net.copy()
-        if how == "fit":
-            a, b = P.min(axis=0), P.max(axis=0)
-            size = np.maximum(b - a, 1e-9)
-            room = 0.8 * (hi - lo)
-            k = float(np.min(room / size))
-            centre_new, centre_old = (lo + hi) / 2, (a + b) / 2
-            Q = centre_new + (P - centre_old) * k
-        else:
-            Q = P
-        Q = np.clip(Q, lo, hi)
-        for pid, q in zip(used, Q):
-            p = out.points[pid]
-            p.xy = np.asarray(q, dtype=np.float64)
-            p.z = None
-            p.offset = p.offset or 0.0
-        return out.project_to_terrain(terrain)
+
+        def placed(Q: np.ndarray):
+            out = net.copy()
+            for pid, q in zip(used, np.clip(Q, lo, hi)):
+                p = out.points[pid]
+                p.xy = np.asarray(q, dtype=np.float64)
+                p.z = None
+                p.offset = p.offset or 0.0
+            return out.project_to_terrain(terrain)
+
+        if how != "fit":
+            return placed(P)
+        # fit: the network's extent scaled into the valid cells' extent, centred on their centroid;
+        # over a terrain with nodata (a basin mask) it shrinks until every controller lies on data
+        X, Y = np.meshgrid(xs, ys)
+        valid = terrain.valid
+        vxy = np.column_stack([X[valid], Y[valid]])
+        vlo, vhi = np.maximum(vxy.min(axis=0), lo), np.minimum(vxy.max(axis=0), hi)
+        centre_new = vxy.mean(axis=0)
+        a, b = P.min(axis=0), P.max(axis=0)
+        k0 = float(np.min(0.8 * (vhi - vlo) / np.maximum(b - a, 1e-9)))
+        out = None
+        for shrink in (1.0, 0.75, 0.56, 0.42, 0.32, 0.24, 0.18):
+            out = placed(centre_new + (P - (a + b) / 2) * k0 * shrink)
+            try:
+                out.validate_on(terrain)
+                return out
+            except BadInput:
+                continue
+        return out
 
     def _ask(self, terrain, name: str) -> None:
         """The "new terrain" dialog: project, fit or clear the controllers, or keep the old terrain."""
