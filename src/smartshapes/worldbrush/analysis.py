@@ -11,6 +11,8 @@
   and the largest value against the exemplar's largest), and the same over many seeds of a paste
   over ``scale`` times the exemplar's area (worst seed against the median seed).
 * :func:`empty_quadrat_fraction`: the share of empty square quadrats (the blend check of issue 14).
+* :func:`color_target_error`: how far a synthesis is from a color's own PCF descriptors (its
+  targets: the pipette's histograms, or a blend's ICDF-interpolated ones), on their bins.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import numpy as np
 from smartshapes.errors import BadInput
 from smartshapes.worldbrush.descriptors import pcf_kernel, segment_distances
 
-__all__ = ["pcf_table", "pcf_mae", "graph_distance_w1", "FIDELITY_R", "fidelity_radii", "type_pairs", "pcf_set", "pcf_errors", "paste_sweep", "empty_quadrat_fraction"]
+__all__ = ["pcf_table", "pcf_mae", "graph_distance_w1", "FIDELITY_R", "fidelity_radii", "type_pairs", "pcf_set", "pcf_errors", "paste_sweep", "empty_quadrat_fraction", "color_target_error"]
 
 #: the r grid of the fidelity metric, in units of the window's smaller side: 256 steps of 1/1024
 FIDELITY_R = np.arange(1, 257) / 1024.0
@@ -198,3 +200,34 @@ def empty_quadrat_fraction(points, window, side: float) -> float:
     occupied = np.zeros(nx * ny, dtype=bool)
     occupied[ix[ok] * ny + iy[ok]] = True
     return float(1.0 - occupied.mean())
+
+
+def color_target_error(world, window, color) -> dict:
+    """Mean |g - g_target| of a synthesis against each active PCF descriptor of ``color``, on its bins.
+
+    The synthesis's histogram PCF (:func:`descriptors.pcf_histogram`, translation-corrected in
+    the rectangle ``window``) and the target are both smoothed over the PCF kernel's half-width
+    (Stoyan's ``0.15 / sqrt(lambda_b)``, an Epanechnikov average) before the mean over every bin,
+    the hard core included. Returns ``{"pairs": {key: error}, "mean": mean over the keys}``.
+    """
+    from smartshapes.worldbrush.descriptors import PCF, pcf_histogram
+    from smartshapes.worldbrush.synthesis import _smooth
+    from smartshapes.worldbrush.zones import rect_zone
+
+    x0, x1, y0, y1 = window
+    Z = rect_zone(x0, y0, x1, y1)
+    out = {}
+    for key in color.active:
+        d = color.descriptors[key]
+        if not isinstance(d, PCF):
+            continue
+        A = world.points(d.a) if d.a in world.types else np.zeros((0, 2))
+        B = None if d.a == d.b else (world.points(d.b) if d.b in world.types else np.zeros((0, 2)))
+        if len(A) < 2 or (B is not None and len(B) < 1):
+            out[key] = math.inf
+            continue
+        g = pcf_histogram(A, Z, d.bin_width, d.n_bins, points_b=B).values
+        half = 0.5 * 0.15 / math.sqrt(max(color.intensity[d.b], 1e-300)) / d.bin_width
+        nofreeze = np.zeros(d.n_bins, dtype=bool)
+        out[key] = float(np.mean(np.abs(_smooth(g, half, nofreeze) - _smooth(np.asarray(d.values, dtype=np.float64), half, nofreeze))))
+    return {"pairs": out, "mean": float(np.mean(list(out.values()))) if out else 0.0}

@@ -153,9 +153,10 @@ def _cmd_move(args) -> int:
     by = parse_points(args.by, "--by")
     if len(by) != 1:
         raise BadInput(f"--by takes one displacement DX,DY, got {len(by)}")
-    new, rep = move(world, _zone(args), by[0], rng=_rng(args))
+    new, rep = move(world, _zone(args), by[0], steps=args.steps, rng=_rng(args))
     wio.save_world(new, out)
-    print(f"move: {rep['selected']} selected, {rep['kept_identity']} kept their identity, {rep['discarded']} discarded; wrote {out}")
+    print(f"move: {rep['selected']} selected, moved in {rep['steps']} steps; {rep['kept_identity']} kept their identity, {rep['discarded']} discarded "
+          f"(up to {rep['most_discarded']} temporarily, {rep['restored']} restorations), {rep['replaced']} replaced at the destination; wrote {out}")
     return 0
 
 
@@ -268,10 +269,11 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, help="output JSON world")
     _seed(p)
 
-    p = verb("move", "move a selection, keeping its color with displacement-only Metropolis-Hastings", _cmd_move)
+    p = verb("move", "move a selection in small steps, keeping its color (displacement-only Metropolis-Hastings; elements under it hidden only while it passes)", _cmd_move)
     p.add_argument("world", help="JSON world or point CSV (x,y[,type][,mark] with a '# window:' line)")
     p.add_argument("--rect", required=True, help="the selection X0,Y0,X1,Y1")
     p.add_argument("--by", required=True, help="displacement DX,DY")
+    p.add_argument("--steps", type=int, default=None, help="move in N equal small steps (default: steps of at most half the mean spacing; 1 = one jump)")
     p.add_argument("-o", "--output", required=True, help="output JSON world")
     _seed(p)
 

@@ -18,19 +18,28 @@ it back on the bins, split linearly between the two nearest centres, which prese
 mean exactly: t = 0 and t = 1 return the inputs, and the mean moves linearly in t.
 
 :func:`interpolate_colors` applies this to every descriptor of two colors (PCF, GCF on a common
-distance grid, MCF on common value bins) and to their calibrated pair tables, with intensities
-interpolated linearly, so an interpolated color paints without a new calibration.
+distance grid, MCF on common value bins), with intensities interpolated linearly. The interpolated
+descriptors are the blend's *targets*: like a pipetted color, the blend's model is calibrated to
+them (:func:`synthesis.calibrate`), starting from the ends' pair tables interpolated the same
+way. Interpolating the tables alone is not enough: the tables of a regular and of a clustered
+color are far from linear in their PCFs, and their blend paints clumpier than either end
+(issue 14). Calibrations are cached by the two colors' content and t
+(:func:`blend_cache_info`), so a gradient of K slices painted again (the editor's drag) does
+not recalibrate.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+from collections import OrderedDict
 
 import numpy as np
 
 from smartshapes.errors import BadInput
 
-__all__ = ["icdf_barycenter", "interpolate_histogram", "linear_interpolate_histogram", "interpolate_colors", "resample_histogram"]
+__all__ = ["icdf_barycenter", "interpolate_histogram", "linear_interpolate_histogram", "interpolate_colors", "resample_histogram", "color_fingerprint", "blend_cache_info", "clear_blend_cache", "BLEND_ITERATIONS"]
 
 
 def _check_t(t: float) -> float:
@@ -192,17 +201,97 @@ def _interp_descriptor(da, db, t):
     raise BadInput(f"cannot interpolate a descriptor of type {type(da).__name__}")
 
 
-def interpolate_colors(a, b, t: float, *, name: str | None = None):
+#: inversion iterations of a blend's calibration (it starts from the ends' interpolated tables)
+BLEND_ITERATIONS = 8
+_BLEND_CACHE: OrderedDict = OrderedDict()
+_BLEND_CACHE_SIZE = 256
+_BLEND_STATS = {"hits": 0, "misses": 0}
+
+
+def color_fingerprint(c) -> str:
+    """A hash of what a color paints: types, intensities, interaction matrix, descriptors, model settings."""
+    h = hashlib.sha1()
+    h.update(json.dumps([list(c.types), {k: float(v) for k, v in c.intensity.items()}, list(c.active)], sort_keys=True).encode())
+    for k in sorted(c.descriptors):
+        d = c.descriptors[k]
+        h.update(k.encode())
+        h.update(np.ascontiguousarray(d.values, dtype=np.float64).tobytes())
+        h.update(repr(getattr(d, "bin_width", None)).encode())
+        if hasattr(d, "edges"):
+            h.update(np.ascontiguousarray(d.edges, dtype=np.float64).tobytes())
+    m = c.model
+    h.update(repr(None if m is None else (m.ratio, m.count, m.sweeps)).encode())
+    if m is not None:
+        for t in sorted(m.per_type):
+            for b, (w, tab) in sorted(m.per_type[t].pairs.items()):
+                h.update(f"{t}|{b}|{w!r}".encode())
+                h.update(np.ascontiguousarray(tab, dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+def blend_cache_info() -> dict:
+    """{"size", "hits", "misses"} of the blend calibration cache (this process)."""
+    return {"size": len(_BLEND_CACHE), **_BLEND_STATS}
+
+
+def clear_blend_cache() -> None:
+    _BLEND_CACHE.clear()
+    _BLEND_STATS.update(hits=0, misses=0)
+
+
+def _interpolated_tables(a, b, t: float, types: list[str], intensity: dict):
+    """The ends' calibrated pair tables interpolated by :func:`interpolate_histogram` (None unless both are calibrated)."""
+    from smartshapes.worldbrush.synthesis import SynthesisModel, TypeModel
+
+    if a.model is None or b.model is None:
+        return None
+    ma, mb = a.model, b.model
+    per = {}
+    for x in types:
+        ta, tb = ma.per_type.get(x), mb.per_type.get(x)
+        if ta is None or tb is None:
+            src = ta or tb
+            per[x] = TypeModel(x, intensity[x], dict(src.pairs), list(src.factors), src.log_beta, src.saturation, src.targets)
+            continue
+        pairs = {}
+        for o in list(ta.pairs) + [o for o in tb.pairs if o not in ta.pairs]:
+            pa, pb = ta.pairs.get(o), tb.pairs.get(o)
+            pairs[o] = (pa or pb) if pa is None or pb is None else _interp_distance_hist(pa[0], pa[1], pb[0], pb[1], t)
+        fac = {f.key: f for f in ta.factors}
+        for f in tb.factors:
+            fac[f.key] = _interp_descriptor(fac[f.key], f, t) if f.key in fac and type(fac[f.key]) is type(f) else f
+        lb = None
+        if ta.log_beta is not None and tb.log_beta is not None:
+            lb = (1 - t) * ta.log_beta + t * tb.log_beta
+        per[x] = TypeModel(x, intensity[x], pairs, list(fac.values()), lb)
+    return SynthesisModel(types, per, ma.ratio, ma.count, max(ma.sweeps, mb.sweeps), {"interpolated": {"from": a.name, "to": b.name, "t": t}})
+
+
+def interpolate_colors(a, b, t: float, *, name: str | None = None, calibrate: bool = True, cache: bool = True, rng: np.random.Generator | None = None, **calibrate_kwargs):
     """The color ``t`` of the way from ``a`` to ``b`` (t = 0: a, t = 1: b).
 
     Types are the union of both (a type one color lacks has intensity 0 there); intensities
     interpolate linearly; every descriptor both colors have is interpolated by
     :func:`interpolate_histogram` (one color's alone is kept); the interaction matrix is the
-    union. When both colors are calibrated, their pair tables ``h`` are interpolated the same
-    way, so the result paints directly.
+    union.
+
+    Parameters
+    ----------
+    calibrate : bool
+        Calibrate the blend's model to its interpolated descriptors, as a pipetted color is
+        (default). False keeps the ends' interpolated tables uncalibrated (the model before
+        issue 14; None unless both ends are calibrated).
+    cache : bool
+        Reuse (and store) the calibration of the same two colors at the same t in this process.
+    rng : numpy.random.Generator, optional
+        The calibration's random numbers; default a generator seeded from the two colors' content
+        and t, so a cached and a fresh calibration are the same.
+    **calibrate_kwargs
+        Passed to :func:`synthesis.calibrate` (default ``iterations=BLEND_ITERATIONS`` and the
+        ends' ratio, count and sweeps).
     """
     from smartshapes.worldbrush.color import Color
-    from smartshapes.worldbrush.synthesis import SynthesisModel, TypeModel
+    from smartshapes.worldbrush.synthesis import calibrate as calibrate_model
 
     t = _check_t(t)
     if not isinstance(a, Color) or not isinstance(b, Color):
@@ -221,32 +310,30 @@ def interpolate_colors(a, b, t: float, *, name: str | None = None):
         else:
             desc[k] = da if da is not None else db
     active = list(a.active) + [k for k in b.active if k not in a.active]
-    # a type must stay ordered low to high: a's order first, b's new types after
-    model = None
-    if a.model is not None and b.model is not None:
-        ma, mb = a.model, b.model
-        per = {}
-        for x in types:
-            ta, tb = ma.per_type.get(x), mb.per_type.get(x)
-            if ta is None or tb is None:
-                src = ta or tb
-                per[x] = TypeModel(x, intensity[x], dict(src.pairs), list(src.factors), src.log_beta)
-                continue
-            pairs = {}
-            for o in list(ta.pairs) + [o for o in tb.pairs if o not in ta.pairs]:
-                pa, pb = ta.pairs.get(o), tb.pairs.get(o)
-                if pa is None or pb is None:
-                    pairs[o] = pa or pb
-                else:
-                    pairs[o] = _interp_distance_hist(pa[0], pa[1], pb[0], pb[1], t)
-            fac = {f.key: f for f in ta.factors}
-            for f in tb.factors:
-                fac[f.key] = _interp_descriptor(fac[f.key], f, t) if f.key in fac and type(fac[f.key]) is type(f) else f
-            lb = None
-            if ta.log_beta is not None and tb.log_beta is not None:
-                lb = (1 - t) * ta.log_beta + t * tb.log_beta
-            per[x] = TypeModel(x, intensity[x], pairs, list(fac.values()), lb)
-        model = SynthesisModel(types, per, ma.ratio, ma.count, max(ma.sweeps, mb.sweeps), {"interpolated": {"from": a.name, "to": b.name, "t": t}})
     attrs = {x: (a.attributes.get(x) if t < 0.5 else b.attributes.get(x)) or a.attributes.get(x) or b.attributes.get(x) or {} for x in types}
     nm = name or f"{a.name}~{b.name}@{t:g}"
-    return Color(nm, types, intensity, desc, active, (1 - t) * a.area + t * b.area, attrs, model, {"interpolated": [a.name, b.name, t]})
+    tables = _interpolated_tables(a, b, t, types, intensity)
+    blend = Color(nm, types, intensity, desc, active, (1 - t) * a.area + t * b.area, attrs, None if calibrate else tables, {"interpolated": [a.name, b.name, t]})
+    if not calibrate:
+        return blend
+    ref = a.model or b.model
+    kw = {"iterations": BLEND_ITERATIONS}
+    if ref is not None:
+        kw.update(ratio=ref.ratio, count=ref.count, sweeps=max(m.sweeps for m in (a.model, b.model) if m is not None))
+    kw.update(calibrate_kwargs)
+    key = (color_fingerprint(a), color_fingerprint(b), repr(t), json.dumps({k: repr(v) for k, v in kw.items()}, sort_keys=True))
+    model = _BLEND_CACHE.get(key) if cache and rng is None else None
+    if model is not None:
+        _BLEND_CACHE.move_to_end(key)
+        _BLEND_STATS["hits"] += 1
+    else:
+        _BLEND_STATS["misses"] += 1
+        seed = int.from_bytes(hashlib.sha1("|".join(key).encode()).digest()[:8], "little")
+        model = calibrate_model(blend, rng=rng if rng is not None else np.random.default_rng(seed), initial=tables, **kw)
+        model.report["interpolated"] = {"from": a.name, "to": b.name, "t": t}
+        if cache and rng is None:
+            _BLEND_CACHE[key] = model
+            while len(_BLEND_CACHE) > _BLEND_CACHE_SIZE:
+                _BLEND_CACHE.popitem(last=False)
+    blend.model = model
+    return blend

@@ -62,6 +62,9 @@ __all__ = [
     "grid_cell_size",
     "field_values",
     "init_valid",
+    "attraction_init",
+    "saturation_work",
+    "neighbour_hist",
 ]
 
 MODE_PAIR_GM = 0
@@ -253,7 +256,120 @@ def init_valid(g, t, logH, invw, nb, F, fgeo, cand, n, out):
 
 
 @numba.njit(cache=True)
-def mh_run(g, t, logH, invw, nb, F, fgeo, mut, state, mode, log_beta_area, pick, accept, prop, box):
+def _scan(g, t, logH, invw, nb, qx, qy, skip, sgn, dA, mark, stamp, touched, cnt):
+    """One pass over the neighbours of q (all interacting types): ``(rep, att)``.
+
+    ``rep`` is the sum of the negative ``log h`` (pairwise repulsion, ``-inf`` on a hard core:
+    the pass then stops early), ``att`` the element's own attraction ``A`` at q: half the positive
+    ``log h`` of its same-type neighbours plus the positive ``log h`` of the other types'
+    (see :func:`mh_run`, Geyer saturation). With ``sgn`` = +1 / -1 each same-type neighbour j's
+    attraction change ``+- log h^+ / 2`` (q arriving / leaving) is added to ``dA[j]`` and j is
+    recorded once in ``touched[:cnt[0]]`` (``mark[j] == stamp``).
+    """
+    ih = g.geom[1]
+    o0 = g.origin[0]
+    o1 = g.origin[1]
+    lo0 = g.lim[0, 0]
+    lo1 = g.lim[0, 1]
+    lo2 = g.lim[0, 2]
+    hi0 = g.lim[1, 0]
+    hi1 = g.lim[1, 1]
+    hi2 = g.lim[1, 2]
+    s0 = g.lim[2, 0]
+    s1 = g.lim[2, 1]
+    s2 = g.lim[2, 2]
+    pos = g.pos
+    head = g.head
+    nxt = g.nxt
+    rep = 0.0
+    att = 0.0
+    for s in range(nb.shape[0]):
+        nbt = nb[s]
+        if nbt == 0 or s > hi2:
+            continue
+        same = s == t
+        iw = invw[s]
+        r = nbt / iw
+        r2 = r * r
+        eps = 1e-12 * (abs(qx) + abs(qy) + abs(o0) + abs(o1) + r)
+        a0 = _clamp_cell(qx - r - eps, o0, ih, lo0, hi0)
+        b0 = _clamp_cell(qx + r + eps, o0, ih, lo0, hi0)
+        a1 = _clamp_cell(qy - r - eps, o1, ih, lo1, hi1)
+        b1 = _clamp_cell(qy + r + eps, o1, ih, lo1, hi1)
+        layer = (s - lo2) * s2
+        for c0 in range(a0, b0 + 1):
+            base = (c0 - lo0) * s0 + layer
+            for c1 in range(a1, b1 + 1):
+                j = head[base + (c1 - lo1) * s1]
+                while j >= 0:
+                    if j != skip:
+                        dx = pos[j, 0] - qx
+                        dy = pos[j, 1] - qy
+                        d2 = dx * dx + dy * dy
+                        if d2 < r2:
+                            k = int(math.sqrt(d2) * iw)
+                            if k < nbt:
+                                v = logH[s, k]
+                                if v < 0.0:
+                                    rep += v
+                                    if rep == -np.inf:
+                                        return rep, att
+                                elif v > 0.0:
+                                    if same:
+                                        att += 0.5 * v
+                                        if sgn != 0:
+                                            if mark[j] != stamp:
+                                                mark[j] = stamp
+                                                touched[cnt[0]] = j
+                                                cnt[0] += 1
+                                            dA[j] += 0.5 * sgn * v
+                                    else:
+                                        att += v
+                    j = nxt[j]
+    return rep, att
+
+
+@numba.njit(cache=True)
+def _neighbour_terms(A, sat, dA, touched, n):
+    """Change of the neighbours' saturated attraction: sum_j min(sat, A_j + dA_j) - min(sat, A_j)."""
+    acc = 0.0
+    for i in range(n):
+        j = touched[i]
+        a = A[j]
+        acc += min(sat, a + dA[j]) - min(sat, a)
+    return acc
+
+
+@numba.njit(cache=True)
+def _settle(A, dA, touched, n, apply):
+    """Apply (accepted) or drop (refused) the neighbours' attraction changes; clear the scratch."""
+    for i in range(n):
+        j = touched[i]
+        if apply:
+            A[j] += dA[j]
+        dA[j] = 0.0
+
+
+@numba.njit(cache=True)
+def attraction_init(g, t, logH, invw, nb, ids, A):
+    """A[i] for every grid id i in ``ids`` (the elements of type t): see :func:`mh_run`."""
+    dummy_f = np.zeros(1)
+    dummy_i = np.zeros(1, dtype=np.int64)
+    cnt = np.zeros(1, dtype=np.int64)
+    for k in range(ids.shape[0]):
+        i = ids[k]
+        rep, att = _scan(g, t, logH, invw, nb, g.pos[i, 0], g.pos[i, 1], i, 0, dummy_f, dummy_i, -1, dummy_i, cnt)
+        A[i] = att
+
+
+def saturation_work(capacity: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Scratch arrays of :func:`mh_run` for a grid of ``capacity`` ids: (A, dA, mark, touched, counters)."""
+    cap = int(capacity)
+    return np.zeros(cap), np.zeros(cap), np.full(cap, -1, dtype=np.int64), np.zeros(cap, dtype=np.int64), np.zeros(2, dtype=np.int64)
+
+
+@numba.njit(cache=True)
+def mh_run(g, t, logH, invw, nb, F, fgeo, mut, state, mode, log_beta_area, pick, accept, prop, box, sat, A, dA, mark, touched, ctr):
     """Run ``len(pick)`` Metropolis-Hastings proposals for type ``t`` (see the module docstring).
 
     Parameters
@@ -283,13 +399,51 @@ def mh_run(g, t, logH, invw, nb, F, fgeo, mut, state, mode, log_beta_area, pick,
         Positions uniform in D (modes 0-3) or displacement offsets (mode 4).
     box : (4,) float64
         [x0, x1, y0, y1] the displacement mode must stay in.
+    sat : float
+        Geyer saturation of the attraction (``inf``: the plain pairwise model).
+    A, dA, mark, touched, ctr : arrays of :func:`saturation_work`
+        ``A[i]`` is the attraction of the type-t element with grid id i (:func:`attraction_init`
+        before the first call; kept up to date here).
+
+    Notes
+    -----
+    Modes 0, 1 and 4 sample the saturated density (Geyer 1999's saturation process, read for
+    lookup tables)::
+
+        log f(X) = sum_{pairs} min(log h, 0) + sum_x min(sat, A(x)) + sum_x log-factor(x)
+        A(x) = 1/2 sum_{y same type} max(log h(d), 0) + sum_{y lower type} max(log h(d), 0)
+
+    which is the pairwise model of Eq. 3.3 while no element's attraction exceeds ``sat``
+    (``sum_x A(x)`` counts each same-type pair once), and bounded by ``n sat``: a cluster cannot
+    keep attracting (Ruelle-stable for any finite ``sat``). A move of u to v changes the terms
+    of u and of the same-type neighbours of u and v: two passes of :func:`_scan` (Eq. 3.4's
+    O(neighbours) cost). Modes 2 and 3 (the thesis's balanced ratios, no density) use the
+    unsaturated product of Eq. 3.4.
     """
     pv = np.empty(3)
     pv[2] = (t + 0.5) / g.geom[1]  # the layer of type t
     cap = mut.shape[0]
+    cnt = ctr[0:1]
     for step in range(pick.shape[0]):
         m = state[0]
-        if mode == 0 or mode == 3 or mode == 4:
+        if mode == 3:
+            if m == 0:
+                continue
+            k = min(int(pick[step] * m), m - 1)
+            u = mut[k]
+            vx = prop[step, 0]
+            vy = prop[step, 1]
+            lnew = _log_ratio(g, logH, invw, nb, F, fgeo, vx, vy, u)
+            lold = _log_ratio(g, logH, invw, nb, F, fgeo, g.pos[u, 0], g.pos[u, 1], u)
+            # balanced pair: R_d(u) * R_b(v) = max(0, 1 - e^lold) * min(1, e^lnew)   Eqs. 3.1-3.2
+            rd = 1.0 - math.exp(lold) if lold < 0.0 else 0.0
+            rb = math.exp(lnew) if lnew < 0.0 else 1.0
+            if accept[step] < rd * rb:
+                pv[0] = vx
+                pv[1] = vy
+                grid_move(g, u, pv)
+                state[3] += 1
+        elif mode == 0 or mode == 4:
             if m == 0:
                 continue
             k = min(int(pick[step] * m), m - 1)
@@ -304,23 +458,28 @@ def mh_run(g, t, logH, invw, nb, F, fgeo, mut, state, mode, log_beta_area, pick,
             else:
                 vx = prop[step, 0]
                 vy = prop[step, 1]
-            lnew = _log_ratio(g, logH, invw, nb, F, fgeo, vx, vy, u)
-            lold = _log_ratio(g, logH, invw, nb, F, fgeo, ux, uy, u)
+            fv = _field_at(F, fgeo, vx, vy)
+            if fv == -np.inf:
+                continue
+            ctr[1] += 1
+            stamp = ctr[1]
+            cnt[0] = 0
+            rv, av = _scan(g, t, logH, invw, nb, vx, vy, u, 1, dA, mark, stamp, touched, cnt)
             ok = False
-            if mode == 3:
-                # balanced pair: R_d(u) * R_b(v) = max(0, 1 - e^lold) * min(1, e^lnew)   Eqs. 3.1-3.2
-                rd = 1.0 - math.exp(lold) if lold < 0.0 else 0.0
-                rb = math.exp(lnew) if lnew < 0.0 else 1.0
-                ok = accept[step] < rd * rb
-            elif lold == -np.inf:
-                ok = True  # leaving a forbidden position is always accepted
-            elif lnew != -np.inf:
-                lr = lnew - lold
-                ok = lr >= 0.0 or accept[step] < math.exp(lr)
+            if rv != -np.inf:
+                fu = _field_at(F, fgeo, ux, uy)
+                ru, au = _scan(g, t, logH, invw, nb, ux, uy, u, -1, dA, mark, stamp, touched, cnt)
+                if ru == -np.inf or fu == -np.inf:
+                    ok = True  # leaving a forbidden position is always accepted
+                else:
+                    lr = fv + rv + min(sat, av) - fu - ru - min(sat, au) + _neighbour_terms(A, sat, dA, touched, cnt[0])
+                    ok = lr >= 0.0 or accept[step] < math.exp(lr)
+            _settle(A, dA, touched, cnt[0], ok)
             if ok:
                 pv[0] = vx
                 pv[1] = vy
                 grid_move(g, u, pv)
+                A[u] = av
                 state[3] += 1
         else:
             if pick[step] < 0.5:  # birth
@@ -328,36 +487,60 @@ def mh_run(g, t, logH, invw, nb, F, fgeo, mut, state, mode, log_beta_area, pick,
                     continue
                 vx = prop[step, 0]
                 vy = prop[step, 1]
-                lnew = _log_ratio(g, logH, invw, nb, F, fgeo, vx, vy, -1)
-                if lnew == -np.inf:
-                    continue
                 if mode == 1:
-                    lr = lnew + log_beta_area - math.log(m + 1.0)
-                    ok = lr >= 0.0 or accept[step] < math.exp(lr)
+                    fv = _field_at(F, fgeo, vx, vy)
+                    if fv == -np.inf:
+                        continue
+                    ctr[1] += 1
+                    stamp = ctr[1]
+                    cnt[0] = 0
+                    rv, av = _scan(g, t, logH, invw, nb, vx, vy, -1, 1, dA, mark, stamp, touched, cnt)
+                    ok = False
+                    if rv != -np.inf:
+                        lr = fv + rv + min(sat, av) + _neighbour_terms(A, sat, dA, touched, cnt[0]) + log_beta_area - math.log(m + 1.0)
+                        ok = lr >= 0.0 or accept[step] < math.exp(lr)
+                    i = -1
+                    if ok:
+                        pv[0] = vx
+                        pv[1] = vy
+                        i = grid_insert(g, pv)
+                    _settle(A, dA, touched, cnt[0], i >= 0)
+                    if i < 0:
+                        continue
+                    A[i] = av
                 else:
-                    ok = lnew >= 0.0 or accept[step] < math.exp(lnew)  # Eq. 3.1
-                if ok:
+                    lnew = _log_ratio(g, logH, invw, nb, F, fgeo, vx, vy, -1)
+                    if lnew == -np.inf:
+                        continue
+                    if not (lnew >= 0.0 or accept[step] < math.exp(lnew)):  # Eq. 3.1
+                        continue
                     pv[0] = vx
                     pv[1] = vy
                     i = grid_insert(g, pv)
                     if i < 0:
                         continue
-                    mut[m] = i
-                    state[0] = m + 1
-                    state[1] += 1
+                mut[m] = i
+                state[0] = m + 1
+                state[1] += 1
             else:  # death
                 if m == 0:
                     continue
                 k = min(int((pick[step] - 0.5) * 2.0 * m), m - 1)
                 u = mut[k]
-                lold = _log_ratio(g, logH, invw, nb, F, fgeo, g.pos[u, 0], g.pos[u, 1], u)
                 if mode == 1:
-                    if lold == -np.inf:
+                    ctr[1] += 1
+                    stamp = ctr[1]
+                    cnt[0] = 0
+                    fu = _field_at(F, fgeo, g.pos[u, 0], g.pos[u, 1])
+                    ru, au = _scan(g, t, logH, invw, nb, g.pos[u, 0], g.pos[u, 1], u, -1, dA, mark, stamp, touched, cnt)
+                    if ru == -np.inf or fu == -np.inf:
                         ok = True
                     else:
-                        lr = math.log(m) - log_beta_area - lold
+                        lr = math.log(m) - log_beta_area - (fu + ru + min(sat, au)) + _neighbour_terms(A, sat, dA, touched, cnt[0])
                         ok = lr >= 0.0 or accept[step] < math.exp(lr)
+                    _settle(A, dA, touched, cnt[0], ok)
                 else:
+                    lold = _log_ratio(g, logH, invw, nb, F, fgeo, g.pos[u, 0], g.pos[u, 1], u)
                     ok = accept[step] < (1.0 - math.exp(lold) if lold < 0.0 else 0.0)  # Eq. 3.2
                 if ok:
                     grid_remove(g, u)
@@ -366,3 +549,59 @@ def mh_run(g, t, logH, invw, nb, F, fgeo, mut, state, mode, log_beta_area, pick,
                     state[0] = m - 1
                     state[2] += 1
     return state
+
+
+@numba.njit(cache=True)
+def neighbour_hist(g, Q, skip, invw, nb, inside, out):
+    """out[s, k] += number of type-s elements with ``inside[id]`` at distance bin k of each query point Q[i] (id ``skip[i]`` ignored).
+
+    The pair counts the convergence test of :func:`synthesis._run_type` turns into PCFs (Q = the
+    synthesised elements, ``inside`` = the grid ids inside the synthesis zone).
+    """
+    ih = g.geom[1]
+    o0 = g.origin[0]
+    o1 = g.origin[1]
+    lo0 = g.lim[0, 0]
+    lo1 = g.lim[0, 1]
+    lo2 = g.lim[0, 2]
+    hi0 = g.lim[1, 0]
+    hi1 = g.lim[1, 1]
+    hi2 = g.lim[1, 2]
+    s0 = g.lim[2, 0]
+    s1 = g.lim[2, 1]
+    s2 = g.lim[2, 2]
+    pos = g.pos
+    head = g.head
+    nxt = g.nxt
+    for i in range(Q.shape[0]):
+        qx = Q[i, 0]
+        qy = Q[i, 1]
+        sk = skip[i]
+        for s in range(nb.shape[0]):
+            nbt = nb[s]
+            if nbt == 0 or s > hi2:
+                continue
+            iw = invw[s]
+            r = nbt / iw
+            r2 = r * r
+            eps = 1e-12 * (abs(qx) + abs(qy) + abs(o0) + abs(o1) + r)
+            a0 = _clamp_cell(qx - r - eps, o0, ih, lo0, hi0)
+            b0 = _clamp_cell(qx + r + eps, o0, ih, lo0, hi0)
+            a1 = _clamp_cell(qy - r - eps, o1, ih, lo1, hi1)
+            b1 = _clamp_cell(qy + r + eps, o1, ih, lo1, hi1)
+            layer = (s - lo2) * s2
+            for c0 in range(a0, b0 + 1):
+                base = (c0 - lo0) * s0 + layer
+                for c1 in range(a1, b1 + 1):
+                    j = head[base + (c1 - lo1) * s1]
+                    while j >= 0:
+                        if j != sk and inside[j]:
+                            dx = pos[j, 0] - qx
+                            dy = pos[j, 1] - qy
+                            d2 = dx * dx + dy * dy
+                            if d2 < r2:
+                                k = int(math.sqrt(d2) * iw)
+                                if k < nbt:
+                                    out[s, k] += 1.0
+                        j = nxt[j]
+    return out

@@ -218,5 +218,5 @@ def interpolate_strauss(a: StraussColor, b: StraussColor, t: float, *, name: str
         if len(ma.radii) != len(mb.radii):
             raise BadInput(f"pair {k}: the Strauss models have {len(ma.radii)} and {len(mb.radii)} pieces; learn both with the same number")
         models[k] = PiecewiseStrauss((1 - t) * ma.radii + t * mb.radii, (1 - t) * ma.gammas + t * mb.gammas)
-    base = interpolate_colors(a.color, b.color, t, name=name)
+    base = interpolate_colors(a.color, b.color, t, name=name, calibrate=False)
     return StraussColor(base, models)

@@ -56,7 +56,7 @@ from smartshapes.worldbrush import mh
 from smartshapes.worldbrush.descriptors import GCF, MCF, PCF, distance_field, pcf_histogram
 from smartshapes.worldbrush.zones import Zone, rect_zone
 
-__all__ = ["TypeModel", "SynthesisModel", "RATIOS", "COUNTS", "synthesize", "calibrate", "model_tables", "stochastic_round", "DEFAULT_SWEEPS"]
+__all__ = ["TypeModel", "SynthesisModel", "Convergence", "DEFAULT_CONVERGENCE", "SATURATION", "saturation_level", "model_intensities", "RATIOS", "COUNTS", "synthesize", "calibrate", "model_tables", "stochastic_round", "DEFAULT_SWEEPS"]
 
 RATIOS = ("geyer-moller", "balanced")
 COUNTS = ("fixed", "free")
@@ -93,6 +93,9 @@ class TypeModel:
 
     ``pairs[b] = (bin_width, h)`` with ``h`` (B,) the interaction with type ``b`` on
     ``[k w, (k+1) w)``; ``factors`` are GCF/MCF descriptors whose ``values`` multiply the density.
+    ``saturation`` is the Geyer cap on an element's attraction (:func:`mh.mh_run`; None: none,
+    the pairwise model), ``targets[b] = (bin_width, g)`` the PCFs the tables were calibrated to
+    (the convergence test of painting compares the synthesis with them; None: fixed sweeps).
     """
 
     type: str
@@ -100,6 +103,12 @@ class TypeModel:
     pairs: dict[str, tuple[float, np.ndarray]] = field(default_factory=dict)
     factors: list = field(default_factory=list)
     log_beta: float | None = None
+    saturation: float | None = None
+    targets: dict[str, tuple[float, np.ndarray]] | None = None
+
+    def copy(self) -> TypeModel:
+        return TypeModel(self.type, self.intensity, {b: (w, np.array(h, dtype=np.float64)) for b, (w, h) in self.pairs.items()}, list(self.factors), self.log_beta,
+                         self.saturation, None if self.targets is None else dict(self.targets))
 
     def to_dict(self) -> dict:
         return {
@@ -108,6 +117,8 @@ class TypeModel:
             "pairs": {b: {"bin_width": w, "h": h} for b, (w, h) in self.pairs.items()},
             "factors": [f.to_dict() for f in self.factors],
             "log_beta": self.log_beta,
+            "saturation": self.saturation,
+            "targets": None if self.targets is None else {b: {"bin_width": w, "g": g} for b, (w, g) in self.targets.items()},
         }
 
     @classmethod
@@ -117,7 +128,11 @@ class TypeModel:
         try:
             pairs = {str(b): (float(v["bin_width"]), np.asarray(v["h"], dtype=np.float64)) for b, v in d.get("pairs", {}).items()}
             lb = d.get("log_beta")
-            return cls(str(d["type"]), float(d["intensity"]), pairs, [descriptor_from_dict(f) for f in d.get("factors", [])], None if lb is None else float(lb))
+            sat = d.get("saturation")
+            tg = d.get("targets")
+            targets = None if tg is None else {str(b): (float(v["bin_width"]), np.asarray(v["g"], dtype=np.float64)) for b, v in tg.items()}
+            return cls(str(d["type"]), float(d["intensity"]), pairs, [descriptor_from_dict(f) for f in d.get("factors", [])], None if lb is None else float(lb),
+                       None if sat is None else float(sat), targets)
         except (KeyError, TypeError, ValueError) as e:
             raise BadInput(f"type model record is malformed ({type(e).__name__}: {e})") from None
 
@@ -160,6 +175,38 @@ class SynthesisModel:
         return m
 
 
+#: Geyer saturation factor: an element's attraction is capped at this many times the mean
+#: attraction of an element of a pattern with the target PCFs (:func:`saturation_level`)
+SATURATION = 2.0
+
+
+def saturation_level(tm: TypeModel, intensities: dict[str, float], kappa: float) -> float | None:
+    """The attraction cap of a type model: ``kappa`` times the mean attraction under its target PCFs.
+
+    ``mean A = sum_b c_b lambda_b sum_k g_b(k) ring_k max(log h_b(k), 0)`` with ``ring_k`` the area
+    of bin k's annulus and ``c_b = 1/2`` for the type itself, 1 for a lower type (the attraction
+    :func:`mh.mh_run` saturates): the expected attraction of an element whose neighbourhood has
+    the target PCFs. None (no cap) when kappa is infinite, there are no targets or no attraction.
+    """
+    if not math.isfinite(kappa) or not tm.targets:
+        return None
+    if kappa <= 0:
+        raise BadInput(f"saturation factor must be > 0, got {kappa}")
+    mean = 0.0
+    for b, (w, h) in tm.pairs.items():
+        tg = tm.targets.get(b)
+        if tg is None or b not in intensities:
+            continue
+        n = min(len(h), len(tg[1]))
+        k = np.arange(n)
+        ring = np.pi * w * w * ((k + 1.0) ** 2 - k**2)
+        with np.errstate(divide="ignore"):
+            phi = np.maximum(np.log(np.maximum(np.asarray(h[:n], dtype=np.float64), 1e-300)), 0.0)
+        c = 0.5 if b == tm.type else 1.0
+        mean += c * intensities[b] * float(np.sum(np.maximum(tg[1][:n], 0.0) * ring * phi))
+    return float(kappa * mean) if mean > 0 else None
+
+
 def _hard_core(values: np.ndarray) -> int:
     """Number of leading bins with g = 0 (the hard core), at most B - 1."""
     nz = np.flatnonzero(np.asarray(values) > 0)
@@ -171,6 +218,18 @@ def initial_table(values: np.ndarray) -> np.ndarray:
     v = np.asarray(values, dtype=np.float64)
     h = np.clip(v, H_FLOOR, H_CEIL)
     h[: _hard_core(v)] = 0.0
+    return h
+
+
+def _start_table(d: PCF, initial, t: str) -> np.ndarray:
+    """The inversion's first table for descriptor d: ``initial``'s when it has one on d's bins, else h = g."""
+    h0 = initial_table(d.values)
+    tm = None if initial is None else initial.per_type.get(t)
+    pair = None if tm is None else tm.pairs.get(d.b)
+    if pair is None or len(pair[1]) != d.n_bins or not math.isclose(pair[0], d.bin_width, rel_tol=1e-9):
+        return h0
+    h = np.clip(np.asarray(pair[1], dtype=np.float64), H_FLOOR / 2, H_CEIL)
+    h[: _hard_core(d.values)] = 0.0
     return h
 
 
@@ -192,6 +251,11 @@ def model_tables(tm: TypeModel, local_types: list[str], *, temperature: float = 
         nb[k] = len(h)
         qr = max(qr, w * len(h))
     return logH, invw, nb, qr
+
+
+def model_intensities(model) -> dict[str, float]:
+    """Intensity of every type of a synthesis model (elements per unit area)."""
+    return {t: float(m.intensity) for t, m in model.per_type.items()}
 
 
 def _factor_field(factors: list, world, extent, *, max_side: int = 512) -> tuple[np.ndarray, np.ndarray]:
@@ -233,7 +297,125 @@ def _factor_field(factors: list, world, extent, *, max_side: int = 512) -> tuple
 # =============================================================================================
 
 
-def _run_type(
+@dataclass
+class Convergence:
+    """When Metropolis-Hastings stops: the descriptors have converged (issue 14).
+
+    Every ``check`` sweeps (proposals per element) the synthesised type's PCFs against every
+    interacting type are estimated inside the synthesis zone D -- pair counts per distance bin
+    (:func:`mh.neighbour_hist`) over the counts of a Poisson pattern, with D's isotropised set
+    covariance as edge correction (exact for rectangles, first order in the perimeter otherwise;
+    the pipette's estimator, :func:`descriptors.pcf_histogram`) -- and their distance E to the
+    color's target PCFs is taken as the calibration does (smoothed over the PCF kernel's
+    half-width, mean absolute difference outside the hard core). Synthesis stops once
+    ``min_sweeps`` are done and E has not improved on its best by more than ``rel_tol`` (relative)
+    for ``patience`` checks in a row, or after the most sweeps it is given. The state returned
+    is the best one seen.
+
+    Why the best and not the last: for a clustered color the distance along the chain has a
+    minimum, then grows as clusters keep attracting (measured on bramblecanes: E 0.2 after 45
+    sweeps, 6.8 after 120 with the pairwise model; bounded near 1.2 with the Geyer saturation,
+    still above the minimum). Calibration measures the very same state (:func:`calibrate` runs
+    this rule), so the tables are tuned for it, and every seed and zone size stops at its own
+    minimum instead of wherever a fixed sweep count leaves it: that, with the saturation, is
+    what keeps the worst seed close to the median one. Below ``min_elements`` elements E is too
+    noisy to stop on: every sweep is run, ``chains(n)`` independent chains are run, and the best
+    state of the best chain is returned (below ``min_tracked`` elements, the last state).
+    """
+
+    check: int = 4
+    min_sweeps: int = 8
+    patience: int = 2
+    rel_tol: float = 0.01
+    min_elements: int = 1000
+    min_tracked: int = 20
+    max_chains: int = 4
+
+    def chains(self, n: int) -> int:
+        """Independent chains for a synthesis of n elements: enough to hold ``min_elements`` together, at most ``max_chains``."""
+        if n < self.min_tracked:
+            return 1
+        return int(np.clip(math.ceil(self.min_elements / max(n, 1)), 1, self.max_chains))
+
+    def converged(self, history: list[float]) -> bool:
+        """Whether the distances ``history`` (one per check) have stopped improving (see the class docstring)."""
+        p = int(self.patience)
+        if len(history) <= p:
+            return False
+        before = min(history[:-p])
+        return min(history[-p:]) > before * (1.0 - self.rel_tol)
+
+
+DEFAULT_CONVERGENCE = Convergence()
+
+
+def _targets_array(tm, local_types: list[str], nb: np.ndarray, lam: dict | None = None):
+    """(g_target (n_types, B), frozen (n_types, B) bool, half-widths (n_types,)) of a type model's targets, or None."""
+    if not tm.targets:
+        return None
+    nt, B = len(local_types), max(1, int(nb.max()) if len(nb) else 1)
+    G = np.full((nt, B), np.nan)
+    frozen = np.ones((nt, B), dtype=bool)
+    half = np.zeros(nt)
+    for b, (w, gv) in tm.targets.items():
+        if b not in local_types:
+            continue
+        k = local_types.index(b)
+        hw, h = tm.pairs.get(b, (None, None))
+        if h is None:
+            continue
+        n = min(len(gv), nb[k])
+        G[k, :n] = gv[:n]
+        frozen[k, :n] = np.asarray(h[:n]) <= 0.0
+        lam_b = (lam or {}).get(b, tm.intensity)
+        half[k] = 0.5 * 0.15 / math.sqrt(max(lam_b, 1e-300)) / w
+    return G, frozen, half
+
+
+def _zone_covariance(zone: Zone, r: np.ndarray) -> np.ndarray:
+    """Isotropised set covariance of a zone at r: exact for rectangles, else ``|D| - r P / pi + r^2 / pi`` (P its perimeter)."""
+    if zone.rect is not None:
+        from smartshapes.worldbrush.descriptors import isotropic_set_covariance
+
+        return isotropic_set_covariance(zone, r)
+    P = float(zone.geometry.length)
+    return np.maximum(zone.area - r * P / np.pi + r * r / np.pi, 0.0)
+
+
+def _descriptor_error(counts: np.ndarray, n: int, n_in: np.ndarray, t: int, invw: np.ndarray, nb: np.ndarray, zone: Zone, targets) -> float:
+    """Smoothed mean |g - g_target| over the interacting types (see :class:`Convergence`).
+
+    ``counts[s, k]``: ordered pairs (synthesised element, type-s element inside the zone) in bin
+    k; ``n_in[s]`` the type-s elements inside the zone. The PCF estimate is the isotropised one,
+    ``counts / (n n_s ring_k gamma(r_k) / |D|^2)`` (``n_s = n - 1`` for the type itself); bins
+    whose set covariance is below a fifth of the zone's area are left out.
+    """
+    G, frozen, half = targets
+    area = zone.area
+    errs = []
+    for s in range(G.shape[0]):
+        B = int(nb[s])
+        if B == 0:
+            continue
+        ok = ~frozen[s, :B] & np.isfinite(G[s, :B])
+        ns = (n - 1) if s == t else n_in[s]
+        if not ok.any() or ns <= 0 or n <= 0:
+            continue
+        w = 1.0 / invw[s]
+        edges = np.arange(B + 1) * w
+        ring = np.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
+        gam = _zone_covariance(zone, 0.5 * (edges[:-1] + edges[1:]))
+        est = counts[s, :B] / np.maximum(n * ns * ring * gam / (area * area), 1e-300)
+        fz = ~ok
+        tg = np.where(ok, G[s, :B], 0.0)
+        use = ok & (gam >= 0.2 * area)
+        if not use.any():
+            continue
+        errs.append(float(np.abs(_smooth(est, half[s], fz) - _smooth(tg, half[s], fz))[use].mean()))
+    return float(np.mean(errs)) if errs else 0.0
+
+
+def _chain(
     fixed_xy: np.ndarray,
     fixed_kind: np.ndarray,
     zone: Zone,
@@ -249,11 +431,11 @@ def _run_type(
     log_beta_area: float = 0.0,
     init: np.ndarray | None = None,
     displacement: float | None = None,
+    saturation: float | None = None,
+    targets=None,
+    convergence: Convergence | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
-    """Synthesise type ``t`` in ``zone`` among fixed elements; returns (positions, mutable ids order, stats).
-
-    ``init`` (m, 2) starts from given positions (the move tool) instead of ``n_star`` uniform ones.
-    """
+    """One Metropolis-Hastings chain of :func:`_run_type`; stats["error"] is its best distance to the targets (inf untracked)."""
     logH, invw, nb, qr = tables
     x0, x1, y0, y1 = region_extent
     radii = [nb[s] / invw[s] for s in range(len(nb)) if nb[s] > 0]
@@ -271,8 +453,7 @@ def _run_type(
 
     fo = cell_order(FX)
     FX, FK = FX[fo], FK[fo]
-    if len(FX):
-        grid.insert_many(mh.layered_points(FX, FK, cell))
+    fixed_ids = grid.insert_many(mh.layered_points(FX, FK, cell)) if len(FX) else np.zeros(0, dtype=np.int64)
     F, fgeo = field
     g = grid.arrays()
     if init is None:
@@ -289,22 +470,64 @@ def _run_type(
     mut = np.zeros(cap_mut, dtype=np.int64)
     mut[: len(mut_ids)] = mut_ids
     state = np.array([len(mut_ids), 0, 0, 0], dtype=np.int64)
-    T = int(sweeps * max(len(X0), n_star))
+    sat = math.inf if saturation is None else float(saturation)
+    A, dA, mark, touched, ctr = mh.saturation_work(g.pos.shape[0])
+    same = np.concatenate([fixed_ids[FK == t], mut_ids]).astype(np.int64)
+    if mode in (mh.MODE_PAIR_GM, mh.MODE_FREE_GM, mh.MODE_DISPLACE):
+        mh.attraction_init(g, int(t), logH, invw, nb, same, A)
+    n_el = max(len(X0), n_star)
+    T = int(sweeps * n_el)
+    if mode == mh.MODE_DISPLACE:
+        zx0, zx1, zy0, zy1 = zone.extent
+        box = np.array([zx0, zx1, zy0, zy1])
+    else:
+        box = np.zeros(4)
+
+    def run(n_prop: int) -> None:
+        pick = rng.random(n_prop)
+        accept = rng.random(n_prop)
+        prop = rng.normal(0.0, float(displacement), (n_prop, 2)) if mode == mh.MODE_DISPLACE else zone.sample(rng, n_prop)
+        mh.mh_run(g, int(t), logH, invw, nb, F, fgeo, mut, state, int(mode), float(log_beta_area), pick, accept, np.ascontiguousarray(prop), box, sat, A, dA, mark, touched, ctr)
+
+    conv = convergence
+    history: list[float] = []
+    done = 0.0
+    best_state = None
     if T > 0 and (len(X0) > 0 or free):
-        pick = rng.random(T)
-        accept = rng.random(T)
-        if mode == mh.MODE_DISPLACE:
-            prop = rng.normal(0.0, float(displacement), (T, 2))
-            zx0, zx1, zy0, zy1 = zone.extent
-            box = np.array([zx0, zx1, zy0, zy1])
+        if conv is None or targets is None or n_el < conv.min_tracked:
+            run(T)
+            done = float(sweeps)
         else:
-            prop = zone.sample(rng, T)
-            box = np.zeros(4)
-        mh.mh_run(g, int(t), logH, invw, nb, F, fgeo, mut, state, int(mode), float(log_beta_area), pick, accept, np.ascontiguousarray(prop), box)
-    m = int(state[0])
-    ids = mut[:m].copy()
-    pos = g.pos[ids, :2].copy()
-    stats = {"proposals": T, "births": int(state[1]), "deaths": int(state[2]), "moves": int(state[3]), "count": m, "valid_start": int(valid)}
+            inside = np.zeros(g.pos.shape[0], dtype=np.bool_)
+            if len(fixed_ids):
+                inside[fixed_ids] = zone.contains(FX)
+            inside[mut[: max(int(state[0]), 0)]] = True
+            n_in = np.bincount(FK[inside[fixed_ids]], minlength=len(nb)).astype(np.int64) if len(fixed_ids) else np.zeros(len(nb), dtype=np.int64)
+            best = math.inf
+            while done < sweeps:
+                k = min(conv.check, sweeps - done)
+                run(int(k * n_el))
+                done += k
+                if done < conv.min_sweeps and done < sweeps:
+                    continue
+                m = int(state[0])
+                ids = mut[:m].copy()
+                P = np.ascontiguousarray(g.pos[ids, :2])
+                inside[ids] = True  # births (free modes) are inside the zone too
+                e = _descriptor_error(mh.neighbour_hist(g, P, ids, invw, nb, inside, np.zeros(logH.shape)), m, n_in, int(t), invw, nb, zone, targets)
+                history.append(round(e, 5))
+                if e < best:
+                    best = e
+                    best_state = (ids, P.copy(), done)
+                if n_el >= conv.min_elements and conv.converged(history):
+                    break
+    if best_state is not None and best_state[2] != done and mode == mh.MODE_DISPLACE:
+        grid.move_many(best_state[0], mh.layered_points(best_state[1], t, cell))  # the rolled-back state (its ids never die in this mode)
+    m = int(state[0]) if best_state is None else len(best_state[0])
+    ids = mut[:m].copy() if best_state is None else best_state[0]
+    pos = g.pos[ids, :2].copy() if best_state is None else best_state[1]
+    stats = {"proposals": int(done * n_el), "sweeps": done, "births": int(state[1]), "deaths": int(state[2]), "moves": int(state[3]), "count": m, "valid_start": int(valid),
+             "convergence": history, "best_sweeps": None if best_state is None else best_state[2], "error": min(history) if history else math.inf}
     if mode == mh.MODE_DISPLACE:
         # final log ratio of each element among the others (for the move tool's discard threshold)
         lr = mh.log_ratio_at(g, logH, invw, nb, F, fgeo, pos, ids)
@@ -312,6 +535,46 @@ def _run_type(
         order = {int(i): int(perm[k]) for k, i in enumerate(mut_ids)}
         stats["origin"] = np.array([order[int(i)] for i in ids], dtype=np.int64)
     return pos, ids, stats
+
+
+def _run_type(
+    fixed_xy: np.ndarray,
+    fixed_kind: np.ndarray,
+    zone: Zone,
+    region_extent,
+    t: int,
+    tables,
+    n_star: int,
+    sweeps: int,
+    mode: int,
+    rng: np.random.Generator,
+    *,
+    init: np.ndarray | None = None,
+    targets=None,
+    convergence: Convergence | None = None,
+    **kwargs,
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Synthesise type ``t`` in ``zone`` among fixed elements; returns (positions, mutable ids order, stats).
+
+    ``init`` (m, 2) starts from given positions (the move tool) instead of ``n_star`` uniform ones.
+    ``saturation`` caps each element's attraction (:func:`mh.mh_run`). With ``targets`` (from
+    :func:`_targets_array`) and ``convergence``, ``sweeps`` is the most that is run and the chain
+    stops when its descriptors have converged (:class:`Convergence`); a synthesis of fewer than
+    ``convergence.min_elements`` elements runs ``convergence.chains(n)`` independent chains and
+    keeps the one closest to its targets (a small pattern's descriptors vary much between
+    realisations; together the chains hold about ``min_elements`` elements).
+    """
+    n_el = n_star if init is None else len(init)
+    R = 1 if (convergence is None or targets is None or init is not None) else convergence.chains(n_el)
+    best = None
+    for _ in range(R):
+        out = _chain(fixed_xy, fixed_kind, zone, region_extent, t, tables, n_star, sweeps, mode, rng, init=init, targets=targets, convergence=convergence, **kwargs)
+        if best is None or out[2]["error"] < best[2]["error"]:
+            best = out
+    best[2]["chains"] = R
+    return best
+
+
 
 
 # =============================================================================================
@@ -338,6 +601,7 @@ def synthesize(
     sweeps: int | None = None,
     attributes: dict | None = None,
     intensity_scale: float = 1.0,
+    convergence: Convergence | None = DEFAULT_CONVERGENCE,
 ) -> tuple[object, dict]:
     """Fill ``zone`` of ``world`` with the model's types (replacing theirs inside it); returns (world, report).
 
@@ -358,6 +622,9 @@ def synthesize(
         Values the new elements' attributes are drawn from (the color's exemplar values).
     intensity_scale : float
         Multiplies every type's intensity (1 by default).
+    convergence : Convergence or None
+        When Metropolis-Hastings stops (default: when the descriptors have converged, at most
+        ``sweeps``); None runs ``sweeps`` exactly.
 
     Returns
     -------
@@ -401,7 +668,8 @@ def synthesize(
         n_star = stochastic_round(tm.intensity * intensity_scale * area * modulation, rng)
         lba = (tm.log_beta if tm.log_beta is not None else math.log(max(tm.intensity, 1e-300))) + math.log(area)
         pos, _, stats = _run_type(
-            world.xy[in_region], world.kind[in_region], zone, (rx0, rx1, ry0, ry1), t, tables, n_star, sweeps, mode, rng, field=field_, log_beta_area=lba
+            world.xy[in_region], world.kind[in_region], zone, (rx0, rx1, ry0, ry1), t, tables, n_star, sweeps, mode, rng, field=field_, log_beta_area=lba,
+            saturation=tm.saturation, targets=_targets_array(tm, world.types, tables[2], model_intensities(model)), convergence=convergence,
         )
         att = _sample_attributes((attributes or {}).get(tname), len(pos), rng)
         world = world.added(pos, t, **att)
@@ -446,6 +714,9 @@ def calibrate(
     max_window_elements: int = 6000,
     raw: bool = False,
     project=None,
+    saturation: float | None = None,
+    convergence: Convergence | None = DEFAULT_CONVERGENCE,
+    initial: SynthesisModel | None = None,
 ) -> SynthesisModel:
     """Calibrate the pair interactions of ``color`` so that synthesis reproduces its PCFs.
 
@@ -471,6 +742,16 @@ def calibrate(
     project : callable, optional
         ``project(descriptor, h) -> h`` applied to every table after each update (the piecewise
         Strauss model constrains the tables to constant pieces, :mod:`.strauss`).
+    saturation : float or None
+        Geyer saturation factor kappa: each element's attraction is capped at kappa times the
+        mean attraction an element has in a pattern with the target PCFs
+        (:func:`saturation_level`); default :data:`SATURATION`; ``math.inf`` is the plain pairwise model.
+    convergence : Convergence or None
+        The stopping rule of every synthesis (default: converged descriptors, at most ``sweeps``).
+    initial : SynthesisModel, optional
+        Tables to start the inversion from instead of h = g (an interpolated color starts from
+        its ends' interpolated tables, :func:`interpolation.interpolate_colors`); a table on other
+        bins than its descriptor is ignored.
 
     Returns
     -------
@@ -499,7 +780,13 @@ def calibrate(
         targets = [d for d in color.active_descriptors(t) if isinstance(d, PCF)]
         factors = [d for d in color.active_descriptors(t) if not isinstance(d, PCF)]
         proj = project if project is not None else (lambda d, h: h)
-        tm = TypeModel(t, lam[t], {d.b: (d.bin_width, proj(d, initial_table(d.values))) for d in targets}, factors)
+        tm = TypeModel(t, lam[t], {d.b: (d.bin_width, proj(d, _start_table(d, initial, t))) for d in targets}, factors,
+                       targets={d.b: (d.bin_width, np.asarray(d.values, dtype=np.float64).copy()) for d in targets} or None)
+        kappa = math.inf if raw else (SATURATION if saturation is None else float(saturation))
+        if raw:  # the thesis as written: h = g, a fixed number of sweeps
+            tm.targets = None
+            convergence = None
+        tm.saturation = saturation_level(tm, lam, kappa)
         n_star = stochastic_round(lam[t] * side * side, rng)
         frozen = {d.b: np.arange(d.n_bins) < _hard_core(d.values) for d in targets}
         tgt = {d.b: np.where(frozen[d.b], 0.0, np.maximum(d.values, H_FLOOR)) for d in targets}
@@ -511,7 +798,8 @@ def calibrate(
             counts = []
             last = np.zeros((0, 2))
             for _ in range(repeats):
-                pos, _, st = _run_type(placed_xy, placed_k, window, ext, ti, tables, n_star, sweeps, mode, seed_rng, log_beta_area=(tmod.log_beta or math.log(lam[t])) + math.log(side * side))
+                pos, _, st = _run_type(placed_xy, placed_k, window, ext, ti, tables, n_star, sweeps, mode, seed_rng, log_beta_area=(tmod.log_beta or math.log(lam[t])) + math.log(side * side),
+                                       saturation=tmod.saturation, targets=_targets_array(tmod, types, tables[2], lam), convergence=convergence)
                 counts.append(len(pos))
                 last = pos
                 for d in targets:
@@ -541,10 +829,10 @@ def calibrate(
                 err += abs(nbar / max(n_star, 1) - 1.0)
             history.append(round(err, 5))
             if err < best[0]:
-                best = (err, TypeModel(t, lam[t], {b: (w, h.copy()) for b, (w, h) in tm.pairs.items()}, factors, tm.log_beta), it, nbar, gs)
+                best = (err, tm.copy(), it, nbar, gs)
             elif err > 1.25 * best[0] and best[1] is not None:
                 # overshoot (a clustered color near its collapse): back to the best tables, smaller steps
-                tm = TypeModel(t, lam[t], {b: (w, h.copy()) for b, (w, h) in best[1].pairs.items()}, factors, best[1].log_beta)
+                tm = best[1].copy()
                 gs = best[4]
                 step *= 0.5
             if raw:
@@ -555,13 +843,16 @@ def calibrate(
                 ratio_b = _smooth(ratio_b, half[d.b], frozen[d.b])
                 h = np.where(frozen[d.b], 0.0, np.clip(h * ratio_b**step, H_FLOOR / 2, H_CEIL))
                 tm.pairs[d.b] = (w, proj(d, h))
+            tm.saturation = saturation_level(tm, lam, kappa)
             if count == "free":
                 tm.log_beta += 0.7 * math.log(np.clip(max(n_star, 1) / max(nbar, 1.0), 0.5, 2.0))
         chosen = best[1] if best[1] is not None else tm
         per_type[t] = chosen
         report["types"][t] = {"iteration": best[2], "error": best[0], "history": history, "count_ratio": best[3] / max(n_star, 1)}
         # the calibrated pattern of t becomes a fixed lower type for the next types
-        pos, _, _ = _run_type(placed_xy, placed_k, window, ext, ti, model_tables(chosen, types), n_star, sweeps, mode, rng, log_beta_area=(chosen.log_beta or math.log(lam[t])) + math.log(side * side))
+        ctab = model_tables(chosen, types)
+        pos, _, _ = _run_type(placed_xy, placed_k, window, ext, ti, ctab, n_star, sweeps, mode, rng, log_beta_area=(chosen.log_beta or math.log(lam[t])) + math.log(side * side),
+                              saturation=chosen.saturation, targets=_targets_array(chosen, types, ctab[2], lam), convergence=convergence)
         placed_xy = np.vstack([placed_xy, pos])
         placed_k = np.concatenate([placed_k, np.full(len(pos), ti, dtype=np.int32)])
     report["seconds"] = time.perf_counter() - t_start

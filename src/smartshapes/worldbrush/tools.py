@@ -284,106 +284,34 @@ def stretch(
 
 
 def move(
-    world: World, zone: Zone, by, *, rng: np.random.Generator, color: Color | None = None, sweeps: int = 20, step: float = 0.25
+    world: World, zone: Zone, by=None, *, rng: np.random.Generator, color: Color | None = None, path=None, steps: int | None = None,
+    sweeps: int = 4, step: float = 0.25, settle: int = 20,
 ) -> tuple[World, dict]:
-    """Move the elements inside ``zone`` by ``by = (dx, dy)``, keeping their color (Fig. 3.24).
+    """Move the elements inside ``zone`` by ``by = (dx, dy)`` (or along ``path``) in small steps, keeping their color (Fig. 3.24).
 
-    The selection's color is learned (unless given) and calibrated. The selection is translated;
-    the destination's elements of the selection's types are replaced; then, type by type, a
-    displacement-only Metropolis-Hastings pass (proposal: a Gaussian step of ``step / sqrt(lambda)``)
-    lets each element settle among its new neighbours while keeping its identity. An element whose
-    final acceptance product is below the worst one of the selection at its original place (or is
-    a hard-core violation) is discarded.
+    The selection's color is learned (unless given) and calibrated; the zone then moves in
+    ``steps`` equal steps along the segment ``by`` or the drag ``path`` ((m, 2) points, the
+    editor's drag): a :class:`~smartshapes.worldbrush.motion.MoveSession` (see there: environment
+    elements under the zone are hidden only while it covers them, moving elements that cannot
+    find an acceptable place are discarded only until they can). The default step count makes
+    steps of at most half the mean spacing of the selection's densest type; ``steps=1`` is one
+    jump. ``sweeps`` displacement proposals per concerned element and step, ``settle`` at the
+    destination.
 
     Returns
     -------
     world, report
         ``report["kept_identity"]`` counts the moved elements that kept their id,
-        ``report["discarded"]`` the others.
+        ``report["discarded"]`` those dropped at the end, ``restored`` how many times a
+        discarded element came back, ``replaced`` the environment elements under the destination.
     """
-    world = _check_world(world)
-    try:
-        dx, dy = (float(v) for v in by)
-    except (TypeError, ValueError):
-        raise BadInput(f"--by must be two numbers DX,DY, got {by!r}") from None
-    if not (math.isfinite(dx) and math.isfinite(dy)):
-        raise BadInput(f"--by must be finite, got {by!r}")
-    R = _clip_to_world(zone, world, "move selection")
-    sel = R.contains(world.xy)
-    if not sel.any():
-        raise BadInput(f"the move selection {[round(v, 6) for v in R.extent]} holds no elements")
-    t0 = time.perf_counter()
-    if color is None:
-        color = pipette(world, R, "move-selection").calibrated(rng=rng)
-    model = _model(color)
-    if R.rect is not None:
-        x0, y0, x1, y1 = R.rect
-        dest = rect_zone(x0 + dx, y0 + dy, x1 + dx, y1 + dy)
-    else:
-        from shapely import affinity
+    from smartshapes.worldbrush.motion import MoveSession, move_path
 
-        dest = Zone(affinity.translate(R.geometry, dx, dy))
-    dest = _clip_to_world(dest, world, "move destination")
-    world = world.with_types(model.types)
-    sel = R.contains(world.xy)
-    sel_types = [world.type_index(t) for t in model.types]
-    # worst acceptance product of each type at the original place: the discard threshold
-    thresholds = {}
-    for tname in model.types:
-        t = world.type_index(tname)
-        tables = model_tables(model.per_type[tname], world.types)
-        region = R.buffer(tables[3])
-        near = region.contains(world.xy)
-        mine = np.flatnonzero(sel & (world.kind == t))
-        if len(mine) == 0:
-            continue
-        others = near & ~((world.kind == t) & sel) & (world.kind <= t)
-        _, _, st = _run_type(world.xy[others], world.kind[others], R, region.extent, t, tables, 0, 0, mh.MODE_DISPLACE, rng, init=world.xy[mine], displacement=1.0)
-        lr = st["log_ratio"]
-        thresholds[tname] = float(np.min(lr[np.isfinite(lr)])) if np.isfinite(lr).any() else -math.inf
-    moved = world.subset(sel)
-    moved.xy[:, 0] += dx
-    moved.xy[:, 1] += dy
-    moved = moved.subset(dest.contains(moved.xy))
-    rest = world.subset(~sel)
-    rest = rest.subset(~(np.isin(rest.kind, sel_types) & dest.contains(rest.xy)))
-    kept_ids = []
-    discarded = 0
-    out_parts = []
-    placed = rest
-    for tname in [t for t in world.types if t in model.types]:
-        t = world.type_index(tname)
-        mine = moved.subset(moved.kind == t)
-        if len(mine) == 0:
-            continue
-        tm = model.per_type[tname]
-        tables = model_tables(tm, world.types)
-        region = dest.buffer(tables[3])
-        near = region.contains(placed.xy) & (placed.kind <= t)
-        lam = max(tm.intensity, 1e-12)
-        pos, _, st = _run_type(
-            placed.xy[near], placed.kind[near], dest, region.extent, t, tables, 0, sweeps, mh.MODE_DISPLACE, rng,
-            init=mine.xy, displacement=step / math.sqrt(lam),
-        )
-        order = st["origin"]
-        ok = np.isfinite(st["log_ratio"]) & (st["log_ratio"] >= thresholds.get(tname, -math.inf) - 1e-9)
-        keep_idx = order[ok]
-        discarded += int((~ok).sum())
-        part = mine.subset(keep_idx)
-        part.xy[:] = pos[ok]
-        kept_ids.extend(part.ids.tolist())
-        placed = World(placed.extent, placed.types, np.vstack([placed.xy, part.xy]), np.concatenate([placed.kind, part.kind]),
-                       np.concatenate([placed.angle, part.angle]), np.concatenate([placed.radius, part.radius]), np.concatenate([placed.mark, part.mark]),
-                       np.concatenate([placed.ids, part.ids]), placed.graphs, placed.maps, placed.next_id)
-        out_parts.append(tname)
-    report = {
-        "tool": "move",
-        "by": [dx, dy],
-        "selected": int(sel.sum()),
-        "moved": len(moved),
-        "kept_identity": len(kept_ids),
-        "discarded": discarded,
-        "left_the_world": int(sel.sum()) - len(moved),
-        "seconds": time.perf_counter() - t0,
-    }
-    return placed, report
+    world = _check_world(world)
+    session = MoveSession(world, zone, rng=rng, color=color, sweeps=sweeps, step=step)
+    lam = max(session.model.per_type[t].intensity for t in session.model.types)
+    deltas = move_path(by, path=path, steps=steps, spacing=None if steps is not None else 0.5 / math.sqrt(lam))
+    for d in deltas:
+        session.step(d)
+    out, report = session.finish(sweeps=settle)
+    return out, report

@@ -232,7 +232,9 @@ class WorldbrushPage(Page):
                         self.document.set_state(new, label="select for move")
                         return new.last_report
                     sel = rect_zone(*st.selection)
-                    world, rep = move(world, sel, (b - a), rng=rng)
+                    # continuous move (Fig. 3.24): the zone follows the drag's path in small steps
+                    path = np.asarray(stroke, dtype=np.float64).reshape(-1, 2) if stroke is not None and len(stroke) >= 2 else None
+                    world, rep = move(world, sel, (b - a), path=path, rng=rng)
                     x0, y0, x1, y1 = st.selection
                     zone, label = rect_zone(x0 + b[0] - a[0], y0 + b[1] - a[1], x1 + b[0] - a[0], y1 + b[1] - a[1]), f"move ({rep['kept_identity']} kept their identity)"
         rep = {k: v for k, v in rep.items() if k != "zone"}
