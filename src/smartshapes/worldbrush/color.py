@@ -43,7 +43,12 @@ _ATTRIBUTE_SAMPLES = 512
 
 
 def default_interactions(types: Sequence[str]) -> list[str]:
-    """Every type on itself and on every lower type, by PCF (the default interaction matrix)."""
+    """Every type on itself and on every lower type, by PCF (the default interaction matrix).
+
+    The pipette's default also activates the GCFs of the zone's graphs that are significant
+    (:func:`significance` >= the threshold): elements follow the roads and rivers they are
+    measurably related to.
+    """
     return [f"pcf:{a}:{b}" for i, a in enumerate(types) for b in types[: i + 1]]
 
 
@@ -95,6 +100,9 @@ class Color:
         The calibrated model (:meth:`calibrated`).
     source : dict
         Where it was learned (file, zone), for the record.
+    graphs : dict
+        The graph stencil: the pieces of road or river inside the learned zone, relative to its
+        bounding box (:func:`smartshapes.worldbrush.graphs.graph_stencil`); pasting lays them.
     """
 
     name: str
@@ -106,6 +114,7 @@ class Color:
     attributes: dict[str, dict] = field(default_factory=dict)
     model: object | None = None
     source: dict = field(default_factory=dict)
+    graphs: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -129,18 +138,18 @@ class Color:
     def with_interactions(self, active: Iterable[str]) -> Color:
         """A copy with another interaction matrix (the calibrated model is dropped)."""
         active = list(active)
-        c = Color(self.name, list(self.types), dict(self.intensity), dict(self.descriptors), active, self.area, self.attributes, None, dict(self.source))
+        c = Color(self.name, list(self.types), dict(self.intensity), dict(self.descriptors), active, self.area, self.attributes, None, dict(self.source), self.graphs)
         return c
 
     def renamed(self, name: str) -> Color:
-        return Color(name, list(self.types), dict(self.intensity), dict(self.descriptors), list(self.active), self.area, self.attributes, self.model, dict(self.source))
+        return Color(name, list(self.types), dict(self.intensity), dict(self.descriptors), list(self.active), self.area, self.attributes, self.model, dict(self.source), self.graphs)
 
     def calibrated(self, *, rng: np.random.Generator, **kwargs) -> Color:
         """A copy with its synthesis model calibrated (:func:`smartshapes.worldbrush.synthesis.calibrate`)."""
         from smartshapes.worldbrush.synthesis import calibrate
 
         model = calibrate(self, rng=rng, **kwargs)
-        return Color(self.name, list(self.types), dict(self.intensity), dict(self.descriptors), list(self.active), self.area, self.attributes, model, dict(self.source))
+        return Color(self.name, list(self.types), dict(self.intensity), dict(self.descriptors), list(self.active), self.area, self.attributes, model, dict(self.source), self.graphs)
 
     def require_model(self):
         if self.model is None:
@@ -159,6 +168,7 @@ class Color:
             "attributes": self.attributes,
             "model": None if self.model is None else self.model.to_dict(),
             "source": self.source,
+            "graphs": self.graphs,
         }
 
     @classmethod
@@ -177,9 +187,17 @@ class Color:
                 {str(k): dict(v) for k, v in d.get("attributes", {}).items()},
                 None if model is None else SynthesisModel.from_dict(model),
                 dict(d.get("source", {})),
+                _graph_stencil_from(d.get("graphs") or {}),
             )
         except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise BadInput(f"{where}: malformed color record ({type(e).__name__}: {e}); expected name, types, intensity, descriptors") from None
+
+
+def _graph_stencil_from(d: dict) -> dict:
+    if not d:
+        return {}
+    size = [float(v) for v in d["size"]]
+    return {"size": size, "graphs": [{"type": str(g["type"]), "points": [[float(a), float(b)] for a, b in g["points"]]} for g in d.get("graphs", [])]}
 
 
 class Palette:
@@ -331,6 +349,8 @@ def pipette(
             descriptors[d.key] = d
     if interactions is None or interactions == "default":
         active = [k for k in default_interactions(types) if k in descriptors]
+        # the graphs of the zone: a type follows a graph type where its GCF is significant
+        active += [k for k, d in descriptors.items() if k.startswith("gcf:") and significance(d) >= threshold]
     elif interactions == "auto":
         active = [k for k, d in descriptors.items() if significance(d) >= threshold]
     elif isinstance(interactions, str):
@@ -351,4 +371,7 @@ def pipette(
                 att[key] = v[: _ATTRIBUTE_SAMPLES].tolist()
         attributes[t] = att
     src = {"zone": zone.to_dict(), **(source or {})}
-    return Color(str(name), list(types), lam, descriptors, active, area, attributes, None, src)
+    from smartshapes.worldbrush.graphs import graph_stencil
+
+    stencil = graph_stencil(world, zone) if world.graphs else {}
+    return Color(str(name), list(types), lam, descriptors, active, area, attributes, None, src, stencil if stencil.get("graphs") else {})

@@ -313,7 +313,8 @@ def interpolate_colors(a, b, t: float, *, name: str | None = None, calibrate: bo
     attrs = {x: (a.attributes.get(x) if t < 0.5 else b.attributes.get(x)) or a.attributes.get(x) or b.attributes.get(x) or {} for x in types}
     nm = name or f"{a.name}~{b.name}@{t:g}"
     tables = _interpolated_tables(a, b, t, types, intensity)
-    blend = Color(nm, types, intensity, desc, active, (1 - t) * a.area + t * b.area, attrs, None if calibrate else tables, {"interpolated": [a.name, b.name, t]})
+    blend = Color(nm, types, intensity, desc, active, (1 - t) * a.area + t * b.area, attrs, None if calibrate else tables, {"interpolated": [a.name, b.name, t]},
+                  (a.graphs if t < 0.5 else b.graphs) or a.graphs or b.graphs)
     if not calibrate:
         return blend
     ref = a.model or b.model

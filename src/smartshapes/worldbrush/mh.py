@@ -36,6 +36,12 @@ Proposal modes (``mode``):
 4. *displacement* (the move tool, Fig. 3.24): element u moves to ``u + offset``, accepted with
    ``min(1, prod h(u + offset) / prod h(u))``; proposals leaving the rectangle ``box`` are refused.
 
+Modes 0, 1 and 4 evaluate the *saturated* density of :func:`mh_run` (Geyer saturation of each
+element's attraction; ``sat = inf`` is the plain product above): a move changes the terms of the
+element and of its same-type neighbours, whose attractions ``A`` the kernel keeps up to date
+(two neighbour passes per proposal, :func:`_scan`). :func:`neighbour_hist` counts the pairs the
+convergence test of :mod:`.synthesis` turns into PCFs.
+
 Random numbers are drawn beforehand by the caller from a ``numpy.random.Generator``
 (``pick``, ``accept`` uniforms and ``prop`` positions or offsets), so runs are reproducible.
 """

@@ -116,8 +116,13 @@ class MoveSession:
         sel = R.contains(world.xy)
         self.world0 = world
         self.zone0 = R
+        from smartshapes.worldbrush.graphs import clip_graphs, cut_graphs
+
         self.env = world.subset(~sel)
         self.moving = world.subset(sel)
+        # roads and rivers inside the selection move with it; the rest stays
+        self.carried = clip_graphs(world.graphs, R)
+        self.env.graphs = cut_graphs(world.graphs, R) if self.carried else list(world.graphs)
         n = len(self.moving)
         self.active = np.ones(n, dtype=bool)
         self.gone = np.zeros(n, dtype=bool)  # left the world: dropped for good
@@ -159,11 +164,16 @@ class MoveSession:
         hidden = np.isin(self.env.kind, self.painted) & Z.contains(self.env.xy)
         return ~hidden
 
+    def _graphs(self) -> list:
+        from smartshapes.worldbrush.graphs import translate_graphs
+
+        return list(self.env.graphs) + translate_graphs(self.carried, float(self.offset[0]), float(self.offset[1]))
+
     def world(self) -> World:
         """The world as it looks now (hidden elements out, discarded ones out)."""
         vis = self._visible_env(self.zone)
         keep = self.active & ~self.gone
-        return _concat(self.env.subset(vis), self.moving.subset(keep))
+        return _concat(self.env.subset(vis), self.moving.subset(keep), self._graphs())
 
     # --- motion ------------------------------------------------------------------------------
     def step(self, delta) -> dict:
@@ -258,7 +268,7 @@ class MoveSession:
         self.restored += self._settle(Z, vis, int(sweeps), border_only=True)
         self.restored += self._settle(Z, vis, 0, border_only=True)  # a last chance for the discarded ones
         keep = self.active & ~self.gone
-        out = _concat(self.env.subset(vis), self.moving.subset(keep))
+        out = _concat(self.env.subset(vis), self.moving.subset(keep), self._graphs())
         n = len(self.moving)
         report = {
             "tool": "move",
@@ -270,6 +280,7 @@ class MoveSession:
             "discarded": int((~self.active & ~self.gone).sum()),
             "left_the_world": int(self.gone.sum()),
             "replaced": int((~vis).sum()),
+            "graphs_carried": len(self.carried),
             "most_hidden": self.most_hidden,
             "most_discarded": self.most_discarded,
             "restored": self.restored,
@@ -293,11 +304,11 @@ def _log_ratios_self(fixed_xy, fixed_kind, same_xy, which, t: int, tables, exten
     return mh.log_ratio_at(grid.arrays(), logH, invw, nb, np.zeros((1, 1)), np.array([0.0, 0.0, 1.0, 1.0]), Q, np.ascontiguousarray(ids[which]))
 
 
-def _concat(a: World, b: World) -> World:
+def _concat(a: World, b: World, graphs) -> World:
     return World(
         a.extent, a.types, np.vstack([a.xy, b.xy]), np.concatenate([a.kind, b.kind]), np.concatenate([a.angle, b.angle]),
         np.concatenate([a.radius, b.radius]), np.concatenate([a.mark, b.mark]), np.concatenate([a.ids, b.ids]),
-        a.graphs, dict(a.maps), max(a.next_id, b.next_id),
+        graphs, dict(a.maps), max(a.next_id, b.next_id),
     )
 
 

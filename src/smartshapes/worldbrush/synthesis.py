@@ -19,7 +19,25 @@ ratio smoothed over the PCF kernel's half-width); the iterate whose smoothed PCF
 to the color's is kept; an iterate much worse than the best (a clustered color tipping into
 collapse) restarts from the best tables with half the step. Bins below the first non-empty one
 stay a hard core (h = 0). The starting arrangement X_0 has f(X_0) > 0 as Algorithm 2 requires
-(sequential placement, :func:`mh.init_valid`). The graph
+(sequential placement, :func:`mh.init_valid`).
+
+Stability (issue 14). An attractive pairwise model is not stable: its density grows without
+bound as elements pile up, and a chain that matched its target after some sweeps keeps
+clustering (bramblecanes: PCF error 0.2 after 45 sweeps, 6.8 after 120), so the result depended on
+the seed. Two changes make every seed paint alike:
+
+* **Geyer saturation** (:func:`saturation_level`, :func:`mh.mh_run`): an element's attraction
+  (the positive part of its ``log h`` sum) is capped at :data:`SATURATION` times the mean
+  attraction of an element of a pattern with the target PCFs. The capped density is bounded, and
+  since the cap scales with the tables, it bounds the clustering itself: at stationarity elements
+  gather until about the cap, i.e. until about 1.4 times the target's mean attraction (kappa = 1
+  is stable but too stiff to reproduce clusters of varied sizes, error plateau 0.53 on
+  bramblecanes; kappa = 2 lets the clustering double, and the chain drifts past its target);
+* **converged-descriptor stopping** (:class:`Convergence`): synthesis measures its PCFs every few
+  sweeps, stops when they no longer approach the target and returns the best state seen;
+  calibration runs the very same rule, so the tables are tuned for the state painting returns.
+
+The graph
 and map factors are the color's likelihood ratios, used directly: for independent elements an
 intensity proportional to them reproduces those distributions exactly. They average to 1 over the
 zone the color was learned from, so the count painted into D is ``lambda |D|`` times their mean
@@ -177,7 +195,7 @@ class SynthesisModel:
 
 #: Geyer saturation factor: an element's attraction is capped at this many times the mean
 #: attraction of an element of a pattern with the target PCFs (:func:`saturation_level`)
-SATURATION = 2.0
+SATURATION = 1.4
 
 
 def saturation_level(tm: TypeModel, intensities: dict[str, float], kappa: float) -> float | None:
@@ -319,8 +337,8 @@ class Convergence:
     this rule), so the tables are tuned for it, and every seed and zone size stops at its own
     minimum instead of wherever a fixed sweep count leaves it: that, with the saturation, is
     what keeps the worst seed close to the median one. Below ``min_elements`` elements E is too
-    noisy to stop on: every sweep is run, ``chains(n)`` independent chains are run, and the best
-    state of the best chain is returned (below ``min_tracked`` elements, the last state).
+    noisy to stop on: every sweep is run, ``chains(n)`` independent chains are run (together about
+    ``chain_elements`` elements), and the best state of the best chain is returned (below ``min_tracked`` elements, the last state).
     """
 
     check: int = 4
@@ -329,13 +347,14 @@ class Convergence:
     rel_tol: float = 0.01
     min_elements: int = 1000
     min_tracked: int = 20
-    max_chains: int = 4
+    chain_elements: int = 2000
+    max_chains: int = 8
 
     def chains(self, n: int) -> int:
-        """Independent chains for a synthesis of n elements: enough to hold ``min_elements`` together, at most ``max_chains``."""
-        if n < self.min_tracked:
+        """Independent chains for a synthesis of n elements: enough to hold ``chain_elements`` together, at most ``max_chains``."""
+        if n < self.min_tracked or n >= self.min_elements:
             return 1
-        return int(np.clip(math.ceil(self.min_elements / max(n, 1)), 1, self.max_chains))
+        return int(np.clip(math.ceil(self.chain_elements / max(n, 1)), 1, self.max_chains))
 
     def converged(self, history: list[float]) -> bool:
         """Whether the distances ``history`` (one per check) have stopped improving (see the class docstring)."""
@@ -382,37 +401,48 @@ def _zone_covariance(zone: Zone, r: np.ndarray) -> np.ndarray:
     return np.maximum(zone.area - r * P / np.pi + r * r / np.pi, 0.0)
 
 
-def _descriptor_error(counts: np.ndarray, n: int, n_in: np.ndarray, t: int, invw: np.ndarray, nb: np.ndarray, zone: Zone, targets) -> float:
-    """Smoothed mean |g - g_target| over the interacting types (see :class:`Convergence`).
+class _DescriptorError:
+    """Smoothed mean |g - g_target| over the interacting types (see :class:`Convergence`), for one zone.
 
     ``counts[s, k]``: ordered pairs (synthesised element, type-s element inside the zone) in bin
     k; ``n_in[s]`` the type-s elements inside the zone. The PCF estimate is the isotropised one,
     ``counts / (n n_s ring_k gamma(r_k) / |D|^2)`` (``n_s = n - 1`` for the type itself); bins
-    whose set covariance is below a fifth of the zone's area are left out.
+    whose set covariance is below a fifth of the zone's area are left out. The per-bin
+    normalisation and the smoothed targets are computed once per zone.
     """
-    G, frozen, half = targets
-    area = zone.area
-    errs = []
-    for s in range(G.shape[0]):
-        B = int(nb[s])
-        if B == 0:
-            continue
-        ok = ~frozen[s, :B] & np.isfinite(G[s, :B])
-        ns = (n - 1) if s == t else n_in[s]
-        if not ok.any() or ns <= 0 or n <= 0:
-            continue
-        w = 1.0 / invw[s]
-        edges = np.arange(B + 1) * w
-        ring = np.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
-        gam = _zone_covariance(zone, 0.5 * (edges[:-1] + edges[1:]))
-        est = counts[s, :B] / np.maximum(n * ns * ring * gam / (area * area), 1e-300)
-        fz = ~ok
-        tg = np.where(ok, G[s, :B], 0.0)
-        use = ok & (gam >= 0.2 * area)
-        if not use.any():
-            continue
-        errs.append(float(np.abs(_smooth(est, half[s], fz) - _smooth(tg, half[s], fz))[use].mean()))
-    return float(np.mean(errs)) if errs else 0.0
+
+    def __init__(self, t: int, invw: np.ndarray, nb: np.ndarray, zone: Zone, targets):
+        G, frozen, half = targets
+        self.t = int(t)
+        self.area = zone.area
+        self.rows = []
+        for s in range(G.shape[0]):
+            B = int(nb[s])
+            if B == 0:
+                continue
+            ok = ~frozen[s, :B] & np.isfinite(G[s, :B])
+            if not ok.any():
+                continue
+            w = 1.0 / invw[s]
+            edges = np.arange(B + 1) * w
+            ring = np.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
+            gam = _zone_covariance(zone, 0.5 * (edges[:-1] + edges[1:]))
+            use = ok & (gam >= 0.2 * self.area)
+            if not use.any():
+                continue
+            fz = ~ok
+            tg = _smooth(np.where(ok, G[s, :B], 0.0), half[s], fz)
+            self.rows.append((s, B, ring * gam / (self.area * self.area), half[s], fz, tg, use))
+
+    def __call__(self, counts: np.ndarray, n: int, n_in: np.ndarray) -> float:
+        errs = []
+        for s, B, norm, half, fz, tg, use in self.rows:
+            ns = (n - 1) if s == self.t else n_in[s]
+            if ns <= 0 or n <= 0:
+                continue
+            est = counts[s, :B] / np.maximum(n * ns * norm, 1e-300)
+            errs.append(float(np.abs(_smooth(est, half, fz) - tg)[use].mean()))
+        return float(np.mean(errs)) if errs else 0.0
 
 
 def _chain(
@@ -498,6 +528,7 @@ def _chain(
             run(T)
             done = float(sweeps)
         else:
+            err_of = _DescriptorError(int(t), invw, nb, zone, targets)
             inside = np.zeros(g.pos.shape[0], dtype=np.bool_)
             if len(fixed_ids):
                 inside[fixed_ids] = zone.contains(FX)
@@ -514,7 +545,7 @@ def _chain(
                 ids = mut[:m].copy()
                 P = np.ascontiguousarray(g.pos[ids, :2])
                 inside[ids] = True  # births (free modes) are inside the zone too
-                e = _descriptor_error(mh.neighbour_hist(g, P, ids, invw, nb, inside, np.zeros(logH.shape)), m, n_in, int(t), invw, nb, zone, targets)
+                e = err_of(mh.neighbour_hist(g, P, ids, invw, nb, inside, np.zeros(logH.shape)), m, n_in)
                 history.append(round(e, 5))
                 if e < best:
                     best = e
@@ -717,6 +748,7 @@ def calibrate(
     saturation: float | None = None,
     convergence: Convergence | None = DEFAULT_CONVERGENCE,
     initial: SynthesisModel | None = None,
+    patience: int | None = 5,
 ) -> SynthesisModel:
     """Calibrate the pair interactions of ``color`` so that synthesis reproduces its PCFs.
 
@@ -752,6 +784,10 @@ def calibrate(
         Tables to start the inversion from instead of h = g (an interpolated color starts from
         its ends' interpolated tables, :func:`interpolation.interpolate_colors`); a table on other
         bins than its descriptor is ignored.
+    patience : int or None
+        Stop the inversion when ``patience`` iterations in a row found no better tables (None:
+        run every iteration). The calibration's syntheses run at most two chains each
+        (``convergence.max_chains``), their average being what the inversion corrects.
 
     Returns
     -------
@@ -760,6 +796,10 @@ def calibrate(
     """
     mode = _mode(ratio, count)
     t_start = time.perf_counter()
+    if convergence is not None:
+        from dataclasses import replace
+
+        convergence = replace(convergence, max_chains=min(convergence.max_chains, 2))
     types = list(color.types)
     lam = {t: float(color.intensity[t]) for t in types}
     if any(v <= 0 for v in lam.values()):
@@ -823,6 +863,8 @@ def calibrate(
         tm.log_beta = math.log(lam[t]) if count == "free" else None
         step = alpha
         for it in range(n_iter):
+            if patience is not None and best[2] >= 0 and it - best[2] > patience:
+                break  # the inversion has converged: no better tables for `patience` iterations
             gs, nbar, _ = measure(tm, rng)
             err = error(gs)
             if count == "free":

@@ -58,20 +58,33 @@ def _model(color: Color):
     return color.require_model()
 
 
-def paste(world: World, color: Color, zone: Zone, *, influence: float = 0.0, rng: np.random.Generator, sweeps: int | None = None) -> tuple[World, dict]:
+def paste(
+    world: World, color: Color, zone: Zone, *, influence: float = 0.0, rng: np.random.Generator, sweeps: int | None = None, graphs: bool = True
+) -> tuple[World, dict]:
     """Paste ``color`` into ``zone`` (Fig. 3.19): its types inside are replaced by a new distribution.
 
     Parameters
     ----------
     influence : float
         Width of the influence margin around the zone (world units); 0 = no influence.
+    graphs : bool
+        Lay the color's graphs (roads, rivers learned with it) in the zone first, replacing the
+        graphs of those types there (:func:`smartshapes.worldbrush.graphs.lay_stencil`,
+        Fig. 3.20); the elements then follow the color's GCFs around them.
     """
+    from smartshapes.worldbrush.graphs import cut_graphs, lay_stencil, stencil_types
+
     world = _check_world(world)
     model = _model(color)
     D = _clip_to_world(zone, world, "paste zone")
     inf = D.buffer(influence) if influence > 0 else None
+    laid = []
+    if graphs and color.graphs.get("graphs"):
+        laid = lay_stencil(color.graphs, D)
+        world = world.copy()
+        world.graphs = cut_graphs(world.graphs, D, set(stencil_types(color.graphs))) + laid
     out, rep = synthesize(world, model, D, influence=inf, rng=rng, sweeps=sweeps, attributes=color.attributes)
-    rep.update(tool="paste", color=color.name, influence=float(influence))
+    rep.update(tool="paste", color=color.name, influence=float(influence), graphs_laid=len(laid))
     return out, rep
 
 
@@ -97,13 +110,23 @@ def stroke_dabs(stroke, radius: float, spacing: float | None = None) -> np.ndarr
     return np.column_stack([np.interp(at, L, P[:, 0]), np.interp(at, L, P[:, 1])])
 
 
-def brush(world: World, color: Color, stroke, radius: float, *, spacing: float | None = None, rng: np.random.Generator, sweeps: int | None = None) -> tuple[World, dict]:
+def brush(
+    world: World, color: Color, stroke, radius: float, *, spacing: float | None = None, rng: np.random.Generator, sweeps: int | None = None, graph: str | None = None
+) -> tuple[World, dict]:
     """Brush ``color`` along ``stroke`` (Fig. 3.21): dabs of ``radius``, influence = previous dabs.
 
+    ``graph`` (a graph type: "road", "river") first lays the stroke itself as a graph of that type,
+    so the dabs are painted around a road or a river following the color's GCFs to it.
     Returns the new world and a report with each dab's zone area, count and time.
     """
+    from smartshapes.worldbrush.graphs import stroke_graph
+
     world = _check_world(world)
     model = _model(color)
+    if graph is not None:
+        g = stroke_graph(stroke, graph)
+        world = world.copy()
+        world.graphs = world.graphs + [g]
     centres = stroke_dabs(stroke, radius, spacing)
     done: Zone | None = None
     dabs = []

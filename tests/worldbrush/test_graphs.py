@@ -1,0 +1,100 @@
+"""Issue 14 / Fig. 3.20: roads and rivers painted with a color; elements follow its GCFs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.stats import wasserstein_distance
+
+from smartshapes.worldbrush import Graph, World, brush, move, paste, pipette, rect_zone
+from smartshapes.worldbrush.color import Color
+from smartshapes.worldbrush.descriptors import segment_distances
+from smartshapes.worldbrush.graphs import lay_stencil
+from smartshapes.worldbrush.io import load_segments_csv
+from shared_data import require_shared
+
+
+def _road_village(seed=0):
+    """Houses 3-8 m off a winding road through a 100 x 100 m square (and nowhere else), at least 5 m apart."""
+    rng = np.random.default_rng(seed)
+    x = np.linspace(0, 100, 60)
+    road = np.column_stack([x, 50 + 18 * np.sin(x / 16.0)])
+    g = Graph("road", road)
+    cand = rng.random((20000, 2)) * 100
+    d = segment_distances(cand, g.segments())
+    houses = []
+    for p in cand[(d > 3) & (d < 8)]:
+        if all(np.hypot(*(p - q)) > 5 for q in houses):
+            houses.append(p)
+    return World((0, 100, 0, 100), ["house"], np.array(houses), np.zeros(len(houses), int), graphs=[g])
+
+
+@pytest.fixture(scope="module")
+def village():
+    ex = _road_village()
+    c = pipette(ex, rect_zone(0, 0, 100, 100), "village").calibrated(rng=np.random.default_rng(0))
+    return ex, c
+
+
+def test_the_pipette_keeps_the_road_and_activates_its_significant_gcf(village):
+    ex, c = village
+    assert "gcf:house:road" in c.active and len(c.graphs["graphs"]) == 1
+    again = Color.from_dict(c.to_dict())
+    assert again.graphs == c.graphs
+
+
+def test_a_pasted_road_carries_its_gcf(village):
+    ex, c = village
+    d_ex = segment_distances(ex.xy, ex.segments("road"))
+    ours, csr = [], []
+    for s in range(3):
+        out, rep = paste(World((0, 200, 0, 200), ["house"]), c, rect_zone(0, 0, 200, 200), rng=np.random.default_rng(s))
+        segs = out.segments("road")
+        assert rep["graphs_laid"] >= 1 and len(segs) > 0
+        ours.append(wasserstein_distance(segment_distances(out.xy, segs), d_ex))
+        C = np.random.default_rng(9 + s).random((len(out), 2)) * 200
+        csr.append(wasserstein_distance(segment_distances(C, segs), d_ex))
+        assert abs(len(out) / (4 * len(ex)) - 1) <= 0.1
+    assert np.mean(ours) < 0.25 * np.mean(csr)
+
+
+def test_mirrored_copies_keep_the_road_network_connected():
+    stencil = {"size": [10.0, 10.0], "graphs": [{"type": "road", "points": [[0.0, 3.0], [10.0, 6.0]]}]}
+    laid = lay_stencil(stencil, rect_zone(0, 0, 40, 10))
+    assert len(laid) == 1 and laid[0].points[0].tolist() == [0.0, 3.0] and laid[0].points[-1].tolist() == [40.0, 3.0]
+
+
+def test_copper_points_keep_their_distance_to_the_laid_lineaments(points_world):
+    ex = points_world("copper")
+    lines = load_segments_csv(require_shared("points", "copper_lines.csv"), graph_type="lineament")
+    ex = World(ex.extent, ex.types, ex.xy, ex.kind, graphs=lines)
+    x0, x1, y0, y1 = ex.extent
+    c = pipette(ex, rect_zone(x0, y0, x1, y1), "copper", interactions="point:pcf:point,point:gcf:lineament").calibrated(rng=np.random.default_rng(0))
+    d_ex = segment_distances(ex.xy, ex.segments())
+    W = 2 * (x1 - x0), 2 * (y1 - y0)
+    ours, csr = [], []
+    for s in range(3):
+        out, _ = paste(World((0, W[0], 0, W[1]), ex.types), c, rect_zone(0, 0, *W), rng=np.random.default_rng(s))
+        segs = out.segments()
+        ours.append(wasserstein_distance(segment_distances(out.xy, segs), d_ex))
+        C = np.random.default_rng(40 + s).random((len(out), 2)) * W
+        csr.append(wasserstein_distance(segment_distances(C, segs), d_ex))
+    assert np.mean(ours) < 0.7 * np.mean(csr)
+
+
+def test_a_brushed_road_is_laid_and_the_houses_follow_it(village):
+    ex, c = village
+    stroke = np.array([[10.0, 20.0], [100.0, 60.0], [190.0, 30.0]])
+    out, rep = brush(World((0, 200, 0, 100), ["house"]), c, stroke, 15.0, rng=np.random.default_rng(0), graph="road")
+    assert len(out.graphs) == 1 and np.array_equal(out.graphs[0].points, stroke)
+    d = segment_distances(out.xy, out.segments("road"))
+    assert len(out) > 20 and np.median(d) < 9.0  # inside 15 m dabs, houses keep 3-8 m off the road
+
+
+def test_a_move_carries_the_road_inside_the_selection(village):
+    ex, c = village
+    w = ex.with_extent((0, 200, 0, 100))
+    out, rep = move(w, rect_zone(0, 0, 100, 100), (100.0, 0.0), rng=np.random.default_rng(0), color=c, steps=8)
+    assert rep["graphs_carried"] == 1
+    seg = out.segments("road")
+    assert seg[:, :, 0].min() >= 100 - 1e-9 and seg[:, :, 0].max() <= 200 + 1e-9
