@@ -50,7 +50,8 @@ def test_variations_over_pairs_are_distinct_valid_and_each_pair_is_plain_vary(pa
     from smartshapes.parts.variation import IsomorphismIndex
 
     rep = here
-    assert rep.counts["duplicates_across_pairs"] > 0 and len(rep.variations) >= 8
+    # (plausibility on by default: no swap of more than half a track, so fewer variations per pair than before)
+    assert rep.counts["duplicates_across_pairs"] > 0 and len(rep.variations) >= 6
     idx = IsomorphismIndex()
     for a, b in pairs:
         idx.add(load_assembly(a).graph), idx.add(load_assembly(b).graph)

@@ -105,12 +105,20 @@ class Assembly:
     vertices: list[np.ndarray]
     faces: list[np.ndarray]
     meta: dict[str, Any] = field(default_factory=dict)
+    connectors: list[Any] | None = None
 
     def __post_init__(self) -> None:
         if len(self.vertices) != self.graph.n or len(self.faces) != self.graph.n:
             raise BadInput(f"assembly {self.graph.name!r}: {self.graph.n} parts but {len(self.vertices)} vertex arrays and {len(self.faces)} face arrays")
         self.vertices = [np.asarray(v, dtype=np.float64).reshape(-1, 3) for v in self.vertices]
         self.faces = [np.asarray(f, dtype=np.int64).reshape(-1, 3) for f in self.faces]
+        if self.connectors is not None and len(self.connectors) != self.graph.n:
+            raise BadInput(f"assembly {self.graph.name!r}: {self.graph.n} parts but {len(self.connectors)} connector sets")
+
+    @property
+    def has_connectors(self) -> bool:
+        """True when the parts carry connection geometry (LDraw studs, holes...): see :mod:`.connectors`."""
+        return self.connectors is not None
 
     @property
     def name(self) -> str:
@@ -139,8 +147,9 @@ class Assembly:
 
     def copy(self) -> "Assembly":
         g = self.graph
-        g2 = ShapeGraph(list(g.ids), list(g.types), g.bboxes.copy(), g.edges.copy(), g.rigid.copy(), g.colors.copy(), list(g.names), g.name, g.source, g.units, g.mesh, g.poses.copy())
-        return Assembly(g2, [v.copy() for v in self.vertices], [f.copy() for f in self.faces], dict(self.meta))
+        g2 = ShapeGraph(list(g.ids), list(g.types), g.bboxes.copy(), g.edges.copy(), g.rigid.copy(), g.colors.copy(), list(g.names), g.name, g.source, g.units, g.mesh, g.poses.copy(),
+                        list(g.kinds), g.codes.copy(), list(g.groups), [dict(s) for s in g.substructures])
+        return Assembly(g2, [v.copy() for v in self.vertices], [f.copy() for f in self.faces], dict(self.meta), None if self.connectors is None else list(self.connectors))
 
     def __repr__(self) -> str:
         return f"Assembly({self.name!r}, {self.n} parts, {len(self.graph.edges)} connections)"
@@ -271,6 +280,7 @@ def load_assembly(
     rigid: Iterable[str] | str | None = None,
     contact_tol: float | None = None,
     skip_types: Iterable[str] = (),
+    max_parts: int | None = None,
 ) -> Assembly:
     """Load a segmented assembly (see the module docstring for formats and the sidecar).
 
@@ -288,6 +298,9 @@ def load_assembly(
         Relative contact tolerance (default the sidecar's, else 0.02).
     skip_types : iterable of str
         Part types to leave out (e.g. ``Minifig`` figures standing on a LEGO set).
+    max_parts : int, optional
+        LDraw only: most part instances the model may expand to (default
+        :data:`smartshapes.parts.ldraw.DEFAULT_MAX_PARTS`).
     """
     p = Path(path)
     if not p.exists():
@@ -306,21 +319,7 @@ def load_assembly(
     if ext == ".json":
         asm = _load_graph_assembly(p)
     elif ext in (".ldr", ".mpd"):
-        from smartshapes.parts.ldraw import read_ldraw
-
-        model = read_ldraw(p, library=library)
-        insts = [q for q in model.parts if q.type not in skip]
-        taken: set[str] = set()
-        parts = [(f"p{k}", q.type, q.vertices, q.faces) for k, q in enumerate(insts)]
-        for pid, *_ in parts:
-            taken.add(pid)
-        asm = assembly_from_parts(
-            parts, connections=None if "connections" not in side else side["connections"], name=p.stem, source=str(p), units="LDU",
-            rigid=[pid for pid, *_ in parts] if rigid is None else (), colors={f"p{k}": q.color for k, q in enumerate(insts)}, contact_tol=tol, where=str(p),
-        )
-        asm.graph.names = [q.file for q in insts]
-        asm.graph.poses = np.stack([q.matrix for q in insts])
-        asm.meta.update({"format": "ldraw", "library": str(model.library.root), "triangles": model.triangles, "quads": model.quads})
+        asm = _load_ldraw_assembly(p, side, tol, skip, library=library, max_parts=max_parts, all_rigid=rigid is None)
     else:
         asm = _load_mesh_assembly(p, side, tol, skip)
     if rigid is not None:
@@ -332,6 +331,51 @@ def load_assembly(
     elif side.get("rigid") and ext in (".ldr", ".mpd"):
         r = set(side["rigid"])
         asm.graph.rigid[:] = [(i in r) or (t in r) for i, t in zip(asm.graph.ids, asm.graph.types)]
+    return asm
+
+
+def _load_ldraw_assembly(p: Path, side: dict[str, Any], tol: float, skip: set[str], *, library, max_parts: int | None, all_rigid: bool) -> Assembly:
+    """An LDraw model as an assembly: connections from connection geometry, sub-models as substructures."""
+    from smartshapes.parts.connections import ldraw_connections
+    from smartshapes.parts.ldraw import DEFAULT_MAX_PARTS, read_ldraw
+    from smartshapes.parts.substructures import substructure_classes
+
+    model = read_ldraw(p, library=library, max_parts=DEFAULT_MAX_PARTS if max_parts is None else max_parts)
+    insts = [q for q in model.parts if q.type not in skip]
+    if len(insts) < 2:
+        raise BadFile(p, f"has {len(insts)} part{'s' if len(insts) != 1 else ''} (after --skip); an assembly needs at least two parts to connect and swap")
+    ids = [f"p{k}" for k in range(len(insts))]
+    cons = [q.mesh.connectors.transformed(q.matrix) for q in insts]
+    Vs = [q.vertices for q in insts]
+    Fs = [q.faces for q in insts]
+    if "connections" in side:
+        index = {k: i for i, k in enumerate(ids)}
+        E = []
+        for k, (a, b) in enumerate(side["connections"]):
+            if str(a) not in index or str(b) not in index:
+                raise BadFile(side["_path"], f"connection {k} ({a!r}, {b!r}) names a part that does not exist", "use the part ids p0, p1, ... of the model")
+            E.append((index[str(a)], index[str(b)]))
+        E = np.asarray(E, dtype=np.int64).reshape(-1, 2)
+        kinds = ["contact"] * len(E)
+        stats: dict[str, int] = {}
+    else:
+        E, kinds, stats = ldraw_connections(cons, Vs, Fs, [q.description for q in insts], contact_tol=tol)
+    bb = np.stack([np.stack([v.min(axis=0), v.max(axis=0)]) for v in Vs])
+    used = {q.group for q in insts}
+    keep_groups = set()
+    byid = {s.id: s for s in model.submodels}
+    for gid in used:
+        while gid is not None and gid not in keep_groups:
+            keep_groups.add(gid)
+            gid = byid[gid].parent
+    subs = [{"id": s.id, "name": s.file, "class": s.file, "parent": s.parent, "pose": s.matrix} for s in model.submodels if s.id in keep_groups]
+    g = ShapeGraph(ids, [q.type for q in insts], bb, E, np.full(len(insts), bool(all_rigid)), np.array([q.color for q in insts], dtype=np.uint8), [q.file for q in insts],
+                   p.stem, str(p), "LDU", None, np.stack([q.matrix for q in insts]), kinds, np.array([q.color_code for q in insts], dtype=np.int64), [q.group for q in insts], subs)
+    cls = substructure_classes([g])
+    for s in g.substructures:
+        s["class"] = cls[(0, s["id"])] if s.get("parent") else s["name"]
+    asm = Assembly(g, Vs, Fs, {"source": str(p), "format": "ldraw", "library": str(model.library.root), "triangles": model.triangles, "quads": model.quads, "connections": stats,
+                                 "descriptions": {q.file: q.description for q in insts}}, cons)
     return asm
 
 

@@ -103,7 +103,8 @@ def candidate_pairs(bboxes: np.ndarray, tol: np.ndarray) -> np.ndarray:
     return np.concatenate(out) if out else np.zeros((0, 2), dtype=np.int64)
 
 
-def detect_contacts(vertices: list[np.ndarray], faces: list[np.ndarray], *, contact_tol: float = DEFAULT_CONTACT_TOL) -> np.ndarray:
+def detect_contacts(vertices: list[np.ndarray], faces: list[np.ndarray], *, contact_tol: float = DEFAULT_CONTACT_TOL,
+                    select=None) -> np.ndarray:
     """Connections ``(m, 2)`` (i < j) between parts whose surfaces come within the relative tolerance.
 
     Parameters
@@ -111,6 +112,8 @@ def detect_contacts(vertices: list[np.ndarray], faces: list[np.ndarray], *, cont
     vertices, faces : lists of (n_k, 3) float and (m_k, 3) int arrays, one per part
     contact_tol : float
         Tolerance as a fraction of the smaller part's bounding-box diagonal (see module doc).
+    select : callable, optional
+        ``select(pairs (p, 2)) -> bool mask``: only the candidate pairs it keeps are tested.
     """
     if not (isinstance(contact_tol, (int, float)) and 0 <= contact_tol < 1):
         raise BadInput(f"contact_tol must be a fraction in [0, 1), got {contact_tol!r}")
@@ -118,9 +121,15 @@ def detect_contacts(vertices: list[np.ndarray], faces: list[np.ndarray], *, cont
     diag = np.linalg.norm(bb[:, 1] - bb[:, 0], axis=1)
     ptol = contact_tol * diag
     pairs = candidate_pairs(bb, ptol)
-    tris = [np.ascontiguousarray(np.asarray(v, dtype=np.float64)[np.asarray(f)]) for v, f in zip(vertices, faces)]
-    tri_lo = [t.min(axis=1) for t in tris]
-    tri_hi = [t.max(axis=1) for t in tris]
+    if select is not None and len(pairs):
+        pairs = pairs[np.asarray(select(pairs), dtype=bool)]
+    need = np.unique(pairs) if len(pairs) else np.zeros(0, np.int64)
+    tris: dict[int, np.ndarray] = {}
+    tri_lo: dict[int, np.ndarray] = {}
+    tri_hi: dict[int, np.ndarray] = {}
+    for k in need.tolist():
+        t = np.ascontiguousarray(np.asarray(vertices[k], dtype=np.float64)[np.asarray(faces[k])])
+        tris[k], tri_lo[k], tri_hi[k] = t, t.min(axis=1), t.max(axis=1)
     found = []
     for i, j in pairs.tolist():
         tol = float(min(ptol[i], ptol[j]))

@@ -1,7 +1,7 @@
 """The dual shape graph G* (thesis 3.2.2.2, Figs 3.7 and 3.8) and its dummy edges.
 
 Nodes of G* are the edges (connections) of G; a dual node carries the type made of its two end
-types. Two dual nodes are linked when their primal edges are incident on a node ``n`` **and**
+types (and the connection's connector kind, :mod:`.connectors`, when it has one). Two dual nodes are linked when their primal edges are incident on a node ``n`` **and**
 consecutive in ``n``'s *local ordering*: the plane P fitted by PCA to the centres of ``n``'s
 1-neighbourhood (``n`` and its neighbours), the edge centres projected onto P and sorted
 clockwise around ``n`` (Fig. 3.8). A node of degree ``d >= 3`` links its ``d`` edges in a ring;
@@ -125,9 +125,10 @@ class DualGraph:
         return G
 
 
-def dual_type_names(g: ShapeGraph) -> list[tuple[str, str]]:
-    """Sorted type pair of every primal edge of ``g``."""
-    return [tuple(sorted((g.types[a], g.types[b]))) for a, b in g.edges.tolist()]  # type: ignore[misc]
+def dual_type_names(g: ShapeGraph) -> list[tuple[str, ...]]:
+    """Type of every dual node: the sorted type pair of its primal edge, plus its connector kind
+    when that is not ``contact`` (so a stud connection only matches a stud connection)."""
+    return [tuple(sorted((g.types[a], g.types[b]))) + (() if k == "contact" else (k,)) for (a, b), k in zip(g.edges.tolist(), g.kinds)]  # type: ignore[misc]
 
 
 def dual_graph(g: ShapeGraph) -> DualGraph:

@@ -44,13 +44,17 @@ from pathlib import Path
 import numpy as np
 
 from smartshapes.errors import BadFile, BadInput, MissingFile
+from smartshapes.parts.connectors import POINT_KINDS, Connectors, antistud_cells, classify_primitive, point_connector, segment_connector
 
 __all__ = [
     "LDRAW_TO_WORLD",
     "LDrawLibrary",
     "LDrawFile",
     "PartInstance",
+    "PartMesh",
+    "SubmodelInstance",
     "LDrawModel",
+    "DEFAULT_MAX_PARTS",
     "find_library",
     "read_ldraw",
     "ldraw_colors",
@@ -92,6 +96,7 @@ class LDrawLibrary:
                         idx[p.relative_to(base).as_posix().lower()] = p
             self._index[folder] = idx
         self._files: dict[Path, "LDrawFile"] = {}
+        self._meshes: dict[tuple[Path, str], "PartMesh"] = {}
         self._colors: dict[int, tuple[int, int, int]] | None = None
 
     def resolve(self, name: str) -> tuple[Path, str] | None:
@@ -287,12 +292,37 @@ def _split_mpd(lines: list[str], path: Path) -> dict[str, LDrawFile]:
 
 
 # --- model expansion -------------------------------------------------------------------------------
+#: most part instances a model may expand to (an MPD whose sub-models each use the next twice
+#: doubles at every level); ``read_ldraw(max_parts=...)`` and ``--max-parts`` change it
+DEFAULT_MAX_PARTS = 200_000
+
+
+@dataclass
+class PartMesh:
+    """One part file flattened once (its own LDraw frame): what every instance of it shares.
+
+    ``vertices`` (n, 3) merged (rounded to 1e-6 LDU), ``faces`` (m, 3), ``face_codes`` (m,) the
+    LDraw colour code of each face (16 = the instance's colour), ``triangles``/``quads`` the
+    README counts (type-3 lines, and type-4 lines each counted once), ``connectors`` its studs,
+    anti-studs, pins, holes... (:mod:`.connectors`), ``tris`` (t, 3, 3) the raw triangles.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    face_codes: np.ndarray
+    triangles: int
+    quads: int
+    connectors: "Connectors"
+    tris: np.ndarray
+
+
 @dataclass
 class PartInstance:
     """One part placed in a model (world frame, z up, LDU).
 
     ``vertices`` (n, 3) and ``faces`` (m, 3) are the flattened triangles of the part file (quads
-    split), transformed by the instance's placement; ``color`` is RGB.
+    split), transformed by the instance's placement; ``color`` is RGB. ``group`` is the id of
+    the innermost sub-model instance holding the part (``"s0"``: the main model).
     """
 
     file: str
@@ -305,11 +335,32 @@ class PartInstance:
     faces: np.ndarray
     path: str  # the chain of sub-models, e.g. "full_assembly.ldr > chassis.ldr"
     line: int
+    group: str = "s0"
+    mesh: PartMesh | None = None
+
+
+@dataclass
+class SubmodelInstance:
+    """One use of a sub-model (an MPD ``0 FILE`` section or a file of ``models/``) in the model.
+
+    ``id`` is ``"s<k>"`` in expansion order (``"s0"`` is the main model), ``parent`` the id of the
+    instance that references it, ``matrix`` (4, 4) the world placement of its frame (z up),
+    ``color_code`` the colour it passes down, ``line`` the referencing line in the parent.
+    """
+
+    id: str
+    file: str
+    description: str
+    parent: str | None
+    matrix: np.ndarray
+    color_code: int
+    line: int
+    depth: int
 
 
 @dataclass
 class LDrawModel:
-    """A flattened LDraw model: its part instances in world coordinates."""
+    """A flattened LDraw model: its part instances in world coordinates, and its sub-model tree."""
 
     path: Path
     library: LDrawLibrary
@@ -317,10 +368,26 @@ class LDrawModel:
     parts: list[PartInstance]
     triangles: int = 0
     quads: int = 0
+    submodels: list[SubmodelInstance] = field(default_factory=list)
+
+
+def _merge_vertices(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unique rows of ``P`` (n, 3) rounded to 1e-6, and the inverse index (a fast 1-D unique)."""
+    Q = np.ascontiguousarray(np.round(P, 6) + 0.0)  # + 0.0: no negative zeros
+    key = Q.view(np.dtype((np.void, Q.dtype.itemsize * 3))).ravel()
+    _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+    return Q[first], inv.reshape(-1)
 
 
 def _inherit(code: int, parent: int) -> int:
     return parent if code in (16, 24) else code
+
+
+def _world(W: np.ndarray) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, :3] = LDRAW_TO_WORLD @ W[:3, :3]
+    out[:3, 3] = LDRAW_TO_WORLD @ W[:3, 3]
+    return out
 
 
 class _Expander:
@@ -329,6 +396,8 @@ class _Expander:
         self.library = library
         self.mpd = mpd
         self._geometry: dict[int, tuple[np.ndarray, np.ndarray, int]] = {}
+        self._connectors: dict[int, Connectors] = {}
+        self._count: dict[int, int] = {}
 
     def lookup(self, name: str, where: LDrawFile, line: int) -> tuple[LDrawFile, bool]:
         """``(file, is_part)`` for a reference; missing files raise naming the model and the part."""
@@ -369,12 +438,70 @@ class _Expander:
         self._geometry[id(f)] = out
         return out
 
-    def expand(self, f: LDrawFile, M: np.ndarray, color: int, chain: str, out: list, depth: int = 0, counts: list | None = None) -> None:
+    def connectors(self, f: LDrawFile, depth: int = 0) -> Connectors:
+        """Studs, pins, holes... drawn by the connector primitives ``f`` references (its own frame)."""
+        cached = self._connectors.get(id(f))
+        if cached is not None:
+            return cached
         if depth > _MAX_DEPTH:
-            raise BadFile(self.model_path, f"sub-model {f.name!r} references itself (more than {_MAX_DEPTH} nested files)", "remove the circular reference")
-        if len(f.triangles) and depth > 0:
-            # a sub-model with its own triangles: they form one element (typed by its description)
-            pass
+            raise BadFile(self.model_path, f"{f.name!r} references itself (more than {_MAX_DEPTH} nested files)", "remove the circular reference")
+        items = []
+        for r in f.refs:
+            sub, _ = self.lookup(r.name, f, r.line)
+            kind = classify_primitive(r.name, sub.description)
+            M = np.eye(4)
+            M[:3, :4] = r.matrix
+            if kind is None:
+                inner = self.connectors(sub, depth + 1)
+                if len(inner):
+                    items.append(inner.transformed(M))
+            elif kind in POINT_KINDS:
+                items.append(point_connector(kind, M))
+            else:
+                T, _, _ = self.geometry(sub)
+                ys = T[:, :, 1] if len(T) else np.zeros((1, 1))
+                items.append(segment_connector(kind, M, float(ys.min()), float(ys.max())))
+        out = Connectors.concat(items)
+        self._connectors[id(f)] = out
+        return out
+
+    def part_mesh(self, f: LDrawFile) -> PartMesh:
+        """The part file flattened and merged once (cached in the library for every model)."""
+        key = (f.path, f.name) if f.path == self.model_path else (f.path, "")
+        pm = self.library._meshes.get(key) if f.path != self.model_path else None
+        if pm is not None:
+            return pm
+        T, C, q = self.geometry(f)
+        if len(T):
+            V, inv = _merge_vertices(T.reshape(-1, 3))
+            F = inv.reshape(-1, 3)
+            good = (F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 0] != F[:, 2])
+            F, codes = F[good], C[good]
+        else:
+            V, F, codes = np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
+        con = Connectors.concat([self.connectors(f), antistud_cells(T)])
+        pm = PartMesh(V, F.astype(np.int64), codes, int(len(T)) - 2 * q, q, con, T)
+        if f.path != self.model_path:
+            self.library._meshes[key] = pm
+        return pm
+
+    def count(self, f: LDrawFile, stack: tuple[int, ...] = ()) -> int:
+        """Part instances ``f`` expands to (memoised: no expansion; a cycle is an error)."""
+        c = self._count.get(id(f))
+        if c is not None:
+            return c
+        if id(f) in stack:
+            raise BadFile(self.model_path, f"sub-model {f.name!r} references itself (directly or through other sub-models)", "remove the circular reference")
+        if len(stack) > _MAX_DEPTH:
+            raise BadFile(self.model_path, f"sub-models are nested more than {_MAX_DEPTH} levels deep (at {f.name!r})", "flatten the model")
+        total = 0
+        for r in f.refs:
+            sub, is_part = self.lookup(r.name, f, r.line)
+            total += 1 if is_part else self.count(sub, stack + (id(f),))
+        self._count[id(f)] = total
+        return total
+
+    def expand(self, f: LDrawFile, M: np.ndarray, color: int, chain: str, out: list, depth: int, counts: list, groups: list, group: str) -> None:
         for r in f.refs:
             sub, is_part = self.lookup(r.name, f, r.line)
             A = np.eye(4)
@@ -382,18 +509,11 @@ class _Expander:
             W = M @ A
             code = _inherit(r.color, color)
             if is_part:
-                T, _, q = self.geometry(sub)
-                if len(T) == 0:
+                pm = self.part_mesh(sub)
+                if len(pm.faces) == 0:
                     raise BadFile(self.model_path, f"line {r.line} (in {f.name!r}): part {r.name!r} ({sub.description or 'no description'}) has no geometry (no triangles or quads)", "use a part file that has surfaces")
-                P = T.reshape(-1, 3) @ W[:3, :3].T + W[:3, 3]
-                V, inv = np.unique(np.round(P, 6), axis=0, return_inverse=True)
-                F = inv.reshape(-1, 3)
-                good = (F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 0] != F[:, 2])
-                F = F[good]
-                V = V @ LDRAW_TO_WORLD.T
-                world = np.eye(4)
-                world[:3, :3] = LDRAW_TO_WORLD @ W[:3, :3]
-                world[:3, 3] = LDRAW_TO_WORLD @ W[:3, 3]
+                world = _world(W)
+                V = pm.vertices @ world[:3, :3].T + world[:3, 3]
                 out.append(
                     PartInstance(
                         file=sub.name if sub.path != self.model_path else r.name,
@@ -403,19 +523,22 @@ class _Expander:
                         color=self.library.colors.get(code, _FALLBACK),
                         matrix=world,
                         vertices=V,
-                        faces=F.astype(np.int64),
+                        faces=pm.faces,
                         path=chain,
                         line=r.line,
+                        group=group,
+                        mesh=pm,
                     )
                 )
-                if counts is not None:
-                    counts[0] += int(len(T)) - 2 * q
-                    counts[1] += q
+                counts[0] += pm.triangles
+                counts[1] += pm.quads
             else:
-                self.expand(sub, W, code, f"{chain} > {sub.name}", out, depth + 1, counts)
+                gid = f"s{len(groups)}"
+                groups.append(SubmodelInstance(gid, sub.name, sub.description, group, _world(W), code, r.line, depth + 1))
+                self.expand(sub, W, code, f"{chain} > {sub.name}", out, depth + 1, counts, groups, gid)
 
 
-def read_ldraw(path: str | os.PathLike[str], *, library: str | os.PathLike[str] | None = None) -> LDrawModel:
+def read_ldraw(path: str | os.PathLike[str], *, library: str | os.PathLike[str] | None = None, max_parts: int = DEFAULT_MAX_PARTS) -> LDrawModel:
     """Read an ``.ldr`` / ``.mpd`` model into its part instances (world frame, z up, LDU).
 
     Parameters
@@ -424,15 +547,22 @@ def read_ldraw(path: str | os.PathLike[str], *, library: str | os.PathLike[str] 
         The model. For an MPD the first sub-file is the main model.
     library : path, optional
         LDraw library root; see :func:`find_library` for the search order without it.
+    max_parts : int
+        Most part instances the model may expand to (default :data:`DEFAULT_MAX_PARTS`). The
+        count is made on the sub-model tree before anything is expanded, so a file whose
+        sub-models reference each other many times fails at once instead of filling memory.
 
     Raises
     ------
     MissingFile, BadFile
         A missing model or library; a malformed line (with its number); a reference to a part
         that is nowhere (naming the part and the sub-model that uses it); a part with no
-        surfaces; a model with no parts.
+        surfaces; a model with no parts; a model expanding to more than ``max_parts`` parts;
+        circular or too deeply nested sub-models.
     """
     p = Path(path)
+    if not isinstance(max_parts, (int, np.integer)) or max_parts < 1:
+        raise BadInput(f"max_parts must be a positive integer, got {max_parts!r}")
     if not p.exists():
         raise MissingFile(p, "does not exist")
     if p.is_dir():
@@ -444,12 +574,16 @@ def read_ldraw(path: str | os.PathLike[str], *, library: str | os.PathLike[str] 
     mpd = _split_mpd(lines, p)
     main = next(iter(mpd.values()))
     ex = _Expander(p, lib, mpd)
+    n = ex.count(main)
+    if n > max_parts:
+        raise BadFile(p, f"expands to {n:,} part instances through its sub-models, more than the limit of {int(max_parts):,}", "raise the limit (--max-parts / max_parts=) if the model really is that large")
     parts: list[PartInstance] = []
     counts = [0, 0]
-    ex.expand(main, np.eye(4), 16, main.name, parts, 0, counts)
+    groups = [SubmodelInstance("s0", main.name, main.description, None, np.eye(4), 16, 0, 0)]
+    ex.expand(main, np.eye(4), 16, main.name, parts, 0, counts, groups, "s0")
     if not parts:
         raise BadFile(p, "has no part references (no type-1 line reaches a file of parts/)", "an assembly needs parts")
-    return LDrawModel(path=p, library=lib, name=main.description or p.stem, parts=parts, triangles=counts[0], quads=counts[1])
+    return LDrawModel(path=p, library=lib, name=main.description or p.stem, parts=parts, triangles=counts[0], quads=counts[1], submodels=groups)
 
 
 # --- colours ---------------------------------------------------------------------------------------

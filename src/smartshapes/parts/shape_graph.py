@@ -8,7 +8,10 @@ The rule table R (:class:`RuleTable`) is the thesis's *tiling grammar*: the bool
 pairs that may be connected (Fig. 3.10), learned as the union of the type pairs seen in one or
 more input graphs. Following the paper's claim that results have "no dangling open connections",
 R also records, per type, the **docking signatures** seen in the inputs: the multiset of
-neighbour types of a node of that type. A node whose signature was never seen has a docking site
+docking sites of a node of that type, a site being the neighbour's type and the connector kind
+of the connection (``Plate@stud``: a plate attached by studs; just ``Plate`` for a ``contact``
+connection, the only kind plain meshes have), so a substituted part must clip on the way the
+inputs show. A node whose signature was never seen has a docking site
 left open (a missing neighbour) or an extra one. :func:`check` reports both kinds of violation;
 grammar-consistent substitution (:mod:`.substitute`) preserves every edge's type pair and every
 node's signature by construction, so every result passes.
@@ -22,7 +25,12 @@ File formats (JSON, written atomically)
      "nodes": [{"id": "p0", "type": "Brick", "bbox": [[x0, y0, z0], [x1, y1, z1]],
                 "rigid": true, "color": [r, g, b], "name": "3001.dat",
                 "pose": 4 x 4 placement of the part's frame (optional)}, ...],
-     "edges": [["p0", "p1"], ...]}
+     "edges": [["p0", "p1"], ["p1", "p2", "stud"], ...],   # a third entry: the connector kind
+     "substructures": [{"id": "s1", "name": "Door front.ldr", "class": "Door", "parent": "s0",
+                        "pose": 4 x 4}, ...]}               # optional; nodes then carry "group"
+
+    Nodes of LDraw parts also carry ``"code"`` (the LDraw colour code) and ``"group"`` (the
+    innermost sub-model instance holding them).
 
 ``smartshapes.parts.rules`` v1::
 
@@ -44,6 +52,7 @@ import numpy as np
 from smartshapes.errors import BadFile, BadInput
 
 __all__ = [
+    "dock_key",
     "GRAPH_FORMAT",
     "RULES_FORMAT",
     "ShapeGraph",
@@ -85,6 +94,18 @@ class ShapeGraph:
         Placement of each part's own frame in the world (LDraw: the instance matrix; otherwise
         a translation to the box centre). Structural variation places one part's shape with
         another's pose.
+    kinds : list of str, length m
+        Connector kind of each edge (:mod:`.connectors`: ``stud``, ``pin``, ``axle``,
+        ``wheelpin``, ``bar``, ``hinge``, ``clip``; ``contact`` when the parts only touch, the
+        default and what plain meshes get).
+    codes : (n,) int array
+        LDraw colour code of each part (-1: not an LDraw part).
+    groups : list of str, length n
+        Id of the innermost substructure holding each part (``""``: none).
+    substructures : list of dict
+        The substructure tree (LDraw sub-model instances, or groups from a labels file): each
+        ``{"id", "name", "class", "parent", "pose"}``; a substructure's parts are those whose
+        group is it or one of its descendants (:meth:`substructure_parts`).
     """
 
     ids: list[str]
@@ -99,6 +120,10 @@ class ShapeGraph:
     units: str = ""
     mesh: str | None = None
     poses: np.ndarray | None = None
+    kinds: list[str] | None = None
+    codes: np.ndarray | None = None
+    groups: list[str] | None = None
+    substructures: list[dict[str, Any]] | None = None
     _index: dict[str, int] = field(default=None, repr=False)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
@@ -113,7 +138,16 @@ class ShapeGraph:
         self.bboxes = np.asarray(self.bboxes, dtype=np.float64).reshape(n, 2, 3)
         if not np.all(np.isfinite(self.bboxes)) or np.any(self.bboxes[:, 0] > self.bboxes[:, 1]):
             raise BadInput(f"shape graph {self.name!r}: every bbox must be finite with min <= max")
-        self.edges = _clean_edges(np.asarray(self.edges, dtype=np.int64).reshape(-1, 2), n, self.name)
+        e = np.asarray(self.edges, dtype=np.int64).reshape(-1, 2)
+        kinds = ["contact"] * len(e) if self.kinds is None else [str(k) for k in self.kinds]
+        if len(kinds) != len(e):
+            raise BadInput(f"shape graph {self.name!r}: {len(e)} edges but {len(kinds)} edge kinds")
+        self.edges, self.kinds = _clean_edges(e, n, self.name, kinds)
+        self.codes = np.full(n, -1, dtype=np.int64) if self.codes is None else np.asarray(self.codes, dtype=np.int64).reshape(n)
+        self.groups = [""] * n if self.groups is None else [str(x) for x in self.groups]
+        if len(self.groups) != n:
+            raise BadInput(f"shape graph {self.name!r}: {n} parts but {len(self.groups)} group ids")
+        self.substructures = [] if self.substructures is None else [dict(x) for x in self.substructures]
         self.rigid = np.zeros(n, dtype=bool) if self.rigid is None else np.asarray(self.rigid, dtype=bool).reshape(n)
         self.colors = np.full((n, 3), 170, dtype=np.uint8) if self.colors is None else np.asarray(self.colors).astype(np.uint8).reshape(n, 3)
         self.names = list(self.ids) if self.names is None else [str(s) for s in self.names]
@@ -186,24 +220,56 @@ class ShapeGraph:
         remap = np.full(self.n, -1, dtype=np.int64)
         remap[idx] = np.arange(len(idx))
         e = remap[self.edges]
-        e = e[(e >= 0).all(axis=1)]
+        keep = (e >= 0).all(axis=1)
         return ShapeGraph(
-            [self.ids[i] for i in idx], [self.types[i] for i in idx], self.bboxes[idx], e,
+            [self.ids[i] for i in idx], [self.types[i] for i in idx], self.bboxes[idx], e[keep],
             self.rigid[idx], self.colors[idx], [self.names[i] for i in idx], name or self.name, self.source, self.units, None, self.poses[idx],
+            [k for k, ok in zip(self.kinds, keep.tolist()) if ok], self.codes[idx], [self.groups[i] for i in idx], self.substructures,
         )
+
+    def edge_kind(self, a: int, b: int) -> str:
+        """Connector kind of the edge a-b (KeyError if there is none)."""
+        if not hasattr(self, "_kind_of") or self._kind_of is None or len(self._kind_of) != len(self.edges):
+            self._kind_of = {(int(x), int(y)): k for (x, y), k in zip(self.edges.tolist(), self.kinds)}
+        return self._kind_of[(min(a, b), max(a, b))]
+
+    def substructure(self, sid: str) -> dict[str, Any]:
+        """The substructure ``sid`` (BadInput if unknown)."""
+        for s in self.substructures:
+            if s["id"] == sid:
+                return s
+        raise BadInput(f"shape graph {self.name!r} has no substructure {sid!r}")
+
+    def substructure_parts(self) -> dict[str, np.ndarray]:
+        """Substructure id -> node indices of all its parts (its own and its descendants')."""
+        parent = {s["id"]: s.get("parent") for s in self.substructures}
+        members: dict[str, list[int]] = {s["id"]: [] for s in self.substructures}
+        for i, gid in enumerate(self.groups):
+            seen = set()
+            while gid and gid in members and gid not in seen:
+                seen.add(gid)
+                members[gid].append(i)
+                gid = parent.get(gid) or ""
+        return {k: np.asarray(sorted(v), dtype=np.int64) for k, v in members.items()}
 
     def __repr__(self) -> str:
         return f"ShapeGraph({self.name!r}, {self.n} parts, {len(self.edges)} connections, {len(set(self.types))} types)"
 
 
-def _clean_edges(e: np.ndarray, n: int, name: str) -> np.ndarray:
+def _clean_edges(e: np.ndarray, n: int, name: str, kinds: list[str]) -> tuple[np.ndarray, list[str]]:
+    """Edges sorted (i < j, rows in order), without loops and duplicates (the first kind is kept)."""
     if e.size == 0:
-        return np.zeros((0, 2), dtype=np.int64)
+        return np.zeros((0, 2), dtype=np.int64), []
     if e.min() < 0 or e.max() >= n:
         raise BadInput(f"shape graph {name!r}: an edge references a node outside 0..{n - 1}")
     e = np.sort(e, axis=1)
-    e = e[e[:, 0] != e[:, 1]]
-    return np.unique(e, axis=0) if len(e) else np.zeros((0, 2), dtype=np.int64)
+    keep = e[:, 0] != e[:, 1]
+    e = e[keep]
+    kinds = [k for k, ok in zip(kinds, keep.tolist()) if ok]
+    if not len(e):
+        return np.zeros((0, 2), dtype=np.int64), []
+    u, first = np.unique(e, axis=0, return_index=True)
+    return u, [kinds[i] for i in first.tolist()]
 
 
 # --- JSON -----------------------------------------------------------------------------------------
@@ -218,10 +284,12 @@ def graph_to_dict(g: ShapeGraph) -> dict[str, Any]:
         "mesh": g.mesh,
         "nodes": [
             {"id": g.ids[i], "type": g.types[i], "bbox": np.round(g.bboxes[i], 9).tolist(), "rigid": bool(g.rigid[i]), "color": [int(c) for c in g.colors[i]], "name": g.names[i],
-             "pose": np.round(g.poses[i], 12).tolist()}
+             "pose": np.round(g.poses[i], 12).tolist(), **({"code": int(g.codes[i])} if g.codes[i] >= 0 else {}), **({"group": g.groups[i]} if g.groups[i] else {})}
             for i in range(g.n)
         ],
-        "edges": [[g.ids[a], g.ids[b]] for a, b in g.edges.tolist()],
+        "edges": [[g.ids[a], g.ids[b]] if k == "contact" else [g.ids[a], g.ids[b], k] for (a, b), k in zip(g.edges.tolist(), g.kinds)],
+        **({"substructures": [{"id": s["id"], "name": s.get("name", s["id"]), "class": s.get("class", s.get("name", s["id"])), "parent": s.get("parent"),
+                                 "pose": np.round(np.asarray(s.get("pose", np.eye(4)), dtype=np.float64), 12).tolist()} for s in g.substructures]} if g.substructures else {}),
     }
 
 
@@ -238,7 +306,7 @@ def graph_from_dict(d: Any, *, where: str = "graph") -> ShapeGraph:
     nodes = d.get("nodes")
     if not isinstance(nodes, list) or not nodes:
         raise fail("\"nodes\" must be a non-empty list")
-    ids, types, boxes, rigid, colors, names, poses = [], [], [], [], [], [], []
+    ids, types, boxes, rigid, colors, names, poses, codes, groups = [], [], [], [], [], [], [], [], []
     for k, nd in enumerate(nodes):
         if not isinstance(nd, dict) or "id" not in nd or "type" not in nd:
             raise fail(f"nodes[{k}] needs an \"id\" and a \"type\"")
@@ -269,6 +337,14 @@ def graph_from_dict(d: Any, *, where: str = "graph") -> ShapeGraph:
             if P.shape != (4, 4) or not np.all(np.isfinite(P)):
                 raise fail(f"nodes[{k}] ({nd['id']}): \"pose\" must be a finite 4 x 4 matrix")
         poses.append(P)
+        code = nd.get("code", -1)
+        if not (isinstance(code, int) and not isinstance(code, bool) and code >= -1):
+            raise fail(f"nodes[{k}] ({nd['id']}): \"code\" must be an LDraw colour code (an integer >= 0)")
+        codes.append(code)
+        grp = nd.get("group", "")
+        if not isinstance(grp, str):
+            raise fail(f"nodes[{k}] ({nd['id']}): \"group\" must be a substructure id (a string)")
+        groups.append(grp)
     if len(set(ids)) != len(ids):
         dup = next(i for i, c in Counter(ids).items() if c > 1)
         raise fail(f"part id {dup!r} is used by two nodes", "give every node its own id")
@@ -277,9 +353,12 @@ def graph_from_dict(d: Any, *, where: str = "graph") -> ShapeGraph:
     if not isinstance(edges, list):
         raise fail("\"edges\" must be a list of [id, id] pairs")
     E = []
+    K = []
     for k, e in enumerate(edges):
-        if not (isinstance(e, list) and len(e) == 2):
-            raise fail(f"edges[{k}] must be a pair [id, id], got {e!r}")
+        if not (isinstance(e, list) and len(e) in (2, 3)) or (len(e) == 3 and not isinstance(e[2], str)):
+            raise fail(f"edges[{k}] must be a pair [id, id] or [id, id, kind], got {str(e)[:60]}")
+        K.append(e[2] if len(e) == 3 else "contact")
+        e = e[:2]
         a, b = (index.get(str(x)) for x in e)
         if a is None or b is None:
             missing = e[0] if a is None else e[1]
@@ -288,8 +367,34 @@ def graph_from_dict(d: Any, *, where: str = "graph") -> ShapeGraph:
             raise fail(f"edges[{k}] connects {e[0]!r} to itself")
         E.append((a, b))
     mesh = d.get("mesh")
+    subs = d.get("substructures", [])
+    if not isinstance(subs, list):
+        raise fail("\"substructures\" must be a list of {id, name, class, parent, pose}")
+    S = []
+    known = set()
+    for k, sd in enumerate(subs):
+        if not (isinstance(sd, dict) and isinstance(sd.get("id"), str)):
+            raise fail(f"substructures[{k}] needs an \"id\" (a string)")
+        par = sd.get("parent")
+        if par is not None and not isinstance(par, str):
+            raise fail(f"substructures[{k}] ({sd['id']}): \"parent\" must be a substructure id or null")
+        try:
+            P = np.asarray(sd.get("pose", np.eye(4)), dtype=np.float64)
+        except (TypeError, ValueError):
+            raise fail(f"substructures[{k}] ({sd['id']}): \"pose\" must be a 4 x 4 matrix") from None
+        if P.shape != (4, 4) or not np.all(np.isfinite(P)):
+            raise fail(f"substructures[{k}] ({sd['id']}): \"pose\" must be a finite 4 x 4 matrix")
+        S.append({"id": sd["id"], "name": str(sd.get("name", sd["id"])), "class": str(sd.get("class", sd.get("name", sd["id"]))), "parent": par, "pose": P})
+        known.add(sd["id"])
+    for k, sd in enumerate(S):
+        if sd["parent"] is not None and sd["parent"] not in known:
+            raise fail(f"substructures[{k}] ({sd['id']}): parent {sd['parent']!r} is not a substructure")
+    bad = [g for g in groups if g and g not in known]
+    if bad:
+        raise fail(f"a node's \"group\" {bad[0]!r} is not a substructure", "list it under \"substructures\" or drop the group")
     return ShapeGraph(ids, types, np.stack(boxes), np.asarray(E, dtype=np.int64).reshape(-1, 2), np.array(rigid), np.asarray(colors), names,
-                      str(d.get("name", "assembly")), str(d.get("source", "")), str(d.get("units", "")), None if mesh in (None, "") else str(mesh), np.stack(poses))
+                      str(d.get("name", "assembly")), str(d.get("source", "")), str(d.get("units", "")), None if mesh in (None, "") else str(mesh), np.stack(poses),
+                      K, np.asarray(codes, dtype=np.int64), groups, S)
 
 
 def save_graph(g: ShapeGraph, path: str | os.PathLike[str]) -> Path:
@@ -312,11 +417,16 @@ def _pair(a: str, b: str) -> tuple[str, str]:
     return (a, b) if a <= b else (b, a)
 
 
+def dock_key(neighbour_type: str, kind: str) -> str:
+    """A docking site of a signature: the neighbour's type, with the connector kind unless ``contact``."""
+    return neighbour_type if kind == "contact" else f"{neighbour_type}@{kind}"
+
+
 def _signatures(g: ShapeGraph) -> list[tuple[tuple[str, int], ...]]:
     counts: list[Counter] = [Counter() for _ in range(g.n)]
-    for a, b in g.edges.tolist():
-        counts[a][g.types[b]] += 1
-        counts[b][g.types[a]] += 1
+    for (a, b), k in zip(g.edges.tolist(), g.kinds):
+        counts[a][dock_key(g.types[b], k)] += 1
+        counts[b][dock_key(g.types[a], k)] += 1
     return [tuple(sorted(c.items())) for c in counts]
 
 

@@ -115,7 +115,8 @@ def _host_shape_for(host: Assembly, typ: str, size: np.ndarray, prefer: np.ndarr
     return cands[int(np.argmin(d))]
 
 
-def substituted_graph(g1: ShapeGraph, s_host: np.ndarray, out_host: np.ndarray, g2: ShapeGraph, s_donor: np.ndarray, in_donor: np.ndarray, *, name: str = "result") -> ShapeGraph:
+def substituted_graph(g1: ShapeGraph, s_host: np.ndarray, out_host: np.ndarray, g2: ShapeGraph, s_donor: np.ndarray, in_donor: np.ndarray, *, name: str = "result",
+                      cut_kinds: list[str] | None = None) -> ShapeGraph:
     """The shape graph ``(G1 - S1) + copy(S2)`` alone (no geometry): what the rules and the duplicate test need.
 
     Node order and edges are those :func:`replace_substructure` produces; boxes are the parts' old ones.
@@ -130,14 +131,29 @@ def substituted_graph(g1: ShapeGraph, s_host: np.ndarray, out_host: np.ndarray, 
     remap_donor = np.full(g2.n, -1, dtype=np.int64)
     remap_donor[s_donor] = nk + np.arange(len(s_donor))
     e_host = remap_host[g1.edges]
-    e_host = e_host[(e_host >= 0).all(axis=1)]
+    kh = (e_host >= 0).all(axis=1)
+    e_host = e_host[kh]
     e_donor = remap_donor[g2.edges]
-    e_donor = e_donor[(e_donor >= 0).all(axis=1)]
-    e_cut = np.stack([remap_host[np.asarray(out_host, dtype=np.int64)], remap_donor[np.asarray(in_donor, dtype=np.int64)]], axis=1)
+    kd = (e_donor >= 0).all(axis=1)
+    e_donor = e_donor[kd]
+    out_host = np.asarray(out_host, dtype=np.int64)
+    in_donor = np.asarray(in_donor, dtype=np.int64)
+    e_cut = np.stack([remap_host[out_host], remap_donor[in_donor]], axis=1)
+    k_cut = [_cut_kind(g1, s_host, o) for o in out_host.tolist()] if cut_kinds is None else list(cut_kinds)
     ids = [g1.ids[i] for i in kept.tolist()] + [f"+{g2.ids[i]}#{k}" for k, i in enumerate(s_donor.tolist())]
     types = [g1.types[i] for i in kept.tolist()] + [g2.types[i] for i in s_donor.tolist()]
     bb = np.concatenate([g1.bboxes[kept], g2.bboxes[s_donor]])
-    return ShapeGraph(ids, types, bb, np.concatenate([e_host, e_donor, e_cut]), name=name)
+    kinds = [k for k, ok in zip(g1.kinds, kh.tolist()) if ok] + [k for k, ok in zip(g2.kinds, kd.tolist()) if ok] + k_cut
+    return ShapeGraph(ids, types, bb, np.concatenate([e_host, e_donor, e_cut]), name=name, kinds=kinds)
+
+
+def _cut_kind(g: ShapeGraph, s: np.ndarray, outside: int) -> str:
+    """Kind of a connection between ``outside`` and the substructure ``s`` (the first found)."""
+    inS = set(np.asarray(s).tolist())
+    for (a, b), k in zip(g.edges.tolist(), g.kinds):
+        if (a == outside and b in inS) or (b == outside and a in inS):
+            return k
+    return "contact"
 
 
 def replace_substructure(
@@ -255,11 +271,14 @@ def replace_substructure(
     remap_donor = np.full(g2.n, -1, dtype=np.int64)
     remap_donor[s_donor] = nk + np.arange(len(s_donor))
     e_host = remap_host[g1.edges]
-    e_host = e_host[(e_host >= 0).all(axis=1)]
+    kh = (e_host >= 0).all(axis=1)
+    e_host = e_host[kh]
     e_donor = remap_donor[g2.edges]
-    e_donor = e_donor[(e_donor >= 0).all(axis=1)]
+    kd = (e_donor >= 0).all(axis=1)
+    e_donor = e_donor[kd]
     e_cut = np.stack([remap_host[out_host], remap_donor[in_donor]], axis=1)
     edges = np.concatenate([e_host, e_donor, e_cut])
+    kinds = [k for k, ok in zip(g1.kinds, kh.tolist()) if ok] + [k for k, ok in zip(g2.kinds, kd.tolist()) if ok] + [g1.edge_kind(int(a), int(b)) for a, b in zip(in_host, out_host)]
     ids = [g1.ids[i] for i in kept.tolist()] + new_ids
     types = [g1.types[i] for i in kept.tolist()] + [g2.types[i] for i in s_donor.tolist()]
     rigid = np.concatenate([g1.rigid[kept], g2.rigid[s_donor]])
@@ -269,7 +288,9 @@ def replace_substructure(
     V = [host.vertices[i] for i in kept.tolist()] + list(new_V)
     F = [host.faces[i] for i in kept.tolist()] + list(new_F)
     bb = np.stack([np.stack([v.min(axis=0), v.max(axis=0)]) for v in V])
-    g = ShapeGraph(ids, types, bb, edges, rigid, colors, names, name or f"{g1.name}'", g1.source, g1.units, None, poses)
+    groups, subs = _result_groups(g1, s_host, kept, g2, s_donor, np.eye(4), tag or "c")
+    codes = np.concatenate([g1.codes[kept], g2.codes[s_donor]])
+    g = ShapeGraph(ids, types, bb, edges, rigid, colors, names, name or f"{g1.name}'", g1.source, g1.units, None, poses, kinds, codes, groups, subs)
     result = Assembly(g, [v.copy() for v in V], [f.copy() for f in F], {"parents": [g1.name, g2.name], "mode": mode})
     # landing of the boundary frames
     mapped = np.stack([(part_T[k] if part_T[k] is not None else T[j]) @ F_donor[j] for j, k in enumerate(inside_pos.tolist())])
@@ -302,3 +323,201 @@ def in_object_swap(a: Assembly, cut: MatchingCut, *, structural: bool = False, n
     """
     mode = "structural" if structural else "in"
     return replace_substructure(a, cut.s1, cut.inside1, cut.outside1, a, cut.s2, cut.inside2, cut.outside2, structural=structural, tag=tag, name=name or f"{a.name}'", mode=mode)
+
+
+# --- substructures of a result -------------------------------------------------------------------
+def _ancestors(g: ShapeGraph, gid: str) -> list[str]:
+    parent = {s["id"]: s.get("parent") for s in g.substructures}
+    out = []
+    while gid and gid in parent and gid not in out:
+        out.append(gid)
+        gid = parent[gid] or ""
+    return out
+
+
+def _result_groups(g1: ShapeGraph, s_host: np.ndarray, kept: np.ndarray, g2: ShapeGraph, s_donor: np.ndarray, T: np.ndarray, tag: str) -> tuple[list[str], list[dict]]:
+    """Groups of the result's nodes (kept host parts, then inserted ones) and its substructure tree.
+
+    Host substructures keep their ids while they keep a part. A donor substructure wholly inside
+    S2 is copied (id ``<tag>.<id>``, pose moved by ``T``); inserted parts of other donor
+    substructures join the host substructure that held all of S1 (the innermost one that keeps
+    a part).
+    """
+    if not g1.substructures and not g2.substructures:
+        return [""] * (len(kept) + len(s_donor)), []
+    mem1 = g1.substructure_parts()
+    removed = set(np.asarray(s_host).tolist())
+    alive = {sid for sid, m in mem1.items() if any(i not in removed for i in m.tolist())}
+    subs = [dict(s) for s in g1.substructures if s["id"] in alive]
+    # the innermost host substructure holding all of S1 and surviving
+    chains = [_ancestors(g1, g1.groups[i]) for i in np.asarray(s_host).tolist()]
+    common = [x for x in (chains[0] if chains else []) if all(x in c for c in chains)]
+    attach = next((x for x in common if x in alive), "")
+    if not attach and subs:
+        attach = next((s["id"] for s in subs if not s.get("parent")), "")
+    mem2 = g2.substructure_parts()
+    inS2 = set(np.asarray(s_donor).tolist())
+    copied: dict[str, str] = {}
+    taken = {s["id"] for s in subs}
+    for s in g2.substructures:
+        m = mem2.get(s["id"], np.zeros(0, np.int64))
+        if len(m) and all(i in inS2 for i in m.tolist()):
+            nid, k = f"{tag}.{s['id']}", 1
+            while nid in taken:
+                k += 1
+                nid = f"{tag}.{s['id']}_{k}"
+            taken.add(nid)
+            copied[s["id"]] = nid
+    for s in g2.substructures:
+        if s["id"] in copied:
+            par = s.get("parent")
+            subs.append({"id": copied[s["id"]], "name": s.get("name", s["id"]), "class": s.get("class", s.get("name", s["id"])),
+                         "parent": copied.get(par, attach or None) if par is not None else (attach or None),
+                         "pose": T @ np.asarray(s.get("pose", np.eye(4)), dtype=np.float64)})
+    groups = [g1.groups[i] for i in kept.tolist()] + [copied.get(g2.groups[i], attach) for i in np.asarray(s_donor).tolist()]
+    return groups, subs
+
+
+# --- rigid docking of parts with connectors (LDraw) -----------------------------------------------
+def _site_frames(C) -> np.ndarray:
+    """Frames (k, 4, 4) at connectors: origin at the site, X along its axis, Z from world up."""
+    from smartshapes.core.transforms import frame
+
+    if not len(C):
+        return np.zeros((0, 4, 4))
+    return np.stack([frame(p, a, UP_AXIS) for p, a in zip(C.pos, C.axis)])
+
+
+UP_AXIS = np.array([0.0, 0.0, 1.0])
+
+
+def boundary_connections(asm: Assembly, inserted: np.ndarray, host_lone: np.ndarray | None = None, *, contact_tol: float = 0.02) -> tuple[np.ndarray, list[str]]:
+    """Connections between the ``inserted`` parts of ``asm`` and the others, from geometry.
+
+    As :func:`smartshapes.parts.connections.ldraw_connections` does for a whole model, restricted
+    to pairs (inserted, other): mating connectors first; then ``contact`` where one of the two
+    parts has no mating connector at all (``host_lone`` flags the others that are such parts).
+    """
+    from smartshapes.parts.connections import _contact_kind
+    from smartshapes.parts.connectors import KINDS, Connectors, connection_kind, find_mates
+    from smartshapes.parts.contact import detect_contacts
+
+    g = asm.graph
+    ins = np.zeros(g.n, dtype=bool)
+    ins[np.asarray(inserted, dtype=np.int64)] = True
+    lo = g.bboxes[ins, 0].min(axis=0) - 2.0
+    hi = g.bboxes[ins, 1].max(axis=0) + 2.0
+    near = np.flatnonzero(~ins & np.all((g.bboxes[:, 0] <= hi) & (g.bboxes[:, 1] >= lo), axis=1))
+    sub = np.concatenate([np.flatnonzero(ins), near])
+    local_ins = np.zeros(len(sub), dtype=bool)
+    local_ins[: int(ins.sum())] = True
+    items = []
+    if asm.connectors is not None:
+        for j, k in enumerate(sub.tolist()):
+            c = asm.connectors[k]
+            if len(c):
+                items.append(Connectors(c.kinds, c.pos, c.axis, c.length, np.full(len(c), j, dtype=np.int64)))
+    C = Connectors.concat(items)
+    kinds_of: dict[tuple[int, int], set[str]] = {}
+    mated = np.zeros(len(sub), dtype=bool)
+    if len(C):
+        m, f, _, _ = find_mates(C)
+        for a, b, kk in zip(C.owner[m].tolist(), C.owner[f].tolist(), C.kinds[m].tolist()):
+            if local_ins[a] != local_ins[b]:
+                key = (min(sub[a], sub[b]), max(sub[a], sub[b]))
+                kinds_of.setdefault(key, set()).add(KINDS[kk])
+            mated[a] = mated[b] = True
+    E = sorted(kinds_of)
+    K = [connection_kind(kinds_of[e]) for e in E]
+    # inserted parts mated only inside S2 still count as mated: internal mates were found above too
+    lone = ~mated
+    if host_lone is not None:
+        lone[~local_ins] |= np.asarray(host_lone, dtype=bool)[sub[~local_ins]]
+    if lone.any():
+        Vs = [asm.vertices[k] for k in sub.tolist()]
+        Fs = [asm.faces[k] for k in sub.tolist()]
+        have = set(E)
+        hits = detect_contacts(Vs, Fs, contact_tol=contact_tol, select=lambda p: (local_ins[p[:, 0]] != local_ins[p[:, 1]]) & (lone[p[:, 0]] | lone[p[:, 1]]))
+        desc = asm.meta.get("descriptions", {})
+        for a, b in hits.tolist():
+            key = (min(sub[a], sub[b]), max(sub[a], sub[b]))
+            if key not in have:
+                have.add(key)
+                E.append(key)
+                K.append(_contact_kind(desc.get(g.names[key[0]], g.types[key[0]]), desc.get(g.names[key[1]], g.types[key[1]])))
+    return np.asarray(E, dtype=np.int64).reshape(-1, 2), K
+
+
+def docked_substitution(host: Assembly, s_host: np.ndarray, donor: Assembly, s_donor: np.ndarray, T: np.ndarray, *, tag: str = "", name: str | None = None,
+                        mode: str = "cross", docking: Any = None) -> SwapResult:
+    """``(host - S_host) + T(S_donor)``: the donor's parts moved rigidly by ``T`` (4, 4), re-connected from geometry.
+
+    The connections between the inserted parts and the host are not copied from the cut but
+    found again (:func:`boundary_connections`): what the placement really attaches. Poses,
+    connectors and substructures move with the parts.
+    """
+    from smartshapes.parts.connectors import find_mates
+
+    g1, g2 = host.graph, donor.graph
+    s_host = np.asarray(s_host, dtype=np.int64)
+    s_donor = np.asarray(s_donor, dtype=np.int64)
+    in_S = np.zeros(g1.n, dtype=bool)
+    in_S[s_host] = True
+    kept = np.flatnonzero(~in_S)
+    nk = len(kept)
+    R, t = T[:3, :3], T[:3, 3]
+    new_V = [donor.vertices[i] @ R.T + t for i in s_donor.tolist()]
+    new_F = [donor.faces[i].copy() for i in s_donor.tolist()]
+    new_P = np.stack([T @ g2.poses[i] for i in s_donor.tolist()])
+    new_C = [donor.connectors[i].transformed(T) for i in s_donor.tolist()] if donor.connectors is not None else None
+    taken = {g1.ids[i] for i in kept.tolist()}
+    new_ids = _fresh_ids([g2.ids[i] for i in s_donor.tolist()], tag, taken)
+    remap_host = np.full(g1.n, -1, dtype=np.int64)
+    remap_host[kept] = np.arange(nk)
+    remap_donor = np.full(g2.n, -1, dtype=np.int64)
+    remap_donor[s_donor] = nk + np.arange(len(s_donor))
+    e_host = remap_host[g1.edges]
+    kh = (e_host >= 0).all(axis=1)
+    e_donor = remap_donor[g2.edges]
+    kd = (e_donor >= 0).all(axis=1)
+    V = [host.vertices[i] for i in kept.tolist()] + new_V
+    F = [host.faces[i] for i in kept.tolist()] + new_F
+    bb = np.stack([np.stack([v.min(axis=0), v.max(axis=0)]) for v in V])
+    groups, subs = _result_groups(g1, s_host, kept, g2, s_donor, T, tag or "c")
+    ids = [g1.ids[i] for i in kept.tolist()] + new_ids
+    types = [g1.types[i] for i in kept.tolist()] + [g2.types[i] for i in s_donor.tolist()]
+    cons = None
+    if host.connectors is not None and new_C is not None:
+        cons = [host.connectors[i] for i in kept.tolist()] + new_C
+    base_edges = np.concatenate([e_host[kh], e_donor[kd]])
+    base_kinds = [k for k, ok in zip(g1.kinds, kh.tolist()) if ok] + [k for k, ok in zip(g2.kinds, kd.tolist()) if ok]
+    g = ShapeGraph(ids, types, bb, base_edges, np.concatenate([g1.rigid[kept], g2.rigid[s_donor]]), np.concatenate([g1.colors[kept], g2.colors[s_donor]]),
+                   [g1.names[i] for i in kept.tolist()] + [g2.names[i] for i in s_donor.tolist()], name or f"{g1.name}'", g1.source, g1.units, None,
+                   np.concatenate([g1.poses[kept], new_P]), base_kinds, np.concatenate([g1.codes[kept], g2.codes[s_donor]]), groups, subs)
+    meta = {"parents": [g1.name, g2.name], "mode": mode, **{k: v for k, v in host.meta.items() if k in ("format", "library")},
+            "descriptions": {**donor.meta.get("descriptions", {}), **host.meta.get("descriptions", {})}}
+    result = Assembly(g, [v.copy() for v in V], [f.copy() for f in F], meta, cons)
+    # host parts attached only by contact (no connector edge) stay "lone" for the contact test
+    conn_kind = np.zeros(g1.n, dtype=bool)
+    for (a, b), k in zip(g1.edges.tolist(), g1.kinds):
+        if k != "contact" and k not in ("hinge", "clip"):
+            conn_kind[a] = conn_kind[b] = True
+    host_lone = np.concatenate([~conn_kind[kept], np.zeros(len(s_donor), dtype=bool)])
+    inserted = nk + np.arange(len(s_donor))
+    E, K = boundary_connections(result, inserted, host_lone)
+    g.edges, g.kinds = np.concatenate([g.edges, E]), g.kinds + K
+    g.__post_init__()
+    # frames at the docking sites (the connector version of Fig. 3.11) and where the donor's land
+    from smartshapes.parts.docking import docking_sites
+
+    h_in, _, _ = docking_sites(host, s_host) if host.connectors is not None else (None, None, None)
+    frames_host = _site_frames(h_in) if h_in is not None else np.zeros((0, 4, 4))
+    d_in, _, _ = docking_sites(donor, s_donor) if donor.connectors is not None else (None, None, None)
+    frames_mapped = np.einsum("ij,kjl->kil", T, _site_frames(d_in)) if d_in is not None and len(d_in) else np.zeros((0, 4, 4))
+    landed = float(docking.landed) / max(docking.sites, 1) if docking is not None else 1.0
+    distortion = {"score": 1.0 - landed, "stretch": 0.0, "residual": 0.0, "misfit": 1.0 - landed}
+    zero = {"origin_max": 0.0, "origin_rel_max": 0.0, "axis_deg_max": 0.0}
+    info = {"placement": "docking" if docking is not None else "frames", "transform": np.round(T, 9).tolist()}
+    if docking is not None:
+        info["docking"] = {"neighbours": docking.neighbours, "realised": docking.realised, "sites": docking.sites, "landed": docking.landed, "method": docking.method}
+    return SwapResult(result, new_ids, [g1.ids[i] for i in s_host.tolist()], frames_host, frames_mapped, frames_host, {"mapped": zero, "recomputed": zero}, distortion, mode, info)

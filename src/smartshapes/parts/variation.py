@@ -31,9 +31,10 @@ from smartshapes.parts.assembly import Assembly
 from smartshapes.parts.matching import DEFAULT_MAX_LENGTH, MatchingCut, matching_cuts
 from smartshapes.parts.shape_graph import RuleTable, check, learn_rules
 from smartshapes.parts.substitute import SwapResult, replace_substructure, substituted_graph
+from smartshapes.parts.plausibility import Bounds
 from smartshapes.parts.validators import get_validators, run_validators
 
-__all__ = ["MODES", "Variation", "VariationReport", "vary", "IsomorphismIndex"]
+__all__ = ["MODES", "Variation", "VariationReport", "vary", "IsomorphismIndex", "Bounds"]
 
 MODES = ("cross", "in", "structural")
 
@@ -104,13 +105,62 @@ class IsomorphismIndex:
         return True
 
 
-def _allowed(cut: MatchingCut, host_ids: list[str], keep: set[str], change: set[str]) -> bool:
-    s = {host_ids[i] for i in cut.s1.tolist()}
+def _allowed(s1: np.ndarray, host_ids: list[str], keep: set[str], change: set[str]) -> bool:
+    s = {host_ids[i] for i in np.asarray(s1).tolist()}
     if keep and s & keep:
         return False
     if change and not (s & change):
         return False
     return True
+
+
+def _cut_summary(g1, g2, cand) -> dict[str, Any]:
+    """What ``vary.json`` says about a candidate: its level, S1 and S2 (ids and types), the cut."""
+    if cand.cut is not None:
+        d = cand.cut.to_dict(g1, g2)
+    else:
+        d = {"s1": [g1.ids[i] for i in cand.s1.tolist()], "s2": [g2.ids[i] for i in cand.s2.tolist()],
+             "s1_types": _hist(g1, cand.s1), "s2_types": _hist(g2, cand.s2)}
+    d["level"] = cand.level
+    d.update({k: v for k, v in cand.info.items() if k not in d})
+    return d
+
+
+def _hist(g, nodes) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for i in np.asarray(nodes).tolist():
+        out[g.types[i]] = out.get(g.types[i], 0) + 1
+    return dict(sorted(out.items()))
+
+
+def _centre_transform(host: Assembly, s1: np.ndarray, donor: Assembly, s2: np.ndarray) -> np.ndarray:
+    """The translation taking S2's box centre to S1's (placement when no connector docks)."""
+    c1 = host.graph.bboxes[s1].reshape(-1, 3)
+    c2 = donor.graph.bboxes[s2].reshape(-1, 3)
+    T = np.eye(4)
+    T[:3, 3] = 0.5 * (c1.min(axis=0) + c1.max(axis=0)) - 0.5 * (c2.min(axis=0) + c2.max(axis=0))
+    return T
+
+
+def _correspondence(host: Assembly, s1: np.ndarray, donor: Assembly, s2: np.ndarray):
+    """(in_host, out_host, in_donor, out_donor) for a candidate without a matching cut: the boundary
+    connections of S1 and of S2 paired by (inside type, outside type, kind), or None."""
+    from smartshapes.parts.substructures import boundary_edges
+
+    def sides(g, s):
+        inside = np.zeros(g.n, dtype=bool)
+        inside[s] = True
+        rows = []
+        for e in boundary_edges(g, s).tolist():
+            a, b = g.edges[e]
+            i, o = (a, b) if inside[a] else (b, a)
+            rows.append(((g.types[i], g.types[o], g.kinds[e]), i, o))
+        return sorted(rows)
+
+    r1, r2 = sides(host.graph, s1), sides(donor.graph, s2)
+    if not r1 or [x[0] for x in r1] != [x[0] for x in r2]:
+        return None
+    return (np.array([x[1] for x in r1]), np.array([x[2] for x in r1]), np.array([x[1] for x in r2]), np.array([x[2] for x in r2]))
 
 
 def vary(
@@ -131,8 +181,10 @@ def vary(
     max_cuts_per_pair: int = 200,
     time_budget: float | None = None,
     progress: bool = False,
+    bounds: Bounds | None = None,
+    levels: Iterable[str] | None = None,
 ) -> VariationReport:
-    """Up to ``count`` distinct valid variations of ``a`` (and ``b``) in one of the three modes.
+    """Up to ``count`` distinct plausible variations of ``a`` (and ``b``) in one of the three modes.
 
     Parameters
     ----------
@@ -143,7 +195,7 @@ def vary(
     count : int
         Most variations returned.
     seed : int
-        Seed of the order in which cuts are tried (same seed, same results).
+        Seed of the order in which candidates are tried (same seed, same results).
     q, max_length : int
         Matching-cut search parameters (:func:`~smartshapes.parts.matching.matching_cuts`).
     rounds : int
@@ -158,12 +210,25 @@ def vary(
     rules : RuleTable, optional
         Default: learned from the inputs.
     max_cuts_per_pair : int
-        Cuts tried per pair of assemblies (a seeded random sample).
+        Candidates tried per pair of assemblies (in the order of :func:`~smartshapes.parts.candidates.candidates`).
     time_budget : float, optional
         Stop after this many seconds (results so far are returned).
     progress : bool
         Progress bar per round (stderr).
+    bounds : Bounds, optional
+        The plausibility checks and their bounds (:mod:`.plausibility`; on by default: disjoint
+        swaps, S1 and S2 at most half their model, part count within +-30 %, no new
+        interpenetration, every attachment realised, one piece). ``Bounds(checks=())`` turns them off.
+    levels : iterable of str, optional
+        Candidate levels (:data:`~smartshapes.parts.candidates.LEVELS`); default all of them for
+        assemblies with connection geometry (LDraw, tried with the most part types first),
+        ``("cut", "bridge")`` for the others (tried with S1 and S2 of different sizes first).
     """
+    from smartshapes.parts.candidates import LEVELS, candidates
+    from smartshapes.parts.docking import dock
+    from smartshapes.parts.plausibility import assess, geometry_key
+    from smartshapes.parts.substitute import docked_substitution
+
     t0 = time.perf_counter()
     if mode not in MODES:
         raise BadInput(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -174,6 +239,7 @@ def vary(
     if not isinstance(rounds, (int, np.integer)) or rounds < 1:
         raise BadInput(f"rounds must be a positive integer, got {rounds!r}")
     vals = get_validators(validators)
+    bounds = bounds if bounds is not None else Bounds()
     keep, change = set(map(str, keep)), set(map(str, change))
     unknown = (keep | change) - set(a.graph.ids)
     if unknown:
@@ -181,25 +247,38 @@ def vary(
     if keep & change:
         raise BadInput(f"part(s) {', '.join(sorted(keep & change)[:5])} cannot both stay and change")
     inputs = [a] + ([b] if b is not None else [])
+    lego = all(x.has_connectors for x in inputs)
+    if levels is None:
+        levels = LEVELS if lego and mode != "structural" else ("cut", "bridge")
+    cand_order = "types" if lego else "size"
+    levels = tuple(levels)
+    bad_levels = set(levels) - set(LEVELS)
+    if bad_levels:
+        raise BadInput(f"unknown candidate level(s) {', '.join(sorted(bad_levels))}; known: {', '.join(LEVELS)}")
     R = rules if rules is not None else learn_rules([x.graph for x in inputs])
     rng = np.random.default_rng(seed)
-    seen = IsomorphismIndex()
-    for x in inputs:
-        seen.add(x.graph)
+    seen_geo = {geometry_key(x) for x in inputs}
+    seen_graph = IsomorphismIndex() if not lego else None
+    if seen_graph is not None:
+        for x in inputs:
+            seen_graph.add(x.graph)
     baseline = set()
     for x in inputs:
         baseline |= set(run_validators(x, vals))
-    counts = {"cuts": 0, "tried": 0, "duplicates": 0, "rule_violations": 0, "invalid": 0, "too_distorted": 0, "constrained": 0}
+    counts: dict[str, int] = {"cuts": 0, "tried": 0, "duplicates": 0, "rule_violations": 0, "invalid": 0, "too_distorted": 0, "constrained": 0, "implausible": 0,
+                              **{f"rejected_{c}": 0 for c in bounds.checks}}
     results: list[Variation] = []
     origin = {id(a): "a"}
     if b is not None:
         origin[id(b)] = "b"
     pool: list[Assembly] = list(inputs)
-    lineage: dict[int, str] = {id(x): origin[id(x)] for x in inputs}  # which input each host descends from
+    lineage: dict[int, str] = {id(x): origin[id(x)] for x in inputs}
     structural = mode == "structural"
     constrained = bool(keep or change)
     done = False
     last_new: set[int] = set()
+    from smartshapes.core.progress import progress as _bar
+
     for rnd in range(int(rounds)):
         if done:
             break
@@ -214,8 +293,6 @@ def vary(
             jobs = [(x, None) for x in pool if rnd == 0 or id(x) in last_new]
         new_pool: list[Assembly] = []
         order = rng.permutation(len(jobs)) if len(jobs) else np.zeros(0, np.int64)
-        from smartshapes.core.progress import progress as _bar
-
         for j in _bar(order.tolist(), desc=f"vary {mode} round {rnd + 1}", enabled=progress, unit="pair"):
             if done or (time_budget is not None and time.perf_counter() - t0 > time_budget):
                 done = True
@@ -223,49 +300,61 @@ def vary(
             x, y = jobs[int(j)]
             if y is not None and lineage[id(x)] == "b" and lineage[id(y)] == "a":
                 x, y = y, x
-            search = matching_cuts(x.graph, y.graph if y is not None else None, q=q, max_length=max_length)
-            cuts = search.cuts
-            counts["cuts"] += len(cuts)
-            # cuts whose two subgraphs differ in size change the graph for sure: try them first
-            sz = cuts.sizes() if hasattr(cuts, "sizes") else np.array([[len(c.s1), len(c.s2)] for c in cuts]).reshape(-1, 2)
-            differ = np.flatnonzero(sz[:, 0] != sz[:, 1]) if len(cuts) else np.zeros(0, np.int64)
-            alike = np.flatnonzero(sz[:, 0] == sz[:, 1]) if len(cuts) else np.zeros(0, np.int64)
-            picked = np.concatenate([rng.permutation(differ), rng.permutation(alike)])[:max_cuts_per_pair] if len(cuts) else []
-            for ci in picked:
-                if done:
+            tried_here = 0
+            for cand in candidates(x.graph, None if y is None else y.graph, q=q, max_length=max_length, seed=int(rng.integers(2**31)), levels=levels, max_cuts=max_cuts_per_pair, order=cand_order):
+                if done or tried_here >= max_cuts_per_pair:
                     break
-                cut = cuts[int(ci)]
-                if constrained and lineage[id(x)] == "a" and not _allowed(cut, x.graph.ids, keep, change):
+                if time_budget is not None and time.perf_counter() - t0 > time_budget:
+                    done = True
+                    break
+                tried_here += 1
+                counts["cuts"] += 1
+                if constrained and lineage[id(x)] == "a" and not _allowed(cand.s1, x.graph.ids, keep, change):
                     counts["constrained"] += 1
                     continue
                 donor = x if y is None else y
-                sides = [(x, cut.s1, cut.inside1, cut.outside1, donor, cut.s2, cut.inside2, cut.outside2, "b")]
+                sides = [(x, cand.s1, donor, cand.s2, "b")]
                 if y is not None:
-                    sides.append((y, cut.s2, cut.inside2, cut.outside2, x, cut.s1, cut.inside1, cut.outside1, "a"))
-                for host, sh, ih, oh, dn, sd, idn, odn, tag in sides:
+                    sides.append((y, cand.s2, x, cand.s1, "a"))
+                for side, (host, sh, dn, sd, tag) in enumerate(sides):
                     if constrained and lineage[id(host)] != "a":
                         continue
                     counts["tried"] += 1
-                    g0 = substituted_graph(host.graph, sh, oh, dn.graph, sd, idn)
+                    res = _substitute(host, sh, dn, sd, cand, side, lego=lego, structural=structural, tag=tag if y is not None else f"c{rnd + 1}", mode=mode,
+                                      dock=dock, docked=docked_substitution)
+                    if res is None:
+                        counts["invalid"] += 1
+                        continue
+                    g0 = res.assembly.graph
                     if check(g0, R):
                         counts["rule_violations"] += 1
                         continue
-                    if seen.contains(g0):
+                    gk = geometry_key(res.assembly)
+                    if gk in seen_geo or (seen_graph is not None and seen_graph.contains(g0)):
                         counts["duplicates"] += 1
                         continue
-                    res = replace_substructure(host, sh, ih, oh, dn, sd, idn, odn, structural=structural, tag=tag if y is not None else f"c{rnd + 1}",
-                                               name=f"{host.name}'", mode=mode if mode != "cross" else "cross")
                     if max_distortion is not None and res.distortion["score"] > max_distortion:
                         counts["too_distorted"] += 1
+                        continue
+                    problems, figures = assess(host, sh, dn, sd, res.assembly, in_object=y is None, bounds=bounds, inputs=inputs)
+                    if problems:
+                        counts["implausible"] += 1
+                        for k in problems:
+                            counts[f"rejected_{k}"] += 1
                         continue
                     if set(run_validators(res.assembly, vals)) - baseline:
                         counts["invalid"] += 1
                         continue
-                    seen.add(res.assembly.graph)
+                    seen_geo.add(gk)
+                    if seen_graph is not None:
+                        seen_graph.add(g0)
                     k = len(results) + 1
                     res.assembly.graph.name = f"{mode}_{k:03d}"
+                    res.info["plausibility"] = figures
                     lineage[id(res.assembly)] = lineage[id(host)]
-                    results.append(Variation(res.assembly, mode, (host.name, dn.name), cut.to_dict(x.graph, (y or x).graph), res, rnd + 1))
+                    summary = _cut_summary(x.graph, (y or x).graph, cand)
+                    summary["host"] = "a" if host is x else "b"
+                    results.append(Variation(res.assembly, mode, (host.name, dn.name), summary, res, rnd + 1))
                     new_pool.append(res.assembly)
                     if len(results) >= count:
                         done = True
@@ -277,3 +366,23 @@ def vary(
     results.sort(key=lambda v: (v.distortion, v.assembly.name))
     counts["variations"] = len(results)
     return VariationReport(results, R, counts, time.perf_counter() - t0)
+
+
+def _substitute(host, s_host, donor, s_donor, cand, side: int, *, lego: bool, structural: bool, tag: str, mode: str, dock, docked) -> SwapResult | None:
+    """One substitution: docked rigidly for LDraw parts, skinned along the cut for meshes."""
+    if lego and not structural:
+        d = dock(host, s_host, donor, s_donor)
+        T = d.transform if d is not None else _centre_transform(host, s_host, donor, s_donor)
+        return docked(host, s_host, donor, s_donor, T, tag=tag, name=f"{host.name}'", mode=mode, docking=d)
+    if cand.cut is not None:
+        c = cand.cut
+        if side == 0:
+            ih, oh, idn, odn = c.inside1, c.outside1, c.inside2, c.outside2
+        else:
+            ih, oh, idn, odn = c.inside2, c.outside2, c.inside1, c.outside1
+    else:
+        corr = _correspondence(host, s_host, donor, s_donor)
+        if corr is None:
+            return None
+        ih, oh, idn, odn = corr
+    return replace_substructure(host, s_host, ih, oh, donor, s_donor, idn, odn, structural=structural, tag=tag, name=f"{host.name}'", mode=mode if mode != "cross" else "cross")

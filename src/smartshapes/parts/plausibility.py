@@ -1,0 +1,304 @@
+"""Plausibility of a substitution: would a builder accept the result? (on by default in :func:`~smartshapes.parts.variation.vary`)
+
+The rule table only guarantees local coherency (thesis 3.2.5.1) and the thesis itself notes that
+"putting huge sub-structure in place of a tiny one" is not handled (3.2.5.3). On LEGO models the
+gap is large: a short cut around a minifig matches a cut around the rest of the model. Each
+substitution ``host - S1 + S2'`` (S2' the donor's S2 where it landed) is therefore measured, and
+rejected when a measure is out of bounds (:class:`Bounds`):
+
+``disjoint``
+    in-object: S1 and S2 share no part (a swap of a subgraph with a part of itself, or of its
+    own complement, is no swap).
+``size``
+    neither S1 nor S2 is more than ``max_fraction`` (default 1/2) of its model, unless asked.
+``part-count``
+    the result has ``n_host (1 +- part_bound)`` parts (default +-30 %).
+``interpenetration``
+    no *new* pair of parts (an inserted part and a kept one) whose solids share more than
+    ``max(64 voxels, 2 % of the smaller solid)`` (:mod:`.occupancy`, 1-LDU voxels for LDraw).
+    A pair that appears in an input with the same part files and the same relative placement
+    (within 1 LDU and 2 degrees; a designed overlap such as a hand holding a tool) is not new.
+``attachments``
+    every attachment is realised: each outside part that S1 was attached to through connectors
+    mates with a connector of S2' (studs and anti-studs, pins and holes... within 1 LDU and 2
+    degrees, :func:`~smartshapes.parts.connectors.find_mates`), each one S1 only touched still
+    touches S2', and each part of S2 that was attached outside S2 in its donor is attached to the
+    host in the result.
+``connected``
+    the result is in no more pieces than the host (one connected assembly when the host is).
+
+:func:`assess` returns ``(problems, figures)``: the problems by check (empty when plausible) and
+the figures (what ``vary.json`` reports for each variation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from smartshapes.errors import BadInput
+
+__all__ = ["Bounds", "CHECKS", "assess", "geometry_key", "interpenetrations"]
+
+CHECKS = ("disjoint", "size", "part-count", "interpenetration", "attachments", "connected")
+_CONNECTOR_KINDS = ("stud", "pin", "axle", "wheelpin", "bar")
+
+
+@dataclass
+class Bounds:
+    """Bounds of the plausibility checks (see the module docstring).
+
+    ``max_fraction`` most share of its model S1 or S2 may be (``allow_large`` lifts it);
+    ``part_bound`` relative change of the part count; ``overlap_voxels`` and
+    ``overlap_fraction`` the interpenetration tolerance; ``checks`` the checks to run.
+    """
+
+    max_fraction: float = 0.5
+    allow_large: bool = False
+    part_bound: float = 0.3
+    overlap_voxels: float = 64.0
+    overlap_fraction: float = 0.02
+    checks: tuple[str, ...] = CHECKS
+
+    def __post_init__(self) -> None:
+        if not 0 < self.max_fraction <= 1:
+            raise BadInput(f"max_fraction must be in (0, 1], got {self.max_fraction!r}")
+        if not self.part_bound >= 0:
+            raise BadInput(f"part_bound must be >= 0 (a fraction: 0.3 is +-30 %), got {self.part_bound!r}")
+        if self.overlap_voxels < 0 or not 0 <= self.overlap_fraction < 1:
+            raise BadInput("the overlap tolerance must be >= 0 voxels and a fraction in [0, 1)")
+        unknown = set(self.checks) - set(CHECKS)
+        if unknown:
+            raise BadInput(f"unknown plausibility check(s) {', '.join(sorted(unknown))}; known: {', '.join(CHECKS)}")
+
+
+# --- solids of parts ------------------------------------------------------------------------------
+def _pitch(asm) -> float:
+    if asm.graph.units == "LDU":
+        return 1.0
+    return float(np.median(asm.graph.sizes)) / 24.0 or 1.0
+
+
+def _solid(asm, k: int, pitch: float):
+    from smartshapes.parts.occupancy import _CACHE, solid_voxels
+
+    g = asm.graph
+    P = g.poses[k]
+    V = asm.vertices[k]
+    try:
+        Vl = (V - P[:3, 3]) @ np.linalg.inv(P[:3, :3]).T
+    except np.linalg.LinAlgError:
+        P = np.eye(4)
+        Vl = V
+    key = (g.names[k], len(V), len(asm.faces[k]), pitch, round(float(np.abs(Vl).sum()), 3))
+    s = _CACHE.get(key)
+    if s is None:
+        if len(_CACHE) > 4000:
+            _CACHE.clear()
+        s = _CACHE[key] = solid_voxels(Vl, asm.faces[k], pitch=pitch)
+    return s, P
+
+
+def _rel_pose(Pi: np.ndarray, Pj: np.ndarray) -> np.ndarray:
+    return np.linalg.inv(Pj) @ Pi
+
+
+def _input_pairs(inputs) -> dict[tuple[str, str], list[np.ndarray]]:
+    """(name_i, name_j) -> relative placements of such pairs with touching boxes in the inputs."""
+    from smartshapes.parts.contact import candidate_pairs
+
+    index: dict[tuple[str, str], list[np.ndarray]] = {}
+    for asm in inputs:
+        cached = getattr(asm, "_pair_index", None)
+        if cached is None:
+            g = asm.graph
+            cached = {}
+            for i, j in candidate_pairs(g.bboxes, np.full(g.n, 0.5)).tolist():
+                cached.setdefault((g.names[i], g.names[j]), []).append(_rel_pose(g.poses[i], g.poses[j]))
+                cached.setdefault((g.names[j], g.names[i]), []).append(_rel_pose(g.poses[j], g.poses[i]))
+            asm._pair_index = cached
+        for k, v in cached.items():
+            index.setdefault(k, []).extend(v)
+    return index
+
+
+def _seen(index, ni: str, nj: str, rel: np.ndarray) -> bool:
+    for Q in index.get((ni, nj), ()):
+        if np.linalg.norm(Q[:3, 3] - rel[:3, 3]) <= 1.0 and np.linalg.norm(Q[:3, :3] - rel[:3, :3]) <= 0.05:
+            return True
+    return False
+
+
+def interpenetrations(asm, inserted: np.ndarray, *, bounds: Bounds | None = None, inputs=()) -> list[dict[str, Any]]:
+    """New interpenetrating pairs between ``inserted`` parts and the others (see the module doc).
+
+    Each is ``{"parts": [id, id], "volume": shared volume, "fraction": of the smaller solid}``.
+    """
+    from smartshapes.parts.contact import candidate_pairs
+    from smartshapes.parts.occupancy import overlap_volume
+
+    b = bounds or Bounds()
+    g = asm.graph
+    ins = np.zeros(g.n, dtype=bool)
+    ins[np.asarray(inserted, dtype=np.int64)] = True
+    pitch = _pitch(asm)
+    shrink = g.bboxes.copy()
+    shrink[:, 0] += 0.5 * pitch
+    shrink[:, 1] -= 0.5 * pitch
+    shrink[:, 1] = np.maximum(shrink[:, 1], shrink[:, 0])
+    pairs = candidate_pairs(shrink, np.zeros(g.n))
+    pairs = pairs[ins[pairs[:, 0]] != ins[pairs[:, 1]]] if len(pairs) else pairs
+    index = _input_pairs(inputs) if len(pairs) and inputs else {}
+    out = []
+    for i, j in pairs.tolist():
+        si, Pi = _solid(asm, i, pitch)
+        sj, Pj = _solid(asm, j, pitch)
+        v = overlap_volume(si, Pi, sj, Pj)
+        small = min(si.volume, sj.volume) or 1.0
+        if v > max(b.overlap_voxels * pitch ** 3, b.overlap_fraction * small):
+            if index and _seen(index, g.names[i], g.names[j], _rel_pose(Pi, Pj)):
+                continue
+            out.append({"parts": [g.ids[i], g.ids[j]], "names": [g.names[i], g.names[j]], "volume": round(v, 3), "fraction": round(v / small, 4)})
+    return out
+
+
+# --- attachments ----------------------------------------------------------------------------------
+def _neighbours(g, s: np.ndarray) -> tuple[dict[int, set[str]], np.ndarray]:
+    inside = np.zeros(g.n, dtype=bool)
+    inside[np.asarray(s, dtype=np.int64)] = True
+    out: dict[int, set[str]] = {}
+    attached_inside = np.zeros(g.n, dtype=bool)
+    for (a, b), k in zip(g.edges.tolist(), g.kinds):
+        if inside[a] != inside[b]:
+            o, i = (b, a) if inside[a] else (a, b)
+            out.setdefault(o, set()).add(k)
+            attached_inside[i] = True
+    return out, attached_inside
+
+
+def _attachments(host, s1, donor, s2, res, in_result: np.ndarray) -> tuple[list[str], dict[str, Any]]:
+    from smartshapes.parts.connectors import Connectors, find_mates
+
+    g1, g2, gr = host.graph, donor.graph, res.graph
+    nb, _ = _neighbours(g1, s1)
+    _, att2 = _neighbours(g2, s2)
+    ins = np.zeros(gr.n, dtype=bool)
+    ins[in_result] = True
+    kept_ids = {gr.ids[k]: k for k in np.flatnonzero(~ins).tolist()}
+    res_nb: dict[int, set[str]] = {}
+    attached = np.zeros(gr.n, dtype=bool)
+    for (a, b), k in zip(gr.edges.tolist(), gr.kinds):
+        if ins[a] != ins[b]:
+            o, i = (b, a) if ins[a] else (a, b)
+            res_nb.setdefault(o, set()).add(k)
+            attached[i] = True
+    problems = []
+    needed = realised = 0
+    for u, kinds in sorted(nb.items()):
+        r = kept_ids.get(g1.ids[u])
+        if r is None:
+            continue
+        needed += 1
+        got = res_nb.get(r, set())
+        want_conn = any(k in _CONNECTOR_KINDS for k in kinds)
+        ok = any(k in _CONNECTOR_KINDS for k in got) if want_conn else bool(got)
+        if ok:
+            realised += 1
+        else:
+            problems.append(f"{g1.ids[u]} ({g1.types[u]}) was attached to S1 by {'/'.join(sorted(kinds))} but nothing of S2 {'clips on it' if want_conn else 'touches it'}")
+    s2 = np.asarray(s2, dtype=np.int64)
+    donor_needed = int(att2[s2].sum())
+    donor_realised = int(sum(1 for j, i in enumerate(s2.tolist()) if att2[i] and attached[in_result[j]]))
+    if donor_realised < donor_needed:
+        missing = [g2.ids[i] for j, i in enumerate(s2.tolist()) if att2[i] and not attached[in_result[j]]]
+        problems.append(f"{donor_needed - donor_realised} part(s) of S2 attached outside S2 in {g2.name} are attached to nothing in the result ({', '.join(missing[:4])})")
+    # errors of the connector mates across the boundary
+    pos_err = ang_err = 0.0
+    if res.connectors is not None:
+        items = []
+        for k in range(gr.n):
+            c = res.connectors[k]
+            if len(c) and (ins[k] or k in res_nb):
+                items.append(Connectors(c.kinds, c.pos, c.axis, c.length, np.full(len(c), k, dtype=np.int64)))
+        C = Connectors.concat(items)
+        if len(C):
+            m, f, pe, ae = find_mates(C)
+            cross = ins[C.owner[m]] != ins[C.owner[f]]
+            if cross.any():
+                pos_err, ang_err = float(pe[cross].max()), float(ae[cross].max())
+    figures = {"needed": needed, "realised": realised, "donor_needed": donor_needed, "donor_realised": donor_realised,
+               "max_position_error": round(pos_err, 4), "max_angle_error": round(ang_err, 4)}
+    return problems, figures
+
+
+# --- the assessment --------------------------------------------------------------------------------
+def assess(host, s1: np.ndarray, donor, s2: np.ndarray, res, *, in_object: bool, bounds: Bounds | None = None, inputs=()) -> tuple[dict[str, list[str]], dict[str, Any]]:
+    """Problems (by check; empty lists when plausible) and figures of ``res`` = ``host - s1 + s2``.
+
+    ``res`` is the result assembly; its inserted parts are its last ``len(s2)`` nodes (what
+    :mod:`.substitute` produces). ``inputs`` are the original assemblies (for designed overlaps).
+    """
+    b = bounds or Bounds()
+    s1 = np.asarray(s1, dtype=np.int64)
+    s2 = np.asarray(s2, dtype=np.int64)
+    gh, gd, gr = host.graph, donor.graph, res.graph
+    inserted = np.arange(gr.n - len(s2), gr.n)
+    problems: dict[str, list[str]] = {c: [] for c in b.checks}
+    fig: dict[str, Any] = {}
+    common = np.intersect1d(s1, s2) if in_object else np.zeros(0, np.int64)
+    fig["disjoint"] = not len(common)
+    if "disjoint" in problems and len(common):
+        problems["disjoint"].append(f"S1 and S2 share {len(common)} part(s) ({', '.join(gh.ids[i] for i in common[:4].tolist())})")
+    f1, f2 = len(s1) / gh.n, len(s2) / gd.n
+    fig["s1_fraction"], fig["s2_fraction"] = round(f1, 4), round(f2, 4)
+    limit = 1.0 if b.allow_large else b.max_fraction
+    if "size" in problems:
+        if f1 > limit:
+            problems["size"].append(f"S1 is {f1:.0%} of {gh.name} (more than {limit:.0%})")
+        if f2 > limit:
+            problems["size"].append(f"S2 is {f2:.0%} of {gd.name} (more than {limit:.0%})")
+    change = gr.n / gh.n - 1.0
+    fig["part_count"] = [gh.n, gr.n]
+    fig["part_count_change"] = round(change, 4)
+    if "part-count" in problems and abs(change) > b.part_bound + 1e-12:
+        problems["part-count"].append(f"{gh.n} -> {gr.n} parts ({change:+.0%}, bound +-{b.part_bound:.0%})")
+    if "connected" in problems or True:
+        ch, cr = gh.n_components(), gr.n_components()
+        fig["pieces"] = [ch, cr]
+        if "connected" in problems and cr > ch:
+            problems["connected"].append(f"the result falls apart into {cr} pieces (the host has {ch})")
+    if "attachments" in problems:
+        p, f = _attachments(host, s1, donor, s2, res, inserted)
+        problems["attachments"] += p
+        fig["attachments"] = f
+    if "interpenetration" in problems:
+        pen = interpenetrations(res, inserted, bounds=b, inputs=inputs)
+        fig["interpenetrations"] = len(pen)
+        fig["worst_overlap"] = max((x["volume"] for x in pen), default=0.0)
+        for x in pen[:6]:
+            problems["interpenetration"].append(f"{x['parts'][0]} ({x['names'][0]}) and {x['parts'][1]} ({x['names'][1]}) share {x['volume']:.0f} {'LDU^3' if gr.units == 'LDU' else 'units^3'} ({x['fraction']:.0%} of the smaller)")
+        if len(pen) > 6:
+            problems["interpenetration"].append(f"... and {len(pen) - 6} more pairs")
+    return {k: v for k, v in problems.items() if v}, fig
+
+
+def geometry_key(asm) -> str:
+    """A hash of what the assembly looks like: each part's file (or type), colour and placement.
+
+    Two results with the same typed graph but parts in different places get different keys;
+    the same parts in the same places (in any order, under any ids) get the same key.
+    """
+    import hashlib
+
+    g = asm.graph
+    rows = []
+    scale = 1.0 if g.units == "LDU" else max(float(np.median(g.sizes)), 1e-9) / 100.0
+    for k in range(g.n):
+        P = g.poses[k]
+        t = np.round(P[:3, 3] / scale / 0.5).astype(np.int64)
+        R = np.round(P[:3, :3] * 20).astype(np.int64)
+        rows.append((g.names[k] if g.units == "LDU" else g.types[k], int(g.codes[k]), tuple(t.tolist()), tuple(R.ravel().tolist())))
+    rows.sort()
+    return hashlib.sha1(repr(rows).encode()).hexdigest()
