@@ -1,7 +1,10 @@
 """Candidate pairs of replaceable substructures (S1 in a host, S2 in a donor), at every level.
 
 :func:`candidates` gathers, for one host/donor pair (the same assembly for in-object
-replacement), the pairs the substitution then tries, in this order:
+replacement), the pairs the substitution then tries. There are four levels; they take turns
+(one candidate of each in turn), and within a level the candidates are in a seeded random order,
+those with more part types first, then those made of different parts (in-object, a swap of two
+copies of the same parts only turns them):
 
 ``substructure``
     two substructures of the same class (:mod:`.substructures`: instances of one LDraw
@@ -10,7 +13,8 @@ replacement), the pairs the substitution then tries, in this order:
     substructure is never paired with one that contains it or with an identical copy of itself.
 ``level``
     matching cuts (Algorithm 1, :mod:`.matching`) in the *level graphs* of the substructure
-    tree: each sub-model's children, every child sub-model contracted to one node of its class.
+    tree: each sub-model's children, every child sub-model contracted to one node of its class
+    (levels made mostly of loose parts are left to the brick-level search).
 ``bridge``
     substructures hanging from the rest by one or two connections (a mirror on its bracket, a
     wheel on its holder): cuts of one or two edges, for which the dual graph has no circuit (a
@@ -58,17 +62,31 @@ def _key_of(g: ShapeGraph, s: np.ndarray) -> tuple:
     return tuple(sorted((g.names[i], int(g.codes[i])) for i in s.tolist()))
 
 
+_ARR: dict[tuple[int, tuple[int, ...]], tuple] = {}
+
+
 def _arrangement(g: ShapeGraph, s: np.ndarray) -> tuple:
     """Files, colours and relative placements (to the first part): equal for identical copies."""
+    key = (id(g), tuple(np.asarray(s).tolist()))
+    hit = _ARR.get(key)
+    if hit is not None:
+        return hit
+    if len(_ARR) > 20000:
+        _ARR.clear()
+    _ARR[key] = out = _arrangement_of(g, s)
+    return out
+
+
+def _arrangement_of(g: ShapeGraph, s: np.ndarray) -> tuple:
     s = np.asarray(s)
     if not len(s):
         return ()
-    ref = np.linalg.inv(g.poses[s[0]])
-    rows = []
-    for i in s.tolist():
-        P = ref @ g.poses[i]
-        rows.append((g.names[i], int(g.codes[i]), tuple(np.round(P[:3, 3]).astype(int).tolist()), tuple(np.round(P[:3, :3] * 10).astype(int).ravel().tolist())))
-    return tuple(sorted(rows))
+    # placements relative to the part that sorts first by (file, colour): the same for any copy
+    first = min(s.tolist(), key=lambda i: (g.names[i], int(g.codes[i]), tuple(np.round(g.poses[i][:3, :3] * 10).astype(int).ravel().tolist())))
+    P = np.linalg.inv(g.poses[first]) @ g.poses[s]
+    t = np.round(P[:, :3, 3]).astype(int)
+    R = np.round(P[:, :3, :3] * 10).astype(int).reshape(len(s), -1)
+    return tuple(sorted((g.names[i], int(g.codes[i]), tuple(t[k].tolist()), tuple(R[k].tolist())) for k, i in enumerate(s.tolist())))
 
 
 def _substructure_pairs(gx: ShapeGraph, gy: ShapeGraph, same: bool) -> list[Candidate]:
@@ -106,13 +124,13 @@ def _level_pairs(gx: ShapeGraph, gy: ShapeGraph, same: bool, *, q: int, max_leng
     for i, (La, ma) in enumerate(lx):
         if La.n < 3 or not len(La.edges):
             continue
-        # only levels with at least one contracted child: the brick level is searched anyway
-        if not any(len(m) > 1 for m in ma):
+        # only levels made mostly of contracted children: the brick level is searched anyway
+        if sum(len(m) for m in ma if len(m) > 1) < 0.5 * sum(len(m) for m in ma):
             continue
         for j, (Lb, mb) in enumerate(ly):
             if same and j != i:
                 continue
-            if Lb.n < 3 or not len(Lb.edges) or not any(len(m) > 1 for m in mb):
+            if Lb.n < 3 or not len(Lb.edges) or sum(len(m) for m in mb if len(m) > 1) < 0.5 * sum(len(m) for m in mb):
                 continue
             s = matching_cuts(La, None if same else Lb, q=q, max_length=max_length, max_cuts=limit)
             for c in s.cuts[:limit]:
@@ -204,6 +222,12 @@ def small_cuts(g: ShapeGraph, *, seed: int = 0, max_per_group: int = 64) -> list
     return out
 
 
+def _diag_ratio(g1: ShapeGraph, s1: np.ndarray, g2: ShapeGraph, s2: np.ndarray) -> float:
+    d1 = float(np.linalg.norm(g1.bboxes[s1, 1].max(axis=0) - g1.bboxes[s1, 0].min(axis=0)))
+    d2 = float(np.linalg.norm(g2.bboxes[s2, 1].max(axis=0) - g2.bboxes[s2, 0].min(axis=0)))
+    return max(d1, d2) / max(min(d1, d2), 1e-12)
+
+
 def _cut_signature(g: ShapeGraph, edges: np.ndarray, s: np.ndarray) -> tuple:
     inside = np.zeros(g.n, dtype=bool)
     inside[s] = True
@@ -233,18 +257,21 @@ def _bridge_pairs(gx: ShapeGraph, gy: ShapeGraph, same: bool, seed: int) -> list
 
 
 def candidates(gx: ShapeGraph, gy: ShapeGraph | None = None, *, q: int = 1, max_length: int = 8, seed: int = 0, levels=LEVELS, max_cuts: int = 400,
-               order: str = "types") -> Iterator[Candidate]:
+               order: str = "types", max_size_ratio: float | None = None) -> Iterator[Candidate]:
     """Candidate (S1, S2) pairs between host ``gx`` and donor ``gy`` (None: in-object), level by level.
 
     Within a level the order is seeded-random, then (``order="types"``) pairs with more part
     types first, or (``order="size"``) pairs whose S1 and S2 differ in size first (they always
-    change the graph: the order the thesis-level search of plain meshes uses).
+    change the graph: the order the thesis-level search of plain meshes uses). With
+    ``max_size_ratio``, pairs whose boxes' diagonals differ by more are dropped at once (the
+    ``fit`` check of :mod:`.plausibility`, made before any geometry is moved).
     """
     from smartshapes.parts.matching import matching_cuts
 
     same = gy is None
     gy = gx if same else gy
     rng = np.random.default_rng(seed)
+    queues: list[list[Candidate]] = []
     for level in levels:
         if level == "substructure":
             items = _substructure_pairs(gx, gy, same)
@@ -263,11 +290,21 @@ def candidates(gx: ShapeGraph, gy: ShapeGraph | None = None, *, q: int = 1, max_
             for k in pick.tolist():
                 c = cuts[k]
                 items.append(Candidate(c.s1, c.s2, "cut", {"length": c.length, "violations": c.violations}, c))
+        if max_size_ratio is not None:
+            items = [c for c in items if _diag_ratio(gx, c.s1, gy, c.s2) <= max_size_ratio]
         perm = rng.permutation(len(items)) if items else []
         items = [items[k] for k in perm]
-        if order == "types":  # larger substructures (more part types) first: they are the interesting swaps
-            items.sort(key=lambda c: (-(len(set(gx.types[i] for i in c.s1.tolist())) + len(set(gy.types[i] for i in c.s2.tolist()))), len(c.s1) == len(c.s2)))
+        if order == "types":
+            # more part types first, then different parts (a swap of identical parts only turns them)
+            items.sort(key=lambda c: (-(len(set(gx.types[i] for i in c.s1.tolist())) + len(set(gy.types[i] for i in c.s2.tolist()))),
+                                      _key_of(gx, c.s1) == _key_of(gy, c.s2), len(c.s1) == len(c.s2)))
         else:
             items.sort(key=lambda c: len(c.s1) == len(c.s2))
-        for c in items:
-            yield c
+        queues.append(items)
+    # the levels take turns, so a few results already mix sub-model and brick-level swaps
+    k = 0
+    while any(k < len(qu) for qu in queues):
+        for qu in queues:
+            if k < len(qu):
+                yield qu[k]
+        k += 1

@@ -130,11 +130,22 @@ def _parity_axis(tris, origin, pitch, shape, axis):  # pragma: no cover - compil
     return inside
 
 
-def solid_voxels(vertices: np.ndarray, faces: np.ndarray, *, pitch: float | None = None, max_voxels: int = _MAX_VOXELS) -> Solid:
-    """The occupied voxels of a mesh (its own frame): see the module docstring."""
+def solid_voxels(vertices: np.ndarray, faces: np.ndarray, *, pitch: float | None = None, max_voxels: int = _MAX_VOXELS, region: tuple | None = None) -> Solid:
+    """The occupied voxels of a mesh (its own frame): see the module docstring.
+
+    ``region`` ``(lo, hi)`` limits the grid to that box of the mesh's frame (the rays still see
+    the whole mesh, so the parities are those of the whole part): a large part (a baseplate) is
+    voxelised only where another part comes near it.
+    """
     V = np.asarray(vertices, dtype=np.float64)
     F = np.asarray(faces, dtype=np.int64)
     lo, hi = V.min(axis=0), V.max(axis=0)
+    if region is not None:
+        lo = np.maximum(lo, np.asarray(region[0], dtype=np.float64))
+        hi = np.minimum(hi, np.asarray(region[1], dtype=np.float64))
+        if np.any(hi < lo):
+            p = 1.0 if pitch is None else float(pitch)
+            return Solid(lo.copy(), p, np.zeros((1, 1, 1), dtype=bool), np.zeros((0, 3)))
     ext = np.maximum(hi - lo, 1e-9)
     if pitch is None:
         pitch = 1.0

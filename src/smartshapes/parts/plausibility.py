@@ -13,6 +13,13 @@ rejected when a measure is out of bounds (:class:`Bounds`):
     neither S1 nor S2 is more than ``max_fraction`` (default 1/2) of its model, unless asked.
 ``part-count``
     the result has ``n_host (1 +- part_bound)`` parts (default +-30 %).
+``fit``
+    S2 is about the size of S1: the diagonals of their bounding boxes differ by at most a factor
+    ``max_size_ratio`` (default 2) and their solid volumes (:mod:`.occupancy`) by at most
+    ``max_volume_ratio`` (default 3). This is the "geometrical deformation penalty" the thesis asks
+    for (3.2.5.3: "putting huge sub-structure in place of a tiny one"); rigid LEGO parts are not
+    deformed, so the penalty is on the size itself (a wheel set replaced by one plate, a tower by
+    a flag).
 ``interpenetration``
     no *new* pair of parts (an inserted part and a kept one) whose solids share more than
     ``max(64 voxels, 2 % of the smaller solid)`` (:mod:`.occupancy`, 1-LDU voxels for LDraw).
@@ -40,9 +47,9 @@ import numpy as np
 
 from smartshapes.errors import BadInput
 
-__all__ = ["Bounds", "CHECKS", "assess", "geometry_key", "interpenetrations"]
+__all__ = ["Bounds", "CHECKS", "assess", "precheck", "geometry_key", "interpenetrations"]
 
-CHECKS = ("disjoint", "size", "part-count", "interpenetration", "attachments", "connected")
+CHECKS = ("disjoint", "size", "part-count", "fit", "interpenetration", "attachments", "connected")
 _CONNECTOR_KINDS = ("stud", "pin", "axle", "wheelpin", "bar")
 
 
@@ -51,13 +58,17 @@ class Bounds:
     """Bounds of the plausibility checks (see the module docstring).
 
     ``max_fraction`` most share of its model S1 or S2 may be (``allow_large`` lifts it);
-    ``part_bound`` relative change of the part count; ``overlap_voxels`` and
+    ``part_bound`` relative change of the part count; ``max_size_ratio`` and
+    ``max_volume_ratio`` most ratios of the box diagonals and of the solid volumes of S1 and
+    S2; ``overlap_voxels`` and
     ``overlap_fraction`` the interpenetration tolerance; ``checks`` the checks to run.
     """
 
     max_fraction: float = 0.5
     allow_large: bool = False
     part_bound: float = 0.3
+    max_size_ratio: float = 2.0
+    max_volume_ratio: float = 3.0
     overlap_voxels: float = 64.0
     overlap_fraction: float = 0.02
     checks: tuple[str, ...] = CHECKS
@@ -65,6 +76,8 @@ class Bounds:
     def __post_init__(self) -> None:
         if not 0 < self.max_fraction <= 1:
             raise BadInput(f"max_fraction must be in (0, 1], got {self.max_fraction!r}")
+        if not self.max_size_ratio >= 1:
+            raise BadInput(f"max_size_ratio must be >= 1, got {self.max_size_ratio!r}")
         if not self.part_bound >= 0:
             raise BadInput(f"part_bound must be >= 0 (a fraction: 0.3 is +-30 %), got {self.part_bound!r}")
         if self.overlap_voxels < 0 or not 0 <= self.overlap_fraction < 1:
@@ -81,24 +94,49 @@ def _pitch(asm) -> float:
     return float(np.median(asm.graph.sizes)) / 24.0 or 1.0
 
 
-def _solid(asm, k: int, pitch: float):
-    from smartshapes.parts.occupancy import _CACHE, solid_voxels
+_BIG = 200_000  # voxels: larger parts are voxelised only near the other part of a pair
 
+
+def _local(asm, k: int) -> tuple[np.ndarray, np.ndarray]:
     g = asm.graph
     P = g.poses[k]
     V = asm.vertices[k]
     try:
-        Vl = (V - P[:3, 3]) @ np.linalg.inv(P[:3, :3]).T
+        return (V - P[:3, 3]) @ np.linalg.inv(P[:3, :3]).T, P
     except np.linalg.LinAlgError:
-        P = np.eye(4)
-        Vl = V
-    key = (g.names[k], len(V), len(asm.faces[k]), pitch, round(float(np.abs(Vl).sum()), 3))
+        return V, np.eye(4)
+
+
+def _solid(asm, k: int, pitch: float, region_world: np.ndarray | None = None):
+    """The solid of part k in its own frame (cached), and its pose; with ``region_world``
+    ((2, 3) world box) a large part is voxelised only there."""
+    from smartshapes.parts.occupancy import _CACHE, solid_voxels
+
+    g = asm.graph
+    Vl, P = _local(asm, k)
+    base = (g.names[k], len(Vl), len(asm.faces[k]), pitch, round(float(np.abs(Vl).sum()), 3))
+    ext = Vl.max(axis=0) - Vl.min(axis=0)
+    region = None
+    if region_world is not None and np.prod(ext / pitch + 2) > _BIG:
+        corners = np.array([[region_world[i][0], region_world[j][1], region_world[l][2]] for i in (0, 1) for j in (0, 1) for l in (0, 1)])
+        loc = (corners - P[:3, 3]) @ np.linalg.inv(P[:3, :3]).T
+        region = (np.floor(loc.min(axis=0) / pitch) * pitch - pitch, np.ceil(loc.max(axis=0) / pitch) * pitch + pitch)
+    key = base if region is None else base + (tuple(region[0].tolist()), tuple(region[1].tolist()))
     s = _CACHE.get(key)
     if s is None:
         if len(_CACHE) > 4000:
             _CACHE.clear()
-        s = _CACHE[key] = solid_voxels(Vl, asm.faces[k], pitch=pitch)
+        s = _CACHE[key] = solid_voxels(Vl, asm.faces[k], pitch=pitch, region=region)
     return s, P
+
+
+def _volume(asm, k: int, pitch: float) -> float:
+    """Solid volume of part k (a large part's from its box: only the ratio to another matters)."""
+    Vl, _ = _local(asm, k)
+    ext = Vl.max(axis=0) - Vl.min(axis=0)
+    if np.prod(ext / pitch + 2) > _BIG:
+        return float(np.prod(np.maximum(ext, pitch)))
+    return _solid(asm, k, pitch)[0].volume
 
 
 def _rel_pose(Pi: np.ndarray, Pj: np.ndarray) -> np.ndarray:
@@ -153,10 +191,11 @@ def interpenetrations(asm, inserted: np.ndarray, *, bounds: Bounds | None = None
     index = _input_pairs(inputs) if len(pairs) and inputs else {}
     out = []
     for i, j in pairs.tolist():
-        si, Pi = _solid(asm, i, pitch)
-        sj, Pj = _solid(asm, j, pitch)
+        region = np.stack([np.maximum(g.bboxes[i, 0], g.bboxes[j, 0]) - pitch, np.minimum(g.bboxes[i, 1], g.bboxes[j, 1]) + pitch])
+        si, Pi = _solid(asm, i, pitch, region)
+        sj, Pj = _solid(asm, j, pitch, region)
         v = overlap_volume(si, Pi, sj, Pj)
-        small = min(si.volume, sj.volume) or 1.0
+        small = min(_volume(asm, i, pitch), _volume(asm, j, pitch)) or 1.0
         if v > max(b.overlap_voxels * pitch ** 3, b.overlap_fraction * small):
             if index and _seen(index, g.names[i], g.names[j], _rel_pose(Pi, Pj)):
                 continue
@@ -234,11 +273,36 @@ def _attachments(host, s1, donor, s2, res, in_result: np.ndarray) -> tuple[list[
 
 
 # --- the assessment --------------------------------------------------------------------------------
-def assess(host, s1: np.ndarray, donor, s2: np.ndarray, res, *, in_object: bool, bounds: Bounds | None = None, inputs=()) -> tuple[dict[str, list[str]], dict[str, Any]]:
+def precheck(host, s1: np.ndarray, donor, s2: np.ndarray, *, in_object: bool, bounds: Bounds | None = None) -> list[str]:
+    """The checks that need no geometry (disjoint, size, part-count, the box part of fit): the
+    names of those that fail, so that a candidate can be dropped before it is placed."""
+    b = bounds or Bounds()
+    s1 = np.asarray(s1, dtype=np.int64)
+    s2 = np.asarray(s2, dtype=np.int64)
+    gh, gd = host.graph, donor.graph
+    out = []
+    if "disjoint" in b.checks and in_object and np.intersect1d(s1, s2).size:
+        out.append("disjoint")
+    limit = 1.0 if b.allow_large else b.max_fraction
+    if "size" in b.checks and (len(s1) / gh.n > limit or len(s2) / gd.n > limit):
+        out.append("size")
+    if "part-count" in b.checks and abs((gh.n - len(s1) + len(s2)) / gh.n - 1.0) > b.part_bound + 1e-12:
+        out.append("part-count")
+    if "fit" in b.checks:
+        d1 = float(np.linalg.norm(gh.bboxes[s1, 1].max(axis=0) - gh.bboxes[s1, 0].min(axis=0)))
+        d2 = float(np.linalg.norm(gd.bboxes[s2, 1].max(axis=0) - gd.bboxes[s2, 0].min(axis=0)))
+        if max(d1, d2) > b.max_size_ratio * max(min(d1, d2), 1e-12):
+            out.append("fit")
+    return out
+
+
+def assess(host, s1: np.ndarray, donor, s2: np.ndarray, res, *, in_object: bool, bounds: Bounds | None = None, inputs=(), stop_early: bool = False) -> tuple[dict[str, list[str]], dict[str, Any]]:
     """Problems (by check; empty lists when plausible) and figures of ``res`` = ``host - s1 + s2``.
 
     ``res`` is the result assembly; its inserted parts are its last ``len(s2)`` nodes (what
     :mod:`.substitute` produces). ``inputs`` are the original assemblies (for designed overlaps).
+    With ``stop_early`` the costly checks (attachments, then interpenetration) are skipped once
+    a problem is found.
     """
     b = bounds or Bounds()
     s1 = np.asarray(s1, dtype=np.int64)
@@ -264,16 +328,30 @@ def assess(host, s1: np.ndarray, donor, s2: np.ndarray, res, *, in_object: bool,
     fig["part_count_change"] = round(change, 4)
     if "part-count" in problems and abs(change) > b.part_bound + 1e-12:
         problems["part-count"].append(f"{gh.n} -> {gr.n} parts ({change:+.0%}, bound +-{b.part_bound:.0%})")
-    if "connected" in problems or True:
+    d1 = float(np.linalg.norm(gh.bboxes[s1, 1].max(axis=0) - gh.bboxes[s1, 0].min(axis=0)))
+    d2 = float(np.linalg.norm(gd.bboxes[s2, 1].max(axis=0) - gd.bboxes[s2, 0].min(axis=0)))
+    ratio = max(d1, d2) / max(min(d1, d2), 1e-12)
+    fig["size_ratio"] = round(ratio, 4)
+    if "fit" in problems and ratio > b.max_size_ratio:
+        problems["fit"].append(f"S2 is {d2 / max(d1, 1e-12):.2g} times the size of S1 (box diagonals; bound {b.max_size_ratio:g})")
+    if "fit" in problems:
+        p1, p2 = _pitch(host), _pitch(donor)
+        v1 = sum(_volume(host, i, p1) for i in s1.tolist())
+        v2 = sum(_volume(donor, i, p2) for i in s2.tolist())
+        vr = max(v1, v2) / max(min(v1, v2), 1e-12)
+        fig["volume_ratio"] = round(vr, 4)
+        if vr > b.max_volume_ratio:
+            problems["fit"].append(f"S2 has {v2 / max(v1, 1e-12):.2g} times the volume of S1 (bound {b.max_volume_ratio:g})")
+    if True:
         ch, cr = gh.n_components(), gr.n_components()
         fig["pieces"] = [ch, cr]
         if "connected" in problems and cr > ch:
             problems["connected"].append(f"the result falls apart into {cr} pieces (the host has {ch})")
-    if "attachments" in problems:
+    if "attachments" in problems and not (stop_early and any(problems.values())):
         p, f = _attachments(host, s1, donor, s2, res, inserted)
         problems["attachments"] += p
         fig["attachments"] = f
-    if "interpenetration" in problems:
+    if "interpenetration" in problems and not (stop_early and any(problems.values())):
         pen = interpenetrations(res, inserted, bounds=b, inputs=inputs)
         fig["interpenetrations"] = len(pen)
         fig["worst_overlap"] = max((x["volume"] for x in pen), default=0.0)

@@ -442,11 +442,22 @@ class RuleTable:
         Per type, the neighbour-type multisets (as sorted ``(type, count)`` tuples) seen.
     sources : list of str
         Names of the graphs R was learned from.
+    kinded : set of (str, str, str)
+        ``(type, type, connector kind)`` of every connection seen (types sorted).
+    mode : "exact" or "sites"
+        How :func:`check` reads the signatures. ``"exact"`` (graphs with ``contact``
+        connections only, e.g. plain meshes): a part's whole docking signature must have been
+        seen. ``"sites"`` (learned from a graph with connector kinds, e.g. LDraw): each of a
+        part's connections must have been seen with its type pair *and connector kind*, and a
+        docking site may stay free (a LEGO part has free studs everywhere; whether a substituted
+        part really clips on is measured on its geometry, :mod:`.plausibility`).
     """
 
     pairs: set[tuple[str, str]] = field(default_factory=set)
     signatures: dict[str, set[tuple[tuple[str, int], ...]]] = field(default_factory=dict)
     sources: list[str] = field(default_factory=list)
+    kinded: set[tuple[str, str, str]] = field(default_factory=set)
+    mode: str = "exact"
 
     @property
     def types(self) -> list[str]:
@@ -467,8 +478,11 @@ class RuleTable:
 
     def learn(self, g: ShapeGraph) -> "RuleTable":
         """Add the type pairs and signatures of ``g`` (in place; returns self)."""
-        for a, b in g.edges.tolist():
+        for (a, b), k in zip(g.edges.tolist(), g.kinds):
             self.pairs.add(_pair(g.types[a], g.types[b]))
+            self.kinded.add(_pair(g.types[a], g.types[b]) + (k,))
+            if k != "contact":
+                self.mode = "sites"
         for t, s in zip(g.types, _signatures(g)):
             self.signatures.setdefault(t, set()).add(s)
         self.sources.append(g.name)
@@ -482,6 +496,8 @@ class RuleTable:
             "types": self.types,
             "pairs": [list(p) for p in sorted(self.pairs)],
             "signatures": {t: [dict(s) for s in sorted(self.signatures[t])] for t in sorted(self.signatures)},
+            "mode": self.mode,
+            "kinded_pairs": [list(p) for p in sorted(self.kinded)],
         }
 
     @classmethod
@@ -505,6 +521,16 @@ class RuleTable:
             if not isinstance(lst, list) or not all(isinstance(s, dict) and all(isinstance(v, int) and v > 0 for v in s.values()) for s in lst):
                 raise BadFile(where, f"signatures[{t!r}] must be a list of {{type: positive count}}")
             r.signatures[str(t)] = {tuple(sorted((str(k), int(v)) for k, v in s.items())) for s in lst}
+        mode = d.get("mode", "exact")
+        if mode not in ("exact", "sites"):
+            raise BadFile(where, f"\"mode\" must be \"exact\" or \"sites\", got {str(mode)[:40]!r}")
+        r.mode = mode
+        kp = d.get("kinded_pairs", [])
+        if not isinstance(kp, list) or not all(isinstance(p, list) and len(p) == 3 and all(isinstance(x, str) for x in p) for p in kp):
+            raise BadFile(where, "\"kinded_pairs\" must be a list of [type, type, kind]")
+        r.kinded = {_pair(p[0], p[1]) + (p[2],) for p in kp}
+        if not r.kinded:  # an older table: every pair with the contact kind
+            r.kinded = {p + ("contact",) for p in r.pairs}
         return r
 
 
@@ -541,8 +567,11 @@ def check(g: ShapeGraph, rules: RuleTable) -> list[dict[str, Any]]:
     ``"rule"``
         a connection whose type pair R does not allow (``R(t_i, t_j) = false``);
     ``"dangling"``
-        a part whose neighbour types (its docking signature) were never seen for its type:
-        a docking site left open, or an extra one.
+        (``mode == "exact"``) a part whose neighbour types (its docking signature) were never
+        seen for its type: a docking site left open, or an extra one;
+    ``"site"``
+        (``mode == "sites"``) a connection whose type pair was seen, but never with its
+        connector kind (a plate clipped on a brick by a pin where the inputs only stud them).
 
     Each violation is a JSON-able dict with ``kind``, the part ids and a ``message``.
     """
@@ -551,10 +580,15 @@ def check(g: ShapeGraph, rules: RuleTable) -> list[dict[str, Any]]:
     for i, t in enumerate(g.types):
         if t not in known:
             out.append({"kind": "unknown-type", "part": g.ids[i], "type": t, "message": f"part {g.ids[i]} has type {t!r}, which the rules never saw"})
-    for a, b in g.edges.tolist():
+    for (a, b), k in zip(g.edges.tolist(), g.kinds):
         ta, tb = g.types[a], g.types[b]
         if not rules.allows(ta, tb):
             out.append({"kind": "rule", "parts": [g.ids[a], g.ids[b]], "types": [ta, tb], "message": f"connection {g.ids[a]}-{g.ids[b]}: R({ta}, {tb}) is false"})
+        elif rules.mode == "sites" and _pair(ta, tb) + (k,) not in rules.kinded:
+            out.append({"kind": "site", "parts": [g.ids[a], g.ids[b]], "types": [ta, tb], "connector": k,
+                        "message": f"connection {g.ids[a]}-{g.ids[b]}: {ta} and {tb} are never joined by {k} in the inputs"})
+    if rules.mode == "sites":
+        return out
     for i, s in enumerate(_signatures(g)):
         t = g.types[i]
         if t in rules.signatures and s not in rules.signatures[t]:

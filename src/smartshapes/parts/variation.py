@@ -226,7 +226,7 @@ def vary(
     """
     from smartshapes.parts.candidates import LEVELS, candidates
     from smartshapes.parts.docking import dock
-    from smartshapes.parts.plausibility import assess, geometry_key
+    from smartshapes.parts.plausibility import assess, geometry_key, precheck
     from smartshapes.parts.substitute import docked_substitution
 
     t0 = time.perf_counter()
@@ -301,7 +301,8 @@ def vary(
             if y is not None and lineage[id(x)] == "b" and lineage[id(y)] == "a":
                 x, y = y, x
             tried_here = 0
-            for cand in candidates(x.graph, None if y is None else y.graph, q=q, max_length=max_length, seed=int(rng.integers(2**31)), levels=levels, max_cuts=max_cuts_per_pair, order=cand_order):
+            for cand in candidates(x.graph, None if y is None else y.graph, q=q, max_length=max_length, seed=int(rng.integers(2**31)), levels=levels, max_cuts=max_cuts_per_pair, order=cand_order,
+                                   max_size_ratio=bounds.max_size_ratio if "fit" in bounds.checks else None):
                 if done or tried_here >= max_cuts_per_pair:
                     break
                 if time_budget is not None and time.perf_counter() - t0 > time_budget:
@@ -320,6 +321,12 @@ def vary(
                     if constrained and lineage[id(host)] != "a":
                         continue
                     counts["tried"] += 1
+                    early = precheck(host, sh, dn, sd, in_object=y is None, bounds=bounds)
+                    if early:
+                        counts["implausible"] += 1
+                        for k in early:
+                            counts[f"rejected_{k}"] += 1
+                        continue
                     res = _substitute(host, sh, dn, sd, cand, side, lego=lego, structural=structural, tag=tag if y is not None else f"c{rnd + 1}", mode=mode,
                                       dock=dock, docked=docked_substitution)
                     if res is None:
@@ -336,7 +343,7 @@ def vary(
                     if max_distortion is not None and res.distortion["score"] > max_distortion:
                         counts["too_distorted"] += 1
                         continue
-                    problems, figures = assess(host, sh, dn, sd, res.assembly, in_object=y is None, bounds=bounds, inputs=inputs)
+                    problems, figures = assess(host, sh, dn, sd, res.assembly, in_object=y is None, bounds=bounds, inputs=inputs, stop_early=True)
                     if problems:
                         counts["implausible"] += 1
                         for k in problems:
@@ -371,8 +378,15 @@ def vary(
 def _substitute(host, s_host, donor, s_donor, cand, side: int, *, lego: bool, structural: bool, tag: str, mode: str, dock, docked) -> SwapResult | None:
     """One substitution: docked rigidly for LDraw parts, skinned along the cut for meshes."""
     if lego and not structural:
+        from smartshapes.parts.docking import docking_sites
+
         d = dock(host, s_host, donor, s_donor)
-        T = d.transform if d is not None else _centre_transform(host, s_host, donor, s_donor)
+        if d is None:
+            if len(docking_sites(host, s_host)[0]):
+                return None  # S1 clips on through connectors, and S2 cannot clip on there
+            T = _centre_transform(host, s_host, donor, s_donor)  # contact-only boundary: no site to dock at
+        else:
+            T = d.transform
         return docked(host, s_host, donor, s_donor, T, tag=tag, name=f"{host.name}'", mode=mode, docking=d)
     if cand.cut is not None:
         c = cand.cut
