@@ -30,19 +30,25 @@ def test_part_counts_triangles_and_types_match_the_bundle_readme(key):
     parts, tris, quads, ntypes, minifigs = README[key]
     assert len(m.parts) == parts
     assert (m.triangles, m.quads) == (tris, quads)
-    types = Counter(p.type for p in m.parts)
-    assert len(types) == ntypes
-    assert types.get("Minifig", 0) == minifigs
+    # the README counts types by the first word of the description; our type is the LDraw
+    # category, which a "0 !CATEGORY" line may refine (Minifig -> Minifig Headwear)
+    words = Counter(p.description.split()[0] for p in m.parts)
+    assert len(words) == ntypes
+    assert words.get("Minifig", 0) == minifigs
+    assert all(p.type == p.description.split()[0] or p.type.startswith(p.description.split()[0]) for p in m.parts)
     # every part's mesh holds its triangles and quads (quads split in two)
     assert all(len(p.faces) > 0 and np.all(np.isfinite(p.vertices)) for p in m.parts)
 
 
-def test_the_type_is_the_first_word_of_the_part_description():
+def test_the_type_is_the_first_word_of_the_part_description_or_its_category_line():
     m = read_ldraw(model_path("tractor"))
     by_file = {p.file.lower(): p for p in m.parts}
     assert by_file["3001.dat"].type == "Brick" and by_file["3001.dat"].description.startswith("Brick  2 x  4")
     assert by_file["3022.dat"].type == "Plate"
     assert by_file["87697.dat"].type == "Tyre"
+    crossing = {p.file.lower(): p for p in read_ldraw(model_path("crossing")).parts}
+    assert crossing["4506.dat"].description.startswith("Minifig") and crossing["4506.dat"].type == "Minifig Headwear"
+    assert crossing["3626bp01.dat"].type == "Minifig"  # no category line: the first word
 
 
 def test_world_frame_is_z_up_and_a_proper_rotation():

@@ -54,7 +54,7 @@ import numpy as np
 
 from smartshapes.errors import BadFile, BadInput, MissingFile, UnsupportedFormat
 from smartshapes.parts.contact import DEFAULT_CONTACT_TOL, detect_contacts
-from smartshapes.parts.shape_graph import GRAPH_FORMAT, ShapeGraph, graph_from_dict, graph_to_dict
+from smartshapes.parts.shape_graph import GRAPH_FORMAT, ShapeGraph, graph_from_dict, graph_to_dict, parse_graph, read_json
 
 __all__ = ["Assembly", "load_assembly", "save_assembly", "assembly_from_parts", "ASSEMBLY_FORMATS", "box_mesh", "type_from_name"]
 
@@ -106,6 +106,7 @@ class Assembly:
     faces: list[np.ndarray]
     meta: dict[str, Any] = field(default_factory=dict)
     connectors: list[Any] | None = None
+    local: list[tuple[str, np.ndarray, np.ndarray]] | None = None
 
     def __post_init__(self) -> None:
         if len(self.vertices) != self.graph.n or len(self.faces) != self.graph.n:
@@ -114,6 +115,9 @@ class Assembly:
         self.faces = [np.asarray(f, dtype=np.int64).reshape(-1, 3) for f in self.faces]
         if self.connectors is not None and len(self.connectors) != self.graph.n:
             raise BadInput(f"assembly {self.graph.name!r}: {self.graph.n} parts but {len(self.connectors)} connector sets")
+
+    # ``local``: for parts moved rigidly (LDraw), ``(key, vertices, faces)`` of each part in its
+    # own frame (vertices = pose^-1 applied to the world vertices), shared by every instance of a file
 
     @property
     def has_connectors(self) -> bool:
@@ -149,7 +153,9 @@ class Assembly:
         g = self.graph
         g2 = ShapeGraph(list(g.ids), list(g.types), g.bboxes.copy(), g.edges.copy(), g.rigid.copy(), g.colors.copy(), list(g.names), g.name, g.source, g.units, g.mesh, g.poses.copy(),
                         list(g.kinds), g.codes.copy(), list(g.groups), [dict(s) for s in g.substructures])
-        return Assembly(g2, [v.copy() for v in self.vertices], [f.copy() for f in self.faces], dict(self.meta), None if self.connectors is None else list(self.connectors))
+        out = Assembly(g2, [v.copy() for v in self.vertices], [f.copy() for f in self.faces], dict(self.meta), None if self.connectors is None else list(self.connectors))
+        out.local = None if self.local is None else list(self.local)
+        return out
 
     def __repr__(self) -> str:
         return f"Assembly({self.name!r}, {self.n} parts, {len(self.graph.edges)} connections)"
@@ -226,7 +232,7 @@ def _read_sidecar(path: Path | None) -> dict[str, Any]:
     from smartshapes.core.io import check_input_file, load_json
 
     p = check_input_file(path, formats=(".json",), what="labels sidecar")
-    d = load_json(p)
+    d = read_json(p, "labels sidecar")
     if not isinstance(d, dict):
         raise BadFile(p, "a labels sidecar must be a JSON object with \"labels\" (and optionally \"connections\", \"rigid\")")
     for key in d:
@@ -374,8 +380,10 @@ def _load_ldraw_assembly(p: Path, side: dict[str, Any], tol: float, skip: set[st
     cls = substructure_classes([g])
     for s in g.substructures:
         s["class"] = cls[(0, s["id"])] if s.get("parent") else s["name"]
-    asm = Assembly(g, Vs, Fs, {"source": str(p), "format": "ldraw", "library": str(model.library.root), "triangles": model.triangles, "quads": model.quads, "connections": stats,
+    asm = Assembly(g, Vs, Fs, {"source": str(p), "format": "ldraw", "library": str(model.library.root), "triangles": model.triangles, "quads": model.quads, "connections": stats, "contact_tol": tol,
                                  "descriptions": {q.file: q.description for q in insts}}, cons)
+    # world = L (W v) and the pose is [L W_R | L W_t], so in the pose's frame a vertex is v: the file's own
+    asm.local = [(q.file.lower(), q.mesh.vertices, q.faces) for q in insts]
     return asm
 
 
@@ -434,12 +442,12 @@ def _load_mesh_assembly(p: Path, side: dict[str, Any], tol: float, skip: set[str
 
 
 def _load_graph_assembly(p: Path) -> Assembly:
-    from smartshapes.core.io import load_json, load_mesh_parts
+    from smartshapes.core.io import load_mesh_parts
 
-    d = load_json(p)
+    d = read_json(p, "shape graph")
     if not isinstance(d, dict) or d.get("format") != GRAPH_FORMAT:
         raise BadFile(p, f"is not a shape graph (expected \"format\": \"{GRAPH_FORMAT}\")", "pass a model or a file written by 'smartshapes parts graph'")
-    g = graph_from_dict(d, where=str(p))
+    g = parse_graph(d, p)
     if g.n < 2:
         raise BadFile(p, f"has {g.n} part; an assembly needs at least two parts")
     Vs, Fs = [], []
@@ -478,10 +486,12 @@ def assembly_glb_bytes(asm: Assembly) -> bytes:
     return scene.export(file_type="glb")
 
 
-def save_assembly(asm: Assembly, path: str | os.PathLike[str]) -> tuple[Path, Path]:
+def save_assembly(asm: Assembly, path: str | os.PathLike[str], *, extra: dict[str, Any] | None = None) -> tuple[Path, Path]:
     """Write ``NAME.glb`` and ``NAME.graph.json`` (``path`` is ``NAME``, ``NAME.glb`` or ``NAME.graph.json``).
 
-    Returns the two paths. Both are written atomically; the JSON's ``"mesh"`` is the GLB's file name.
+    Returns the two paths. Both are written atomically; the JSON's ``"mesh"`` is the GLB's file
+    name. ``extra`` entries are added to the JSON (``vary`` and ``swap`` put ``"swap"`` there:
+    the inserted and removed part ids, which ``parts render`` outlines).
     """
     from smartshapes.core.io import write_bytes_atomic, write_json_atomic
 
@@ -503,5 +513,8 @@ def save_assembly(asm: Assembly, path: str | os.PathLike[str]) -> tuple[Path, Pa
     d = graph_to_dict(asm.graph)
     d["mesh"] = glb.name
     d["name"] = name
+    for k, v in (extra or {}).items():
+        if k not in d:
+            d[k] = v
     write_json_atomic(js, d, indent=1)
     return glb, js

@@ -8,6 +8,7 @@ Verbs (each is argument parsing, one call into :mod:`smartshapes.parts`, and out
     smartshapes parts swap A B --cut K -o OUTDIR
     smartshapes parts vary A [B] --mode cross|in|structural [--count N] [--seed S] -o OUTDIR
     smartshapes parts check GRAPH.json --rules RULES.json
+    smartshapes parts render GRAPH.json|GLB|MPD [--outline ID ...] [--views 3] -o OUT.png
     smartshapes parts generate KIND [--seed S] [--size N] -o NAME
 """
 
@@ -30,6 +31,7 @@ def _load_opts(p: argparse.ArgumentParser, *, labels: bool = True) -> None:
     p.add_argument("--skip", nargs="*", default=[], metavar="TYPE", help="part types to leave out (e.g. Minifig)")
     p.add_argument("--rigid", default=None, help="'all', 'none' or comma-separated types/ids the skinning keeps rigid (default: LDraw all, else the sidecar's)")
     p.add_argument("--contact-tol", type=float, default=None, help="contact tolerance as a fraction of the smaller part's box diagonal (default 0.02)")
+    p.add_argument("--max-parts", type=int, default=None, help="LDraw: most part instances a model may expand to through its sub-models (default 200000)")
 
 
 def _search_opts(p: argparse.ArgumentParser) -> None:
@@ -49,7 +51,8 @@ def _rigid(value: str | None):
 def _load(path: Path, args: argparse.Namespace, *, labels: Path | None = None):
     from smartshapes.parts.assembly import load_assembly
 
-    return load_assembly(path, labels=labels, library=args.library, rigid=_rigid(args.rigid), contact_tol=args.contact_tol, skip_types=args.skip)
+    return load_assembly(path, labels=labels, library=args.library, rigid=_rigid(args.rigid), contact_tol=args.contact_tol, skip_types=args.skip,
+                         max_parts=getattr(args, "max_parts", None))
 
 
 def _write_json(path: Path, obj) -> Path:
@@ -95,9 +98,9 @@ def _pick_cut(args: argparse.Namespace, a, b):
     from smartshapes.parts.matching import MatchingCut, matching_cuts
 
     if args.cuts is not None:
-        from smartshapes.core.io import load_json
+        from smartshapes.parts.shape_graph import read_json
 
-        d = load_json(args.cuts)
+        d = read_json(args.cuts, "cuts file")
         cuts = d.get("cuts") if isinstance(d, dict) else None
         if not isinstance(cuts, list):
             raise BadInput(f"{args.cuts}: not a cuts file (write it with 'smartshapes parts cuts')")
@@ -129,11 +132,24 @@ def _cmd_swap(args: argparse.Namespace) -> int:
         results = list(swap(a, b, cut, structural=args.structural, names=(f"{a.name}_swap{args.cut}", f"{b.name}_swap{args.cut}")))
     report = []
     for r in results:
-        glb, js = save_assembly(r.assembly, out / _safe(r.assembly.name))
-        report.append({**r.summary(), "glb": glb.name, "graph": js.name})
+        files = _save_result(r, out / _safe(r.assembly.name))
+        report.append({**r.summary(), **files})
         print(f"{js} ({r.assembly.n} parts; distortion {r.distortion['score']:.3g}; frames land within {r.errors['mapped']['origin_max']:.3g})")
     _write_json(out / "swap.json", {"cut": cut.to_dict(a.graph, (b or a).graph), "results": report})
     return 0
+
+
+def _save_result(r, base: Path) -> dict[str, str]:
+    """GLB + graph JSON (with the swap's part ids) and, for LDraw parts, an ``.mpd``."""
+    from smartshapes.parts.assembly import save_assembly
+
+    glb, js = save_assembly(r.assembly, base, extra={"swap": {"inserted": list(r.inserted), "removed": list(r.removed), "mode": r.mode}})
+    files = {"glb": glb.name, "graph": js.name}
+    if r.assembly.graph.units == "LDU" and (r.assembly.graph.codes >= 0).all():
+        from smartshapes.parts.ldraw_write import save_mpd
+
+        files["mpd"] = save_mpd(r.assembly, base.with_name(base.name + ".mpd")).name
+    return files
 
 
 def _safe(name: str) -> str:
@@ -152,22 +168,61 @@ def _cmd_vary(args: argparse.Namespace) -> int:
         return cli_vary_many(args)
     if args.a is None:
         raise BadInput("give the assemblies A [B] (or --pairs FILE)")
+    from smartshapes.parts.plausibility import CHECKS, Bounds
+
+    checks = CHECKS if args.checks is None else tuple(args.checks)
+    bounds = Bounds(max_fraction=args.max_fraction, allow_large=args.allow_large, part_bound=args.part_bound, max_size_ratio=args.max_size_ratio, checks=checks)
     a = _load(args.a, args)
     b = _load(args.b, args) if args.b is not None else None
     rep = vary(
         a, b, mode=args.mode, count=args.count, seed=args.seed, q=args.q, max_length=args.max_length, rounds=args.rounds,
         validators=args.validators, max_distortion=args.max_distortion, keep=args.keep, change=args.change, progress=True,
+        bounds=bounds, levels=args.levels, max_cuts_per_pair=args.max_candidates,
     )
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise BadInput(f"{out}: -o must be a folder (a file has this name)")
     out.mkdir(parents=True, exist_ok=True)
-    for v in rep.variations:
-        save_assembly(v.assembly, out / v.assembly.name)
-    _write_json(out / "vary.json", rep.to_dict())
+    files = [_save_result(v.swap, out / v.assembly.name) for v in rep.variations]
+    if args.render:
+        from smartshapes.parts.render import render_views, save_png
+
+        for v, f in zip(rep.variations, files):
+            f["png"] = save_png(render_views(v.assembly, outline=v.swap.inserted, title=f"{v.assembly.name}: {v.cut.get('level')} swap, inserted parts outlined"),
+                                out / f"{v.assembly.name}.png").name
+    d = rep.to_dict()
+    for vd, f in zip(d["variations"], files):
+        vd["files"] = f
+    _write_json(out / "vary.json", d)
     c = rep.counts
-    print(f"{len(rep.variations)} distinct valid {args.mode} variations ({c['tried']} swaps tried, {c['duplicates']} duplicates, "
-          f"{c['invalid']} rejected by validators, {c['too_distorted']} too distorted) in {rep.seconds:.1f} s -> {out}")
+    rejected = ", ".join(f"{k[len('rejected_'):]} {v}" for k, v in c.items() if k.startswith("rejected_") and v)
+    print(f"{len(rep.variations)} distinct plausible {args.mode} variations ({c['tried']} swaps tried, {c['duplicates']} duplicates, "
+          f"{c['rule_violations']} against the rules, {c['implausible']} implausible{f' ({rejected})' if rejected else ''}, "
+          f"{c['invalid']} rejected by validators or not docking, {c['too_distorted']} too distorted) in {rep.seconds:.1f} s -> {out}")
+    return 0
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from smartshapes.parts.render import VIEWS, render_views, save_png
+    from smartshapes.parts.shape_graph import read_json
+
+    path = Path(args.input)
+    outline = args.outline
+    if outline is None and path.name.lower().endswith(".json"):
+        d = read_json(path, "shape graph")
+        sw = d.get("swap") if isinstance(d, dict) else None
+        if isinstance(sw, dict) and isinstance(sw.get("inserted"), list):
+            outline = [str(x) for x in sw["inserted"]]
+    elif outline is None and path.suffix.lower() == ".glb" and path.with_name(path.stem + ".graph.json").is_file():
+        path = path.with_name(path.stem + ".graph.json")
+        return _cmd_render(argparse.Namespace(**{**vars(args), "input": path}))
+    asm = _load(path, args)
+    unknown = set(outline or ()) - set(asm.graph.ids)
+    if args.outline is not None and unknown:
+        raise BadInput(f"--outline: {', '.join(sorted(unknown)[:5])} are not parts of {asm.name}")
+    views = VIEWS[: args.views]
+    png = save_png(render_views(asm, size=args.size, views=views, outline=outline, title=args.title or f"{asm.name}: {asm.n} parts"), args.output)
+    print(f"{path}: {asm.n} parts, {len(views)} views{f', {len(outline)} parts outlined' if outline else ''} -> {png}")
     return 0
 
 
@@ -240,6 +295,15 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--max-distortion", type=float, default=None, help="reject swaps whose distortion score is above this")
     p.add_argument("--keep", nargs="*", default=[], metavar="ID", help="part ids of A that must stay")
     p.add_argument("--change", nargs="*", default=[], metavar="ID", help="part ids of A of which at least one must be replaced")
+    p.add_argument("--allow-large", action="store_true", help="let S1 or S2 be more than half of its model")
+    p.add_argument("--max-fraction", type=float, default=0.5, help="most share of its model S1 or S2 may be (default 0.5)")
+    p.add_argument("--part-bound", type=float, default=0.3, help="most relative change of the part count (default 0.3: +-30%%)")
+    p.add_argument("--max-size-ratio", type=float, default=2.0, help="most ratio of the box diagonals of S1 and S2 (default 2)")
+    p.add_argument("--checks", nargs="*", default=None, metavar="CHECK",
+                   help="plausibility checks to run (default all: disjoint size part-count fit interpenetration attachments connected; none: --checks)")
+    p.add_argument("--levels", nargs="*", default=None, metavar="LEVEL", help="candidate levels: substructure level bridge cut (default all for LDraw; cut bridge otherwise)")
+    p.add_argument("--max-candidates", type=int, default=200, help="candidates tried per pair of assemblies (default 200)")
+    p.add_argument("--render", action="store_true", help="also write NAME.png: three views, the inserted parts outlined")
     p.add_argument("--pairs", type=Path, default=None, help="a file listing one 'A [B]' pair per line: vary each, drop duplicates across pairs")
     p.add_argument("--total", type=int, default=None, help="with --pairs: most variations kept over all pairs")
     from smartshapes.distributed.cluster import add_cluster_options
@@ -252,6 +316,16 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("graph", type=Path, help="GRAPH.json (or an assembly)")
     p.add_argument("--rules", type=Path, required=True, help="RULES.json")
     p.set_defaults(func=_cmd_check)
+
+    p = sub.add_parser("render", help="a PNG of an assembly from two or three sides, parts in their (LDraw) colours, swapped parts outlined")
+    p.add_argument("input", type=Path, help="GRAPH.json (with its GLB), GLB, or an LDraw .ldr/.mpd")
+    _load_opts(p)
+    p.add_argument("--outline", nargs="*", default=None, metavar="ID", help="part ids to outline (default: the inserted parts a vary/swap result records)")
+    p.add_argument("--views", type=int, default=3, choices=(1, 2, 3), help="number of views (default 3)")
+    p.add_argument("--size", type=int, default=420, help="pixels per view (default 420)")
+    p.add_argument("--title", default=None, help="caption (default: name and part count)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="OUT.png to write")
+    p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("generate", help="write a procedural assembly (ball_track, racetrack, castle, playground) as GLB + graph JSON")
     p.add_argument("kind", choices=("ball_track", "racetrack", "castle", "playground"))

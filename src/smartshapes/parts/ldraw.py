@@ -18,8 +18,10 @@ What is a *part*: the README of the shared bundle counts, and so do we, a type-1
 file of ``parts/`` (not ``parts/s/``, which holds sub-parts) or to an MPD sub-file whose header
 says ``!LDRAW_ORG ... Part``. Other model files (MPD sub-files, files in ``models/``) are
 sub-models: they are expanded, so a wheel sub-model used twice gives its parts twice. Each part
-instance becomes one element whose **type is the first word of the part file's description**
-(``0 Brick  2 x  4`` -> ``Brick``), as the issue asks.
+instance becomes one element whose **type is its LDraw category**: the first word of the part
+file's description (``0 Brick  2 x  4`` -> ``Brick``), unless the file says otherwise with a
+``0 !CATEGORY`` line (``0 Minifig Forestman Cap`` with ``0 !CATEGORY Minifig Headwear`` ->
+``Minifig Headwear``: a hat is not a torso), as the LDraw file format defines categories.
 
 Names are case-insensitive and use ``\\`` as separator. A reference is resolved, in this order,
 in (1) the MPD sub-files of the model, (2) ``parts/``, (3) ``p/``, (4) ``models/`` of the library.
@@ -179,6 +181,7 @@ class LDrawFile:
     path: Path
     description: str = ""
     header_kind: str = ""  # the word after !LDRAW_ORG (Part, Subpart, Primitive, Model, Shortcut ...)
+    category: str = ""  # the value of a "0 !CATEGORY" meta line, if any
     refs: list[_Ref] = field(default_factory=list)
     triangles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))  # (t, 3, 3)
     tri_colors: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
@@ -187,7 +190,11 @@ class LDrawFile:
 
     @property
     def part_type(self) -> str:
-        """First word of the description (``Brick``, ``Plate``, ...); ``~`` and ``_`` prefixes dropped."""
+        """The part's LDraw category: its ``0 !CATEGORY`` line if it has one (``Minifig Headwear``,
+        ``Minifig Accessory``), else the first word of the description (``Brick``, ``Plate``, ...;
+        ``~`` and ``_`` prefixes dropped), as the LDraw file format defines a part's category."""
+        if self.category:
+            return self.category
         words = self.description.split()
         if not words:
             return "Part"
@@ -234,6 +241,8 @@ def _parse_text(lines: list[str], path: Path, name: str, first_line: int = 1) ->
             if body.startswith("!LDRAW_ORG"):
                 parts = body.split()
                 f.header_kind = parts[1] if len(parts) > 1 else ""
+            elif body.startswith("!CATEGORY"):
+                f.category = " ".join(body.split()[1:])
             continue
         if kind not in "12345":
             raise BadFile(path, f"line {n}: unknown line type {line.split()[0]!r}", "LDraw lines start with 0-5")
@@ -579,7 +588,7 @@ def read_ldraw(path: str | os.PathLike[str], *, library: str | os.PathLike[str] 
         raise BadFile(p, f"expands to {n:,} part instances through its sub-models, more than the limit of {int(max_parts):,}", "raise the limit (--max-parts / max_parts=) if the model really is that large")
     parts: list[PartInstance] = []
     counts = [0, 0]
-    groups = [SubmodelInstance("s0", main.name, main.description, None, np.eye(4), 16, 0, 0)]
+    groups = [SubmodelInstance("s0", main.name, main.description, None, _world(np.eye(4)), 16, 0, 0)]
     ex.expand(main, np.eye(4), 16, main.name, parts, 0, counts, groups, "s0")
     if not parts:
         raise BadFile(p, "has no part references (no type-1 line reaches a file of parts/)", "an assembly needs parts")

@@ -47,7 +47,7 @@ import numpy as np
 
 from smartshapes.errors import BadInput
 
-__all__ = ["Bounds", "CHECKS", "assess", "precheck", "geometry_key", "interpenetrations"]
+__all__ = ["Bounds", "CHECKS", "assess", "precheck", "geometry_key", "looks_same", "interpenetrations"]
 
 CHECKS = ("disjoint", "size", "part-count", "fit", "interpenetration", "attachments", "connected")
 _CONNECTOR_KINDS = ("stud", "pin", "axle", "wheelpin", "bar")
@@ -100,6 +100,8 @@ _BIG = 200_000  # voxels: larger parts are voxelised only near the other part of
 def _local(asm, k: int) -> tuple[np.ndarray, np.ndarray]:
     g = asm.graph
     P = g.poses[k]
+    if getattr(asm, "local", None) is not None:
+        return asm.local[k][1], P
     V = asm.vertices[k]
     try:
         return (V - P[:3, 3]) @ np.linalg.inv(P[:3, :3]).T, P
@@ -114,7 +116,10 @@ def _solid(asm, k: int, pitch: float, region_world: np.ndarray | None = None):
 
     g = asm.graph
     Vl, P = _local(asm, k)
-    base = (g.names[k], len(Vl), len(asm.faces[k]), pitch, round(float(np.abs(Vl).sum()), 3))
+    if getattr(asm, "local", None) is not None:
+        base = (asm.local[k][0], len(Vl), len(asm.faces[k]), pitch)
+    else:
+        base = (g.names[k], len(Vl), len(asm.faces[k]), pitch, round(float(np.abs(Vl).sum()), 3))
     ext = Vl.max(axis=0) - Vl.min(axis=0)
     region = None
     if region_world is not None and np.prod(ext / pitch + 2) > _BIG:
@@ -363,20 +368,52 @@ def assess(host, s1: np.ndarray, donor, s2: np.ndarray, res, *, in_object: bool,
 
 
 def geometry_key(asm) -> str:
-    """A hash of what the assembly looks like: each part's file (or type), colour and placement.
+    """A hash of what the assembly looks like: each part's file (or type), colour and box.
 
-    Two results with the same typed graph but parts in different places get different keys;
-    the same parts in the same places (in any order, under any ids) get the same key.
+    Two results with the same typed graph but parts in different places get different keys; the
+    same parts in the same places (in any order, under any ids) get the same key, and so does a
+    part turned about itself onto its own box (a wheel turned on its axle, a round plate turned
+    on its stud): its box is the same, and so is what a builder sees.
     """
     import hashlib
 
     g = asm.graph
-    rows = []
     scale = 1.0 if g.units == "LDU" else max(float(np.median(g.sizes)), 1e-9) / 100.0
-    for k in range(g.n):
-        P = g.poses[k]
-        t = np.round(P[:3, 3] / scale / 0.5).astype(np.int64)
-        R = np.round(P[:3, :3] * 20).astype(np.int64)
-        rows.append((g.names[k] if g.units == "LDU" else g.types[k], int(g.codes[k]), tuple(t.tolist()), tuple(R.ravel().tolist())))
-    rows.sort()
+    q = np.round(g.bboxes / scale / 0.5).astype(np.int64).reshape(g.n, 6)
+    rows = sorted((g.names[k] if g.units == "LDU" else g.types[k], int(g.codes[k]), tuple(q[k].tolist())) for k in range(g.n))
     return hashlib.sha1(repr(rows).encode()).hexdigest()
+
+
+def looks_same(a, b) -> bool:
+    """True when assemblies ``a`` and ``b`` (with equal :func:`geometry_key`) look the same: their
+    parts pair up with equal files, colours and boxes, and a pair placed differently covers the
+    same surface (a wheel turned on its axle does; leaves turned half a turn do not)."""
+    ga, gb = a.graph, b.graph
+    if ga.n != gb.n:
+        return False
+    scale = 1.0 if ga.units == "LDU" else max(float(np.median(ga.sizes)), 1e-9) / 100.0
+    qa = np.round(ga.bboxes / scale / 0.5).astype(np.int64).reshape(ga.n, 6)
+    qb = np.round(gb.bboxes / scale / 0.5).astype(np.int64).reshape(gb.n, 6)
+    groups: dict[tuple, list[int]] = {}
+    for k in range(gb.n):
+        groups.setdefault((gb.names[k], int(gb.codes[k]), tuple(qb[k].tolist())), []).append(k)
+    for i in range(ga.n):
+        cand = groups.get((ga.names[i], int(ga.codes[i]), tuple(qa[i].tolist())))
+        if not cand:
+            return False
+        hit = None
+        for j in cand:
+            if np.allclose(ga.poses[i], gb.poses[j], atol=1e-3 * max(scale, 1.0)) or _same_surface(a, i, b, j, scale):
+                hit = j
+                break
+        if hit is None:
+            return False
+        cand.remove(hit)
+    return True
+
+
+def _same_surface(a, i: int, b, j: int, scale: float) -> bool:
+    """The two parts' world vertices, rounded to 0.1 (LDU), are the same set."""
+    Va = np.unique(np.round(a.vertices[i] / scale * 10).astype(np.int64), axis=0)
+    Vb = np.unique(np.round(b.vertices[j] / scale * 10).astype(np.int64), axis=0)
+    return Va.shape == Vb.shape and bool(np.array_equal(Va, Vb))

@@ -3,7 +3,10 @@
 An orthographic view along a direction given by ``azimuth`` (about z, from +x) and ``elevation``
 (degrees), rasterised with a depth buffer (numba, 2x supersampled, no OpenGL). Both faces are lit
 (LDraw parts have no consistent winding). Highlighted parts keep their colour, the others are
-greyed; boundary frames are drawn as red/green/blue axis segments (X, Y, Z) over the picture.
+greyed; outlined parts (a swapped substructure) get a magenta contour where they are visible,
+every part keeping its colour (LDraw colours from ``LDConfig.ldr`` for LDraw parts);
+:func:`render_views` puts two or three views side by side. Boundary frames are drawn as
+red/green/blue axis segments (X, Y, Z) over the picture.
 """
 
 from __future__ import annotations
@@ -18,15 +21,16 @@ import numpy as np
 
 from smartshapes.parts.assembly import Assembly
 
-__all__ = ["render_assembly", "render_gallery", "save_png", "BACKGROUND"]
+__all__ = ["render_assembly", "render_gallery", "render_views", "save_png", "BACKGROUND", "VIEWS"]
 
 BACKGROUND = (242, 244, 247)
 _SS = 2  # supersampling factor
 
 
 @numba.njit(cache=True)
-def _raster(P, Z, C, W, H, img, zbuf):  # pragma: no cover - compiled
-    """Depth-buffered fill of triangles P (T, 3, 2) pixels, depth Z (T, 3) (smaller is nearer), colours C (T, 3)."""
+def _raster(P, Z, C, W, H, img, zbuf, ids, owner):  # pragma: no cover - compiled
+    """Depth-buffered fill of triangles P (T, 3, 2) pixels, depth Z (T, 3) (smaller is nearer),
+    colours C (T, 3); ``ids`` (H, W) receives the ``owner`` (T,) of the nearest triangle."""
     for t in range(P.shape[0]):
         x0, y0 = P[t, 0, 0], P[t, 0, 1]
         x1, y1 = P[t, 1, 0], P[t, 1, 1]
@@ -51,6 +55,7 @@ def _raster(P, Z, C, W, H, img, zbuf):  # pragma: no cover - compiled
                 z = w0 * Z[t, 0] + w1 * Z[t, 1] + w2 * Z[t, 2]
                 if z < zbuf[y, x]:
                     zbuf[y, x] = z
+                    ids[y, x] = owner[t]
                     img[y, x, 0] = C[t, 0]
                     img[y, x, 1] = C[t, 1]
                     img[y, x, 2] = C[t, 2]
@@ -65,7 +70,19 @@ def _view(azimuth: float, elevation: float) -> tuple[np.ndarray, np.ndarray, np.
     return toward, right, up
 
 
-def _picture(asm: Assembly, size: int, *, highlight: Iterable[str] | None, frames: Sequence[np.ndarray] | None, azimuth: float, elevation: float):
+def _outline(mask: np.ndarray, width: int) -> np.ndarray:
+    """Pixels within ``width`` of the border of ``mask`` (H, W), on both sides."""
+    from scipy.ndimage import binary_dilation, binary_erosion
+
+    if not mask.any():
+        return mask
+    st = np.ones((3, 3), dtype=bool)
+    edge = mask & ~binary_erosion(mask, st)
+    return binary_dilation(edge, st, iterations=max(width - 1, 0)) if width > 1 else edge
+
+
+def _picture(asm: Assembly, size: int, *, highlight: Iterable[str] | None, frames: Sequence[np.ndarray] | None, azimuth: float, elevation: float,
+             outline: Iterable[str] | None = None, outline_color: tuple[int, int, int] = (230, 0, 126)):
     from PIL import Image, ImageDraw
 
     toward, right, up = _view(azimuth, elevation)
@@ -108,7 +125,14 @@ def _picture(asm: Assembly, size: int, *, highlight: Iterable[str] | None, frame
     img = np.empty((W, W, 3), dtype=np.uint8)
     img[:] = BACKGROUND
     zbuf = np.full((W, W), np.inf)
-    _raster(np.ascontiguousarray(to_px(S)), np.ascontiguousarray(-(tri @ toward)), colors, W, W, img, zbuf)
+    ids = np.full((W, W), -1, dtype=np.int64)
+    _raster(np.ascontiguousarray(to_px(S)), np.ascontiguousarray(-(tri @ toward)), colors, W, W, img, zbuf, ids, np.ascontiguousarray(owner, dtype=np.int64))
+    if outline is not None:
+        ol = set(outline)
+        sel = np.array([asm.graph.ids[k] in ol for k in range(asm.n)] + [False])
+        mask = sel[ids]  # ids == -1 indexes the trailing False
+        ring = _outline(mask, 2 * _SS)
+        img[ring] = outline_color
     pic = Image.fromarray(img)
     if fr_pts is not None:
         d = ImageDraw.Draw(pic)
@@ -150,6 +174,33 @@ def render_assembly(
     return _png(_caption(pic, title) if title else pic)
 
 
+#: the views of :func:`render_views`: (azimuth, elevation, caption)
+VIEWS = ((-60.0, 30.0, "front left"), (30.0, 30.0, "front right"), (120.0, 25.0, "back"))
+
+
+def render_views(
+    asm: Assembly,
+    *,
+    size: int = 420,
+    views: Sequence[tuple[float, float, str]] = VIEWS,
+    outline: Iterable[str] | None = None,
+    title: str | None = None,
+) -> bytes:
+    """PNG bytes of ``asm`` seen from several sides (default three), side by side, parts in
+    their own colours (LDraw colours for LDraw parts), the parts ``outline`` outlined in magenta."""
+    from PIL import Image, ImageDraw
+
+    outline = None if outline is None else list(outline)
+    pics = [_caption(_picture(asm, int(size), highlight=None, frames=None, azimuth=az, elevation=el, outline=outline), cap) for az, el, cap in views]
+    top = 20 if title else 0
+    out = Image.new("RGB", (len(pics) * int(size), pics[0].height + top), BACKGROUND)
+    for k, p in enumerate(pics):
+        out.paste(p, (k * int(size), top))
+    if title:
+        ImageDraw.Draw(out).text((6, 4), title, fill=(30, 35, 40))
+    return _png(out)
+
+
 def render_gallery(
     items: Sequence[tuple[Assembly, str]],
     *,
@@ -158,11 +209,14 @@ def render_gallery(
     azimuth: float = -60.0,
     elevation: float = 30.0,
     highlights: Sequence[Iterable[str] | None] | None = None,
+    outlines: Sequence[Iterable[str] | None] | None = None,
 ) -> bytes:
-    """PNG bytes of a grid of assemblies, each with its caption."""
+    """PNG bytes of a grid of assemblies, each with its caption (``highlights``: parts kept in
+    colour, the others greyed; ``outlines``: parts outlined, every part in its colour)."""
     from PIL import Image
 
-    pics = [_caption(_picture(a, cell, highlight=None if highlights is None else highlights[k], frames=None, azimuth=azimuth, elevation=elevation), c) for k, (a, c) in enumerate(items)]
+    pics = [_caption(_picture(a, cell, highlight=None if highlights is None else highlights[k], frames=None, azimuth=azimuth, elevation=elevation,
+                              outline=None if outlines is None else outlines[k]), c) for k, (a, c) in enumerate(items)]
     n = max(1, len(pics))
     cols = min(columns, n)
     rows = (n + cols - 1) // cols

@@ -397,6 +397,29 @@ def graph_from_dict(d: Any, *, where: str = "graph") -> ShapeGraph:
                       K, np.asarray(codes, dtype=np.int64), groups, S)
 
 
+def read_json(path: str | os.PathLike[str], what: str) -> Any:
+    """A JSON file's content, with a clear error for JSON nested too deeply to read.
+
+    (Python's parser recurses per nesting level; a file of 100 000 ``[`` would otherwise end in a
+    RecursionError traceback.)
+    """
+    from smartshapes.core.io import check_input_file, load_json
+
+    p = check_input_file(path, formats=(".json",), what=what)
+    try:
+        return load_json(p)
+    except (RecursionError, MemoryError):
+        raise BadInput(f"{p}: the JSON is nested too deeply to be a {what}") from None
+
+
+def parse_graph(d: Any, path: str | os.PathLike[str]) -> ShapeGraph:
+    """:func:`graph_from_dict` with deep or malformed nesting reported as BadInput naming ``path``."""
+    try:
+        return graph_from_dict(d, where=str(path))
+    except (RecursionError, MemoryError):
+        raise BadInput(f"{path}: the shape graph is nested too deeply (a bbox, pose or edge is not a flat list of numbers)") from None
+
+
 def save_graph(g: ShapeGraph, path: str | os.PathLike[str]) -> Path:
     """Write the graph JSON atomically."""
     from smartshapes.core.io import write_json_atomic
@@ -406,10 +429,7 @@ def save_graph(g: ShapeGraph, path: str | os.PathLike[str]) -> Path:
 
 def load_graph(path: str | os.PathLike[str]) -> ShapeGraph:
     """Read a ``smartshapes.parts.graph`` JSON file."""
-    from smartshapes.core.io import check_input_file, load_json
-
-    p = check_input_file(path, formats=(".json",), what="shape graph")
-    return graph_from_dict(load_json(p), where=str(p))
+    return parse_graph(read_json(path, "shape graph"), path)
 
 
 # --- the rule table ------------------------------------------------------------------------------
@@ -551,10 +571,11 @@ def save_rules(r: RuleTable, path: str | os.PathLike[str]) -> Path:
 
 
 def load_rules(path: str | os.PathLike[str]) -> RuleTable:
-    from smartshapes.core.io import check_input_file, load_json
-
-    p = check_input_file(path, formats=(".json",), what="rule table")
-    return RuleTable.from_dict(load_json(p), where=str(p))
+    d = read_json(path, "rule table")
+    try:
+        return RuleTable.from_dict(d, where=str(path))
+    except (RecursionError, MemoryError):
+        raise BadInput(f"{path}: the rule table is nested too deeply") from None
 
 
 def check(g: ShapeGraph, rules: RuleTable) -> list[dict[str, Any]]:

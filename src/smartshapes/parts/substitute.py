@@ -482,7 +482,7 @@ def docked_substitution(host: Assembly, s_host: np.ndarray, donor: Assembly, s_d
     kd = (e_donor >= 0).all(axis=1)
     V = [host.vertices[i] for i in kept.tolist()] + new_V
     F = [host.faces[i] for i in kept.tolist()] + new_F
-    bb = np.stack([np.stack([v.min(axis=0), v.max(axis=0)]) for v in V])
+    bb = np.concatenate([g1.bboxes[kept], np.stack([np.stack([v.min(axis=0), v.max(axis=0)]) for v in new_V])])
     groups, subs = _result_groups(g1, s_host, kept, g2, s_donor, T, tag or "c")
     ids = [g1.ids[i] for i in kept.tolist()] + new_ids
     types = [g1.types[i] for i in kept.tolist()] + [g2.types[i] for i in s_donor.tolist()]
@@ -496,7 +496,9 @@ def docked_substitution(host: Assembly, s_host: np.ndarray, donor: Assembly, s_d
                    np.concatenate([g1.poses[kept], new_P]), base_kinds, np.concatenate([g1.codes[kept], g2.codes[s_donor]]), groups, subs)
     meta = {"parents": [g1.name, g2.name], "mode": mode, **{k: v for k, v in host.meta.items() if k in ("format", "library")},
             "descriptions": {**donor.meta.get("descriptions", {}), **host.meta.get("descriptions", {})}}
-    result = Assembly(g, [v.copy() for v in V], [f.copy() for f in F], meta, cons)
+    result = Assembly(g, V, F, meta, cons)  # kept parts share the host's (unchanged) arrays
+    if host.local is not None and donor.local is not None:
+        result.local = [host.local[i] for i in kept.tolist()] + [donor.local[i] for i in s_donor.tolist()]
     # host parts attached only by contact (no connector edge) stay "lone" for the contact test
     conn_kind = np.zeros(g1.n, dtype=bool)
     for (a, b), k in zip(g1.edges.tolist(), g1.kinds):

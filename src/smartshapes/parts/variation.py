@@ -226,7 +226,7 @@ def vary(
     """
     from smartshapes.parts.candidates import LEVELS, candidates
     from smartshapes.parts.docking import dock
-    from smartshapes.parts.plausibility import assess, geometry_key, precheck
+    from smartshapes.parts.plausibility import assess, geometry_key, looks_same, precheck
     from smartshapes.parts.substitute import docked_substitution
 
     t0 = time.perf_counter()
@@ -257,7 +257,9 @@ def vary(
         raise BadInput(f"unknown candidate level(s) {', '.join(sorted(bad_levels))}; known: {', '.join(LEVELS)}")
     R = rules if rules is not None else learn_rules([x.graph for x in inputs])
     rng = np.random.default_rng(seed)
-    seen_geo = {geometry_key(x) for x in inputs}
+    seen_geo: dict[str, list[Assembly]] = {}
+    for x in inputs:
+        seen_geo.setdefault(geometry_key(x), []).append(x)
     seen_graph = IsomorphismIndex() if not lego else None
     if seen_graph is not None:
         for x in inputs:
@@ -337,7 +339,7 @@ def vary(
                         counts["rule_violations"] += 1
                         continue
                     gk = geometry_key(res.assembly)
-                    if gk in seen_geo or (seen_graph is not None and seen_graph.contains(g0)):
+                    if any(looks_same(res.assembly, o) for o in seen_geo.get(gk, ())) or (seen_graph is not None and seen_graph.contains(g0)):
                         counts["duplicates"] += 1
                         continue
                     if max_distortion is not None and res.distortion["score"] > max_distortion:
@@ -349,10 +351,17 @@ def vary(
                         for k in problems:
                             counts[f"rejected_{k}"] += 1
                         continue
-                    if set(run_validators(res.assembly, vals)) - baseline:
+                    if lego and not structural:
+                        # the connections of the kept result: found again over the whole model, as
+                        # loading its .mpd would find them (the search used the boundary only)
+                        _reconnect(res.assembly)
+                        if check(res.assembly.graph, R):
+                            counts["rule_violations"] += 1
+                            continue
+                    if set(run_validators(res.assembly, vals)) - baseline or res.assembly.graph.n_components() > host.graph.n_components():
                         counts["invalid"] += 1
                         continue
-                    seen_geo.add(gk)
+                    seen_geo.setdefault(gk, []).append(res.assembly)
                     if seen_graph is not None:
                         seen_graph.add(g0)
                     k = len(results) + 1
@@ -373,6 +382,18 @@ def vary(
     results.sort(key=lambda v: (v.distortion, v.assembly.name))
     counts["variations"] = len(results)
     return VariationReport(results, R, counts, time.perf_counter() - t0)
+
+
+def _reconnect(asm: Assembly) -> None:
+    """Replace the graph's connections by those :func:`~smartshapes.parts.connections.ldraw_connections` finds."""
+    from smartshapes.parts.connections import ldraw_connections
+
+    g = asm.graph
+    desc = asm.meta.get("descriptions", {})
+    E, K, stats = ldraw_connections(asm.connectors, asm.vertices, asm.faces, [desc.get(n, t) for n, t in zip(g.names, g.types)])
+    g.edges, g.kinds = E, K
+    g.__post_init__()
+    asm.meta["connections"] = stats
 
 
 def _substitute(host, s_host, donor, s_donor, cand, side: int, *, lego: bool, structural: bool, tag: str, mode: str, dock, docked) -> SwapResult | None:
