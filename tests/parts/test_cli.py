@@ -51,7 +51,7 @@ def test_vary_writes_pairs_that_pass_check_and_generate_writes_assemblies(capsys
         assert _run(capsys, "generate", "ball_track", "--seed", seed, "-o", tmp_path / f"t{seed}")[0] == 0
     a, b = tmp_path / "t0.graph.json", tmp_path / "t1.graph.json"
     code, out, _ = _run(capsys, "vary", a, b, "--mode", "cross", "--count", 3, "--validators", "connected", "entry-exit", "-o", tmp_path / "v")
-    assert code == 0 and "distinct valid cross variations" in out
+    assert code == 0 and "distinct plausible cross variations" in out
     report = json.loads((tmp_path / "v" / "vary.json").read_text())
     assert report["count"] == 3
     _run(capsys, "rules", a, b, "-o", tmp_path / "rules.json")

@@ -32,10 +32,11 @@ def test_part_counts_triangles_and_types_match_the_bundle_readme(key):
     assert (m.triangles, m.quads) == (tris, quads)
     # the README counts types by the first word of the description; our type is the LDraw
     # category, which a "0 !CATEGORY" line may refine (Minifig -> Minifig Headwear)
-    words = Counter(p.description.split()[0] for p in m.parts)
+    first = [p.description.split()[0].lstrip("~_=|") for p in m.parts]
+    words = Counter(first)
     assert len(words) == ntypes
     assert words.get("Minifig", 0) == minifigs
-    assert all(p.type == p.description.split()[0] or p.type.startswith(p.description.split()[0]) for p in m.parts)
+    assert all(p.type == w or p.type.startswith("Minifig ") for p, w in zip(m.parts, first))  # the bundle's category lines are minifig ones
     # every part's mesh holds its triangles and quads (quads split in two)
     assert all(len(p.faces) > 0 and np.all(np.isfinite(p.vertices)) for p in m.parts)
 

@@ -303,7 +303,8 @@ def load_assembly(
     contact_tol : float, optional
         Relative contact tolerance (default the sidecar's, else 0.02).
     skip_types : iterable of str
-        Part types to leave out (e.g. ``Minifig`` figures standing on a LEGO set).
+        Part types to leave out (e.g. ``Minifig`` figures standing on a LEGO set; a word also
+        leaves out the LDraw categories it starts, ``Minifig Headwear``...).
     max_parts : int, optional
         LDraw only: most part instances the model may expand to (default
         :data:`smartshapes.parts.ldraw.DEFAULT_MAX_PARTS`).
@@ -347,7 +348,7 @@ def _load_ldraw_assembly(p: Path, side: dict[str, Any], tol: float, skip: set[st
     from smartshapes.parts.substructures import substructure_classes
 
     model = read_ldraw(p, library=library, max_parts=DEFAULT_MAX_PARTS if max_parts is None else max_parts)
-    insts = [q for q in model.parts if q.type not in skip]
+    insts = [q for q in model.parts if q.type not in skip and q.type.split()[0] not in skip]  # "Minifig" also skips "Minifig Headwear"
     if len(insts) < 2:
         raise BadFile(p, f"has {len(insts)} part{'s' if len(insts) != 1 else ''} (after --skip); an assembly needs at least two parts to connect and swap")
     ids = [f"p{k}" for k in range(len(insts))]

@@ -134,7 +134,7 @@ def _cmd_swap(args: argparse.Namespace) -> int:
     for r in results:
         files = _save_result(r, out / _safe(r.assembly.name))
         report.append({**r.summary(), **files})
-        print(f"{js} ({r.assembly.n} parts; distortion {r.distortion['score']:.3g}; frames land within {r.errors['mapped']['origin_max']:.3g})")
+        print(f"{out / files['graph']} ({r.assembly.n} parts; distortion {r.distortion['score']:.3g}; frames land within {r.errors['mapped']['origin_max']:.3g})")
     _write_json(out / "swap.json", {"cut": cut.to_dict(a.graph, (b or a).graph), "results": report})
     return 0
 
