@@ -26,15 +26,35 @@ coherency), :mod:`.render` (PNG pictures).
 
 from __future__ import annotations
 
-from smartshapes.parts.assembly import Assembly, assembly_from_parts, load_assembly, save_assembly
-from smartshapes.parts.dual_graph import DualGraph, dual_graph
-from smartshapes.parts.ldraw import find_library, read_ldraw
-from smartshapes.parts.matching import CutSearch, MatchingCut, brute_force_matching_cycles, matching_cuts, matching_cycles
-from smartshapes.parts.shape_graph import RuleTable, ShapeGraph, check, learn_rules, load_graph, load_rules, save_graph, save_rules
-from smartshapes.parts.skinning import boundary_frame, skin_parts
-from smartshapes.parts.substitute import SwapResult, in_object_swap, replace_substructure, swap
-from smartshapes.parts.validators import VALIDATORS, register_validator
-from smartshapes.parts.variation import Variation, VariationReport, vary
+# the names below are imported on first use (PEP 562), so "smartshapes parts graph" does not
+# load the matching machinery
+_LAZY = {
+    "Assembly": "assembly", "assembly_from_parts": "assembly", "load_assembly": "assembly", "save_assembly": "assembly",
+    "DualGraph": "dual_graph", "dual_graph": "dual_graph",
+    "find_library": "ldraw", "read_ldraw": "ldraw",
+    "CutSearch": "matching", "MatchingCut": "matching", "brute_force_matching_cycles": "matching", "matching_cuts": "matching", "matching_cycles": "matching",
+    "RuleTable": "shape_graph", "ShapeGraph": "shape_graph", "check": "shape_graph", "learn_rules": "shape_graph", "load_graph": "shape_graph",
+    "load_rules": "shape_graph", "save_graph": "shape_graph", "save_rules": "shape_graph",
+    "boundary_frame": "skinning", "skin_parts": "skinning",
+    "SwapResult": "substitute", "in_object_swap": "substitute", "replace_substructure": "substitute", "swap": "substitute",
+    "VALIDATORS": "validators", "register_validator": "validators",
+    "Variation": "variation", "VariationReport": "variation", "vary": "variation",
+    "Bounds": "plausibility", "assess": "plausibility",
+    "save_mpd": "ldraw_write", "assembly_mpd": "ldraw_write",
+    "render_views": "render",
+}
+
+
+def __getattr__(name: str):
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'smartshapes.parts' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f"smartshapes.parts.{mod}"), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "Assembly", "load_assembly", "save_assembly", "assembly_from_parts",
@@ -46,6 +66,7 @@ __all__ = [
     "SwapResult", "swap", "in_object_swap", "replace_substructure",
     "vary", "Variation", "VariationReport",
     "VALIDATORS", "register_validator",
+    "Bounds", "assess", "save_mpd", "assembly_mpd", "render_views",
 ]
 
 

@@ -341,6 +341,31 @@ def load_assembly(
     return asm
 
 
+def _placed_connectors(insts) -> list:
+    """Each instance's connectors in the world, transformed a part file at a time (vectorised)."""
+    from smartshapes.parts.connectors import Connectors
+
+    out: list = [None] * len(insts)
+    groups: dict[int, list[int]] = {}
+    for k, q in enumerate(insts):
+        groups.setdefault(id(q.mesh), []).append(k)
+    for ks in groups.values():
+        c = insts[ks[0]].mesh.connectors
+        if not len(c):
+            for k in ks:
+                out[k] = c
+            continue
+        M = np.stack([insts[k].matrix for k in ks])  # (g, 4, 4)
+        pos = np.einsum("gij,cj->gci", M[:, :3, :3], c.pos) + M[:, None, :3, 3]
+        ax = np.einsum("gij,cj->gci", M[:, :3, :3], c.axis)
+        s = np.linalg.norm(ax, axis=2)
+        s = np.where(s > 0, s, 1.0)
+        ax = ax / s[..., None]
+        for g, k in enumerate(ks):
+            out[k] = Connectors(c.kinds, pos[g], ax[g], c.length * s[g], np.zeros(len(c), np.int64))
+    return out
+
+
 def _load_ldraw_assembly(p: Path, side: dict[str, Any], tol: float, skip: set[str], *, library, max_parts: int | None, all_rigid: bool) -> Assembly:
     """An LDraw model as an assembly: connections from connection geometry, sub-models as substructures."""
     from smartshapes.parts.connections import ldraw_connections
@@ -352,7 +377,7 @@ def _load_ldraw_assembly(p: Path, side: dict[str, Any], tol: float, skip: set[st
     if len(insts) < 2:
         raise BadFile(p, f"has {len(insts)} part{'s' if len(insts) != 1 else ''} (after --skip); an assembly needs at least two parts to connect and swap")
     ids = [f"p{k}" for k in range(len(insts))]
-    cons = [q.mesh.connectors.transformed(q.matrix) for q in insts]
+    cons = _placed_connectors(insts)
     Vs = [q.vertices for q in insts]
     Fs = [q.faces for q in insts]
     if "connections" in side:
@@ -366,7 +391,8 @@ def _load_ldraw_assembly(p: Path, side: dict[str, Any], tol: float, skip: set[st
         kinds = ["contact"] * len(E)
         stats: dict[str, int] = {}
     else:
-        E, kinds, stats = ldraw_connections(cons, Vs, Fs, [q.description for q in insts], contact_tol=tol)
+        E, kinds, stats = ldraw_connections(cons, Vs, Fs, [q.description for q in insts], contact_tol=tol,
+                                            local=[(q.file.lower(), q.mesh.vertices, q.faces) for q in insts], poses=np.stack([q.matrix for q in insts]))
     bb = np.stack([np.stack([v.min(axis=0), v.max(axis=0)]) for v in Vs])
     used = {q.group for q in insts}
     keep_groups = set()

@@ -62,13 +62,17 @@ def ldraw_connections(
     descriptions: list[str],
     *,
     contact_tol: float = DEFAULT_CONTACT_TOL,
+    local=None,
+    poses: np.ndarray | None = None,
 ) -> tuple[np.ndarray, list[str], dict[str, int]]:
     """Edges ``(m, 2)``, their kinds and counts for parts with world-frame ``connectors``.
 
-    See the module docstring for the three steps. ``counts`` has ``mates`` (mating connector
+    See the module docstring for the three steps. ``local`` and ``poses`` (rigid parts in their own
+    frames, :func:`~smartshapes.parts.contact.detect_contacts`) make the contact tests faster. ``counts`` has ``mates`` (mating connector
     pairs), ``connector_edges``, ``contact_edges`` and ``bridge_edges``.
     """
     n = len(vertices)
+    bb = np.stack([np.stack([v.min(axis=0), v.max(axis=0)]) for v in vertices])
     C = world_connectors(connectors)
     a, b, _, _ = find_mates(C)
     kinds_of: dict[tuple[int, int], set[str]] = defaultdict(set)
@@ -84,7 +88,7 @@ def ldraw_connections(
     # 2. parts no connector attaches: contact
     lone = ~mated
     if lone.any():
-        E = detect_contacts(vertices, faces, contact_tol=contact_tol, select=lambda p: lone[p[:, 0]] | lone[p[:, 1]])
+        E = detect_contacts(vertices, faces, contact_tol=contact_tol, select=lambda p: lone[p[:, 0]] | lone[p[:, 1]], bboxes=bb, local=local, poses=poses)
         for i, j in E.tolist():
             if (i, j) not in have:
                 have.add((i, j))
@@ -94,7 +98,7 @@ def ldraw_connections(
     # 3. pieces still apart: every touching pair across them
     comp = _components(n, np.asarray(edges, dtype=np.int64).reshape(-1, 2))
     if len(np.unique(comp)) > 1:
-        E = detect_contacts(vertices, faces, contact_tol=contact_tol, select=lambda p: comp[p[:, 0]] != comp[p[:, 1]])
+        E = detect_contacts(vertices, faces, contact_tol=contact_tol, select=lambda p: comp[p[:, 0]] != comp[p[:, 1]], bboxes=bb, local=local, poses=poses)
         for i, j in E.tolist():
             if (i, j) not in have:
                 have.add((i, j))

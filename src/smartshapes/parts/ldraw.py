@@ -46,7 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from smartshapes.errors import BadFile, BadInput, MissingFile
-from smartshapes.parts.connectors import POINT_KINDS, Connectors, antistud_cells, classify_primitive, point_connector, segment_connector
+from smartshapes.parts.connectors import KINDS, POINT_KINDS, Connectors, antistud_cells, classify_primitive, point_connector, segment_connector
 
 __all__ = [
     "LDRAW_TO_WORLD",
@@ -57,6 +57,7 @@ __all__ = [
     "SubmodelInstance",
     "LDrawModel",
     "DEFAULT_MAX_PARTS",
+    "cache_dir",
     "find_library",
     "read_ldraw",
     "ldraw_colors",
@@ -100,6 +101,24 @@ class LDrawLibrary:
         self._files: dict[Path, "LDrawFile"] = {}
         self._meshes: dict[tuple[Path, str], "PartMesh"] = {}
         self._colors: dict[int, tuple[int, int, int]] | None = None
+        # the cache of flattened parts is invalidated when a library folder changes
+        self.stamp = "|".join(_stamp(self.root / sub) for sub in ("parts", "parts/s", "p", "p/48", "p/8"))
+
+    def cached_part(self, path: Path) -> "LDrawFile | None":
+        """A part file from the on-disk cache (description and flattened mesh, no parsing), or None."""
+        hit = self._meshes.get((path, ""))
+        f = self._files.get(path)
+        if hit is not None and f is not None:
+            return f
+        got = _cache_load(self, path)
+        if got is None:
+            return None
+        meta, pm = got
+        f = LDrawFile(name=str(meta.get("name", path.name)), path=path, description=str(meta.get("description", "")), header_kind=str(meta.get("header_kind", "")),
+                      category=str(meta.get("category", "")), cached=pm)
+        self._files[path] = f
+        self._meshes[(path, "")] = pm
+        return f
 
     def resolve(self, name: str) -> tuple[Path, str] | None:
         """``(path, folder)`` of a library file referenced as ``name``, or None."""
@@ -139,6 +158,75 @@ def _library(root: Path) -> LDrawLibrary:
         lib = LDrawLibrary(root)
         _LIBRARIES[root] = lib
     return lib
+
+
+# --- on-disk cache of flattened part files -------------------------------------------------------
+_CACHE_VERSION = "3"
+
+
+def cache_dir() -> Path | None:
+    """Where flattened part files are cached: ``$SMARTSHAPES_CACHE/ldraw`` (``off``/``0``: no cache),
+    else ``$XDG_CACHE_HOME/smartshapes/ldraw``, else ``~/.cache/smartshapes/ldraw``."""
+    env = os.environ.get("SMARTSHAPES_CACHE")
+    if env is not None:
+        if env.strip().lower() in ("", "0", "off", "no", "none", "false"):
+            return None
+        return Path(env) / "ldraw"
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "smartshapes" / "ldraw"
+
+
+def _stamp(p: Path) -> str:
+    try:
+        st = p.stat()
+    except OSError:
+        return "-"
+    return f"{st.st_size}:{st.st_mtime_ns}"
+
+
+def _cache_key(lib: "LDrawLibrary", path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha1(f"{_CACHE_VERSION}|{path.resolve()}|{_stamp(path)}|{lib.stamp}".encode()).hexdigest()
+
+
+def _cache_load(lib: "LDrawLibrary", path: Path) -> tuple[dict, "PartMesh"] | None:
+    import json
+
+    d = cache_dir()
+    if d is None:
+        return None
+    f = d / (_cache_key(lib, path) + ".npz")
+    if not f.is_file():
+        return None
+    try:
+        with np.load(f, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            con = Connectors(z["ck"].astype(np.int64), z["cp"], z["ca"], z["cl"], np.zeros(len(z["ck"]), np.int64))
+            pm = PartMesh(z["v"], z["f"].astype(np.int64), z["fc"].astype(np.int64), int(meta["triangles"]), int(meta["quads"]), con, np.zeros((0, 3, 3)))
+        return meta, pm
+    except Exception:  # a damaged or foreign file: ignore it (it is only a cache)
+        return None
+
+
+def _cache_save(lib: "LDrawLibrary", path: Path, f: "LDrawFile", pm: "PartMesh") -> None:
+    import io
+    import json
+
+    d = cache_dir()
+    if d is None:
+        return
+    try:
+        from smartshapes.core.io import write_bytes_atomic
+
+        d.mkdir(parents=True, exist_ok=True)
+        meta = {"name": f.name, "description": f.description, "category": f.category, "header_kind": f.header_kind, "triangles": pm.triangles, "quads": pm.quads}
+        buf = io.BytesIO()
+        c = pm.connectors
+        np.savez(buf, v=pm.vertices, f=pm.faces.astype(np.int32), fc=pm.face_codes.astype(np.int32), ck=c.kinds.astype(np.int8), cp=c.pos, ca=c.axis, cl=c.length, meta=np.array(json.dumps(meta)))
+        write_bytes_atomic(d / (_cache_key(lib, path) + ".npz"), buf.getvalue())
+    except Exception:  # a read-only or full disk: go on without the cache
+        pass
 
 
 def find_library(model: str | os.PathLike[str], library: str | os.PathLike[str] | None = None) -> LDrawLibrary:
@@ -182,6 +270,7 @@ class LDrawFile:
     description: str = ""
     header_kind: str = ""  # the word after !LDRAW_ORG (Part, Subpart, Primitive, Model, Shortcut ...)
     category: str = ""  # the value of a "0 !CATEGORY" meta line, if any
+    cached: "PartMesh | None" = None  # a part read from the on-disk cache: its flattened mesh (no refs, no triangles)
     refs: list[_Ref] = field(default_factory=list)
     triangles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))  # (t, 3, 3)
     tri_colors: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
@@ -223,9 +312,11 @@ def _floats(tokens: list[str], path: Path, line_no: int, what: str) -> np.ndarra
 
 def _parse_text(lines: list[str], path: Path, name: str, first_line: int = 1) -> LDrawFile:
     f = LDrawFile(name=name, path=path, first_line=first_line)
-    tris: list[np.ndarray] = []
-    cols: list[int] = []
     seen_desc = False
+    tri_rows: list[list[str]] = []
+    tri_lines: list[int] = []
+    quad_rows: list[list[str]] = []
+    quad_lines: list[int] = []
     for offset, raw in enumerate(lines):
         n = first_line + offset
         line = raw.strip()
@@ -244,7 +335,7 @@ def _parse_text(lines: list[str], path: Path, name: str, first_line: int = 1) ->
             elif body.startswith("!CATEGORY"):
                 f.category = " ".join(body.split()[1:])
             continue
-        if kind not in "12345":
+        if kind not in "12345" or (len(line) > 1 and not line[1].isspace()):
             raise BadFile(path, f"line {n}: unknown line type {line.split()[0]!r}", "LDraw lines start with 0-5")
         if kind in "25":
             continue
@@ -259,22 +350,45 @@ def _parse_text(lines: list[str], path: Path, name: str, first_line: int = 1) ->
             M[:, 3] = vals[1:4]
             M[:, :3] = vals[4:13].reshape(3, 3)
             f.refs.append(_Ref(n, int(vals[0]), M, ref_name))
+        elif kind == "3":
+            if len(tokens) < 11:
+                raise BadFile(path, f"line {n}: a type-3 line needs 11 fields, got {len(tokens)}", "fix or remove the line")
+            tri_rows.append(tokens[1:11])
+            tri_lines.append(n)
         else:
-            k = 3 if kind == "3" else 4
-            if len(tokens) < 2 + 3 * k:
-                raise BadFile(path, f"line {n}: a type-{kind} line needs {2 + 3 * k} fields, got {len(tokens)}", "fix or remove the line")
-            vals = _floats(tokens[1 : 2 + 3 * k], path, n, f"the {'triangle' if k == 3 else 'quad'}")
-            P = vals[1:].reshape(k, 3)
-            tris.append(P[[0, 1, 2]])
-            cols.append(int(vals[0]))
-            if k == 4:
-                tris.append(P[[0, 2, 3]])
-                cols.append(int(vals[0]))
-                f.n_quads += 1
+            if len(tokens) < 14:
+                raise BadFile(path, f"line {n}: a type-4 line needs 14 fields, got {len(tokens)}", "fix or remove the line")
+            quad_rows.append(tokens[1:14])
+            quad_lines.append(n)
+    tris, cols = [], []
+    if tri_rows:
+        T = _bulk(tri_rows, tri_lines, path, "triangle")
+        tris.append(T[:, 1:].reshape(-1, 3, 3))
+        cols.append(T[:, 0].astype(np.int64))
+    if quad_rows:
+        Q = _bulk(quad_rows, quad_lines, path, "quad")
+        P = Q[:, 1:].reshape(-1, 4, 3)
+        tris.append(np.stack([P[:, [0, 1, 2]], P[:, [0, 2, 3]]], axis=1).reshape(-1, 3, 3))
+        cols.append(np.repeat(Q[:, 0].astype(np.int64), 2))
+        f.n_quads = len(Q)
     if tris:
-        f.triangles = np.stack(tris)
-        f.tri_colors = np.array(cols, dtype=np.int64)
+        f.triangles = np.concatenate(tris)
+        f.tri_colors = np.concatenate(cols)
     return f
+
+
+def _bulk(rows: list[list[str]], line_numbers: list[int], path: Path, what: str) -> np.ndarray:
+    """Rows of numeric tokens as one float array; the first bad row is reported by its line."""
+    try:
+        A = np.array(rows, dtype=np.float64)
+    except ValueError:
+        for r, n in zip(rows, line_numbers):
+            _floats(r, path, n, f"the {what}")
+        raise BadFile(path, f"a {what} line has a non-numeric value", "fix or remove the line") from None
+    bad = ~np.isfinite(A).all(axis=1)
+    if bad.any():
+        raise BadFile(path, f"line {line_numbers[int(np.argmax(bad))]}: the {what} has an infinite or NaN value", "fix or remove the line")
+    return A
 
 
 def _split_mpd(lines: list[str], path: Path) -> dict[str, LDrawFile]:
@@ -422,8 +536,12 @@ class _Expander:
                 "add the part file to the library, or set LDRAWDIR / --library to a complete library",
             )
         p, folder = hit
-        f = self.library.file(p)
         is_part = folder == "parts" and not k.startswith("s/")
+        if is_part:
+            cached = self.library.cached_part(p)
+            if cached is not None:
+                return cached, True
+        f = self.library.file(p)
         return f, is_part
 
     def geometry(self, f: LDrawFile, depth: int = 0) -> tuple[np.ndarray, np.ndarray, int]:
@@ -431,6 +549,11 @@ class _Expander:
         cached = self._geometry.get(id(f))
         if cached is not None:
             return cached
+        if f.cached is not None:  # a part from the disk cache (another part references it: an alias)
+            pm = f.cached
+            out = (pm.vertices[pm.faces], pm.face_codes, pm.quads)
+            self._geometry[id(f)] = out
+            return out
         if depth > _MAX_DEPTH:
             raise BadFile(self.model_path, f"{f.name!r} references itself (more than {_MAX_DEPTH} nested files)", "remove the circular reference")
         tris = [f.triangles]
@@ -452,6 +575,11 @@ class _Expander:
         cached = self._connectors.get(id(f))
         if cached is not None:
             return cached
+        if f.cached is not None:  # its studs and holes (anti-studs are found on the referencing part's own triangles)
+            c = f.cached.connectors
+            c = c.select(c.kinds != KINDS.index("antistud"))
+            self._connectors[id(f)] = c
+            return c
         if depth > _MAX_DEPTH:
             raise BadFile(self.model_path, f"{f.name!r} references itself (more than {_MAX_DEPTH} nested files)", "remove the circular reference")
         items = []
@@ -492,6 +620,7 @@ class _Expander:
         pm = PartMesh(V, F.astype(np.int64), codes, int(len(T)) - 2 * q, q, con, T)
         if f.path != self.model_path:
             self.library._meshes[key] = pm
+            _cache_save(self.library, f.path, f, pm)
         return pm
 
     def count(self, f: LDrawFile, stack: tuple[int, ...] = ()) -> int:

@@ -390,7 +390,8 @@ def _reconnect(asm: Assembly) -> None:
 
     g = asm.graph
     desc = asm.meta.get("descriptions", {})
-    E, K, stats = ldraw_connections(asm.connectors, asm.vertices, asm.faces, [desc.get(n, t) for n, t in zip(g.names, g.types)])
+    E, K, stats = ldraw_connections(asm.connectors, asm.vertices, asm.faces, [desc.get(n, t) for n, t in zip(g.names, g.types)],
+                                    contact_tol=float(asm.meta.get("contact_tol", 0.02)), local=asm.local, poses=g.poses if asm.local is not None else None)
     g.edges, g.kinds = E, K
     g.__post_init__()
     asm.meta["connections"] = stats
