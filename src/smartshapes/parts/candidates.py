@@ -143,11 +143,15 @@ def _level_pairs(gx: ShapeGraph, gy: ShapeGraph, same: bool, *, q: int, max_leng
 def small_cuts(g: ShapeGraph, *, seed: int = 0, max_per_group: int = 64) -> list[tuple[np.ndarray, np.ndarray]]:
     """Cuts of one or two connections: ``[(edge indices, smaller side's nodes), ...]``.
 
-    See the module docstring for the XOR labelling. Each side is a connected set of at most
-    half the parts of its component; equal sides are listed once.
+    See the module docstring for the XOR labelling, made on a depth-first spanning forest so
+    that every side is read off the preorder: the subtree below a tree edge is a slice of it; a
+    bridge cuts off its subtree; two tree edges of one label cut off the nodes between them
+    (nested) or both their subtrees (side by side); a tree edge and the one non-tree edge of its
+    label cut off the tree edge's subtree. Each side is at most half of its component (both sides
+    when they are equal); equal sides are listed once.
     """
     from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import breadth_first_order, connected_components
+    from scipy.sparse.csgraph import connected_components, depth_first_order
 
     n, E = g.n, g.edges
     m = len(E)
@@ -156,69 +160,88 @@ def small_cuts(g: ShapeGraph, *, seed: int = 0, max_per_group: int = 64) -> list
     A = coo_matrix((np.arange(1, m + 1), (E[:, 0], E[:, 1])), shape=(n, n)).tocsr()
     A = A + A.T
     ncomp, comp = connected_components(A, directed=False)
-    parent_edge = np.full(n, -1, dtype=np.int64)
-    order_all = []
-    tree = np.zeros(m, dtype=bool)
+    pre_parts, pred = [], np.full(n, -9999, dtype=np.int64)
     for c in range(ncomp):
         root = int(np.flatnonzero(comp == c)[0])
-        order, pred = breadth_first_order(A, root, directed=False, return_predecessors=True)
-        order_all.append(order)
-        for v in order[1:].tolist():
-            p = int(pred[v])
-            e = int(A[v, p]) - 1
-            parent_edge[v] = e
-            tree[e] = True
+        order, pr = depth_first_order(A, root, directed=False, return_predecessors=True)
+        pre_parts.append(order)
+        pred[order] = pr[order]
+    pre = np.concatenate(pre_parts)
+    tin = np.empty(n, dtype=np.int64)
+    tin[pre] = np.arange(n)
+    child = pre[pred[pre] >= 0]  # every non-root node, with its tree edge to its parent
+    parent_edge = np.full(n, -1, dtype=np.int64)
+    if len(child):
+        parent_edge[child] = np.asarray(A[child, pred[child]]).ravel().astype(np.int64) - 1
+    tree = np.zeros(m, dtype=bool)
+    tree[parent_edge[child]] = True
+    child_of = np.full(m, -1, dtype=np.int64)
+    child_of[parent_edge[child]] = child
     rng = np.random.default_rng(seed)
     label = np.zeros(m, dtype=np.uint64)
     nontree = np.flatnonzero(~tree)
     label[nontree] = rng.integers(1, np.iinfo(np.uint64).max, size=len(nontree), dtype=np.uint64, endpoint=True)
     acc = np.zeros(n, dtype=np.uint64)  # XOR of the labels of non-tree edges at each node
-    for e in nontree.tolist():
-        a, b = E[e]
-        acc[a] ^= label[e]
-        acc[b] ^= label[e]
-    # a tree edge's label is the XOR of acc over the subtree below it: children before parents
+    np.bitwise_xor.at(acc, E[nontree, 0], label[nontree])
+    np.bitwise_xor.at(acc, E[nontree, 1], label[nontree])
+    size = np.ones(n, dtype=np.int64)
     sub = acc.copy()
-    for order in order_all:
-        for v in order[::-1].tolist():
-            e = parent_edge[v]
-            if e >= 0:
-                label[e] = sub[v]
-                p = E[e, 0] if E[e, 1] == v else E[e, 1]
-                sub[p] ^= sub[v]
-    sizes = np.bincount(comp, minlength=ncomp)
+    for v in pre[::-1].tolist():  # children before parents
+        p = pred[v]
+        if p >= 0:
+            size[p] += size[v]
+            sub[p] ^= sub[v]
+    label[tree] = sub[child_of[tree]]
+    csize = np.bincount(comp, minlength=ncomp)
 
-    def side(removed: list[int]) -> np.ndarray | None:
-        keep = np.ones(m, dtype=bool)
-        keep[removed] = False
-        B = coo_matrix((np.ones(int(keep.sum())), (E[keep, 0], E[keep, 1])), shape=(n, n))
-        _, lab = connected_components(B, directed=False)
-        a, b = E[removed[0]]
-        la, lb = lab[a], lab[b]
-        if la == lb:
-            return None
-        na, nb = int((lab == la).sum()), int((lab == lb).sum())
-        pick = la if na <= nb else lb
-        s = np.flatnonzero(lab == pick)
-        return s if len(s) <= sizes[comp[a]] // 2 else None
+    def subtree(c: int) -> np.ndarray:
+        return pre[tin[c]: tin[c] + size[c]]
+
+    def smaller(S: np.ndarray, k: int) -> list[np.ndarray]:
+        """The side(s) of at most half the component: S or its complement (both on a tie)."""
+        total = csize[comp[k]]
+        inside = np.zeros(n, dtype=bool)
+        inside[S] = True
+        other = np.flatnonzero(~inside & (comp == comp[k]))
+        return [np.sort(x) for x in (S, other) if 0 < len(x) <= total // 2]
 
     out: list[tuple[np.ndarray, np.ndarray]] = []
-    seen: set[tuple[int, ...]] = set()
-    for e in np.flatnonzero(label == 0).tolist():  # bridges
-        s = side([e])
-        if s is not None and tuple(s.tolist()) not in seen:
-            seen.add(tuple(s.tolist()))
-            out.append((np.array([e]), s))
-    labs = label[label != 0]
-    uniq, cnt = np.unique(labs, return_counts=True)
+    seen: set[bytes] = set()
+
+    def add(edges: list[int], sides: list[np.ndarray]) -> None:
+        for S in sides:
+            key = S.tobytes()
+            if key not in seen:
+                seen.add(key)
+                out.append((np.array(edges, dtype=np.int64), S))
+
+    for e in np.flatnonzero(tree & (label == 0)).tolist():  # bridges
+        c = int(child_of[e])
+        add([e], smaller(subtree(c), c))
+    nz = label != 0
+    uniq, cnt = np.unique(label[nz], return_counts=True)
     for L in uniq[cnt >= 2].tolist():
-        grp = np.flatnonzero(label == L)[:max_per_group]
+        grp = np.flatnonzero(label == L)[:max_per_group].tolist()
         for x in range(len(grp)):
             for y in range(x + 1, len(grp)):
-                s = side([int(grp[x]), int(grp[y])])
-                if s is not None and tuple(s.tolist()) not in seen:
-                    seen.add(tuple(s.tolist()))
-                    out.append((np.array([grp[x], grp[y]]), s))
+                e, f = grp[x], grp[y]
+                if tree[e] and tree[f]:
+                    ce, cf = int(child_of[e]), int(child_of[f])
+                    if tin[ce] <= tin[cf] < tin[ce] + size[ce]:  # f below e: the nodes between them
+                        inner = np.zeros(n, dtype=bool)
+                        inner[subtree(cf)] = True
+                        S = subtree(ce)[~inner[subtree(ce)]]
+                    elif tin[cf] <= tin[ce] < tin[cf] + size[cf]:
+                        inner = np.zeros(n, dtype=bool)
+                        inner[subtree(ce)] = True
+                        S = subtree(cf)[~inner[subtree(cf)]]
+                    else:
+                        S = np.concatenate([subtree(ce), subtree(cf)])
+                    add([e, f], smaller(S, ce))
+                elif tree[e] or tree[f]:
+                    t = e if tree[e] else f
+                    c = int(child_of[t])
+                    add([e, f], smaller(subtree(c), c))
     return out
 
 
@@ -246,11 +269,12 @@ def _bridge_pairs(gx: ShapeGraph, gy: ShapeGraph, same: bool, seed: int) -> list
     for e, s in cy:
         by_sig.setdefault(_cut_signature(gy, e, s), []).append((e, s))
     out = []
+    sets = {id(s): set(s.tolist()) for _, s in cx + (cy if not same else [])}
     for e1, s1 in cx:
         sig = _cut_signature(gx, e1, s1)
         for e2, s2 in by_sig.get(sig, ()):
             if same:
-                if np.intersect1d(s1, s2).size or _arrangement(gx, s1) == _arrangement(gy, s2):
+                if not sets[id(s1)].isdisjoint(sets[id(s2)]) or _arrangement(gx, s1) == _arrangement(gy, s2):
                     continue
             out.append(Candidate(s1, s2, "bridge", {"cut_length": int(len(e1)), "signature": [list(x) for x in sig]}))
     return out
