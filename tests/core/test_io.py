@@ -549,11 +549,11 @@ def test_asc_extra_rows_and_bad_tokens_and_headers_are_reported(tmp_path):
     base = "ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n"
     cases = [
         (base + "1 2\n3 4\n5 6\n", "3 rows of values, expected 2 (nrows)"),
-        (base + "1 2\n3 x4\n", "line 7, value 2: 'x4' is not a number"),
+        (base + "1 2\n3 x4\n", "line 7, value 2: expected a number"),
         ("ncols 2\nnrows 2\nxllcorner 0\ncellsize 1\n1 2\n3 4\n", "lacks yllcorner"),
         ("ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize -1\n1 2\n3 4\n", "cell size must be positive"),
-        ("ncols 2.5\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2\n3 4\n", "positive integer"),
-        ("ncols 2\nnrows 2\nfoo 0\n", "line 3: unknown header key 'foo'"),
+        ("ncols 2.5\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2\n3 4\n", "must be a whole number in 1.."),
+        ("ncols 2\nnrows 2\nfoo 0\n", "line 3: expected a header key"),
         ("1 2\n3 4\n", "no header"),
     ]
     for k, (text, phrase) in enumerate(cases):

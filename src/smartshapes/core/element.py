@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from smartshapes.errors import BadInput
+from smartshapes.errors import BadFile, BadInput
 
 __all__ = ["Element", "Relation", "relation", "encode_value", "decode_value"]
 
@@ -101,7 +101,10 @@ def decode_value(value: Any) -> Any:
     """Inverse of :func:`encode_value`."""
     if isinstance(value, dict):
         if "__ndarray__" in value:
-            arr = np.array(value["__ndarray__"], dtype=np.dtype(value.get("dtype", "float64")))
+            dt = np.dtype(value.get("dtype", "float64"))
+            if dt.kind not in "biuf":  # no objects, strings or voids: they could hold anything, or be huge
+                raise BadInput(f"an encoded parameter array has dtype {dt.str}; only booleans, integers and floats are stored")
+            arr = np.array(value["__ndarray__"], dtype=dt)
             return arr.reshape(value.get("shape", arr.shape))
         return {k: decode_value(v) for k, v in value.items()}
     if isinstance(value, list):
@@ -406,10 +409,13 @@ class Element:
     @classmethod
     def from_json(cls, text: str, *, where: str = "<json>") -> "Element":
         """Parse :meth:`to_json` output (or a bare :meth:`to_dict` object)."""
+        from smartshapes.core.io import loads_json
+
+        # bounded parse + the element schema (smartshapes.core.schemas.ELEMENT): depth, sizes, types, finite numbers
         try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise BadInput(f"{where}: not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})") from None
+            data = loads_json(text, where=where, format=FORMAT)
+        except BadFile as exc:  # from_json reports BadInput (a string is not a file); the message names `where`
+            raise BadInput(str(exc)) from None
         if isinstance(data, Mapping) and "root" in data:
             if data.get("format", FORMAT) != FORMAT:
                 raise BadInput(f"{where}: format is {data.get('format')!r}, expected {FORMAT!r}")

@@ -54,6 +54,7 @@ __all__ = [
     "save_npz_atomic",
     "check_input_file",
     "load_json",
+    "loads_json",
     "load_npz",
     "check_mesh_arrays",
     "load_mesh",
@@ -257,6 +258,23 @@ def _suggest(p: Path) -> str | None:
     return "check the path"
 
 
+_QUOTING = re.compile(r"['\"\\`]|b'|\bgot\b|:\s*\S+$")
+
+
+def _lib_message(e: BaseException) -> str:
+    """A library exception as ``Type: message`` when the message cannot be quoting the file.
+
+    Parsers put the offending token in their messages (``could not convert string to float:
+    'hunter2'``, ``not a TIFF file b'admi'``); a message with quotes, backslashes, "got" or a
+    trailing ``: token`` is reduced to the exception's type, so no error ever repeats file
+    contents. Short structural messages ("Faces reference vertices outside the range") are kept.
+    """
+    msg = " ".join(str(e).split())
+    if not msg or len(msg) > 160 or _QUOTING.search(msg):
+        return type(e).__name__
+    return f"{type(e).__name__}: {msg}"
+
+
 def check_input_file(path: PathLike, *, formats: tuple[str, ...] | None = None, what: str = "file") -> Path:
     """Check that ``path`` is an existing, non-empty, readable file with a supported extension.
 
@@ -307,18 +325,78 @@ def check_input_file(path: PathLike, *, formats: tuple[str, ...] | None = None, 
     return p
 
 
-def load_json(path: PathLike) -> Any:
-    """Read a JSON file, with a :class:`BadFile` naming the line and column of a syntax error."""
-    p = check_input_file(path, what="JSON")
+def load_json(
+    path: PathLike,
+    *,
+    format: str | None = None,
+    schema: Any = None,
+    limits: Any = None,
+    what: str | None = None,
+    fix: str | None = None,
+) -> Any:
+    """Read a JSON file through the one input contract of :mod:`smartshapes.core.validate`.
+
+    The text is parsed within size, depth and item limits (no ``RecursionError``, no memory
+    bomb, no NaN/Infinity/1e400), then validated against the schema of ``format`` (see
+    :mod:`smartshapes.core.schemas`), or of the ``"format"`` the document declares when that is a
+    known one, or against ``schema``. Every error is a :class:`BadFile` naming the file, the
+    position (line and column, or JSON path) and what was expected -- never the file's contents.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    format : str, optional
+        A registered format name (``"smartshapes.world"``): its schema and limits apply even if
+        the file does not declare it.
+    schema : smartshapes.core.validate.Schema, optional
+        An explicit schema instead.
+    limits : smartshapes.core.validate.Limits, optional
+        Parse limits (default: the format's, else :data:`~smartshapes.core.validate.DEFAULT_LIMITS`).
+    what, fix : str, optional
+        Names the document and the fix in messages.
+    """
+    from smartshapes.core.validate import DEFAULT_LIMITS
+
+    cap = (limits or DEFAULT_LIMITS).max_bytes
+    return loads_json(_read_bytes(path, what="JSON", max_bytes=cap), where=path, format=format, schema=schema, limits=limits, what=what, fix=fix)
+
+
+def loads_json(
+    data: bytes | str,
+    *,
+    where: PathLike,
+    format: str | None = None,
+    schema: Any = None,
+    limits: Any = None,
+    what: str | None = None,
+    fix: str | None = None,
+) -> Any:
+    """:func:`load_json` for a document already in memory (``where`` names it in errors)."""
+    from smartshapes.core import validate as v
+
+    spec = v.schema_for(format) if format is not None else None
+    if format is not None and spec is None:
+        raise BadInput(f"unknown JSON format {format!r}")
+    lim = limits or (spec.limits if spec is not None else v.DEFAULT_LIMITS)
+    doc = v.parse_json(data, os.fspath(where), limits=lim, what=what or (spec.what if spec is not None else "JSON"))
+    if spec is None and schema is None and isinstance(doc, dict) and isinstance(doc.get("format"), str):
+        spec = v.schema_for(doc["format"])  # a document declaring a known format follows its schema
+    if schema is not None:
+        v.check(doc, schema, where=os.fspath(where), what=what, fix=fix)
+    elif spec is not None:
+        v.check(doc, spec.schema, where=os.fspath(where), what=what or spec.what, fix=fix or spec.fix)
+    return doc
+
+
+def _read_bytes(path: PathLike, *, what: str, formats: tuple[str, ...] | None = None, max_bytes: int | None = None) -> bytes:
+    """The bytes of an input file, checked as :func:`check_input_file` does (and under ``max_bytes``)."""
+    p = check_input_file(path, formats=formats, what=what)
+    if max_bytes is not None and p.stat().st_size > max_bytes:
+        raise BadFile(p, f"is {p.stat().st_size} bytes, more than the {max_bytes} a {what} file may have")
     try:
-        text = p.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError as e:
-        raise BadFile(p, f"is not UTF-8 text (byte offset {e.start})", "save it as UTF-8 JSON") from e
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as e:
-        hint = "the file looks truncated" if e.pos >= len(text.rstrip()) else "fix the JSON syntax there"
-        raise BadFile(p, f"invalid JSON at line {e.lineno}, column {e.colno}: {e.msg}", hint) from e
+        return p.read_bytes()
+    except OSError as e:
+        raise BadFile(p, f"cannot be read: {e.strerror or type(e).__name__}") from None
 
 
 def load_npz(path: PathLike, *, required: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
@@ -340,8 +418,9 @@ def _npz_error(p: PathLike, e: BaseException) -> BadFile:
     if isinstance(e, ValueError) and "allow_pickle" in str(e):
         return BadFile(p, "holds Python objects (pickled arrays), which we do not load for safety", "store plain numeric arrays")
     if isinstance(e, zipfile.BadZipFile):
-        return BadFile(p, f"is not a valid NPZ (zip) archive: {e}", "the file is truncated or corrupt; write it again")
-    return BadFile(p, f"cannot be read as NPZ: {type(e).__name__}: {e}", "the file is truncated or corrupt; write it again")
+        return BadFile(p, "is not a valid NPZ (zip) archive", "the file is truncated or corrupt; write it again")
+    # the exception's own text is left out: numpy and zipfile quote header bytes of the file
+    return BadFile(p, f"cannot be read as NPZ ({_lib_message(e)})", "the file is truncated or corrupt; write it again")
 
 
 # ==========================================================================================
@@ -456,9 +535,20 @@ def _sniff_mesh_bytes(p: Path, ext: str) -> None:
                 if _obj_line_cut(last):
                     raise BadFile(
                         p,
-                        f"ends in the middle of a line ({last[:40].decode('latin-1')!r}): the file looks truncated",
+                        "ends in the middle of a line: the file looks truncated",
                         "export it again; if it is complete, end it with a newline",
                     )
+            f.seek(0)
+            data = f.read()
+            bad = _OBJ_ZERO_INDEX.search(data)
+            if bad is not None:
+                line = data.count(b"\n", 0, bad.start()) + 1
+                raise BadFile(p, f"line {line}: a face refers to vertex 0, but OBJ indices start at 1 (negative ones count from the end)",
+                              "the exporter is broken; export it again")
+
+
+#: a face (``f``) or line (``l``) element with an index of 0 (vertex, texture or normal): OBJ has none
+_OBJ_ZERO_INDEX = re.compile(rb"(?m)^[ \t]*[fl][ \t](?:[^\n#]*?[ \t/])?[+-]?0+(?=[ \t/\r\n#]|$)")
 
 
 def _obj_line_cut(line: bytes) -> bool:
@@ -499,12 +589,14 @@ def _load_scene(p: Path, ext: str, *, process: bool, split: bool) -> Any:
         if "unexpected length" in str(e):  # trimesh's PLY check of element counts vs data size
             problem = f"is truncated: its data are shorter than the element counts of its {name} header"
         elif isinstance(e, IndexError):
-            problem = f"cannot be read as {name}: an index is out of range ({e})"
+            problem = f"cannot be read as {name}: an index is out of range"
         elif isinstance(e, FileNotFoundError):
-            problem = f"cannot be read as {name}: it refers to a missing file ({e})"
+            ref = getattr(e, "filename", None) or (e.args[0] if e.args and isinstance(e.args[0], str) else "")
+            missing = os.path.basename(str(ref))[:200] or "?"  # the name of the referenced file, not the file's contents
+            problem = f"cannot be read as {name}: it refers to a missing file ({missing})"
             fix = "put the files it refers to (buffers, textures) next to it, or export a single .glb"
         else:
-            problem = f"cannot be read as {name}: {type(e).__name__}: {e}"
+            problem = f"cannot be read as {name} ({_lib_message(e)})"
         raise BadFile(p, problem, fix) from e
 
 
@@ -760,9 +852,15 @@ def _finish_heightmap(
         raise BadFile(p, f"has {n} infinite values (first at row {r}, column {c})", "mark missing cells as NaN or with a nodata value")
     if not np.isfinite(z).any():
         raise BadFile(p, f"every cell of the {z.shape[0]}x{z.shape[1]} grid is nodata", "check the nodata value; the grid holds no elevation")
-    cs = np.broadcast_to(np.asarray(cell_size, dtype=np.float64), (2,))
-    if not np.all(np.isfinite(cs)) or np.any(cs <= 0):
-        raise BadFile(p, f"cell size must be positive, got {tuple(cs)}", "pass cell_size=")
+    try:
+        cs = np.broadcast_to(np.asarray(cell_size, dtype=np.float64), (2,))
+        og = np.asarray(origin, dtype=np.float64).reshape(2)
+    except (TypeError, ValueError):
+        raise BadFile(p, "cell size must be one or two numbers and the origin two numbers") from None
+    if not np.all(np.isfinite(cs)) or np.any(cs <= 0) or np.any(cs > _MAX_COORD):
+        raise BadFile(p, f"cell size must be positive and at most {_MAX_COORD:g}, got {tuple(cs.tolist())}", "fix the georeference or pass cell_size=")
+    if not np.all(np.isfinite(og)) or np.any(np.abs(og) > _MAX_COORD):
+        raise BadFile(p, f"the origin (south-west corner) must be finite, within {_MAX_COORD:g} of 0", "fix the georeference or pass origin=")
     try:
         return Heightmap(z, cell_size=(float(cs[0]), float(cs[1])), origin=(float(origin[0]), float(origin[1])), source=str(p), meta=meta)
     except BadInput as e:  # Heightmap's own checks; re-raised naming the file
@@ -802,9 +900,9 @@ def _load_npy(p: Path, nodata: float | None) -> tuple[np.ndarray, dict]:
     except ValueError as e:
         if "allow_pickle" in str(e):
             raise BadFile(p, "holds Python objects (dtype object), not elevations", "save a float or integer array") from e
-        raise BadFile(p, f"is not a complete .npy array: {e}", "the file is truncated or corrupt; save it again") from e
-    except Exception as e:
-        raise BadFile(p, f"cannot be read as .npy: {type(e).__name__}: {e}", "the file is truncated or corrupt; save it again") from e
+        raise BadFile(p, "is not a complete .npy array", "the file is truncated or corrupt; save it again") from e
+    except Exception as e:  # numpy's messages quote the header bytes: not repeated here
+        raise BadFile(p, f"cannot be read as .npy ({_lib_message(e)})", "the file is truncated or corrupt; save it again") from e
     if not isinstance(a, np.ndarray):
         raise BadFile(p, "is not a single .npy array", "save one 2D array with numpy.save")
     _numeric_grid(a, p)
@@ -825,9 +923,9 @@ def _load_png(
     except UnidentifiedImageError as e:
         raise BadFile(p, "is not a PNG image Pillow can read", "the file is corrupt or not an image") from e
     except Image.DecompressionBombError as e:
-        raise BadFile(p, f"is too large for Pillow's safety limit: {e}", "raise PIL.Image.MAX_IMAGE_PIXELS or save as .npy/.tif") from e
+        raise BadFile(p, "has more pixels than Pillow's safety limit", "raise PIL.Image.MAX_IMAGE_PIXELS or save as .npy/.tif") from e
     except (OSError, SyntaxError, ValueError) as e:
-        raise BadFile(p, f"cannot be decoded as PNG: {e}", "the file is truncated or corrupt; save it again") from e
+        raise BadFile(p, f"cannot be decoded as PNG ({_lib_message(e)})", "the file is truncated or corrupt; save it again") from e
     alpha = None
     if mode in ("I;16", "I;16B", "I;16L", "I;16N"):
         bits = 16
@@ -849,11 +947,7 @@ def _load_png(
     meta: dict[str, Any] = {"format": "png", "mode": mode, "bits": bits}
     stored = None
     if _PNG_META_KEY in text:
-        try:
-            stored = json.loads(text[_PNG_META_KEY])
-            float(stored["z_min"]), float(stored["z_max"]), int(stored["code_min"]), int(stored["code_max"])
-        except (ValueError, KeyError, TypeError) as e:
-            raise BadFile(p, f"has a corrupt '{_PNG_META_KEY}' text chunk ({e})", "delete the chunk or save the heightmap again") from e
+        stored = loads_json(text[_PNG_META_KEY], where=p, format="smartshapes.heightmap.png", what=f"'{_PNG_META_KEY}' text chunk")
     raw = a.astype(np.float64)
     if z_scale is not None and z_range is not None:
         raise BadInput("give either z_scale or z_range, not both")
@@ -950,7 +1044,7 @@ def _load_tiff(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple |
     except SmartShapesError:
         raise
     except Exception as e:
-        raise BadFile(p, f"cannot be read as TIFF: {type(e).__name__}: {e}", "the file is truncated or corrupt; export it again") from e
+        raise BadFile(p, f"cannot be read as TIFF ({_lib_message(e)})", "the file is truncated or corrupt; export it again") from e
     _numeric_grid(a, p)
     a = np.squeeze(a) if a.ndim > 2 else a
     meta: dict[str, Any] = {"format": "tiff", "dtype": str(a.dtype)}
@@ -963,7 +1057,7 @@ def _load_tiff(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple |
         try:
             file_nodata = float(s)
         except ValueError as e:
-            raise BadFile(p, f"GDAL_NODATA tag holds {s!r}, not a number", "fix the tag or pass nodata=") from e
+            raise BadFile(p, "GDAL_NODATA tag (42113) is not a number", "fix the tag or pass nodata=") from e
         meta["nodata"] = file_nodata
     z = _apply_nodata(a, nodata if nodata is not None else file_nodata) if a.ndim == 2 else a.astype(np.float64)
     if a.ndim != 2:
@@ -979,6 +1073,8 @@ _ASC_KEYS = {
     "ncols", "nrows", "xllcorner", "xllcenter", "yllcorner", "yllcenter",
     "cellsize", "dx", "dy", "xdim", "ydim", "nodata_value", "nodata", "byteorder",
 }  # fmt: skip
+_MAX_COORD = 1e9  # largest |coordinate| or cell size of a georeference (metres or degrees)
+_MAX_GRID_SIDE = 10_000_000  # largest ncols / nrows
 _ASC_FIX = "an ESRI ASCII header has ncols, nrows, xllcorner|xllcenter, yllcorner|yllcenter, cellsize (or dx, dy), NODATA_value"
 
 
@@ -1003,22 +1099,26 @@ def _load_asc(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple, t
             pass
         key = toks[0].lower()
         if key not in _ASC_KEYS:
-            raise BadFile(p, f"line {i + 1}: unknown header key {toks[0]!r}", _ASC_FIX)
+            raise BadFile(p, f"line {i + 1}: expected a header key ({', '.join(sorted(_ASC_KEYS))}) or a row of numbers", _ASC_FIX)
         if len(toks) != 2:
-            raise BadFile(p, f"line {i + 1}: header key {toks[0]!r} needs exactly one value, got {len(toks) - 1}", _ASC_FIX)
+            raise BadFile(p, f"line {i + 1}: header key {key} needs exactly one value, got {len(toks) - 1}", _ASC_FIX)
         if key in header:
-            raise BadFile(p, f"line {i + 1}: header key {toks[0]!r} appears twice")
+            raise BadFile(p, f"line {i + 1}: header key {key} appears twice")
         header[key] = (toks[1], i + 1)
         i += 1
 
-    def num(key: str, *, integer: bool = False) -> float:
+    def num(key: str, *, integer: bool = False, allow_nan: bool = False) -> float:
         s, ln = header[key]
         try:
             v = float(s)
-        except ValueError as e:
-            raise BadFile(p, f"line {ln}: {key} is {s!r}, not a number") from e
-        if integer and (v != int(v) or v < 1):
-            raise BadFile(p, f"line {ln}: {key} must be a positive integer, got {s!r}")
+        except ValueError:
+            raise BadFile(p, f"line {ln}: {key} must be a number") from None
+        if allow_nan and math.isnan(v):
+            return v
+        if not math.isfinite(v) or abs(v) > _MAX_COORD:
+            raise BadFile(p, f"line {ln}: {key} must be a finite number of magnitude at most {_MAX_COORD:g}")
+        if integer and (v != int(v) or not 1 <= v <= _MAX_GRID_SIDE):
+            raise BadFile(p, f"line {ln}: {key} must be a whole number in 1..{_MAX_GRID_SIDE}")
         return v
 
     if "dx" not in header and "xdim" in header:
@@ -1048,7 +1148,7 @@ def _load_asc(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple, t
     x0 = num("xllcorner") if "xllcorner" in header else num("xllcenter") - 0.5 * dx
     y0 = num("yllcorner") if "yllcorner" in header else num("yllcenter") - 0.5 * dy
     nd_key = "nodata_value" if "nodata_value" in header else ("nodata" if "nodata" in header else None)
-    file_nodata = num(nd_key) if nd_key else None
+    file_nodata = num(nd_key, allow_nan=True) if nd_key else None
 
     # data: one row per line (the usual layout) or rows wrapped over several lines
     rows: list[list[str]] = []
@@ -1080,7 +1180,7 @@ def _load_asc(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple, t
                 try:
                     float(t)
                 except ValueError:
-                    raise BadFile(p, f"line {ln}, value {c + 1}: {t!r} is not a number", "fix or remove that value") from None
+                    raise BadFile(p, f"line {ln}, value {c + 1}: expected a number", "fix or remove that value") from None
         raise
     z = z.reshape(nrows, ncols)
     nd = nodata if nodata is not None else file_nodata
