@@ -76,9 +76,9 @@ def test_bad_json_worlds_name_the_element_or_field(tmp_path):
     cases = [
         ({"format": "smartshapes.world", "types": ["a"]}, "missing 'extent'"),
         ({"extent": [0, 1, 0, 1], "types": ["a"], "elements": [{"type": "b", "x": 0, "y": 0}]}, "element 0 has type 'b'"),
-        ({"extent": [0, 1, 0, 1], "elements": [{"type": "a", "x": 0}]}, "element 0 has no 'y'"),
-        ({"extent": [0, 1, 0, 1], "elements": [{"type": "a", "x": "left", "y": 0}]}, "non-numeric"),
-        ({"extent": [0, 1, 0, 1], "graphs": [{"type": "r", "points": [[0, 0]]}]}, "graph 0"),
+        ({"extent": [0, 1, 0, 1], "elements": [{"type": "a", "x": 0}]}, r"elements\[0\]: missing 'y'"),
+        ({"extent": [0, 1, 0, 1], "elements": [{"type": "a", "x": "left", "y": 0}]}, r"elements\[0\]\.x: expected a finite number"),
+        ({"extent": [0, 1, 0, 1], "graphs": [{"type": "r", "points": [[0, 0]]}]}, r"graphs\[0\]"),
     ]
     for obj, match in cases:
         p = tmp_path / "w.json"
@@ -86,7 +86,7 @@ def test_bad_json_worlds_name_the_element_or_field(tmp_path):
         with pytest.raises(BadFile, match=match):
             load_world(p)
     (tmp_path / "t.json").write_text('{"extent": [0, 1,')
-    with pytest.raises(BadFile, match="invalid JSON"):
+    with pytest.raises(BadFile, match="not valid JSON"):
         load_world(tmp_path / "t.json")
     with pytest.raises(MissingFile):
         load_world(tmp_path / "nope.json")

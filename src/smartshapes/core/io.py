@@ -379,6 +379,10 @@ def loads_json(
         raise BadInput(f"unknown JSON format {format!r}")
     lim = limits or (spec.limits if spec is not None else v.DEFAULT_LIMITS)
     doc = v.parse_json(data, os.fspath(where), limits=lim, what=what or (spec.what if spec is not None else "JSON"))
+    declared = doc.get("format") if isinstance(doc, dict) else None
+    if format is not None and isinstance(declared, str) and declared != format:
+        name = format.replace("smartshapes.", "smartshapes ").replace(".", " ")
+        raise BadFile(where, f"is not a {name} file (expected \"format\": \"{format}\")", fix or (spec.fix if spec else None))
     if spec is None and schema is None and isinstance(doc, dict) and isinstance(doc.get("format"), str):
         spec = v.schema_for(doc["format"])  # a document declaring a known format follows its schema
     if schema is not None:

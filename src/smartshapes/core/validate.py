@@ -220,8 +220,9 @@ def parse_json(data: bytes | str, where: str | os.PathLike[str], *, limits: Limi
 class SchemaError(Exception):
     """Raised inside :func:`check`; turned into a :class:`BadFile` naming the file."""
 
-    def __init__(self, path: str, expected: str, found: str):
-        super().__init__(f"at {path}: expected {expected}, found {found}")
+    def __init__(self, path: str, expected: str, found: str, *, message: str | None = None):
+        self.text = message or f"expected {expected}, found {found}"
+        super().__init__(f"at {path}: {self.text}")
         self.path, self.expected, self.found = path, expected, found
 
 
@@ -444,7 +445,7 @@ class Obj(Schema):
             raise self.fail(v, path)
         for k in self.required:
             if k not in v:
-                raise SchemaError(path, f"{self.expected} with a {k!r} field", f"an object without {k!r}")
+                raise SchemaError(path, f"{self.expected} with a {k!r} field", f"an object without {k!r}", message=f"missing {k!r} ({self.expected})")
         for i, (k, x) in enumerate(v.items()):
             s = self.fields.get(k)
             if s is None:
@@ -517,7 +518,7 @@ def check(doc: Any, schema: Schema, *, where: str | os.PathLike[str], what: str 
         schema.validate(doc, "$")
     except SchemaError as e:
         head = f"is not a valid {what}: " if what else ""
-        raise BadFile(where, f"{head}at {e.path}: expected {e.expected}, found {e.found}", fix) from None
+        raise BadFile(where, f"{head}at {e.path}: {e.text}", fix) from None
     except RecursionError:  # documents are depth-bounded by parse_json; Python objects may not be
         raise BadFile(where, f"is not a valid {what or 'document'}: nested too deeply") from None
     return doc

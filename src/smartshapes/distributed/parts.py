@@ -14,6 +14,7 @@ the in-process path (``client=None``) and any cluster give the same variations.
 from __future__ import annotations
 
 import os
+import re
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -77,13 +78,20 @@ def _vary_pair(index: int, a, b, load_kwargs: dict, vary_kwargs: dict, seed: int
     return PairResult(index, tuple(x.name for x in (A, B) if x is not None), [x.graph for x in (A, B) if x is not None], rep)
 
 
+_MODEL_PATH = re.compile(r"[\w./\\:+-]{1,200}\.(?:ldr|mpd|dat|glb|gltf|obj|ply|stl|off|json)", re.IGNORECASE)
+
+
 def read_pairs(path: str | os.PathLike[str]) -> list[tuple[str, str | None]]:
     """A pairs file: one ``A [B]`` per line (paths relative to the file), ``#`` comments, blank lines skipped."""
     p = Path(path)
     if not p.is_file():
         raise BadFile(p, "does not exist or is not a file", "list one 'A.glb B.glb' pair per line")
     out = []
-    for k, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1):
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise BadFile(p, f"is not UTF-8 text (byte offset {e.start})", "list one 'A.glb B.glb' pair per line") from None
+    for k, line in enumerate(text.splitlines(), 1):
         line = line.split("#", 1)[0].strip()
         if not line:
             continue
@@ -91,9 +99,10 @@ def read_pairs(path: str | os.PathLike[str]) -> list[tuple[str, str | None]]:
         if len(toks) > 2:
             raise BadFile(p, f"line {k} has {len(toks)} paths; a pair is 'A [B]' (no spaces in names)")
         paths = [str((p.parent / t).resolve()) if not os.path.isabs(t) else t for t in toks]
-        for q in paths:
-            if not os.path.exists(q):
-                raise BadFile(p, f"line {k}: {q} does not exist")
+        for j, (t, q) in enumerate(zip(toks, paths), 1):
+            if not os.path.exists(q):  # named only when it looks like a model path: the line may be anything
+                name = t if _MODEL_PATH.fullmatch(t) else f"path {j} of the pair"
+                raise BadFile(p, f"line {k}: {name} does not exist", "paths are relative to the pairs file")
         out.append((paths[0], paths[1] if len(paths) > 1 else None))
     if not out:
         raise BadFile(p, "lists no pair", "write one 'A [B]' per line")

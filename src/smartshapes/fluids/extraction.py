@@ -393,7 +393,7 @@ def load_features(path: str | os.PathLike[str], sequence: str | os.PathLike[str]
     ``sequence`` defaults to the source recorded in the file. The rebuilt features must match the
     file (same ids, frames and vertex counts), else :class:`BadFile` says the sequence differs.
     """
-    d = load_json(path)
+    d = load_json(path, format=FEATURES_FORMAT)  # bounded parse + schema (smartshapes.core.schemas.FEATURES)
     p = Path(path)
     if not isinstance(d, dict) or d.get("format") != FEATURES_FORMAT:
         raise BadFile(p, f"is not a features file (format {d.get('format') if isinstance(d, dict) else None!r}, expected {FEATURES_FORMAT!r})",
@@ -409,7 +409,7 @@ def load_features(path: str | os.PathLike[str], sequence: str | os.PathLike[str]
         features = d["features"]
         paint = {int(t): (np.asarray(v["add"], dtype=np.int64), np.asarray(v["remove"], dtype=np.int64)) for t, v in d.get("paint", {}).items()}
     except (KeyError, TypeError, ValueError) as e:
-        raise BadFile(p, f"missing or malformed field: {e}", "write it again with 'smartshapes fluids features'") from None
+        raise BadFile(p, f"missing or malformed field ({type(e).__name__})", "write it again with 'smartshapes fluids features'") from None
     src = sequence if sequence is not None else recorded.get("source")
     seq = open_sequence(src)
     if len(seq) != recorded.get("frames"):

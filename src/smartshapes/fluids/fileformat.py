@@ -26,8 +26,13 @@ R x R x 3), ``normal`` (float32, R x R x 3), ``mask`` (uint8, R x R).
 :func:`load_feature` validates everything (magic, version, header schema, sizes, checksums,
 finite values, face indices, the end marker, trailing bytes) and raises
 :class:`~smartshapes.errors.BadFile` naming the file and the problem; arbitrary bytes never raise
-anything else (fuzzed in ``tests/fluids/test_fileformat.py``). Decompression is bounded by the
-size the header announces, so a crafted file cannot exhaust memory.
+anything else (fuzzed in ``tests/fluids/test_fileformat.py`` and ``tests/reliability``).
+
+Resource bounds: the header is parsed by :func:`smartshapes.core.validate.parse_json` (at most
+16 MB, depth 8); before any array is decompressed the sizes all frames announce are added up and
+compared with ``max_bytes`` (default :data:`MAX_DECODED_BYTES`, 256 MiB, about 300 frames of
+128^2 textures), and each array is decompressed at most to its announced size, so a small
+crafted file (a 1.6 MB zero texture announcing 8192^2 texels) is refused before it allocates.
 """
 
 from __future__ import annotations
@@ -43,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from smartshapes.core.io import write_bytes_atomic
+from smartshapes.core.validate import Limits, parse_json
 from smartshapes.errors import BadFile, MissingFile, SmartShapesError
 from smartshapes.fluids.representation import FeatureRepresentation, MeshFrame, TextureFrame
 
@@ -53,9 +59,13 @@ END = b"SSTF-END"
 VERSION = 1
 EXTENSION = ".stf"
 KIND = "smartshapes.fluids.feature"
-_MAX_HEADER = 64 * 1024 * 1024
-_MAX_ARRAY = 1 << 31  # bytes per array
-_MAX_FRAMES = 1_000_000
+_MAX_HEADER = 16 * 1024 * 1024
+_MAX_ARRAY = 1 << 28  # bytes per array
+_MAX_FRAMES = 100_000
+#: default bound of the total decoded size of a feature file (all arrays of all frames), bytes
+MAX_DECODED_BYTES = 256 * 1024 * 1024
+_MAX_FPS = 10_000.0
+_HEADER_LIMITS = Limits(max_bytes=_MAX_HEADER, max_depth=8, max_items=4_000_000)
 
 
 def _arrays_of(f) -> list[tuple[str, np.ndarray]]:
@@ -123,6 +133,14 @@ class _Reader:
         self.pos += n
         return b
 
+    def view(self, n: int, what: str) -> memoryview:
+        """Like :meth:`take` without copying (for compressed blocks, which can be large)."""
+        if n < 0 or self.pos + n > len(self.data):
+            raise self.fail(f"truncated: {what} needs {n} bytes at offset {self.pos}, only {len(self.data) - self.pos} left")
+        v = self.data[self.pos:self.pos + n]
+        self.pos += n
+        return v
+
     def u32(self, what: str) -> int:
         return struct.unpack("<I", self.take(4, what))[0]
 
@@ -151,14 +169,14 @@ def _vec(v: Any, shape: tuple[int, ...], r: _Reader, what: str) -> np.ndarray:
 def _int(d: dict, key: str, lo: int, hi: int, r: _Reader, where: str) -> int:
     v = _get(d, key, int, r, where)
     if not lo <= v <= hi:
-        raise r.fail(f"header: {where}.{key} = {v} is out of range {lo}..{hi}")
+        raise r.fail(f"header: {where}.{key} is out of range {lo}..{hi}")
     return int(v)
 
 
 def _num(d: dict, key: str, r: _Reader, where: str, *, positive: bool = False) -> float:
     v = _get(d, key, (int, float), r, where)
     if not np.isfinite(v) or (positive and v <= 0):
-        raise r.fail(f"header: {where}.{key} = {v!r} must be a finite{' positive' if positive else ''} number")
+        raise r.fail(f"header: {where}.{key} must be a finite{' positive' if positive else ''} number")
     return float(v)
 
 
@@ -167,12 +185,12 @@ def _block(r: _Reader, dtype: str, shape: tuple[int, ...], what: str) -> np.ndar
     if expected > _MAX_ARRAY:
         raise r.fail(f"{what}: announced size {expected} bytes is too large")
     clen = r.u32(f"{what} length")
-    comp = r.take(clen, what)
+    comp = r.view(clen, what)
     d = zlib.decompressobj()
     try:
         raw = d.decompress(comp, expected + 1)
-    except zlib.error as e:
-        raise r.fail(f"{what}: compressed data is corrupt ({e})") from None
+    except zlib.error:
+        raise r.fail(f"{what}: compressed data is corrupt (zlib error)") from None
     if len(raw) != expected or d.unconsumed_tail or not d.eof:
         raise r.fail(f"{what}: holds {len(raw)}{'+' if d.unconsumed_tail else ''} bytes once decompressed, expected {expected}")
     crc = r.u32(f"{what} checksum")
@@ -184,17 +202,37 @@ def _block(r: _Reader, dtype: str, shape: tuple[int, ...], what: str) -> np.ndar
     return a
 
 
-def feature_from_bytes(data: bytes, *, where: str = "<bytes>") -> FeatureRepresentation:
-    """Parse and validate ``.stf`` bytes (see the module docstring); BadFile on any problem."""
+def feature_from_bytes(data: bytes, *, where: str = "<bytes>", max_bytes: int = MAX_DECODED_BYTES) -> FeatureRepresentation:
+    """Parse and validate ``.stf`` bytes (see the module docstring); BadFile on any problem.
+
+    ``max_bytes`` bounds the total decoded size of the arrays, checked from the header before
+    anything is decompressed.
+    """
     try:
-        return _parse(bytes(data), where)
+        return _parse(bytes(data), where, max_bytes)
     except SmartShapesError:
         raise
     except (ValueError, TypeError, KeyError, IndexError, OverflowError, MemoryError, RecursionError) as e:  # last line of defence
-        raise BadFile(where, f"is not a valid feature file ({type(e).__name__}: {e})", "export the feature again") from None
+        raise BadFile(where, f"is not a valid feature file ({type(e).__name__})", "export the feature again") from None
 
 
-def _parse(data: bytes, where: str) -> FeatureRepresentation:
+def _announced_bytes(frames_h: list, r: _Reader) -> int:
+    """Total decoded bytes the frame headers announce (before any array is decompressed)."""
+    total = 0
+    for i, fh in enumerate(frames_h):
+        w = f"frames[{i}]"
+        kind = _get(fh, "kind", str, r, w)
+        if kind == "mesh":
+            total += _int(fh, "n_vertices", 1, 10**8, r, w) * 12 + _int(fh, "n_faces", 1, 10**8, r, w) * 12
+        elif kind == "texture":
+            R = _int(fh, "size", 1, 8192, r, w)
+            total += R * R * (12 + 12 + 1)
+        else:
+            raise r.fail(f"header: {w}.kind must be 'mesh' or 'texture'")
+    return total
+
+
+def _parse(data: bytes, where: str, max_bytes: int = MAX_DECODED_BYTES) -> FeatureRepresentation:
     r = _Reader(data, where)
     if len(data) < len(MAGIC) or data[:len(MAGIC)] != MAGIC:
         raise r.fail("is not a smartshapes space-time feature file (bad magic bytes)", "export features with 'smartshapes fluids copy -o FEATURE.stf'")
@@ -210,15 +248,21 @@ def _parse(data: bytes, where: str) -> FeatureRepresentation:
     if zlib.crc32(hb) != r.u32("header checksum"):
         raise r.fail("header checksum mismatch (the file is corrupt)")
     try:
-        h = json.loads(hb.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
-        raise r.fail(f"header is not valid JSON ({e})") from None
+        h = parse_json(hb, f"{where}: header", limits=_HEADER_LIMITS, what=".stf header")
+    except BadFile as e:
+        raise r.fail(e.problem) from None
     if not isinstance(h, dict) or h.get("kind") != KIND:
-        raise r.fail(f"header kind is {h.get('kind') if isinstance(h, dict) else None!r}, expected {KIND!r}")
+        raise r.fail(f"header kind is not {KIND!r}")
     frames_h = _get(h, "frames", list, r, "header")
     T = len(frames_h)
     if not 1 <= T <= _MAX_FRAMES:
         raise r.fail(f"header: holds {T} frames; a feature has 1..{_MAX_FRAMES}")
+    announced = _announced_bytes(frames_h, r)
+    if announced > max_bytes:
+        raise r.fail(f"header announces {announced} bytes of decoded arrays, more than the {max_bytes} allowed",
+                     "pass a larger max_bytes to load_feature if this feature is real")
+    if announced > 1100 * len(data) + (1 << 20):  # zlib cannot expand more than ~1032:1
+        raise r.fail(f"header announces {announced} bytes of arrays, more than {len(data)} compressed bytes can hold")
     axes = _vec(_get(h, "axes", list, r, "header"), (3, 3), r, "axes")
     if not np.allclose(axes @ axes.T, np.eye(3), atol=1e-5):
         raise r.fail("header: axes are not orthonormal")
@@ -227,6 +271,8 @@ def _parse(data: bytes, where: str) -> FeatureRepresentation:
     source = _get(h, "source", str, r, "header")
     fid = _get(h, "feature_id", int, r, "header")
     fps = _num(h, "fps", r, "header")
+    if not 0 <= fps <= _MAX_FPS:  # 0 = unknown (FeatureRepresentation.fps)
+        raise r.fail(f"header: fps must be 0 (unknown) or a frame rate in (0, {_MAX_FPS:g}]")
     reps = []
     last = None
     for i, fh in enumerate(frames_h):
@@ -234,7 +280,7 @@ def _parse(data: bytes, where: str) -> FeatureRepresentation:
         kind = _get(fh, "kind", str, r, w)
         frame = _int(fh, "frame", 0, 10**9, r, w)
         if last is not None and frame != last + 1:
-            raise r.fail(f"header: {w}.frame = {frame} does not follow frame {last}")
+            raise r.fail(f"header: {w}.frame does not follow the previous frame")
         last = frame
         centre = _vec(_get(fh, "centre", list, r, w), (3,), r, f"{w}.centre")
         if kind == "mesh":
@@ -257,7 +303,7 @@ def _parse(data: bytes, where: str) -> FeatureRepresentation:
                 raise r.fail(f"{w} mask: values must be 0 or 1")
             reps.append(TextureFrame(frame, centre, half, D, N, M.astype(bool), height, base))
         else:
-            raise r.fail(f"header: {w}.kind is {kind!r}, expected 'mesh' or 'texture'")
+            raise r.fail(f"header: {w}.kind must be 'mesh' or 'texture'")
     end = r.take(len(END), "end marker")
     if end != END:
         raise r.fail("end marker missing (the file is corrupt)")
@@ -266,18 +312,24 @@ def _parse(data: bytes, where: str) -> FeatureRepresentation:
     return FeatureRepresentation(reps, axes, origin, offsets, source, fid, fps)
 
 
-def load_feature(path: str | os.PathLike[str]) -> FeatureRepresentation:
-    """Import (4.3.5): read and validate a ``.stf`` file (the file is never modified)."""
+def load_feature(path: str | os.PathLike[str], *, max_bytes: int = MAX_DECODED_BYTES) -> FeatureRepresentation:
+    """Import (4.3.5): read and validate a ``.stf`` file (the file is never modified).
+
+    ``max_bytes`` bounds the decoded size of its arrays (and, with the header, the file size).
+    """
     p = Path(path)
     if not p.exists():
         raise MissingFile(p, "does not exist")
     if p.is_dir():
         raise MissingFile(p, "is a folder, expected a .stf feature file")
     try:
+        size = p.stat().st_size
+        if size > max_bytes + max_bytes // 50 + _MAX_HEADER + (1 << 20):  # incompressible arrays + header + block framing
+            raise BadFile(p, f"is {size} bytes, more than a feature of at most {max_bytes} decoded bytes can take")
         data = p.read_bytes()
     except OSError as e:
-        raise BadFile(p, f"cannot be read: {e.strerror or e}") from None
-    return feature_from_bytes(data, where=str(p))
+        raise BadFile(p, f"cannot be read: {e.strerror or type(e).__name__}") from None
+    return feature_from_bytes(data, where=str(p), max_bytes=max_bytes)
 
 
 def describe_feature_file(path: str | os.PathLike[str]) -> dict:

@@ -217,7 +217,7 @@ def _read_sidecar(path: Path | None) -> dict[str, Any]:
     from smartshapes.core.io import check_input_file, load_json
 
     p = check_input_file(path, formats=(".json",), what="labels sidecar")
-    d = load_json(p)
+    d = load_json(p, format="smartshapes.parts.labels")  # bounded parse + schema (smartshapes.core.schemas.PARTS_LABELS)
     if not isinstance(d, dict):
         raise BadFile(p, "a labels sidecar must be a JSON object with \"labels\" (and optionally \"connections\", \"rigid\")")
     for key in d:
@@ -392,7 +392,7 @@ def _load_mesh_assembly(p: Path, side: dict[str, Any], tol: float, skip: set[str
 def _load_graph_assembly(p: Path) -> Assembly:
     from smartshapes.core.io import load_json, load_mesh_parts
 
-    d = load_json(p)
+    d = load_json(p, format=GRAPH_FORMAT)
     if not isinstance(d, dict) or d.get("format") != GRAPH_FORMAT:
         raise BadFile(p, f"is not a shape graph (expected \"format\": \"{GRAPH_FORMAT}\")", "pass a model or a file written by 'smartshapes parts graph'")
     g = graph_from_dict(d, where=str(p))

@@ -97,7 +97,7 @@ def _pick_cut(args: argparse.Namespace, a, b):
     if args.cuts is not None:
         from smartshapes.core.io import load_json
 
-        d = load_json(args.cuts)
+        d = load_json(args.cuts, format="smartshapes.parts.cuts")
         cuts = d.get("cuts") if isinstance(d, dict) else None
         if not isinstance(cuts, list):
             raise BadInput(f"{args.cuts}: not a cuts file (write it with 'smartshapes parts cuts')")

@@ -34,7 +34,6 @@ split, ``level`` the pool's plane height (default: mean height of its contour po
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Iterable
@@ -534,17 +533,13 @@ class ControllerNetwork:
 
 def load_scene(path: str | os.PathLike[str]) -> ControllerNetwork:
     """Read SCENE.json (errors start with the file name)."""
-    from smartshapes.core.io import check_input_file
+    from smartshapes.core.io import check_input_file, load_json
+    from smartshapes.core.validate import guarded
 
     p = check_input_file(path, formats=(".json",), what="waterfall scene")
+    d = load_json(p, format=SCENE_FORMAT)  # bounded parse + schema (smartshapes.core.schemas.SCENE)
     try:
-        d = json.loads(p.read_text(encoding="utf-8"))
-    except UnicodeDecodeError as e:
-        raise BadFile(p, f"is not UTF-8 text (byte {e.start})", "save the scene as UTF-8 JSON") from None
-    except json.JSONDecodeError as e:
-        raise BadFile(p, f"is not valid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
-    try:
-        return ControllerNetwork.from_dict(d, where=str(p))
+        return guarded(p, "waterfall scene", lambda: ControllerNetwork.from_dict(d, where=str(p)))
     except BadInput as e:
         msg = str(e)
         raise BadFile(p, msg[len(str(p)) + 2 :] if msg.startswith(str(p)) else msg, "see the SCENE.json schema in smartshapes.waterfalls.controllers") from None

@@ -40,6 +40,7 @@ import numpy as np
 
 from smartshapes.core import io as core_io
 from smartshapes.core.heightmap import Heightmap
+from smartshapes.core.validate import COORD, guarded
 from smartshapes.errors import BadFile, BadInput, SmartShapesError
 from smartshapes.worldbrush.color import Palette
 from smartshapes.worldbrush.world import DEFAULT_TYPE, Graph, World, as_extent
@@ -164,15 +165,15 @@ def world_from_dict(obj: Any, *, where: str = "world", base: Path | None = None)
                     cols[k][i] = float(e[k])
         except KeyError as k:
             raise BadInput(f"{where}: element {i} has no {k.args[0]!r} coordinate") from None
-        except (TypeError, ValueError):
-            raise BadInput(f"{where}: element {i} has a non-numeric x, y, angle, radius or mark: {e}") from None
+        except (TypeError, ValueError, OverflowError):
+            raise BadInput(f"{where}: element {i} has a non-numeric x, y, angle, radius or mark") from None
         if not (math.isfinite(xy[i, 0]) and math.isfinite(xy[i, 1])):
             raise BadInput(f"{where}: element {i} has a non-finite position ({xy[i].tolist()})")
         if "id" in e and have_ids:
             try:
                 ids[i] = int(e["id"])
-            except (TypeError, ValueError):
-                raise BadInput(f"{where}: element {i} has a non-integer id {e['id']!r}") from None
+            except (TypeError, ValueError, OverflowError):
+                raise BadInput(f"{where}: element {i} has an id that is not an integer of at most 18 digits") from None
         else:
             have_ids = False
     graphs = []
@@ -213,8 +214,9 @@ def _window(lines: list[str], p: Path) -> tuple[float, float, float, float] | No
                 raise BadFile(p, f"line {ln}: '# window:' has no values", "write '# window: xmin,xmax,ymin,ymax'")
             try:
                 return as_extent(tok[0].split(","), f"line {ln} window")
-            except BadInput as e:
-                raise BadFile(p, f"line {ln}: {e}", "write '# window: xmin,xmax,ymin,ymax'") from None
+            except BadInput:  # its message quotes the values: not repeated
+                raise BadFile(p, f"line {ln}: '# window:' must be four finite numbers with xmin < xmax and ymin < ymax",
+                              "write '# window: xmin,xmax,ymin,ymax'") from None
     return None
 
 
@@ -222,8 +224,11 @@ def _csv_rows(p: Path, lines: list[str]) -> tuple[list[str], list[tuple[int, lis
     body = [(ln, line) for ln, line in enumerate(lines, 1) if line.strip() and not line.lstrip().startswith("#")]
     if not body:
         raise BadFile(p, "has no header line and no rows", "a point CSV starts with a header such as 'x,y,type'")
-    header = [h.strip().lower() for h in next(csv.reader([body[0][1]]))]
-    rows = [(ln, r) for (ln, r) in zip((b[0] for b in body[1:]), csv.reader(b[1] for b in body[1:]))]
+    try:
+        header = [h.strip().lower() for h in next(csv.reader([body[0][1]]))]
+        rows = [(ln, r) for (ln, r) in zip((b[0] for b in body[1:]), csv.reader(b[1] for b in body[1:]))]
+    except csv.Error:  # NUL bytes, a field over csv.field_size_limit(), ...
+        raise BadFile(p, "is not a CSV file the csv module can read (NUL bytes or a huge field)", "save it as a plain-text CSV") from None
     return header, rows
 
 
@@ -234,7 +239,7 @@ def read_points_csv(path: PathLike) -> World:
     window = _window(lines, p)
     header, rows = _csv_rows(p, lines)
     if "x" not in header or "y" not in header:
-        raise BadFile(p, f"header {','.join(header)!r} has no 'x' and 'y' columns", "name the coordinate columns x and y")
+        raise BadFile(p, "the header line has no 'x' and 'y' columns", "a point CSV starts with a header such as 'x,y,type'")
     ix, iy = header.index("x"), header.index("y")
     it = header.index("type") if "type" in header else None
     im = header.index("mark") if "mark" in header else None
@@ -245,15 +250,15 @@ def read_points_csv(path: PathLike) -> World:
     types: list[str] = []
     for k, (ln, r) in enumerate(rows):
         if len(r) < len(header):
-            raise BadFile(p, f"line {ln} has {len(r)} values, the header has {len(header)} columns ({','.join(header)})", "fix or remove that row")
+            raise BadFile(p, f"line {ln} has {len(r)} values, the header has {len(header)} columns", "fix or remove that row")
         try:
             xy[k] = (float(r[ix]), float(r[iy]))
             if im is not None and r[im].strip() not in ("", "NA", "nan"):
                 mark[k] = float(r[im])
         except ValueError:
-            raise BadFile(p, f"line {ln}: x, y (and mark) must be numbers, got {','.join(r)!r}", "fix that row") from None
-        if not np.isfinite(xy[k]).all():
-            raise BadFile(p, f"line {ln}: position {xy[k].tolist()} is not finite", "fix that row")
+            raise BadFile(p, f"line {ln}: x, y (and mark) must be numbers", "fix that row") from None
+        if not (np.isfinite(xy[k]).all() and np.abs(xy[k]).max() <= COORD) or np.isinf(mark[k]):
+            raise BadFile(p, f"line {ln}: x, y and mark must be finite (|x|, |y| <= {COORD:g})", "fix that row")
         t = r[it].strip() if it is not None and r[it].strip() else DEFAULT_TYPE
         if t not in types:
             types.append(t)
@@ -277,7 +282,7 @@ def load_segments_csv(path: PathLike, *, graph_type: str = "line") -> list[Graph
     header, rows = _csv_rows(p, lines)
     need = ["x1", "y1", "x2", "y2"]
     if not all(c in header for c in need):
-        raise BadFile(p, f"header {','.join(header)!r} lacks x1,y1,x2,y2", "a segment CSV has columns x1,y1,x2,y2")
+        raise BadFile(p, "the header line lacks x1,y1,x2,y2", "a segment CSV has columns x1,y1,x2,y2")
     idx = [header.index(c) for c in need]
     out = []
     for ln, r in rows:
@@ -285,6 +290,8 @@ def load_segments_csv(path: PathLike, *, graph_type: str = "line") -> list[Graph
             v = [float(r[i]) for i in idx]
         except (ValueError, IndexError):
             raise BadFile(p, f"line {ln}: expected four numbers x1,y1,x2,y2", "fix that row") from None
+        if not all(math.isfinite(x) and abs(x) <= COORD for x in v):
+            raise BadFile(p, f"line {ln}: x1,y1,x2,y2 must be finite (at most {COORD:g} in magnitude)", "fix that row")
         out.append(Graph(graph_type, np.array([[v[0], v[1]], [v[2], v[3]]])))
     return out
 
@@ -299,9 +306,9 @@ def load_world(path: PathLike) -> World:
     p = core_io.check_input_file(path, formats=WORLD_SUFFIXES, what="world")
     if p.suffix.lower() == ".csv":
         return read_points_csv(p)
-    obj = core_io.load_json(p)
+    obj = core_io.load_json(p, format=WORLD_FORMAT)  # bounded parse + schema (smartshapes.core.schemas.WORLD)
     try:
-        return world_from_dict(obj, where=str(p), base=p.parent)
+        return guarded(p, "world JSON", lambda: world_from_dict(obj, where=str(p), base=p.parent))
     except SmartShapesError as e:
         if isinstance(e, BadFile):
             raise
@@ -318,9 +325,9 @@ def save_world(world: World, path: PathLike) -> Path:
 
 def load_palette(path: PathLike) -> Palette:
     p = core_io.check_input_file(path, formats=(".json",), what="palette")
-    obj = core_io.load_json(p)
+    obj = core_io.load_json(p, format=PALETTE_FORMAT)  # bounded parse + schema (smartshapes.core.schemas.PALETTE)
     try:
-        return Palette.from_dict(obj, where=str(p))
+        return guarded(p, "palette", lambda: Palette.from_dict(obj, where=str(p)))
     except SmartShapesError as e:
         raise BadFile(p, str(e).removeprefix(f"{p}: "), "give a palette written by the pipette") from None
 
