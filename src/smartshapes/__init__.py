@@ -20,6 +20,11 @@ from smartshapes.errors import (
 
 __version__ = "0.1.0"
 
+# before any tool imports numba: its kernel cache must have a writable folder (see core.runtime)
+from smartshapes.core.runtime import configure_numba_cache as _configure_numba_cache  # noqa: E402
+
+_configure_numba_cache()
+
 __all__ = [
     "__version__",
     "SmartShapesError",

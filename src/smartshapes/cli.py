@@ -3,8 +3,11 @@
 The CLI is argument parsing plus one call into a tool's API plus output; it holds no method
 logic. Each tool adds its verbs by providing ``smartshapes.<tool>.cli.register(parser)`` (an
 ``argparse`` sub-parser to fill); a verb's handler is stored as ``func`` and receives the parsed
-arguments. Any :class:`~smartshapes.errors.SmartShapesError` becomes one line on stderr and exit
-code 2; Ctrl-C exits with 130.
+arguments. Options are parsed by :mod:`smartshapes.cli_types` (finite, bounded, integer where it
+must be; ``--at -1.5,0,2`` is a value). Any :class:`~smartshapes.errors.SmartShapesError` or
+environment error (disk full, permission denied) becomes one line on stderr and exit code 2; any
+other exception one line with "please report" and exit code 3 (``-vv`` shows the traceback); a
+closed output pipe exits quietly (141); Ctrl-C exits with 130.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from smartshapes import __version__
+from smartshapes import __version__, cli_types
 from smartshapes.errors import SmartShapesError
 
 __all__ = ["main", "build_parser", "TOOLS"]
@@ -34,18 +37,25 @@ TOOLS: list[tuple[str, str, str]] = [
 ]
 
 
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (sub-parsers inherit the class)."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
 class _Formatter(argparse.RawDescriptionHelpFormatter):
     def __init__(self, prog: str) -> None:
         super().__init__(prog, max_help_position=32)
 
 
 def _add_seed(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--seed", type=int, default=0, help="random seed: the same seed gives the same result (default 0)")
+    p.add_argument("--seed", type=cli_types.seed(), default=0, help="random seed: the same seed gives the same result (default 0)")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser, tool groups included."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="smartshapes",
         formatter_class=_Formatter,
         description=(
@@ -70,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("tool", nargs="?", default=None, help="page to open first (home, tree, terrain, or a tool name)")
     p.add_argument("file", nargs="?", type=Path, default=None, help="file to open in that page")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
-    p.add_argument("--port", type=int, default=8080, help="port to listen on (default 8080)")
+    p.add_argument("--port", type=cli_types.port(), default=8080, help="port to listen on (default 8080)")
     p.set_defaults(func=_cmd_edit)
 
     p = sub.add_parser("info", help="say what a file is: mesh stats, heightmap stats, sequence frame count", formatter_class=_Formatter)
@@ -90,7 +100,18 @@ def build_parser() -> argparse.ArgumentParser:
             mod.register(tp)
         else:
             tp.set_defaults(func=lambda args, _p=tp: (_p.print_help(), 0)[1])
+    _harden(parser)
     return parser
+
+
+def _harden(parser: argparse.ArgumentParser) -> None:
+    """Every option finite and bounded, coordinates with a minus sign read as values (cli_types)."""
+    from smartshapes.cli_types import accept_negative_numbers, bounded_default, walk_actions
+
+    for _, action in walk_actions(parser):
+        if action.type in (int, float):  # a safety net: every option should use a cli_types type
+            action.type = bounded_default(action.type)
+    accept_negative_numbers(parser)
 
 
 # --- built-in commands ---------------------------------------------------------------------------
@@ -119,27 +140,106 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 
 # --- entry point ---------------------------------------------------------------------------------
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; returns the exit code (0 ok, 2 user error, 130 interrupted)."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    level = logging.WARNING - 10 * min(args.verbose, 2)
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
-    if args.quiet:
-        from smartshapes.core.progress import set_quiet
+#: where the "please report" line sends people
+REPORT_URL = "https://github.com/smartshapes/smartshapes/issues"
+EXIT_INTERNAL = 3
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what `yes | head -1` gives
 
-        set_quiet(True)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 0
+
+def _where(exc: BaseException) -> str:
+    """``module:function:line`` of the innermost smartshapes frame of a traceback (no message text)."""
+    import traceback
+
+    frames = traceback.extract_tb(exc.__traceback__)
+    mine = [f for f in frames if "smartshapes" in f.filename.replace("\\", "/")] or frames
+    if not mine:
+        return "?"
+    f = mine[-1]
+    name = Path(f.filename).stem
+    return f"{name}.{f.name}:{f.lineno}"
+
+
+def _silence_stdout() -> None:
+    """After a broken pipe: point stdout at /dev/null so the interpreter's final flush is quiet."""
+    import os
+
     try:
-        return int(args.func(args) or 0)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def _os_error_line(exc: OSError) -> str:
+    what = exc.strerror or type(exc).__name__
+    names = [n for n in (exc.filename, getattr(exc, "filename2", None)) if n]
+    return f"{' -> '.join(map(str, names))}: {what}" if names else what
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the exit code.
+
+    0 ok; 1 a check found problems; 2 a user or environment error (bad file, bad option, disk
+    full, permission denied), as one line on stderr; 3 an internal error -- one line naming the
+    exception's type and where it happened, plus "please report" (``-vv`` prints the traceback);
+    130 interrupted; 141 the reader of our output went away (``smartshapes info F | head -1``),
+    quietly.
+    """
+    verbose = 0
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        verbose = args.verbose
+        level = logging.WARNING - 10 * min(args.verbose, 2)
+        logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+        if args.quiet:
+            from smartshapes.core.progress import set_quiet
+
+            set_quiet(True)
+        if not getattr(args, "func", None):
+            parser.print_help()
+            code = 0
+        else:
+            code = int(args.func(args) or 0)
+        sys.stdout.flush()  # a broken pipe shows up here, not in the interpreter's exit
+        return code
+    except SystemExit as exc:  # argparse: --help, --version (0) and option errors (2, one line on stderr)
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     except SmartShapesError as exc:
+        if verbose >= 2:
+            import traceback
+
+            traceback.print_exc()
         print(f"smartshapes: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print("smartshapes: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
+    except MemoryError:
+        print("smartshapes: error: out of memory (the input or an option asks for more than this machine has)", file=sys.stderr)
+        return 2
+    except OSError as exc:  # the environment: disk full, permission denied, read-only folder ...
+        if verbose >= 2:
+            import traceback
+
+            traceback.print_exc()
+        print(f"smartshapes: error: {_os_error_line(exc)}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a bug: one line, never the exception's text (it may quote a file)
+        if verbose >= 2:
+            import traceback
+
+            traceback.print_exc()
+        hint = "" if verbose >= 2 else " (run again with -vv for the traceback)"
+        print(
+            f"smartshapes: internal error: {type(exc).__name__} in {_where(exc)}; please report it at {REPORT_URL}{hint}",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -13,9 +13,7 @@ def run(*args, cwd=None):
 
 
 def test_help_explains_each_tool_concept_in_one_line(capsys):
-    with pytest.raises(SystemExit) as e:
-        main(["--help"])
-    assert e.value.code == 0
+    assert main(["--help"]) == 0
     out = capsys.readouterr().out
     for name, section, concept in TOOLS:
         assert name in out and section in out

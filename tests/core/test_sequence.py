@@ -362,16 +362,18 @@ def test_save_sequence_refuses_to_mix_with_existing_frames_unless_overwriting(tm
     assert np.allclose(seq[0].vertices.min(axis=0), 9)
 
 
-def test_a_failing_frame_source_leaves_every_written_frame_complete(tmp_path):
+def test_a_failing_frame_source_leaves_the_previous_sequence_whole(tmp_path):
     def frames():
         yield tetra(0)
         yield tetra(1)
         raise RuntimeError("simulation crashed")
 
+    save_sequence([tetra(7)] * 3, tmp_path)
+    before = {n: (tmp_path / n).read_bytes() for n in os.listdir(tmp_path)}
     with pytest.raises(RuntimeError):
-        save_sequence(frames(), tmp_path)
-    assert sorted(os.listdir(tmp_path)) == ["frame_0000.npz", "frame_0001.npz"]
-    assert len(MeshSequence(tmp_path)) == 2
+        save_sequence(frames(), tmp_path, overwrite=True)  # issue 17: a sequence is saved whole or not at all
+    assert {n: (tmp_path / n).read_bytes() for n in os.listdir(tmp_path)} == before
+    assert len(MeshSequence(tmp_path)) == 3
     with pytest.raises(RuntimeError):
         save_sequence(frames(), tmp_path / "all.npz")
     assert not (tmp_path / "all.npz").exists()  # the one-file layout is atomic as a whole

@@ -122,8 +122,7 @@ def test_npy_terrain_needs_its_cell_size_from_the_command_line(tmp_path):
     np.save(npy, T.z.astype(np.float32))
     scene = save_scene(net, tmp_path / "s.json")
     assert main(["-q", "waterfalls", "build", str(scene), "--terrain", str(npy), "--cell-size", "20", "-o", str(tmp_path / "o")]) == 0
-    with pytest.raises(SystemExit):
-        main(["waterfalls", "build", str(scene)])  # --terrain is required
+    assert main(["waterfalls", "build", str(scene)]) == 2  # --terrain is required (an argparse error)
 
 
 def test_output_equal_to_an_input_is_refused(valley_files, capsys):

@@ -26,13 +26,13 @@ from __future__ import annotations
 
 import contextlib
 import difflib
+import errno
 import io as _pyio
 import json
 import math
 import os
 import re
 import struct
-import uuid
 import warnings
 import zipfile
 from collections.abc import Iterator, Mapping
@@ -73,6 +73,8 @@ _MESH_SAVE_FORMATS: tuple[str, ...] = (".obj", ".ply", ".stl", ".glb", ".off")
 _PNG_META_KEY = "smartshapes"  # PNG tEXt key holding the metric range of a saved heightmap
 
 PathLike = str | os.PathLike[str]
+
+_WRITE_ERRNOS = {e for e in (getattr(errno, n, None) for n in ("ENOSPC", "EDQUOT", "EFBIG", "EROFS", "EIO", "EACCES", "EPERM")) if e is not None}
 
 
 # ==========================================================================================
@@ -126,8 +128,13 @@ def atomic_write(
     """
     if mode not in ("wb", "w", "wt"):
         raise BadInput(f"atomic_write mode must be 'wb', 'w' or 'wt', got {mode!r} (appending cannot be atomic)")
+    from smartshapes.core.folders import is_temp_folder, remove_stale, temp_name
+
     target = _check_output_path(path)
-    tmp = target.with_name(f".{target.name}.{uuid.uuid4().hex[:12]}.tmp")
+    if not is_temp_folder(target.parent if str(target.parent) else "."):  # a fresh save folder has no stale files
+        with contextlib.suppress(OSError):
+            remove_stale(target)  # temporaries of earlier crashed saves of this file
+    tmp = target.with_name(temp_name(target.name))
     try:
         # 0o666 lets the process umask decide the permissions, as for a plain open()
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
@@ -150,6 +157,13 @@ def atomic_write(
             if target.exists():
                 os.chmod(tmp, target.stat().st_mode & 0o7777)  # keep the permissions of the file we replace
         os.replace(tmp, target)
+    except OSError as e:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        if e.errno in _WRITE_ERRNOS:  # disk full, quota, read-only, I/O error: the old file is intact
+            raise BadFile(target, f"cannot be written: {e.strerror or type(e).__name__}", "free some space or choose another folder; "
+                          "the previous file, if any, is unchanged") from None
+        raise
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from smartshapes.core import io as _io
+from smartshapes.core.folders import atomic_folder
 from smartshapes.errors import BadFile, BadInput, MissingFile
 
 __all__ = ["FRAME_FORMATS", "Frame", "MeshSequence", "save_sequence"]
@@ -526,8 +527,10 @@ def save_sequence(
         File names are ``f"{prefix}{start + k:0{digits}d}{ext}"``; ``ext`` one of
         :data:`FRAME_FORMATS`. NPZ frames store float32 vertices when that is lossless and int32 faces.
     overwrite : bool
-        Allow replacing existing frames of the same series; stale higher-numbered frames of the
-        series are then removed so the folder reads back as exactly these frames.
+        Allow replacing existing frames of the same series; the folder then reads back as exactly
+        these frames (stale higher-numbered ones are gone). Either way the folder is written whole:
+        the frames go to a new hidden folder that replaces the old one in one atomic rename
+        (:func:`smartshapes.core.folders.atomic_folder`), keeping the folder's other files.
 
     Returns
     -------
@@ -544,12 +547,10 @@ def save_sequence(
         raise BadInput(f"frame format {ext!r} is not one of {', '.join(FRAME_FORMATS)}")
     if target.exists() and not target.is_dir():
         raise BadFile(target, "exists and is not a folder", "choose a folder, or a path ending in .npz")
-    if not target.exists():
-        if not target.parent.is_dir():
-            raise MissingFile(target, f"cannot be created: folder {str(target.parent)!r} does not exist", "create the parent folder first")
-        target.mkdir()
+    if not target.exists() and not (target.parent if str(target.parent) else Path(".")).is_dir():
+        raise MissingFile(target, f"cannot be created: folder {str(target.parent)!r} does not exist", "create the parent folder first")
     pat = re.compile(re.escape(prefix) + r"(\d+)" + re.escape(ext) + r"$", re.IGNORECASE)
-    existing = {e.path for e in os.scandir(target) if e.is_file() and pat.match(e.name)}
+    existing = {e.name for e in os.scandir(target) if e.is_file() and pat.match(e.name)} if target.is_dir() else set()
     if existing and not overwrite:
         raise BadFile(
             target,
@@ -557,19 +558,20 @@ def save_sequence(
             "pass overwrite=True or choose an empty folder",
         )
     written: list[Path] = []
-    for k, fr in enumerate(frames):
-        V, F = _frame_arrays(fr, k)
-        out = target / f"{prefix}{start + k:0{digits}d}{ext}"
-        if ext == ".npz":
-            Vs, Fs = _store_arrays(V, F)
-            _io.save_npz_atomic(out, vertices=Vs, faces=Fs)
-        else:
-            _io.save_mesh((V, F), out)
-        written.append(out)
-    if not written:
-        raise BadInput(f"{target}: no frames to write")
-    for stale in existing - {str(w) for w in written}:
-        os.unlink(stale)
+    # the whole sequence goes to a new folder swapped in at the end (core.folders): a crash or a kill
+    # leaves the previous sequence or the new one, never a mix; other files of the folder are kept
+    with atomic_folder(target, carry=lambda name: not pat.match(name)) as tmp:
+        for k, fr in enumerate(frames):
+            V, F = _frame_arrays(fr, k)
+            name = f"{prefix}{start + k:0{digits}d}{ext}"
+            if ext == ".npz":
+                Vs, Fs = _store_arrays(V, F)
+                _io.save_npz_atomic(tmp / name, vertices=Vs, faces=Fs)
+            else:
+                _io.save_mesh((V, F), tmp / name)
+            written.append(target / name)
+        if not written:
+            raise BadInput(f"{target}: no frames to write")
     return written
 
 

@@ -295,11 +295,13 @@ def run_tasks(client, fn: Callable, items: Iterable[tuple], *, total: int | None
 # --- CLI glue ------------------------------------------------------------------------------------
 def add_cluster_options(p, *, workers: bool = True) -> None:
     """Add ``--scheduler`` (and ``--workers`` unless the verb has its own) to an argparse parser."""
+    from smartshapes import cli_types as ct
+
     g = p.add_argument_group("Dask (optional extra: pip install \"smartshapes[dask]\")")
     g.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="run on a Dask cluster: tcp://HOST:PORT of its scheduler, a scheduler JSON file, or 'local'")
     if workers:
-        g.add_argument("--workers", type=int, default=None, metavar="N", help="run on a local Dask cluster of N worker processes")
+        g.add_argument("--workers", type=ct.workers(), default=None, metavar="N", help="run on a local Dask cluster of N worker processes")
 
 
 def client_from_args(args, *, workers_mean_dask: bool = True):

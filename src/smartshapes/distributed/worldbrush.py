@@ -134,6 +134,10 @@ class TileGrid:
         return [(j + 1 + dj) * (self.nx + 2) + (i + 1 + di) for dj in (-1, 0, 1) for di in (-1, 0, 1)]
 
 
+#: most tiles one tiled paste may cut a zone into
+MAX_TILES = 100_000
+
+
 def tile_grid(zone: Zone, model, *, tile: float | None = None, halo: float | None = None, overlap: float | None = None,
               tile_elements: int = TILE_ELEMENTS) -> TileGrid:
     """The tiling of ``zone``'s bounding box for ``model``.
@@ -165,6 +169,10 @@ def tile_grid(zone: Zone, model, *, tile: float | None = None, halo: float | Non
                            f"would share influence zones; use a tile side >= {2 * (m + h):.6g}")
     if not math.isfinite(s) or s <= 0:
         raise BadInput("the color has no pair interaction and no intensity: nothing to tile")
+    x0, x1, y0, y1 = zone.extent
+    tiles = math.ceil((x1 - x0) / s) * math.ceil((y1 - y0) / s)
+    if tiles > MAX_TILES:
+        raise BadInput(f"a tile side of {s:.6g} cuts the zone into {tiles} tiles, more than the {MAX_TILES} allowed; use a larger --tile")
     return TileGrid(zone.extent, s, h, m)
 
 

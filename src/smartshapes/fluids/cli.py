@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 
 from smartshapes.errors import BadInput
+from smartshapes import cli_types as ct
 from smartshapes.fluids import extraction as _extraction  # noqa: F401  (registers the FEATURES.json describer for `smartshapes info`)
 
 __all__ = ["register"]
@@ -29,19 +30,19 @@ def _vec3(text: str, what: str) -> tuple[float, float, float]:
 
 def _detection_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("detection (thesis 4.3.3.2) and aggregation (4.3.3.4)")
-    g.add_argument("--beta", type=int, default=10, help="diffusion iterations of the curvature, Eq. 4.19 (default 10)")
-    g.add_argument("--gamma", type=float, default=8.0, help="curvature threshold in 1/length units, Eq. 4.20 (default 8)")
+    g.add_argument("--beta", type=ct.integer(0, 1000), default=10, help="diffusion iterations of the curvature, Eq. 4.19 (default 10)")
+    g.add_argument("--gamma", type=ct.finite(-1e9, 1e9), default=8.0, help="curvature threshold in 1/length units, Eq. 4.20 (default 8)")
     g.add_argument("--curvature", choices=("convex", "thesis", "magnitude"), default="convex",
                    help="sign: convex = 2H, positive on crests (default); thesis = norm.Δpos; magnitude = |2H|")
     m = g.add_mutually_exclusive_group()
-    m.add_argument("--close", type=int, metavar="K", help="closure of order K after the threshold (default 3)")
-    m.add_argument("--open", type=int, metavar="K", help="opening of order K after the threshold instead of the closure")
+    m.add_argument("--close", type=ct.integer(0, 1000), metavar="K", help="closure of order K after the threshold (default 3)")
+    m.add_argument("--open", type=ct.integer(0, 1000), metavar="K", help="opening of order K after the threshold instead of the closure")
     m.add_argument("--no-morphology", action="store_true", help="no erosion/dilation after the threshold")
-    g.add_argument("--min-vertices", type=int, default=20, help="drop frame features with fewer vertices (default 20)")
-    g.add_argument("--threshold", type=float, default=None, metavar="E",
+    g.add_argument("--min-vertices", type=ct.count(10**9), default=20, help="drop frame features with fewer vertices (default 20)")
+    g.add_argument("--threshold", type=ct.nonnegative(1e9), default=None, metavar="E",
                    help="aggregation threshold: edges costing more than E (Eq. 4.22) are dropped (default 0.01)")
     g.add_argument("--split-merges", action="store_true", help="end a feature when a closed part (a drop) joins an open one")
-    g.add_argument("--workers", type=int, default=None, help="processes for the per-frame work (default: CPU count)")
+    g.add_argument("--workers", type=ct.workers(), default=None, help="processes for the per-frame work (default: CPU count)")
     g.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="per-frame work on Dask: tcp://HOST:PORT, a scheduler JSON file, or 'local' (--workers processes)")
 
@@ -85,9 +86,9 @@ def _which(args, seq, fs) -> int:
 
 
 def _selection(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--feature", type=int, help="id of the space-time feature (see 'features')")
-    p.add_argument("--pick", metavar="X,Y,Z", help="select the feature under this point ...")
-    p.add_argument("--frame", type=int, metavar="T", help="... at this frame (0-based)")
+    p.add_argument("--feature", type=ct.integer(0, 10**9), help="id of the space-time feature (see 'features')")
+    p.add_argument("--pick", type=ct.vector_text(3), metavar="X,Y,Z", help="select the feature under this point ...")
+    p.add_argument("--frame", type=ct.integer(0, 10**7), metavar="T", help="... at this frame (0-based)")
 
 
 def _out_folder(args, src) -> Path:
@@ -155,7 +156,14 @@ def _cmd_paste(args) -> int:
     out = _out_folder(args, seq.source)
     rep = load_feature(args.feature_file)
     report = PasteReport()
-    write_frames_like(seq, paste_frames(seq, [(rep, tr)], report=report, refine=not args.no_refine), out, overwrite=args.overwrite)
+
+    def landed(frames):  # raised before the new sequence is swapped in: OUT_SEQ stays as it was
+        yield from frames
+        if not any(e["moved"] or e["added"] for e in report.entries):
+            raise BadInput(f"paste: nothing lands at --at {args.at}: the feature touches no vertex of {seq.source} in frames "
+                           f"{tr.start_frame}.. (is the point on or near the liquid surface?)")
+
+    write_frames_like(seq, landed(paste_frames(seq, [(rep, tr)], report=report, refine=not args.no_refine)), out, overwrite=args.overwrite)
     touched = [e["target_frame"] for e in report.entries]
     print(f"paste: {len(rep)}-frame feature pasted at {tr.position} into frames {touched[0]}..{touched[-1]} "
           f"(time scale {tr.time_scale:g}, fade in {tr.fade_in}, fade out {tr.fade_out}); {len(seq)} frames written to {out}")
@@ -249,8 +257,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("seq", type=Path)
     _selection(p)
     _detection_options(p)
-    p.add_argument("--margin", type=int, default=2, help="rings around each frame feature stored with it (default 2)")
-    p.add_argument("--texture-size", type=int, default=None, help="texture resolution (default: from the patch size, 16..128)")
+    p.add_argument("--margin", type=ct.integer(0, 100), default=2, help="rings around each frame feature stored with it (default 2)")
+    p.add_argument("--texture-size", type=ct.integer(2, 1024), default=None, help="texture resolution (default: from the patch size, 16..128)")
     p.add_argument("-o", "--output", type=Path, required=True, help="FEATURE.stf to write")
     p.set_defaults(func=_cmd_copy)
 
@@ -258,7 +266,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("seq", type=Path)
     _selection(p)
     _detection_options(p)
-    p.add_argument("--margin", type=int, default=2, help="rings around each frame feature smoothed too (default 2)")
+    p.add_argument("--margin", type=ct.integer(0, 100), default=2, help="rings around each frame feature smoothed too (default 2)")
     p.add_argument("--overwrite", action="store_true", help="replace frames already in OUT_SEQ")
     p.add_argument("-o", "--output", type=Path, required=True, help="OUT_SEQ/ folder")
     p.set_defaults(func=_cmd_cut)
@@ -266,13 +274,13 @@ def register(parser: argparse.ArgumentParser) -> None:
     p = sub.add_parser("paste", help="paste a feature file into a sequence with a space-time transform and fades (4.3.5)", formatter_class=fmt)
     p.add_argument("target", type=Path, help="TARGET_SEQ")
     p.add_argument("feature_file", type=Path, help="FEATURE.stf (from 'copy')")
-    p.add_argument("--at", required=True, metavar="X,Y,Z", help="target point where the feature lands")
-    p.add_argument("--frame", type=int, required=True, metavar="T", help="target frame of the feature's first frame")
-    p.add_argument("--rotate", default="0,0,0", metavar="RX,RY,RZ", help="rotation in degrees about the world axes (default 0,0,0)")
-    p.add_argument("--scale", type=float, default=1.0, help="spatial scale (default 1)")
-    p.add_argument("--time-scale", type=float, default=1.0, help="> 1 slows the feature down, < 1 speeds it up (default 1)")
-    p.add_argument("--fade-in", type=int, default=0, metavar="N", help="frames over which it grows in (default 0)")
-    p.add_argument("--fade-out", type=int, default=0, metavar="N", help="frames over which it fades out (default 0)")
+    p.add_argument("--at", required=True, type=ct.vector_text(3), metavar="X,Y,Z", help="target point where the feature lands")
+    p.add_argument("--frame", type=ct.integer(0, 10**7), required=True, metavar="T", help="target frame of the feature's first frame")
+    p.add_argument("--rotate", default="0,0,0", type=ct.vector_text(3, bound=1e6, names="RX,RY,RZ"), metavar="RX,RY,RZ", help="rotation in degrees about the world axes (default 0,0,0)")
+    p.add_argument("--scale", type=ct.finite(1e-6, 1e6, lo_open=False), default=1.0, help="spatial scale (default 1)")
+    p.add_argument("--time-scale", type=ct.finite(1e-3, 1e3), default=1.0, help="> 1 slows the feature down, < 1 speeds it up (default 1)")
+    p.add_argument("--fade-in", type=ct.integer(0, 10**6), default=0, metavar="N", help="frames over which it grows in (default 0)")
+    p.add_argument("--fade-out", type=ct.integer(0, 10**6), default=0, metavar="N", help="frames over which it fades out (default 0)")
     p.add_argument("--keep-orientation", action="store_true", help="do not align the feature with the target surface's normal")
     p.add_argument("--no-refine", action="store_true", help="do not refine the target patch to the feature's texel size (the thesis's insertion as written; vertex counts unchanged)")
     p.add_argument("--overwrite", action="store_true", help="replace frames already in OUT_SEQ")
@@ -281,24 +289,24 @@ def register(parser: argparse.ArgumentParser) -> None:
 
     p = sub.add_parser("render", help="contact sheet of frames, coloured by space-time feature or curvature", formatter_class=fmt)
     p.add_argument("seq", type=Path)
-    p.add_argument("--frames", metavar="A:B[:S]", help="frames to show, a Python slice (default: 12 spread over the sequence)")
+    p.add_argument("--frames", type=ct.frames_slice(), metavar="A:B[:S]", help="frames to show, a Python slice (default: 12 spread over the sequence)")
     p.add_argument("--features", type=Path, help="FEATURES.json: colour its features (re-detected with its parameters)")
     p.add_argument("--color", choices=("water", "curvature"), default="water", help="colouring without --features")
-    p.add_argument("--size", default="320x240", help="tile size WxH (default 320x240)")
-    p.add_argument("--columns", type=int, default=None, help="tiles per row")
+    p.add_argument("--size", type=ct.size_wxh(), default="320x240", help="tile size WxH (default 320x240)")
+    p.add_argument("--columns", type=ct.count(64), default=None, help="tiles per row")
     p.add_argument("-o", "--output", type=Path, required=True, help="OUT.png")
     p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("temporality", help="is the animation stationary, transient or periodic? (thesis 4.1.1)", formatter_class=fmt)
     p.add_argument("seq", type=Path)
     p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: CPU count)")
+    p.add_argument("--workers", type=ct.workers(), default=None, help="processes (default: CPU count)")
     p.set_defaults(func=_cmd_temporality)
 
     p = sub.add_parser("example", help="write a procedural liquid sequence (bumps with known tracks, Tessendorf ocean, loop)", formatter_class=fmt)
     p.add_argument("kind", choices=("bumps", "ocean", "periodic"))
-    p.add_argument("--frames", type=int, default=None, help="number of frames (bumps 40, ocean 60)")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the ocean's phases (default 0)")
+    p.add_argument("--frames", type=ct.count(10_000), default=None, help="number of frames (bumps 40, ocean 60)")
+    p.add_argument("--seed", type=ct.seed(), default=0, help="random seed of the ocean's phases (default 0)")
     p.add_argument("--overwrite", action="store_true")
     p.add_argument("-o", "--output", type=Path, required=True, help="folder to write")
     p.set_defaults(func=_cmd_example)

@@ -360,8 +360,6 @@ def write_frames_like(seq: MeshSequence, frames: Iterable[tuple[np.ndarray, np.n
         return save_sequence(frames, out, overwrite=overwrite, start=seq.frame_numbers[0])
     if out.exists() and not out.is_dir():
         raise BadFile(out, "exists and is not a folder", "give a folder for the output sequence")
-    if not out.exists():
-        if not out.parent.exists():
-            raise BadFile(out, f"cannot be created: {out.parent} does not exist", "create the parent folder first")
-        out.mkdir()
+    if not out.exists() and not out.parent.exists():
+        raise BadFile(out, f"cannot be created: {out.parent} does not exist", "create the parent folder first")
     return save_sequence(frames, out, prefix=prefix, ext=ext, digits=digits, start=seq.frame_numbers[0], overwrite=overwrite)

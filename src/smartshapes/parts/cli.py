@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 from smartshapes.errors import BadInput
+from smartshapes import cli_types as ct
 
 __all__ = ["register"]
 
@@ -29,12 +30,12 @@ def _load_opts(p: argparse.ArgumentParser, *, labels: bool = True) -> None:
     p.add_argument("--library", type=Path, default=None, help="LDraw library folder holding parts/ and p/ (default: $LDRAWDIR, else the folder above the model)")
     p.add_argument("--skip", nargs="*", default=[], metavar="TYPE", help="part types to leave out (e.g. Minifig)")
     p.add_argument("--rigid", default=None, help="'all', 'none' or comma-separated types/ids the skinning keeps rigid (default: LDraw all, else the sidecar's)")
-    p.add_argument("--contact-tol", type=float, default=None, help="contact tolerance as a fraction of the smaller part's box diagonal (default 0.02)")
+    p.add_argument("--contact-tol", type=ct.fraction(hi_open=True), default=None, help="contact tolerance as a fraction of the smaller part's box diagonal (default 0.02)")
 
 
 def _search_opts(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--q", type=int, default=1, choices=range(0, 5), metavar="{0,1,2,...}", help="ordering violations (dummy edges) allowed in each dual graph (default 1)")
-    p.add_argument("--max-length", type=int, default=8, help="longest cut, in connections crossed (default 8)")
+    p.add_argument("--q", type=ct.integer(0, 4), default=1, choices=range(0, 5), metavar="{0,1,2,...}", help="ordering violations (dummy edges) allowed in each dual graph (default 1)")
+    p.add_argument("--max-length", type=ct.count(64), default=8, help="longest cut, in connections crossed (default 8)")
     p.add_argument("--method", choices=("join", "dfs"), default="join", help="join: per-graph DFS joined on type sequences (fast); dfs: Algorithm 1 in lockstep")
 
 
@@ -212,7 +213,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("b", type=Path, nargs="?", default=None, help="assembly or graph B (omit: in-object cuts of A)")
     _load_opts(p, labels=False)
     _search_opts(p)
-    p.add_argument("--max-cuts", type=int, default=None, help="write at most this many cuts (best first)")
+    p.add_argument("--max-cuts", type=ct.count(10**7), default=None, help="write at most this many cuts (best first)")
     p.add_argument("-o", "--output", type=Path, required=True, help="CUTS.json to write")
     p.set_defaults(func=_cmd_cuts)
 
@@ -221,7 +222,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("b", type=Path, nargs="?", default=None, help="omit for an in-object swap")
     _load_opts(p, labels=False)
     _search_opts(p)
-    p.add_argument("--cut", type=int, required=True, help="index of the cut (as listed by 'parts cuts' with the same --q/--max-length)")
+    p.add_argument("--cut", type=ct.integer(0, 10**9), required=True, help="index of the cut (as listed by 'parts cuts' with the same --q/--max-length)")
     p.add_argument("--cuts", type=Path, default=None, help="read the cut from this CUTS.json instead of searching again")
     p.add_argument("--structural", action="store_true", help="structural variation: keep the host's own part shapes (3.2.4.3)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
@@ -233,15 +234,15 @@ def register(parser: argparse.ArgumentParser) -> None:
     _load_opts(p, labels=False)
     _search_opts(p)
     p.add_argument("--mode", choices=("cross", "in", "structural"), required=True, help="cross-object (needs B), in-object, or structural variation")
-    p.add_argument("--count", type=int, default=10, help="most variations (default 10)")
-    p.add_argument("--rounds", type=int, default=3, help="results feed back as inputs this many times at most (default 3)")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the order cuts are tried in (default 0)")
+    p.add_argument("--count", type=ct.count(100_000), default=10, help="most variations (default 10)")
+    p.add_argument("--rounds", type=ct.count(100), default=3, help="results feed back as inputs this many times at most (default 3)")
+    p.add_argument("--seed", type=ct.seed(), default=0, help="random seed of the order cuts are tried in (default 0)")
     p.add_argument("--validators", nargs="*", default=["connected"], help="global validators: connected, entry-exit, no-collision (default connected)")
-    p.add_argument("--max-distortion", type=float, default=None, help="reject swaps whose distortion score is above this")
+    p.add_argument("--max-distortion", type=ct.nonnegative(1e12), default=None, help="reject swaps whose distortion score is above this")
     p.add_argument("--keep", nargs="*", default=[], metavar="ID", help="part ids of A that must stay")
     p.add_argument("--change", nargs="*", default=[], metavar="ID", help="part ids of A of which at least one must be replaced")
     p.add_argument("--pairs", type=Path, default=None, help="a file listing one 'A [B]' pair per line: vary each, drop duplicates across pairs")
-    p.add_argument("--total", type=int, default=None, help="with --pairs: most variations kept over all pairs")
+    p.add_argument("--total", type=ct.count(10**7), default=None, help="with --pairs: most variations kept over all pairs")
     from smartshapes.distributed.cluster import add_cluster_options
 
     add_cluster_options(p)
@@ -255,8 +256,8 @@ def register(parser: argparse.ArgumentParser) -> None:
 
     p = sub.add_parser("generate", help="write a procedural assembly (ball_track, racetrack, castle, playground) as GLB + graph JSON")
     p.add_argument("kind", choices=("ball_track", "racetrack", "castle", "playground"))
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--size", type=int, default=None, help="segments / road pieces / towers / platforms")
+    p.add_argument("--seed", type=ct.seed(), default=0, help="random seed (default 0)")
+    p.add_argument("--size", type=ct.count(1000), default=None, help="segments / road pieces / towers / platforms")
     p.add_argument("-o", "--output", type=Path, required=True, help="NAME (writes NAME.glb and NAME.graph.json)")
     p.set_defaults(func=_cmd_generate)
     parser.set_defaults(func=lambda args, _p=parser: (_p.print_help(), 0)[1])

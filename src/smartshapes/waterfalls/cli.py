@@ -17,6 +17,7 @@ import json
 from pathlib import Path
 
 from smartshapes.errors import BadInput
+from smartshapes import cli_types as ct
 from smartshapes.waterfalls import controllers as _controllers  # noqa: F401  (registers the SCENE.json describer for `smartshapes info`)
 
 __all__ = ["register"]
@@ -24,7 +25,7 @@ __all__ = ["register"]
 
 def _terrain_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--terrain", "-t", required=True, type=Path, help="heightmap: .asc, .tif, .png (16-bit) or .npy; NaN / nodata cells are never crossed")
-    p.add_argument("--cell-size", type=float, default=None, metavar="M", help="metres per cell, overriding the file (needed for .npy; geographic grids are converted otherwise)")
+    p.add_argument("--cell-size", type=ct.finite(1e-3, 1e5, what="a cell size in metres"), default=None, metavar="M", help="metres per cell, overriding the file (needed for .npy; geographic grids are converted otherwise)")
 
 
 def _load_terrain(args):
@@ -142,21 +143,21 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("scene", type=Path, help="SCENE.json: named control points and typed controllers (see smartshapes.waterfalls.controllers)")
     _terrain_args(p)
     p.add_argument("--output", "-o", required=True, type=Path, help="output folder (written atomically; replaced if it exists)")
-    p.add_argument("--seed", type=int, default=None, help="seed of the Perlin random cost of the trajectories (default: the scene's params.seed)")
+    p.add_argument("--seed", type=ct.seed(), default=None, help="seed of the Perlin random cost of the trajectories (default: the scene's params.seed)")
     p.set_defaults(func=_cmd_build)
 
     p = sub.add_parser("check", help="report downhill violations, loops, flow conservation and implausible segments (exit 1 if any)")
     p.add_argument("scene", type=Path, help="SCENE.json")
     _terrain_args(p)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.add_argument("--seed", type=int, default=None, help="seed of the random cost (default: the scene's)")
+    p.add_argument("--seed", type=ct.seed(), default=None, help="seed of the random cost (default: the scene's)")
     p.set_defaults(func=_cmd_check)
 
     p = sub.add_parser("example", help="generate a plausible controller network following the terrain's drainage")
     _terrain_args(p)
     p.add_argument("--output", "-o", required=True, type=Path, help="SCENE.json to write")
-    p.add_argument("--seed", type=int, default=0, help="random seed: the same seed gives the same scene (default 0)")
-    p.add_argument("--controllers", type=int, default=12, help="most contact reaches (default 12)")
-    p.add_argument("--falls", type=int, default=1, help="free falls with their pools to place on the steepest spans (default 1)")
+    p.add_argument("--seed", type=ct.seed(), default=0, help="random seed: the same seed gives the same scene (default 0)")
+    p.add_argument("--controllers", type=ct.count(1000), default=12, help="most contact reaches (default 12)")
+    p.add_argument("--falls", type=ct.integer(0, 100), default=1, help="free falls with their pools to place on the steepest spans (default 1)")
     p.set_defaults(func=_cmd_example)
     parser.set_defaults(func=lambda args, _p=parser: (_p.print_help(), 0)[1])

@@ -31,12 +31,11 @@ from __future__ import annotations
 import io
 import json
 import os
-import shutil
-import uuid
 from pathlib import Path
 
 import numpy as np
 
+from smartshapes.core.folders import atomic_folder
 from smartshapes.core.heightmap import Heightmap
 from smartshapes.errors import BadFile
 from smartshapes.waterfalls.classification import POOL_TYPE, TYPES
@@ -112,10 +111,9 @@ def write_outputs(result, outdir: str | os.PathLike[str], *, extra_report: dict 
     parent = out.parent if str(out.parent) else Path(".")
     if not parent.is_dir():
         raise BadFile(out, f"cannot be created: folder {str(parent)!r} does not exist", "create the parent folder first")
-    tmp = parent / f".{out.name}.{uuid.uuid4().hex[:10]}.tmp"
-    old = parent / f".{out.name}.{uuid.uuid4().hex[:10]}.old"
-    try:
-        (tmp / "maps").mkdir(parents=True)
+    # the whole folder is built beside OUT and swapped in by one atomic rename (core.folders)
+    with atomic_folder(out) as tmp:
+        (tmp / "maps").mkdir()
         (tmp / "network.json").write_text(json.dumps(network_json(result), indent=1), encoding="utf-8")
         result.mesh.trimesh().export(tmp / "water.glb")
         src = result.terrain.source_hm
@@ -178,13 +176,4 @@ def write_outputs(result, outdir: str | os.PathLike[str], *, extra_report: dict 
         if extra_report:
             report.update(extra_report)
         (tmp / "report.json").write_text(json.dumps(report, indent=1, default=float), encoding="utf-8")
-        if out.exists():
-            os.replace(out, old)
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        if old.exists() and not out.exists():
-            os.replace(old, out)
-        raise
-    shutil.rmtree(old, ignore_errors=True)
     return out

@@ -17,13 +17,14 @@ from pathlib import Path
 import numpy as np
 
 from smartshapes.errors import BadInput
+from smartshapes import cli_types as ct
 from smartshapes.worldbrush import io as wio  # registers the world/palette describers for `smartshapes info`
 
 __all__ = ["register"]
 
 
 def _seed(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--seed", type=int, default=0, help="random seed: the same seed gives the same result (default 0)")
+    p.add_argument("--seed", type=ct.seed(), default=0, help="random seed: the same seed gives the same result (default 0)")
 
 
 def _zone(args, rect_attr: str = "rect", *, required: bool = True):
@@ -213,15 +214,15 @@ def register(parser: argparse.ArgumentParser) -> None:
 
     p = verb("pipette", "learn a color (PCF/GCF/MCF descriptors of a zone) and store it in a palette", _cmd_pipette)
     p.add_argument("world", help="JSON world or point CSV")
-    p.add_argument("--zone", help="the zone to learn from, X0,Y0,X1,Y1")
-    p.add_argument("--polygon", help="or a closed polygon 'x,y x,y x,y ...'")
+    p.add_argument("--zone", type=ct.vector_text(4, names="X0,Y0,X1,Y1"), help="the zone to learn from, X0,Y0,X1,Y1")
+    p.add_argument("--polygon", type=ct.points_text(min_points=3), help="or a closed polygon 'x,y x,y x,y ...'")
     p.add_argument("--name", required=True, help="name of the color in the palette")
     p.add_argument("--palette", required=True, type=Path, help="palette JSON (created if missing)")
     p.add_argument("--types", help="comma-separated types to learn (default: all types in the zone)")
     p.add_argument("--interactions", help="interaction matrix: 'auto' (significant descriptors) or 'A:pcf:B,A:gcf:ROADS,...' (default: PCFs on self and lower types)")
     p.add_argument("--ratio", default="geyer-moller", choices=["geyer-moller", "balanced"], help="acceptance ratio the color paints with (default geyer-moller)")
     p.add_argument("--count", default="fixed", choices=["fixed", "free"], help="count control (default fixed: births and deaths paired)")
-    p.add_argument("--sweeps", type=int, default=60, help="Metropolis-Hastings proposals per element (default 60)")
+    p.add_argument("--sweeps", type=ct.count(100_000), default=60, help="Metropolis-Hastings proposals per element (default 60)")
     p.add_argument("--no-calibrate", action="store_true", help="store the descriptors only (calibrate later)")
     _seed(p)
 
@@ -229,10 +230,10 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("world", help="JSON world or point CSV (x,y[,type][,mark] with a '# window:' line)")
     p.add_argument("--palette", required=True, type=Path, help="palette JSON written by the pipette")
     p.add_argument("--color", required=True, help="color name in the palette")
-    p.add_argument("--rect", help="synthesis zone X0,Y0,X1,Y1")
-    p.add_argument("--polygon", help="or a closed polygon 'x,y x,y x,y ...'")
-    p.add_argument("--influence", type=float, default=0.0, help="influence margin width around the zone (default 0)")
-    p.add_argument("--tile", default=None, metavar="SIDE|auto", help="paint a large zone in tiles with halos (implied by --scheduler/--workers)")
+    p.add_argument("--rect", type=ct.vector_text(4, names="X0,Y0,X1,Y1"), help="synthesis zone X0,Y0,X1,Y1")
+    p.add_argument("--polygon", type=ct.points_text(min_points=3), help="or a closed polygon 'x,y x,y x,y ...'")
+    p.add_argument("--influence", type=ct.nonnegative(), default=0.0, help="influence margin width around the zone (default 0)")
+    p.add_argument("--tile", type=ct.positive_or_auto(), default=None, metavar="SIDE|auto", help="paint a large zone in tiles with halos (implied by --scheduler/--workers)")
     from smartshapes.distributed.cluster import add_cluster_options
 
     add_cluster_options(p)
@@ -243,9 +244,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("world", help="JSON world or point CSV (x,y[,type][,mark] with a '# window:' line)")
     p.add_argument("--palette", required=True, type=Path, help="palette JSON written by the pipette")
     p.add_argument("--color", required=True, help="color name in the palette")
-    p.add_argument("--stroke", required=True, help="stroke points 'x,y x,y ...'")
-    p.add_argument("--radius", required=True, type=float, help="dab radius")
-    p.add_argument("--spacing", type=float, default=None, help="distance between dabs (default: the radius)")
+    p.add_argument("--stroke", required=True, type=ct.points_text(), help="stroke points 'x,y x,y ...'")
+    p.add_argument("--radius", required=True, type=ct.positive(), help="dab radius")
+    p.add_argument("--spacing", type=ct.positive(), default=None, help="distance between dabs (default: the radius)")
     p.add_argument("-o", "--output", required=True, help="output JSON world")
     _seed(p)
 
@@ -254,24 +255,24 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--palette", required=True, type=Path, help="palette JSON written by the pipette")
     p.add_argument("--from", dest="from_color", required=True, help="color at the low side")
     p.add_argument("--to", dest="to_color", required=True, help="color at the high side")
-    p.add_argument("--rect", required=True, help="X0,Y0,X1,Y1")
-    p.add_argument("--slices", required=True, type=int, help="number of slices")
+    p.add_argument("--rect", required=True, type=ct.vector_text(4, names="X0,Y0,X1,Y1"), help="X0,Y0,X1,Y1")
+    p.add_argument("--slices", required=True, type=ct.count(10_000), help="number of slices")
     p.add_argument("--axis", choices=["x", "y"], default=None, help="gradient direction (default: the longer side)")
     p.add_argument("-o", "--output", required=True, help="output JSON world")
     _seed(p)
 
     p = verb("stretch", "open a seam-carving cut in a selection and fill the gap with its color", _cmd_stretch)
     p.add_argument("world", help="JSON world or point CSV (x,y[,type][,mark] with a '# window:' line)")
-    p.add_argument("--rect", required=True, help="the selection X0,Y0,X1,Y1")
+    p.add_argument("--rect", required=True, type=ct.vector_text(4, names="X0,Y0,X1,Y1"), help="the selection X0,Y0,X1,Y1")
     p.add_argument("--axis", required=True, choices=["x", "y"], help="stretch direction")
-    p.add_argument("--amount", required=True, type=float, help="stretch distance")
+    p.add_argument("--amount", required=True, type=ct.positive(), help="stretch distance")
     p.add_argument("-o", "--output", required=True, help="output JSON world")
     _seed(p)
 
     p = verb("move", "move a selection, keeping its color with displacement-only Metropolis-Hastings", _cmd_move)
     p.add_argument("world", help="JSON world or point CSV (x,y[,type][,mark] with a '# window:' line)")
-    p.add_argument("--rect", required=True, help="the selection X0,Y0,X1,Y1")
-    p.add_argument("--by", required=True, help="displacement DX,DY")
+    p.add_argument("--rect", required=True, type=ct.vector_text(4, names="X0,Y0,X1,Y1"), help="the selection X0,Y0,X1,Y1")
+    p.add_argument("--by", required=True, type=ct.vector_text(2, names="DX,DY"), help="displacement DX,DY")
     p.add_argument("-o", "--output", required=True, help="output JSON world")
     _seed(p)
 
@@ -279,18 +280,18 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--palette", required=True, type=Path, help="palette JSON written by the pipette")
     p.add_argument("a", help="color at t = 0")
     p.add_argument("b", help="color at t = 1")
-    p.add_argument("--t", required=True, type=float, help="interpolation parameter in [0, 1]")
+    p.add_argument("--t", required=True, type=ct.fraction(), help="interpolation parameter in [0, 1]")
     p.add_argument("--name", required=True, help="name of the new color")
 
     p = verb("pcf", "kernel pair correlation function of a type (or against another type) to CSV", _cmd_pcf)
     p.add_argument("world", help="JSON world or point CSV (x,y[,type][,mark] with a '# window:' line)")
     p.add_argument("--type", required=True, help="the type")
     p.add_argument("--vs", default=None, help="the other type (cross PCF, spatstat pcfcross)")
-    p.add_argument("--zone", default=None, help="rectangle X0,Y0,X1,Y1 (default: the world extent)")
-    p.add_argument("--rmax", type=float, default=None, help="largest r (default: a quarter of the zone's smaller side)")
+    p.add_argument("--zone", default=None, type=ct.vector_text(4, names="X0,Y0,X1,Y1"), help="rectangle X0,Y0,X1,Y1 (default: the world extent)")
+    p.add_argument("--rmax", type=ct.positive(), default=None, help="largest r (default: a quarter of the zone's smaller side)")
     p.add_argument("-o", "--output", required=True, help="output CSV")
 
     p = verb("render", "render the world from above to a PNG", _cmd_render)
     p.add_argument("world", help="JSON world or point CSV (x,y[,type][,mark] with a '# window:' line)")
-    p.add_argument("--width", type=int, default=800, help="image width in pixels (default 800)")
+    p.add_argument("--width", type=ct.integer(16, 16384), default=800, help="image width in pixels (default 800)")
     p.add_argument("-o", "--output", required=True, help="output PNG")

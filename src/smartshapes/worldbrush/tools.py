@@ -75,6 +75,10 @@ def paste(world: World, color: Color, zone: Zone, *, influence: float = 0.0, rng
     return out, rep
 
 
+#: most dabs one brush stroke may place
+MAX_DABS = 100_000
+
+
 def stroke_dabs(stroke, radius: float, spacing: float | None = None) -> np.ndarray:
     """Dab centres every ``spacing`` (default ``radius``) along the polyline ``stroke`` (m, 2)."""
     P = np.asarray(stroke, dtype=np.float64).reshape(-1, 2)
@@ -92,6 +96,8 @@ def stroke_dabs(stroke, radius: float, spacing: float | None = None) -> np.ndarr
     L = np.concatenate([[0.0], np.cumsum(seg)])
     if L[-1] == 0:
         return P[:1].copy()
+    if L[-1] / s > MAX_DABS:
+        raise BadInput(f"a stroke of length {L[-1]:.6g} with dabs every {s:.6g} makes more than {MAX_DABS} dabs; use a larger spacing or radius")
     n = max(1, int(math.floor(L[-1] / s + 1e-9)))
     at = np.linspace(0.0, L[-1], n + 1)
     return np.column_stack([np.interp(at, L, P[:, 0]), np.interp(at, L, P[:, 1])])
