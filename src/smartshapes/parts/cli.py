@@ -20,6 +20,7 @@ from pathlib import Path
 
 from smartshapes.errors import BadInput
 from smartshapes import cli_types as ct
+from smartshapes.core.folders import atomic_folder
 
 __all__ = ["register"]
 
@@ -123,17 +124,19 @@ def _cmd_swap(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise BadInput(f"{out}: -o must be a folder (a file has this name)")
-    out.mkdir(parents=True, exist_ok=True)
+    if not out.exists():
+        out.parent.mkdir(parents=True, exist_ok=True)
     if b is None:
         results = [in_object_swap(a, cut, structural=args.structural, name=f"{a.name}_swap{args.cut}")]
     else:
         results = list(swap(a, b, cut, structural=args.structural, names=(f"{a.name}_swap{args.cut}", f"{b.name}_swap{args.cut}")))
     report = []
-    for r in results:
-        glb, js = save_assembly(r.assembly, out / _safe(r.assembly.name))
-        report.append({**r.summary(), "glb": glb.name, "graph": js.name})
-        print(f"{js} ({r.assembly.n} parts; distortion {r.distortion['score']:.3g}; frames land within {r.errors['mapped']['origin_max']:.3g})")
-    _write_json(out / "swap.json", {"cut": cut.to_dict(a.graph, (b or a).graph), "results": report})
+    with atomic_folder(out, carry=lambda name: True) as tmp:  # OUTDIR is swapped in whole (core.folders)
+        for r in results:
+            glb, js = save_assembly(r.assembly, tmp / _safe(r.assembly.name))
+            report.append({**r.summary(), "glb": glb.name, "graph": js.name})
+            print(f"{out / js.name} ({r.assembly.n} parts; distortion {r.distortion['score']:.3g}; frames land within {r.errors['mapped']['origin_max']:.3g})")
+        _write_json(tmp / "swap.json", {"cut": cut.to_dict(a.graph, (b or a).graph), "results": report})
     return 0
 
 
@@ -162,10 +165,12 @@ def _cmd_vary(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise BadInput(f"{out}: -o must be a folder (a file has this name)")
-    out.mkdir(parents=True, exist_ok=True)
-    for v in rep.variations:
-        save_assembly(v.assembly, out / v.assembly.name)
-    _write_json(out / "vary.json", rep.to_dict())
+    if not out.exists():
+        out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_folder(out, carry=lambda name: True) as tmp:  # OUTDIR is swapped in whole (core.folders)
+        for v in rep.variations:
+            save_assembly(v.assembly, tmp / v.assembly.name)
+        _write_json(tmp / "vary.json", rep.to_dict())
     c = rep.counts
     print(f"{len(rep.variations)} distinct valid {args.mode} variations ({c['tried']} swaps tried, {c['duplicates']} duplicates, "
           f"{c['invalid']} rejected by validators, {c['too_distorted']} too distorted) in {rep.seconds:.1f} s -> {out}")
