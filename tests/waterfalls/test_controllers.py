@@ -48,11 +48,11 @@ def test_scene_json_round_trip_keeps_everything(tmp_path):
         (json.dumps({"points": {"a": {"xy": [0, 0]}, "b": {"xy": [1, 1]}}, "controllers": [{"id": "p", "type": "pool", "points": ["a", "b"]}]}), "at least 3"),
         (json.dumps({"points": {"a": {"xy": [0, 0]}, "b": {"xy": [1, 1]}}, "controllers": [{"id": "f", "type": "waterfall", "points": ["a", "b"]}]}), r"controllers\[0\]\.type: expected one of 'contact'"),
         (json.dumps({"points": {"a": {"xy": [0, 0], "z": 1, "offset": 2}}, "controllers": []}), "both 'z' and 'offset'"),
-        (json.dumps({"points": {"a": {"xy": [0, "x"]}}, "controllers": []}), r"points\.a\.xy\[1\]: expected a finite number"),
+        (json.dumps({"points": {"a": {"xy": [0, "x"]}}, "controllers": []}), r"points\[key #0\]\.xy\[1\]: expected a finite number"),
         (json.dumps({"format": "other", "points": {}, "controllers": []}), "not a smartshapes waterfalls scene file"),
         (json.dumps({"points": {}, "controllers": [], "colour": 1}), "unknown key"),
         (json.dumps({"points": {"a": {"xy": [0, 0]}, "b": {"xy": [1, 1]}}, "controllers": [{"id": "f", "type": "free_fall", "points": ["a", "b", "a"]}]}), "exactly 2"),
-        (json.dumps({"params": {"min_slop": 1}, "points": {}, "controllers": []}), r"params\.min_slop: .*unknown key"),
+        (json.dumps({"params": {"min_slop": 1}, "points": {}, "controllers": []}), r"params\[key #0\]: .*unknown key"),
     ],
 )
 def test_bad_scene_files_name_the_file_and_the_problem(tmp_path, content, match):

@@ -422,4 +422,11 @@ class Element:
             if int(data.get("version", 1)) > FORMAT_VERSION:
                 raise BadInput(f"{where}: written by a newer smartshapes (version {data['version']}); upgrade smartshapes")
             data = data["root"]
-        return cls.from_dict(data, where=where)
+        from smartshapes.core.validate import redact
+
+        try:
+            return cls.from_dict(data, where=where)
+        except BadInput as exc:  # its own checks quote ids and types: no string of the file is repeated
+            msg = str(exc)
+            head = where if msg.startswith(where) else ""
+            raise BadInput(head + redact(msg[len(head):], data)) from None

@@ -18,9 +18,10 @@ Why a small validator and not ``jsonschema``: jsonschema's messages quote the of
 do; its validation is recursive on the document (so it needs the depth bound anyway); it has no
 notion of "finite" (JSON has no NaN, but Python callers pass them); and it would be one more
 dependency for ~300 lines. Here every message is ``FILE: at $.path: expected WHAT, found KIND`` --
-the file, the position and what was expected, never the content. Object keys chosen by the file
-(map keys) appear in positions only when they look like identifiers (letters, digits, ``_.:-``,
-at most 40 characters); anything else is shown as ``<key #i>``.
+the file, the position and what was expected, never the content: keys the file chose (map keys)
+appear in positions by their index (``$.points[key #3]``). Readers convert a validated document
+through :func:`guarded`, which also removes from their own semantic messages ("unknown point
+'p7'") every string the document holds (:func:`redact`).
 
 Examples
 --------
@@ -71,6 +72,9 @@ __all__ = [
     "SCHEMAS",
     "register_schema",
     "schema_for",
+    "guarded",
+    "redact",
+    "doc_strings",
 ]
 
 #: largest magnitude of a coordinate or length we accept from a file (world units / metres)
@@ -245,12 +249,9 @@ def describe_kind(v: Any) -> str:
     return f"a {type(v).__name__}"
 
 
-_SAFE_KEY = re.compile(r"[A-Za-z0-9_.:\-]{1,40}")
-
-
 def _key_path(path: str, key: Any, i: int) -> str:
-    k = str(key)
-    return f"{path}.{k}" if _SAFE_KEY.fullmatch(k) else f"{path}[<key #{i}>]"
+    """The position of the ``i``-th entry of an object whose keys the file chose: by index, never by name."""
+    return f"{path}[key #{i}]"
 
 
 def _fmt(x: float) -> str:
@@ -554,17 +555,111 @@ def schema_for(fmt: str) -> FormatSpec | None:
     return SCHEMAS.get(fmt)
 
 
-def guarded(where: str | os.PathLike[str], what: str, fn: Callable[[], Any], fix: str | None = None) -> Any:
-    """Run ``fn()`` (a reader's conversion of an already validated document) so that any
-    ``TypeError``/``ValueError``/``KeyError``/... it raises becomes a :class:`BadFile` naming
-    ``where`` -- without the exception's text, which may quote the file's contents."""
-    from smartshapes.errors import SmartShapesError
+def guarded(where: str | os.PathLike[str], what: str, fn: Callable[[], Any], fix: str | None = None, *, doc: Any = None) -> Any:
+    """Run ``fn()`` (a reader's conversion of an already validated document ``doc``) at the boundary.
 
+    Any ``TypeError``/``ValueError``/``KeyError``/... it raises becomes a :class:`BadFile` naming
+    ``where`` -- without the exception's text, which may quote the file. A
+    :class:`~smartshapes.errors.SmartShapesError` it raises (the reader's own semantic checks:
+    "element 3 has type 'x', which is not in 'types'") becomes a :class:`BadFile` of ``where``
+    whose message has every string of ``doc`` removed (:func:`redact`).
+    """
+    from smartshapes.errors import BadInput, SmartShapesError
+
+    where_s = os.fspath(where)
     try:
         return fn()
-    except SmartShapesError:
+    except SmartShapesError as e:
+        if doc is None:
+            raise
+        if isinstance(e, BadFile):
+            problem = redact(e.problem, doc)
+            if problem == e.problem:
+                raise
+            raise type(e)(e.path, problem, e.fix) from None
+        if isinstance(e, BadInput):
+            msg = str(e)
+            for prefix in (f"{where_s}: ", where_s):
+                if msg.startswith(prefix):
+                    msg = msg[len(prefix):]
+                    break
+            raise BadFile(where, redact(msg, doc), fix) from None
         raise
     except (TypeError, ValueError, KeyError, IndexError, AttributeError, OverflowError, ZeroDivisionError) as e:
         raise BadFile(where, f"is not a valid {what} ({type(e).__name__} while reading its fields)", fix) from None
     except RecursionError:
         raise BadFile(where, f"is not a valid {what}: nested too deeply") from None
+
+
+# ==========================================================================================
+# Redaction
+# ==========================================================================================
+
+_REDACTED = "\u2026"  # …
+_vocabulary: set[str] | None = None
+
+
+def _schema_words() -> set[str]:
+    """Field names, choices and format names of every registered schema: ours, never the file's."""
+    global _vocabulary
+    if _vocabulary is None:
+        schema_for("smartshapes.world")  # fills SCHEMAS
+        words: set[str] = set(SCHEMAS)
+        seen: set[int] = set()
+        stack: list[Any] = [spec.schema for spec in SCHEMAS.values()]
+        while stack:
+            sc = stack.pop()
+            if id(sc) in seen:
+                continue
+            seen.add(id(sc))
+            if isinstance(sc, Obj):
+                words.update(sc.fields)
+                words.update(sc.required)
+                stack.extend(sc.fields.values())
+                if isinstance(sc.extra, Schema):
+                    stack.append(sc.extra)
+            elif isinstance(sc, Str) and sc.choices:
+                words.update(sc.choices)
+            for attr in ("item", "value", "inner", "items", "options"):
+                sub = getattr(sc, attr, None)
+                if isinstance(sub, Schema):
+                    stack.append(sub)
+                elif isinstance(sub, tuple):
+                    stack.extend(x for x in sub if isinstance(x, Schema))
+        _vocabulary = words
+    return _vocabulary
+
+
+def doc_strings(doc: Any, *, limit: int = 200_000) -> set[str]:
+    """Every string (keys and values) of a JSON document, at most ``limit`` of them."""
+    out: set[str] = set()
+    stack = [doc]
+    while stack and len(out) < limit:
+        x = stack.pop()
+        if isinstance(x, str):
+            out.add(x)
+        elif isinstance(x, Mapping):
+            out.update(str(k) for k in x.keys())
+            stack.extend(x.values())
+        elif isinstance(x, (list, tuple)):
+            stack.extend(x)
+    return out
+
+
+def redact(message: str, doc: Any) -> str:
+    """``message`` with every string of ``doc`` replaced by an ellipsis (our own field names kept).
+
+    Quoted occurrences (``'p7'``, ``"p7"``) go whatever their length; bare ones when they are at
+    least 3 characters long and stand as whole words, so the message stays readable.
+    """
+    strings = doc_strings(doc) - _schema_words()
+    hits = [t for t in strings if t and t in message]
+    for t in sorted(hits, key=len, reverse=True):
+        for q in ("'", '"'):
+            message = message.replace(q + t + q, q + _REDACTED + q)
+        r = repr(t)
+        if r in message:
+            message = message.replace(r, "'" + _REDACTED + "'")
+        if len(t) >= 3 and t in message:
+            message = re.sub(r"(?<![\w])" + re.escape(t) + r"(?![\w])", _REDACTED, message)
+    return message

@@ -96,6 +96,8 @@ def read_pairs(path: str | os.PathLike[str]) -> list[tuple[str, str | None]]:
         if not line:
             continue
         toks = line.split()
+        if "\x00" in line:
+            raise BadFile(p, f"line {k} holds a NUL byte: not a pairs file", "list one 'A [B]' pair per line")
         if len(toks) > 2:
             raise BadFile(p, f"line {k} has {len(toks)} paths; a pair is 'A [B]' (no spaces in names)")
         paths = [str((p.parent / t).resolve()) if not os.path.isabs(t) else t for t in toks]

@@ -392,10 +392,12 @@ def _load_mesh_assembly(p: Path, side: dict[str, Any], tol: float, skip: set[str
 def _load_graph_assembly(p: Path) -> Assembly:
     from smartshapes.core.io import load_json, load_mesh_parts
 
+    from smartshapes.core.validate import guarded
+
     d = load_json(p, format=GRAPH_FORMAT)
     if not isinstance(d, dict) or d.get("format") != GRAPH_FORMAT:
         raise BadFile(p, f"is not a shape graph (expected \"format\": \"{GRAPH_FORMAT}\")", "pass a model or a file written by 'smartshapes parts graph'")
-    g = graph_from_dict(d, where=str(p))
+    g = guarded(p, "shape graph", lambda: graph_from_dict(d, where=str(p)), doc=d)
     if g.n < 2:
         raise BadFile(p, f"has {g.n} part; an assembly needs at least two parts")
     Vs, Fs = [], []

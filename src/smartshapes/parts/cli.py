@@ -105,7 +105,9 @@ def _pick_cut(args: argparse.Namespace, a, b):
             raise BadInput(f"{args.cuts}: not a cuts file (write it with 'smartshapes parts cuts')")
         if not 0 <= args.cut < len(cuts):
             raise BadInput(f"--cut {args.cut}: {args.cuts} lists {len(cuts)} cuts (0..{len(cuts) - 1})")
-        return MatchingCut.from_dict(cuts[args.cut], a.graph, (b or a).graph, where=str(args.cuts))
+        from smartshapes.core.validate import guarded
+
+        return guarded(args.cuts, "cuts file", lambda: MatchingCut.from_dict(cuts[args.cut], a.graph, (b or a).graph, where=str(args.cuts)), doc=d)
     s = matching_cuts(a.graph, b.graph if b is not None else None, q=args.q, max_length=args.max_length, method=args.method)
     if not s.cuts:
         raise BadInput(f"no matching cut between {a.name} and {(b or a).name} with q={args.q}, length <= {args.max_length}; try a larger --q or --max-length")

@@ -304,7 +304,10 @@ def load_graph(path: str | os.PathLike[str]) -> ShapeGraph:
     from smartshapes.core.io import check_input_file, load_json
 
     p = check_input_file(path, formats=(".json",), what="shape graph")
-    return graph_from_dict(load_json(p, format=GRAPH_FORMAT), where=str(p))
+    from smartshapes.core.validate import guarded
+
+    d = load_json(p, format=GRAPH_FORMAT)
+    return guarded(p, "shape graph", lambda: graph_from_dict(d, where=str(p)), doc=d)
 
 
 # --- the rule table ------------------------------------------------------------------------------
@@ -418,7 +421,10 @@ def load_rules(path: str | os.PathLike[str]) -> RuleTable:
     from smartshapes.core.io import check_input_file, load_json
 
     p = check_input_file(path, formats=(".json",), what="rule table")
-    return RuleTable.from_dict(load_json(p, format=RULES_FORMAT), where=str(p))
+    from smartshapes.core.validate import guarded
+
+    d = load_json(p, format=RULES_FORMAT)
+    return guarded(p, "rule table", lambda: RuleTable.from_dict(d, where=str(p)), doc=d)
 
 
 def check(g: ShapeGraph, rules: RuleTable) -> list[dict[str, Any]]:

@@ -539,7 +539,7 @@ def load_scene(path: str | os.PathLike[str]) -> ControllerNetwork:
     p = check_input_file(path, formats=(".json",), what="waterfall scene")
     d = load_json(p, format=SCENE_FORMAT)  # bounded parse + schema (smartshapes.core.schemas.SCENE)
     try:
-        return guarded(p, "waterfall scene", lambda: ControllerNetwork.from_dict(d, where=str(p)))
+        return guarded(p, "waterfall scene", lambda: ControllerNetwork.from_dict(d, where=str(p)), doc=d)
     except BadInput as e:
         msg = str(e)
         raise BadFile(p, msg[len(str(p)) + 2 :] if msg.startswith(str(p)) else msg, "see the SCENE.json schema in smartshapes.waterfalls.controllers") from None

@@ -308,7 +308,7 @@ def load_world(path: PathLike) -> World:
         return read_points_csv(p)
     obj = core_io.load_json(p, format=WORLD_FORMAT)  # bounded parse + schema (smartshapes.core.schemas.WORLD)
     try:
-        return guarded(p, "world JSON", lambda: world_from_dict(obj, where=str(p), base=p.parent))
+        return guarded(p, "world JSON", lambda: world_from_dict(obj, where=str(p), base=p.parent), doc=obj)
     except SmartShapesError as e:
         if isinstance(e, BadFile):
             raise
@@ -327,7 +327,7 @@ def load_palette(path: PathLike) -> Palette:
     p = core_io.check_input_file(path, formats=(".json",), what="palette")
     obj = core_io.load_json(p, format=PALETTE_FORMAT)  # bounded parse + schema (smartshapes.core.schemas.PALETTE)
     try:
-        return guarded(p, "palette", lambda: Palette.from_dict(obj, where=str(p)))
+        return guarded(p, "palette", lambda: Palette.from_dict(obj, where=str(p)), doc=obj)
     except SmartShapesError as e:
         raise BadFile(p, str(e).removeprefix(f"{p}: "), "give a palette written by the pipette") from None
 
