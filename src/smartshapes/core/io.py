@@ -62,6 +62,7 @@ __all__ = [
     "save_mesh",
     "save_mesh_parts",
     "load_heightmap",
+    "MAX_HEIGHTMAP_CELLS",
     "save_heightmap",
     "describe",
     "format_description",
@@ -885,6 +886,21 @@ def _finish_heightmap(
         raise BadFile(p, str(e)) from e
 
 
+#: largest heightmap (cells) the loaders decode by default; see load_heightmap(max_cells=)
+MAX_HEIGHTMAP_CELLS = 50_000_000
+
+
+def _check_cells(p: Path, shape: tuple, max_cells: int) -> None:
+    limit = max_cells or MAX_HEIGHTMAP_CELLS
+    try:
+        n = math.prod(int(x) for x in shape)
+    except (TypeError, ValueError):
+        raise BadFile(p, "announces a grid shape that is not a list of sizes") from None
+    if n > limit:
+        raise BadFile(p, f"announces a grid of {'x'.join(str(int(x)) for x in shape)} = {n} cells, more than the {limit} allowed",
+                      "pass max_cells= to load_heightmap if the grid is real, or resample it")
+
+
 def _numeric_grid(a: np.ndarray, p: Path) -> np.ndarray:
     kind = a.dtype.kind
     if a.dtype.hasobject:
@@ -912,7 +928,15 @@ def _apply_nodata(a: np.ndarray, nodata: float | None) -> np.ndarray:
     return z
 
 
-def _load_npy(p: Path, nodata: float | None) -> tuple[np.ndarray, dict]:
+def _load_npy(p: Path, nodata: float | None, max_cells: int = 0) -> tuple[np.ndarray, dict]:
+    try:
+        with open(p, "rb") as fh:  # the header first: a tiny file may announce a huge array
+            version = np.lib.format.read_magic(fh)
+            read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            shape, _, _ = read(fh, max_header_size=65536) if version != (1, 0) else read(fh)
+    except Exception as e:
+        raise BadFile(p, f"is not a .npy array ({_lib_message(e)})", "the file is truncated or corrupt; save it again") from e
+    _check_cells(p, shape, max_cells)
     try:
         a = np.load(p, allow_pickle=False)
     except ValueError as e:
@@ -928,16 +952,19 @@ def _load_npy(p: Path, nodata: float | None) -> tuple[np.ndarray, dict]:
 
 
 def _load_png(
-    p: Path, nodata: float | None, z_scale: float | None, z_range: tuple[float, float] | None
+    p: Path, nodata: float | None, z_scale: float | None, z_range: tuple[float, float] | None, max_cells: int = 0
 ) -> tuple[np.ndarray, dict, tuple | None, tuple | None]:
     from PIL import Image, UnidentifiedImageError
 
     try:
         with Image.open(p) as im:
+            _check_cells(p, (im.size[1], im.size[0]), max_cells)  # before decoding: PNGs compress zeros 1000:1
             im.load()
             mode = im.mode
             text = dict(getattr(im, "text", {}) or {})
             a = np.asarray(im)
+    except SmartShapesError:
+        raise
     except UnidentifiedImageError as e:
         raise BadFile(p, "is not a PNG image Pillow can read", "the file is corrupt or not an image") from e
     except Image.DecompressionBombError as e:
@@ -1044,7 +1071,7 @@ def _tiff_georef(p: Path, tags: dict[int, Any], geokeys: dict | None, rows: int)
     return None, None, False, meta
 
 
-def _load_tiff(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple | None, tuple | None]:
+def _load_tiff(p: Path, nodata: float | None, max_cells: int = 0) -> tuple[np.ndarray, dict, tuple | None, tuple | None]:
     import tifffile
 
     try:
@@ -1055,6 +1082,7 @@ def _load_tiff(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple |
                 spp = int(getattr(page, "samplesperpixel", 1))
                 if spp > 1:
                     raise BadFile(p, f"has {spp} samples per pixel (a colour image?); a heightmap TIFF has one band", "export a single-band elevation TIFF")
+                _check_cells(p, tuple(page.shape), max_cells)  # before decoding: compressed zeros are tiny
                 a = page.asarray()
                 tags = {t.code: t.value for t in page.tags.values()}
                 geokeys = tf.geotiff_metadata if tf.is_geotiff else None
@@ -1096,7 +1124,7 @@ _MAX_GRID_SIDE = 10_000_000  # largest ncols / nrows
 _ASC_FIX = "an ESRI ASCII header has ncols, nrows, xllcorner|xllcenter, yllcorner|yllcenter, cellsize (or dx, dy), NODATA_value"
 
 
-def _load_asc(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple, tuple]:
+def _load_asc(p: Path, nodata: float | None, max_cells: int = 0) -> tuple[np.ndarray, dict, tuple, tuple]:
     raw = p.read_bytes()
     try:
         text = raw.decode("utf-8-sig")
@@ -1168,38 +1196,45 @@ def _load_asc(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple, t
     nd_key = "nodata_value" if "nodata_value" in header else ("nodata" if "nodata" in header else None)
     file_nodata = num(nd_key, allow_nan=True) if nd_key else None
 
-    # data: one row per line (the usual layout) or rows wrapped over several lines
-    rows: list[list[str]] = []
+    # data: one row per line (the usual layout) or rows wrapped over several lines, converted
+    # line by line into the preallocated grid (no list of all tokens: memory ~ the grid)
+    expected = nrows * ncols
+    _check_cells(p, (nrows, ncols), max_cells)
+    z = np.empty(expected, dtype=np.float64)
+    counts_l: list[int] = []
     linenos: list[int] = []
+    filled = 0
     for j in range(i, len(lines)):
         toks = lines[j].split()
-        if toks:
-            rows.append(toks)
-            linenos.append(j + 1)
-    counts = np.fromiter((len(t) for t in rows), dtype=np.int64, count=len(rows))
+        if not toks:
+            continue
+        counts_l.append(len(toks))
+        linenos.append(j + 1)
+        if 0 <= filled and filled + len(toks) <= expected:
+            try:
+                z[filled : filled + len(toks)] = np.array(toks, dtype=np.float64)
+            except ValueError:
+                for c, t in enumerate(toks):
+                    try:
+                        float(t)
+                    except ValueError:
+                        raise BadFile(p, f"line {j + 1}, value {c + 1}: expected a number", "fix or remove that value") from None
+                raise
+            filled += len(toks)
+        else:
+            filled = -1  # more values than the header announces: only count them from here on
+    counts = np.asarray(counts_l, dtype=np.int64)
     total = int(counts.sum())
-    expected = nrows * ncols
     if total != expected:  # rows wrapped over several lines are fine as long as the total is right
         bad = np.flatnonzero(counts != ncols)
         first_bad = (f"line {linenos[int(bad[0])]} has {int(counts[bad[0]])} values, expected {ncols} (ncols)") if bad.size else ""
-        if len(rows) < nrows:
-            full = int(bad[0]) if bad.size else len(rows)
+        if len(counts) < nrows:
+            full = int(bad[0]) if bad.size else len(counts)
             msg = f"is truncated: {full} complete rows of values found, expected {nrows} (nrows)"
             raise BadFile(p, msg + (f"; {first_bad}" if bad.size else ""), "the file was cut short; copy or export it again")
         if bad.size:
             raise BadFile(p, first_bad, "fix that row or the ncols header")
-        raise BadFile(p, f"has {len(rows)} rows of values, expected {nrows} (nrows)", "fix the nrows header or remove the extra rows")
-    flat = [t for r in rows for t in r]
-    try:
-        z = np.array(flat, dtype=np.float64)
-    except ValueError:
-        for toks, ln in zip(rows, linenos):
-            for c, t in enumerate(toks):
-                try:
-                    float(t)
-                except ValueError:
-                    raise BadFile(p, f"line {ln}, value {c + 1}: expected a number", "fix or remove that value") from None
-        raise
+        raise BadFile(p, f"has {len(counts)} rows of values, expected {nrows} (nrows)", "fix the nrows header or remove the extra rows")
     z = z.reshape(nrows, ncols)
     nd = nodata if nodata is not None else file_nodata
     if nd is not None and math.isfinite(nd):
@@ -1216,6 +1251,7 @@ def load_heightmap(
     nodata: float | None = None,
     z_scale: float | None = None,
     z_range: tuple[float, float] | None = None,
+    max_cells: int = 0,
 ) -> Heightmap:
     """Load an elevation grid from .npy, .png, .tif/.tiff or ESRI ASCII .asc, validated.
 
@@ -1248,6 +1284,10 @@ def load_heightmap(
         A value (in the file's units, raw code for PNG) to read as NaN, replacing the file's own.
     z_scale, z_range : optional
         PNG vertical scale, see above.
+    max_cells : int, optional
+        Largest grid accepted, checked from the header before anything is decoded (default
+        :data:`MAX_HEIGHTMAP_CELLS`, 50 million cells: 400 MB of float64; a 1.7 MB compressed
+        TIFF can announce 400 million).
 
     Returns
     -------
@@ -1267,13 +1307,13 @@ def load_heightmap(
     if ext != ".png" and (z_scale is not None or z_range is not None):
         raise BadInput(f"{p}: z_scale and z_range only apply to PNG heightmaps")
     if ext == ".npy":
-        z, meta = _load_npy(p, nodata)
+        z, meta = _load_npy(p, nodata, max_cells)
     elif ext == ".png":
-        z, meta, file_cell, file_origin = _load_png(p, nodata, z_scale, z_range)
+        z, meta, file_cell, file_origin = _load_png(p, nodata, z_scale, z_range, max_cells)
     elif ext in (".tif", ".tiff"):
-        z, meta, file_cell, file_origin = _load_tiff(p, nodata)
+        z, meta, file_cell, file_origin = _load_tiff(p, nodata, max_cells)
     else:
-        z, meta, file_cell, file_origin = _load_asc(p, nodata)
+        z, meta, file_cell, file_origin = _load_asc(p, nodata, max_cells)
     cs = cell_size if cell_size is not None else (file_cell if file_cell is not None else (1.0, 1.0))
     og = origin if origin is not None else (file_origin if file_origin is not None else (0.0, 0.0))
     return _finish_heightmap(z, p, cell_size=cs, origin=og, meta=meta)
