@@ -51,7 +51,7 @@ def _world(d: Path) -> dict[str, Path]:
     kind = (np.arange(n) % 2).astype(np.int32)
     w = World((0, 40, 0, 40), ["house", "tree"], xy, kind, radius=rng.uniform(0.2, 1, n), graphs=[Graph("road", np.array([[0, 20.0], [40, 21.0]]))])
     out = {"world": save_world(w, d / "world.json")}
-    color = pipette(w, parse_rect("0,0,40,40", "zone"), "village")
+    color = pipette(w, parse_rect("0,0,40,40", "zone"), "village").calibrated(rng=np.random.default_rng(0), sweeps=5)
     out["palette"] = save_palette(Palette([color]), d / "palette.json")
     lines = ["# window: 0,40,0,40", "x,y,type,mark"] + [f"{x:.4f},{y:.4f},{'ab'[k]},{k + 1}" for (x, y), k in zip(xy[:30], kind[:30])]
     (d / "points.csv").write_text("\n".join(lines) + "\n")

@@ -155,6 +155,7 @@ def _cmd_paste(args) -> int:
     seq = open_sequence(args.target)
     out = _out_folder(args, seq.source)
     rep = load_feature(args.feature_file)
+    _check_lands(seq, rep, tr, args.at)
     report = PasteReport()
 
     def landed(frames):  # raised before the new sequence is swapped in: OUT_SEQ stays as it was
@@ -168,6 +169,29 @@ def _cmd_paste(args) -> int:
     print(f"paste: {len(rep)}-frame feature pasted at {tr.position} into frames {touched[0]}..{touched[-1]} "
           f"(time scale {tr.time_scale:g}, fade in {tr.fade_in}, fade out {tr.fade_out}); {len(seq)} frames written to {out}")
     return 0
+
+
+def _check_lands(seq, rep, tr, at_text: str) -> None:
+    """BadInput when --at is farther from the target surface than the whole feature reaches.
+
+    The reach is the feature's largest drift (its ``offsets``) plus its largest frame (a texture's
+    half diagonal, a mesh frame's box diagonal), times ``--scale``: a paste point farther than that
+    from every vertex of the target at the start frame cannot touch the animation.
+    """
+    import numpy as np
+
+    from smartshapes.fluids.extraction import load_frame
+
+    if not 0 <= tr.start_frame < len(seq):
+        return  # paste_frames reports a start frame past the end
+    V = np.asarray(load_frame(seq, tr.start_frame).vertices, dtype=np.float64)
+    d = float(np.sqrt(np.min(np.einsum("ij,ij->i", V - np.asarray(tr.position), V - np.asarray(tr.position)))))
+    sizes = [f.half_size * np.sqrt(2.0) if f.kind == "texture" else float(np.linalg.norm(np.ptp(f.vertices, axis=0))) for f in rep.frames]
+    drift = float(np.max(np.linalg.norm(np.asarray(rep.offsets), axis=1))) if len(rep.offsets) else 0.0
+    reach = tr.scale * (drift + max(sizes, default=0.0))
+    if not d <= 1.5 * reach + 1e-9 * (1.0 + float(np.abs(np.asarray(tr.position)).max())):
+        raise BadInput(f"paste: nothing lands at --at {at_text}: the target surface at frame {tr.start_frame} is {d:.4g} away, "
+                       f"the feature reaches {reach:.4g}; choose a point on or near the liquid surface")
 
 
 def _frames(spec: str | None, n: int) -> list[int]:
