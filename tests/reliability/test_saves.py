@@ -29,10 +29,15 @@ TRIALS = 12
 
 _CHILD = {
     "file": """
-        from smartshapes.core.io import write_json_atomic
+        import json
+        from smartshapes.core.io import atomic_write  # what write_json_atomic & co. write through
+        texts = [json.dumps({"version": v, "data": [v] * 400_000}) for v in (0, 1)]
         v = 0
         while True:
-            write_json_atomic(TARGET, {"version": v, "data": [v] * 400_000}, indent=None)
+            with atomic_write(TARGET, "w") as f:
+                for i in range(0, len(texts[v]), 16384):
+                    f.write(texts[v][i:i + 16384])
+                    f.flush()
             print("SAVED", v, flush=True)
             v = 1 - v
     """,
