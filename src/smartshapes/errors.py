@@ -5,6 +5,16 @@ object's coherency) raises a :class:`SmartShapesError` subclass whose message na
 field, says what is wrong and, where possible, how to fix it. The CLI turns any of them into one
 line on stderr and exit code 2; the editor shows them in its status area.
 
+The input contract (issue 17): a message names the file, the position (line and column, or a
+JSON path such as ``$.elements[3].x``) and what was expected -- never the file's contents (no
+"got 'admin,hunter2'"). JSON documents go through :mod:`smartshapes.core.validate`, which bounds
+their size, depth and number of items and checks every number is finite and in range; readers
+remove every string of the document from their own messages (:func:`~smartshapes.core.validate.redact`).
+
+CLI exit codes: 0 ok; 1 a check found problems; 2 a SmartShapesError, a bad option, or an
+environment error (disk full, permission denied); 3 an internal error (a bug: one line with
+"please report", ``-vv`` for the traceback); 130 interrupted; 141 the output pipe was closed.
+
 Hierarchy::
 
     SmartShapesError

@@ -81,7 +81,7 @@ def test_vary_many_refuses_missing_partners_and_a_bad_pairs_file(tmp_path, track
         vary_many([(tracks[0], tracks[1]), (tracks[2], None)], mode="cross")
     f = tmp_path / "pairs.txt"
     f.write_text(f"{tracks[0]} {tracks[1]}\nmissing.glb\n")
-    with pytest.raises(BadFile, match="line 2: .*missing.glb does not exist"):
+    with pytest.raises(BadFile, match="line 2: path 1 of the pair does not exist"):
         read_pairs(f)
 
 

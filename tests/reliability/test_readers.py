@@ -63,7 +63,7 @@ def _write_like(tmp_path: Path, sample: Path, data: bytes) -> Path:
     return p
 
 
-@pytest.mark.parametrize("reader", _params([n for n in FILE_READERS if n not in ("sequence_npz",)]))
+@pytest.mark.parametrize("reader", _params([n for n in FILE_READERS]))
 def test_every_reader_refuses_bad_bytes_with_one_clean_line(reader, samples, tmp_path):
     key, fn = READERS[reader]
     sample = samples[key]

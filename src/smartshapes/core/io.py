@@ -487,6 +487,11 @@ def check_mesh_arrays(
     if not finite.all():
         bad = np.flatnonzero(~finite)
         raise fail(f"{bad.size} vertices have NaN or infinite coordinates (first: vertex {int(bad[0])})", "repair or re-export the mesh")
+    far = np.abs(V).max(axis=1) > _MAX_COORD if len(V) else np.zeros(0, bool)
+    if far.any():
+        bad = np.flatnonzero(far)
+        raise fail(f"{bad.size} vertices are farther than {_MAX_COORD:g} from the origin (first: vertex {int(bad[0])})",
+                   "the file is corrupt, or its units are absurd; re-export the mesh")
     lo, hi = int(F.min()), int(F.max())
     if lo < 0 or hi >= len(V):
         worst = lo if lo < 0 else hi
@@ -735,16 +740,16 @@ def load_mesh_parts(path: PathLike, *, process: bool = False) -> dict[str, Any]:
     if ext in (".ply", ".stl", ".off") and len(parts) == 1:
         parts = {p.stem: next(iter(parts.values()))}
     out: dict[str, Any] = {}
-    for name, m in parts.items():
+    for k, (name, m) in enumerate(parts.items()):
         if ext == ".stl" and not process:
             m = _merge_exact(m)
+        _validated(m, p, what=f"part {k + 1} of {len(parts)}")  # indices in range before they index anything
         F = np.asarray(m.faces)
         used = np.unique(F)
         if len(used) != len(m.vertices):  # keep only this part's vertices, in file order
             remap = np.full(len(m.vertices), -1, dtype=np.int64)
             remap[used] = np.arange(len(used))
             m = trimesh.Trimesh(np.asarray(m.vertices)[used], remap[F], process=False, validate=False)
-        _validated(m, p, what=f"part {name!r}")
         m.metadata["name"] = name
         out[name] = m
     return out
@@ -1551,10 +1556,13 @@ def describe(path: PathLike) -> dict:
         d: dict[str, Any] = {**base, "kind": "json", "type": type(obj).__name__}
         fmt = obj.get("format") if isinstance(obj, dict) else None
         if fmt in JSON_DESCRIBERS:
+            from smartshapes.core.validate import guarded, redact
+
             try:
-                return {**base, **JSON_DESCRIBERS[fmt](obj, p)}
+                return {**base, **guarded(p, str(fmt), lambda: JSON_DESCRIBERS[fmt](obj, p), doc=obj)}
             except SmartShapesError as e:
-                raise BadFile(p, str(e), "the file does not follow its declared format") from None
+                problem = e.problem if isinstance(e, BadFile) else redact(str(e), obj)
+                raise BadFile(p, problem, "the file does not follow its declared format") from None
         if isinstance(obj, dict):
             d["keys"] = list(obj.keys())
         elif isinstance(obj, list):

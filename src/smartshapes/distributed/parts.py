@@ -14,7 +14,6 @@ the in-process path (``client=None``) and any cluster give the same variations.
 from __future__ import annotations
 
 import os
-import re
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -78,9 +77,6 @@ def _vary_pair(index: int, a, b, load_kwargs: dict, vary_kwargs: dict, seed: int
     return PairResult(index, tuple(x.name for x in (A, B) if x is not None), [x.graph for x in (A, B) if x is not None], rep)
 
 
-_MODEL_PATH = re.compile(r"[\w./\\:+-]{1,200}\.(?:ldr|mpd|dat|glb|gltf|obj|ply|stl|off|json)", re.IGNORECASE)
-
-
 def read_pairs(path: str | os.PathLike[str]) -> list[tuple[str, str | None]]:
     """A pairs file: one ``A [B]`` per line (paths relative to the file), ``#`` comments, blank lines skipped."""
     p = Path(path)
@@ -101,10 +97,9 @@ def read_pairs(path: str | os.PathLike[str]) -> list[tuple[str, str | None]]:
         if len(toks) > 2:
             raise BadFile(p, f"line {k} has {len(toks)} paths; a pair is 'A [B]' (no spaces in names)")
         paths = [str((p.parent / t).resolve()) if not os.path.isabs(t) else t for t in toks]
-        for j, (t, q) in enumerate(zip(toks, paths), 1):
-            if not os.path.exists(q):  # named only when it looks like a model path: the line may be anything
-                name = t if _MODEL_PATH.fullmatch(t) else f"path {j} of the pair"
-                raise BadFile(p, f"line {k}: {name} does not exist", "paths are relative to the pairs file")
+        for j, q in enumerate(paths, 1):
+            if not os.path.exists(q):  # by position only: the line may not be a path at all (issue 17)
+                raise BadFile(p, f"line {k}: path {j} of the pair does not exist", "paths are relative to the pairs file")
         out.append((paths[0], paths[1] if len(paths) > 1 else None))
     if not out:
         raise BadFile(p, "lists no pair", "write one 'A [B]' per line")
