@@ -22,21 +22,32 @@ from rel import bounded_cli, bounded_python
 PEAK_LIMIT_MB = 1024
 
 
+_CHUNK = 1 << 22
+
+
 def _zeros_block(n: int) -> bytes:
-    """One .stf array block of ``n`` zero bytes, compressed in pieces (never ``n`` bytes in memory)."""
-    comp = zlib.compressobj(9)
-    crc = 0
-    parts = []
-    chunk = bytes(1 << 22)
-    left = n
-    while left:
-        k = min(left, len(chunk))
-        piece = chunk if k == len(chunk) else bytes(k)
-        parts.append(comp.compress(piece))
-        crc = zlib.crc32(piece, crc)
-        left -= k
-    parts.append(comp.flush())
-    data = b"".join(parts)
+    """One .stf array block of ``n`` zero bytes, compressed without ever holding ``n`` bytes.
+
+    A zlib stream built from one raw-deflate block per 4 MiB chunk (each ended by a full flush,
+    so every chunk compresses to the same bytes), an empty final block and the Adler-32 of the
+    whole: ~1000:1, in a fraction of the time compressing the zeros would take.
+    """
+    zero = bytes(_CHUNK)
+    k, rest = divmod(n, _CHUNK)
+    raw = zlib.compressobj(9, zlib.DEFLATED, -15)
+    blocks = []
+    if k:
+        one = raw.compress(zero) + raw.flush(zlib.Z_FULL_FLUSH)
+        blocks.append(one * k)
+    if rest:
+        blocks.append(raw.compress(bytes(rest)) + raw.flush(zlib.Z_FULL_FLUSH))
+    blocks.append(raw.flush(zlib.Z_FINISH))
+    adler, crc = 1, 0
+    for _ in range(k):
+        adler, crc = zlib.adler32(zero, adler), zlib.crc32(zero, crc)
+    if rest:
+        adler, crc = zlib.adler32(bytes(rest), adler), zlib.crc32(bytes(rest), crc)
+    data = b"\x78\xda" + b"".join(blocks) + struct.pack(">I", adler)
     return struct.pack("<I", len(data)) + data + struct.pack("<I", crc)
 
 
@@ -50,8 +61,8 @@ def stf_texture_bomb(path: Path, size: int = 8192) -> Path:
     hb = json.dumps(header).encode()
     with open(path, "wb") as f:
         f.write(MAGIC + struct.pack("<HHI", VERSION, 0, len(hb)) + hb + struct.pack("<I", zlib.crc32(hb)))
-        for n in (size * size * 12, size * size * 12, size * size):
-            f.write(_zeros_block(n))
+        tex = _zeros_block(size * size * 12)
+        f.write(tex + tex + _zeros_block(size * size))
         f.write(END)
     return path
 

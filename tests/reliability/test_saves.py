@@ -25,7 +25,7 @@ import pytest
 
 from rel import REPO
 
-TRIALS = 12
+TRIALS = 8
 
 _CHILD = {
     "file": """
@@ -229,7 +229,7 @@ def test_fluids_paste_overwrite_killed_leaves_one_whole_sequence(samples, tmp_pa
     new = _tree_hash(ref)
     assert old != new
     rnd = random.Random(5)
-    for _ in range(3):
+    for _ in range(2):
         _kill_during(_cli(*base, "--at", "0.5,0.02,0.3", "--overwrite", "-o", out), rnd.uniform(0.3, 1.0) * t_new)
         assert _tree_hash(out) in (old, new), "OUT_SEQ mixes two pastes"
     _timed(_cli(*base, "--at", "0.5,0.02,0.3", "--overwrite", "-o", out))

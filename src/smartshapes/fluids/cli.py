@@ -329,7 +329,7 @@ def register(parser: argparse.ArgumentParser) -> None:
 
     p = sub.add_parser("example", help="write a procedural liquid sequence (bumps with known tracks, Tessendorf ocean, loop)", formatter_class=fmt)
     p.add_argument("kind", choices=("bumps", "ocean", "periodic"))
-    p.add_argument("--frames", type=ct.count(10_000), default=None, help="number of frames (bumps 40, ocean 60)")
+    p.add_argument("--frames", type=ct.count(2000), default=None, help="number of frames (bumps 40, ocean 60)")
     p.add_argument("--seed", type=ct.seed(), default=0, help="random seed of the ocean's phases (default 0)")
     p.add_argument("--overwrite", action="store_true")
     p.add_argument("-o", "--output", type=Path, required=True, help="folder to write")

@@ -241,7 +241,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     _load_opts(p, labels=False)
     _search_opts(p)
     p.add_argument("--mode", choices=("cross", "in", "structural"), required=True, help="cross-object (needs B), in-object, or structural variation")
-    p.add_argument("--count", type=ct.count(100_000), default=10, help="most variations (default 10)")
+    p.add_argument("--count", type=ct.count(10_000), default=10, help="most variations (default 10)")
     p.add_argument("--rounds", type=ct.count(100), default=3, help="results feed back as inputs this many times at most (default 3)")
     p.add_argument("--seed", type=ct.seed(), default=0, help="random seed of the order cuts are tried in (default 0)")
     p.add_argument("--validators", nargs="*", default=["connected"], help="global validators: connected, entry-exit, no-collision (default connected)")

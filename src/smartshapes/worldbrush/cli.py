@@ -222,7 +222,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--interactions", help="interaction matrix: 'auto' (significant descriptors) or 'A:pcf:B,A:gcf:ROADS,...' (default: PCFs on self and lower types)")
     p.add_argument("--ratio", default="geyer-moller", choices=["geyer-moller", "balanced"], help="acceptance ratio the color paints with (default geyer-moller)")
     p.add_argument("--count", default="fixed", choices=["fixed", "free"], help="count control (default fixed: births and deaths paired)")
-    p.add_argument("--sweeps", type=ct.count(100_000), default=60, help="Metropolis-Hastings proposals per element (default 60)")
+    p.add_argument("--sweeps", type=ct.count(10_000), default=60, help="Metropolis-Hastings proposals per element (default 60)")
     p.add_argument("--no-calibrate", action="store_true", help="store the descriptors only (calibrate later)")
     _seed(p)
 
@@ -256,7 +256,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--from", dest="from_color", required=True, help="color at the low side")
     p.add_argument("--to", dest="to_color", required=True, help="color at the high side")
     p.add_argument("--rect", required=True, type=ct.vector_text(4, names="X0,Y0,X1,Y1"), help="X0,Y0,X1,Y1")
-    p.add_argument("--slices", required=True, type=ct.count(10_000), help="number of slices")
+    p.add_argument("--slices", required=True, type=ct.count(256), help="number of slices")
     p.add_argument("--axis", choices=["x", "y"], default=None, help="gradient direction (default: the longer side)")
     p.add_argument("-o", "--output", required=True, help="output JSON world")
     _seed(p)
