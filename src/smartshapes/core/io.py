@@ -26,13 +26,13 @@ from __future__ import annotations
 
 import contextlib
 import difflib
+import errno
 import io as _pyio
 import json
 import math
 import os
 import re
 import struct
-import uuid
 import warnings
 import zipfile
 from collections.abc import Iterator, Mapping
@@ -54,6 +54,7 @@ __all__ = [
     "save_npz_atomic",
     "check_input_file",
     "load_json",
+    "loads_json",
     "load_npz",
     "check_mesh_arrays",
     "load_mesh",
@@ -61,6 +62,7 @@ __all__ = [
     "save_mesh",
     "save_mesh_parts",
     "load_heightmap",
+    "MAX_HEIGHTMAP_CELLS",
     "save_heightmap",
     "describe",
     "format_description",
@@ -72,6 +74,8 @@ _MESH_SAVE_FORMATS: tuple[str, ...] = (".obj", ".ply", ".stl", ".glb", ".off")
 _PNG_META_KEY = "smartshapes"  # PNG tEXt key holding the metric range of a saved heightmap
 
 PathLike = str | os.PathLike[str]
+
+_WRITE_ERRNOS = {e for e in (getattr(errno, n, None) for n in ("ENOSPC", "EDQUOT", "EFBIG", "EROFS", "EIO", "EACCES", "EPERM")) if e is not None}
 
 
 # ==========================================================================================
@@ -125,8 +129,13 @@ def atomic_write(
     """
     if mode not in ("wb", "w", "wt"):
         raise BadInput(f"atomic_write mode must be 'wb', 'w' or 'wt', got {mode!r} (appending cannot be atomic)")
+    from smartshapes.core.folders import is_temp_folder, remove_stale, temp_name
+
     target = _check_output_path(path)
-    tmp = target.with_name(f".{target.name}.{uuid.uuid4().hex[:12]}.tmp")
+    if not is_temp_folder(target.parent if str(target.parent) else "."):  # a fresh save folder has no stale files
+        with contextlib.suppress(OSError):
+            remove_stale(target)  # temporaries of earlier crashed saves of this file
+    tmp = target.with_name(temp_name(target.name))
     try:
         # 0o666 lets the process umask decide the permissions, as for a plain open()
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
@@ -149,6 +158,13 @@ def atomic_write(
             if target.exists():
                 os.chmod(tmp, target.stat().st_mode & 0o7777)  # keep the permissions of the file we replace
         os.replace(tmp, target)
+    except OSError as e:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        if e.errno in _WRITE_ERRNOS:  # disk full, quota, read-only, I/O error: the old file is intact
+            raise BadFile(target, f"cannot be written: {e.strerror or type(e).__name__}", "free some space or choose another folder; "
+                          "the previous file, if any, is unchanged") from None
+        raise
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
@@ -257,6 +273,23 @@ def _suggest(p: Path) -> str | None:
     return "check the path"
 
 
+_QUOTING = re.compile(r"['\"\\`]|b'|\bgot\b|:\s*\S+$")
+
+
+def _lib_message(e: BaseException) -> str:
+    """A library exception as ``Type: message`` when the message cannot be quoting the file.
+
+    Parsers put the offending token in their messages (``could not convert string to float:
+    'hunter2'``, ``not a TIFF file b'admi'``); a message with quotes, backslashes, "got" or a
+    trailing ``: token`` is reduced to the exception's type, so no error ever repeats file
+    contents. Short structural messages ("Faces reference vertices outside the range") are kept.
+    """
+    msg = " ".join(str(e).split())
+    if not msg or len(msg) > 160 or _QUOTING.search(msg):
+        return type(e).__name__
+    return f"{type(e).__name__}: {msg}"
+
+
 def check_input_file(path: PathLike, *, formats: tuple[str, ...] | None = None, what: str = "file") -> Path:
     """Check that ``path`` is an existing, non-empty, readable file with a supported extension.
 
@@ -307,18 +340,82 @@ def check_input_file(path: PathLike, *, formats: tuple[str, ...] | None = None, 
     return p
 
 
-def load_json(path: PathLike) -> Any:
-    """Read a JSON file, with a :class:`BadFile` naming the line and column of a syntax error."""
-    p = check_input_file(path, what="JSON")
+def load_json(
+    path: PathLike,
+    *,
+    format: str | None = None,
+    schema: Any = None,
+    limits: Any = None,
+    what: str | None = None,
+    fix: str | None = None,
+) -> Any:
+    """Read a JSON file through the one input contract of :mod:`smartshapes.core.validate`.
+
+    The text is parsed within size, depth and item limits (no ``RecursionError``, no memory
+    bomb, no NaN/Infinity/1e400), then validated against the schema of ``format`` (see
+    :mod:`smartshapes.core.schemas`), or of the ``"format"`` the document declares when that is a
+    known one, or against ``schema``. Every error is a :class:`BadFile` naming the file, the
+    position (line and column, or JSON path) and what was expected -- never the file's contents.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    format : str, optional
+        A registered format name (``"smartshapes.world"``): its schema and limits apply even if
+        the file does not declare it.
+    schema : smartshapes.core.validate.Schema, optional
+        An explicit schema instead.
+    limits : smartshapes.core.validate.Limits, optional
+        Parse limits (default: the format's, else :data:`~smartshapes.core.validate.DEFAULT_LIMITS`).
+    what, fix : str, optional
+        Names the document and the fix in messages.
+    """
+    from smartshapes.core.validate import DEFAULT_LIMITS
+
+    cap = (limits or DEFAULT_LIMITS).max_bytes
+    return loads_json(_read_bytes(path, what="JSON", max_bytes=cap), where=path, format=format, schema=schema, limits=limits, what=what, fix=fix)
+
+
+def loads_json(
+    data: bytes | str,
+    *,
+    where: PathLike,
+    format: str | None = None,
+    schema: Any = None,
+    limits: Any = None,
+    what: str | None = None,
+    fix: str | None = None,
+) -> Any:
+    """:func:`load_json` for a document already in memory (``where`` names it in errors)."""
+    from smartshapes.core import validate as v
+
+    spec = v.schema_for(format) if format is not None else None
+    if format is not None and spec is None:
+        raise BadInput(f"unknown JSON format {format!r}")
+    lim = limits or (spec.limits if spec is not None else v.DEFAULT_LIMITS)
+    doc = v.parse_json(data, os.fspath(where), limits=lim, what=what or (spec.what if spec is not None else "JSON"))
+    declared = doc.get("format") if isinstance(doc, dict) else None
+    if format is not None and isinstance(declared, str) and declared != format:
+        name = format.replace("smartshapes.", "smartshapes ").replace(".", " ")
+        raise BadFile(where, f"is not a {name} file (expected \"format\": \"{format}\")", fix or (spec.fix if spec else None))
+    if spec is None and schema is None and isinstance(doc, dict) and isinstance(doc.get("format"), str):
+        spec = v.schema_for(doc["format"])  # a document declaring a known format follows its schema
+    if schema is not None:
+        v.check(doc, schema, where=os.fspath(where), what=what, fix=fix)
+    elif spec is not None:
+        v.check(doc, spec.schema, where=os.fspath(where), what=what or spec.what, fix=fix or spec.fix)
+    return doc
+
+
+def _read_bytes(path: PathLike, *, what: str, formats: tuple[str, ...] | None = None, max_bytes: int | None = None) -> bytes:
+    """The bytes of an input file, checked as :func:`check_input_file` does (and under ``max_bytes``)."""
+    p = check_input_file(path, formats=formats, what=what)
+    if max_bytes is not None and p.stat().st_size > max_bytes:
+        raise BadFile(p, f"is {p.stat().st_size} bytes, more than the {max_bytes} a {what} file may have")
     try:
-        text = p.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError as e:
-        raise BadFile(p, f"is not UTF-8 text (byte offset {e.start})", "save it as UTF-8 JSON") from e
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as e:
-        hint = "the file looks truncated" if e.pos >= len(text.rstrip()) else "fix the JSON syntax there"
-        raise BadFile(p, f"invalid JSON at line {e.lineno}, column {e.colno}: {e.msg}", hint) from e
+        return p.read_bytes()
+    except OSError as e:
+        raise BadFile(p, f"cannot be read: {e.strerror or type(e).__name__}") from None
 
 
 def load_npz(path: PathLike, *, required: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
@@ -340,8 +437,9 @@ def _npz_error(p: PathLike, e: BaseException) -> BadFile:
     if isinstance(e, ValueError) and "allow_pickle" in str(e):
         return BadFile(p, "holds Python objects (pickled arrays), which we do not load for safety", "store plain numeric arrays")
     if isinstance(e, zipfile.BadZipFile):
-        return BadFile(p, f"is not a valid NPZ (zip) archive: {e}", "the file is truncated or corrupt; write it again")
-    return BadFile(p, f"cannot be read as NPZ: {type(e).__name__}: {e}", "the file is truncated or corrupt; write it again")
+        return BadFile(p, "is not a valid NPZ (zip) archive", "the file is truncated or corrupt; write it again")
+    # the exception's own text is left out: numpy and zipfile quote header bytes of the file
+    return BadFile(p, f"cannot be read as NPZ ({_lib_message(e)})", "the file is truncated or corrupt; write it again")
 
 
 # ==========================================================================================
@@ -389,6 +487,11 @@ def check_mesh_arrays(
     if not finite.all():
         bad = np.flatnonzero(~finite)
         raise fail(f"{bad.size} vertices have NaN or infinite coordinates (first: vertex {int(bad[0])})", "repair or re-export the mesh")
+    far = np.abs(V).max(axis=1) > _MAX_COORD if len(V) else np.zeros(0, bool)
+    if far.any():
+        bad = np.flatnonzero(far)
+        raise fail(f"{bad.size} vertices are farther than {_MAX_COORD:g} from the origin (first: vertex {int(bad[0])})",
+                   "the file is corrupt, or its units are absurd; re-export the mesh")
     lo, hi = int(F.min()), int(F.max())
     if lo < 0 or hi >= len(V):
         worst = lo if lo < 0 else hi
@@ -456,9 +559,20 @@ def _sniff_mesh_bytes(p: Path, ext: str) -> None:
                 if _obj_line_cut(last):
                     raise BadFile(
                         p,
-                        f"ends in the middle of a line ({last[:40].decode('latin-1')!r}): the file looks truncated",
+                        "ends in the middle of a line: the file looks truncated",
                         "export it again; if it is complete, end it with a newline",
                     )
+            f.seek(0)
+            data = f.read()
+            bad = _OBJ_ZERO_INDEX.search(data)
+            if bad is not None:
+                line = data.count(b"\n", 0, bad.start()) + 1
+                raise BadFile(p, f"line {line}: a face refers to vertex 0, but OBJ indices start at 1 (negative ones count from the end)",
+                              "the exporter is broken; export it again")
+
+
+#: a face (``f``) or line (``l``) element with an index of 0 (vertex, texture or normal): OBJ has none
+_OBJ_ZERO_INDEX = re.compile(rb"(?m)^[ \t]*[fl][ \t](?:[^\n#]*?[ \t/])?[+-]?0+(?=[ \t/\r\n#]|$)")
 
 
 def _obj_line_cut(line: bytes) -> bool:
@@ -499,12 +613,14 @@ def _load_scene(p: Path, ext: str, *, process: bool, split: bool) -> Any:
         if "unexpected length" in str(e):  # trimesh's PLY check of element counts vs data size
             problem = f"is truncated: its data are shorter than the element counts of its {name} header"
         elif isinstance(e, IndexError):
-            problem = f"cannot be read as {name}: an index is out of range ({e})"
+            problem = f"cannot be read as {name}: an index is out of range"
         elif isinstance(e, FileNotFoundError):
-            problem = f"cannot be read as {name}: it refers to a missing file ({e})"
+            ref = getattr(e, "filename", None) or (e.args[0] if e.args and isinstance(e.args[0], str) else "")
+            missing = os.path.basename(str(ref))[:200] or "?"  # the name of the referenced file, not the file's contents
+            problem = f"cannot be read as {name}: it refers to a missing file ({missing})"
             fix = "put the files it refers to (buffers, textures) next to it, or export a single .glb"
         else:
-            problem = f"cannot be read as {name}: {type(e).__name__}: {e}"
+            problem = f"cannot be read as {name} ({_lib_message(e)})"
         raise BadFile(p, problem, fix) from e
 
 
@@ -624,16 +740,16 @@ def load_mesh_parts(path: PathLike, *, process: bool = False) -> dict[str, Any]:
     if ext in (".ply", ".stl", ".off") and len(parts) == 1:
         parts = {p.stem: next(iter(parts.values()))}
     out: dict[str, Any] = {}
-    for name, m in parts.items():
+    for k, (name, m) in enumerate(parts.items()):
         if ext == ".stl" and not process:
             m = _merge_exact(m)
+        _validated(m, p, what=f"part {k + 1} of {len(parts)}")  # indices in range before they index anything
         F = np.asarray(m.faces)
         used = np.unique(F)
         if len(used) != len(m.vertices):  # keep only this part's vertices, in file order
             remap = np.full(len(m.vertices), -1, dtype=np.int64)
             remap[used] = np.arange(len(used))
             m = trimesh.Trimesh(np.asarray(m.vertices)[used], remap[F], process=False, validate=False)
-        _validated(m, p, what=f"part {name!r}")
         m.metadata["name"] = name
         out[name] = m
     return out
@@ -760,13 +876,34 @@ def _finish_heightmap(
         raise BadFile(p, f"has {n} infinite values (first at row {r}, column {c})", "mark missing cells as NaN or with a nodata value")
     if not np.isfinite(z).any():
         raise BadFile(p, f"every cell of the {z.shape[0]}x{z.shape[1]} grid is nodata", "check the nodata value; the grid holds no elevation")
-    cs = np.broadcast_to(np.asarray(cell_size, dtype=np.float64), (2,))
-    if not np.all(np.isfinite(cs)) or np.any(cs <= 0):
-        raise BadFile(p, f"cell size must be positive, got {tuple(cs)}", "pass cell_size=")
+    try:
+        cs = np.broadcast_to(np.asarray(cell_size, dtype=np.float64), (2,))
+        og = np.asarray(origin, dtype=np.float64).reshape(2)
+    except (TypeError, ValueError):
+        raise BadFile(p, "cell size must be one or two numbers and the origin two numbers") from None
+    if not np.all(np.isfinite(cs)) or np.any(cs <= 0) or np.any(cs > _MAX_COORD):
+        raise BadFile(p, f"cell size must be positive and at most {_MAX_COORD:g}, got {tuple(cs.tolist())}", "fix the georeference or pass cell_size=")
+    if not np.all(np.isfinite(og)) or np.any(np.abs(og) > _MAX_COORD):
+        raise BadFile(p, f"the origin (south-west corner) must be finite, within {_MAX_COORD:g} of 0", "fix the georeference or pass origin=")
     try:
         return Heightmap(z, cell_size=(float(cs[0]), float(cs[1])), origin=(float(origin[0]), float(origin[1])), source=str(p), meta=meta)
     except BadInput as e:  # Heightmap's own checks; re-raised naming the file
         raise BadFile(p, str(e)) from e
+
+
+#: largest heightmap (cells) the loaders decode by default; see load_heightmap(max_cells=)
+MAX_HEIGHTMAP_CELLS = 50_000_000
+
+
+def _check_cells(p: Path, shape: tuple, max_cells: int) -> None:
+    limit = max_cells or MAX_HEIGHTMAP_CELLS
+    try:
+        n = math.prod(int(x) for x in shape)
+    except (TypeError, ValueError):
+        raise BadFile(p, "announces a grid shape that is not a list of sizes") from None
+    if n > limit:
+        raise BadFile(p, f"announces a grid of {'x'.join(str(int(x)) for x in shape)} = {n} cells, more than the {limit} allowed",
+                      "pass max_cells= to load_heightmap if the grid is real, or resample it")
 
 
 def _numeric_grid(a: np.ndarray, p: Path) -> np.ndarray:
@@ -796,15 +933,23 @@ def _apply_nodata(a: np.ndarray, nodata: float | None) -> np.ndarray:
     return z
 
 
-def _load_npy(p: Path, nodata: float | None) -> tuple[np.ndarray, dict]:
+def _load_npy(p: Path, nodata: float | None, max_cells: int = 0) -> tuple[np.ndarray, dict]:
+    try:
+        with open(p, "rb") as fh:  # the header first: a tiny file may announce a huge array
+            version = np.lib.format.read_magic(fh)
+            read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            shape, _, _ = read(fh, max_header_size=65536) if version != (1, 0) else read(fh)
+    except Exception as e:
+        raise BadFile(p, f"is not a .npy array ({_lib_message(e)})", "the file is truncated or corrupt; save it again") from e
+    _check_cells(p, shape, max_cells)
     try:
         a = np.load(p, allow_pickle=False)
     except ValueError as e:
         if "allow_pickle" in str(e):
             raise BadFile(p, "holds Python objects (dtype object), not elevations", "save a float or integer array") from e
-        raise BadFile(p, f"is not a complete .npy array: {e}", "the file is truncated or corrupt; save it again") from e
-    except Exception as e:
-        raise BadFile(p, f"cannot be read as .npy: {type(e).__name__}: {e}", "the file is truncated or corrupt; save it again") from e
+        raise BadFile(p, "is not a complete .npy array", "the file is truncated or corrupt; save it again") from e
+    except Exception as e:  # numpy's messages quote the header bytes: not repeated here
+        raise BadFile(p, f"cannot be read as .npy ({_lib_message(e)})", "the file is truncated or corrupt; save it again") from e
     if not isinstance(a, np.ndarray):
         raise BadFile(p, "is not a single .npy array", "save one 2D array with numpy.save")
     _numeric_grid(a, p)
@@ -812,22 +957,25 @@ def _load_npy(p: Path, nodata: float | None) -> tuple[np.ndarray, dict]:
 
 
 def _load_png(
-    p: Path, nodata: float | None, z_scale: float | None, z_range: tuple[float, float] | None
+    p: Path, nodata: float | None, z_scale: float | None, z_range: tuple[float, float] | None, max_cells: int = 0
 ) -> tuple[np.ndarray, dict, tuple | None, tuple | None]:
     from PIL import Image, UnidentifiedImageError
 
     try:
         with Image.open(p) as im:
+            _check_cells(p, (im.size[1], im.size[0]), max_cells)  # before decoding: PNGs compress zeros 1000:1
             im.load()
             mode = im.mode
             text = dict(getattr(im, "text", {}) or {})
             a = np.asarray(im)
+    except SmartShapesError:
+        raise
     except UnidentifiedImageError as e:
         raise BadFile(p, "is not a PNG image Pillow can read", "the file is corrupt or not an image") from e
     except Image.DecompressionBombError as e:
-        raise BadFile(p, f"is too large for Pillow's safety limit: {e}", "raise PIL.Image.MAX_IMAGE_PIXELS or save as .npy/.tif") from e
+        raise BadFile(p, "has more pixels than Pillow's safety limit", "raise PIL.Image.MAX_IMAGE_PIXELS or save as .npy/.tif") from e
     except (OSError, SyntaxError, ValueError) as e:
-        raise BadFile(p, f"cannot be decoded as PNG: {e}", "the file is truncated or corrupt; save it again") from e
+        raise BadFile(p, f"cannot be decoded as PNG ({_lib_message(e)})", "the file is truncated or corrupt; save it again") from e
     alpha = None
     if mode in ("I;16", "I;16B", "I;16L", "I;16N"):
         bits = 16
@@ -849,11 +997,7 @@ def _load_png(
     meta: dict[str, Any] = {"format": "png", "mode": mode, "bits": bits}
     stored = None
     if _PNG_META_KEY in text:
-        try:
-            stored = json.loads(text[_PNG_META_KEY])
-            float(stored["z_min"]), float(stored["z_max"]), int(stored["code_min"]), int(stored["code_max"])
-        except (ValueError, KeyError, TypeError) as e:
-            raise BadFile(p, f"has a corrupt '{_PNG_META_KEY}' text chunk ({e})", "delete the chunk or save the heightmap again") from e
+        stored = loads_json(text[_PNG_META_KEY], where=p, format="smartshapes.heightmap.png", what=f"'{_PNG_META_KEY}' text chunk")
     raw = a.astype(np.float64)
     if z_scale is not None and z_range is not None:
         raise BadInput("give either z_scale or z_range, not both")
@@ -932,7 +1076,7 @@ def _tiff_georef(p: Path, tags: dict[int, Any], geokeys: dict | None, rows: int)
     return None, None, False, meta
 
 
-def _load_tiff(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple | None, tuple | None]:
+def _load_tiff(p: Path, nodata: float | None, max_cells: int = 0) -> tuple[np.ndarray, dict, tuple | None, tuple | None]:
     import tifffile
 
     try:
@@ -943,6 +1087,7 @@ def _load_tiff(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple |
                 spp = int(getattr(page, "samplesperpixel", 1))
                 if spp > 1:
                     raise BadFile(p, f"has {spp} samples per pixel (a colour image?); a heightmap TIFF has one band", "export a single-band elevation TIFF")
+                _check_cells(p, tuple(page.shape), max_cells)  # before decoding: compressed zeros are tiny
                 a = page.asarray()
                 tags = {t.code: t.value for t in page.tags.values()}
                 geokeys = tf.geotiff_metadata if tf.is_geotiff else None
@@ -950,7 +1095,7 @@ def _load_tiff(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple |
     except SmartShapesError:
         raise
     except Exception as e:
-        raise BadFile(p, f"cannot be read as TIFF: {type(e).__name__}: {e}", "the file is truncated or corrupt; export it again") from e
+        raise BadFile(p, f"cannot be read as TIFF ({_lib_message(e)})", "the file is truncated or corrupt; export it again") from e
     _numeric_grid(a, p)
     a = np.squeeze(a) if a.ndim > 2 else a
     meta: dict[str, Any] = {"format": "tiff", "dtype": str(a.dtype)}
@@ -963,7 +1108,7 @@ def _load_tiff(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple |
         try:
             file_nodata = float(s)
         except ValueError as e:
-            raise BadFile(p, f"GDAL_NODATA tag holds {s!r}, not a number", "fix the tag or pass nodata=") from e
+            raise BadFile(p, "GDAL_NODATA tag (42113) is not a number", "fix the tag or pass nodata=") from e
         meta["nodata"] = file_nodata
     z = _apply_nodata(a, nodata if nodata is not None else file_nodata) if a.ndim == 2 else a.astype(np.float64)
     if a.ndim != 2:
@@ -979,10 +1124,12 @@ _ASC_KEYS = {
     "ncols", "nrows", "xllcorner", "xllcenter", "yllcorner", "yllcenter",
     "cellsize", "dx", "dy", "xdim", "ydim", "nodata_value", "nodata", "byteorder",
 }  # fmt: skip
+_MAX_COORD = 1e9  # largest |coordinate| or cell size of a georeference (metres or degrees)
+_MAX_GRID_SIDE = 10_000_000  # largest ncols / nrows
 _ASC_FIX = "an ESRI ASCII header has ncols, nrows, xllcorner|xllcenter, yllcorner|yllcenter, cellsize (or dx, dy), NODATA_value"
 
 
-def _load_asc(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple, tuple]:
+def _load_asc(p: Path, nodata: float | None, max_cells: int = 0) -> tuple[np.ndarray, dict, tuple, tuple]:
     raw = p.read_bytes()
     try:
         text = raw.decode("utf-8-sig")
@@ -1003,22 +1150,26 @@ def _load_asc(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple, t
             pass
         key = toks[0].lower()
         if key not in _ASC_KEYS:
-            raise BadFile(p, f"line {i + 1}: unknown header key {toks[0]!r}", _ASC_FIX)
+            raise BadFile(p, f"line {i + 1}: expected a header key ({', '.join(sorted(_ASC_KEYS))}) or a row of numbers", _ASC_FIX)
         if len(toks) != 2:
-            raise BadFile(p, f"line {i + 1}: header key {toks[0]!r} needs exactly one value, got {len(toks) - 1}", _ASC_FIX)
+            raise BadFile(p, f"line {i + 1}: header key {key} needs exactly one value, got {len(toks) - 1}", _ASC_FIX)
         if key in header:
-            raise BadFile(p, f"line {i + 1}: header key {toks[0]!r} appears twice")
+            raise BadFile(p, f"line {i + 1}: header key {key} appears twice")
         header[key] = (toks[1], i + 1)
         i += 1
 
-    def num(key: str, *, integer: bool = False) -> float:
+    def num(key: str, *, integer: bool = False, allow_nan: bool = False) -> float:
         s, ln = header[key]
         try:
             v = float(s)
-        except ValueError as e:
-            raise BadFile(p, f"line {ln}: {key} is {s!r}, not a number") from e
-        if integer and (v != int(v) or v < 1):
-            raise BadFile(p, f"line {ln}: {key} must be a positive integer, got {s!r}")
+        except ValueError:
+            raise BadFile(p, f"line {ln}: {key} must be a number") from None
+        if allow_nan and math.isnan(v):
+            return v
+        if not math.isfinite(v) or abs(v) > _MAX_COORD:
+            raise BadFile(p, f"line {ln}: {key} must be a finite number of magnitude at most {_MAX_COORD:g}")
+        if integer and (v != int(v) or not 1 <= v <= _MAX_GRID_SIDE):
+            raise BadFile(p, f"line {ln}: {key} must be a whole number in 1..{_MAX_GRID_SIDE}")
         return v
 
     if "dx" not in header and "xdim" in header:
@@ -1048,40 +1199,47 @@ def _load_asc(p: Path, nodata: float | None) -> tuple[np.ndarray, dict, tuple, t
     x0 = num("xllcorner") if "xllcorner" in header else num("xllcenter") - 0.5 * dx
     y0 = num("yllcorner") if "yllcorner" in header else num("yllcenter") - 0.5 * dy
     nd_key = "nodata_value" if "nodata_value" in header else ("nodata" if "nodata" in header else None)
-    file_nodata = num(nd_key) if nd_key else None
+    file_nodata = num(nd_key, allow_nan=True) if nd_key else None
 
-    # data: one row per line (the usual layout) or rows wrapped over several lines
-    rows: list[list[str]] = []
+    # data: one row per line (the usual layout) or rows wrapped over several lines, converted
+    # line by line into the preallocated grid (no list of all tokens: memory ~ the grid)
+    expected = nrows * ncols
+    _check_cells(p, (nrows, ncols), max_cells)
+    z = np.empty(expected, dtype=np.float64)
+    counts_l: list[int] = []
     linenos: list[int] = []
+    filled = 0
     for j in range(i, len(lines)):
         toks = lines[j].split()
-        if toks:
-            rows.append(toks)
-            linenos.append(j + 1)
-    counts = np.fromiter((len(t) for t in rows), dtype=np.int64, count=len(rows))
+        if not toks:
+            continue
+        counts_l.append(len(toks))
+        linenos.append(j + 1)
+        if 0 <= filled and filled + len(toks) <= expected:
+            try:
+                z[filled : filled + len(toks)] = np.array(toks, dtype=np.float64)
+            except ValueError:
+                for c, t in enumerate(toks):
+                    try:
+                        float(t)
+                    except ValueError:
+                        raise BadFile(p, f"line {j + 1}, value {c + 1}: expected a number", "fix or remove that value") from None
+                raise
+            filled += len(toks)
+        else:
+            filled = -1  # more values than the header announces: only count them from here on
+    counts = np.asarray(counts_l, dtype=np.int64)
     total = int(counts.sum())
-    expected = nrows * ncols
     if total != expected:  # rows wrapped over several lines are fine as long as the total is right
         bad = np.flatnonzero(counts != ncols)
         first_bad = (f"line {linenos[int(bad[0])]} has {int(counts[bad[0]])} values, expected {ncols} (ncols)") if bad.size else ""
-        if len(rows) < nrows:
-            full = int(bad[0]) if bad.size else len(rows)
+        if len(counts) < nrows:
+            full = int(bad[0]) if bad.size else len(counts)
             msg = f"is truncated: {full} complete rows of values found, expected {nrows} (nrows)"
             raise BadFile(p, msg + (f"; {first_bad}" if bad.size else ""), "the file was cut short; copy or export it again")
         if bad.size:
             raise BadFile(p, first_bad, "fix that row or the ncols header")
-        raise BadFile(p, f"has {len(rows)} rows of values, expected {nrows} (nrows)", "fix the nrows header or remove the extra rows")
-    flat = [t for r in rows for t in r]
-    try:
-        z = np.array(flat, dtype=np.float64)
-    except ValueError:
-        for toks, ln in zip(rows, linenos):
-            for c, t in enumerate(toks):
-                try:
-                    float(t)
-                except ValueError:
-                    raise BadFile(p, f"line {ln}, value {c + 1}: {t!r} is not a number", "fix or remove that value") from None
-        raise
+        raise BadFile(p, f"has {len(counts)} rows of values, expected {nrows} (nrows)", "fix the nrows header or remove the extra rows")
     z = z.reshape(nrows, ncols)
     nd = nodata if nodata is not None else file_nodata
     if nd is not None and math.isfinite(nd):
@@ -1098,6 +1256,7 @@ def load_heightmap(
     nodata: float | None = None,
     z_scale: float | None = None,
     z_range: tuple[float, float] | None = None,
+    max_cells: int = 0,
 ) -> Heightmap:
     """Load an elevation grid from .npy, .png, .tif/.tiff or ESRI ASCII .asc, validated.
 
@@ -1130,6 +1289,10 @@ def load_heightmap(
         A value (in the file's units, raw code for PNG) to read as NaN, replacing the file's own.
     z_scale, z_range : optional
         PNG vertical scale, see above.
+    max_cells : int, optional
+        Largest grid accepted, checked from the header before anything is decoded (default
+        :data:`MAX_HEIGHTMAP_CELLS`, 50 million cells: 400 MB of float64; a 1.7 MB compressed
+        TIFF can announce 400 million).
 
     Returns
     -------
@@ -1149,13 +1312,13 @@ def load_heightmap(
     if ext != ".png" and (z_scale is not None or z_range is not None):
         raise BadInput(f"{p}: z_scale and z_range only apply to PNG heightmaps")
     if ext == ".npy":
-        z, meta = _load_npy(p, nodata)
+        z, meta = _load_npy(p, nodata, max_cells)
     elif ext == ".png":
-        z, meta, file_cell, file_origin = _load_png(p, nodata, z_scale, z_range)
+        z, meta, file_cell, file_origin = _load_png(p, nodata, z_scale, z_range, max_cells)
     elif ext in (".tif", ".tiff"):
-        z, meta, file_cell, file_origin = _load_tiff(p, nodata)
+        z, meta, file_cell, file_origin = _load_tiff(p, nodata, max_cells)
     else:
-        z, meta, file_cell, file_origin = _load_asc(p, nodata)
+        z, meta, file_cell, file_origin = _load_asc(p, nodata, max_cells)
     cs = cell_size if cell_size is not None else (file_cell if file_cell is not None else (1.0, 1.0))
     og = origin if origin is not None else (file_origin if file_origin is not None else (0.0, 0.0))
     return _finish_heightmap(z, p, cell_size=cs, origin=og, meta=meta)
@@ -1393,10 +1556,13 @@ def describe(path: PathLike) -> dict:
         d: dict[str, Any] = {**base, "kind": "json", "type": type(obj).__name__}
         fmt = obj.get("format") if isinstance(obj, dict) else None
         if fmt in JSON_DESCRIBERS:
+            from smartshapes.core.validate import guarded, redact
+
             try:
-                return {**base, **JSON_DESCRIBERS[fmt](obj, p)}
+                return {**base, **guarded(p, str(fmt), lambda: JSON_DESCRIBERS[fmt](obj, p), doc=obj)}
             except SmartShapesError as e:
-                raise BadFile(p, str(e), "the file does not follow its declared format") from None
+                problem = e.problem if isinstance(e, BadFile) else redact(str(e), obj)
+                raise BadFile(p, problem, "the file does not follow its declared format") from None
         if isinstance(obj, dict):
             d["keys"] = list(obj.keys())
         elif isinstance(obj, list):

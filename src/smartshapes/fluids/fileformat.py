@@ -56,6 +56,7 @@ from typing import Any
 import numpy as np
 
 from smartshapes.core.io import write_bytes_atomic
+from smartshapes.core.validate import Limits, parse_json
 from smartshapes.errors import BadFile, BadInput, MissingFile, SmartShapesError
 from smartshapes.fluids.groups import FeatureGroup
 from smartshapes.fluids.representation import FeatureRepresentation, MeshFrame, TextureFrame
@@ -77,6 +78,7 @@ _MAX_MEMBERS = 100_000
 _MAX_TEXTURE = 4096
 _PIECE = 4 * 1024 * 1024
 _DEFLATE_RATIO = 1040  # deflate cannot expand more than ~1032:1
+_HEADER_LIMITS = Limits(max_bytes=_MAX_HEADER, max_depth=8, max_items=4_000_000)
 
 
 def _arrays_of(f) -> list[tuple[str, np.ndarray]]:
@@ -155,6 +157,14 @@ class _Reader:
         self.pos += n
         return b
 
+    def view(self, n: int, what: str) -> memoryview:
+        """Like :meth:`take` without copying (for compressed blocks, which can be large)."""
+        if n < 0 or self.pos + n > len(self.data):
+            raise self.fail(f"truncated: {what} needs {n} bytes at offset {self.pos}, only {len(self.data) - self.pos} left")
+        v = self.data[self.pos:self.pos + n]
+        self.pos += n
+        return v
+
     def u32(self, what: str) -> int:
         return struct.unpack("<I", self.take(4, what))[0]
 
@@ -183,14 +193,14 @@ def _vec(v: Any, shape: tuple[int, ...], r: _Reader, what: str) -> np.ndarray:
 def _int(d: dict, key: str, lo: int, hi: int, r: _Reader, where: str) -> int:
     v = _get(d, key, int, r, where)
     if not lo <= v <= hi:
-        raise r.fail(f"header: {where}.{key} = {v} is out of range {lo}..{hi}")
+        raise r.fail(f"header: {where}.{key} is out of range {lo}..{hi}")
     return int(v)
 
 
 def _num(d: dict, key: str, r: _Reader, where: str, *, positive: bool = False) -> float:
     v = _get(d, key, (int, float), r, where)
     if not np.isfinite(v) or (positive and v <= 0):
-        raise r.fail(f"header: {where}.{key} = {v!r} must be a finite{' positive' if positive else ''} number")
+        raise r.fail(f"header: {where}.{key} must be a finite{' positive' if positive else ''} number")
     return float(v)
 
 
@@ -216,8 +226,8 @@ def _block(r: _Reader, dtype: str, shape: tuple[int, ...], what: str) -> np.ndar
             pending = d.unconsumed_tail
             if d.eof or (not piece and not pending):
                 break  # (an empty input is fed again while the output limit held some back)
-    except zlib.error as e:
-        raise r.fail(f"{what}: compressed data is corrupt ({e})") from None
+    except zlib.error:
+        raise r.fail(f"{what}: compressed data is corrupt (zlib error)") from None
     if filled != expected or not d.eof or d.unconsumed_tail or d.unused_data:
         raise r.fail(f"{what}: holds {filled}{'+' if d.unconsumed_tail or d.unused_data else ''} bytes once decompressed, expected {expected}")
     crc = r.u32(f"{what} checksum")
@@ -242,7 +252,7 @@ def feature_from_bytes(data: bytes, *, where: str = "<bytes>", max_bytes: int = 
     except SmartShapesError:
         raise
     except (ValueError, TypeError, KeyError, IndexError, OverflowError, MemoryError, RecursionError) as e:  # last line of defence
-        raise BadFile(where, f"is not a valid feature file ({type(e).__name__}: {e})", "export the feature again") from None
+        raise BadFile(where, f"is not a valid feature file ({type(e).__name__})", "export the feature again") from None
 
 
 def _frames_sizes(frames_h: list, r: _Reader, where: str) -> int:
@@ -282,7 +292,7 @@ def _read_frames(r: _Reader, frames_h: list, where: str) -> list:
         kind = _get(fh, "kind", str, r, w)
         frame = _int(fh, "frame", 0, 10**9, r, w)
         if last is not None and frame != last + 1:
-            raise r.fail(f"header: {w}.frame = {frame} does not follow frame {last}")
+            raise r.fail(f"header: {w}.frame does not follow the previous frame")
         last = frame
         centre = _vec(_get(fh, "centre", list, r, w), (3,), r, f"{w}.centre")
         if kind == "mesh":
@@ -322,10 +332,10 @@ def _parse(data: bytes, where: str, max_bytes: int) -> FeatureRepresentation | F
     hb = r.take(hlen, "header")
     if zlib.crc32(hb) != r.u32("header checksum"):
         raise r.fail("header checksum mismatch (the file is corrupt)")
-    try:
-        h = json.loads(hb.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
-        raise r.fail(f"header is not valid JSON ({e})") from None
+    try:  # the shared bounded JSON loader (size, depth, items)
+        h = parse_json(hb, f"{where}: header", limits=_HEADER_LIMITS, what=".stf header")
+    except BadFile as e:
+        raise r.fail(e.problem) from None
     kind = h.get("kind") if isinstance(h, dict) else None
     if kind not in (KIND, GROUP_KIND) or (kind == GROUP_KIND and version < 2):
         raise r.fail(f"header kind is {kind!r}, expected {KIND!r}{' or ' + repr(GROUP_KIND) if version >= 2 else ''}")
@@ -387,9 +397,12 @@ def load_feature(path: str | os.PathLike[str], *, max_bytes: int = MAX_DECODED_B
     if p.is_dir():
         raise MissingFile(p, "is a folder, expected a .stf feature file")
     try:
+        size = p.stat().st_size
+        if size > max_bytes + max_bytes // 50 + _MAX_HEADER + (1 << 20):  # incompressible arrays + header + block framing
+            raise BadFile(p, f"is {size} bytes, more than a feature of at most {max_bytes} decoded bytes can take")
         data = p.read_bytes()
     except OSError as e:
-        raise BadFile(p, f"cannot be read: {e.strerror or e}") from None
+        raise BadFile(p, f"cannot be read: {e.strerror or type(e).__name__}") from None
     return feature_from_bytes(data, where=str(p), max_bytes=max_bytes)
 
 

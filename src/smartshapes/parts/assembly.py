@@ -232,7 +232,7 @@ def _read_sidecar(path: Path | None) -> dict[str, Any]:
     from smartshapes.core.io import check_input_file, load_json
 
     p = check_input_file(path, formats=(".json",), what="labels sidecar")
-    d = read_json(p, "labels sidecar")
+    d = load_json(p, format="smartshapes.parts.labels")  # bounded parse + schema (smartshapes.core.schemas.PARTS_LABELS)
     if not isinstance(d, dict):
         raise BadFile(p, "a labels sidecar must be a JSON object with \"labels\" (and optionally \"connections\", \"rigid\")")
     for key in d:

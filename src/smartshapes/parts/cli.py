@@ -20,6 +20,8 @@ import sys
 from pathlib import Path
 
 from smartshapes.errors import BadInput
+from smartshapes import cli_types as ct
+from smartshapes.core.folders import atomic_folder
 
 __all__ = ["register"]
 
@@ -30,13 +32,13 @@ def _load_opts(p: argparse.ArgumentParser, *, labels: bool = True) -> None:
     p.add_argument("--library", type=Path, default=None, help="LDraw library folder holding parts/ and p/ (default: $LDRAWDIR, else the folder above the model)")
     p.add_argument("--skip", nargs="*", default=[], metavar="TYPE", help="part types to leave out (e.g. Minifig)")
     p.add_argument("--rigid", default=None, help="'all', 'none' or comma-separated types/ids the skinning keeps rigid (default: LDraw all, else the sidecar's)")
-    p.add_argument("--contact-tol", type=float, default=None, help="contact tolerance as a fraction of the smaller part's box diagonal (default 0.02)")
-    p.add_argument("--max-parts", type=int, default=None, help="LDraw: most part instances a model may expand to through its sub-models (default 200000)")
+    p.add_argument("--contact-tol", type=ct.fraction(hi_open=True), default=None, help="contact tolerance as a fraction of the smaller part's box diagonal (default 0.02)")
+    p.add_argument("--max-parts", type=ct.count(10**9), default=None, help="LDraw: most part instances a model may expand to through its sub-models (default 200000)")
 
 
 def _search_opts(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--q", type=int, default=1, choices=range(0, 5), metavar="{0,1,2,...}", help="ordering violations (dummy edges) allowed in each dual graph (default 1)")
-    p.add_argument("--max-length", type=int, default=8, help="longest cut, in connections crossed (default 8)")
+    p.add_argument("--q", type=ct.integer(0, 4), default=1, choices=range(0, 5), metavar="{0,1,2,...}", help="ordering violations (dummy edges) allowed in each dual graph (default 1)")
+    p.add_argument("--max-length", type=ct.count(64), default=8, help="longest cut, in connections crossed (default 8)")
     p.add_argument("--method", choices=("join", "dfs"), default="join", help="join: per-graph DFS joined on type sequences (fast); dfs: Algorithm 1 in lockstep")
 
 
@@ -106,7 +108,9 @@ def _pick_cut(args: argparse.Namespace, a, b):
             raise BadInput(f"{args.cuts}: not a cuts file (write it with 'smartshapes parts cuts')")
         if not 0 <= args.cut < len(cuts):
             raise BadInput(f"--cut {args.cut}: {args.cuts} lists {len(cuts)} cuts (0..{len(cuts) - 1})")
-        return MatchingCut.from_dict(cuts[args.cut], a.graph, (b or a).graph, where=str(args.cuts))
+        from smartshapes.core.validate import guarded
+
+        return guarded(args.cuts, "cuts file", lambda: MatchingCut.from_dict(cuts[args.cut], a.graph, (b or a).graph, where=str(args.cuts)), doc=d)
     s = matching_cuts(a.graph, b.graph if b is not None else None, q=args.q, max_length=args.max_length, method=args.method)
     if not s.cuts:
         raise BadInput(f"no matching cut between {a.name} and {(b or a).name} with q={args.q}, length <= {args.max_length}; try a larger --q or --max-length")
@@ -125,17 +129,19 @@ def _cmd_swap(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise BadInput(f"{out}: -o must be a folder (a file has this name)")
-    out.mkdir(parents=True, exist_ok=True)
+    if not out.exists():
+        out.parent.mkdir(parents=True, exist_ok=True)
     if b is None:
         results = [in_object_swap(a, cut, structural=args.structural, name=f"{a.name}_swap{args.cut}")]
     else:
         results = list(swap(a, b, cut, structural=args.structural, names=(f"{a.name}_swap{args.cut}", f"{b.name}_swap{args.cut}")))
     report = []
-    for r in results:
-        files = _save_result(r, out / _safe(r.assembly.name))
-        report.append({**r.summary(), **files})
-        print(f"{out / files['graph']} ({r.assembly.n} parts; distortion {r.distortion['score']:.3g}; frames land within {r.errors['mapped']['origin_max']:.3g})")
-    _write_json(out / "swap.json", {"cut": cut.to_dict(a.graph, (b or a).graph), "results": report})
+    with atomic_folder(out, carry=lambda name: True) as tmp:  # OUTDIR is swapped in whole (core.folders)
+        for r in results:
+            files = _save_result(r, tmp / _safe(r.assembly.name))
+            report.append({**r.summary(), **files})
+            print(f"{out / files['graph']} ({r.assembly.n} parts; distortion {r.distortion['score']:.3g}; frames land within {r.errors['mapped']['origin_max']:.3g})")
+        _write_json(tmp / "swap.json", {"cut": cut.to_dict(a.graph, (b or a).graph), "results": report})
     return 0
 
 
@@ -182,18 +188,20 @@ def _cmd_vary(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise BadInput(f"{out}: -o must be a folder (a file has this name)")
-    out.mkdir(parents=True, exist_ok=True)
-    files = [_save_result(v.swap, out / v.assembly.name) for v in rep.variations]
-    if args.render:
-        from smartshapes.parts.render import render_views, save_png
+    if not out.exists():
+        out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_folder(out, carry=lambda name: True) as tmp:  # OUTDIR is swapped in whole (core.folders)
+        files = [_save_result(v.swap, tmp / v.assembly.name) for v in rep.variations]
+        if args.render:
+            from smartshapes.parts.render import render_views, save_png
 
-        for v, f in zip(rep.variations, files):
-            f["png"] = save_png(render_views(v.assembly, outline=v.swap.inserted, title=f"{v.assembly.name}: {v.cut.get('level')} swap, inserted parts outlined"),
-                                out / f"{v.assembly.name}.png").name
-    d = rep.to_dict()
-    for vd, f in zip(d["variations"], files):
-        vd["files"] = f
-    _write_json(out / "vary.json", d)
+            for v, f in zip(rep.variations, files):
+                f["png"] = save_png(render_views(v.assembly, outline=v.swap.inserted, title=f"{v.assembly.name}: {v.cut.get('level')} swap, inserted parts outlined"),
+                                    tmp / f"{v.assembly.name}.png").name
+        d = rep.to_dict()
+        for vd, f in zip(d["variations"], files):
+            vd["files"] = f
+        _write_json(tmp / "vary.json", d)
     c = rep.counts
     rejected = ", ".join(f"{k[len('rejected_'):]} {v}" for k, v in c.items() if k.startswith("rejected_") and v)
     print(f"{len(rep.variations)} distinct plausible {args.mode} variations ({c['tried']} swaps tried, {c['duplicates']} duplicates, "
@@ -267,7 +275,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("b", type=Path, nargs="?", default=None, help="assembly or graph B (omit: in-object cuts of A)")
     _load_opts(p, labels=False)
     _search_opts(p)
-    p.add_argument("--max-cuts", type=int, default=None, help="write at most this many cuts (best first)")
+    p.add_argument("--max-cuts", type=ct.count(10**7), default=None, help="write at most this many cuts (best first)")
     p.add_argument("-o", "--output", type=Path, required=True, help="CUTS.json to write")
     p.set_defaults(func=_cmd_cuts)
 
@@ -276,7 +284,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("b", type=Path, nargs="?", default=None, help="omit for an in-object swap")
     _load_opts(p, labels=False)
     _search_opts(p)
-    p.add_argument("--cut", type=int, required=True, help="index of the cut (as listed by 'parts cuts' with the same --q/--max-length)")
+    p.add_argument("--cut", type=ct.integer(0, 10**9), required=True, help="index of the cut (as listed by 'parts cuts' with the same --q/--max-length)")
     p.add_argument("--cuts", type=Path, default=None, help="read the cut from this CUTS.json instead of searching again")
     p.add_argument("--structural", action="store_true", help="structural variation: keep the host's own part shapes (3.2.4.3)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
@@ -288,24 +296,24 @@ def register(parser: argparse.ArgumentParser) -> None:
     _load_opts(p, labels=False)
     _search_opts(p)
     p.add_argument("--mode", choices=("cross", "in", "structural"), required=True, help="cross-object (needs B), in-object, or structural variation")
-    p.add_argument("--count", type=int, default=10, help="most variations (default 10)")
-    p.add_argument("--rounds", type=int, default=3, help="results feed back as inputs this many times at most (default 3)")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the order cuts are tried in (default 0)")
+    p.add_argument("--count", type=ct.count(10_000), default=10, help="most variations (default 10)")
+    p.add_argument("--rounds", type=ct.count(100), default=3, help="results feed back as inputs this many times at most (default 3)")
+    p.add_argument("--seed", type=ct.seed(), default=0, help="random seed of the order cuts are tried in (default 0)")
     p.add_argument("--validators", nargs="*", default=["connected"], help="global validators: connected, entry-exit, no-collision (default connected)")
-    p.add_argument("--max-distortion", type=float, default=None, help="reject swaps whose distortion score is above this")
+    p.add_argument("--max-distortion", type=ct.nonnegative(1e12), default=None, help="reject swaps whose distortion score is above this")
     p.add_argument("--keep", nargs="*", default=[], metavar="ID", help="part ids of A that must stay")
     p.add_argument("--change", nargs="*", default=[], metavar="ID", help="part ids of A of which at least one must be replaced")
     p.add_argument("--allow-large", action="store_true", help="let S1 or S2 be more than half of its model")
-    p.add_argument("--max-fraction", type=float, default=0.5, help="most share of its model S1 or S2 may be (default 0.5)")
-    p.add_argument("--part-bound", type=float, default=0.3, help="most relative change of the part count (default 0.3: +-30%%)")
-    p.add_argument("--max-size-ratio", type=float, default=2.0, help="most ratio of the box diagonals of S1 and S2 (default 2)")
+    p.add_argument("--max-fraction", type=ct.fraction(), default=0.5, help="most share of its model S1 or S2 may be (default 0.5)")
+    p.add_argument("--part-bound", type=ct.nonnegative(100.0), default=0.3, help="most relative change of the part count (default 0.3: +-30%%)")
+    p.add_argument("--max-size-ratio", type=ct.positive(hi=1e6), default=2.0, help="most ratio of the box diagonals of S1 and S2 (default 2)")
     p.add_argument("--checks", nargs="*", default=None, metavar="CHECK",
                    help="plausibility checks to run (default all: disjoint size part-count fit interpenetration attachments connected; none: --checks)")
     p.add_argument("--levels", nargs="*", default=None, metavar="LEVEL", help="candidate levels: substructure level bridge cut (default all for LDraw; cut bridge otherwise)")
-    p.add_argument("--max-candidates", type=int, default=200, help="candidates tried per pair of assemblies (default 200)")
+    p.add_argument("--max-candidates", type=ct.count(10**6), default=200, help="candidates tried per pair of assemblies (default 200)")
     p.add_argument("--render", action="store_true", help="also write NAME.png: three views, the inserted parts outlined")
     p.add_argument("--pairs", type=Path, default=None, help="a file listing one 'A [B]' pair per line: vary each, drop duplicates across pairs")
-    p.add_argument("--total", type=int, default=None, help="with --pairs: most variations kept over all pairs")
+    p.add_argument("--total", type=ct.count(10**7), default=None, help="with --pairs: most variations kept over all pairs")
     from smartshapes.distributed.cluster import add_cluster_options
 
     add_cluster_options(p)
@@ -322,15 +330,15 @@ def register(parser: argparse.ArgumentParser) -> None:
     _load_opts(p)
     p.add_argument("--outline", nargs="*", default=None, metavar="ID", help="part ids to outline (default: the inserted parts a vary/swap result records)")
     p.add_argument("--views", type=int, default=3, choices=(1, 2, 3), help="number of views (default 3)")
-    p.add_argument("--size", type=int, default=420, help="pixels per view (default 420)")
+    p.add_argument("--size", type=ct.integer(32, 4096), default=420, help="pixels per view (default 420)")
     p.add_argument("--title", default=None, help="caption (default: name and part count)")
     p.add_argument("-o", "--output", type=Path, required=True, help="OUT.png to write")
     p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("generate", help="write a procedural assembly (ball_track, racetrack, castle, playground) as GLB + graph JSON")
     p.add_argument("kind", choices=("ball_track", "racetrack", "castle", "playground"))
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--size", type=int, default=None, help="segments / road pieces / towers / platforms")
+    p.add_argument("--seed", type=ct.seed(), default=0, help="random seed (default 0)")
+    p.add_argument("--size", type=ct.count(1000), default=None, help="segments / road pieces / towers / platforms")
     p.add_argument("-o", "--output", type=Path, required=True, help="NAME (writes NAME.glb and NAME.graph.json)")
     p.set_defaults(func=_cmd_generate)
     parser.set_defaults(func=lambda args, _p=parser: (_p.print_help(), 0)[1])
