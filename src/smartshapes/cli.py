@@ -43,8 +43,12 @@ def _add_seed(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed: the same seed gives the same result (default 0)")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full argument parser, tool groups included."""
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The full argument parser, tool groups included.
+
+    With ``only`` (the tool a command line names), the other tools get their one-line entry
+    but their CLI modules are not imported: a command pays for its own tool's imports only.
+    """
     parser = argparse.ArgumentParser(
         prog="smartshapes",
         formatter_class=_Formatter,
@@ -80,6 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     for name, section, concept in TOOLS:
         tp = sub.add_parser(name, help=f"{concept} (thesis {section})", description=f"{concept} (thesis {section}).", formatter_class=_Formatter)
+        if only is not None and name != only:
+            continue
         try:
             mod = importlib.import_module(f"smartshapes.{name}.cli")
         except ModuleNotFoundError as exc:
@@ -121,7 +127,9 @@ def _cmd_info(args: argparse.Namespace) -> int:
 # --- entry point ---------------------------------------------------------------------------------
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code (0 ok, 2 user error, 130 interrupted)."""
-    parser = build_parser()
+    words = list(sys.argv[1:] if argv is None else argv)
+    command = next((w for w in words if not w.startswith("-")), None)
+    parser = build_parser(only=command if command in {t[0] for t in TOOLS} else None)
     args = parser.parse_args(argv)
     level = logging.WARNING - 10 * min(args.verbose, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")

@@ -17,11 +17,16 @@ Typical use::
     a2, b2 = swap(a, b, cuts[0])                # A', B' with their geometry
     assert not check(a2.assembly.graph, learn_rules([a.graph, b.graph]))
 
-Modules: :mod:`.ldraw` (LDraw parser), :mod:`.assembly` (loading, saving), :mod:`.contact`
-(connections by contact), :mod:`.shape_graph` (G, R, check), :mod:`.dual_graph` (G*),
-:mod:`.matching` (Algorithm 1, cuts), :mod:`.skinning` (frames, LBS, distortion),
-:mod:`.substitute` (the three modes), :mod:`.variation` (vary), :mod:`.validators` (global
-coherency), :mod:`.render` (PNG pictures).
+Modules: :mod:`.ldraw` (LDraw parser, sub-model tree, counted expansion, part cache),
+:mod:`.ldraw_write` (results as ``.mpd``), :mod:`.connectors` (studs, anti-studs, pins, holes),
+:mod:`.connections` (LDraw connection graph), :mod:`.assembly` (loading, saving),
+:mod:`.contact` (connections by contact), :mod:`.shape_graph` (G, R, check),
+:mod:`.substructures` (sub-models, classes, level graphs), :mod:`.dual_graph` (G*),
+:mod:`.matching` (Algorithm 1, cuts), :mod:`.candidates` (S1/S2 pairs at every level),
+:mod:`.docking` (rigid placement by connectors), :mod:`.skinning` (frames, LBS, distortion),
+:mod:`.substitute` (the three modes), :mod:`.occupancy` (voxel solids), :mod:`.plausibility`
+(would a builder accept it), :mod:`.variation` (vary), :mod:`.validators` (global coherency),
+:mod:`.render` (PNG pictures).
 """
 
 from __future__ import annotations

@@ -502,15 +502,54 @@ def _load_graph_assembly(p: Path) -> Assembly:
 
 # --- saving -------------------------------------------------------------------------------------
 def assembly_glb_bytes(asm: Assembly) -> bytes:
-    """GLB with one node per part (named by its id), vertex colours from the graph."""
-    import trimesh
+    """GLB with one node per part (named by its id), vertex colours from the graph.
 
-    scene = trimesh.Scene()
+    Written directly (glTF 2.0: one mesh per node, float32 positions, uint32 indices, uint8
+    normalised RGBA colours in one binary buffer): a 2,000-part LEGO set is written in a fraction
+    of a second, where building a trimesh scene part by part took seconds.
+    """
+    import json
+    import struct
+
+    nodes, meshes, accessors, views = [], [], [], []
+    chunks: list[bytes] = []
+    offset = 0
+
+    def view(data: bytes, target: int) -> int:
+        nonlocal offset
+        pad = (-offset) % 4
+        if pad:
+            chunks.append(b"\0" * pad)
+            offset += pad
+        views.append({"buffer": 0, "byteOffset": offset, "byteLength": len(data), "target": target})
+        chunks.append(data)
+        offset += len(data)
+        return len(views) - 1
+
     for k, pid in enumerate(asm.graph.ids):
-        col = np.broadcast_to(np.append(asm.graph.colors[k], 255).astype(np.uint8), (len(asm.vertices[k]), 4))
-        m = trimesh.Trimesh(asm.vertices[k], asm.faces[k], vertex_colors=col, process=False, validate=False)
-        scene.add_geometry(m, node_name=pid, geom_name=pid)
-    return scene.export(file_type="glb")
+        V = np.ascontiguousarray(asm.vertices[k], dtype=np.float32)
+        F = np.ascontiguousarray(asm.faces[k], dtype=np.uint32)
+        C = np.ascontiguousarray(np.broadcast_to(np.append(asm.graph.colors[k], 255).astype(np.uint8), (len(V), 4)))
+        pv = view(V.tobytes(), 34962)
+        accessors.append({"bufferView": pv, "componentType": 5126, "count": len(V), "type": "VEC3",
+                          "min": V.min(axis=0).tolist() if len(V) else [0, 0, 0], "max": V.max(axis=0).tolist() if len(V) else [0, 0, 0]})
+        ap = len(accessors) - 1
+        cv = view(C.tobytes(), 34962)
+        accessors.append({"bufferView": cv, "componentType": 5121, "normalized": True, "count": len(V), "type": "VEC4"})
+        ac = len(accessors) - 1
+        iv = view(F.ravel().tobytes(), 34963)
+        accessors.append({"bufferView": iv, "componentType": 5125, "count": int(F.size), "type": "SCALAR"})
+        ai = len(accessors) - 1
+        meshes.append({"name": pid, "primitives": [{"attributes": {"POSITION": ap, "COLOR_0": ac}, "indices": ai, "mode": 4}]})
+        nodes.append({"name": pid, "mesh": k})
+    binary = b"".join(chunks)
+    binary += b"\0" * ((-len(binary)) % 4)
+    doc = {"asset": {"version": "2.0", "generator": "smartshapes.parts"}, "scene": 0, "scenes": [{"nodes": list(range(len(nodes)))}],
+           "nodes": nodes, "meshes": meshes, "accessors": accessors, "bufferViews": views, "buffers": [{"byteLength": len(binary)}]}
+    js = json.dumps(doc, separators=(",", ":")).encode("utf-8")
+    js += b" " * ((-len(js)) % 4)
+    total = 12 + 8 + len(js) + 8 + len(binary)
+    return b"".join([struct.pack("<4sII", b"glTF", 2, total), struct.pack("<I4s", len(js), b"JSON"), js, struct.pack("<I4s", len(binary), b"BIN\0"), binary])
 
 
 def save_assembly(asm: Assembly, path: str | os.PathLike[str], *, extra: dict[str, Any] | None = None) -> tuple[Path, Path]:

@@ -94,3 +94,66 @@ def _section(out_dir: Path, seed: int) -> list[DemoItem]:
 
 
 register_section("parts", "Replaceable substructures: ball tracks and castles varied in each mode (thesis 3.2)", _section)
+
+
+# --- the shared LEGO sets (issue 12) ---------------------------------------------------------------
+def _shared_ldraw() -> Path | None:
+    """The shared LDraw bundle (``$SMARTSHAPES_SHARED/data/ldraw`` or ``<repo>/../shared/data/ldraw``), if present."""
+    import os
+
+    env = os.environ.get("SMARTSHAPES_SHARED")
+    roots = [Path(env)] if env else []
+    roots.append(Path(__file__).resolve().parents[3].parent / "shared")
+    for r in roots:
+        for cand in (r / "data" / "ldraw", r / "ldraw"):
+            if (cand / "models").is_dir() and (cand / "parts").is_dir():
+                return cand
+    return None
+
+
+_LEGO_RUNS = (
+    ("truck", "in", ("10156-1 - LEGO Truck.mpd",)),
+    ("crossing", "in", ("6071 - Forestmens Crossing.mpd",)),
+    ("tractors", "cross", ("tractor.mpd", "4096 - Micro Wheels - EB Tractor and Trailer.mpd")),
+)
+
+
+def _lego_section(out_dir: Path, seed: int) -> list[DemoItem]:
+    """Each shared LEGO set beside its plausible variations (inserted parts outlined), as PNG, GLB and MPD."""
+    from smartshapes.parts.assembly import load_assembly, save_assembly
+    from smartshapes.parts.ldraw_write import save_mpd
+    from smartshapes.parts.render import render_gallery, save_png
+    from smartshapes.parts.variation import vary
+
+    root = _shared_ldraw()
+    if root is None:
+        return []
+    items: list[DemoItem] = []
+    for key, mode, files in _LEGO_RUNS:
+        inputs = [load_assembly(root / "models" / f) for f in files]
+        rep = vary(inputs[0], inputs[1] if len(inputs) > 1 else None, mode=mode, count=3, seed=seed, rounds=1, max_cuts_per_pair=80)
+        folder = out_dir / key
+        folder.mkdir(exist_ok=True)
+        gallery = [(a, f"input: {a.name[:28]} ({a.n} parts)") for a in inputs]
+        outlines: list = [None] * len(inputs)
+        for v in rep.variations:
+            save_assembly(v.assembly, folder / v.assembly.name, extra={"swap": {"inserted": list(v.swap.inserted), "removed": list(v.swap.removed), "mode": v.mode}})
+            save_mpd(v.assembly, folder / f"{v.assembly.name}.mpd")
+            t1, t2 = v.cut.get("s1_types", {}), v.cut.get("s2_types", {})
+            gallery.append((v.assembly, f"{v.assembly.name}: {sum(t1.values())} -> {sum(t2.values())} parts ({v.cut.get('level')})"))
+            outlines.append(list(v.swap.inserted))
+        png = save_png(render_gallery(gallery, columns=3, cell=260, outlines=outlines), out_dir / f"lego_{key}.png")
+        fig = [v.swap.info.get("plausibility", {}) for v in rep.variations]
+        items.append(DemoItem(
+            f"LEGO {key}: {mode}-object variations beside the input{'s' if len(inputs) > 1 else ''}",
+            png,
+            f"{len(rep.variations)} plausible variations ({rep.counts['tried']} swaps tried, {rep.counts['implausible']} implausible, "
+            f"{rep.counts['rule_violations']} against the rules); inserted parts outlined in magenta. Each is also an .mpd in {key}/ (opens in LeoCAD, LDView, Studio).",
+            {"variations": len(rep.variations), "tried": rep.counts["tried"], "implausible": rep.counts["implausible"],
+             "new_interpenetrations": sum(int(f.get("interpenetrations", 0)) for f in fig),
+             "unrealised_attachments": sum(int(f.get("attachments", {}).get("needed", 0)) - int(f.get("attachments", {}).get("realised", 0)) for f in fig)},
+        ))
+    return items
+
+
+register_section("parts-lego", "Replaceable substructures on the shared LEGO sets: plausible variations beside their inputs (issue 12)", _lego_section)

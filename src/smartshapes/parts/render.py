@@ -71,14 +71,12 @@ def _view(azimuth: float, elevation: float) -> tuple[np.ndarray, np.ndarray, np.
 
 
 def _outline(mask: np.ndarray, width: int) -> np.ndarray:
-    """Pixels within ``width`` of the border of ``mask`` (H, W), on both sides."""
-    from scipy.ndimage import binary_dilation, binary_erosion
+    """Pixels within ``width`` outside ``mask`` (H, W): a contour that leaves the parts visible."""
+    from scipy.ndimage import binary_dilation
 
     if not mask.any():
         return mask
-    st = np.ones((3, 3), dtype=bool)
-    edge = mask & ~binary_erosion(mask, st)
-    return binary_dilation(edge, st, iterations=max(width - 1, 0)) if width > 1 else edge
+    return binary_dilation(mask, np.ones((3, 3), dtype=bool), iterations=max(width, 1)) & ~mask
 
 
 def _picture(asm: Assembly, size: int, *, highlight: Iterable[str] | None, frames: Sequence[np.ndarray] | None, azimuth: float, elevation: float,
@@ -131,7 +129,7 @@ def _picture(asm: Assembly, size: int, *, highlight: Iterable[str] | None, frame
         ol = set(outline)
         sel = np.array([asm.graph.ids[k] in ol for k in range(asm.n)] + [False])
         mask = sel[ids]  # ids == -1 indexes the trailing False
-        ring = _outline(mask, 2 * _SS)
+        ring = _outline(mask, 2 * _SS)  # 2 pixels after the 2x supersampling
         img[ring] = outline_color
     pic = Image.fromarray(img)
     if fr_pts is not None:
@@ -175,7 +173,7 @@ def render_assembly(
 
 
 #: the views of :func:`render_views`: (azimuth, elevation, caption)
-VIEWS = ((-60.0, 30.0, "front left"), (30.0, 30.0, "front right"), (120.0, 25.0, "back"))
+VIEWS = ((-60.0, 30.0, "azimuth -60"), (30.0, 30.0, "azimuth 30"), (120.0, 25.0, "azimuth 120"))
 
 
 def render_views(

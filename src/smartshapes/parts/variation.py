@@ -1,21 +1,33 @@
-"""Many variations from one or two assemblies: iterated substitution, validated, deduplicated, ranked.
+"""Many variations from one or two assemblies: iterated substitution, judged, deduplicated, ranked.
 
 :func:`vary` runs the three modes of thesis 3.2.4 repeatedly, feeding results back as inputs
 ("Once a given cross-model replacement has been performed, two output objects are generated,
 which can in turn be used as input", 3.2.4.1; in-object growth when S1 lies in S2, 3.2.4.2):
 
 1. the rule table R is learned from the inputs;
-2. each round takes the assemblies found so far, searches matching cuts (cross: between pairs,
-   in and structural-without-B: within each), and tries them in a seeded random order, those
-   whose S1 and S2 differ in size first (they always change the graph);
-3. each substitution is kept only if it passes ``check`` against R (always, by construction),
-   every global validator (:mod:`.validators`; a result may not show a problem that none of the
-   inputs shows, so a validator the inputs already fail, e.g. LEGO axles overlapping wheels for
-   ``no-collision``, only judges what the swap adds), the distortion threshold, and the user's
-   constraints (parts that must stay, parts of which one must change), and if its typed shape
-   graph is not isomorphic to an input or an earlier result (networkx VF2 with type matching,
-   bucketed by a Weisfeiler-Lehman hash). The graph tests run before the geometry is built;
-4. results are returned ranked by distortion score (best fit first).
+2. each round takes the assemblies found so far and walks the candidate pairs (S1, S2) of
+   :func:`~smartshapes.parts.candidates.candidates` (cross: between pairs, in and
+   structural-without-B: within each): whole substructures of one class, matching cuts of the
+   substructure level graphs, substructures hanging by one or two connections, and the
+   brick-level matching cuts of Algorithm 1, the levels taking turns;
+3. the cheap plausibility checks (:func:`~smartshapes.parts.plausibility.precheck`: disjoint,
+   size, part count, box fit) drop a candidate before anything moves;
+4. the substitution: for parts with connection geometry (LDraw), S2 is placed rigidly where its
+   connectors clip onto the host's (:mod:`.docking`) and its connections to the host are found
+   again from geometry (:func:`~smartshapes.parts.substitute.docked_substitution`); a candidate
+   whose S1 clips on and whose S2 cannot is dropped. Other meshes are fitted along the cut by
+   boundary frames and skinning (:func:`~smartshapes.parts.substitute.replace_substructure`);
+5. a result is kept only if it passes ``check`` against R, does not look like an input or an
+   earlier result (:func:`~smartshapes.parts.plausibility.geometry_key` and
+   :func:`~smartshapes.parts.plausibility.looks_same`; plain meshes also by typed-graph
+   isomorphism), passes the distortion threshold, every plausibility check
+   (:func:`~smartshapes.parts.plausibility.assess`, its figures go into the variation's summary
+   and ``vary.json``), the global validators (a result may not show a problem that none of the
+   inputs shows) and the user's constraints (parts that must stay, parts of which one must
+   change). For LDraw results the whole connection graph is then found again, as reading the
+   result's ``.mpd`` would find it;
+6. results are returned ranked by distortion score (best fit first; for docked results, the
+   share of S1's docking sites that S2 does not land on).
 """
 
 from __future__ import annotations
