@@ -10,6 +10,8 @@ which can in turn be used as input", 3.2.4.1; in-object growth when S1 lies in S
    structural-without-B: within each): whole substructures of one class, matching cuts of the
    substructure level graphs, substructures hanging by one or two connections, and the
    brick-level matching cuts of Algorithm 1, the levels taking turns;
+   (candidates whose S1 overlaps what a kept result already replaced come last: the results
+   spread over the model);
 3. the cheap plausibility checks (:func:`~smartshapes.parts.plausibility.precheck`: disjoint,
    size, part count, box fit) drop a candidate before anything moves;
 4. the substitution: for parts with connection geometry (LDraw), S2 is placed rigidly where its
@@ -291,6 +293,7 @@ def vary(
     constrained = bool(keep or change)
     done = False
     last_new: set[int] = set()
+    replaced: dict[int, set[int]] = {}  # host -> its parts already swapped out by a kept result
     from smartshapes.core.progress import progress as _bar
 
     for rnd in range(int(rounds)):
@@ -315,8 +318,9 @@ def vary(
             if y is not None and lineage[id(x)] == "b" and lineage[id(y)] == "a":
                 x, y = y, x
             tried_here = 0
-            for cand in candidates(x.graph, None if y is None else y.graph, q=q, max_length=max_length, seed=int(rng.integers(2**31)), levels=levels, max_cuts=max_cuts_per_pair, order=cand_order,
-                                   max_size_ratio=bounds.max_size_ratio if "fit" in bounds.checks else None):
+            gen = candidates(x.graph, None if y is None else y.graph, q=q, max_length=max_length, seed=int(rng.integers(2**31)), levels=levels, max_cuts=max_cuts_per_pair, order=cand_order,
+                             max_size_ratio=bounds.max_size_ratio if "fit" in bounds.checks else None)
+            for cand in _spread(gen, replaced, id(x)):
                 if done or tried_here >= max_cuts_per_pair:
                     break
                 if time_budget is not None and time.perf_counter() - t0 > time_budget:
@@ -374,6 +378,7 @@ def vary(
                         counts["invalid"] += 1
                         continue
                     seen_geo.setdefault(gk, []).append(res.assembly)
+                    replaced.setdefault(id(host), set()).update(np.asarray(sh).tolist())
                     if seen_graph is not None:
                         seen_graph.add(g0)
                     k = len(results) + 1
@@ -394,6 +399,18 @@ def vary(
     results.sort(key=lambda v: (v.distortion, v.assembly.name))
     counts["variations"] = len(results)
     return VariationReport(results, R, counts, time.perf_counter() - t0)
+
+
+def _spread(gen, replaced: dict[int, set[int]], host: int):
+    """The candidates of ``gen``, those whose S1 overlaps parts a kept result already replaced in
+    this host put off to the end: the first results then change different places of the model."""
+    later = []
+    for c in gen:
+        if replaced.get(host) and not replaced[host].isdisjoint(np.asarray(c.s1).tolist()):
+            later.append(c)
+            continue
+        yield c
+    yield from later
 
 
 def _reconnect(asm: Assembly) -> None:
