@@ -170,3 +170,14 @@ def test_the_mpd_of_a_variation_reads_back_to_the_same_graph(in_crossing, tmp_pa
         assert ea == eb
         # the sub-model tree is kept: the swapped minifig is still a sub-model
         assert len(back.substructures) == len(g.substructures)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_other_seeds_give_plausible_variations_too(sets, seed):
+    for key in ("truck", "crossing"):
+        host = sets[key]
+        figures = _judge(vary(host, mode="in", count=3, seed=seed), {host.name: host})
+        assert len(figures) >= 3 and all(_plausible(f) for f in figures), (key, figures)
+    a, b = sets["tractor"], sets["eb"]
+    figures = _judge(vary(a, b, mode="cross", count=3, seed=seed), {a.name: a, b.name: b})
+    assert len(figures) >= 3 and all(_plausible(f) for f in figures), figures
