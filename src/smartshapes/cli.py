@@ -55,7 +55,11 @@ def _add_seed(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
-    """The full argument parser, tool groups included (``only``: import the verbs of that tool alone, for a quick start-up)."""
+    """The full argument parser, tool groups included.
+
+    With ``only`` (the tool a command line names), the other tools get their one-line entry
+    but their CLI modules are not imported: a command pays for its own tool's imports only.
+    """
     parser = _Parser(
         prog="smartshapes",
         formatter_class=_Formatter,
