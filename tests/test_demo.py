@@ -18,10 +18,14 @@ from smartshapes.examples.tree import TREE_CHECKS
 
 @pytest.fixture(scope="module")
 def demo_run(tmp_path_factory):
+    import resource
+
     out = tmp_path_factory.mktemp("demo") / "out"
-    t0 = time.perf_counter()
+    # CPU seconds (this process's threads and its finished children), not wall time: the shared
+    # test machines run other jobs, and wall time there measures them, not the demo
+    c0 = time.process_time() + resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime
     index = demo.run_demo(out, seed=7, progress=False)
-    return out, index, time.perf_counter() - t0
+    return out, index, time.process_time() + resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - c0
 
 
 @pytest.fixture
@@ -32,7 +36,7 @@ def registry(monkeypatch):
 
 
 def test_demo_is_fast(demo_run):
-    # every tool runs in the demo; each section is budgeted ~15 s, the whole tour stays interactive-ish
+    # every tool runs in the demo; each section is budgeted ~15 s of CPU, the whole tour stays interactive-ish
     assert demo_run[2] < 90.0
 
 
