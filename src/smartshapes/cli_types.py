@@ -161,7 +161,7 @@ def vector(n: int, *, bound: float = COORD, names: str | None = None) -> Callabl
         vals = _numbers(text)
         if vals is None or len(vals) != n or not all(math.isfinite(v) and abs(v) <= bound for v in vals):
             word = {2: "two", 3: "three", 4: "four"}.get(n, str(n))
-            raise argparse.ArgumentTypeError(f"must be {word} numbers {label} (finite, comma-separated, each within +-{_fmt(bound)}), got {text!r}")
+            raise argparse.ArgumentTypeError(f"expected {word} numbers {label} (finite, comma-separated, each within +-{_fmt(bound)}), got {text!r}")
         return tuple(vals)
 
     return _named(parse, f"{n} numbers", label)

@@ -55,7 +55,7 @@ def test_local_edit_with_persistence_and_rules_off(tmp_path, capsys):
     [
         (["--tool", "translate", "--element", "nope", "--by", "1,0,0"], "no element with id 'nope'"),
         (["--grammar", "house", "--tool", "translate", "--at", "0,0,0", "--by", "1,0,0"], "does not know the element type"),
-        (["--tool", "sculpt", "--at", "0,0", "--by", "1,0,0"], "--at: must be three numbers"),
+        (["--tool", "sculpt", "--at", "0,0", "--by", "1,0,0"], "--at: expected three numbers"),
         (["--tool", "sculpt", "--at", "0,0,nan", "--by", "1,0,0"], "finite"),
         (["--tool", "scale", "--at", "0,0,0", "--by", "1e-9,1e-9,1e-9"], "zero-length branch"),
         (["--tool", "sculpt", "--by", "1,0,0"], "give --at"),
