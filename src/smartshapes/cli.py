@@ -16,6 +16,7 @@ import argparse
 import importlib
 import json
 import logging
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -53,8 +54,8 @@ def _add_seed(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=cli_types.seed(), default=0, help="random seed: the same seed gives the same result (default 0)")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full argument parser, tool groups included."""
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The full argument parser, tool groups included (``only``: import the verbs of that tool alone, for a quick start-up)."""
     parser = _Parser(
         prog="smartshapes",
         formatter_class=_Formatter,
@@ -78,9 +79,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("edit", help="open the browser editor (a local viser server)", formatter_class=_Formatter)
     p.add_argument("tool", nargs="?", default=None, help="page to open first (home, tree, terrain, or a tool name)")
-    p.add_argument("file", nargs="?", type=Path, default=None, help="file to open in that page")
+    p.add_argument("file", nargs="?", type=Path, default=None, help="file to open in that page (the page must read its type; the error says which pages do)")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
     p.add_argument("--port", type=cli_types.port(), default=8080, help="port to listen on (default 8080)")
+    p.add_argument("--root", type=Path, default=None, help="working folder: Open and Save in the browser reach files inside it only (default: the current folder)")
+    p.add_argument("--shared", action="store_true", help="one session for every browser tab (collaboration); by default each tab has its own documents and undo")
+    p.add_argument("--library", type=Path, default=None, help="LDraw library folder (holding parts/ and p/) for the Parts page (default: $LDRAWDIR, else the folder above each model)")
+    p.add_argument("--job-timeout", type=_positive_seconds, default=None, metavar="SECONDS", help="stop any editor job (one click or drag) running longer than this (default 120)")
     p.set_defaults(func=_cmd_edit)
 
     p = sub.add_parser("info", help="say what a file is: mesh stats, heightmap stats, sequence frame count", formatter_class=_Formatter)
@@ -90,6 +95,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     for name, section, concept in TOOLS:
         tp = sub.add_parser(name, help=f"{concept} (thesis {section})", description=f"{concept} (thesis {section}).", formatter_class=_Formatter)
+        if only is not None and name != only:
+            continue
         try:
             mod = importlib.import_module(f"smartshapes.{name}.cli")
         except ModuleNotFoundError as exc:
@@ -124,10 +131,23 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive_seconds(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not (v > 0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return v
+
+
 def _cmd_edit(args: argparse.Namespace) -> int:
     from smartshapes.editor import serve
+    from smartshapes.editor.jobs import DEFAULT_BUDGET
 
-    serve(tool=args.tool, path=args.file, host=args.host, port=args.port)
+    token = os.environ.get("SMARTSHAPES_EDITOR_TOKEN") or None  # for scripts that must know the URL in advance
+    serve(tool=args.tool, path=args.file, host=args.host, port=args.port, root=args.root, token=token,
+          shared=args.shared, library=args.library, budget=args.job_timeout or DEFAULT_BUDGET)
     return 0
 
 
@@ -188,7 +208,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     verbose = 0
     try:
-        parser = build_parser()
+        argv = list(sys.argv[1:] if argv is None else argv)
+        first = next((a for a in argv if not a.startswith("-")), None)
+        parser = build_parser(only=first if first in {t[0] for t in TOOLS} else None)
         args = parser.parse_args(argv)
         verbose = args.verbose
         level = logging.WARNING - 10 * min(args.verbose, 2)

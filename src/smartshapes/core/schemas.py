@@ -496,7 +496,9 @@ PARTS_GRAPH = Obj(
             min_len=1,
             max_len=1_000_000,
         ),
-        "edges": Arr(Tup(_PART_ID, _PART_ID), max_len=10_000_000),
+        # [a, b] (contact) or [a, b, connector kind] (LDraw connections: stud, pin, axle, ...)
+        "edges": Arr(OneOf(Tup(_PART_ID, _PART_ID), Tup(_PART_ID, _PART_ID, Str(max_len=100)), expected="an edge [part, part] or [part, part, kind]"), max_len=10_000_000),
+        "substructures": Arr(Any_(), max_len=1_000_000),
     },
     required=("format", "version", "nodes"),
     expected="a shape graph {format, version, nodes, edges}",

@@ -18,8 +18,10 @@ What is a *part*: the README of the shared bundle counts, and so do we, a type-1
 file of ``parts/`` (not ``parts/s/``, which holds sub-parts) or to an MPD sub-file whose header
 says ``!LDRAW_ORG ... Part``. Other model files (MPD sub-files, files in ``models/``) are
 sub-models: they are expanded, so a wheel sub-model used twice gives its parts twice. Each part
-instance becomes one element whose **type is the first word of the part file's description**
-(``0 Brick  2 x  4`` -> ``Brick``), as the issue asks.
+instance becomes one element whose **type is its LDraw category**: the first word of the part
+file's description (``0 Brick  2 x  4`` -> ``Brick``), unless the file says otherwise with a
+``0 !CATEGORY`` line (``0 Minifig Forestman Cap`` with ``0 !CATEGORY Minifig Headwear`` ->
+``Minifig Headwear``: a hat is not a torso), as the LDraw file format defines categories.
 
 Names are case-insensitive and use ``\\`` as separator. A reference is resolved, in this order,
 in (1) the MPD sub-files of the model, (2) ``parts/``, (3) ``p/``, (4) ``models/`` of the library.
@@ -44,13 +46,18 @@ from pathlib import Path
 import numpy as np
 
 from smartshapes.errors import BadFile, BadInput, MissingFile
+from smartshapes.parts.connectors import KINDS, POINT_KINDS, Connectors, antistud_cells, classify_primitive, point_connector, segment_connector
 
 __all__ = [
     "LDRAW_TO_WORLD",
     "LDrawLibrary",
     "LDrawFile",
     "PartInstance",
+    "PartMesh",
+    "SubmodelInstance",
     "LDrawModel",
+    "DEFAULT_MAX_PARTS",
+    "cache_dir",
     "find_library",
     "read_ldraw",
     "ldraw_colors",
@@ -92,7 +99,26 @@ class LDrawLibrary:
                         idx[p.relative_to(base).as_posix().lower()] = p
             self._index[folder] = idx
         self._files: dict[Path, "LDrawFile"] = {}
+        self._meshes: dict[tuple[Path, str], "PartMesh"] = {}
         self._colors: dict[int, tuple[int, int, int]] | None = None
+        # the cache of flattened parts is invalidated when a library folder changes
+        self.stamp = "|".join(_stamp(self.root / sub) for sub in ("parts", "parts/s", "p", "p/48", "p/8"))
+
+    def cached_part(self, path: Path) -> "LDrawFile | None":
+        """A part file from the on-disk cache (description and flattened mesh, no parsing), or None."""
+        hit = self._meshes.get((path, ""))
+        f = self._files.get(path)
+        if hit is not None and f is not None:
+            return f
+        got = _cache_load(self, path)
+        if got is None:
+            return None
+        meta, pm = got
+        f = LDrawFile(name=str(meta.get("name", path.name)), path=path, description=str(meta.get("description", "")), header_kind=str(meta.get("header_kind", "")),
+                      category=str(meta.get("category", "")), cached=pm)
+        self._files[path] = f
+        self._meshes[(path, "")] = pm
+        return f
 
     def resolve(self, name: str) -> tuple[Path, str] | None:
         """``(path, folder)`` of a library file referenced as ``name``, or None."""
@@ -132,6 +158,75 @@ def _library(root: Path) -> LDrawLibrary:
         lib = LDrawLibrary(root)
         _LIBRARIES[root] = lib
     return lib
+
+
+# --- on-disk cache of flattened part files -------------------------------------------------------
+_CACHE_VERSION = "3"
+
+
+def cache_dir() -> Path | None:
+    """Where flattened part files are cached: ``$SMARTSHAPES_CACHE/ldraw`` (``off``/``0``: no cache),
+    else ``$XDG_CACHE_HOME/smartshapes/ldraw``, else ``~/.cache/smartshapes/ldraw``."""
+    env = os.environ.get("SMARTSHAPES_CACHE")
+    if env is not None:
+        if env.strip().lower() in ("", "0", "off", "no", "none", "false"):
+            return None
+        return Path(env) / "ldraw"
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "smartshapes" / "ldraw"
+
+
+def _stamp(p: Path) -> str:
+    try:
+        st = p.stat()
+    except OSError:
+        return "-"
+    return f"{st.st_size}:{st.st_mtime_ns}"
+
+
+def _cache_key(lib: "LDrawLibrary", path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha1(f"{_CACHE_VERSION}|{path.resolve()}|{_stamp(path)}|{lib.stamp}".encode()).hexdigest()
+
+
+def _cache_load(lib: "LDrawLibrary", path: Path) -> tuple[dict, "PartMesh"] | None:
+    import json
+
+    d = cache_dir()
+    if d is None:
+        return None
+    f = d / (_cache_key(lib, path) + ".npz")
+    if not f.is_file():
+        return None
+    try:
+        with np.load(f, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            con = Connectors(z["ck"].astype(np.int64), z["cp"], z["ca"], z["cl"], np.zeros(len(z["ck"]), np.int64))
+            pm = PartMesh(z["v"], z["f"].astype(np.int64), z["fc"].astype(np.int64), int(meta["triangles"]), int(meta["quads"]), con, np.zeros((0, 3, 3)))
+        return meta, pm
+    except Exception:  # a damaged or foreign file: ignore it (it is only a cache)
+        return None
+
+
+def _cache_save(lib: "LDrawLibrary", path: Path, f: "LDrawFile", pm: "PartMesh") -> None:
+    import io
+    import json
+
+    d = cache_dir()
+    if d is None:
+        return
+    try:
+        from smartshapes.core.io import write_bytes_atomic
+
+        d.mkdir(parents=True, exist_ok=True)
+        meta = {"name": f.name, "description": f.description, "category": f.category, "header_kind": f.header_kind, "triangles": pm.triangles, "quads": pm.quads}
+        buf = io.BytesIO()
+        c = pm.connectors
+        np.savez(buf, v=pm.vertices, f=pm.faces.astype(np.int32), fc=pm.face_codes.astype(np.int32), ck=c.kinds.astype(np.int8), cp=c.pos, ca=c.axis, cl=c.length, meta=np.array(json.dumps(meta)))
+        write_bytes_atomic(d / (_cache_key(lib, path) + ".npz"), buf.getvalue())
+    except Exception:  # a read-only or full disk: go on without the cache
+        pass
 
 
 def find_library(model: str | os.PathLike[str], library: str | os.PathLike[str] | None = None) -> LDrawLibrary:
@@ -174,6 +269,8 @@ class LDrawFile:
     path: Path
     description: str = ""
     header_kind: str = ""  # the word after !LDRAW_ORG (Part, Subpart, Primitive, Model, Shortcut ...)
+    category: str = ""  # the value of a "0 !CATEGORY" meta line, if any
+    cached: "PartMesh | None" = None  # a part read from the on-disk cache: its flattened mesh (no refs, no triangles)
     refs: list[_Ref] = field(default_factory=list)
     triangles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))  # (t, 3, 3)
     tri_colors: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
@@ -182,7 +279,11 @@ class LDrawFile:
 
     @property
     def part_type(self) -> str:
-        """First word of the description (``Brick``, ``Plate``, ...); ``~`` and ``_`` prefixes dropped."""
+        """The part's LDraw category: its ``0 !CATEGORY`` line if it has one (``Minifig Headwear``,
+        ``Minifig Accessory``), else the first word of the description (``Brick``, ``Plate``, ...;
+        ``~`` and ``_`` prefixes dropped), as the LDraw file format defines a part's category."""
+        if self.category:
+            return self.category
         words = self.description.split()
         if not words:
             return "Part"
@@ -211,9 +312,11 @@ def _floats(tokens: list[str], path: Path, line_no: int, what: str) -> np.ndarra
 
 def _parse_text(lines: list[str], path: Path, name: str, first_line: int = 1) -> LDrawFile:
     f = LDrawFile(name=name, path=path, first_line=first_line)
-    tris: list[np.ndarray] = []
-    cols: list[int] = []
     seen_desc = False
+    tri_rows: list[list[str]] = []
+    tri_lines: list[int] = []
+    quad_rows: list[list[str]] = []
+    quad_lines: list[int] = []
     for offset, raw in enumerate(lines):
         n = first_line + offset
         line = raw.strip()
@@ -229,8 +332,10 @@ def _parse_text(lines: list[str], path: Path, name: str, first_line: int = 1) ->
             if body.startswith("!LDRAW_ORG"):
                 parts = body.split()
                 f.header_kind = parts[1] if len(parts) > 1 else ""
+            elif body.startswith("!CATEGORY"):
+                f.category = " ".join(body.split()[1:])
             continue
-        if kind not in "12345":
+        if kind not in "12345" or (len(line) > 1 and not line[1].isspace()):
             raise BadFile(path, f"line {n}: unknown line type {line.split()[0]!r}", "LDraw lines start with 0-5")
         if kind in "25":
             continue
@@ -245,22 +350,45 @@ def _parse_text(lines: list[str], path: Path, name: str, first_line: int = 1) ->
             M[:, 3] = vals[1:4]
             M[:, :3] = vals[4:13].reshape(3, 3)
             f.refs.append(_Ref(n, int(vals[0]), M, ref_name))
+        elif kind == "3":
+            if len(tokens) < 11:
+                raise BadFile(path, f"line {n}: a type-3 line needs 11 fields, got {len(tokens)}", "fix or remove the line")
+            tri_rows.append(tokens[1:11])
+            tri_lines.append(n)
         else:
-            k = 3 if kind == "3" else 4
-            if len(tokens) < 2 + 3 * k:
-                raise BadFile(path, f"line {n}: a type-{kind} line needs {2 + 3 * k} fields, got {len(tokens)}", "fix or remove the line")
-            vals = _floats(tokens[1 : 2 + 3 * k], path, n, f"the {'triangle' if k == 3 else 'quad'}")
-            P = vals[1:].reshape(k, 3)
-            tris.append(P[[0, 1, 2]])
-            cols.append(int(vals[0]))
-            if k == 4:
-                tris.append(P[[0, 2, 3]])
-                cols.append(int(vals[0]))
-                f.n_quads += 1
+            if len(tokens) < 14:
+                raise BadFile(path, f"line {n}: a type-4 line needs 14 fields, got {len(tokens)}", "fix or remove the line")
+            quad_rows.append(tokens[1:14])
+            quad_lines.append(n)
+    tris, cols = [], []
+    if tri_rows:
+        T = _bulk(tri_rows, tri_lines, path, "triangle")
+        tris.append(T[:, 1:].reshape(-1, 3, 3))
+        cols.append(T[:, 0].astype(np.int64))
+    if quad_rows:
+        Q = _bulk(quad_rows, quad_lines, path, "quad")
+        P = Q[:, 1:].reshape(-1, 4, 3)
+        tris.append(np.stack([P[:, [0, 1, 2]], P[:, [0, 2, 3]]], axis=1).reshape(-1, 3, 3))
+        cols.append(np.repeat(Q[:, 0].astype(np.int64), 2))
+        f.n_quads = len(Q)
     if tris:
-        f.triangles = np.stack(tris)
-        f.tri_colors = np.array(cols, dtype=np.int64)
+        f.triangles = np.concatenate(tris)
+        f.tri_colors = np.concatenate(cols)
     return f
+
+
+def _bulk(rows: list[list[str]], line_numbers: list[int], path: Path, what: str) -> np.ndarray:
+    """Rows of numeric tokens as one float array; the first bad row is reported by its line."""
+    try:
+        A = np.array(rows, dtype=np.float64)
+    except ValueError:
+        for r, n in zip(rows, line_numbers):
+            _floats(r, path, n, f"the {what}")
+        raise BadFile(path, f"a {what} line has a non-numeric value", "fix or remove the line") from None
+    bad = ~np.isfinite(A).all(axis=1)
+    if bad.any():
+        raise BadFile(path, f"line {line_numbers[int(np.argmax(bad))]}: the {what} has an infinite or NaN value", "fix or remove the line")
+    return A
 
 
 def _split_mpd(lines: list[str], path: Path) -> dict[str, LDrawFile]:
@@ -287,12 +415,37 @@ def _split_mpd(lines: list[str], path: Path) -> dict[str, LDrawFile]:
 
 
 # --- model expansion -------------------------------------------------------------------------------
+#: most part instances a model may expand to (an MPD whose sub-models each use the next twice
+#: doubles at every level); ``read_ldraw(max_parts=...)`` and ``--max-parts`` change it
+DEFAULT_MAX_PARTS = 200_000
+
+
+@dataclass
+class PartMesh:
+    """One part file flattened once (its own LDraw frame): what every instance of it shares.
+
+    ``vertices`` (n, 3) merged (rounded to 1e-6 LDU), ``faces`` (m, 3), ``face_codes`` (m,) the
+    LDraw colour code of each face (16 = the instance's colour), ``triangles``/``quads`` the
+    README counts (type-3 lines, and type-4 lines each counted once), ``connectors`` its studs,
+    anti-studs, pins, holes... (:mod:`.connectors`), ``tris`` (t, 3, 3) the raw triangles.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    face_codes: np.ndarray
+    triangles: int
+    quads: int
+    connectors: "Connectors"
+    tris: np.ndarray
+
+
 @dataclass
 class PartInstance:
     """One part placed in a model (world frame, z up, LDU).
 
     ``vertices`` (n, 3) and ``faces`` (m, 3) are the flattened triangles of the part file (quads
-    split), transformed by the instance's placement; ``color`` is RGB.
+    split), transformed by the instance's placement; ``color`` is RGB. ``group`` is the id of
+    the innermost sub-model instance holding the part (``"s0"``: the main model).
     """
 
     file: str
@@ -305,11 +458,32 @@ class PartInstance:
     faces: np.ndarray
     path: str  # the chain of sub-models, e.g. "full_assembly.ldr > chassis.ldr"
     line: int
+    group: str = "s0"
+    mesh: PartMesh | None = None
+
+
+@dataclass
+class SubmodelInstance:
+    """One use of a sub-model (an MPD ``0 FILE`` section or a file of ``models/``) in the model.
+
+    ``id`` is ``"s<k>"`` in expansion order (``"s0"`` is the main model), ``parent`` the id of the
+    instance that references it, ``matrix`` (4, 4) the world placement of its frame (z up),
+    ``color_code`` the colour it passes down, ``line`` the referencing line in the parent.
+    """
+
+    id: str
+    file: str
+    description: str
+    parent: str | None
+    matrix: np.ndarray
+    color_code: int
+    line: int
+    depth: int
 
 
 @dataclass
 class LDrawModel:
-    """A flattened LDraw model: its part instances in world coordinates."""
+    """A flattened LDraw model: its part instances in world coordinates, and its sub-model tree."""
 
     path: Path
     library: LDrawLibrary
@@ -317,10 +491,26 @@ class LDrawModel:
     parts: list[PartInstance]
     triangles: int = 0
     quads: int = 0
+    submodels: list[SubmodelInstance] = field(default_factory=list)
+
+
+def _merge_vertices(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unique rows of ``P`` (n, 3) rounded to 1e-6, and the inverse index (a fast 1-D unique)."""
+    Q = np.ascontiguousarray(np.round(P, 6) + 0.0)  # + 0.0: no negative zeros
+    key = Q.view(np.dtype((np.void, Q.dtype.itemsize * 3))).ravel()
+    _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+    return Q[first], inv.reshape(-1)
 
 
 def _inherit(code: int, parent: int) -> int:
     return parent if code in (16, 24) else code
+
+
+def _world(W: np.ndarray) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, :3] = LDRAW_TO_WORLD @ W[:3, :3]
+    out[:3, 3] = LDRAW_TO_WORLD @ W[:3, 3]
+    return out
 
 
 class _Expander:
@@ -329,6 +519,8 @@ class _Expander:
         self.library = library
         self.mpd = mpd
         self._geometry: dict[int, tuple[np.ndarray, np.ndarray, int]] = {}
+        self._connectors: dict[int, Connectors] = {}
+        self._count: dict[int, int] = {}
 
     def lookup(self, name: str, where: LDrawFile, line: int) -> tuple[LDrawFile, bool]:
         """``(file, is_part)`` for a reference; missing files raise naming the model and the part."""
@@ -344,8 +536,12 @@ class _Expander:
                 "add the part file to the library, or set LDRAWDIR / --library to a complete library",
             )
         p, folder = hit
-        f = self.library.file(p)
         is_part = folder == "parts" and not k.startswith("s/")
+        if is_part:
+            cached = self.library.cached_part(p)
+            if cached is not None:
+                return cached, True
+        f = self.library.file(p)
         return f, is_part
 
     def geometry(self, f: LDrawFile, depth: int = 0) -> tuple[np.ndarray, np.ndarray, int]:
@@ -353,6 +549,11 @@ class _Expander:
         cached = self._geometry.get(id(f))
         if cached is not None:
             return cached
+        if f.cached is not None:  # a part from the disk cache (another part references it: an alias)
+            pm = f.cached
+            out = (pm.vertices[pm.faces], pm.face_codes, pm.quads)
+            self._geometry[id(f)] = out
+            return out
         if depth > _MAX_DEPTH:
             raise BadFile(self.model_path, f"{f.name!r} references itself (more than {_MAX_DEPTH} nested files)", "remove the circular reference")
         tris = [f.triangles]
@@ -369,12 +570,76 @@ class _Expander:
         self._geometry[id(f)] = out
         return out
 
-    def expand(self, f: LDrawFile, M: np.ndarray, color: int, chain: str, out: list, depth: int = 0, counts: list | None = None) -> None:
+    def connectors(self, f: LDrawFile, depth: int = 0) -> Connectors:
+        """Studs, pins, holes... drawn by the connector primitives ``f`` references (its own frame)."""
+        cached = self._connectors.get(id(f))
+        if cached is not None:
+            return cached
+        if f.cached is not None:  # its studs and holes (anti-studs are found on the referencing part's own triangles)
+            c = f.cached.connectors
+            c = c.select(c.kinds != KINDS.index("antistud"))
+            self._connectors[id(f)] = c
+            return c
         if depth > _MAX_DEPTH:
-            raise BadFile(self.model_path, f"sub-model {f.name!r} references itself (more than {_MAX_DEPTH} nested files)", "remove the circular reference")
-        if len(f.triangles) and depth > 0:
-            # a sub-model with its own triangles: they form one element (typed by its description)
-            pass
+            raise BadFile(self.model_path, f"{f.name!r} references itself (more than {_MAX_DEPTH} nested files)", "remove the circular reference")
+        items = []
+        for r in f.refs:
+            sub, _ = self.lookup(r.name, f, r.line)
+            kind = classify_primitive(r.name, sub.description)
+            M = np.eye(4)
+            M[:3, :4] = r.matrix
+            if kind is None:
+                inner = self.connectors(sub, depth + 1)
+                if len(inner):
+                    items.append(inner.transformed(M))
+            elif kind in POINT_KINDS:
+                items.append(point_connector(kind, M))
+            else:
+                T, _, _ = self.geometry(sub)
+                ys = T[:, :, 1] if len(T) else np.zeros((1, 1))
+                items.append(segment_connector(kind, M, float(ys.min()), float(ys.max())))
+        out = Connectors.concat(items)
+        self._connectors[id(f)] = out
+        return out
+
+    def part_mesh(self, f: LDrawFile) -> PartMesh:
+        """The part file flattened and merged once (cached in the library for every model)."""
+        key = (f.path, f.name) if f.path == self.model_path else (f.path, "")
+        pm = self.library._meshes.get(key) if f.path != self.model_path else None
+        if pm is not None:
+            return pm
+        T, C, q = self.geometry(f)
+        if len(T):
+            V, inv = _merge_vertices(T.reshape(-1, 3))
+            F = inv.reshape(-1, 3)
+            good = (F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 0] != F[:, 2])
+            F, codes = F[good], C[good]
+        else:
+            V, F, codes = np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
+        con = Connectors.concat([self.connectors(f), antistud_cells(T)])
+        pm = PartMesh(V, F.astype(np.int64), codes, int(len(T)) - 2 * q, q, con, T)
+        if f.path != self.model_path:
+            self.library._meshes[key] = pm
+            _cache_save(self.library, f.path, f, pm)
+        return pm
+
+    def count(self, f: LDrawFile, stack: tuple[int, ...] = ()) -> int:
+        """Part instances ``f`` expands to (memoised: no expansion; a cycle is an error)."""
+        c = self._count.get(id(f))
+        if c is not None:
+            return c
+        if id(f) in stack:
+            raise BadFile(self.model_path, f"sub-model {f.name!r} references itself (directly or through other sub-models)", "remove the circular reference")
+        if len(stack) > _MAX_DEPTH:
+            raise BadFile(self.model_path, f"sub-models are nested more than {_MAX_DEPTH} levels deep (at {f.name!r})", "flatten the model")
+        total = 0
+        for r in f.refs:
+            sub, is_part = self.lookup(r.name, f, r.line)
+            total += 1 if is_part else self.count(sub, stack + (id(f),))
+        self._count[id(f)] = total
+        return total
+
+    def expand(self, f: LDrawFile, M: np.ndarray, color: int, chain: str, out: list, depth: int, counts: list, groups: list, group: str) -> None:
         for r in f.refs:
             sub, is_part = self.lookup(r.name, f, r.line)
             A = np.eye(4)
@@ -382,18 +647,11 @@ class _Expander:
             W = M @ A
             code = _inherit(r.color, color)
             if is_part:
-                T, _, q = self.geometry(sub)
-                if len(T) == 0:
+                pm = self.part_mesh(sub)
+                if len(pm.faces) == 0:
                     raise BadFile(self.model_path, f"line {r.line} (in {f.name!r}): part {r.name!r} ({sub.description or 'no description'}) has no geometry (no triangles or quads)", "use a part file that has surfaces")
-                P = T.reshape(-1, 3) @ W[:3, :3].T + W[:3, 3]
-                V, inv = np.unique(np.round(P, 6), axis=0, return_inverse=True)
-                F = inv.reshape(-1, 3)
-                good = (F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 0] != F[:, 2])
-                F = F[good]
-                V = V @ LDRAW_TO_WORLD.T
-                world = np.eye(4)
-                world[:3, :3] = LDRAW_TO_WORLD @ W[:3, :3]
-                world[:3, 3] = LDRAW_TO_WORLD @ W[:3, 3]
+                world = _world(W)
+                V = pm.vertices @ world[:3, :3].T + world[:3, 3]
                 out.append(
                     PartInstance(
                         file=sub.name if sub.path != self.model_path else r.name,
@@ -403,19 +661,22 @@ class _Expander:
                         color=self.library.colors.get(code, _FALLBACK),
                         matrix=world,
                         vertices=V,
-                        faces=F.astype(np.int64),
+                        faces=pm.faces,
                         path=chain,
                         line=r.line,
+                        group=group,
+                        mesh=pm,
                     )
                 )
-                if counts is not None:
-                    counts[0] += int(len(T)) - 2 * q
-                    counts[1] += q
+                counts[0] += pm.triangles
+                counts[1] += pm.quads
             else:
-                self.expand(sub, W, code, f"{chain} > {sub.name}", out, depth + 1, counts)
+                gid = f"s{len(groups)}"
+                groups.append(SubmodelInstance(gid, sub.name, sub.description, group, _world(W), code, r.line, depth + 1))
+                self.expand(sub, W, code, f"{chain} > {sub.name}", out, depth + 1, counts, groups, gid)
 
 
-def read_ldraw(path: str | os.PathLike[str], *, library: str | os.PathLike[str] | None = None) -> LDrawModel:
+def read_ldraw(path: str | os.PathLike[str], *, library: str | os.PathLike[str] | None = None, max_parts: int = DEFAULT_MAX_PARTS) -> LDrawModel:
     """Read an ``.ldr`` / ``.mpd`` model into its part instances (world frame, z up, LDU).
 
     Parameters
@@ -424,15 +685,22 @@ def read_ldraw(path: str | os.PathLike[str], *, library: str | os.PathLike[str] 
         The model. For an MPD the first sub-file is the main model.
     library : path, optional
         LDraw library root; see :func:`find_library` for the search order without it.
+    max_parts : int
+        Most part instances the model may expand to (default :data:`DEFAULT_MAX_PARTS`). The
+        count is made on the sub-model tree before anything is expanded, so a file whose
+        sub-models reference each other many times fails at once instead of filling memory.
 
     Raises
     ------
     MissingFile, BadFile
         A missing model or library; a malformed line (with its number); a reference to a part
         that is nowhere (naming the part and the sub-model that uses it); a part with no
-        surfaces; a model with no parts.
+        surfaces; a model with no parts; a model expanding to more than ``max_parts`` parts;
+        circular or too deeply nested sub-models.
     """
     p = Path(path)
+    if not isinstance(max_parts, (int, np.integer)) or max_parts < 1:
+        raise BadInput(f"max_parts must be a positive integer, got {max_parts!r}")
     if not p.exists():
         raise MissingFile(p, "does not exist")
     if p.is_dir():
@@ -444,12 +712,16 @@ def read_ldraw(path: str | os.PathLike[str], *, library: str | os.PathLike[str] 
     mpd = _split_mpd(lines, p)
     main = next(iter(mpd.values()))
     ex = _Expander(p, lib, mpd)
+    n = ex.count(main)
+    if n > max_parts:
+        raise BadFile(p, f"expands to {n:,} part instances through its sub-models, more than the limit of {int(max_parts):,}", "raise the limit (--max-parts / max_parts=) if the model really is that large")
     parts: list[PartInstance] = []
     counts = [0, 0]
-    ex.expand(main, np.eye(4), 16, main.name, parts, 0, counts)
+    groups = [SubmodelInstance("s0", main.name, main.description, None, _world(np.eye(4)), 16, 0, 0)]
+    ex.expand(main, np.eye(4), 16, main.name, parts, 0, counts, groups, "s0")
     if not parts:
         raise BadFile(p, "has no part references (no type-1 line reaches a file of parts/)", "an assembly needs parts")
-    return LDrawModel(path=p, library=lib, name=main.description or p.stem, parts=parts, triangles=counts[0], quads=counts[1])
+    return LDrawModel(path=p, library=lib, name=main.description or p.stem, parts=parts, triangles=counts[0], quads=counts[1], submodels=groups)
 
 
 # --- colours ---------------------------------------------------------------------------------------

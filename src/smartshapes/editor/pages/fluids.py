@@ -86,6 +86,13 @@ def example_state() -> FluidsState:
     return FluidsState(FrameStore(ex.frames, name="example: moving bumps"), DetectionParams())
 
 
+def _checked(seq):
+    """``seq`` once every frame has been read (a truncated or corrupt frame raises here, naming its
+    file, before the document changes: opening is all or nothing)."""
+    seq.summary()
+    return seq
+
+
 def _save(state: FluidsState, path: Path) -> None:
     path = Path(path)
     if path.suffix.lower() == ".stf":
@@ -214,7 +221,7 @@ class FluidsPage(Page):
         from smartshapes.fluids.extraction import open_sequence
         from smartshapes.fluids.store import FrameStore
 
-        seq = open_sequence(MeshSequence(path, cache_size=16))
+        seq = _checked(open_sequence(MeshSequence(path, cache_size=16)))
         return replace(self.state, store=FrameStore(seq), paint={}, features=None, selected=None)
 
     def open_path(self, path) -> None:
@@ -243,7 +250,7 @@ class FluidsPage(Page):
         text = str(path or "").strip()
         if not text:
             raise BadInput("type the path of a sequence (a folder of frames or an .npz) in Sequence first")
-        seq = open_sequence(MeshSequence(Path(text).expanduser(), cache_size=16))
+        seq = open_sequence(MeshSequence(self.ui.resolve_path(text, purpose="open"), cache_size=16))
         spec = str(frames or "").strip()
         if spec:
             try:
@@ -256,6 +263,7 @@ class FluidsPage(Page):
             seq = seq[sl]
             if len(seq) == 0:
                 raise BadInput(f"Frames {spec} selects no frame")
+        seq = _checked(seq)
         state = replace(self.state, store=FrameStore(seq, name=f"{text}[{spec}]" if spec else text), paint={}, features=None, selected=None)
         self.document.replace(state, path=None)
         self.frame = 0
@@ -362,21 +370,11 @@ class FluidsPage(Page):
 
     def paint_at(self, point, *, add: bool, t: int | None = None) -> int:
         """Paint the vertices within the brush radius of ``point`` into (or out of) ``R^t``."""
+        from smartshapes.fluids.extraction import paint_stroke
+
         st = self.state
         t = self.frame if t is None else int(t)
-        V = st.store[t].vertices
-        r = float(self.brush_field.value)
-        d2 = np.einsum("ij,ij->i", V - point, V - point)
-        ids = np.flatnonzero(d2 <= r * r)
-        if ids.size == 0:
-            ids = np.array([int(np.argmin(d2))])
-        a, rm = st.paint.get(t, (np.zeros(0, np.int64), np.zeros(0, np.int64)))
-        if add:
-            a, rm = np.union1d(a, ids), np.setdiff1d(rm, ids)
-        else:
-            a, rm = np.setdiff1d(a, ids), np.union1d(rm, ids)
-        paint = dict(st.paint)
-        paint[t] = (a.astype(np.int64), rm.astype(np.int64))
+        paint, ids = paint_stroke(st.paint, st.store[t].vertices, t, point, float(self.brush_field.value), add=add)
         self._set(replace(st, paint=paint), f"paint {'in' if add else 'out'} {ids.size} vertices at frame {t}")
         return int(ids.size)
 
