@@ -85,7 +85,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--root", type=Path, default=None, help="working folder: Open and Save in the browser reach files inside it only (default: the current folder)")
     p.add_argument("--shared", action="store_true", help="one session for every browser tab (collaboration); by default each tab has its own documents and undo")
     p.add_argument("--library", type=Path, default=None, help="LDraw library folder (holding parts/ and p/) for the Parts page (default: $LDRAWDIR, else the folder above each model)")
-    p.add_argument("--job-timeout", type=_positive_seconds, default=None, metavar="SECONDS", help="stop any editor job (one click or drag) running longer than this (default 120)")
+    p.add_argument("--job-timeout", type=cli_types.positive(hi=7 * 86400.0, what="a number of seconds"), default=None, metavar="SECONDS", help="stop any editor job (one click or drag) running longer than this (default 120)")
     p.set_defaults(func=_cmd_edit)
 
     p = sub.add_parser("info", help="say what a file is: mesh stats, heightmap stats, sequence frame count", formatter_class=_Formatter)
@@ -129,16 +129,6 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     print(f"smartshapes demo: results in {Path(index).parent.resolve()}")
     print(f"open {Path(index).resolve()} in a browser to see the gallery")
     return 0
-
-
-def _positive_seconds(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not (v > 0 and v < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
-    return v
 
 
 def _cmd_edit(args: argparse.Namespace) -> int:

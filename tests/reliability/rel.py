@@ -264,8 +264,8 @@ READERS = _reader_table()
 #: readers of JSON documents (deep-nesting and JSON-structure fuzzing apply)
 JSON_READERS = ["world", "palette", "object", "scene", "features", "parts_graph", "parts_rules", "parts_cuts", "parts_labels",
                 "parts_assembly_json", "json_any"]
-#: readers whose code belongs to an engineer still rewriting it (issue 17 item 3: the LDraw expansion)
-PENDING = {"ldraw": "LDraw reader is being rewritten on the parts branch (MPD expansion limit, issue 17 item 3)"}
+#: readers whose code belongs to an engineer still rewriting it (xfail, not strict); none left
+PENDING: dict[str, str] = {}
 
 
 def classify(fn, path) -> tuple[str, str]:

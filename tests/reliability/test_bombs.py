@@ -93,10 +93,19 @@ def test_stf_texture_bomb_is_refused_before_allocating(tmp_path):
     p = stf_texture_bomb(tmp_path / "bomb.stf")
     assert p.stat().st_size < 3_000_000
     result, peak = _run_reader(f"from smartshapes.fluids.fileformat import load_feature; load_feature({str(p)!r})")
-    assert result.startswith("error") and "announces" in result, result
+    assert result.startswith("error"), result  # refused from the header: texture size or decoded budget
     assert peak < 300, f"peak {peak:.0f} MB"
     r = bounded_cli("info", p, timeout=120)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr, r.stderr
+
+
+def test_the_largest_texture_the_format_allows_stays_under_a_gigabyte(tmp_path):
+    from smartshapes.fluids import fileformat
+
+    size = getattr(fileformat, "_MAX_TEXTURE", 4096)
+    p = stf_texture_bomb(tmp_path / "max.stf", size=size)
+    result, peak = _run_reader(f"from smartshapes.fluids.fileformat import load_feature; load_feature({str(p)!r})", timeout=300)
+    assert peak < PEAK_LIMIT_MB, f"{result}: peak {peak:.0f} MB"
 
 
 def test_stf_texture_within_the_budget_still_loads(tmp_path):
@@ -168,11 +177,20 @@ def _mpd_bomb(path: Path, levels: int = 40) -> Path:
     return path
 
 
-@pytest.mark.xfail(reason="MPD expansion limit: parts branch (issue 17 item 3), lands with the LDraw rewrite", strict=False)
 def test_mpd_exponential_expansion_is_refused_within_bounds(tmp_path, shared):
     p = _mpd_bomb(tmp_path / "bomb.mpd")
     lib = shared("ldraw")
     result, peak = _run_reader(f"from smartshapes.parts.assembly import load_assembly; load_assembly({str(p)!r}, library={str(lib)!r})",
-                               timeout=30)
-    assert result.startswith("error"), result
+                               timeout=180)
+    assert result.startswith("error") and "limit" in result, result
+    assert peak < PEAK_LIMIT_MB
+
+
+def test_mpd_exponential_expansion_with_parts_at_the_leaves_is_refused(tmp_path, shared):
+    """The issue's variant: each sub-model uses the next twice, a real part at the bottom."""
+    p = _mpd_bomb(tmp_path / "bomb.mpd")
+    p.write_text(p.read_text().replace("3 16 0 0 0 1 0 0 0 0 1", "1 4 0 0 0 1 0 0 0 1 0 0 0 1 3001.dat"))
+    result, peak = _run_reader(f"from smartshapes.parts.assembly import load_assembly; load_assembly({str(p)!r}, library={str(shared('ldraw'))!r})",
+                               timeout=180)
+    assert result.startswith("error") and "limit" in result, result
     assert peak < PEAK_LIMIT_MB

@@ -133,6 +133,8 @@ def test_every_coordinate_option_takes_negative_numbers_as_written():
                 failures.append(f"{p.prog} {' '.join(argv)}")
                 continue
             got = getattr(ns, a.dest)
+            if isinstance(got, list) and len(got) == 1:  # nargs="+" / action="append" options
+                got = got[0]
             if got != value and got != a.type(value):
                 failures.append(f"{p.prog} {a.option_strings[0]}: parsed as {got!r}")
     assert not failures, "\n".join(failures)

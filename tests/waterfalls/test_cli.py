@@ -72,7 +72,7 @@ def test_check_reports_and_exits_1_when_the_scene_needs_correction(dem, tmp_path
 @pytest.mark.parametrize(
     "mutate, match",
     [
-        (lambda d: d["controllers"][0]["points"].append("nowhere"), "unknown point 'nowhere'"),
+        (lambda d: d["controllers"][0]["points"].append("nowhere"), "unknown point '…'"),  # file contents are never repeated
         (lambda d: d["points"]["n0"].update(xy=[-500.0, 10.0]), "off the terrain"),
         (lambda d: d["points"]["n0"].update(xy=[20.0, 20.0]), "nodata"),
         (lambda d: d["controllers"].append({"id": "lake", "type": "pool", "points": []}), "at least 3"),
@@ -101,8 +101,7 @@ def test_a_failed_rebuild_keeps_the_previous_output(valley_files, tmp_path, monk
         raise OSError("disk full")
 
     monkeypatch.setattr(ex, "type_image", boom)
-    with pytest.raises(OSError):
-        main(["-q", "waterfalls", "build", str(scene), "--terrain", str(terrain), "-o", str(out)])
+    assert main(["-q", "waterfalls", "build", str(scene), "--terrain", str(terrain), "-o", str(out)]) == 2  # one line, no traceback (issue 17)
     assert (out / "network.json").read_bytes() == before
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out")]
 

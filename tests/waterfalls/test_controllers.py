@@ -52,7 +52,7 @@ def test_scene_json_round_trip_keeps_everything(tmp_path):
         (json.dumps({"format": "other", "points": {}, "controllers": []}), "not a smartshapes waterfalls scene file"),
         (json.dumps({"points": {}, "controllers": [], "colour": 1}), "unknown key"),
         (json.dumps({"points": {"a": {"xy": [0, 0]}, "b": {"xy": [1, 1]}}, "controllers": [{"id": "f", "type": "free_fall", "points": ["a", "b", "a"]}]}), "exactly 2"),
-        (json.dumps({"params": {"min_slop": 1}, "points": {}, "controllers": []}), r"params\[key #0\]: .*unknown key"),
+        (json.dumps({"params": {"min_slop": 1}, "points": {}, "controllers": []}), "unknown parameter"),
     ],
 )
 def test_bad_scene_files_name_the_file_and_the_problem(tmp_path, content, match):

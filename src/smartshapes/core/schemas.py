@@ -362,6 +362,13 @@ _WF_PARAMS = Obj(
         "k_speed": _pos(),
         "tension": Num(0.0, 1.0),
         "samples_per_span": Int(1, 1000),
+        "hydraulics": Str(choices=("geometry", "eq46")),
+        "width_coef": _pos(1e4),
+        "width_exp": _pos(10.0),
+        "depth_coef": _pos(1e4),
+        "depth_exp": _pos(10.0),
+        "max_depth": _pos(1e5),
+        "bank_transition": _nonneg(1e3),
         "min_width_cells": Num(0.01, 1e4),
         "max_width_cells": Num(0.01, 1e4),
         "slope_window": Int(1, 1001),
@@ -375,7 +382,9 @@ _WF_PARAMS = Obj(
         "fall_samples": Int(2, 10_000),
         "seed": Int(0, 2**63 - 1),
     },
-    extra="forbid",
+    # parameters added later are bounded here and named by WaterfallParams.from_dict, which
+    # refuses unknown ones; so the schema never refuses a scene the current code writes
+    extra=Nullable(OneOf(Num(-1e12, 1e12), Bool(), Str(max_len=1000), expected="a number, boolean or name")),
 )
 _WF_POINT = OneOf(
     Obj({"xy": xy(), "z": coord(nullable=True), "offset": coord(nullable=True)}, required=("xy",), extra="forbid"),

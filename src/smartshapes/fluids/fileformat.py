@@ -76,6 +76,7 @@ _MAX_HEADER = 64 * 1024 * 1024
 _MAX_FRAMES = 1_000_000
 _MAX_MEMBERS = 100_000
 _MAX_TEXTURE = 4096
+_MAX_FPS = 10_000.0  # frames per second: a larger rate is a corrupt header
 _PIECE = 4 * 1024 * 1024
 _DEFLATE_RATIO = 1040  # deflate cannot expand more than ~1032:1
 _HEADER_LIMITS = Limits(max_bytes=_MAX_HEADER, max_depth=8, max_items=4_000_000)
@@ -267,7 +268,7 @@ def _frames_sizes(frames_h: list, r: _Reader, where: str) -> int:
             R = _int(fh, "size", 1, _MAX_TEXTURE, r, w)
             total += 25 * R * R
         else:
-            raise r.fail(f"header: {w}.kind is {kind!r}, expected 'mesh' or 'texture'")
+            raise r.fail(f"header: {w}.kind must be 'mesh' or 'texture'")
     return total
 
 
@@ -278,9 +279,9 @@ def _fps_in(h: dict, r: _Reader, version: int) -> float:
     if v is None:
         return 0.0
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
-        raise r.fail(f"header: fps = {v!r} must be a positive number of frames per second (or null when unknown)")
-    if v < 0 or (v == 0 and version >= 2):
-        raise r.fail(f"header: fps = {v!r} must be a positive number of frames per second (or null when unknown)")
+        raise r.fail("header: fps must be a positive number of frames per second (or null when unknown)")
+    if v < 0 or (v == 0 and version >= 2) or v > _MAX_FPS:
+        raise r.fail(f"header: fps must be a positive number of frames per second up to {_MAX_FPS:g} (or null when unknown)")
     return float(v)  # 0 in a version-1 file: unknown
 
 
@@ -338,7 +339,7 @@ def _parse(data: bytes, where: str, max_bytes: int) -> FeatureRepresentation | F
         raise r.fail(e.problem) from None
     kind = h.get("kind") if isinstance(h, dict) else None
     if kind not in (KIND, GROUP_KIND) or (kind == GROUP_KIND and version < 2):
-        raise r.fail(f"header kind is {kind!r}, expected {KIND!r}{' or ' + repr(GROUP_KIND) if version >= 2 else ''}")
+        raise r.fail(f"header kind must be {KIND!r}{' or ' + repr(GROUP_KIND) if version >= 2 else ''}")  # never the file's own value
     axes = _vec(_get(h, "axes", list, r, "header"), (3, 3), r, "axes")
     if not np.allclose(axes @ axes.T, np.eye(3), atol=1e-5):
         raise r.fail("header: axes are not orthonormal")

@@ -329,7 +329,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("input", type=Path, help="GRAPH.json (with its GLB), GLB, or an LDraw .ldr/.mpd")
     _load_opts(p)
     p.add_argument("--outline", nargs="*", default=None, metavar="ID", help="part ids to outline (default: the inserted parts a vary/swap result records)")
-    p.add_argument("--views", type=int, default=3, choices=(1, 2, 3), help="number of views (default 3)")
+    p.add_argument("--views", type=ct.integer(1, 3), default=3, choices=(1, 2, 3), help="number of views (default 3)")
     p.add_argument("--size", type=ct.integer(32, 4096), default=420, help="pixels per view (default 420)")
     p.add_argument("--title", default=None, help="caption (default: name and part count)")
     p.add_argument("-o", "--output", type=Path, required=True, help="OUT.png to write")

@@ -304,7 +304,7 @@ def _floats(tokens: list[str], path: Path, line_no: int, what: str) -> np.ndarra
     try:
         a = np.array([float(t) for t in tokens], dtype=np.float64)
     except ValueError:
-        raise BadFile(path, f"line {line_no}: {what} has a non-numeric value in {' '.join(tokens)!r}", "fix or remove the line") from None
+        raise BadFile(path, f"line {line_no}: {what} has a non-numeric value", "fix or remove the line") from None  # the line is not repeated (issue 17)
     if not np.all(np.isfinite(a)):
         raise BadFile(path, f"line {line_no}: {what} has an infinite or NaN value", "fix or remove the line")
     return a
@@ -336,13 +336,13 @@ def _parse_text(lines: list[str], path: Path, name: str, first_line: int = 1) ->
                 f.category = " ".join(body.split()[1:])
             continue
         if kind not in "12345" or (len(line) > 1 and not line[1].isspace()):
-            raise BadFile(path, f"line {n}: unknown line type {line.split()[0]!r}", "LDraw lines start with 0-5")
+            raise BadFile(path, f"line {n}: unknown line type", "LDraw lines start with 0-5")  # the line is not repeated (issue 17)
         if kind in "25":
             continue
         tokens = line.split()
         if kind == "1":
             if len(tokens) < 15:
-                raise BadFile(path, f"line {n}: a type-1 (part reference) line needs 15 fields, got {len(tokens)}: {line!r}", "fix or remove the line")
+                raise BadFile(path, f"line {n}: a type-1 (part reference) line needs 15 fields, got {len(tokens)}", "fix or remove the line")
             vals = _floats(tokens[1:14], path, n, "the part reference")
             # the file name is everything after the 14th token (names may contain spaces)
             ref_name = re.split(r"\s+", line, maxsplit=14)[14].strip()
@@ -639,6 +639,23 @@ class _Expander:
         self._count[id(f)] = total
         return total
 
+    def nodes(self, f: LDrawFile) -> int:
+        """Sub-model instances ``f`` expands to (memoised; call after :meth:`count`, which refuses cycles).
+
+        A chain of sub-models that reference the next twice and end in bare geometry has no part
+        references at all, yet expands 2^levels times: it is bounded by the same limit.
+        """
+        memo = self.__dict__.setdefault("_nodes", {})
+        c = memo.get(id(f))
+        if c is None:
+            c = 0
+            for r in f.refs:
+                sub, is_part = self.lookup(r.name, f, r.line)
+                if not is_part:
+                    c += 1 + self.nodes(sub)
+            memo[id(f)] = c
+        return c
+
     def expand(self, f: LDrawFile, M: np.ndarray, color: int, chain: str, out: list, depth: int, counts: list, groups: list, group: str) -> None:
         for r in f.refs:
             sub, is_part = self.lookup(r.name, f, r.line)
@@ -715,6 +732,9 @@ def read_ldraw(path: str | os.PathLike[str], *, library: str | os.PathLike[str] 
     n = ex.count(main)
     if n > max_parts:
         raise BadFile(p, f"expands to {n:,} part instances through its sub-models, more than the limit of {int(max_parts):,}", "raise the limit (--max-parts / max_parts=) if the model really is that large")
+    m = ex.nodes(main)
+    if m > max_parts:
+        raise BadFile(p, f"expands to {m:,} sub-model instances, more than the limit of {int(max_parts):,}", "raise the limit (--max-parts / max_parts=) if the model really is that large")
     parts: list[PartInstance] = []
     counts = [0, 0]
     groups = [SubmodelInstance("s0", main.name, main.description, None, _world(np.eye(4)), 16, 0, 0)]

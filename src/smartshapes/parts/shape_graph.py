@@ -414,8 +414,10 @@ def read_json(path: str | os.PathLike[str], what: str) -> Any:
 
 def parse_graph(d: Any, path: str | os.PathLike[str]) -> ShapeGraph:
     """:func:`graph_from_dict` with deep or malformed nesting reported as BadInput naming ``path``."""
-    try:
-        return graph_from_dict(d, where=str(path))
+    from smartshapes.core.validate import guarded
+
+    try:  # guarded: the messages never repeat a string of the file (issue 17)
+        return guarded(path, "shape graph", lambda: graph_from_dict(d, where=str(path)), doc=d)
     except (RecursionError, MemoryError):
         raise BadInput(f"{path}: the shape graph is nested too deeply (a bbox, pose or edge is not a flat list of numbers)") from None
 
@@ -571,9 +573,11 @@ def save_rules(r: RuleTable, path: str | os.PathLike[str]) -> Path:
 
 
 def load_rules(path: str | os.PathLike[str]) -> RuleTable:
+    from smartshapes.core.validate import guarded
+
     d = read_json(path, "rule table")
-    try:
-        return RuleTable.from_dict(d, where=str(path))
+    try:  # guarded: the messages never repeat a string of the file (issue 17)
+        return guarded(path, "rule table", lambda: RuleTable.from_dict(d, where=str(path)), doc=d)
     except (RecursionError, MemoryError):
         raise BadInput(f"{path}: the rule table is nested too deeply") from None
 
