@@ -105,7 +105,7 @@ def test_deeply_nested_json_is_a_clear_error_naming_the_file(tmp_path):
     deep = tmp_path / "deep.graph.json"
     deep.write_text("[" * 200_000 + "]" * 200_000)
     for loader in (load_graph, load_rules, load_assembly):
-        with pytest.raises(BadInput, match=r"deep\.graph\.json.*nested too deeply"):
+        with pytest.raises(BadInput, match=r"deep\.graph\.json.*nested (too deeply|\d+ levels deep)"):
             loader(deep)
     g = json.loads((tmp_path / "ok.json").write_text("{}") and "{}")
     assert g == {}

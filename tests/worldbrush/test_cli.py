@@ -89,7 +89,7 @@ def test_interpolate_and_pcf_verbs(ws, capsys):
     [
         (["paste", "{empty}", "--palette", "{pal}", "--color", "blue", "--rect", "0,0,1,1", "-o", "{d}/x.json"], "unknown color 'blue'"),
         (["paste", "{empty}", "--palette", "{pal}", "--color", "cells", "--rect", "5,5,6,6", "-o", "{d}/x.json"], "outside the world extent"),
-        (["paste", "{empty}", "--palette", "{pal}", "--color", "cells", "--rect", "0,0,1", "-o", "{d}/x.json"], "--rect: must be four numbers"),
+        (["paste", "{empty}", "--palette", "{pal}", "--color", "cells", "--rect", "0,0,1", "-o", "{d}/x.json"], "--rect: expected four numbers"),
         (["paste", "{empty}", "--palette", "{pal}", "--color", "cells", "--rect", "0,0,1,1", "-o", "{empty}"], "is the input file"),
         (["pcf", "{cells}", "--type", "tree", "-o", "{d}/x.csv"], "unknown element type 'tree'"),
         (["pipette", "{cells}", "--zone", "2,2,3,3", "--name", "x", "--palette", "{d}/p2.json"], "not inside the world extent"),

@@ -94,7 +94,9 @@ def test_gcf_of_points_near_a_line_favours_short_distances():
     P = np.column_stack([rng.random(300) * 10, 5 + rng.normal(0, 0.3, 300)])
     g = gcf_histogram(P, S, zone, a="rock", graph="river")
     assert g.values[0] > 3 and g.values[-1] < 0.5 and g.key == "gcf:rock:river"
-    assert significance(g) > 5
+    # scored against the chi2 of the same band shifted (a band again: dispersion ~60), it stays
+    # significant; against independent uniform elements it is far above
+    assert g.dispersion > 10 and significance(g) > 3 and significance(g, dispersion=1.0) > 100
 
 
 def test_mcf_of_points_on_high_ground_favours_high_values():

@@ -163,6 +163,7 @@ _DESCRIPTOR = Obj(
         "values": _HIST,
         "counts": _HIST,
         "expected": _HIST,
+        "dispersion": Num(1.0, 1e9),
     },
     required=("kind", "a"),
     expected="a descriptor {kind, a, bin_width, values}",

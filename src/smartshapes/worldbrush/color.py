@@ -347,12 +347,13 @@ def pipette(
         for mname, hm in world.maps.items():
             d = mcf_histogram(pts[a], hm, zone, n_bins=map_bins, a=a, map_name=mname)
             descriptors[d.key] = d
+    z = {k: significance(d) for k, d in descriptors.items()}
     if interactions is None or interactions == "default":
         active = [k for k in default_interactions(types) if k in descriptors]
         # the graphs of the zone: a type follows a graph type where its GCF is significant
-        active += [k for k, d in descriptors.items() if k.startswith("gcf:") and significance(d) >= threshold]
+        active += [k for k in descriptors if k.startswith("gcf:") and z[k] >= threshold]
     elif interactions == "auto":
-        active = [k for k, d in descriptors.items() if significance(d) >= threshold]
+        active = [k for k in descriptors if z[k] >= threshold]
     elif isinstance(interactions, str):
         active = parse_interactions(interactions, types)
     else:

@@ -43,6 +43,7 @@ __all__ = [
     "pcf_kernel",
     "pcf_histogram",
     "gcf_histogram",
+    "shift_dispersion",
     "mcf_histogram",
     "segment_distances",
     "distance_field",
@@ -289,6 +290,8 @@ class GCF:
     values: np.ndarray
     counts: np.ndarray = field(default_factory=lambda: np.zeros(0))
     expected: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: chi2 per bin of the pattern toroidally shifted (its own noise level; 1 for Poisson), see shift_dispersion
+    dispersion: float = 1.0
 
     kind = "gcf"
 
@@ -305,7 +308,7 @@ class GCF:
         return (np.arange(self.n_bins) + 0.5) * self.bin_width
 
     def to_dict(self) -> dict:
-        return {"kind": "gcf", "a": self.a, "graph": self.graph, "bin_width": self.bin_width, "values": self.values, "counts": self.counts, "expected": self.expected}
+        return {"kind": "gcf", "a": self.a, "graph": self.graph, "bin_width": self.bin_width, "values": self.values, "counts": self.counts, "expected": self.expected, "dispersion": self.dispersion}
 
 
 @dataclass
@@ -318,6 +321,8 @@ class MCF:
     values: np.ndarray
     counts: np.ndarray = field(default_factory=lambda: np.zeros(0))
     expected: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: chi2 per bin of the pattern toroidally shifted (its own noise level; 1 for Poisson), see shift_dispersion
+    dispersion: float = 1.0
 
     kind = "mcf"
 
@@ -334,7 +339,7 @@ class MCF:
         return 0.5 * (self.edges[:-1] + self.edges[1:])
 
     def to_dict(self) -> dict:
-        return {"kind": "mcf", "a": self.a, "map": self.map, "edges": self.edges, "values": self.values, "counts": self.counts, "expected": self.expected}
+        return {"kind": "mcf", "a": self.a, "map": self.map, "edges": self.edges, "values": self.values, "counts": self.counts, "expected": self.expected, "dispersion": self.dispersion}
 
 
 def descriptor_from_dict(d: dict):
@@ -344,10 +349,11 @@ def descriptor_from_dict(d: dict):
         arr = {k: np.asarray(d.get(k, []), dtype=np.float64) for k in ("values", "counts", "expected")}
         if kind == "pcf":
             return PCF(str(d["a"]), str(d["b"]), float(d["bin_width"]), **arr)
+        disp = max(float(d.get("dispersion", 1.0)), 1.0)  # files written before the shift test: Poisson noise
         if kind == "gcf":
-            return GCF(str(d["a"]), str(d["graph"]), float(d["bin_width"]), **arr)
+            return GCF(str(d["a"]), str(d["graph"]), float(d["bin_width"]), **arr, dispersion=disp)
         if kind == "mcf":
-            return MCF(str(d["a"]), str(d["map"]), np.asarray(d["edges"], dtype=np.float64), **arr)
+            return MCF(str(d["a"]), str(d["map"]), np.asarray(d["edges"], dtype=np.float64), **arr, dispersion=disp)
     except (KeyError, TypeError, ValueError) as e:
         raise BadInput(f"descriptor record is malformed ({type(e).__name__}: {e}); expected kind, types, bins and values") from None
     raise BadInput(f"unknown descriptor kind {kind!r}; expected pcf, gcf or mcf")
@@ -485,12 +491,13 @@ def default_bins(n: int, lo: int = 6, hi: int = 24) -> int:
     return int(np.clip(round(math.sqrt(max(n, 1))), lo, hi))
 
 
-def gcf_histogram(points, segments, zone, *, bin_width: float | None = None, n_bins: int | None = None, a: str = "a", graph: str = "graph") -> GCF:
+def gcf_histogram(points, segments, zone, *, bin_width: float | None = None, n_bins: int | None = None, a: str = "a", graph: str = "graph", shifts: int = 39) -> GCF:
     """GCF: likelihood ratio of the nearest-graph distance of ``points`` against uniform locations of ``zone``.
 
     Bins ``[k w, (k+1) w)`` up to the 99th percentile of the zone's distances (the last bin takes
     everything beyond); about sqrt(n) bins by default. ``values[k] = p_elements(k) / p_uniform(k)``,
-    shrunk towards 1 by two pseudo-elements (:func:`_likelihood_ratio`).
+    shrunk towards 1 by two pseudo-elements (:func:`_likelihood_ratio`). ``dispersion`` is measured
+    on ``shifts`` toroidal shifts of the points (:func:`shift_dispersion`; 0 shifts: 1).
     """
     P = _as_xy(points, "gcf points")
     n_bins = default_bins(len(P)) if n_bins is None else int(n_bins)
@@ -505,11 +512,16 @@ def gcf_histogram(points, segments, zone, *, bin_width: float | None = None, n_b
     d = np.minimum(segment_distances(P, segments), edges[-1] * (1 - 1e-12))
     dref = np.minimum(dref, edges[-1] * (1 - 1e-12))
     values, counts, expected = _likelihood_ratio(d, dref, n_bins, edges)
-    return GCF(a, graph, w, values, counts, expected)
+    segs = np.asarray(segments, dtype=np.float64)
+    disp = shift_dispersion(P, zone, lambda Q: np.histogram(np.minimum(segment_distances(Q, segs), edges[-1] * (1 - 1e-12)), bins=edges)[0], expected, shifts=shifts)
+    return GCF(a, graph, w, values, counts, expected, disp)
 
 
-def mcf_histogram(points, heightmap, zone, *, n_bins: int | None = None, edges=None, a: str = "a", map_name: str = "map") -> MCF:
-    """MCF: likelihood ratio of the map value at ``points`` against uniform locations of ``zone``."""
+def mcf_histogram(points, heightmap, zone, *, n_bins: int | None = None, edges=None, a: str = "a", map_name: str = "map", shifts: int = 39) -> MCF:
+    """MCF: likelihood ratio of the map value at ``points`` against uniform locations of ``zone``.
+
+    ``dispersion`` as for :func:`gcf_histogram`.
+    """
     P = _as_xy(points, "mcf points")
     n_bins = default_bins(len(P)) if n_bins is None else int(n_bins)
     ref = _reference_samples(zone, None)
@@ -526,7 +538,12 @@ def mcf_histogram(points, heightmap, zone, *, n_bins: int | None = None, edges=N
     v = heightmap.sample(P[:, 0], P[:, 1]) if len(P) else np.zeros(0)
     v = np.clip(v[np.isfinite(v)], edges[0], edges[-1])
     values, counts, expected = _likelihood_ratio(v, np.clip(vref, edges[0], edges[-1]), len(edges) - 1, edges)
-    return MCF(a, map_name, edges, values, counts, expected)
+
+    def binned(Q):
+        u = heightmap.sample(Q[:, 0], Q[:, 1]) if len(Q) else np.zeros(0)
+        return np.histogram(np.clip(u[np.isfinite(u)], edges[0], edges[-1]), bins=edges)[0]
+
+    return MCF(a, map_name, edges, values, counts, expected, shift_dispersion(P, zone, binned, expected, shifts=shifts))
 
 
 # =============================================================================================
@@ -534,30 +551,14 @@ def mcf_histogram(points, heightmap, zone, *, n_bins: int | None = None, edges=N
 # =============================================================================================
 
 
-def significance(desc, *, min_expected: float = 5.0) -> float:
-    """How far a descriptor is from "no interaction" (constant 1), as a z-score of its sampling noise.
-
-    The thesis suggests the cumulated difference between a histogram and the constant-1 reference
-    (3.3.5.1). Here the difference is measured against the noise a uniform pattern would have:
-    consecutive bins are merged until each expects at least ``min_expected`` counts, then
-
-        chi2 = sum_k (c_k - E_k)^2 / (v E_k),      z = (chi2 / K - 1) sqrt(K / 2)
-
-    with ``c_k`` the counts, ``E_k`` the counts uniform elements would give, K the merged bins and
-    ``v = 2`` for a PCF within one type (its ordered pairs count each pair twice), else 1. About
-    N(0, 1) without interaction; a real interaction scores far above 3.
-    """
-    E = np.asarray(desc.expected, dtype=np.float64)
-    c = np.asarray(desc.counts, dtype=np.float64)
-    if len(E) == 0 or len(c) != len(E) or E.sum() <= 0:
-        return 0.0
-    v = 2.0 if isinstance(desc, PCF) and desc.a == desc.b else 1.0
+def _grouped_chi2(c: np.ndarray, E: np.ndarray, min_expected: float) -> tuple[float, int]:
+    """Pearson chi2 of counts ``c`` against ``E`` after merging consecutive bins to ``E >= min_expected``."""
     groups_c, groups_e = [], []
     acc_c = acc_e = 0.0
     for ck, ek in zip(c, E):
         acc_c += ck
         acc_e += ek
-        if acc_e >= min_expected * v:
+        if acc_e >= min_expected:
             groups_c.append(acc_c)
             groups_e.append(acc_e)
             acc_c = acc_e = 0.0
@@ -569,6 +570,76 @@ def significance(desc, *, min_expected: float = 5.0) -> float:
             groups_c.append(acc_c)
             groups_e.append(acc_e)
     C, Ex = np.array(groups_c), np.array(groups_e)
-    K = len(C)
-    chi2 = float(np.sum((C - Ex) ** 2 / (v * Ex)))
+    return float(np.sum((C - Ex) ** 2 / Ex)), len(C)
+
+
+def shift_dispersion(points, zone, binned, expected, *, shifts: int = 39, min_expected: float = 5.0, seed: int = 12345) -> float:
+    """Noise level of a point factor's histogram for *this* pattern: the median chi2 per bin of its shifts.
+
+    The significance test (thesis 3.3.5.1) compares a histogram with the counts of independent
+    uniform elements; clustered elements (groves of trees) move the counts by whole clusters, so a
+    forest of three groves lying by chance 20-50 m from a river scores far above any threshold.
+    Lotwick & Silverman's toroidal shift keeps the pattern's own clustering and breaks its relation
+    to the graph or map: the points are translated by a uniform random vector, wrapped around the
+    zone's bounding box (points landing outside a polygon zone are dropped), and re-binned with
+    ``binned(Q) -> counts``. The median over ``shifts`` of ``chi2 / K`` (same merging of bins as
+    :func:`significance`) is about 1 for independent elements and about the cluster size for
+    groves; :func:`significance` divides the observed chi2 by it. Deterministic (fixed ``seed``).
+
+    Returns
+    -------
+    float
+        At least 1 (a regular pattern is scored as a Poisson one, the conservative choice).
+    """
+    P = np.asarray(points, dtype=np.float64)
+    E = np.asarray(expected, dtype=np.float64)
+    if shifts <= 0 or len(P) < 2 or E.sum() <= 0:
+        return 1.0
+    p = E / E.sum()
+    x0, x1, y0, y1 = zone.extent
+    span = np.array([x1 - x0, y1 - y0])
+    rng = np.random.default_rng(seed)
+    rect = getattr(zone, "rect", None) is not None
+    out = []
+    for s in rng.random((int(shifts), 2)) * span:
+        Q = P + s
+        Q[:, 0] = x0 + np.mod(Q[:, 0] - x0, span[0])
+        Q[:, 1] = y0 + np.mod(Q[:, 1] - y0, span[1])
+        if not rect:
+            Q = Q[zone.contains(Q)]
+        if len(Q) < 2:
+            continue
+        chi2, K = _grouped_chi2(np.asarray(binned(Q), dtype=np.float64), len(Q) * p, min_expected)
+        out.append(chi2 / K)
+    return float(max(np.median(out), 1.0)) if out else 1.0
+
+
+def significance(desc, *, min_expected: float = 5.0, dispersion: float | None = None) -> float:
+    """How far a descriptor is from "no interaction" (constant 1), as a z-score of its sampling noise.
+
+    The thesis suggests the cumulated difference between a histogram and the constant-1 reference
+    (3.3.5.1). Here the difference is measured against the noise a uniform pattern would have:
+    consecutive bins are merged until each expects at least ``min_expected`` counts, then
+
+        chi2 = sum_k (c_k - E_k)^2 / (v E_k),      z = (chi2 / K - 1) sqrt(K / 2)
+
+    with ``c_k`` the counts, ``E_k`` the counts uniform elements would give, K the merged bins and
+    ``v = 2`` for a PCF within one type (its ordered pairs count each pair twice), else 1. About
+    N(0, 1) without interaction; a real interaction scores far above 3.
+
+    A GCF or MCF is divided by its pattern's noise level ``D`` (``dispersion``, default the
+    descriptor's own, measured by :func:`shift_dispersion`): ``z = (chi2 / (K D) - 1) sqrt(K / 2)``.
+    The thesis's test assumes independent elements; clustered ones (groves) are not, and without
+    ``D`` three groves near a river by chance read as "a forest that follows rivers".
+    """
+    E = np.asarray(desc.expected, dtype=np.float64)
+    c = np.asarray(desc.counts, dtype=np.float64)
+    if len(E) == 0 or len(c) != len(E) or E.sum() <= 0:
+        return 0.0
+    if isinstance(desc, PCF):
+        v, D = (2.0 if desc.a == desc.b else 1.0), 1.0
+    else:
+        v, D = 1.0, max(float(getattr(desc, "dispersion", 1.0) if dispersion is None else dispersion), 1.0)
+    chi2, K = _grouped_chi2(c, E, min_expected * v)
+    chi2 /= v * D
     return float((chi2 / K - 1.0) * math.sqrt(K / 2.0))
