@@ -75,9 +75,7 @@ def test_dask_client_argument_errors_name_the_option():
 
 
 def test_an_unreachable_scheduler_is_a_dask_error_naming_the_address():
-    from conftest import require_dask
-
-    require_dask()
+    pytest.importorskip("distributed") if os.environ.get("CI") != "true" else __import__("distributed")
     from smartshapes.distributed import DaskError, dask_client
 
     with pytest.raises(DaskError, match=r"cannot reach the Dask scheduler at tcp://127.0.0.1:9: .*dask scheduler"):

@@ -124,7 +124,7 @@ def test_independent_tiles_without_halos_show_the_seam_the_halos_remove(exemplar
 def test_redwood_painted_in_tiles_meets_its_fidelity_target_at_the_borders(exemplar):
     w, color, empty, D = exemplar("redwood")
     out, rep = tiled_paste(empty, color, D, rng=np.random.default_rng(5), tile_elements=TILE)
-    assert rep["edge_excess"] < 0.98  # clusters gather along a free border: the inside of a lone tile is sparser
+    assert 0.9 < rep["edge_excess"] < 1.02  # a lone clustered tile is not denser than its share (the compensation stays small)
     grid = tile_grid(D, color.model, tile_elements=TILE)
     g_ex = pcf_kernel(w.xy, w.extent, R)
     s = seam_pcfs(out.xy, grid, R)

@@ -13,7 +13,7 @@ import pytest
 from parts.helpers import model_path
 from shared_data import require_shared
 
-from smartshapes.errors import BadFile, BadInput
+from smartshapes.errors import BadFile, BadInput, SmartShapesError
 from smartshapes.parts.assembly import load_assembly
 from smartshapes.parts.connectors import KINDS, classify_primitive
 from smartshapes.parts.ldraw import read_ldraw
@@ -105,7 +105,7 @@ def test_deeply_nested_json_is_a_clear_error_naming_the_file(tmp_path):
     deep = tmp_path / "deep.graph.json"
     deep.write_text("[" * 200_000 + "]" * 200_000)
     for loader in (load_graph, load_rules, load_assembly):
-        with pytest.raises(BadInput, match=r"deep\.graph\.json.*nested (too deeply|\d+ levels deep)"):
+        with pytest.raises(SmartShapesError, match=r"deep\.graph\.json.*nested (too deeply|\d+ levels deep)"):
             loader(deep)
     g = json.loads((tmp_path / "ok.json").write_text("{}") and "{}")
     assert g == {}

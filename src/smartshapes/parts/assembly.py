@@ -481,12 +481,13 @@ def _load_graph_assembly(p: Path) -> Assembly:
     if g.mesh:
         mp = (p.parent / g.mesh) if not Path(g.mesh).is_absolute() else Path(g.mesh)
         if not mp.is_file():
-            raise MissingFile(mp, f"is the mesh of {p.name} (its \"mesh\" field) but does not exist", "keep NAME.glb beside NAME.graph.json, or set \"mesh\": null")
+            # the path is named by the file, not repeated from it (issue 17: messages never quote file contents)
+            raise MissingFile(p, "its \"mesh\" field names a mesh file that does not exist", "keep NAME.glb beside NAME.graph.json, or set \"mesh\": null")
         parts = load_mesh_parts(mp)
-        for pid in g.ids:
+        for k, pid in enumerate(g.ids):
             m = parts.get(pid)
             if m is None:
-                raise BadFile(mp, f"has no node named {pid!r}, a part of {p.name}", "write the pair with smartshapes parts swap/vary, or fix the node names")
+                raise BadFile(mp, f"has no node for part #{k} of {p.name}", "write the pair with smartshapes parts swap/vary, or fix the node names")
             Vs.append(np.asarray(m.vertices, dtype=np.float64))
             Fs.append(np.asarray(m.faces, dtype=np.int64))
     else:
