@@ -472,8 +472,21 @@ def example_network(
             idx.append(len(cells) - 1)
         return [cells[k] for k in idx]
 
+    def on_ring(q: int) -> bool:
+        r, c = rc(q)
+        return r == 0 or c == 0 or r == rows - 1 or c == cols - 1
+
     for pc in pieces:
         cells = pc["cells"]
+        # a channel leaving (or entering) the grid ends one cell inside it: a point on the outer
+        # ring would be moved a cell in (see pid), sideways across the slope, and the water of
+        # that last span would float above one cell and lie buried under its neighbour
+        if pc["end"] == "outlet":
+            while cells and on_ring(cells[-1]):
+                cells = cells[:-1]
+        if pc["start"] == "source":
+            while cells and on_ring(cells[0]):
+                cells = cells[1:]
         if len(cells) < 2 and not (pc["start"] in ("pool", "fall") and len(cells) >= 1 and pc["end"] != "outlet"):
             if pc["end"] == "fall" or pc["end"] == "pool":
                 pass
