@@ -92,7 +92,7 @@ def _cmd_paste(args) -> int:
     world = wio.load_world(args.world)
     color = _palette_color(args, args.color)
     if args.tile is None and args.scheduler is None and args.workers is None:
-        new, rep = paste(world, color, _zone(args), influence=args.influence, rng=_rng(args))
+        new, rep = paste(world, color, _zone(args), influence=args.influence, rng=_rng(args), graphs=not args.no_graphs)
     else:  # tiles with halos in checkerboard order, in-process or as Dask tasks (smartshapes.distributed)
         from smartshapes.distributed import client_from_args, tiled_paste
         from smartshapes.distributed.worldbrush import parse_tile
@@ -104,7 +104,8 @@ def _cmd_paste(args) -> int:
         g = rep["grid"]
         print(f"paste: {g['nx']}x{g['ny']} tiles of side {g['side']:.4g} (halo {g['halo']:.4g}) painted on {where}")
     wio.save_world(new, out)
-    print(f"paste: {args.color!r} into a zone of area {rep['zone_area']:.4g}: {_counts(rep)} elements; wrote {out}")
+    laid = f", {rep['graphs_laid']} graph pieces laid" if rep.get("graphs_laid") else ""
+    print(f"paste: {args.color!r} into a zone of area {rep['zone_area']:.4g}: {_counts(rep)} elements{laid}; wrote {out}")
     return 0
 
 
@@ -115,10 +116,11 @@ def _cmd_brush(args) -> int:
     out = _out(args, suffix=".json")
     world = wio.load_world(args.world)
     color = _palette_color(args, args.color)
-    new, rep = brush(world, color, parse_points(args.stroke, "--stroke"), args.radius, spacing=args.spacing, rng=_rng(args))
+    new, rep = brush(world, color, parse_points(args.stroke, "--stroke"), args.radius, spacing=args.spacing, rng=_rng(args), graph=args.graph)
     wio.save_world(new, out)
     added = sum(d["added"] for d in rep["dabs"])
-    print(f"brush: {len(rep['dabs'])} dabs of radius {args.radius:g}, {added} elements added; wrote {out}")
+    laid = f", the stroke laid as a {args.graph}" if args.graph else ""
+    print(f"brush: {len(rep['dabs'])} dabs of radius {args.radius:g}, {added} elements added{laid}; wrote {out}")
     return 0
 
 
@@ -234,6 +236,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--rect", type=ct.vector_text(4, names="X0,Y0,X1,Y1"), help="synthesis zone X0,Y0,X1,Y1")
     p.add_argument("--polygon", type=ct.points_text(min_points=3), help="or a closed polygon 'x,y x,y x,y ...'")
     p.add_argument("--influence", type=ct.nonnegative(), default=0.0, help="influence margin width around the zone (default 0)")
+    p.add_argument("--no-graphs", action="store_true", help="do not lay the color's roads and rivers in the zone (by default a color learned with graphs lays them first)")
     p.add_argument("--tile", type=ct.positive_or_auto(), default=None, metavar="SIDE|auto", help="paint a large zone in tiles with halos (implied by --scheduler/--workers)")
     from smartshapes.distributed.cluster import add_cluster_options
 
@@ -248,6 +251,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--stroke", required=True, type=ct.points_text(), help="stroke points 'x,y x,y ...'")
     p.add_argument("--radius", required=True, type=ct.positive(), help="dab radius")
     p.add_argument("--spacing", type=ct.positive(), default=None, help="distance between dabs (default: the radius)")
+    p.add_argument("--graph", default=None, metavar="TYPE", help="also lay the stroke as a graph of this type (road, river); the color's elements follow their GCF to it")
     p.add_argument("-o", "--output", required=True, help="output JSON world")
     _seed(p)
 
