@@ -363,7 +363,7 @@ def _paste_plans(n: int, pastes) -> list[_Paste]:
             moved = [int(m.feature_id) in tr.path_features for m in members]
         else:
             moved = [True] * len(members)
-        for t, _ in tr.path:
+        for t, _ in () if tr.path_relative else tr.path:  # an absolute key needs a moved feature present at its frame
             if not any(t in p for p, mv in zip(plans, moved) if mv):
                 span = sorted(set().union(*[set(p) for p, mv in zip(plans, moved) if mv])) or [tr.start_frame]
                 raise BadInput(f"paste {j}: trajectory key at frame {t}, but the moved feature(s) are pasted into frames {span[0]}..{span[-1]} only")
