@@ -50,7 +50,8 @@ def test_variations_over_pairs_are_distinct_valid_and_each_pair_is_plain_vary(pa
     from smartshapes.parts.variation import IsomorphismIndex
 
     rep = here
-    assert rep.counts["duplicates_across_pairs"] > 0 and len(rep.variations) >= 8
+    # (plausibility on by default: no swap of more than half a track, so fewer variations per pair than before)
+    assert rep.counts["duplicates_across_pairs"] > 0 and len(rep.variations) >= 6
     idx = IsomorphismIndex()
     for a, b in pairs:
         idx.add(load_assembly(a).graph), idx.add(load_assembly(b).graph)
@@ -81,7 +82,7 @@ def test_vary_many_refuses_missing_partners_and_a_bad_pairs_file(tmp_path, track
         vary_many([(tracks[0], tracks[1]), (tracks[2], None)], mode="cross")
     f = tmp_path / "pairs.txt"
     f.write_text(f"{tracks[0]} {tracks[1]}\nmissing.glb\n")
-    with pytest.raises(BadFile, match="line 2: .*missing.glb does not exist"):
+    with pytest.raises(BadFile, match="line 2: path 1 of the pair does not exist"):
         read_pairs(f)
 
 

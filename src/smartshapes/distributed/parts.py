@@ -83,17 +83,23 @@ def read_pairs(path: str | os.PathLike[str]) -> list[tuple[str, str | None]]:
     if not p.is_file():
         raise BadFile(p, "does not exist or is not a file", "list one 'A.glb B.glb' pair per line")
     out = []
-    for k, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1):
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise BadFile(p, f"is not UTF-8 text (byte offset {e.start})", "list one 'A.glb B.glb' pair per line") from None
+    for k, line in enumerate(text.splitlines(), 1):
         line = line.split("#", 1)[0].strip()
         if not line:
             continue
         toks = line.split()
+        if "\x00" in line:
+            raise BadFile(p, f"line {k} holds a NUL byte: not a pairs file", "list one 'A [B]' pair per line")
         if len(toks) > 2:
             raise BadFile(p, f"line {k} has {len(toks)} paths; a pair is 'A [B]' (no spaces in names)")
         paths = [str((p.parent / t).resolve()) if not os.path.isabs(t) else t for t in toks]
-        for q in paths:
-            if not os.path.exists(q):
-                raise BadFile(p, f"line {k}: {q} does not exist")
+        for j, q in enumerate(paths, 1):
+            if not os.path.exists(q):  # by position only: the line may not be a path at all (issue 17)
+                raise BadFile(p, f"line {k}: path {j} of the pair does not exist", "paths are relative to the pairs file")
         out.append((paths[0], paths[1] if len(paths) > 1 else None))
     if not out:
         raise BadFile(p, "lists no pair", "write one 'A [B]' per line")

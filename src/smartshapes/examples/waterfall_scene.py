@@ -341,7 +341,11 @@ def example_network(
         r, c = rc(q)
         name = f"r{r}c{c}"
         if name not in net.points:
-            net.add_point(name, (xs[c], ys[r]), offset=float(fill[r, c]))
+            # points stay a cell inside the border, so a channel along the edge (and the spline
+            # through its points) stays on the terrain (TerrainGrid.inside: cell-centre rectangle)
+            x = float(np.clip(xs[c], min(xs[1], xs[-2]), max(xs[1], xs[-2])))
+            y = float(np.clip(ys[r], min(ys[1], ys[-2]), max(ys[1], ys[-2])))
+            net.add_point(name, (x, y), offset=float(fill[r, c]))
         return name
 
     # --- depressions along the reaches: pools (the largest, shallow enough) or cuts -----------

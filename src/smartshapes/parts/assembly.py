@@ -54,7 +54,7 @@ import numpy as np
 
 from smartshapes.errors import BadFile, BadInput, MissingFile, UnsupportedFormat
 from smartshapes.parts.contact import DEFAULT_CONTACT_TOL, detect_contacts
-from smartshapes.parts.shape_graph import GRAPH_FORMAT, ShapeGraph, graph_from_dict, graph_to_dict
+from smartshapes.parts.shape_graph import GRAPH_FORMAT, ShapeGraph, graph_from_dict, graph_to_dict, parse_graph, read_json
 
 __all__ = ["Assembly", "load_assembly", "save_assembly", "assembly_from_parts", "ASSEMBLY_FORMATS", "box_mesh", "type_from_name"]
 
@@ -105,12 +105,24 @@ class Assembly:
     vertices: list[np.ndarray]
     faces: list[np.ndarray]
     meta: dict[str, Any] = field(default_factory=dict)
+    connectors: list[Any] | None = None
+    local: list[tuple[str, np.ndarray, np.ndarray]] | None = None
 
     def __post_init__(self) -> None:
         if len(self.vertices) != self.graph.n or len(self.faces) != self.graph.n:
             raise BadInput(f"assembly {self.graph.name!r}: {self.graph.n} parts but {len(self.vertices)} vertex arrays and {len(self.faces)} face arrays")
         self.vertices = [np.asarray(v, dtype=np.float64).reshape(-1, 3) for v in self.vertices]
         self.faces = [np.asarray(f, dtype=np.int64).reshape(-1, 3) for f in self.faces]
+        if self.connectors is not None and len(self.connectors) != self.graph.n:
+            raise BadInput(f"assembly {self.graph.name!r}: {self.graph.n} parts but {len(self.connectors)} connector sets")
+
+    # ``local``: for parts moved rigidly (LDraw), ``(key, vertices, faces)`` of each part in its
+    # own frame (vertices = pose^-1 applied to the world vertices), shared by every instance of a file
+
+    @property
+    def has_connectors(self) -> bool:
+        """True when the parts carry connection geometry (LDraw studs, holes...): see :mod:`.connectors`."""
+        return self.connectors is not None
 
     @property
     def name(self) -> str:
@@ -139,8 +151,11 @@ class Assembly:
 
     def copy(self) -> "Assembly":
         g = self.graph
-        g2 = ShapeGraph(list(g.ids), list(g.types), g.bboxes.copy(), g.edges.copy(), g.rigid.copy(), g.colors.copy(), list(g.names), g.name, g.source, g.units, g.mesh, g.poses.copy())
-        return Assembly(g2, [v.copy() for v in self.vertices], [f.copy() for f in self.faces], dict(self.meta))
+        g2 = ShapeGraph(list(g.ids), list(g.types), g.bboxes.copy(), g.edges.copy(), g.rigid.copy(), g.colors.copy(), list(g.names), g.name, g.source, g.units, g.mesh, g.poses.copy(),
+                        list(g.kinds), g.codes.copy(), list(g.groups), [dict(s) for s in g.substructures])
+        out = Assembly(g2, [v.copy() for v in self.vertices], [f.copy() for f in self.faces], dict(self.meta), None if self.connectors is None else list(self.connectors))
+        out.local = None if self.local is None else list(self.local)
+        return out
 
     def __repr__(self) -> str:
         return f"Assembly({self.name!r}, {self.n} parts, {len(self.graph.edges)} connections)"
@@ -217,7 +232,7 @@ def _read_sidecar(path: Path | None) -> dict[str, Any]:
     from smartshapes.core.io import check_input_file, load_json
 
     p = check_input_file(path, formats=(".json",), what="labels sidecar")
-    d = load_json(p)
+    d = load_json(p, format="smartshapes.parts.labels")  # bounded parse + schema (smartshapes.core.schemas.PARTS_LABELS)
     if not isinstance(d, dict):
         raise BadFile(p, "a labels sidecar must be a JSON object with \"labels\" (and optionally \"connections\", \"rigid\")")
     for key in d:
@@ -271,6 +286,7 @@ def load_assembly(
     rigid: Iterable[str] | str | None = None,
     contact_tol: float | None = None,
     skip_types: Iterable[str] = (),
+    max_parts: int | None = None,
 ) -> Assembly:
     """Load a segmented assembly (see the module docstring for formats and the sidecar).
 
@@ -287,7 +303,11 @@ def load_assembly(
     contact_tol : float, optional
         Relative contact tolerance (default the sidecar's, else 0.02).
     skip_types : iterable of str
-        Part types to leave out (e.g. ``Minifig`` figures standing on a LEGO set).
+        Part types to leave out (e.g. ``Minifig`` figures standing on a LEGO set; a word also
+        leaves out the LDraw categories it starts, ``Minifig Headwear``...).
+    max_parts : int, optional
+        LDraw only: most part instances the model may expand to (default
+        :data:`smartshapes.parts.ldraw.DEFAULT_MAX_PARTS`).
     """
     p = Path(path)
     if not p.exists():
@@ -306,21 +326,7 @@ def load_assembly(
     if ext == ".json":
         asm = _load_graph_assembly(p)
     elif ext in (".ldr", ".mpd"):
-        from smartshapes.parts.ldraw import read_ldraw
-
-        model = read_ldraw(p, library=library)
-        insts = [q for q in model.parts if q.type not in skip]
-        taken: set[str] = set()
-        parts = [(f"p{k}", q.type, q.vertices, q.faces) for k, q in enumerate(insts)]
-        for pid, *_ in parts:
-            taken.add(pid)
-        asm = assembly_from_parts(
-            parts, connections=None if "connections" not in side else side["connections"], name=p.stem, source=str(p), units="LDU",
-            rigid=[pid for pid, *_ in parts] if rigid is None else (), colors={f"p{k}": q.color for k, q in enumerate(insts)}, contact_tol=tol, where=str(p),
-        )
-        asm.graph.names = [q.file for q in insts]
-        asm.graph.poses = np.stack([q.matrix for q in insts])
-        asm.meta.update({"format": "ldraw", "library": str(model.library.root), "triangles": model.triangles, "quads": model.quads})
+        asm = _load_ldraw_assembly(p, side, tol, skip, library=library, max_parts=max_parts, all_rigid=rigid is None)
     else:
         asm = _load_mesh_assembly(p, side, tol, skip)
     if rigid is not None:
@@ -332,6 +338,79 @@ def load_assembly(
     elif side.get("rigid") and ext in (".ldr", ".mpd"):
         r = set(side["rigid"])
         asm.graph.rigid[:] = [(i in r) or (t in r) for i, t in zip(asm.graph.ids, asm.graph.types)]
+    return asm
+
+
+def _placed_connectors(insts) -> list:
+    """Each instance's connectors in the world, transformed a part file at a time (vectorised)."""
+    from smartshapes.parts.connectors import Connectors
+
+    out: list = [None] * len(insts)
+    groups: dict[int, list[int]] = {}
+    for k, q in enumerate(insts):
+        groups.setdefault(id(q.mesh), []).append(k)
+    for ks in groups.values():
+        c = insts[ks[0]].mesh.connectors
+        if not len(c):
+            for k in ks:
+                out[k] = c
+            continue
+        M = np.stack([insts[k].matrix for k in ks])  # (g, 4, 4)
+        pos = np.einsum("gij,cj->gci", M[:, :3, :3], c.pos) + M[:, None, :3, 3]
+        ax = np.einsum("gij,cj->gci", M[:, :3, :3], c.axis)
+        s = np.linalg.norm(ax, axis=2)
+        s = np.where(s > 0, s, 1.0)
+        ax = ax / s[..., None]
+        for g, k in enumerate(ks):
+            out[k] = Connectors(c.kinds, pos[g], ax[g], c.length * s[g], np.zeros(len(c), np.int64))
+    return out
+
+
+def _load_ldraw_assembly(p: Path, side: dict[str, Any], tol: float, skip: set[str], *, library, max_parts: int | None, all_rigid: bool) -> Assembly:
+    """An LDraw model as an assembly: connections from connection geometry, sub-models as substructures."""
+    from smartshapes.parts.connections import ldraw_connections
+    from smartshapes.parts.ldraw import DEFAULT_MAX_PARTS, read_ldraw
+    from smartshapes.parts.substructures import substructure_classes
+
+    model = read_ldraw(p, library=library, max_parts=DEFAULT_MAX_PARTS if max_parts is None else max_parts)
+    insts = [q for q in model.parts if q.type not in skip and q.type.split()[0] not in skip]  # "Minifig" also skips "Minifig Headwear"
+    if len(insts) < 2:
+        raise BadFile(p, f"has {len(insts)} part{'s' if len(insts) != 1 else ''} (after --skip); an assembly needs at least two parts to connect and swap")
+    ids = [f"p{k}" for k in range(len(insts))]
+    cons = _placed_connectors(insts)
+    Vs = [q.vertices for q in insts]
+    Fs = [q.faces for q in insts]
+    if "connections" in side:
+        index = {k: i for i, k in enumerate(ids)}
+        E = []
+        for k, (a, b) in enumerate(side["connections"]):
+            if str(a) not in index or str(b) not in index:
+                raise BadFile(side["_path"], f"connection {k} ({a!r}, {b!r}) names a part that does not exist", "use the part ids p0, p1, ... of the model")
+            E.append((index[str(a)], index[str(b)]))
+        E = np.asarray(E, dtype=np.int64).reshape(-1, 2)
+        kinds = ["contact"] * len(E)
+        stats: dict[str, int] = {}
+    else:
+        E, kinds, stats = ldraw_connections(cons, Vs, Fs, [q.description for q in insts], contact_tol=tol,
+                                            local=[(q.file.lower(), q.mesh.vertices, q.faces) for q in insts], poses=np.stack([q.matrix for q in insts]))
+    bb = np.stack([np.stack([v.min(axis=0), v.max(axis=0)]) for v in Vs])
+    used = {q.group for q in insts}
+    keep_groups = set()
+    byid = {s.id: s for s in model.submodels}
+    for gid in used:
+        while gid is not None and gid not in keep_groups:
+            keep_groups.add(gid)
+            gid = byid[gid].parent
+    subs = [{"id": s.id, "name": s.file, "class": s.file, "parent": s.parent, "pose": s.matrix} for s in model.submodels if s.id in keep_groups]
+    g = ShapeGraph(ids, [q.type for q in insts], bb, E, np.full(len(insts), bool(all_rigid)), np.array([q.color for q in insts], dtype=np.uint8), [q.file for q in insts],
+                   p.stem, str(p), "LDU", None, np.stack([q.matrix for q in insts]), kinds, np.array([q.color_code for q in insts], dtype=np.int64), [q.group for q in insts], subs)
+    cls = substructure_classes([g])
+    for s in g.substructures:
+        s["class"] = cls[(0, s["id"])] if s.get("parent") else s["name"]
+    asm = Assembly(g, Vs, Fs, {"source": str(p), "format": "ldraw", "library": str(model.library.root), "triangles": model.triangles, "quads": model.quads, "connections": stats, "contact_tol": tol,
+                                 "descriptions": {q.file: q.description for q in insts}}, cons)
+    # world = L (W v) and the pose is [L W_R | L W_t], so in the pose's frame a vertex is v: the file's own
+    asm.local = [(q.file.lower(), q.mesh.vertices, q.faces) for q in insts]
     return asm
 
 
@@ -390,12 +469,12 @@ def _load_mesh_assembly(p: Path, side: dict[str, Any], tol: float, skip: set[str
 
 
 def _load_graph_assembly(p: Path) -> Assembly:
-    from smartshapes.core.io import load_json, load_mesh_parts
+    from smartshapes.core.io import load_mesh_parts
 
-    d = load_json(p)
+    d = read_json(p, "shape graph")
     if not isinstance(d, dict) or d.get("format") != GRAPH_FORMAT:
         raise BadFile(p, f"is not a shape graph (expected \"format\": \"{GRAPH_FORMAT}\")", "pass a model or a file written by 'smartshapes parts graph'")
-    g = graph_from_dict(d, where=str(p))
+    g = parse_graph(d, p)
     if g.n < 2:
         raise BadFile(p, f"has {g.n} part; an assembly needs at least two parts")
     Vs, Fs = [], []
@@ -434,10 +513,12 @@ def assembly_glb_bytes(asm: Assembly) -> bytes:
     return scene.export(file_type="glb")
 
 
-def save_assembly(asm: Assembly, path: str | os.PathLike[str]) -> tuple[Path, Path]:
+def save_assembly(asm: Assembly, path: str | os.PathLike[str], *, extra: dict[str, Any] | None = None) -> tuple[Path, Path]:
     """Write ``NAME.glb`` and ``NAME.graph.json`` (``path`` is ``NAME``, ``NAME.glb`` or ``NAME.graph.json``).
 
-    Returns the two paths. Both are written atomically; the JSON's ``"mesh"`` is the GLB's file name.
+    Returns the two paths. Both are written atomically; the JSON's ``"mesh"`` is the GLB's file
+    name. ``extra`` entries are added to the JSON (``vary`` and ``swap`` put ``"swap"`` there:
+    the inserted and removed part ids, which ``parts render`` outlines).
     """
     from smartshapes.core.io import write_bytes_atomic, write_json_atomic
 
@@ -459,5 +540,8 @@ def save_assembly(asm: Assembly, path: str | os.PathLike[str]) -> tuple[Path, Pa
     d = graph_to_dict(asm.graph)
     d["mesh"] = glb.name
     d["name"] = name
+    for k, v in (extra or {}).items():
+        if k not in d:
+            d[k] = v
     write_json_atomic(js, d, indent=1)
     return glb, js

@@ -8,7 +8,10 @@ The rule table R (:class:`RuleTable`) is the thesis's *tiling grammar*: the bool
 pairs that may be connected (Fig. 3.10), learned as the union of the type pairs seen in one or
 more input graphs. Following the paper's claim that results have "no dangling open connections",
 R also records, per type, the **docking signatures** seen in the inputs: the multiset of
-neighbour types of a node of that type. A node whose signature was never seen has a docking site
+docking sites of a node of that type, a site being the neighbour's type and the connector kind
+of the connection (``Plate@stud``: a plate attached by studs; just ``Plate`` for a ``contact``
+connection, the only kind plain meshes have), so a substituted part must clip on the way the
+inputs show. A node whose signature was never seen has a docking site
 left open (a missing neighbour) or an extra one. :func:`check` reports both kinds of violation;
 grammar-consistent substitution (:mod:`.substitute`) preserves every edge's type pair and every
 node's signature by construction, so every result passes.
@@ -22,7 +25,12 @@ File formats (JSON, written atomically)
      "nodes": [{"id": "p0", "type": "Brick", "bbox": [[x0, y0, z0], [x1, y1, z1]],
                 "rigid": true, "color": [r, g, b], "name": "3001.dat",
                 "pose": 4 x 4 placement of the part's frame (optional)}, ...],
-     "edges": [["p0", "p1"], ...]}
+     "edges": [["p0", "p1"], ["p1", "p2", "stud"], ...],   # a third entry: the connector kind
+     "substructures": [{"id": "s1", "name": "Door front.ldr", "class": "Door", "parent": "s0",
+                        "pose": 4 x 4}, ...]}               # optional; nodes then carry "group"
+
+    Nodes of LDraw parts also carry ``"code"`` (the LDraw colour code) and ``"group"`` (the
+    innermost sub-model instance holding them).
 
 ``smartshapes.parts.rules`` v1::
 
@@ -44,6 +52,7 @@ import numpy as np
 from smartshapes.errors import BadFile, BadInput
 
 __all__ = [
+    "dock_key",
     "GRAPH_FORMAT",
     "RULES_FORMAT",
     "ShapeGraph",
@@ -85,6 +94,18 @@ class ShapeGraph:
         Placement of each part's own frame in the world (LDraw: the instance matrix; otherwise
         a translation to the box centre). Structural variation places one part's shape with
         another's pose.
+    kinds : list of str, length m
+        Connector kind of each edge (:mod:`.connectors`: ``stud``, ``pin``, ``axle``,
+        ``wheelpin``, ``bar``, ``hinge``, ``clip``; ``contact`` when the parts only touch, the
+        default and what plain meshes get).
+    codes : (n,) int array
+        LDraw colour code of each part (-1: not an LDraw part).
+    groups : list of str, length n
+        Id of the innermost substructure holding each part (``""``: none).
+    substructures : list of dict
+        The substructure tree (LDraw sub-model instances, or groups from a labels file): each
+        ``{"id", "name", "class", "parent", "pose"}``; a substructure's parts are those whose
+        group is it or one of its descendants (:meth:`substructure_parts`).
     """
 
     ids: list[str]
@@ -99,6 +120,10 @@ class ShapeGraph:
     units: str = ""
     mesh: str | None = None
     poses: np.ndarray | None = None
+    kinds: list[str] | None = None
+    codes: np.ndarray | None = None
+    groups: list[str] | None = None
+    substructures: list[dict[str, Any]] | None = None
     _index: dict[str, int] = field(default=None, repr=False)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
@@ -113,7 +138,16 @@ class ShapeGraph:
         self.bboxes = np.asarray(self.bboxes, dtype=np.float64).reshape(n, 2, 3)
         if not np.all(np.isfinite(self.bboxes)) or np.any(self.bboxes[:, 0] > self.bboxes[:, 1]):
             raise BadInput(f"shape graph {self.name!r}: every bbox must be finite with min <= max")
-        self.edges = _clean_edges(np.asarray(self.edges, dtype=np.int64).reshape(-1, 2), n, self.name)
+        e = np.asarray(self.edges, dtype=np.int64).reshape(-1, 2)
+        kinds = ["contact"] * len(e) if self.kinds is None else [str(k) for k in self.kinds]
+        if len(kinds) != len(e):
+            raise BadInput(f"shape graph {self.name!r}: {len(e)} edges but {len(kinds)} edge kinds")
+        self.edges, self.kinds = _clean_edges(e, n, self.name, kinds)
+        self.codes = np.full(n, -1, dtype=np.int64) if self.codes is None else np.asarray(self.codes, dtype=np.int64).reshape(n)
+        self.groups = [""] * n if self.groups is None else [str(x) for x in self.groups]
+        if len(self.groups) != n:
+            raise BadInput(f"shape graph {self.name!r}: {n} parts but {len(self.groups)} group ids")
+        self.substructures = [] if self.substructures is None else [dict(x) for x in self.substructures]
         self.rigid = np.zeros(n, dtype=bool) if self.rigid is None else np.asarray(self.rigid, dtype=bool).reshape(n)
         self.colors = np.full((n, 3), 170, dtype=np.uint8) if self.colors is None else np.asarray(self.colors).astype(np.uint8).reshape(n, 3)
         self.names = list(self.ids) if self.names is None else [str(s) for s in self.names]
@@ -186,24 +220,56 @@ class ShapeGraph:
         remap = np.full(self.n, -1, dtype=np.int64)
         remap[idx] = np.arange(len(idx))
         e = remap[self.edges]
-        e = e[(e >= 0).all(axis=1)]
+        keep = (e >= 0).all(axis=1)
         return ShapeGraph(
-            [self.ids[i] for i in idx], [self.types[i] for i in idx], self.bboxes[idx], e,
+            [self.ids[i] for i in idx], [self.types[i] for i in idx], self.bboxes[idx], e[keep],
             self.rigid[idx], self.colors[idx], [self.names[i] for i in idx], name or self.name, self.source, self.units, None, self.poses[idx],
+            [k for k, ok in zip(self.kinds, keep.tolist()) if ok], self.codes[idx], [self.groups[i] for i in idx], self.substructures,
         )
+
+    def edge_kind(self, a: int, b: int) -> str:
+        """Connector kind of the edge a-b (KeyError if there is none)."""
+        if not hasattr(self, "_kind_of") or self._kind_of is None or len(self._kind_of) != len(self.edges):
+            self._kind_of = {(int(x), int(y)): k for (x, y), k in zip(self.edges.tolist(), self.kinds)}
+        return self._kind_of[(min(a, b), max(a, b))]
+
+    def substructure(self, sid: str) -> dict[str, Any]:
+        """The substructure ``sid`` (BadInput if unknown)."""
+        for s in self.substructures:
+            if s["id"] == sid:
+                return s
+        raise BadInput(f"shape graph {self.name!r} has no substructure {sid!r}")
+
+    def substructure_parts(self) -> dict[str, np.ndarray]:
+        """Substructure id -> node indices of all its parts (its own and its descendants')."""
+        parent = {s["id"]: s.get("parent") for s in self.substructures}
+        members: dict[str, list[int]] = {s["id"]: [] for s in self.substructures}
+        for i, gid in enumerate(self.groups):
+            seen = set()
+            while gid and gid in members and gid not in seen:
+                seen.add(gid)
+                members[gid].append(i)
+                gid = parent.get(gid) or ""
+        return {k: np.asarray(sorted(v), dtype=np.int64) for k, v in members.items()}
 
     def __repr__(self) -> str:
         return f"ShapeGraph({self.name!r}, {self.n} parts, {len(self.edges)} connections, {len(set(self.types))} types)"
 
 
-def _clean_edges(e: np.ndarray, n: int, name: str) -> np.ndarray:
+def _clean_edges(e: np.ndarray, n: int, name: str, kinds: list[str]) -> tuple[np.ndarray, list[str]]:
+    """Edges sorted (i < j, rows in order), without loops and duplicates (the first kind is kept)."""
     if e.size == 0:
-        return np.zeros((0, 2), dtype=np.int64)
+        return np.zeros((0, 2), dtype=np.int64), []
     if e.min() < 0 or e.max() >= n:
         raise BadInput(f"shape graph {name!r}: an edge references a node outside 0..{n - 1}")
     e = np.sort(e, axis=1)
-    e = e[e[:, 0] != e[:, 1]]
-    return np.unique(e, axis=0) if len(e) else np.zeros((0, 2), dtype=np.int64)
+    keep = e[:, 0] != e[:, 1]
+    e = e[keep]
+    kinds = [k for k, ok in zip(kinds, keep.tolist()) if ok]
+    if not len(e):
+        return np.zeros((0, 2), dtype=np.int64), []
+    u, first = np.unique(e, axis=0, return_index=True)
+    return u, [kinds[i] for i in first.tolist()]
 
 
 # --- JSON -----------------------------------------------------------------------------------------
@@ -218,10 +284,12 @@ def graph_to_dict(g: ShapeGraph) -> dict[str, Any]:
         "mesh": g.mesh,
         "nodes": [
             {"id": g.ids[i], "type": g.types[i], "bbox": np.round(g.bboxes[i], 9).tolist(), "rigid": bool(g.rigid[i]), "color": [int(c) for c in g.colors[i]], "name": g.names[i],
-             "pose": np.round(g.poses[i], 12).tolist()}
+             "pose": np.round(g.poses[i], 9).tolist(), **({"code": int(g.codes[i])} if g.codes[i] >= 0 else {}), **({"group": g.groups[i]} if g.groups[i] else {})}
             for i in range(g.n)
         ],
-        "edges": [[g.ids[a], g.ids[b]] for a, b in g.edges.tolist()],
+        "edges": [[g.ids[a], g.ids[b]] if k == "contact" else [g.ids[a], g.ids[b], k] for (a, b), k in zip(g.edges.tolist(), g.kinds)],
+        **({"substructures": [{"id": s["id"], "name": s.get("name", s["id"]), "class": s.get("class", s.get("name", s["id"])), "parent": s.get("parent"),
+                                 "pose": np.round(np.asarray(s.get("pose", np.eye(4)), dtype=np.float64), 12).tolist()} for s in g.substructures]} if g.substructures else {}),
     }
 
 
@@ -238,7 +306,7 @@ def graph_from_dict(d: Any, *, where: str = "graph") -> ShapeGraph:
     nodes = d.get("nodes")
     if not isinstance(nodes, list) or not nodes:
         raise fail("\"nodes\" must be a non-empty list")
-    ids, types, boxes, rigid, colors, names, poses = [], [], [], [], [], [], []
+    ids, types, boxes, rigid, colors, names, poses, codes, groups = [], [], [], [], [], [], [], [], []
     for k, nd in enumerate(nodes):
         if not isinstance(nd, dict) or "id" not in nd or "type" not in nd:
             raise fail(f"nodes[{k}] needs an \"id\" and a \"type\"")
@@ -269,6 +337,14 @@ def graph_from_dict(d: Any, *, where: str = "graph") -> ShapeGraph:
             if P.shape != (4, 4) or not np.all(np.isfinite(P)):
                 raise fail(f"nodes[{k}] ({nd['id']}): \"pose\" must be a finite 4 x 4 matrix")
         poses.append(P)
+        code = nd.get("code", -1)
+        if not (isinstance(code, int) and not isinstance(code, bool) and code >= -1):
+            raise fail(f"nodes[{k}] ({nd['id']}): \"code\" must be an LDraw colour code (an integer >= 0)")
+        codes.append(code)
+        grp = nd.get("group", "")
+        if not isinstance(grp, str):
+            raise fail(f"nodes[{k}] ({nd['id']}): \"group\" must be a substructure id (a string)")
+        groups.append(grp)
     if len(set(ids)) != len(ids):
         dup = next(i for i, c in Counter(ids).items() if c > 1)
         raise fail(f"part id {dup!r} is used by two nodes", "give every node its own id")
@@ -277,9 +353,12 @@ def graph_from_dict(d: Any, *, where: str = "graph") -> ShapeGraph:
     if not isinstance(edges, list):
         raise fail("\"edges\" must be a list of [id, id] pairs")
     E = []
+    K = []
     for k, e in enumerate(edges):
-        if not (isinstance(e, list) and len(e) == 2):
-            raise fail(f"edges[{k}] must be a pair [id, id], got {e!r}")
+        if not (isinstance(e, list) and len(e) in (2, 3)) or (len(e) == 3 and not isinstance(e[2], str)):
+            raise fail(f"edges[{k}] must be a pair [id, id] or [id, id, kind], got {str(e)[:60]}")
+        K.append(e[2] if len(e) == 3 else "contact")
+        e = e[:2]
         a, b = (index.get(str(x)) for x in e)
         if a is None or b is None:
             missing = e[0] if a is None else e[1]
@@ -288,23 +367,69 @@ def graph_from_dict(d: Any, *, where: str = "graph") -> ShapeGraph:
             raise fail(f"edges[{k}] connects {e[0]!r} to itself")
         E.append((a, b))
     mesh = d.get("mesh")
+    subs = d.get("substructures", [])
+    if not isinstance(subs, list):
+        raise fail("\"substructures\" must be a list of {id, name, class, parent, pose}")
+    S = []
+    known = set()
+    for k, sd in enumerate(subs):
+        if not (isinstance(sd, dict) and isinstance(sd.get("id"), str)):
+            raise fail(f"substructures[{k}] needs an \"id\" (a string)")
+        par = sd.get("parent")
+        if par is not None and not isinstance(par, str):
+            raise fail(f"substructures[{k}] ({sd['id']}): \"parent\" must be a substructure id or null")
+        try:
+            P = np.asarray(sd.get("pose", np.eye(4)), dtype=np.float64)
+        except (TypeError, ValueError):
+            raise fail(f"substructures[{k}] ({sd['id']}): \"pose\" must be a 4 x 4 matrix") from None
+        if P.shape != (4, 4) or not np.all(np.isfinite(P)):
+            raise fail(f"substructures[{k}] ({sd['id']}): \"pose\" must be a finite 4 x 4 matrix")
+        S.append({"id": sd["id"], "name": str(sd.get("name", sd["id"])), "class": str(sd.get("class", sd.get("name", sd["id"]))), "parent": par, "pose": P})
+        known.add(sd["id"])
+    for k, sd in enumerate(S):
+        if sd["parent"] is not None and sd["parent"] not in known:
+            raise fail(f"substructures[{k}] ({sd['id']}): parent {sd['parent']!r} is not a substructure")
+    bad = [g for g in groups if g and g not in known]
+    if bad:
+        raise fail(f"a node's \"group\" {bad[0]!r} is not a substructure", "list it under \"substructures\" or drop the group")
     return ShapeGraph(ids, types, np.stack(boxes), np.asarray(E, dtype=np.int64).reshape(-1, 2), np.array(rigid), np.asarray(colors), names,
-                      str(d.get("name", "assembly")), str(d.get("source", "")), str(d.get("units", "")), None if mesh in (None, "") else str(mesh), np.stack(poses))
+                      str(d.get("name", "assembly")), str(d.get("source", "")), str(d.get("units", "")), None if mesh in (None, "") else str(mesh), np.stack(poses),
+                      K, np.asarray(codes, dtype=np.int64), groups, S)
+
+
+def read_json(path: str | os.PathLike[str], what: str) -> Any:
+    """A JSON file's content, with a clear error for JSON nested too deeply to read.
+
+    (Python's parser recurses per nesting level; a file of 100 000 ``[`` would otherwise end in a
+    RecursionError traceback.)
+    """
+    from smartshapes.core.io import check_input_file, load_json
+
+    p = check_input_file(path, formats=(".json",), what=what)
+    try:
+        return load_json(p)
+    except (RecursionError, MemoryError):
+        raise BadInput(f"{p}: the JSON is nested too deeply to be a {what}") from None
+
+
+def parse_graph(d: Any, path: str | os.PathLike[str]) -> ShapeGraph:
+    """:func:`graph_from_dict` with deep or malformed nesting reported as BadInput naming ``path``."""
+    try:
+        return graph_from_dict(d, where=str(path))
+    except (RecursionError, MemoryError):
+        raise BadInput(f"{path}: the shape graph is nested too deeply (a bbox, pose or edge is not a flat list of numbers)") from None
 
 
 def save_graph(g: ShapeGraph, path: str | os.PathLike[str]) -> Path:
     """Write the graph JSON atomically."""
     from smartshapes.core.io import write_json_atomic
 
-    return write_json_atomic(path, graph_to_dict(g), indent=1)
+    return write_json_atomic(path, graph_to_dict(g), indent=1 if g.n <= 500 else None)  # large graphs compact: 3x faster to write
 
 
 def load_graph(path: str | os.PathLike[str]) -> ShapeGraph:
     """Read a ``smartshapes.parts.graph`` JSON file."""
-    from smartshapes.core.io import check_input_file, load_json
-
-    p = check_input_file(path, formats=(".json",), what="shape graph")
-    return graph_from_dict(load_json(p), where=str(p))
+    return parse_graph(read_json(path, "shape graph"), path)
 
 
 # --- the rule table ------------------------------------------------------------------------------
@@ -312,11 +437,16 @@ def _pair(a: str, b: str) -> tuple[str, str]:
     return (a, b) if a <= b else (b, a)
 
 
+def dock_key(neighbour_type: str, kind: str) -> str:
+    """A docking site of a signature: the neighbour's type, with the connector kind unless ``contact``."""
+    return neighbour_type if kind == "contact" else f"{neighbour_type}@{kind}"
+
+
 def _signatures(g: ShapeGraph) -> list[tuple[tuple[str, int], ...]]:
     counts: list[Counter] = [Counter() for _ in range(g.n)]
-    for a, b in g.edges.tolist():
-        counts[a][g.types[b]] += 1
-        counts[b][g.types[a]] += 1
+    for (a, b), k in zip(g.edges.tolist(), g.kinds):
+        counts[a][dock_key(g.types[b], k)] += 1
+        counts[b][dock_key(g.types[a], k)] += 1
     return [tuple(sorted(c.items())) for c in counts]
 
 
@@ -332,11 +462,22 @@ class RuleTable:
         Per type, the neighbour-type multisets (as sorted ``(type, count)`` tuples) seen.
     sources : list of str
         Names of the graphs R was learned from.
+    kinded : set of (str, str, str)
+        ``(type, type, connector kind)`` of every connection seen (types sorted).
+    mode : "exact" or "sites"
+        How :func:`check` reads the signatures. ``"exact"`` (graphs with ``contact``
+        connections only, e.g. plain meshes): a part's whole docking signature must have been
+        seen. ``"sites"`` (learned from a graph with connector kinds, e.g. LDraw): each of a
+        part's connections must have been seen with its type pair *and connector kind*, and a
+        docking site may stay free (a LEGO part has free studs everywhere; whether a substituted
+        part really clips on is measured on its geometry, :mod:`.plausibility`).
     """
 
     pairs: set[tuple[str, str]] = field(default_factory=set)
     signatures: dict[str, set[tuple[tuple[str, int], ...]]] = field(default_factory=dict)
     sources: list[str] = field(default_factory=list)
+    kinded: set[tuple[str, str, str]] = field(default_factory=set)
+    mode: str = "exact"
 
     @property
     def types(self) -> list[str]:
@@ -357,8 +498,11 @@ class RuleTable:
 
     def learn(self, g: ShapeGraph) -> "RuleTable":
         """Add the type pairs and signatures of ``g`` (in place; returns self)."""
-        for a, b in g.edges.tolist():
+        for (a, b), k in zip(g.edges.tolist(), g.kinds):
             self.pairs.add(_pair(g.types[a], g.types[b]))
+            self.kinded.add(_pair(g.types[a], g.types[b]) + (k,))
+            if k != "contact":
+                self.mode = "sites"
         for t, s in zip(g.types, _signatures(g)):
             self.signatures.setdefault(t, set()).add(s)
         self.sources.append(g.name)
@@ -372,6 +516,8 @@ class RuleTable:
             "types": self.types,
             "pairs": [list(p) for p in sorted(self.pairs)],
             "signatures": {t: [dict(s) for s in sorted(self.signatures[t])] for t in sorted(self.signatures)},
+            "mode": self.mode,
+            "kinded_pairs": [list(p) for p in sorted(self.kinded)],
         }
 
     @classmethod
@@ -395,6 +541,16 @@ class RuleTable:
             if not isinstance(lst, list) or not all(isinstance(s, dict) and all(isinstance(v, int) and v > 0 for v in s.values()) for s in lst):
                 raise BadFile(where, f"signatures[{t!r}] must be a list of {{type: positive count}}")
             r.signatures[str(t)] = {tuple(sorted((str(k), int(v)) for k, v in s.items())) for s in lst}
+        mode = d.get("mode", "exact")
+        if mode not in ("exact", "sites"):
+            raise BadFile(where, f"\"mode\" must be \"exact\" or \"sites\", got {str(mode)[:40]!r}")
+        r.mode = mode
+        kp = d.get("kinded_pairs", [])
+        if not isinstance(kp, list) or not all(isinstance(p, list) and len(p) == 3 and all(isinstance(x, str) for x in p) for p in kp):
+            raise BadFile(where, "\"kinded_pairs\" must be a list of [type, type, kind]")
+        r.kinded = {_pair(p[0], p[1]) + (p[2],) for p in kp}
+        if not r.kinded:  # an older table: every pair with the contact kind
+            r.kinded = {p + ("contact",) for p in r.pairs}
         return r
 
 
@@ -415,10 +571,11 @@ def save_rules(r: RuleTable, path: str | os.PathLike[str]) -> Path:
 
 
 def load_rules(path: str | os.PathLike[str]) -> RuleTable:
-    from smartshapes.core.io import check_input_file, load_json
-
-    p = check_input_file(path, formats=(".json",), what="rule table")
-    return RuleTable.from_dict(load_json(p), where=str(p))
+    d = read_json(path, "rule table")
+    try:
+        return RuleTable.from_dict(d, where=str(path))
+    except (RecursionError, MemoryError):
+        raise BadInput(f"{path}: the rule table is nested too deeply") from None
 
 
 def check(g: ShapeGraph, rules: RuleTable) -> list[dict[str, Any]]:
@@ -431,8 +588,11 @@ def check(g: ShapeGraph, rules: RuleTable) -> list[dict[str, Any]]:
     ``"rule"``
         a connection whose type pair R does not allow (``R(t_i, t_j) = false``);
     ``"dangling"``
-        a part whose neighbour types (its docking signature) were never seen for its type:
-        a docking site left open, or an extra one.
+        (``mode == "exact"``) a part whose neighbour types (its docking signature) were never
+        seen for its type: a docking site left open, or an extra one;
+    ``"site"``
+        (``mode == "sites"``) a connection whose type pair was seen, but never with its
+        connector kind (a plate clipped on a brick by a pin where the inputs only stud them).
 
     Each violation is a JSON-able dict with ``kind``, the part ids and a ``message``.
     """
@@ -441,10 +601,15 @@ def check(g: ShapeGraph, rules: RuleTable) -> list[dict[str, Any]]:
     for i, t in enumerate(g.types):
         if t not in known:
             out.append({"kind": "unknown-type", "part": g.ids[i], "type": t, "message": f"part {g.ids[i]} has type {t!r}, which the rules never saw"})
-    for a, b in g.edges.tolist():
+    for (a, b), k in zip(g.edges.tolist(), g.kinds):
         ta, tb = g.types[a], g.types[b]
         if not rules.allows(ta, tb):
             out.append({"kind": "rule", "parts": [g.ids[a], g.ids[b]], "types": [ta, tb], "message": f"connection {g.ids[a]}-{g.ids[b]}: R({ta}, {tb}) is false"})
+        elif rules.mode == "sites" and _pair(ta, tb) + (k,) not in rules.kinded:
+            out.append({"kind": "site", "parts": [g.ids[a], g.ids[b]], "types": [ta, tb], "connector": k,
+                        "message": f"connection {g.ids[a]}-{g.ids[b]}: {ta} and {tb} are never joined by {k} in the inputs"})
+    if rules.mode == "sites":
+        return out
     for i, s in enumerate(_signatures(g)):
         t = g.types[i]
         if t in rules.signatures and s not in rules.signatures[t]:
