@@ -206,7 +206,7 @@ def test_a_frame_rate_must_be_positive_or_unknown(fps):
         h["fps"] = float("nan")
         hb = json.dumps(h).encode()
         blob = blob[:12] + struct.pack("<I", len(hb)) + hb + struct.pack("<I", zlib.crc32(hb)) + blob[16 + hlen + 4:]
-    with pytest.raises(BadFile, match="fps"):
+    with pytest.raises(BadFile, match="fps|NaN"):  # (a NaN is refused by the JSON reader already)
         feature_from_bytes(blob, where="x.stf")
 
 
