@@ -184,3 +184,31 @@ def test_play_advances_frames_until_paused(app, page):
     time.sleep(0.5)
     ui.wait_idle()
     assert page.frame in (stopped, (stopped + 1) % 40)  # at most the step in flight when pausing
+
+
+def test_shift_clicks_group_features_copied_and_cut_as_one(app, page):
+    from smartshapes.fluids.groups import FeatureGroup
+
+    ui = app.ui
+    fs = ui.call(page.compute_features)
+    ui.call(page.show_frame, 15)  # all three bumps are alive at frame 15
+    V = page.state.store[15].vertices
+    crests = [V[ff.vertex_ids[np.argmax(V[ff.vertex_ids, 1])]] for ff in fs.frame_features[15]]
+    o, d = to_view(np.asarray(crests[0]) + [0.0, 1.0, 0.0]), to_view(np.array([0.0, -1.0, 0.0]))
+    ui.call(page._on_click, ClickEvent(1, o, d, (0.5, 0.5)))
+    for c in crests[1:]:  # shift-click the other two: a group of three
+        o = to_view(np.asarray(c) + [0.0, 1.0, 0.0])
+        ui.call(page._on_click, ClickEvent(1, o, d, (0.5, 0.5), modifier="shift"))
+    ids = [fs.feature_of(15, ff.index) for ff in fs.frame_features[15]]
+    assert list(page.state.selection) == ids and len(set(ids)) == 3
+    o = to_view(np.asarray(crests[1]) + [0.0, 1.0, 0.0])
+    ui.call(page._on_click, ClickEvent(1, o, d, (0.5, 0.5), modifier="shift"))  # and out again
+    assert list(page.state.selection) == [ids[0], ids[2]]
+    rep = ui.call(page.copy_selected)
+    assert isinstance(rep, FeatureGroup) and rep.feature_ids == [ids[0], ids[2]]
+    ui.call(page.move_feature_frame, 0, (0.0, 0.0, 0.05))  # trajectory edit of the group's first frame
+    assert page.state.clipboard.members[0].offsets[0, 2] == 0.05 and rep.members[0].offsets[0, 2] == 0.0
+    ui.call(page.cut_selected)
+    store = page.state.store
+    assert set(store.edited) == set(fs.feature(ids[0]).frames) | set(fs.feature(ids[2]).frames)
+    assert ui.call(app.undo) and page.state.store.edited == []

@@ -128,6 +128,15 @@ class FeatureGroup:
     def max_displacements(self) -> np.ndarray:
         return np.concatenate([m.max_displacements() for m in self.members])
 
+    def move_frame(self, k: int, delta) -> None:
+        """Trajectory editing (4.3.5) of the group: every member present at group frame ``k`` moves by ``delta`` (local coordinates)."""
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= int(k) < len(self):
+            raise BadInput(f"trajectory edit: frame index must be in 0..{len(self) - 1}, got {k!r}")
+        src = self.first_frame + int(k)
+        for m in self.members:
+            if m.first_frame <= src <= m.frames[-1].frame:
+                m.move_frame(src - m.first_frame, delta)
+
 
 def parse_feature_ids(text: str) -> list[int]:
     """``"2,3,7"`` or ``"2-5,9"`` -> ``[2, 3, 7]`` / ``[2, 3, 4, 5, 9]`` (order kept, duplicates dropped)."""

@@ -10,7 +10,8 @@ are turned back into data coordinates.
 Widgets, top to bottom: the sequence (path, frame range, Open), playback (frame slider, Play,
 Pause), colouring, detection (beta and gamma sliders, curvature sign, erosion / dilation /
 opening / closure buttons with their order, *Compute features*), the click tool (select a feature,
-paint vertices in or out of ``R^t``, place the paste), the feature list, the clipboard (Copy,
+paint vertices in or out of ``R^t``, place the paste; shift-click adds a feature to a group or
+takes it out, copied and cut as one, thesis 4.3.5), the feature list, the clipboard (Copy,
 Cut, Export .stf; import with File > Upload), the paste (gizmo, start frame, time scale, scale,
 fades) and per-frame trajectory editing.
 """
@@ -62,7 +63,13 @@ class FluidsState:
     paint: dict = field(default_factory=dict)  #: {frame: (added ids, removed ids)}
     features: Any = None  #: FeatureSet for (store, params, paint, epsilon), or None
     clipboard: Any = None  #: FeatureRepresentation, "the current feature"
-    selected: int | None = None  #: selected space-time feature id
+    selected: int | None = None  #: selected space-time feature id (the last one clicked)
+    group: tuple = ()  #: the feature group shift-clicks built (ids, in click order); empty: just ``selected``
+
+    @property
+    def selection(self) -> tuple:
+        """The ids Copy and Cut act on: the group, else the selected feature."""
+        return tuple(self.group) if self.group else (() if self.selected is None else (self.selected,))
 
     @property
     def features_current(self) -> bool:
@@ -222,7 +229,7 @@ class FluidsPage(Page):
         from smartshapes.fluids.store import FrameStore
 
         seq = _checked(open_sequence(MeshSequence(path, cache_size=16)))
-        return replace(self.state, store=FrameStore(seq), paint={}, features=None, selected=None)
+        return replace(self.state, store=FrameStore(seq), paint={}, features=None, selected=None, group=())
 
     def open_path(self, path) -> None:
         p = Path(path).expanduser()
@@ -264,7 +271,7 @@ class FluidsPage(Page):
             if len(seq) == 0:
                 raise BadInput(f"Frames {spec} selects no frame")
         seq = _checked(seq)
-        state = replace(self.state, store=FrameStore(seq, name=f"{text}[{spec}]" if spec else text), paint={}, features=None, selected=None)
+        state = replace(self.state, store=FrameStore(seq, name=f"{text}[{spec}]" if spec else text), paint={}, features=None, selected=None, group=())
         self.document.replace(state, path=None)
         self.frame = 0
         self.ui.set_camera(*self.camera())
@@ -323,7 +330,7 @@ class FluidsPage(Page):
             raise BadInput(f"Threshold must be >= 0, got {eps!r}")
         st = self.state
         feats = st.features.reaggregate(epsilon=eps) if st.features is not None else None
-        return self._set(replace(st, epsilon=float(eps), features=feats, selected=None), f"threshold {eps:g}")
+        return self._set(replace(st, epsilon=float(eps), features=feats, selected=None, group=()), f"threshold {eps:g}")
 
     def region(self, t: int) -> np.ndarray:
         """``R^t`` for the current parameters and paint strokes."""
@@ -337,7 +344,7 @@ class FluidsPage(Page):
 
         st = self.state
         fs = extract_features(st.store, st.params, epsilon=st.epsilon, paint=st.paint, workers=1, show_progress=False)
-        self._set(replace(st, features=fs, selected=None), "compute features")
+        self._set(replace(st, features=fs, selected=None, group=()), "compute features")
         self.colouring = "Features"
         self.colour_menu.value = "Features"
         self.redraw()
@@ -354,14 +361,27 @@ class FluidsPage(Page):
         face, t = ray_triangle_hit(o, d, V, F)
         return None if face < 0 else o + t * d
 
-    def select_at(self, point, t: int | None = None) -> int:
-        """Select the space-time feature under a data-space point at frame t (thesis 4.3.5)."""
+    def select_at(self, point, t: int | None = None, *, add: bool = False) -> int:
+        """Select the space-time feature under a data-space point at frame t (thesis 4.3.5).
+
+        ``add`` (a shift-click): add it to the feature group, or take it out if it is in.
+        """
         st = self.state
         t = self.frame if t is None else int(t)
         if not st.features_current:
             raise EditorError("the features are not computed for these settings: press Compute features first")
         fid = st.features.select(point, t, st.store[t].vertices)
-        self._set(replace(st, selected=fid), f"select feature {fid}")
+        if add:
+            group = list(st.selection)
+            if fid in group:
+                group.remove(fid)
+            else:
+                group.append(fid)
+            sel = group[-1] if group else None
+            self._set(replace(st, selected=sel, group=tuple(group) if len(group) > 1 else ()), f"group features {', '.join(map(str, group)) or 'none'}")
+            self.ui.report(f"feature group: {', '.join(map(str, group)) or 'empty'}")
+            return fid
+        self._set(replace(st, selected=fid, group=()), f"select feature {fid}")
         f = st.features.feature(fid)
         if self.paste_position is None:
             self.paste_position = np.asarray(point, dtype=np.float64)
@@ -383,34 +403,36 @@ class FluidsPage(Page):
         self.redraw()
 
     # --- clipboard ----------------------------------------------------------------------------------------
-    def _selected(self) -> int:
+    def _selected(self) -> tuple:
         st = self.state
-        if st.selected is None or not st.features_current:
-            raise EditorError("select a space-time feature first (Click: Select feature, then click on it)")
-        return st.selected
+        if not st.selection or not st.features_current:
+            raise EditorError("select a space-time feature first (Click: Select feature, then click on it; shift-click to group)")
+        return st.selection
 
     def copy_selected(self) -> Any:
-        """Copy (4.3.5): the selected feature becomes the current feature."""
-        from smartshapes.fluids.tools import copy_feature
+        """Copy (4.3.5): the selected feature, or the feature group, becomes the current feature."""
+        from smartshapes.fluids.tools import copy_features
 
         st = self.state
-        fid = self._selected()
-        rep = copy_feature(st.store, st.features, fid)
-        self._set(replace(st, clipboard=rep), f"copy feature {fid}")
-        self.ui.report(f"copied feature {fid}: {len(rep)} frames ({rep.kinds.count('m')} mesh, {rep.kinds.count('t')} texture)")
+        ids = self._selected()
+        rep = copy_features(st.store, st.features, list(ids))
+        what = f"features {', '.join(map(str, ids))}" if len(ids) > 1 else f"feature {ids[0]}"
+        self._set(replace(st, clipboard=rep), f"copy {what}")
+        self.ui.report(f"copied {what}: {len(rep)} frames ({rep.kinds.count('m')} mesh, {rep.kinds.count('t')} texture)")
         return rep
 
     def cut_selected(self) -> Any:
-        """Cut (4.3.5): copy, then remove the feature from the animation."""
-        from smartshapes.fluids.tools import copy_feature, cut_edits
+        """Cut (4.3.5): copy, then remove the feature (or every feature of the group) from the animation."""
+        from smartshapes.fluids.tools import copy_features, cut_edits
 
         st = self.state
-        fid = self._selected()
-        rep = copy_feature(st.store, st.features, fid)
-        edits = cut_edits(st.store, st.features, fid)
+        ids = self._selected()
+        rep = copy_features(st.store, st.features, list(ids))
+        edits = cut_edits(st.store, st.features, list(ids))
         store = st.store.with_frames(edits)
-        self._set(replace(st, store=store, clipboard=rep, features=None, selected=None), f"cut feature {fid}")
-        self.ui.report(f"cut feature {fid} from {len(edits)} frames (Compute features again to select others)")
+        what = f"features {', '.join(map(str, ids))}" if len(ids) > 1 else f"feature {ids[0]}"
+        self._set(replace(st, store=store, clipboard=rep, features=None, selected=None, group=()), f"cut {what}")
+        self.ui.report(f"cut {what} from {len(edits)} frames (Compute features again to select others)")
         return rep
 
     def transform(self):
@@ -435,7 +457,7 @@ class FluidsPage(Page):
         if st.clipboard is None:
             raise EditorError("there is no current feature: Copy or Cut one, or upload a .stf file")
         edits = paste_edits(st.store, [(st.clipboard, self.transform())], refine=bool(self.refine_field.value))
-        self._set(replace(st, store=st.store.with_frames(edits), features=None, selected=None), f"paste into {len(edits)} frames")
+        self._set(replace(st, store=st.store.with_frames(edits), features=None, selected=None, group=()), f"paste into {len(edits)} frames")
         self.ui.report(f"pasted the current feature into frames {min(edits)}..{max(edits)}")
         return sorted(edits)
 
@@ -471,10 +493,11 @@ class FluidsPage(Page):
         if mode == "Features":
             lab = st.features.frame_labels(t, len(V))
             col = feature_colors(lab)
-            if st.selected is not None:  # the others fade towards water, the selection stands out
-                others = (lab >= 0) & (lab != st.selected)
+            if st.selection:  # the others fade towards water, the selection (or group) stands out
+                chosen = np.isin(lab, list(st.selection))
+                others = (lab >= 0) & ~chosen
                 col[others] = ((col[others].astype(np.uint16) + WATER) // 2).astype(np.uint8)
-                col[lab == st.selected] = SELECTED
+                col[chosen] = SELECTED
             return col
         col = np.tile(WATER, (len(V), 1))
         col[self.region(t)] = DETECTED
@@ -509,7 +532,7 @@ class FluidsPage(Page):
         longest = sorted(fs.features, key=len, reverse=True)[:8]
         lines = [f"**{len(fs.features)} space-time features**; at this frame: {', '.join(map(str, here[:12])) or 'none'}"]
         for f in longest:
-            mark = " **(selected)**" if f.id == st.selected else ""
+            mark = " **(selected)**" if f.id in st.selection else ""
             lines.append(f"- {f.id}: frames {f.first_frame}..{f.last_frame}{mark}")
         if st.selected is not None and st.selected not in [f.id for f in longest]:
             f = fs.feature(st.selected)
@@ -586,7 +609,7 @@ class FluidsPage(Page):
             self.ui.report("nothing under the pointer; click on the liquid surface")
             return
         if self.mode == "Select feature":
-            self.select_at(p)
+            self.select_at(p, add=event.modifier is not None and "shift" in str(event.modifier))
         elif self.mode == "Paint in":
             self.paint_at(p, add=True)
         elif self.mode == "Paint out":
