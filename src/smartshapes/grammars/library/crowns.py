@@ -9,8 +9,8 @@ The tree rule keeps the branches of one tree from intersecting; in a forest, the
   uses its template's branches. The template is a depth-2 L-system (13 branches) whose geometry is
   the tree's ``height`` times that of its ``seed``; :func:`template_capsules` reads many at once
   with a turtle vectorised over the trees, and falls back to the exact ``tree_template`` for the
-  few whose raw L-system intersects itself (``untangle`` changes those). Results are cached per
-  ``(seed, height)``.
+  few whose raw L-system intersects itself (``untangle`` changes those). The unit-height geometry
+  of each seed is cached (a template is its height times it).
 
 Neighbours come from a uniform grid over the trees' crown boxes
 (:func:`smartshapes.core.spatial.box_pairs`, the grid the tree rule uses for its branches), then
@@ -33,7 +33,7 @@ __all__ = ["template_capsules", "tree_capsules", "tree_collisions", "capsule_pai
 
 #: trunk / height and trunk radius / height of the forest template (see tree_template)
 _TRUNK, _RADIUS = 1.0 / 2.3, 0.035
-_CACHE: dict[tuple[int, float], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+_CACHE: dict = {}  # seed -> unit-height (S, E, R) or None (untangled: see (seed, height)); (seed, height) -> exact
 _CACHE_MAX = 50_000
 
 
@@ -146,25 +146,37 @@ def _self_intersecting(S: np.ndarray, E: np.ndarray, R: np.ndarray, parent: np.n
 
 
 def template_capsules(trees: Sequence[Element]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Per lightweight tree, its template's capsules relative to its origin: ``(S, E)`` (k, 3) m and ``R`` (k,) m."""
+    """Per lightweight tree, its template's capsules relative to its origin: ``(S, E)`` (k, 3) m and ``R`` (k,) m.
+
+    The unit-height geometry of each seed is cached (a template is its height times it), so trees
+    sharing a seed -- a crown redrawn from the forest's pool -- cost one lookup; templates that
+    ``untangle`` changes are cached per (seed, height), read from the exact ``tree_template``.
+    """
     from smartshapes.grammars.library.tree import tree_template
 
     keys = [(int(t.params.get("seed", 0)), float(t.params.get("height", 4.0))) for t in trees]
-    todo = sorted({k for k in keys if k not in _CACHE})
+    todo = sorted({sd for sd, _ in keys if sd not in _CACHE})
     if todo:
         if len(_CACHE) + len(todo) > _CACHE_MAX:
             _CACHE.clear()
-        S, E, R, par = _turtle([s for s, _ in todo])
+        S, E, R, par = _turtle(todo)
         bad = _self_intersecting(S, E, R, par)
-        for i, (seed, h) in enumerate(todo):
-            if bad[i]:  # untangle re-rolls, shortens or prunes some branches: read the exact template
-                probe = Element("tree", {"origin": np.zeros(3), "height": h, "seed": seed}, id="probe")
-                br = [b for b in tree_template(probe).descendants() if b.type == "branch"]
-                _CACHE[(seed, h)] = (np.array([b.params["start"] for b in br]), np.array([b.params["end"] for b in br]),
+        for i, sd in enumerate(todo):
+            _CACHE[sd] = None if bad[i] else (S[i], E[i], R[i])  # type: ignore[index]
+    out = []
+    for sd, h in keys:
+        unit = _CACHE[sd]  # type: ignore[index]
+        if unit is not None:
+            out.append((h * unit[0], h * unit[1], h * unit[2]))
+            continue
+        got = _CACHE.get((sd, h))  # type: ignore[arg-type]
+        if got is None:  # untangle re-rolls, shortens or prunes some branches: read the exact template
+            probe = Element("tree", {"origin": np.zeros(3), "height": h, "seed": sd}, id="probe")
+            br = [b for b in tree_template(probe).descendants() if b.type == "branch"]
+            got = _CACHE[(sd, h)] = (np.array([b.params["start"] for b in br]), np.array([b.params["end"] for b in br]),  # type: ignore[index]
                                      np.array([float(b.params["radius"]) for b in br]))
-            else:
-                _CACHE[(seed, h)] = (h * S[i], h * E[i], h * R[i])
-    return [_CACHE[k] for k in keys]
+        out.append(got)
+    return out
 
 
 def tree_capsules(trees: Sequence[Element], *, origins: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -174,27 +186,31 @@ def tree_capsules(trees: Sequence[Element], *, origins: np.ndarray | None = None
     translated with its foot), for testing positions an edit has not applied yet.
     """
     n = len(trees)
-    O = np.array([t.params["origin"] for t in trees], dtype=np.float64).reshape(n, 3)
-    O2 = O if origins is None else np.asarray(origins, dtype=np.float64).reshape(n, 3)
-    light = [i for i, t in enumerate(trees) if _is_lightweight(t)]
-    caps: dict[int, tuple] = {}
-    if light:
-        for i, c in zip(light, template_capsules([trees[i] for i in light])):
-            caps[i] = (c[0] + O2[i], c[1] + O2[i], c[2])
-    for i, t in enumerate(trees):
-        if i in caps:
-            continue
-        br = [b for b in t.descendants() if b.type == "branch"]
-        shift = O2[i] - O[i]
-        caps[i] = (np.array([b.params["start"] for b in br], dtype=np.float64).reshape(-1, 3) + shift,
-                   np.array([b.params["end"] for b in br], dtype=np.float64).reshape(-1, 3) + shift,
-                   np.array([float(b.params["radius"]) for b in br]))
     if not n:
         return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=np.int64)
-    S = np.concatenate([caps[i][0] for i in range(n)])
-    E = np.concatenate([caps[i][1] for i in range(n)])
-    R = np.concatenate([caps[i][2] for i in range(n)])
-    owner = np.repeat(np.arange(n), [len(caps[i][2]) for i in range(n)])
+    O2 = None if origins is None else np.asarray(origins, dtype=np.float64).reshape(n, 3)
+    light = [not t._children for t in trees]  # noqa: SLF001  (a forest tree's only children are its branches)
+    light = [lw or _is_lightweight(t) for lw, t in zip(light, trees)]
+    parts: list[tuple] = [None] * n  # type: ignore[list-item]
+    L = [i for i in range(n) if light[i]]
+    if L:
+        for i, c in zip(L, template_capsules([trees[i] for i in L])):
+            parts[i] = c  # local to the foot
+    for i, t in enumerate(trees):
+        if parts[i] is not None:
+            continue
+        br = [b for b in t.descendants() if b.type == "branch"]
+        o = np.asarray(t.params["origin"], dtype=np.float64)
+        parts[i] = (np.array([b.params["start"] for b in br], dtype=np.float64).reshape(-1, 3) - o,
+                    np.array([b.params["end"] for b in br], dtype=np.float64).reshape(-1, 3) - o,
+                    np.array([float(b.params["radius"]) for b in br]))
+    O = np.array([t.params["origin"] for t in trees], dtype=np.float64).reshape(n, 3) if O2 is None else O2
+    counts = np.fromiter((len(p[2]) for p in parts), dtype=np.int64, count=n)
+    owner = np.repeat(np.arange(n), counts)
+    shift = O[owner]
+    S = np.concatenate([p[0] for p in parts]) + shift
+    E = np.concatenate([p[1] for p in parts]) + shift
+    R = np.concatenate([p[2] for p in parts])
     return S, E, R, owner
 
 
@@ -216,8 +232,12 @@ def crown_boxes(S: np.ndarray, E: np.ndarray, R: np.ndarray, owner: np.ndarray, 
     """Per tree, the box (lo, hi) (n, 3) holding all its capsules."""
     lo = np.full((n, 3), np.inf)
     hi = np.full((n, 3), -np.inf)
-    np.minimum.at(lo, owner, np.minimum(S, E) - R[:, None])
-    np.maximum.at(hi, owner, np.maximum(S, E) + R[:, None])
+    count = np.bincount(owner, minlength=n)
+    start = np.r_[0, np.cumsum(count)[:-1]]
+    has = count > 0
+    if has.any():
+        lo[has] = np.minimum.reduceat(np.minimum(S, E) - R[:, None], start[has], axis=0)
+        hi[has] = np.maximum.reduceat(np.maximum(S, E) + R[:, None], start[has], axis=0)
     return lo, hi
 
 
@@ -231,10 +251,14 @@ def capsule_pairs_depth(S, E, R, owner, *, candidates: np.ndarray | None = None)
     lo = np.minimum(S, E) - R[:, None]
     hi = np.maximum(S, E) + R[:, None]
     n = int(owner.max()) + 1 if len(owner) else 0
+    count = np.bincount(owner, minlength=n)
+    start = np.r_[0, np.cumsum(count)[:-1]]  # owners are contiguous and increasing
     tlo = np.full((n, 3), np.inf)
     thi = np.full((n, 3), -np.inf)
-    np.minimum.at(tlo, owner, lo)
-    np.maximum.at(thi, owner, hi)
+    has = count > 0
+    if has.any():
+        tlo[has] = np.minimum.reduceat(lo, start[has], axis=0)
+        thi[has] = np.maximum.reduceat(hi, start[has], axis=0)
     ta, tb = box_pairs(tlo, thi)  # neighbouring trees
     if candidates is not None and len(ta):
         ct = np.zeros(n, dtype=bool)
@@ -244,9 +268,6 @@ def capsule_pairs_depth(S, E, R, owner, *, candidates: np.ndarray | None = None)
     if not len(ta):
         z = np.zeros(0, dtype=np.int64)
         return z, z, np.zeros(0)
-    start = np.searchsorted(owner, np.arange(n))  # owners are contiguous and increasing
-    count = np.bincount(owner, minlength=n)
-
     def reaching(t_own, t_other):  # per tree pair, the capsules of t_own inside t_other's box
         k = count[t_own]
         pair = np.repeat(np.arange(len(t_own)), k)
@@ -303,18 +324,30 @@ def tree_collisions(trees: Sequence[Element], *, among: np.ndarray | None = None
         if not among.any():
             return []
         O = np.array([t.params["origin"] for t in trees], dtype=np.float64) if origins is None else np.asarray(origins, dtype=np.float64)
-        if heights is None:
-            heights = np.fromiter((float(t.params.get("height", 4.0)) for t in trees), dtype=np.float64, count=n)
         A = np.flatnonzero(among)
-        # feet within two reach bounds of a tested tree (1.25 x the template's 1.1 h, for bent trees)
-        pad = 2.0 * 1.25 * 1.1 * float(np.max(heights))
-        near = np.zeros(n, dtype=bool)
-        for lo_, hi_ in _clusters(O[A, :2], pad):
-            near |= np.all((O[:, :2] >= lo_ - pad) & (O[:, :2] <= hi_ + pad), axis=1)
-        if len(A) <= 16:  # a few trees: their disks, not the boxes around them
+
+        def height(i):
+            return float(heights[i]) if heights is not None else float(trees[i].params.get("height", 4.0))
+
+        # feet within the two trees' reach bounds (1.25 x the template's 1.1 h, for bent trees):
+        # pad from the tested trees' heights and their candidates', grown until it holds both
+        ha = max(height(i) for i in A.tolist())
+        hn = ha
+        while True:
+            pad = 1.25 * 1.1 * (ha + hn)
+            near = np.zeros(n, dtype=bool)
+            for lo_, hi_ in _clusters(O[A, :2], pad):
+                near |= np.all((O[:, :2] >= lo_ - pad) & (O[:, :2] <= hi_ + pad), axis=1)
+            got = max((height(i) for i in np.flatnonzero(near).tolist()), default=hn)
+            if got <= hn:
+                break
+            hn = got
+        if len(A) <= 16:  # a few trees: each pair's own reach bound, not the boxes around them
             cand = np.flatnonzero(near)
-            d2 = ((O[cand, None, :2] - O[None, A, :2]) ** 2).sum(axis=2).min(axis=1)
-            near[cand[d2 > pad * pad]] = False
+            hc = np.fromiter((height(i) for i in cand.tolist()), dtype=np.float64, count=len(cand))
+            hA = np.fromiter((height(i) for i in A.tolist()), dtype=np.float64, count=len(A))
+            dist = np.sqrt(((O[cand, None, :2] - O[None, A, :2]) ** 2).sum(axis=2))
+            near[cand[~np.any(dist <= 1.25 * 1.1 * (hc[:, None] + hA[None, :]), axis=1)]] = False
         idx = np.flatnonzero(near | among)
         trees = [trees[i] for i in idx]
         origins = None if origins is None else np.asarray(origins)[idx]

@@ -46,6 +46,8 @@ Checks (:data:`FOREST_CHECKS`): ``forest.min_spacing`` (no two trees closer than
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from smartshapes.core.coherency import CoherencyChecks
@@ -204,6 +206,25 @@ def _redistribute(forest: Element, d: Deformation, ctx: Context, *, keep: bool =
     return out
 
 
+#: how many crowns (seeds) a forest redraws its trees' from
+CROWN_POOL = 64
+
+
+def _crown_pool(forest: Element) -> list[int]:
+    """The forest's pool of crown seeds (deterministic in its seed; their templates read in one batch)."""
+    return list(_pool_of(int(forest.params.get("seed", 0)) & 0x7FFFFFFF))
+
+
+@functools.lru_cache(maxsize=64)
+def _pool_of(seed: int) -> tuple[int, ...]:
+    from smartshapes.grammars.library.crowns import template_capsules
+
+    rng = np.random.default_rng([seed, 0xC0FFEE])
+    pool = tuple(int(x) for x in rng.integers(0, 2**31 - 1, CROWN_POOL))
+    template_capsules([Element("tree", {"origin": np.zeros(3), "height": 1.0, "seed": sd}, id="pool") for sd in pool])
+    return pool
+
+
 def _resolve_crowns(forest: Element, trees: list[Element], P3: np.ndarray, Q: np.ndarray, alive: np.ndarray, born: list[Element],
                     anchor: Element | None, *, rounds: int = 16) -> tuple[np.ndarray, dict[int, int]]:
     """Keep the branches of neighbouring trees apart after the distribution moved, merged and inserted trees.
@@ -237,7 +258,7 @@ def _resolve_crowns(forest: Element, trees: list[Element], P3: np.ndarray, Q: np
     if not changed.any():
         return Q, {}
     d_min = 0.5 * float(forest.params["d_detail"])
-    Hs = np.fromiter((float(t.params.get("height", 4.0)) for t in members), dtype=np.float64, count=len(members))
+    Hs = None  # heights are read for the trees near the tested ones only
     seeds: dict[int, int] = {}
     own: dict[int, dict] = {}
     own_m: dict[int, dict] = {}  # members index -> the params it had before the edit
@@ -273,7 +294,8 @@ def _resolve_crowns(forest: Element, trees: list[Element], P3: np.ndarray, Q: np
                 v = i if ci > cj else j
             t = members[v]
             if v in redraw:
-                sd = int(zlib.crc32(f"{t.id}/{t.params.get('seed', 0)}/{attempt}".encode()) & 0x7FFFFFFF)
+                # a crown from the forest's pool of seeds (their templates are read once and cached)
+                sd = _crown_pool(forest)[int(zlib.crc32(f"{t.id}/{t.params.get('seed', 0)}/{attempt}".encode())) % CROWN_POOL]
                 if v >= n_live:
                     t.params["seed"] = sd
                     if attempt >= 3:  # a tree born in a tight spot grows younger (smaller) until it fits
