@@ -69,15 +69,17 @@ _WEBGL_PROBE = """() => {
 
 
 # --- helpers usable without a browser ---------------------------------------------------------------
-def wait_for(predicate: Callable[[], Any], timeout: float = 30.0, *, interval: float = 0.05, what: str = "condition") -> Any:
-    """Poll ``predicate`` until it returns something truthy (returned); fail after ``timeout`` s."""
+def wait_for(predicate: Callable[[], Any], timeout: float = 30.0, *, interval: float = 0.05, what: "str | Callable[[], str]" = "condition") -> Any:
+    """Poll ``predicate`` until it returns something truthy (returned); fail after ``timeout`` s.
+
+    ``what`` may be a callable, evaluated when the wait fails (to say what the page shows then)."""
     deadline = time.monotonic() + timeout
     while True:
         value = predicate()
         if value:
             return value
         if time.monotonic() > deadline:
-            pytest.fail(f"timed out after {timeout:.0f} s waiting for {what}")
+            pytest.fail(f"timed out after {timeout:.0f} s waiting for {what() if callable(what) else what}")
         time.sleep(interval)
 
 
@@ -122,7 +124,22 @@ def project(camera: Any, point: Any, canvas: tuple[float, float, float, float]) 
     return left + width / 2 + f * p[0] / p[2], top + height / 2 + f * p[1] / p[2]
 
 
+_CLICK_TIMED = """([label, pattern, timeout]) => new Promise((resolve) => {
+  const status = () => { const el = [...document.querySelectorAll('p')].filter(p => /^(Status|Warning|Error):/.test(p.innerText)).pop(); return el ? el.innerText : ''; };
+  const button = [...document.querySelectorAll('button')].find(b => b.innerText.trim() === label);
+  if (!button) { resolve(null); return; }
+  const t0 = performance.now();
+  const obs = new MutationObserver(() => { if (status().includes(pattern)) { obs.disconnect(); resolve(performance.now() - t0); } });
+  obs.observe(document.body, {subtree: true, childList: true, characterData: true});
+  setTimeout(() => { obs.disconnect(); resolve(null); }, timeout);
+  button.click();
+})"""
+
+
 # --- the page helper ------------------------------------------------------------------------------
+_FRONT: Any = None  # the page last brought to front
+
+
 class EditorPage:
     """The editor open in a browser tab, with the actions a test needs."""
 
@@ -132,6 +149,14 @@ class EditorPage:
         self.name = name
         self.client_id = client_id
         self._browser: Any = None
+
+    def front(self) -> None:
+        """Make this tab the active one: headless chromium gives a background tab no animation
+        frames, so neither its picture nor Playwright's clicks would move."""
+        global _FRONT
+        if _FRONT is not self.page:
+            self.page.bring_to_front()
+            _FRONT = self.page
 
     @property
     def session(self) -> Any:
@@ -144,19 +169,39 @@ class EditorPage:
         return self.session.ui
 
     def new_tab(self, name: str = "tab2") -> "EditorPage":
-        """Another tab of the same browser on the same editor (closed with this one's context)."""
-        return _open_tab(self.page.context, self.app, f"{self.name}-{name}")
+        """Another browser tab on the same editor, in its own window (a background tab of the same
+        window gets no animation frames, so Playwright could not act on both); closed with this one."""
+        context = self.page.context.browser.new_context(viewport=VIEWPORT)
+        self.extra_contexts.append(context)
+        return _open_tab(context, self.app, f"{self.name}-{name}")
+
+    extra_contexts: list = []
+
+    def click_timed(self, label: str, pattern: str, timeout: float = RENDER_TIMEOUT) -> float:
+        """Click the button ``label`` in the page and return the seconds (browser clock) until the
+        status line says ``pattern``: what the user waits, without Playwright's own checks."""
+        self.front()
+        ms = self.page.evaluate(_CLICK_TIMED, [label, pattern, timeout * 1000])
+        if ms is None:
+            pytest.fail(f"the status line did not say {pattern!r} within {timeout:.0f} s of clicking {label} (it says {self.status_text()!r})")
+        return ms / 1000.0
 
     # pictures
     def screenshot(self, name: str) -> Path:
         """Save a full-page PNG to ``test-artifacts/editor/<test>-<name>.png`` and return its path."""
+        self.front()
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)
         path = SCREENSHOTS / f"{self.name}-{name}.png"
         self.page.screenshot(path=str(path), timeout=RENDER_TIMEOUT * 1000)
         return path
 
+    def screenshot_path(self, name: str) -> Path:
+        SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+        return SCREENSHOTS / f"{self.name}-{name}.png"
+
     def frame(self) -> bytes:
         """The page as JPEG bytes, for polling (several times cheaper than a PNG under SwiftShader)."""
+        self.front()
         # a frame under SwiftShader can take tens of seconds on a loaded 2-core machine
         return self.page.screenshot(type="jpeg", quality=85, timeout=RENDER_TIMEOUT * 1000)
 
@@ -215,12 +260,14 @@ class EditorPage:
 
     def click_world(self, point: Any) -> tuple[float, float]:
         """Click the pixel where world ``point`` (x, y, z) appears; returns the pixel."""
+        self.front()
         x, y = self.to_screen(point)
         self.page.mouse.click(x, y)
         return x, y
 
     def drag_world(self, start: Any, end: Any, *, steps: int = 12) -> None:
         """Press at world ``start``, move in ``steps`` to world ``end``, release."""
+        self.front()
         x0, y0 = self.to_screen(start)
         x1, y1 = self.to_screen(end)
         mouse = self.page.mouse
@@ -232,6 +279,7 @@ class EditorPage:
     # GUI
     def click_text(self, label: str) -> None:
         """Click the GUI button labelled ``label``."""
+        self.front()
         self.page.get_by_role("button", name=label, exact=True).click()
 
     def _input(self, label: str) -> Any:
@@ -241,13 +289,15 @@ class EditorPage:
 
     def fill_text(self, label: str, value: Any) -> None:
         """Type ``value`` into the text or number field labelled ``label`` and commit it."""
+        self.front()
         field = self._input(label)
         field.fill(str(value))
         field.press("Enter")
 
     def choose(self, label: str, option: str) -> None:
         """Pick ``option`` in the dropdown labelled ``label``."""
-        self.page.get_by_role("combobox", name=label).click()
+        self.front()
+        self.page.get_by_role("combobox", name=label, exact=True).click()  # "Color", not "Color B"
         self.page.get_by_role("option", name=option, exact=True).click()
 
     def status_text(self) -> str:
@@ -257,7 +307,7 @@ class EditorPage:
 
     def wait_status(self, pattern: str, timeout: float = RENDER_TIMEOUT) -> str:
         """Wait until the status line (in the browser) contains ``pattern``; returns its text."""
-        return wait_for(lambda: (t := self.status_text()) and pattern in t and t, timeout, interval=0.1, what=f"the status line to say {pattern!r} (it says {self.status_text()!r})")
+        return wait_for(lambda: (t := self.status_text()) and pattern in t and t, timeout, interval=0.1, what=lambda: f"the status line to say {pattern!r} (it says {self.status_text()!r})")
 
     def field_value(self, label: str) -> str:
         """What the browser's field labelled ``label`` shows."""
@@ -265,6 +315,7 @@ class EditorPage:
 
     def upload(self, label: str, path: Any) -> None:
         """Upload a file through the upload button labelled ``label``."""
+        self.front()
         with self.page.expect_file_chooser() as chooser:
             self.click_text(label)
         chooser.value.set_files(str(path))
@@ -324,15 +375,20 @@ def editor_app() -> Iterator[Any]:
 def _open_tab(context: Any, app: Any, name: str) -> EditorPage:
     """A new tab of ``context`` on ``app``: connected, its session built, camera and picture there."""
     before = set(app.clients())
+    global _FRONT
     page = context.new_page()
     page.set_default_timeout(30_000)
-    page.goto(app.url)
-    page.wait_for_function("() => document.querySelector('canvas') && !document.body.innerText.includes('Connecting')", timeout=120_000)
-    new = wait_for(lambda: set(app.clients()) - before, 60, what="the browser to connect to the editor")
+    page.bring_to_front()
+    _FRONT = page
+    # under SwiftShader on a loaded 2-core machine a second tab can take minutes to connect
+    page.goto(app.url, timeout=3 * RENDER_TIMEOUT * 1000)
+    page.wait_for_function("() => document.querySelector('canvas') && !document.body.innerText.includes('Connecting')", timeout=3 * RENDER_TIMEOUT * 1000)
+    new = wait_for(lambda: set(app.clients()) - before, 3 * RENDER_TIMEOUT, what="the browser to connect to the editor")
     helper = EditorPage(page, app, name, client_id=max(new))
+    helper.extra_contexts = []
     wait_for(lambda: helper.session.ready.is_set(), RENDER_TIMEOUT, what="the tab's editor session")
     helper.wait_page_camera()
-    helper.wait_for_picture()
+    helper.wait_for_picture(timeout=3 * RENDER_TIMEOUT)
     return helper
 
 
@@ -351,9 +407,12 @@ def editor_page(browser: Any, editor_app: Any, request: pytest.FixtureRequest) -
     """The editor open in a new tab: connected, camera reported and the first picture rendered."""
     name = re.sub(r"[^A-Za-z0-9_.-]+", "_", request.node.name)
     context, helper = open_editor(browser, editor_app, name)
+    helper.extra_contexts = []
     try:
         yield helper
     finally:
+        for c in helper.extra_contexts:
+            c.close()
         context.close()
 
 

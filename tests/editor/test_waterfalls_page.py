@@ -178,8 +178,12 @@ def test_clicking_a_contact_and_a_fall_into_a_pool_in_the_browser(editor_page):
     editor_page.idle()
     click(xc[55], ys[55])  # on the contact's last point: selects it (a click on the terrain next to it: the magnet starts the fall)
     if not page.pending:
-        assert page.selected is not None
-        click(xc[55], ys[55])  # a second click on the selected point starts the fall from it
+        editor_page.wait_for(lambda: page.selected is not None, 60, what="the click to select the contact's last point")
+        # a second click on the selected point starts the fall from it (wait for that click itself:
+        # "nothing pending" is already true before it arrives)
+        editor_page.click_world((xc[55], ys[55], z(xc[55], ys[55])))
+        editor_page.wait_for(lambda: len(page.pending) == 1, 60, what=f"the second click to start the fall (status: {app.ui.status})")
+        editor_page.idle()
     assert len(page.pending) == 1
     editor_page.click_world((cx, cy, z(cx, cy)))
     editor_page.wait_for(lambda: page.result is not None and any(a.kind == "free_fall" for a in page.result.graph.arcs), 120, what=f"the free fall (status: {app.ui.status}, pending {page.pending})")

@@ -837,7 +837,8 @@ class ViserAdapter:
         if self._closed:
             return
         self._job_busy(None)
-        self.report(f"stopped {job.label}: {job.reason}; nothing changed", level="warning", client_id=job.client_id)
+        if str(job.reason) not in ("stopped by Undo", "stopped by Redo", "stopped by Cancel"):  # those say it themselves (App.cancel, App._stopped_an_edit): one message, not two racing
+            self.report(f"stopped {job.label}: {job.reason}; nothing changed", level="warning", client_id=job.client_id)
         if self.on_cancelled is not None and self._runner is not None:
             self._runner.submit(self.on_cancelled, job, label="redraw after cancel")
 

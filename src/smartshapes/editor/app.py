@@ -256,6 +256,8 @@ class Session:
         last = self.ui.runner.last_cancel
         if last is None or time.monotonic() - last[1] > 2.0:
             self.ui.report("nothing is running")
+        else:  # the one message of a cancel (the runner's own notice is not repeated for it)
+            self.ui.report(f"stopped {last[0].label}: cancelled; nothing changed", level="warning")
 
     def _after_cancel(self, job: Any) -> None:
         """A cancelled job may have drawn half its update: redraw the page shown from its document."""

@@ -220,6 +220,7 @@ class GrammarsPage(Page):
 
         parts, ids = object_meshes_with_owners(root)
         self._mesh, self._ids = parts, ids
+        self._drawn = root
         with self.ui.atomic():
             for name, (V, F, C, _) in parts.items():
                 node = self.ui.add_mesh(f"{self.root}/object/{name}", V, F, vertex_colors=_vertex_colours(V, F, C), flat_shading=True)
@@ -238,7 +239,8 @@ class GrammarsPage(Page):
         with self.document.lock:
             root = self.document.state
             self.ensure_grammar(root)
-            self.draw(root)
+            if not (self._quick and root is self._drawn):  # the end of a drag drew this very state already
+                self.draw(root)
             if checks:
                 self.last_violations = self.grammar.checks.violations(root)
             n = len(root)
@@ -348,6 +350,7 @@ class GrammarsPage(Page):
                 self.redraw()
 
     _quick = False
+    _drawn: Element | None = None  #: the object last sent to the browser (identity)
 
     def _changed(self, event: ChangeEvent) -> None:
         if event.reason != "save":

@@ -54,8 +54,10 @@ _DISC_SIDES = 8
 #: calibration of colors the pipette learns or a palette file brings without a model (fast, as the CLI's)
 _CALIBRATION = dict(iterations=8, repeats=1)
 DEFAULT_PALETTE_FILE = "palette.json"
+#: colour of the last edit's zone outline
+ZONE_RGB = (0, 190, 210)
 #: most dabs one brush stroke may paint (a radius far smaller than the stroke is refused before any work)
-MAX_DABS = 400
+MAX_DABS = 1000
 
 
 @dataclass
@@ -393,7 +395,7 @@ class WorldbrushPage(Page):
         with self.document.lock:
             st = self.state
             world = st.world
-            img = render_world(world, width=int(min(1024, max(256, 4 * (world.extent[1] - world.extent[0])))), show_elements=False, highlight=st.zone)
+            img = render_world(world, width=int(min(1024, max(256, 4 * (world.extent[1] - world.extent[0])))), show_elements=False)
             x0, x1, y0, y1 = world.extent
             kinds = [(t, world.xy[world.kind == i]) for i, t in enumerate(world.types)]
             names = st.palette.names()
@@ -420,6 +422,7 @@ class WorldbrushPage(Page):
             self.ui.remove(name)
         self._drawn_types = drawn
         self.ui.remove(f"{self.root}/stroke")
+        self._draw_zone(st.zone, 0.05 * max(W, H) / 100)
         for w in (self.color, self.color_b):
             keep = w.value if w.value in names else _renamed_to(w.value, w.options, names)
             w.options = names
@@ -431,6 +434,26 @@ class WorldbrushPage(Page):
             last = "  \nLast edit: " + escape_markdown(_summary(rep))
         self.info.content = f"**{len(world)} elements** ({escape_markdown(legend)}) in {W:g} x {H:g}.{sel}{last}"
         self.palette_info.content = f"**{len(names)} color{'s' if len(names) != 1 else ''}:** " + escape_markdown(", ".join(names))
+
+    def _draw_zone(self, zone, z: float) -> None:
+        """The outline of the last edit's zone (pipette, paste, brush, gradient, stretch, move), in
+        world coordinates, as 3-pixel cyan lines above the ground (not in the ground image, where
+        a 1-pixel line vanishes when the view shrinks it)."""
+        name = f"{self.root}/zone"
+        if zone is None or zone.is_empty:
+            self.ui.remove(name)
+            return
+        segs = []
+        bnd = zone.geometry.boundary
+        for line in getattr(bnd, "geoms", [bnd]):
+            P = np.asarray(line.coords, dtype=np.float64)[:, :2]
+            if len(P) >= 2:
+                Q = np.column_stack([P, np.full(len(P), 2.0 * z)])
+                segs.append(np.stack([Q[:-1], Q[1:]], axis=1))
+        if not segs:
+            self.ui.remove(name)
+            return
+        self.ui.add_line_segments(name, np.concatenate(segs), ZONE_RGB, thickness=3.0)
 
     def camera(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         x0, x1, y0, y1 = getattr(self, "_extent", (0.0, 1.0, 0.0, 1.0))
