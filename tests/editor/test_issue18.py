@@ -489,7 +489,7 @@ def _measure(tab, action, reps: int) -> list[float]:
 @pytest.mark.browser
 @pytest.mark.timeout(900)
 @pytest.mark.xfail(reason="issue 18 item 11 is not met yet: release-to-view medians measured 1.2-1.7 s (tree, 1,000 branches) and "
-                          "2.2-3.1 s (paste into 10k elements) in headless chromium with software WebGL on 2 shared cores; the server's "
+                          "2.2-4.0 s (paste into 10k elements), 2.1-2.8 s (waterfall point move) in headless chromium with software WebGL on 2 shared cores; the server's "
                           "share is ~0.06 s (deform 35 ms, meshes 19 ms): the rest is transport and the browser's frames", strict=False)
 def test_item11_release_to_view_latency(editor_page):
     import os

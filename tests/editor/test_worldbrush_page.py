@@ -271,7 +271,7 @@ def test_a_pipetted_color_saves_to_a_typed_path_and_a_bad_load_changes_nothing_i
     ep.fill_text("Palette file", str(broken))
     ep.click_text("Load palette")
     ep.wait_for(lambda: ep.status_text().startswith("Error:"), 30, what="the load error")
-    assert str(broken) in ep.status_text() and "invalid JSON" in ep.status_text()
+    assert str(broken) in ep.status_text() and "not valid JSON" in ep.status_text()
     ep.idle()
     assert page.state.palette.names() == ORIGINAL + ["meadow"] and len(page.document.history) == edits
     ep.page.get_by_text("Error", exact=True).first.wait_for(state="visible")  # the notification's title

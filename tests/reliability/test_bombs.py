@@ -67,7 +67,9 @@ def stf_texture_bomb(path: Path, size: int = 8192) -> Path:
     return path
 
 
-_PEAK = "import resource; print('PEAK_MB', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"
+# the child's own high-water mark: VmHWM belongs to the address space exec created (ru_maxrss is
+# not reset by execve on Linux: a child of a 1.6 GB test process would report 1.6 GB)
+_PEAK = "print('PEAK_MB', [int(l.split()[1]) for l in open('/proc/self/status') if l.startswith('VmHWM:')][0] / 1024)"
 
 
 def _run_reader(call: str, timeout: float = 120.0):
