@@ -7,6 +7,7 @@ import pytest
 from scipy.stats import wasserstein_distance
 
 from smartshapes.worldbrush import Graph, World, brush, move, paste, pipette, rect_zone
+from smartshapes.errors import BadInput
 from smartshapes.worldbrush.color import Color
 from smartshapes.worldbrush.descriptors import segment_distances
 from smartshapes.worldbrush.graphs import lay_stencil
@@ -98,3 +99,33 @@ def test_a_move_carries_the_road_inside_the_selection(village):
     assert rep["graphs_carried"] == 1
     seg = out.segments("road")
     assert seg[:, :, 0].min() >= 100 - 1e-9 and seg[:, :, 0].max() <= 200 + 1e-9
+
+
+def test_a_color_pasted_along_an_existing_river_keeps_that_river():
+    """The demo's riverbank paste: rocks learned with the exemplar's river, pasted in a corridor
+    along another world's river, follow that river; its polyline is not cut into stencil pieces."""
+    import shapely
+    from shapely.geometry import LineString
+
+    from smartshapes.examples.world import river_polyline, village_world
+    from smartshapes.worldbrush import Graph, pipette
+    from smartshapes.worldbrush.zones import Zone
+
+    ex = village_world(0)
+    W, H = ex.extent[1], ex.extent[3]
+    bank = pipette(ex, rect_zone(0, 0, W, H), "riverbank", types=["rock"], interactions="rock:gcf:river").calibrated(rng=np.random.default_rng(0), iterations=6, repeats=1)
+    assert bank.graphs.get("graphs")  # the stencil holds the exemplar's river
+    big = (0.0, 2 * W, 0.0, 2 * H)
+    river = river_polyline(big, 1)
+    world = World(big, ["house", "tree", "rock"], graphs=[Graph("river", river)])
+    corridor = Zone(shapely.intersection(LineString(river).buffer(12.0), shapely.box(0, 0, 2 * W, 2 * H)))
+    out, rep = paste(world, bank, corridor, rng=np.random.default_rng(0))
+    assert rep["graphs_laid"] == 0 and len(out.graphs) == 1 and np.allclose(out.graphs[0].points, world.graphs[0].points)
+    d = segment_distances(out.points("rock"), out.segments("river"))
+    assert len(d) > 20 and np.median(d) < 8.0
+    # asked for, the color's own (mirror-laid) river replaces the world's inside the zone
+    out2, rep2 = paste(world, bank, corridor, rng=np.random.default_rng(0), graphs="replace")
+    inside = lambda w: sum(LineString(g.points).intersection(corridor.geometry).length for g in w.graphs)  # noqa: E731
+    assert inside(out2) < 0.5 * inside(world)
+    with pytest.raises(BadInput, match="graphs must be"):
+        paste(world, bank, corridor, rng=np.random.default_rng(0), graphs="yes")

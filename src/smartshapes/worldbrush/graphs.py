@@ -96,6 +96,11 @@ def graph_stencil(world, zone) -> dict:
     return {"size": [x1 - x0, y1 - y0], "graphs": [{"type": g.type, "points": (g.points - [x0, y0]).tolist()} for g in pieces]}
 
 
+def graph_types_in(graphs, zone) -> set[str]:
+    """The types of the graphs that cross ``zone``."""
+    return {g.type for g in graphs if shapely.intersects(_line(g), zone.geometry)}
+
+
 def stencil_types(stencil: dict | None) -> list[str]:
     out: list[str] = []
     for g in (stencil or {}).get("graphs", []):

@@ -59,7 +59,7 @@ def _model(color: Color):
 
 
 def paste(
-    world: World, color: Color, zone: Zone, *, influence: float = 0.0, rng: np.random.Generator, sweeps: int | None = None, graphs: bool = True
+    world: World, color: Color, zone: Zone, *, influence: float = 0.0, rng: np.random.Generator, sweeps: int | None = None, graphs: bool | str = True
 ) -> tuple[World, dict]:
     """Paste ``color`` into ``zone`` (Fig. 3.19): its types inside are replaced by a new distribution.
 
@@ -67,22 +67,33 @@ def paste(
     ----------
     influence : float
         Width of the influence margin around the zone (world units); 0 = no influence.
-    graphs : bool
-        Lay the color's graphs (roads, rivers learned with it) in the zone first, replacing the
-        graphs of those types there (:func:`smartshapes.worldbrush.graphs.lay_stencil`,
-        Fig. 3.20); the elements then follow the color's GCFs around them.
+    graphs : bool or "replace"
+        ``True`` (default): lay the color's graphs (roads, rivers learned with it) in the zone
+        first (:func:`smartshapes.worldbrush.graphs.lay_stencil`, Fig. 3.20): the types its active
+        GCFs follow, each only where the world has no graph of that type crossing the zone: rocks pasted along a river keep
+        that river and follow it by their GCF (laying the exemplar's river there would cut the
+        world's into pieces). ``"replace"``: the graphs of the color's types in the zone are
+        replaced by its own. ``False``: no graph is laid.
     """
-    from smartshapes.worldbrush.graphs import cut_graphs, lay_stencil, stencil_types
+    from smartshapes.worldbrush.graphs import cut_graphs, graph_types_in, lay_stencil, stencil_types
 
+    if graphs not in (True, False, "replace"):
+        raise BadInput(f"graphs must be True, False or 'replace', got {graphs!r}")
     world = _check_world(world)
     model = _model(color)
     D = _clip_to_world(zone, world, "paste zone")
     inf = D.buffer(influence) if influence > 0 else None
     laid = []
     if graphs and color.graphs.get("graphs"):
-        laid = lay_stencil(color.graphs, D)
-        world = world.copy()
-        world.graphs = cut_graphs(world.graphs, D, set(stencil_types(color.graphs))) + laid
+        # the graph types the color's elements follow (its active GCFs): a riverbank color learned
+        # where a road also ran does not lay that road
+        types = set(stencil_types(color.graphs)) & {k.split(":")[2] for k in color.active if k.startswith("gcf:")}
+        if graphs != "replace":
+            types -= graph_types_in(world.graphs, D)
+        if types:
+            laid = [g for g in lay_stencil(color.graphs, D) if g.type in types]
+            world = world.copy()
+            world.graphs = cut_graphs(world.graphs, D, types) + laid
     out, rep = synthesize(world, model, D, influence=inf, rng=rng, sweeps=sweeps, attributes=color.attributes)
     rep.update(tool="paste", color=color.name, influence=float(influence), graphs_laid=len(laid))
     return out, rep
