@@ -245,17 +245,47 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         print(f"smartshapes: error: {_os_error_line(exc)}", file=sys.stderr)
         return 2
+    except ModuleNotFoundError as exc:  # an environment without smartshapes's dependencies, else a bug
+        line = _missing_dependency_line(exc)
+        if line is None:
+            return _internal(exc, verbose)
+        print(f"smartshapes: error: {line}", file=sys.stderr)
+        return 2
     except Exception as exc:  # a bug: one line, never the exception's text (it may quote a file)
-        if verbose >= 2:
-            import traceback
+        return _internal(exc, verbose)
 
-            traceback.print_exc()
-        hint = "" if verbose >= 2 else " (run again with -vv for the traceback)"
-        print(
-            f"smartshapes: internal error: {type(exc).__name__} in {_where(exc)}; please report it at {REPORT_URL}{hint}",
-            file=sys.stderr,
-        )
-        return EXIT_INTERNAL
+
+#: top-level modules of the dependencies in pyproject.toml -> the package to install
+_DEPENDENCIES = {
+    "numpy": "numpy", "scipy": "scipy", "trimesh": "trimesh", "networkx": "networkx", "shapely": "shapely",
+    "numba": "numba", "PIL": "pillow", "tifffile": "tifffile", "matplotlib": "matplotlib", "viser": "viser",
+    "tqdm": "tqdm", "rich": "rich",
+}
+#: modules of the optional extras -> the extra that brings them
+_EXTRAS = {"dask": "dask", "distributed": "dask", "playwright": "test", "ot": "test"}
+
+
+def _missing_dependency_line(exc: ModuleNotFoundError) -> str | None:
+    """The one-line message for a dependency missing from this Python, or None (a module of ours: a bug)."""
+    top = (exc.name or "").split(".")[0]
+    if top in _DEPENDENCIES:
+        how = f"pip install {_DEPENDENCIES[top]} (or install smartshapes with its dependencies: pip install .)"
+    elif top in _EXTRAS:
+        how = f'pip install "smartshapes[{_EXTRAS[top]}]"'
+    else:
+        return None
+    return f"the package {top!r} is not installed in this Python ({sys.executable}); {how}"
+
+
+def _internal(exc: BaseException, verbose: int) -> int:
+    """A bug: exit code 3 and one line naming the exception's type and where, never its text (it may quote a file)."""
+    if verbose >= 2:
+        import traceback
+
+        traceback.print_exception(exc)
+    hint = "" if verbose >= 2 else " (run again with -vv for the traceback)"
+    print(f"smartshapes: internal error: {type(exc).__name__} in {_where(exc)}; please report it at {REPORT_URL}{hint}", file=sys.stderr)
+    return EXIT_INTERNAL
 
 
 if __name__ == "__main__":  # pragma: no cover

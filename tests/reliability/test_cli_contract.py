@@ -203,6 +203,26 @@ def test_an_unexpected_exception_is_one_line_with_please_report(samples, monkeyp
     assert "Traceback" in err and "please report" in err.strip().splitlines()[-1]
 
 
+def test_a_missing_dependency_names_the_package_and_this_python_but_our_own_module_is_a_bug(samples, monkeypatch, capsys):
+    """A Python without numba (smartshapes run from a source tree with another interpreter) is an
+    environment error saying what to install, not "internal error ... please report"."""
+    import smartshapes.core.io as core_io
+
+    def no_numba(path):
+        raise ModuleNotFoundError("No module named 'numba'", name="numba")
+
+    monkeypatch.setattr(core_io, "describe", no_numba)
+    assert main(["info", str(samples["world"])]) == 2
+    line = capsys.readouterr().err.strip()
+    assert len(line.splitlines()) == 1 and "'numba' is not installed" in line and sys.executable in line and "pip install numba" in line
+
+    def no_ours(path):
+        raise ModuleNotFoundError("No module named 'smartshapes.gone'", name="smartshapes.gone")
+
+    monkeypatch.setattr(core_io, "describe", no_ours)
+    assert main(["info", str(samples["world"])]) == 3 and "please report" in capsys.readouterr().err
+
+
 def test_a_closed_pipe_exits_quietly(samples):
     r, w = os.pipe()
     os.close(r)

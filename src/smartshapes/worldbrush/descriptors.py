@@ -509,11 +509,13 @@ def gcf_histogram(points, segments, zone, *, bin_width: float | None = None, n_b
         bin_width = max(float(np.quantile(dref, 0.99)), 1e-12) / n_bins
     w = float(bin_width)
     edges = np.arange(n_bins + 1) * w
-    d = np.minimum(segment_distances(P, segments), edges[-1] * (1 - 1e-12))
-    dref = np.minimum(dref, edges[-1] * (1 - 1e-12))
-    values, counts, expected = _likelihood_ratio(d, dref, n_bins, edges)
-    segs = np.asarray(segments, dtype=np.float64)
-    disp = shift_dispersion(P, zone, lambda Q: np.histogram(np.minimum(segment_distances(Q, segs), edges[-1] * (1 - 1e-12)), bins=edges)[0], expected, shifts=shifts)
+    top = edges[-1] * (1 - 1e-12)  # the last bin takes everything beyond
+
+    def distances(Q):
+        return np.minimum(segment_distances(Q, segments), top)
+
+    values, counts, expected = _likelihood_ratio(distances(P), np.minimum(dref, top), n_bins, edges)
+    disp = shift_dispersion(P, zone, lambda Q: np.histogram(distances(Q), bins=edges)[0], expected, shifts=shifts)
     return GCF(a, graph, w, values, counts, expected, disp)
 
 
@@ -535,15 +537,14 @@ def mcf_histogram(points, heightmap, zone, *, n_bins: int | None = None, edges=N
             hi = lo + 1.0
         edges = np.linspace(lo, hi, n_bins + 1)
     edges = np.asarray(edges, dtype=np.float64)
-    v = heightmap.sample(P[:, 0], P[:, 1]) if len(P) else np.zeros(0)
-    v = np.clip(v[np.isfinite(v)], edges[0], edges[-1])
-    values, counts, expected = _likelihood_ratio(v, np.clip(vref, edges[0], edges[-1]), len(edges) - 1, edges)
 
-    def binned(Q):
+    def values_at(Q):  # the map's finite values at Q, clipped to the bins
         u = heightmap.sample(Q[:, 0], Q[:, 1]) if len(Q) else np.zeros(0)
-        return np.histogram(np.clip(u[np.isfinite(u)], edges[0], edges[-1]), bins=edges)[0]
+        return np.clip(u[np.isfinite(u)], edges[0], edges[-1])
 
-    return MCF(a, map_name, edges, values, counts, expected, shift_dispersion(P, zone, binned, expected, shifts=shifts))
+    values, counts, expected = _likelihood_ratio(values_at(P), np.clip(vref, edges[0], edges[-1]), len(edges) - 1, edges)
+    disp = shift_dispersion(P, zone, lambda Q: np.histogram(values_at(Q), bins=edges)[0], expected, shifts=shifts)
+    return MCF(a, map_name, edges, values, counts, expected, disp)
 
 
 # =============================================================================================
@@ -639,7 +640,7 @@ def significance(desc, *, min_expected: float = 5.0, dispersion: float | None = 
     if isinstance(desc, PCF):
         v, D = (2.0 if desc.a == desc.b else 1.0), 1.0
     else:
-        v, D = 1.0, max(float(getattr(desc, "dispersion", 1.0) if dispersion is None else dispersion), 1.0)
+        v, D = 1.0, max(float(desc.dispersion if dispersion is None else dispersion), 1.0)
     chi2, K = _grouped_chi2(c, E, min_expected * v)
     chi2 /= v * D
     return float((chi2 / K - 1.0) * math.sqrt(K / 2.0))

@@ -70,9 +70,9 @@ def paste(
     graphs : bool or "replace"
         ``True`` (default): lay the color's graphs (roads, rivers learned with it) in the zone
         first (:func:`smartshapes.worldbrush.graphs.lay_stencil`, Fig. 3.20): the types its active
-        GCFs follow, each only where the world has no graph of that type crossing the zone: rocks pasted along a river keep
-        that river and follow it by their GCF (laying the exemplar's river there would cut the
-        world's into pieces). ``"replace"``: the graphs of the color's types in the zone are
+        GCFs follow, each only where the world has no graph of that type crossing the zone. Rocks
+        pasted along a river keep that river and follow it by their GCF (laying the exemplar's
+        river there would cut the world's into pieces). ``"replace"``: the graphs of the color's types in the zone are
         replaced by its own. ``False``: no graph is laid.
     """
     from smartshapes.worldbrush.graphs import cut_graphs, graph_types_in, lay_stencil, stencil_types
