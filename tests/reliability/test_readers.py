@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import zlib
 from pathlib import Path
 
 import pytest
@@ -155,6 +156,8 @@ def _replaced(doc, path, value):
 WRONG = [SECRET, f"admin,{SECRET}", 5, -1, 0, 1e30, -1e300, 1.5, None, True, [], {}, [SECRET], {SECRET: SECRET}, [[[[[]]]]]]
 #: fields sampled per reader (spread over the document); features re-run an extraction when valid
 FIELDS = {"features": 12}
+#: fields that name another file; always fuzzed (a recorded path is file content too)
+REFERENCES = {"source", "path", "file", "library", "terrain", "sequence"}
 
 
 @pytest.mark.parametrize("reader", _params(JSON_READERS))
@@ -164,8 +167,12 @@ def test_every_field_of_every_json_format_refuses_wrong_kinds(reader, samples, t
     doc = json.loads(sample.read_text())
     paths = [p for p, _ in _paths(doc)]
     n = FIELDS.get(reader, 40)
-    rnd = random.Random(hash(reader) & 0xFFFF)
-    picked = paths if len(paths) <= n else [paths[0]] + sorted(rnd.sample(paths[1:], n - 1), key=len)
+    # a fixed seed (str hash() differs per process), and the fields that name other files always
+    rnd = random.Random(zlib.crc32(reader.encode()))
+    n = int(os.environ.get("SMARTSHAPES_FUZZ_FIELDS", n))
+    named = [q for q in paths[1:] if q and q[-1] in REFERENCES]
+    rest = [q for q in paths[1:] if q not in named]
+    picked = paths if len(paths) <= n else [paths[0]] + named + sorted(rnd.sample(rest, max(0, min(len(rest), n - 1 - len(named)))), key=len)
     failures = []
     for j, path in enumerate(picked):
         values = WRONG if reader != "features" else [SECRET, -1, 1e30, None, {}]

@@ -432,6 +432,22 @@ def _register_describer() -> None:
 _register_describer()
 
 
+def _recorded_sequence(path: Path, source: object) -> Path:
+    """The sequence a features file records, resolved against the file's folder when relative.
+
+    The recorded path is file content, so a message about it names the features file, not the path.
+    """
+    if not isinstance(source, str) or not source:
+        raise BadFile(path, "records no sequence to rebuild its features from", "pass the sequence too: load_features(path, sequence=FOLDER)")
+    src = Path(source)
+    if not src.is_absolute() and not src.exists():
+        src = path.parent / src
+    if not src.exists():
+        raise BadFile(path, "records a sequence that does not exist on this machine",
+                      "pass the sequence too: load_features(path, sequence=FOLDER)")
+    return src
+
+
 def load_features(path: str | os.PathLike[str], sequence: str | os.PathLike[str] | MeshSequence | None = None, *,
                   workers: int | None = None, show_progress: bool = False) -> FeatureSet:
     """Read FEATURES.json and rebuild the full FeatureSet by re-running its extraction.
@@ -456,8 +472,10 @@ def load_features(path: str | os.PathLike[str], sequence: str | os.PathLike[str]
         paint = {int(t): (np.asarray(v["add"], dtype=np.int64), np.asarray(v["remove"], dtype=np.int64)) for t, v in d.get("paint", {}).items()}
     except (KeyError, TypeError, ValueError) as e:
         raise BadFile(p, f"missing or malformed field ({type(e).__name__})", "write it again with 'smartshapes fluids features'") from None
-    src = sequence if sequence is not None else recorded.get("source")
-    seq = open_sequence(src)
+    if sequence is not None:
+        seq = open_sequence(sequence)
+    else:
+        seq = open_sequence(_recorded_sequence(p, recorded.get("source")))
     if len(seq) != recorded.get("frames"):
         raise BadFile(p, f"describes {recorded.get('frames')} frames but {seq.source} has {len(seq)}", "use the sequence the features were computed on")
     fs = extract_features(seq, params, epsilon=eps, weights=weights, paint=paint, link_closed_open=lco, workers=workers,
