@@ -1,6 +1,6 @@
 """Seed stability of Worldbrush synthesis on the real point patterns (issue 14), 20 seeds each.
 
-Run: ``PYTHONPATH=src python bench/worldbrush_stability.py [--seeds 20] [--sets redwood,paracou] [--json out.json]``
+Run: ``PYTHONPATH=src python bench/worldbrush_stability.py [--seeds 20] [--seed-base 100] [--sets redwood,paracou] [--json out.json]``
 
 Protocol: learn a color from the whole exemplar window (pipette + calibration, seed 0), paste it
 over 4x the exemplar's area once per seed, and compare every within- and cross-type kernel PCF
@@ -50,6 +50,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--sets", default=",".join(SETS + ["thomas6"]))
+    ap.add_argument("--seed-base", type=int, default=100, help="paste seeds are seed_base + 0..seeds-1 (default 100)")
     ap.add_argument("--json", default=None, help="write every figure to this JSON file")
     args = ap.parse_args()
     results = {}
@@ -60,7 +61,7 @@ def main() -> None:
         color = pipette(ex, rect_zone(x0, y0, x1, y1), name).calibrated(rng=np.random.default_rng(0))
         tc = time.perf_counter() - t0
         t0 = time.perf_counter()
-        res = paste_sweep(ex, color, range(args.seeds))
+        res = paste_sweep(ex, color, range(args.seeds), seed_base=args.seed_base)
         tp = (time.perf_counter() - t0) / args.seeds
         res["calibrate_s"], res["paste_s"] = tc, tp
         results[name] = res

@@ -74,7 +74,7 @@ def test_copper_points_keep_their_distance_to_the_laid_lineaments(points_world):
     d_ex = segment_distances(ex.xy, ex.segments())
     W = 2 * (x1 - x0), 2 * (y1 - y0)
     ours, csr = [], []
-    for s in range(3):
+    for s in range(8):  # 3 seeds were too few: one uniform pattern by chance near the lines moved the baseline by 1/3
         out, _ = paste(World((0, W[0], 0, W[1]), ex.types), c, rect_zone(0, 0, *W), rng=np.random.default_rng(s))
         segs = out.segments()
         ours.append(wasserstein_distance(segment_distances(out.xy, segs), d_ex))

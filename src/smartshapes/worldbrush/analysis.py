@@ -211,7 +211,7 @@ def color_target_error(world, window, color) -> dict:
     the hard core included. Returns ``{"pairs": {key: error}, "mean": mean over the keys}``.
     """
     from smartshapes.worldbrush.descriptors import PCF, pcf_histogram
-    from smartshapes.worldbrush.synthesis import _smooth
+    from smartshapes.worldbrush.synthesis import _smooth, kernel_half_bins
     from smartshapes.worldbrush.zones import rect_zone
 
     x0, x1, y0, y1 = window
@@ -227,7 +227,7 @@ def color_target_error(world, window, color) -> dict:
             out[key] = math.inf
             continue
         g = pcf_histogram(A, Z, d.bin_width, d.n_bins, points_b=B).values
-        half = 0.5 * 0.15 / math.sqrt(max(color.intensity[d.b], 1e-300)) / d.bin_width
+        half = kernel_half_bins(color.intensity[d.b], d.bin_width)
         nofreeze = np.zeros(d.n_bins, dtype=bool)
         out[key] = float(np.mean(np.abs(_smooth(g, half, nofreeze) - _smooth(np.asarray(d.values, dtype=np.float64), half, nofreeze))))
     return {"pairs": out, "mean": float(np.mean(list(out.values()))) if out else 0.0}
