@@ -68,13 +68,15 @@ from __future__ import annotations
 
 import math
 from collections import namedtuple
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numba
 import numpy as np
-from scipy.spatial import cKDTree
 
 from smartshapes.errors import BadInput
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 __all__ = [
     "box_pairs",
@@ -278,6 +280,8 @@ class KDTreeIndex(_IndexBase):
         p.flags.writeable = False
         self._p = p
         self.dim = p.shape[1]
+        from scipy.spatial import cKDTree  # here: importing scipy.spatial costs ~0.3-0.7 s, and the grid users never need it
+
         self._tree = cKDTree(p, leafsize=leafsize) if len(p) else None
 
     def __repr__(self) -> str:
@@ -309,6 +313,8 @@ class KDTreeIndex(_IndexBase):
             return _empty_csr(q)
         if np.all(R == R[0]):
             # one radius: a dual-tree join is vectorised in C (no per-query Python lists)
+            from scipy.spatial import cKDTree
+
             m = cKDTree(Q).sparse_distance_matrix(self._tree, R[0] * _R_HI, output_type="ndarray")
             qi, pj = m["i"].astype(np.int64), m["j"].astype(np.int64)
         else:

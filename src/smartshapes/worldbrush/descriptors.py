@@ -32,7 +32,6 @@ from dataclasses import dataclass, field
 
 import numba
 import numpy as np
-from scipy.spatial import cKDTree
 
 from smartshapes.errors import BadInput
 
@@ -130,6 +129,8 @@ def _pairs(A: np.ndarray, B: np.ndarray | None, radius: float) -> tuple[np.ndarr
     if len(A) == 0 or (B is not None and len(B) == 0):
         z = np.zeros(0, dtype=np.int64)
         return z, z, np.zeros(0)
+    from scipy.spatial import cKDTree  # here, not at import: painting never needs it (0.7 s of CLI start-up)
+
     if B is None:
         pr = cKDTree(A).query_pairs(radius, output_type="ndarray").astype(np.int64).reshape(-1, 2)
         i = np.concatenate([pr[:, 0], pr[:, 1]])
