@@ -30,7 +30,7 @@ import numpy as np
 from smartshapes.core.element import Element
 from smartshapes.errors import BadInput, IncoherentObject
 
-__all__ = ["Violation", "Check", "CoherencyChecks"]
+__all__ = ["Violation", "Check", "CoherencyChecks", "summarize"]
 
 Kind = Literal["internal", "hierarchical"]
 CheckResult = float | Iterable[tuple[str, float]]
@@ -165,3 +165,39 @@ class CoherencyChecks:
             for cs in self.checks.values()
             for c in cs
         ]
+
+
+def summarize(root: Element, checks: CoherencyChecks | None = None, *, shown: int = 5) -> dict[str, Any]:
+    """What ``smartshapes info`` says of a complex object (thesis 3.1), the same for every tool.
+
+    Returns ``root_type``, ``elements`` (count), ``depth`` (deepest element's ancestors),
+    ``types`` (element count per type, sorted by type) and ``persistent`` (count); with
+    ``checks``, ``coherency``: ``checks`` (how many declared checks apply to the object's types),
+    ``violations`` (count), ``by_check`` (violation count per check name), ``worst`` (worst
+    magnitude per violated check, in its unit) and ``first`` (up to ``shown`` violations as text).
+    """
+    from collections import Counter
+
+    elements = list(root.preorder())
+    types = Counter(e.type for e in elements)
+    out: dict[str, Any] = {
+        "root_type": root.type,
+        "elements": len(elements),
+        "depth": max(e.depth for e in elements),
+        "types": dict(sorted(types.items())),
+        "persistent": sum(e.persistent for e in elements),
+    }
+    if checks is not None:
+        v = checks.violations(root)
+        by = Counter(x.check for x in v)
+        worst: dict[str, float] = {}
+        for x in v:
+            worst[x.check] = max(worst.get(x.check, 0.0), x.magnitude)
+        out["coherency"] = {
+            "checks": sum(len(checks.for_type(t)) for t in types),
+            "violations": len(v),
+            "by_check": dict(sorted(by.items())),
+            "worst": dict(sorted(worst.items())),
+            "first": [str(x) for x in v[:shown]],
+        }
+    return out

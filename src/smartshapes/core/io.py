@@ -1491,21 +1491,27 @@ def _trimesh_from(VF: tuple[np.ndarray, np.ndarray]) -> Any:
 
 
 def _describe_element(obj: dict, path: Path) -> dict[str, Any]:
-    from collections import Counter
-
+    from smartshapes.core.coherency import summarize
     from smartshapes.core.element import Element
 
     root = Element.from_json(json.dumps(obj), where=str(path))
-    types = Counter(e.type for e in root.preorder())
-    return {
-        "kind": "complex object",
-        "format": obj["format"],
-        "root_type": root.type,
-        "elements": len(root),
-        "depth": max(e.depth for e in root.preorder()),
-        "types": dict(sorted(types.items())),
-        "persistent": sum(e.persistent for e in root.preorder()),
-    }
+    return {"kind": "complex object", "format": obj["format"], **summarize(root, _element_checks(root))}
+
+
+#: root element type -> ``"module:function"`` giving the CoherencyChecks of such an object
+#: (``fn(root) -> CoherencyChecks``), imported only when one is described
+ELEMENT_CHECKS: dict[str, str] = {t: "smartshapes.grammars.library:checks_for" for t in ("tree", "house", "forest", "village", "flock", "scene")}
+
+
+def _element_checks(root: Any) -> Any:
+    """The coherency checks of an element file's tool, or None when its root type is not a known one."""
+    import importlib
+
+    ref = ELEMENT_CHECKS.get(root.type)
+    if ref is None:
+        return None
+    module, func = ref.split(":")
+    return getattr(importlib.import_module(module), func)(root)
 
 
 #: ``"format"`` field of a JSON file -> ``fn(obj, path) -> dict`` used by :func:`describe`;

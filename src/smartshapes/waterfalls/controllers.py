@@ -39,12 +39,15 @@ import os
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from smartshapes.errors import BadFile, BadInput
 from smartshapes.waterfalls.params import WaterfallParams
+
+if TYPE_CHECKING:
+    from smartshapes.core.element import Element
 
 __all__ = [
     "CONTROLLER_TYPES",
@@ -450,32 +453,36 @@ class ControllerNetwork:
                     break
         return net, notes
 
-    def validate_on(self, terrain) -> None:
-        """Raise BadInput if a controller lies off the terrain or over nodata.
+    def as_complex_object(self, terrain=None) -> "Element":
+        """This network as a complex object of thesis 3.1: ``controller_network`` -> ``controller`` -> ``control_point``.
 
-        Checks every control point and the sampled curve of every controller.
+        With a terrain, points are resolved on it (``xyz``: the heights as written, before any
+        correction) and every controller carries its sampled curve and the terrain under it, so
+        the terrain checks apply. See :mod:`smartshapes.waterfalls.complex_object` for the
+        hierarchy and :data:`~smartshapes.waterfalls.complex_object.NETWORK_CHECKS`.
         """
-        if not self.controllers:
-            raise BadInput("the scene has no controller; add contact, free_fall or pool controllers")
-        xs, ys = terrain.hm.cell_centers()
-        xyz = {}
-        for pid in self.used_points():
-            p = self.points[pid]
-            if not terrain.inside(p.xy[None])[0]:
-                raise BadInput(
-                    f"point {pid!r} at ({p.xy[0]:.2f}, {p.xy[1]:.2f}) is off the terrain "
-                    f"(x {xs[0]:.2f}..{xs[-1]:.2f}, y {ys[-1]:.2f}..{ys[0]:.2f}); coordinates are terrain metres"
-                )
-            xyz[pid] = np.array([p.xy[0], p.xy[1], 0.0])
-        for c in self.controllers.values():
-            P = np.array([xyz[p][:2] for p in c.points])
-            pts, _ = cardinal_spline(P, self.params.samples_per_span, tension=self.params.tension, closed=c.type == "pool")
-            if not terrain.inside(pts).all():
-                raise BadInput(f"controller {c.id!r} leaves the terrain between its points; move its points inwards")
-            h = terrain.height(pts)
-            if not np.isfinite(h).all():
-                k = int(np.argmin(np.isfinite(h)))
-                raise BadInput(f"controller {c.id!r} crosses nodata (NaN terrain) near ({pts[k, 0]:.2f}, {pts[k, 1]:.2f}); water cannot be placed over missing terrain")
+        from smartshapes.waterfalls.complex_object import network_object
+
+        xyz = self.resolve(terrain) if terrain is not None else None
+        return network_object(self.controllers.values(), self.points, self.params, terrain=terrain, xyz=xyz)
+
+    def validate_on(self, terrain) -> None:
+        """Raise BadInput if the network is empty or a controller lies off the terrain or over nodata.
+
+        Checks every used control point, then the sampled curve of every controller, through the
+        core coherency checks of :data:`~smartshapes.waterfalls.complex_object.TERRAIN_CHECKS`;
+        the message is the first violation's.
+        """
+        from smartshapes.waterfalls.complex_object import NETWORK_CHECKS, TERRAIN_CHECKS, network_object
+
+        root = network_object(self.controllers.values(), self.points, self.params, terrain=terrain)
+        found = [v for v in NETWORK_CHECKS.violations(root) if v.check in TERRAIN_CHECKS]
+        for name in TERRAIN_CHECKS[:2]:  # an empty scene, then points (first-use order) before curves
+            first = next((v for v in found if v.check == name), None)
+            if first is not None:
+                raise BadInput(first.detail)
+        if found:
+            raise BadInput(found[0].detail)
 
     # --- serialisation ------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -557,7 +564,11 @@ def save_scene(net: ControllerNetwork, path: str | os.PathLike[str]) -> Path:
 
 
 def _describe_scene(obj: dict, path: Path) -> dict[str, Any]:
-    """``smartshapes info SCENE.json``: counts of points and controllers by type."""
+    """``smartshapes info SCENE.json``: counts of points and controllers by type, and the scene as a
+    complex object (element counts per type, violations of the checks that need no terrain)."""
+    from smartshapes.core.coherency import summarize
+    from smartshapes.waterfalls.complex_object import NETWORK_CHECKS
+
     net = ControllerNetwork.from_dict(obj, where=str(path))
     kinds = [c.type for c in net.controllers.values()]
     return {
@@ -565,13 +576,37 @@ def _describe_scene(obj: dict, path: Path) -> dict[str, Any]:
         "points": len(net.points),
         "controllers": {t: kinds.count(t) for t in CONTROLLER_TYPES},
         "params_changed": {k: v for k, v in net.params.to_dict().items() if v != getattr(WaterfallParams, k)},
+        "complex_object": summarize(net.as_complex_object(), NETWORK_CHECKS),
     }
+
+
+def _describe_network(obj: dict, path: Path) -> dict[str, Any]:
+    """``smartshapes info network.json`` (a build's waterfall network): counts, and the network as a
+    complex object with the violations of its coherency checks (flow conservation, downhill, types)."""
+    from collections import Counter
+
+    from smartshapes.core.coherency import summarize
+    from smartshapes.waterfalls.complex_object import NETWORK_CHECKS, network_object_from_json
+
+    root = network_object_from_json(obj, where=str(path))
+    segs = obj.get("segments", []) if isinstance(obj.get("segments"), list) else []
+    return {
+        "kind": "waterfall network",
+        "nodes": dict(sorted(Counter(str(n.get("type")) for n in obj.get("nodes", [])).items())),
+        "arcs": len(obj.get("arcs", [])),
+        "segments": len(segs),
+        "complex_object": summarize(root, NETWORK_CHECKS),
+    }
+
+
+NETWORK_FORMAT = "smartshapes.waterfalls.network"
 
 
 def _register_describer() -> None:
     from smartshapes.core.io import JSON_DESCRIBERS
 
     JSON_DESCRIBERS.setdefault(SCENE_FORMAT, _describe_scene)
+    JSON_DESCRIBERS.setdefault(NETWORK_FORMAT, _describe_network)
 
 
 _register_describer()

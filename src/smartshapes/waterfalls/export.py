@@ -5,7 +5,9 @@
 * ``network.json`` -- ``nodes`` (``id``, ``type`` in source / well / branch / pool, ``inflow``,
   ``depth``), ``arcs`` (``origin``, ``end``, ``flow``, ``controller``, ``kind``), ``segments``
   (``type``, ``slope``, ``angle``, ``flow``, ``speed``, ``width``, ``depth``, ``implausible``,
-  ``controller``, ``index``, ``p0``, ``p1``) and the corrected control points;
+  ``controller``, ``index``, ``p0``, ``p1``), the corrected control points, the corrected
+  ``controllers`` (as in SCENE.json) and the ``params``, so that ``smartshapes info`` rebuilds the
+  network as a complex object and runs its coherency checks (:mod:`.complex_object`);
 * ``water.glb`` -- the integration mesh with glTF custom vertex attributes ``_TYPE``, ``_FLOW``,
   ``_SPEED``, ``_VELOCITY_X/_Y``, ``_FOAM``, ``_ROCKS``, ``_WAVES``, ``_PARTICLES``, ``_HALFWIDTH``,
   ``_DEPTH``;
@@ -96,6 +98,8 @@ def network_json(result) -> dict:
         "segments": W.to_json_segments(),
         "points": {pid: [float(v) for v in p] for pid, p in result.corrected.xyz.items()},
         "pool_levels": result.corrected.levels,
+        "controllers": [c.to_dict() for c in result.corrected.network.controllers.values()],
+        "params": result.corrected.network.params.to_dict(),
     }
 
 

@@ -82,12 +82,14 @@ class HydraulicGraph:
         raise KeyError(controller)
 
     def conservation_errors(self) -> dict[str, float]:
-        """|sum of inflows - sum of outflows| at every branch and fed pool with outflows."""
-        out = {}
-        for n in self.nodes.values():
-            if n.arcs_in and n.arcs_out:
-                out[n.id] = abs(sum(self.arcs[i].flow for i in n.arcs_in) - sum(self.arcs[i].flow for i in n.arcs_out))
-        return out
+        """|sum of inflows - sum of outflows| (m^3/s) at every branch and fed pool with outflows.
+
+        Measured by the core check ``controller_network.flow_conservation`` of
+        :mod:`smartshapes.waterfalls.complex_object` (thesis 3.1.2) on this graph's nodes.
+        """
+        from smartshapes.waterfalls.complex_object import conservation, graph_object
+
+        return {nid: abs(fin - fout) for nid, fin, fout in conservation(graph_object(self))}
 
     def to_dict(self) -> dict:
         """``nodes`` (id, type, xyz, inflow) and ``arcs`` (origin, end, flow, controller, kind)."""

@@ -38,7 +38,7 @@ from smartshapes.waterfalls.network import WaterfallNetwork, build_waterfall_net
 from smartshapes.waterfalls.slope import CorrectedNetwork, correct_slopes
 from smartshapes.waterfalls.terrain import TerrainAdaptation, adapt_terrain
 
-__all__ = ["SceneResult", "build_scene", "WaterfallScene", "check_scene"]
+__all__ = ["SceneResult", "build_scene", "WaterfallScene", "check_scene", "scene_object"]
 
 STAGES = ("G", "W", "M", "terrain", "speed", "maps")
 
@@ -67,6 +67,21 @@ class SceneResult:
         """The coherency report: downhill, loops, flow conservation, implausible segments."""
         return check_scene(self.corrected, self.graph, self.waterfall)
 
+    def as_complex_object(self):
+        """The built network as a complex object (thesis 3.1): the corrected controllers and
+        points on the terrain, the flows and nodes of G and the implausible segments of W; see
+        :mod:`smartshapes.waterfalls.complex_object`."""
+        return scene_object(self.corrected, self.graph, self.waterfall, terrain=self.terrain)
+
+
+def scene_object(corrected: CorrectedNetwork, graph: HydraulicGraph | None = None, W: WaterfallNetwork | None = None, *, terrain=None):
+    """:func:`~smartshapes.waterfalls.complex_object.network_object` of a corrected network with its graph and W."""
+    from smartshapes.waterfalls.complex_object import network_object
+
+    net = corrected.network
+    return network_object(net.controllers.values(), net.points, net.params, terrain=terrain, xyz=corrected.xyz, graph=graph,
+                          implausible=W.implausible_segments() if W is not None else ())
+
 
 def check_scene(corrected: CorrectedNetwork, graph: HydraulicGraph, W: WaterfallNetwork | None = None, *, tol: float = 1e-9) -> dict:
     """Measured coherency of a network (``smartshapes waterfalls check``).
@@ -77,16 +92,9 @@ def check_scene(corrected: CorrectedNetwork, graph: HydraulicGraph, W: Waterfall
     ``raised_points`` / ``raised_pools``), ``implausible`` (segments outside their category) and
     ``ok`` (nothing to report: no lowering needed, no loop, conserved, nothing implausible).
     """
-    net, xyz = corrected.network, corrected.xyz
-    p = net.params
-    worst = 0.0
-    for c in net.controllers.values():
-        if not c.is_arc:
-            continue
-        for a, b in zip(c.points, c.points[1:]):
-            d = float(np.hypot(*(xyz[b][:2] - xyz[a][:2])))
-            need = max(p.min_slope * d, p.min_drop)
-            worst = max(worst, need - (xyz[a][2] - xyz[b][2]))
+    from smartshapes.waterfalls.complex_object import NETWORK_CHECKS
+
+    worst = NETWORK_CHECKS.measure(scene_object(corrected)).get("controller.downhill", 0.0)  # core check (thesis 3.1.2)
     cons = graph.conservation_errors()
     worst_c = max(cons.values(), default=0.0)
     implausible = W.implausible_segments() if W is not None else []

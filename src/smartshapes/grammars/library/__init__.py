@@ -13,7 +13,7 @@ import importlib
 
 from smartshapes.errors import BadInput
 
-__all__ = ["GRAMMARS", "get_grammar", "grammar_for"]
+__all__ = ["GRAMMARS", "get_grammar", "grammar_for", "checks_for"]
 
 #: name -> (module, factory, one-line description)
 GRAMMARS: dict[str, tuple[str, str, str]] = {
@@ -46,3 +46,8 @@ def grammar_for(root) -> str:
     if name is None:
         raise BadInput(f"no library grammar is made for a {root.type!r} root; give --grammar (one of {', '.join(GRAMMARS)})")
     return name
+
+
+def checks_for(root):
+    """The coherency checks of the library grammar made for ``root`` (``smartshapes info`` on an element file)."""
+    return get_grammar(grammar_for(root)).checks
