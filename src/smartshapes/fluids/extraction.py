@@ -9,7 +9,8 @@ space-time features, picks a feature by a point at a frame (selection, thesis 4.
 ``FEATURES.json``::
 
     {"format": "smartshapes.fluids.features", "version": 1,
-     "sequence": {"source", "frames", "frame_numbers", "characteristic_length", "bounds"},
+     "sequence": {"source", "frames", "frame_numbers", "characteristic_length", "bounds",
+                  "frame_features"},   # per frame, how many components R^t has
      "detection": {beta, gamma, lam, morphology, curvature, min_vertices},
      "aggregation": {"epsilon", "weights"},
      "features": [{"id", "first_frame", "last_frame",
@@ -275,6 +276,16 @@ class FeatureSet:
         return FeatureSet(self.source, list(self.frame_numbers), self.params, eps, w, self.bounds.copy(),
                           self.frame_features, feats, dict(self.paint), lco)
 
+    def as_complex_object(self, *, sequence=None):
+        """This set as a complex object of thesis 3.1: ``feature_set`` -> ``feature`` -> ``frame_feature``.
+
+        ``sequence``: the MeshSequence the set is used with (adds the ``same_sequence`` check).
+        See :mod:`smartshapes.fluids.complex_object` and its :data:`FEATURE_CHECKS`.
+        """
+        from smartshapes.fluids.complex_object import feature_set_object
+
+        return feature_set_object(self, sequence=sequence)
+
     # --- FEATURES.json ------------------------------------------------------------------------
     def to_dict(self) -> dict:
         """The FEATURES.json content (see the module docstring)."""
@@ -287,6 +298,7 @@ class FeatureSet:
                 "frame_numbers": list(map(int, self.frame_numbers)),
                 "characteristic_length": self.characteristic_length,
                 "bounds": self.bounds.tolist(),
+                "frame_features": [len(f) for f in self.frame_features],
             },
             "detection": self.params.to_dict(),
             "aggregation": {"epsilon": self.epsilon, "weights": list(self.weights), "link_closed_open": self.link_closed_open},
@@ -413,14 +425,19 @@ def extract_features(
 
 
 def _describe_features(obj: dict, path: Path) -> dict:
-    """``smartshapes info FEATURES.json``: a summary of a features file."""
+    """``smartshapes info FEATURES.json``: a summary of a features file, and the set as a complex
+    object (element counts per type, violations of :data:`~smartshapes.fluids.complex_object.FEATURE_CHECKS`)."""
+    from smartshapes.core.coherency import summarize
+    from smartshapes.fluids.complex_object import FEATURE_CHECKS, feature_set_object_from_json
+
     feats = obj.get("features", [])
     if not isinstance(feats, list):
         raise BadInput("features must be a list")
     lengths = sorted((int(f["last_frame"]) - int(f["first_frame"]) + 1 for f in feats), reverse=True)
     seq = obj.get("sequence", {})
     return {"kind": "fluids features", "sequence": seq.get("source"), "frames": seq.get("frames"), "features": len(feats),
-            "longest": lengths[:5], "detection": obj.get("detection")}
+            "longest": lengths[:5], "detection": obj.get("detection"),
+            "complex_object": summarize(feature_set_object_from_json(obj, where=str(path)), FEATURE_CHECKS)}
 
 
 def _register_describer() -> None:

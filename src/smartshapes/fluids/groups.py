@@ -32,6 +32,7 @@ import numpy as np
 
 from smartshapes.core.sequence import MeshSequence
 from smartshapes.errors import BadInput
+from smartshapes.fluids.complex_object import check_same_sequence
 from smartshapes.fluids.extraction import FeatureSet, load_frame, open_sequence
 from smartshapes.fluids.representation import FeatureRepresentation, _local_frame, open_patches, represent_feature
 
@@ -189,8 +190,7 @@ def copy_group(seq: MeshSequence | str | os.PathLike, fs: FeatureSet, ids: Seque
     FeatureGroup
     """
     seq = open_sequence(seq)
-    if len(seq) != fs.n_frames:
-        raise BadInput(f"the feature set has {fs.n_frames} frames but {seq.source} has {len(seq)}: not the same sequence")
+    check_same_sequence(fs, seq)  # the core check feature_set.same_sequence (thesis 3.1.2)
     ids = feature_ids(fs, ids)
     frames_of: dict[int, list] = {}
     for fid in ids:

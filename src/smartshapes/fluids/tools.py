@@ -28,6 +28,7 @@ import numpy as np
 
 from smartshapes.core.sequence import MeshSequence, save_sequence
 from smartshapes.errors import BadFile, BadInput
+from smartshapes.fluids.complex_object import check_same_sequence
 from smartshapes.fluids.extraction import FeatureSet, load_frame, open_sequence
 from smartshapes.fluids.groups import FeatureGroup, copy_group, feature_ids
 from smartshapes.fluids.insertion import InsertResult, Placement, TargetFrame, insert_frame
@@ -214,8 +215,7 @@ def copy_feature(seq: MeshSequence | str | os.PathLike, fs: FeatureSet, feature_
                  texture_size: int | None = None, fps: float = 0.0) -> FeatureRepresentation:
     """Copy (4.3.5): the representation of space-time feature ``feature_id``."""
     seq = open_sequence(seq)
-    if len(seq) != fs.n_frames:
-        raise BadInput(f"the feature set has {fs.n_frames} frames but {seq.source} has {len(seq)}: not the same sequence")
+    check_same_sequence(fs, seq)  # the core check feature_set.same_sequence (thesis 3.1.2)
     frames = []
     for ff in fs.members(feature_id):
         fr = load_frame(seq, ff.frame)
@@ -273,8 +273,7 @@ def _cut_frame(V, F, ffs, margin, report, t):
 
 
 def _check_same(seq, fs: FeatureSet) -> None:
-    if len(seq) != fs.n_frames:
-        raise BadInput(f"the feature set has {fs.n_frames} frames but {seq.source} has {len(seq)}: not the same sequence")
+    check_same_sequence(fs, seq)  # the core check feature_set.same_sequence (thesis 3.1.2)
 
 
 def _ids(fs: FeatureSet, ids) -> list[int]:
