@@ -212,3 +212,16 @@ def test_shift_clicks_group_features_copied_and_cut_as_one(app, page):
     store = page.state.store
     assert set(store.edited) == set(fs.feature(ids[0]).frames) | set(fs.feature(ids[2]).frames)
     assert ui.call(app.undo) and page.state.store.edited == []
+
+
+def test_the_features_readout_shows_their_core_coherency_through_undo_and_redo(app, page):
+    """The feature set is checked as a complex object (3.1) with the core runner, as the grammars
+    page checks its objects; undo and redo go through the same document history."""
+    ui = app.ui
+    fs = ui.call(page.compute_features)
+    assert page.last_violations == [] and "Coherency: coherent (0 violations)" in page.features_info.content
+    assert len(page.state.features.as_complex_object().of_type("feature")) == len(fs.features)
+    assert ui.call(app.undo) and not page.state.features_current
+    assert page.last_violations == [] and "Compute features" in page.features_info.content
+    assert ui.call(app.redo) and page.state.features is fs
+    assert "Coherency: coherent (0 violations)" in page.features_info.content

@@ -195,3 +195,29 @@ def test_clicking_a_contact_and_a_fall_into_a_pool_in_the_browser(editor_page):
     shot = editor_page.screenshot("waterfalls")
     after_png = editor_page.wait_for_picture(different_from=before_png, min_difference=0.5)
     assert editor_page.image_difference(after_png, before_png) > 0.5, shot
+
+
+def test_the_readout_shows_the_core_coherency_of_the_network_after_edits_and_undo(wf):
+    """The page checks the built network as a complex object (3.1) with the core runner, as the
+    grammars page does, after every change -- an undo included."""
+    from smartshapes.waterfalls.complex_object import NETWORK_CHECKS
+
+    app, page = wf
+    call = app.ui.call
+    xc, ys = _valley_points(page)
+    for r in (20, 30, 40, 50):
+        call(page.place, (xc[r], ys[r]))
+    call(page.finish)
+
+    def shown():
+        expected = NETWORK_CHECKS.violations(page.result.as_complex_object())
+        assert [(v.check, v.element_id) for v in page.last_violations] == [(v.check, v.element_id) for v in expected]
+        return "Coherency: coherent (0 violations)" in page.info.content if not expected else f"**{len(expected)} violations**" in page.info.content
+
+    assert shown() and page.result.as_complex_object().of_type("node")
+    (cid,) = page.document.state.controllers
+    call(page.select, page.document.state.controllers[cid].points[2])
+    call(page.cut_selected)
+    assert shown() and len(page.result.as_complex_object().of_type("controller")) == 2
+    assert call(app.undo)
+    assert shown() and len(page.result.as_complex_object().of_type("controller")) == 1

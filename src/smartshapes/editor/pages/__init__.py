@@ -211,6 +211,16 @@ def get_page_spec(name: str) -> PageSpec:
     return specs[name]
 
 
+def coherency_readout(violations: list) -> str:
+    """The coherency line every page of a complex object shows after each change, undo included
+    (thesis 3.1.2): ``coherent (0 violations)`` or the count and the names of the checks violated."""
+    from smartshapes.editor.adapter import escape_markdown
+
+    if not violations:
+        return "coherent (0 violations)"
+    return f"**{len(violations)} violations**: " + escape_markdown("; ".join(sorted({x.check for x in violations}))[:300])
+
+
 def temporary_download(save: Callable[[Any, Path], Any], state: Any, filename: str) -> bytes:
     """The bytes ``save(state, path)`` writes for ``filename`` (for pages whose format follows the extension)."""
     with tempfile.TemporaryDirectory(prefix="smartshapes-download-") as d:

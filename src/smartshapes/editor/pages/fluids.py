@@ -28,7 +28,7 @@ import numpy as np
 
 from smartshapes.editor.adapter import ClickEvent, GizmoEvent, ValueEvent, escape_markdown
 from smartshapes.editor.document import ChangeEvent, Document
-from smartshapes.editor.pages import Page, ray_triangle_hit, register_page
+from smartshapes.editor.pages import Page, coherency_readout, ray_triangle_hit, register_page
 from smartshapes.errors import BadInput, EditorError
 
 __all__ = ["FluidsPage", "FluidsState", "to_view", "from_view", "example_state"]
@@ -143,6 +143,8 @@ class FluidsPage(Page):
         self._shown: tuple[np.ndarray, np.ndarray] | None = None
         self._playing = threading.Event()
         self._player: threading.Thread | None = None
+        self.last_violations: list = []  #: core coherency violations of the current feature set (refreshed after every change, undo included)
+        self._checked: tuple = (None, [])
         self.document = Document(example_state(), save=_save, encode=_encode, copy=lambda s: s, name="liquid animation")
         self.document.on_change(self._changed)
         self._world = ui.add_frame(f"{self.root}/world", wxyz=VIEW_WXYZ)
@@ -525,12 +527,19 @@ class FluidsPage(Page):
     def _draw_features_list(self) -> None:
         st = self.state
         if not st.features_current:
+            self.last_violations = []
             self.features_info.content = "Press **Compute features**, then click a feature to select it."
             return
         fs = st.features
+        if self._checked[0] is not fs:  # the set as a complex object (3.1), checked once per set
+            from smartshapes.fluids.complex_object import FEATURE_CHECKS
+
+            self._checked = (fs, FEATURE_CHECKS.violations(fs.as_complex_object()))
+        self.last_violations = self._checked[1]
         here = sorted({fs.feature_of(self.frame, ff.index) for ff in fs.frame_features[self.frame]})
         longest = sorted(fs.features, key=len, reverse=True)[:8]
-        lines = [f"**{len(fs.features)} space-time features**; at this frame: {', '.join(map(str, here[:12])) or 'none'}"]
+        lines = [f"**{len(fs.features)} space-time features**; at this frame: {', '.join(map(str, here[:12])) or 'none'}",
+                 f"Coherency: {coherency_readout(self.last_violations)}"]
         for f in longest:
             mark = " **(selected)**" if f.id in st.selection else ""
             lines.append(f"- {f.id}: frames {f.first_frame}..{f.last_frame}{mark}")

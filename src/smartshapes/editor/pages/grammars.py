@@ -25,7 +25,7 @@ import numpy as np
 from smartshapes.core.element import Element
 from smartshapes.editor.adapter import ClickEvent, DragEvent, ValueEvent, escape_markdown
 from smartshapes.editor.document import ChangeEvent, Document
-from smartshapes.editor.pages import Page, ray_triangle_hit, register_page, temporary_download
+from smartshapes.editor.pages import Page, coherency_readout, ray_triangle_hit, register_page, temporary_download
 from smartshapes.errors import BadFile, BadInput
 
 __all__ = ["GrammarsPage", "PAINTS"]
@@ -266,7 +266,7 @@ class GrammarsPage(Page):
 
     def _readout(self, *, checking: bool = False) -> None:
         v = self.last_violations
-        coh = "coherent (0 violations)" if not v else f"**{len(v)} violations**: " + escape_markdown("; ".join(sorted({x.check for x in v}))[:300])
+        coh = coherency_readout(v)
         if checking:
             coh = "checking..."
         fa = self.last_faithfulness

@@ -43,7 +43,7 @@ import numpy as np
 
 from smartshapes.editor.adapter import ClickEvent, GizmoEvent, ValueEvent, escape_markdown
 from smartshapes.editor.document import ChangeEvent, Document
-from smartshapes.editor.pages import Page, ray_triangle_hit, register_page
+from smartshapes.editor.pages import Page, coherency_readout, ray_triangle_hit, register_page
 from smartshapes.errors import BadInput, EditorError
 
 __all__ = ["WaterfallsPage", "MAGNET_CELLS"]
@@ -92,6 +92,7 @@ class WaterfallsPage(Page):
         self.last_update_ms: float | None = None
         self._terrain_mesh = None
         self.set_terrain(self.default_terrain(), redraw=False)
+        self.last_violations: list = []  #: core coherency violations of the built network (refreshed after every change, undo included)
         self.document = Document(ControllerNetwork(), encode=_encode, copy=_copy, name="waterfall scene")
         self.document.on_change(self._changed)
         self.info = self.ui.markdown("")
@@ -703,9 +704,13 @@ class WaterfallsPage(Page):
             net = self.document.state
             n_ctrl = len(net.controllers)
         if R is None:
+            self.last_violations = []
             self.info.content = f"**{n_ctrl} controllers.** Pick a type and click on the terrain to place points."
             self.timing.content = ""
             return
+        from smartshapes.waterfalls.complex_object import NETWORK_CHECKS
+
+        self.last_violations = NETWORK_CHECKS.violations(R.as_complex_object())  # the built network as a complex object (3.1)
         ch = R.check()
         kinds = [c.type for c in R.corrected.network.controllers.values()]
         imp = len(ch["implausible"])
@@ -714,7 +719,8 @@ class WaterfallsPage(Page):
             f"{len(R.graph.nodes)} nodes, {len(R.graph.arcs)} arcs; flow conserved to {ch['conservation']['worst_m3s']:.1g} m3/s  \n"
             + (f"**{imp} implausible segment(s)** (red)  \n" if imp else "")
             + (f"{len(ch['downhill']['lowered_points'])} point(s) lowered to the minimum slope  \n" if ch["downhill"]["lowered_points"] else "")
-            + (f"loops removed: {', '.join(escape_markdown(lp['removed']) for lp in ch['loops'])}" if ch["loops"] else "")
+            + (f"loops removed: {', '.join(escape_markdown(lp['removed']) for lp in ch['loops'])}  \n" if ch["loops"] else "")
+            + f"Coherency: {coherency_readout(self.last_violations)}"
         )
         t = R.timings
         win = t.get("window_cells")
