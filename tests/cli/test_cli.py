@@ -74,6 +74,29 @@ def test_info_describes_a_complex_object(tmp_path):
 
     d = json.loads(r.stdout)
     assert d["kind"] == "complex object" and d["types"]["tree"] == 1 and d["elements"] == len(lsystem_tree(seed=3, depth=2))
+    assert d["coherency"]["violations"] == 0 and d["coherency"]["checks"] > 0  # the tree grammar's checks (3.1.2)
+
+
+def test_info_reports_the_coherency_violations_of_a_complex_object(tmp_path):
+    """The same summary for every tool's complex object: a tree whose sub-branch was pulled off its parent."""
+    import json
+
+    import numpy as np
+
+    from smartshapes.examples.tree import lsystem_tree
+    from smartshapes.grammars import get_grammar
+
+    tree = lsystem_tree(seed=3, depth=2)
+    kid = next(e for e in tree.of_type("branch") if e.parent is not None and e.parent.type == "branch")
+    kid.params["start"] = np.asarray(kid.params["start"], dtype=float) + [0.5, 0.0, 0.0]
+    expected = get_grammar("tree").checks.violations(tree)
+    assert expected
+    p = tmp_path / "pulled.json"
+    p.write_text(tree.to_json())
+    r = run("info", "--json", str(p))
+    assert r.returncode == 0, r.stderr
+    co = json.loads(r.stdout)["coherency"]
+    assert co["violations"] == len(expected) and co["first"] == [str(v) for v in expected[:5]]
 
 
 def test_demo_command_writes_the_gallery(tmp_path):

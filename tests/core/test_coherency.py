@@ -67,3 +67,15 @@ def test_merge_and_describe(checks):
     assert "starts at the end" in [d for d in both.describe() if d["name"] == "branch.children_attached"][0]["doc"]
     with pytest.raises(BadInput):
         other.register("x", "sideways", lambda e: 0.0)
+
+
+def test_summarize_counts_types_and_violations_as_info_reports_them(checks):
+    from smartshapes.core.coherency import summarize
+
+    kid = branch([0.3, 0, 1.4], [0, 1, 2], 0.1)
+    t = Element("tree", {}, [branch([0, 0, 0], [0, 0, 1], 0.2, kid, branch([0, 0, 1], [1, 0, 2], 0.1))])
+    s = summarize(t)
+    assert s == {"root_type": "tree", "elements": 4, "depth": 2, "types": {"branch": 3, "tree": 1}, "persistent": 0}
+    co = summarize(t, checks)["coherency"]
+    assert co["checks"] == 2 and co["violations"] == 1 and co["by_check"] == {"branch.children_attached": 1}
+    assert co["worst"]["branch.children_attached"] == pytest.approx(0.5) and co["first"] == [str(checks.violations(t)[0])]
