@@ -145,3 +145,18 @@ def test_info_reports_the_hierarchy_and_violations_of_scene_and_network_files(zi
     assert co["by_check"]["controller_network.flow_conservation"] == 1
     assert co["worst"]["controller_network.flow_conservation"] == pytest.approx(0.25, abs=1e-9)
     assert any(f"node {node.id!r}" in line for line in co["first"])
+
+
+@pytest.mark.parametrize("doc", [
+    {"nodes": [{"id": "hidden_1", "type": "source", "xyz": [0, 0, 0], "inflow": 0}], "arcs": [{"origin": "hidden_1", "end": "hidden_2", "flow": 1, "controller": "c1", "kind": "contact"}]},
+    {"nodes": "hidden_text"},
+    {"points": {"p1": ["hidden_x", 1, 2]}},
+])
+def test_a_malformed_network_file_is_one_error_naming_the_file_not_its_contents(tmp_path, doc):
+    from smartshapes.errors import BadFile
+
+    p = tmp_path / "network.json"
+    p.write_text(json.dumps({"format": "smartshapes.waterfalls.network", "version": 1, **doc}))
+    with pytest.raises(BadFile) as e:
+        describe(p)
+    assert str(p) in str(e.value) and "hidden" not in str(e.value)

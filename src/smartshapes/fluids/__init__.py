@@ -16,6 +16,10 @@ Pipeline (thesis Fig. 4.23)
    paste with a space-time transform, fades, trajectory edits; export / import (:mod:`.fileformat`);
 6. temporality (4.1.1, :mod:`.temporality`): stationary, transient or periodic.
 
+The feature set is a complex object of 3.1 (:meth:`FeatureSet.as_complex_object`:
+``feature_set`` -> ``feature`` -> ``frame_feature``) whose validity checks are core
+``CoherencyChecks`` (:mod:`.complex_object`), reported by ``smartshapes info FEATURES.json``.
+
 Example
 -------
 >>> from smartshapes import fluids                                                  # doctest: +SKIP

@@ -19,6 +19,12 @@ The pipeline of Fig. 4.2, one tested function per stage:
 build on real terrain (carve depth, raised cells, water against its bed, flow against width,
 nodata) against the targets of issue 13.
 
+The controller network and a built scene are complex objects of 3.1
+(:meth:`ControllerNetwork.as_complex_object`, :meth:`SceneResult.as_complex_object`:
+``controller_network`` -> ``controller`` -> ``control_point``, plus the nodes of G) whose validity
+checks are core ``CoherencyChecks`` (:mod:`.complex_object`), reported by ``smartshapes info`` on
+SCENE.json and network.json.
+
 :func:`build_scene` runs them all with per-stage timings; :class:`WaterfallScene` updates a scene
 incrementally after an edit; :func:`write_outputs` writes a build folder atomically.
 

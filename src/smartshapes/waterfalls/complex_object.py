@@ -179,11 +179,13 @@ def network_object_from_json(d: Mapping[str, Any], *, where: str = "network.json
             arc = HydraulicArc(str(a["controller"]), str(a["kind"]), str(a["origin"]), str(a["end"]), float(a["flow"]))
             for key, side in ((arc.origin, "arcs_out"), (arc.end, "arcs_in")):
                 if key not in nodes:
-                    raise BadInput(f"{where}: arc {i} ({arc.controller}) joins node {key!r}, which is not in 'nodes'")
+                    raise BadInput(f"{where}: arc {i} starts or ends at a node the file does not list; write it again with 'smartshapes waterfalls build'")
                 getattr(nodes[key], side).append(i)
             arcs.append(arc)
         bad = [{"controller": s["controller"], "segment": int(s["index"]), "type": s["type"], "angle": float(s["angle"]), "flow": float(s["flow"])}
                for s in d.get("segments", []) if s.get("implausible")]
+    except BadInput:
+        raise
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
         raise BadInput(f"{where}: missing or malformed field ({type(exc).__name__}); write it again with 'smartshapes waterfalls build'") from None
     return network_object(ctrls, pts, params, xyz=xyz, graph=HydraulicGraph(nodes, arcs), implausible=bad)
