@@ -160,3 +160,32 @@ def test_a_malformed_network_file_is_one_error_naming_the_file_not_its_contents(
     with pytest.raises(BadFile) as e:
         describe(p)
     assert str(p) in str(e.value) and "hidden" not in str(e.value)
+
+
+def test_a_controller_over_nodata_is_reported_with_the_old_message(dem):
+    """hugo_site has 2028 nodata cells: a contact drawn across the first row holding one."""
+    from smartshapes.waterfalls.controllers import Controller, ControllerNetwork, cardinal_spline
+
+    T = dem("hugo")
+    xs, ys = T.hm.cell_centers()
+    def holed(r):  # a row with nodata between two finite cells
+        f = np.flatnonzero(np.isfinite(T.z[r]))
+        return f.size > 2 and np.isnan(T.z[r, f[0]:f[-1]]).any()
+
+    r = next(r for r in range(T.shape[0]) if holed(r))
+    finite = np.flatnonzero(np.isfinite(T.z[r]))
+    net = ControllerNetwork()
+    net.params = net.params.with_(samples_per_span=4 * len(xs))  # a sample in every cell the chord crosses
+    net.add_point("a", (xs[finite[0]], ys[r]))
+    net.add_point("b", (xs[finite[-1]], ys[r]))
+    net.add_controller(Controller("c", "contact", ("a", "b")))
+    pts, _ = cardinal_spline(np.array([net.points["a"].xy, net.points["b"].xy]), net.params.samples_per_span, tension=net.params.tension)
+    h = T.height(pts)
+    k = int(np.argmin(np.isfinite(h)))
+    assert not np.isfinite(h[k])
+    old = f"controller 'c' crosses nodata (NaN terrain) near ({pts[k, 0]:.2f}, {pts[k, 1]:.2f}); water cannot be placed over missing terrain"
+    with pytest.raises(BadInput) as e:
+        net.validate_on(T)
+    assert str(e.value) == old
+    (v,) = [x for x in NETWORK_CHECKS.violations(net.as_complex_object(T)) if x.check == "controller.over_data"]
+    assert v.element_id == "c" and v.detail == old and v.magnitude == float((~np.isfinite(h)).sum())
