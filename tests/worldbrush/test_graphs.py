@@ -129,3 +129,41 @@ def test_a_color_pasted_along_an_existing_river_keeps_that_river():
     assert inside(out2) < 0.5 * inside(world)
     with pytest.raises(BadInput, match="graphs must be"):
         paste(world, bank, corridor, rng=np.random.default_rng(0), graphs="yes")
+
+
+def test_rocks_pasted_along_another_river_spread_along_it_instead_of_clumping():
+    """The demo's riverbank color (default interactions: the rocks' PCF and their GCF to the river),
+    pasted in a corridor along another river: the rocks line the whole river as in the exemplar.
+
+    With the homogeneous PCF the river's concentration was counted twice (once by the GCF, once
+    as clustering in the PCF): three or four clumps, half of the river's 40 m stretches without a
+    rock and an index of dispersion of the counts per stretch of 17-30 (exemplar: 1.35). The
+    PCF over the factors' own (:func:`color._inhomogeneous_pcfs`) gives 100 % and 1.2-3.4 (seeds 0-5).
+    """
+    import shapely
+    from shapely.geometry import LineString, Point
+
+    from smartshapes.examples.world import river_polyline, village_world
+    from smartshapes.worldbrush import Graph, pipette
+    from smartshapes.worldbrush.zones import Zone
+
+    def per_stretch(w, river, length=40.0):
+        line = LineString(river)
+        k = int(line.length // length)
+        s = np.array([line.project(Point(p)) for p in w.points("rock")])
+        return np.histogram(s, bins=k, range=(0, k * length))[0]
+
+    ex = village_world(0)
+    W, H = ex.extent[1], ex.extent[3]
+    c_ex = per_stretch(ex, [g.points for g in ex.graphs if g.type == "river"][0])
+    bank = pipette(ex, rect_zone(0, 0, W, H), "riverbank", types=["rock"]).calibrated(rng=np.random.default_rng(0))
+    assert set(bank.active) == {"pcf:rock:rock", "gcf:rock:river"}
+    big = (0.0, 2 * W, 0.0, 2 * H)
+    for s in range(4):
+        river = river_polyline(big, 1 + s)
+        world = World(big, ["house", "tree", "rock"], graphs=[Graph("river", river)])
+        corridor = Zone(shapely.intersection(LineString(river).buffer(12.0), shapely.box(0, 0, *big[1::2])))
+        out, _ = paste(world, bank, corridor, rng=np.random.default_rng(s))
+        c = per_stretch(out, river)
+        assert (c > 0).mean() >= 0.85, f"seed {s}: rocks on {(c > 0).mean():.0%} of the river's 40 m stretches"
+        assert c.var() / c.mean() <= max(6.0, 4 * c_ex.var() / c_ex.mean()), f"seed {s}: rocks clump along the river (dispersion {c.var() / c.mean():.1f})"

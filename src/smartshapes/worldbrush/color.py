@@ -24,7 +24,10 @@ import numpy as np
 
 from smartshapes.errors import BadInput
 from smartshapes.worldbrush.descriptors import (
+    GCF,
+    PCF,
     descriptor_from_dict,
+    factor_pcf,
     gcf_histogram,
     mcf_histogram,
     pcf_histogram,
@@ -270,6 +273,50 @@ def _pcf_bins(lam_b: float, zone: Zone, bin_factor: float, range_factor: float) 
     return w, B
 
 
+def _inhomogeneous_pcfs(descriptors: dict, active: list[str], world, zone) -> None:
+    """Divide, in place, the active PCFs of the types that follow a graph or a map by the PCF their factors alone produce.
+
+    A type whose GCF (MCF) is active is painted with an intensity that follows the graph (map),
+    which by itself makes its elements close to each other (rocks within 5 m of a river are all
+    near the river). Its homogeneous PCF counts that as clustering too, so synthesis applied the
+    concentration twice and gathered the elements in clumps along the graph (the demo's
+    riverbank). The PCF the synthesis model needs is the excess over what the factors give:
+    ``g(r) / c(r)`` with ``c(r) = E[v_a(x) v_b(y)]`` over pairs at distance r in the zone
+    (:func:`descriptors.factor_pcf`), ``v`` the product of a type's active GCF/MCF likelihood ratios --
+    the same factors painting multiplies in. For an inhomogeneous Poisson pattern this is 1.
+    It is a model-consistent version of the inhomogeneous PCF of Baddeley, Møller and
+    Waagepetersen (2000): weighting each pair by ``1 / (v_i v_j)`` instead misreads coarse GCF
+    bins (houses 3-8 m off a road, GCF bins of 7 m: 0.2 at every distance). Calibration tunes
+    the interactions to it in a square without graphs; significance stays the homogeneous one.
+    """
+    factors = {}
+    for k in active:
+        d = descriptors.get(k)
+        if k.startswith(("gcf:", "mcf:")) and d is not None:
+            factors.setdefault(d.a, []).append(d)
+    if not factors:
+        return
+
+    def intensity(t):
+        fs = factors.get(t, [])
+
+        def v(Q):
+            out = np.ones(len(Q))
+            for f in fs:
+                out *= f.relative_intensity(Q, world.segments(f.graph)) if isinstance(f, GCF) else f.relative_intensity(Q, world.maps[f.map])
+            return out
+
+        return v
+
+    for k in active:
+        d = descriptors.get(k)
+        if not isinstance(d, PCF) or not (factors.get(d.a) or factors.get(d.b)):
+            continue
+        c = factor_pcf(zone, d.bin_width, d.n_bins, intensity(d.a), intensity(d.b))
+        values = np.where(np.asarray(d.values) > 0, np.asarray(d.values, dtype=np.float64) / np.maximum(c, 1e-6), 0.0)
+        descriptors[k] = PCF(d.a, d.b, d.bin_width, values, d.counts, d.expected)
+
+
 def pipette(
     world,
     zone: Zone,
@@ -361,6 +408,7 @@ def pipette(
     missing = [k for k in active if k not in descriptors]
     if missing:
         raise BadInput(f"interactions {missing} cannot be measured in this zone (a type with one element has no PCF with itself; graphs and maps must exist)")
+    _inhomogeneous_pcfs(descriptors, active, world, zone)
     attributes = {}
     for t in types:
         m = inside & (world.kind == world.type_index(t))

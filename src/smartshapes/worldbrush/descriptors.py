@@ -308,6 +308,15 @@ class GCF:
     def centers(self) -> np.ndarray:
         return (np.arange(self.n_bins) + 0.5) * self.bin_width
 
+    def relative_intensity(self, points, segments) -> np.ndarray:
+        """(n,) the likelihood ratio at ``points``: the intensity this GCF gives them over the mean intensity."""
+        P = _as_xy(points, "gcf points")
+        if len(P) == 0:
+            return np.ones(0)
+        d = segment_distances(P, segments)
+        k = np.minimum(np.floor(np.where(np.isfinite(d), d, np.inf) / self.bin_width), self.n_bins - 1).astype(np.int64)
+        return np.asarray(self.values, dtype=np.float64)[k]
+
     def to_dict(self) -> dict:
         return {"kind": "gcf", "a": self.a, "graph": self.graph, "bin_width": self.bin_width, "values": self.values, "counts": self.counts, "expected": self.expected, "dispersion": self.dispersion}
 
@@ -338,6 +347,15 @@ class MCF:
     @property
     def centers(self) -> np.ndarray:
         return 0.5 * (self.edges[:-1] + self.edges[1:])
+
+    def relative_intensity(self, points, heightmap) -> np.ndarray:
+        """(n,) the likelihood ratio at ``points`` (1 where the map has no data)."""
+        P = _as_xy(points, "mcf points")
+        if len(P) == 0:
+            return np.ones(0)
+        u = heightmap.sample(P[:, 0], P[:, 1])
+        k = np.clip(np.searchsorted(self.edges, np.where(np.isfinite(u), u, self.edges[0]), side="right") - 1, 0, self.n_bins - 1)
+        return np.where(np.isfinite(u), np.asarray(self.values, dtype=np.float64)[k], 1.0)
 
     def to_dict(self) -> dict:
         return {"kind": "mcf", "a": self.a, "map": self.map, "edges": self.edges, "values": self.values, "counts": self.counts, "expected": self.expected, "dispersion": self.dispersion}
@@ -417,6 +435,37 @@ def pcf_histogram(points, zone, bin_width: float, n_bins: int, *, points_b=None,
     with np.errstate(divide="ignore", invalid="ignore"):
         values = np.where(gam > 0, num / denom, 1.0)
     return PCF(a, b or a, w, values, counts, expected)
+
+
+#: random pairs per distance bin for the PCF the point factors alone produce (:func:`factor_pcf`)
+FACTOR_PCF_SAMPLES = 4000
+
+
+def factor_pcf(zone, bin_width: float, n_bins: int, va, vb, *, samples: int = FACTOR_PCF_SAMPLES, seed: int = 2016) -> np.ndarray:
+    """(n_bins,) the PCF of independent elements whose intensities follow ``va`` and ``vb``: E[v_a(x) v_b(y)], |x - y| = r.
+
+    ``va(Q)`` / ``vb(Q)`` give (relative) intensities at points Q (m, 2). x is uniform in the
+    zone and y at distance r (the bin centre) in a uniform direction, both inside the zone;
+    ``c(r) = E[v_a(x) v_b(y)] / (E[v_a] E[v_b])`` is the homogeneous PCF of an inhomogeneous
+    Poisson pattern with these intensities (its pairs follow the river together), 1 for
+    constant intensities. ``samples`` pairs per bin; deterministic (``seed``).
+    """
+    rng = np.random.default_rng(seed)
+    n_bins = int(n_bins)
+    r = (np.arange(n_bins) + 0.5) * float(bin_width)
+    X = zone.sample(rng, int(samples) * n_bins)
+    th = rng.random(len(X)) * 2.0 * np.pi
+    rr = np.repeat(r, int(samples))
+    Y = X + np.column_stack([rr * np.cos(th), rr * np.sin(th)])
+    ok = zone.contains(Y)
+    a = np.asarray(va(X), dtype=np.float64)
+    b_at_x = np.asarray(vb(X), dtype=np.float64)
+    b = np.asarray(vb(Y[ok]), dtype=np.float64)
+    scale = max(float(a.mean()) * float(b_at_x.mean()), 1e-300)
+    bins = np.repeat(np.arange(n_bins), int(samples))[ok]
+    num = np.bincount(bins, weights=a[ok] * b, minlength=n_bins)
+    den = np.bincount(bins, minlength=n_bins)
+    return np.where(den > 0, num / np.maximum(den, 1) / scale, 1.0)
 
 
 # =============================================================================================

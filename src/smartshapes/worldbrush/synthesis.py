@@ -71,7 +71,7 @@ import numpy as np
 
 from smartshapes.errors import BadInput
 from smartshapes.worldbrush import mh
-from smartshapes.worldbrush.descriptors import GCF, MCF, PCF, distance_field, pcf_histogram
+from smartshapes.worldbrush.descriptors import GCF, MCF, PCF, distance_field, factor_pcf, pcf_histogram
 from smartshapes.worldbrush.zones import Zone, rect_zone
 
 __all__ = ["TypeModel", "SynthesisModel", "Convergence", "DEFAULT_CONVERGENCE", "SATURATION", "saturation_level", "model_intensities", "RATIOS", "COUNTS", "synthesize", "calibrate", "model_tables", "stochastic_round", "DEFAULT_SWEEPS"]
@@ -79,6 +79,8 @@ __all__ = ["TypeModel", "SynthesisModel", "Convergence", "DEFAULT_CONVERGENCE", 
 RATIOS = ("geyer-moller", "balanced")
 COUNTS = ("fixed", "free")
 DEFAULT_SWEEPS = 60
+#: random pairs per bin of the factors' own PCF in a painted zone (:func:`_factor_targets`)
+FACTOR_PCF_PAINT_SAMPLES = 1000
 #: h floor outside the hard core, so a bin no exemplar pair fell in is unlikely, not forbidden
 H_FLOOR = 0.02
 H_CEIL = 20.0
@@ -391,6 +393,44 @@ def _targets_array(tm, local_types: list[str], nb: np.ndarray, lam: dict | None 
     return G, frozen, half
 
 
+def _factor_targets(targets, tm, model, world, zone: Zone, extent, field_t, nb: np.ndarray):
+    """The stopping rule's targets in a zone where the point factors vary: ``g_target(r) c(r)``.
+
+    A color's PCFs of types that follow a graph or a map are the excess over what the factors
+    produce (:func:`color._inhomogeneous_pcfs`); the stopping rule measures the plain PCF of the
+    painted zone, which also holds the factors' own concentration ``c(r)``
+    (:func:`descriptors.factor_pcf`, here with the factor rasters of this world and zone). Without
+    it the best state is the uniform start (measured: a road village painted with 25 % of the
+    houses beyond the road's band).
+    """
+    G, frozen, half = targets
+
+    def v_of(fld):
+        F, geo = fld
+        if F.size <= 1:
+            return None
+        return lambda Q: np.exp(mh.field_values(F, geo, np.ascontiguousarray(Q, dtype=np.float64)))
+
+    ones = lambda Q: np.ones(len(Q))  # noqa: E731
+    va = v_of(field_t)
+    G = G.copy()
+    for b, (w, gv) in tm.targets.items():
+        if b not in world.types:
+            continue
+        k = world.types.index(b)
+        if b == tm.type:
+            vb = va
+        else:
+            other = model.per_type.get(b)
+            vb = v_of(_factor_field(other.factors, world, extent)) if other is not None and other.factors else None
+        if va is None and vb is None:
+            continue
+        n = min(len(gv), int(nb[k]), G.shape[1])
+        if n > 0:
+            G[k, :n] = G[k, :n] * factor_pcf(zone, w, n, va or ones, vb or ones, samples=FACTOR_PCF_PAINT_SAMPLES)
+    return G, frozen, half
+
+
 def _zone_covariance(zone: Zone, r: np.ndarray) -> np.ndarray:
     """Isotropised set covariance of a zone at r: exact for rectangles, else ``|D| - r P / pi + r^2 / pi`` (P its perimeter)."""
     if zone.rect is not None:
@@ -698,9 +738,12 @@ def synthesize(
                 modulation = float(np.mean(np.exp(mh.field_values(field_[0], field_[1], zone.sample(rng, 4096)))))
         n_star = stochastic_round(tm.intensity * intensity_scale * area * modulation, rng)
         lba = (tm.log_beta if tm.log_beta is not None else math.log(max(tm.intensity, 1e-300))) + math.log(area)
+        targets = _targets_array(tm, world.types, tables[2], model_intensities(model))
+        if targets is not None:
+            targets = _factor_targets(targets, tm, model, world, zone, (rx0, rx1, ry0, ry1), field_, tables[2])
         pos, _, stats = _run_type(
             world.xy[in_region], world.kind[in_region], zone, (rx0, rx1, ry0, ry1), t, tables, n_star, sweeps, mode, rng, field=field_, log_beta_area=lba,
-            saturation=tm.saturation, targets=_targets_array(tm, world.types, tables[2], model_intensities(model)), convergence=convergence,
+            saturation=tm.saturation, targets=targets, convergence=convergence,
         )
         att = _sample_attributes((attributes or {}).get(tname), len(pos), rng)
         world = world.added(pos, t, **att)
