@@ -1,9 +1,12 @@
 """The ``smartshapes`` command: ``demo``, ``edit``, ``info`` and one group of verbs per tool.
 
 The CLI is argument parsing plus one call into a tool's API plus output; it holds no method
-logic. Each tool adds its verbs by providing ``smartshapes.<tool>.cli.register(parser)`` (an
+logic. The tools are those of the manifest (:mod:`smartshapes.manifest`: the built-in ones and
+the plug-ins of the ``smartshapes.tools`` entry-point group). Each adds its verbs with the
+``register(parser)`` of the CLI module its :class:`~smartshapes.manifest.ToolSpec` names (an
 ``argparse`` sub-parser to fill); a verb's handler is stored as ``func`` and receives the parsed
-arguments. Options are parsed by :mod:`smartshapes.cli_types` (finite, bounded, integer where it
+arguments. The top-level parser is built from the manifest alone: a command line imports only
+the tool it names (``smartshapes --help``, ``demo``, ``edit`` and ``info`` import none). Options are parsed by :mod:`smartshapes.cli_types` (finite, bounded, integer where it
 must be; ``--at -1.5,0,2`` is a value). Any :class:`~smartshapes.errors.SmartShapesError` or
 environment error (disk full, permission denied) becomes one line on stderr and exit code 2; any
 other exception one line with "please report" and exit code 3 (``-vv`` shows the traceback); a
@@ -21,21 +24,15 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from smartshapes import __version__, cli_types
+from smartshapes import __version__, cli_types, manifest
 from smartshapes.errors import SmartShapesError
 
 __all__ = ["main", "build_parser", "TOOLS"]
 
 log = logging.getLogger("smartshapes")
 
-#: (group name, thesis section, the concept in one line)
-TOOLS: list[tuple[str, str, str]] = [
-    ("parts", "3.2", "swap replaceable substructures between segmented 3D assemblies (shape graphs, matching cuts)"),
-    ("worldbrush", "3.3", "learn distribution 'colors' (PCF/GCF/MCF) from a 2D world and paint new distributions"),
-    ("grammars", "3.4", "sculpt hierarchical objects whose deformation rules keep them coherent"),
-    ("waterfalls", "4.2", "draw river and waterfall networks over a terrain; flows, meshes and carved terrain follow"),
-    ("fluids", "4.3", "extract space-time features from liquid mesh sequences; copy, edit and paste them"),
-]
+#: (group name, thesis section, the concept in one line) of the built-in tools, read from the manifest
+TOOLS: list[tuple[str, str, str]] = [(t.name, t.section, t.help) for t in manifest.builtin()]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -54,11 +51,13 @@ def _add_seed(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=cli_types.seed(), default=0, help="random seed: the same seed gives the same result (default 0)")
 
 
-def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+def build_parser(only: str | None = None, *, load_tools: bool = True) -> argparse.ArgumentParser:
     """The full argument parser, tool groups included.
 
     With ``only`` (the tool a command line names), the other tools get their one-line entry
     but their CLI modules are not imported: a command pays for its own tool's imports only.
+    With ``load_tools=False`` (and no ``only``) no tool's CLI module is imported at all (what
+    ``smartshapes --help``, ``demo``, ``edit`` and ``info`` need).
     """
     parser = _Parser(
         prog="smartshapes",
@@ -97,22 +96,32 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.set_defaults(func=_cmd_info)
 
-    for name, section, concept in TOOLS:
-        tp = sub.add_parser(name, help=f"{concept} (thesis {section})", description=f"{concept} (thesis {section}).", formatter_class=_Formatter)
-        if only is not None and name != only:
+    # a command naming a built-in tool needs no entry-point look-up for the plug-ins' one-line entries
+    listed = manifest.builtin() if only is not None and only in manifest.names(plugins=False) else manifest.tools()
+    for tool in listed:
+        tp = sub.add_parser(tool.name, help=tool.summary, description=f"{tool.summary}.", formatter_class=_Formatter)
+        if (only is not None and tool.name != only) or (only is None and not load_tools):
             continue
-        try:
-            mod = importlib.import_module(f"smartshapes.{name}.cli")
-        except ModuleNotFoundError as exc:
-            if exc.name not in (f"smartshapes.{name}.cli", f"smartshapes.{name}"):
-                raise  # a real import error inside the tool's CLI module
-            mod = None
+        mod = _import_tool_cli(tool)
         if mod is not None:
             mod.register(tp)
         else:
             tp.set_defaults(func=lambda args, _p=tp: (_p.print_help(), 0)[1])
     _harden(parser)
     return parser
+
+
+def _import_tool_cli(tool: manifest.ToolSpec):
+    """The tool's CLI module, or None when the tool (or its CLI module) is not there."""
+    if tool.cli is None:
+        return None
+    try:
+        return importlib.import_module(tool.cli)
+    except ModuleNotFoundError as exc:
+        parents = {tool.cli.rsplit(".", i)[0] for i in range(tool.cli.count(".") + 1)} - {"smartshapes"}
+        if exc.name not in parents:
+            raise  # a real import error inside the tool's CLI module (or a missing dependency)
+        return None
 
 
 def _harden(parser: argparse.ArgumentParser) -> None:
@@ -146,10 +155,10 @@ def _cmd_edit(args: argparse.Namespace) -> int:
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from smartshapes.core.io import describe, format_description
+    from smartshapes.core import io as core_io
 
-    d = describe(args.file)
-    print(json.dumps(d, indent=2) if args.json else format_description(d))
+    d = core_io.describe(args.file)  # imports only the tool whose describer the file needs (manifest)
+    print(json.dumps(d, indent=2) if args.json else core_io.format_description(d))
     return 0
 
 
@@ -204,7 +213,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         argv = list(sys.argv[1:] if argv is None else argv)
         first = next((a for a in argv if not a.startswith("-")), None)
-        parser = build_parser(only=first if first in {t[0] for t in TOOLS} else None)
+        tool = manifest.get(first) if first is not None else None
+        parser = build_parser(only=tool.name if tool is not None else None, load_tools=False)
         args = parser.parse_args(argv)
         verbose = args.verbose
         level = logging.WARNING - 10 * min(args.verbose, 2)

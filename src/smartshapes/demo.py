@@ -11,9 +11,9 @@ writes, at the top of the demo folder:
 * ``demo.json``: the same content, machine readable. It holds no timings or absolute paths, so
   the same seed gives a byte-identical ``demo.json`` (as it does for every JSON/NPY output).
 
-A tool adds itself to the demo with :func:`register_section` in a module ``smartshapes.<tool>.demo``
-(``<tool>`` one of :data:`TOOL_PACKAGES`): :func:`run_demo` imports the ones that exist, in that
-order, and importing one registers its sections.
+A tool adds itself to the demo with :func:`register_section` in the module its
+:class:`~smartshapes.manifest.ToolSpec` names as ``demo`` (:mod:`smartshapes.manifest`): :func:`run_demo`
+imports the ones that exist, in the tools' ``demo_order``, and importing one registers its sections.
 The sections of the foundation are ``terrain`` (:func:`smartshapes.examples.terrain.fbm_terrain`)
 and ``tree`` (:func:`smartshapes.examples.tree.lsystem_tree`, thesis 3.1.1.2).
 """
@@ -34,14 +34,16 @@ from typing import Any
 
 import numpy as np
 
+from smartshapes import manifest
 from smartshapes.errors import BadInput, SmartShapesError
 
 __all__ = ["DemoItem", "DemoSection", "register_section", "available_sections", "run_demo"]
 
 DEMO_FORMAT = "smartshapes.demo"
 DEMO_FORMAT_VERSION = 1
-#: tools whose ``smartshapes.<tool>.demo`` module, when present, registers demo sections (in this order)
-TOOL_PACKAGES: tuple[str, ...] = ("worldbrush", "grammars", "parts", "waterfalls", "fluids")
+#: tools whose demo module (:attr:`smartshapes.manifest.ToolSpec.demo`), when present, registers demo
+#: sections, in this order (read from the manifest; plug-in tools come in when the demo runs)
+TOOL_PACKAGES: tuple[str, ...] = tuple(t.name for t in sorted(manifest.builtin(), key=lambda t: t.demo_order) if t.demo)
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_-]*$")
 _IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".gif", ".svg", ".webp"}
 
@@ -105,12 +107,14 @@ def register_section(name: str, title: str, fn: Callable[[Path, int], list[DemoI
 
 
 def _load_section_modules() -> None:
-    for tool in TOOL_PACKAGES:
-        name = f"smartshapes.{tool}.demo"
+    for tool in sorted(manifest.tools(), key=lambda t: t.demo_order):  # stable: ties keep the manifest's order
+        name = tool.demo
+        if name is None:
+            continue
         try:
             importlib.import_module(name)
         except ModuleNotFoundError as exc:
-            if exc.name not in (name, f"smartshapes.{tool}"):
+            if exc.name not in {name.rsplit(".", i)[0] for i in range(name.count(".") + 1)} - {"smartshapes"}:
                 raise
 
 

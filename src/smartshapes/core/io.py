@@ -1508,14 +1508,35 @@ def _describe_element(obj: dict, path: Path) -> dict[str, Any]:
     }
 
 
-#: ``"format"`` field of a JSON file -> ``fn(obj, path) -> dict`` used by :func:`describe`;
-#: tools register their own JSON formats (worlds, palettes, controller networks) here.
+#: ``"format"`` field of a JSON file -> ``fn(obj, path) -> dict`` (or ``"module:function"``) used by
+#: :func:`describe`. The tools declare their JSON formats (worlds, palettes, controller networks) in
+#: their :class:`~smartshapes.manifest.ToolSpec`; :func:`describe` imports only the one a file needs.
+#: An entry here takes precedence over the manifest.
 JSON_DESCRIBERS: dict[str, Any] = {"smartshapes.element": _describe_element}
 
 
-#: file extension -> ``"module:function"`` of a tool's own binary format describer, ``fn(path) -> dict``
-#: (imported only when such a file is described, so core never imports the tools).
-EXTENSION_DESCRIBERS: dict[str, str] = {".stf": "smartshapes.fluids.fileformat:describe_feature_file"}
+#: file extension -> ``"module:function"`` of a binary format describer, ``fn(path) -> dict``, in
+#: addition to the tools' own (:attr:`smartshapes.manifest.ToolSpec.extensions`), imported only when
+#: such a file is described, so core never imports the tools.
+EXTENSION_DESCRIBERS: dict[str, str] = {}
+
+
+def _extension_describers() -> dict[str, str]:
+    from smartshapes import manifest
+
+    return {**manifest.extension_describers(), **EXTENSION_DESCRIBERS}
+
+
+def _json_describer(fmt: Any) -> Any:
+    """The describer of JSON format ``fmt`` (a function), or None."""
+    from smartshapes import manifest
+
+    if not isinstance(fmt, str):
+        return None
+    fn = JSON_DESCRIBERS.get(fmt)
+    if fn is None:
+        fn = manifest.json_describer(fmt)
+    return manifest.resolve(fn) if isinstance(fn, str) else fn
 
 
 def describe(path: PathLike) -> dict:
@@ -1540,14 +1561,14 @@ def describe(path: PathLike) -> dict:
 
         return {**base, **MeshSequence(p).describe()}
     ext = p.suffix.lower()
-    known = MESH_FORMATS + HEIGHTMAP_FORMATS + (".json", ".geojson", ".npz") + tuple(EXTENSION_DESCRIBERS)
+    extensions = _extension_describers()
+    known = MESH_FORMATS + HEIGHTMAP_FORMATS + (".json", ".geojson", ".npz") + tuple(extensions)
     p = check_input_file(p, formats=known, what="smartshapes")
     base["bytes"] = int(p.stat().st_size)
-    if ext in EXTENSION_DESCRIBERS:
-        import importlib
+    if ext in extensions:
+        from smartshapes import manifest
 
-        module, func = EXTENSION_DESCRIBERS[ext].split(":")
-        return {**base, **getattr(importlib.import_module(module), func)(p)}
+        return {**base, **manifest.resolve(extensions[ext])(p)}
     if ext in MESH_FORMATS:
         m = load_mesh(p)
         return {**base, "kind": "mesh", "format": ext.lstrip("."), **_mesh_summary(m)}
@@ -1555,11 +1576,12 @@ def describe(path: PathLike) -> dict:
         obj = load_json(p)
         d: dict[str, Any] = {**base, "kind": "json", "type": type(obj).__name__}
         fmt = obj.get("format") if isinstance(obj, dict) else None
-        if fmt in JSON_DESCRIBERS:
+        describer = _json_describer(fmt)
+        if describer is not None:
             from smartshapes.core.validate import guarded, redact
 
             try:
-                return {**base, **guarded(p, str(fmt), lambda: JSON_DESCRIBERS[fmt](obj, p), doc=obj)}
+                return {**base, **guarded(p, str(fmt), lambda: describer(obj, p), doc=obj)}
             except SmartShapesError as e:
                 problem = e.problem if isinstance(e, BadFile) else redact(str(e), obj)
                 raise BadFile(p, problem, "the file does not follow its declared format") from None

@@ -1,8 +1,11 @@
 """Editor pages: one module per tool, each registering itself with :func:`register_page`.
 
-A tool adds its page by dropping a module ``smartshapes/editor/pages/<tool>.py`` that subclasses
-:class:`Page` and calls :func:`register_page` at import time; :func:`load_pages` imports every
-module of this package, so the shell needs no edit. A page:
+A tool adds its page with a module that subclasses :class:`Page` and calls :func:`register_page`
+at import time, named as ``editor`` in the tool's :class:`~smartshapes.manifest.ToolSpec`
+(:mod:`smartshapes.manifest`; a plug-in tool's page may live in its own package).
+:func:`load_pages` imports the shell's own pages (every module of this package that is not a
+tool's: home, tree, terrain) and the page of every tool of the manifest, so the shell needs no
+edit. A page:
 
 * builds its widgets with the adapter inside the folder the shell opened for it
   (:meth:`Page.build`), and its scene nodes under :attr:`Page.root` (the shell hides that node
@@ -186,13 +189,19 @@ def register_page(name: str, title: str, factory: Callable[["ViserAdapter", str]
 
 
 def load_pages() -> None:
-    """Import every page module of this package once (each registers itself)."""
+    """Import the shell's own page modules and each tool's page module once (each registers itself)."""
     global _loaded
     if _loaded:
         return
-    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
-        if not info.name.startswith("_"):
-            importlib.import_module(f"{__name__}.{info.name}")
+    from smartshapes import manifest
+
+    tools = manifest.tools()
+    tool_names = {t.name for t in tools}
+    modules = [f"{__name__}.{info.name}" for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name)
+               if not info.name.startswith("_") and info.name not in tool_names]
+    modules += sorted({t.editor for t in tools if t.editor})
+    for name in modules:
+        importlib.import_module(name)
     _loaded = True
 
 
