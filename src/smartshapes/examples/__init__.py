@@ -6,9 +6,9 @@ from a seed, so a demo or a test can be reproduced anywhere.
 Modules (imported on use, so ``import smartshapes.examples`` stays cheap):
 
 ``noise``
-    Vectorised gradient (Perlin) noise :func:`~smartshapes.examples.noise.perlin1`,
-    :func:`~smartshapes.examples.noise.perlin2` and fractal sums
-    :func:`~smartshapes.examples.noise.fbm2`, :func:`~smartshapes.examples.noise.ridged2`.
+    Re-exports :mod:`smartshapes.core.noise`: vectorised gradient (Perlin) noise
+    :func:`~smartshapes.core.noise.perlin1`, :func:`~smartshapes.core.noise.perlin2` and fractal
+    sums :func:`~smartshapes.core.noise.fbm2`, :func:`~smartshapes.core.noise.ridged2`.
 ``terrain``
     :func:`~smartshapes.examples.terrain.fbm_terrain`, a mountain heightmap (fBm mixed with ridged
     noise, plus a carved valley draining south), its hillshade and a PNG preview.

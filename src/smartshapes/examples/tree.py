@@ -56,6 +56,7 @@ import numpy as np
 from smartshapes.core.coherency import CoherencyChecks
 from smartshapes.core.element import Element
 from smartshapes.core.io import write_bytes_atomic
+from smartshapes.core.primitives import UP as _UP, cylinders as _cylinders  # moved to core (grammars draws with them)
 from smartshapes.errors import BadInput
 
 if TYPE_CHECKING:  # trimesh is imported on use
@@ -80,7 +81,6 @@ MIN_BRANCH_LENGTH = 1e-6
 #: thinnest branch (m) the coherency checks accept as having a positive radius
 MIN_BRANCH_RADIUS = 1e-6
 _MAX_BRANCHES = 100_000
-_UP = np.array([0.0, 0.0, 1.0])
 
 
 # --- the L-system -------------------------------------------------------------------------
@@ -403,43 +403,6 @@ def branch_arrays(root: Element) -> tuple[list[str], np.ndarray, np.ndarray, np.
         ends.append(t)
         radii.append(r)
     return [b.id for b in branches], np.array(starts), np.array(ends), np.array(radii)
-
-
-def _cylinders(S: np.ndarray, E: np.ndarray, R: np.ndarray, sides: int) -> tuple[np.ndarray, np.ndarray]:
-    """Capped cylinders, all at once: vertices (n * (2 sides + 2), 3) and faces (n * 4 sides, 3), outward.
-
-    Per cylinder the vertices are the ``sides`` ring at ``start``, the ring at ``end``, then the
-    two cap centres.
-    """
-    n = len(S)
-    axis = E - S
-    length = np.linalg.norm(axis, axis=1)
-    a = np.where(length[:, None] > 1e-300, axis / np.maximum(length, 1e-300)[:, None], _UP)
-    # (u, v, a) right-handed orthonormal frame per branch, u from the world axis least aligned with a
-    helper = np.zeros_like(a)
-    helper[np.arange(n), np.argmin(np.abs(a), axis=1)] = 1.0
-    u = np.cross(a, helper)
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    v = np.cross(a, u)
-    theta = 2.0 * np.pi * np.arange(sides) / sides
-    ring = np.cos(theta)[None, :, None] * u[:, None, :] + np.sin(theta)[None, :, None] * v[:, None, :]  # (n, s, 3)
-    ring *= R[:, None, None]
-    V = np.concatenate([S[:, None] + ring, E[:, None] + ring, S[:, None], E[:, None]], axis=1)  # (n, 2s+2, 3)
-
-    k = np.arange(sides)
-    k1 = (k + 1) % sides
-    b0, b1, t0, t1 = k, k1, sides + k, sides + k1
-    cb, ct = np.full(sides, 2 * sides), np.full(sides, 2 * sides + 1)
-    local = np.concatenate(
-        [
-            np.column_stack([b0, b1, t1]),  # side, outward since (u, v, a) is right-handed
-            np.column_stack([b0, t1, t0]),
-            np.column_stack([cb, b1, b0]),  # bottom cap faces -a
-            np.column_stack([ct, t0, t1]),  # top cap faces +a
-        ]
-    )
-    F = local[None, :, :] + (np.arange(n) * (2 * sides + 2))[:, None, None]
-    return V.reshape(-1, 3), F.reshape(-1, 3).astype(np.int64)
 
 
 def tree_mesh(root: Element, *, sides: int = 10) -> "trimesh.Trimesh":

@@ -22,7 +22,7 @@ import numpy as np
 
 from smartshapes.core.heightmap import Heightmap
 from smartshapes.errors import BadInput
-from smartshapes.examples.noise import fbm2, perlin1
+from smartshapes.core.noise import fbm2, perlin1
 
 __all__ = ["village_world", "river_polyline", "WORLD_TYPES"]
 

@@ -93,7 +93,7 @@ class _Parts:
 
 
 def _branches(parts: _Parts, branches: list[Element]) -> None:
-    from smartshapes.examples.tree import _cylinders
+    from smartshapes.core.primitives import cylinders as _cylinders
 
     if not branches:
         return
@@ -129,7 +129,7 @@ def _branches(parts: _Parts, branches: list[Element]) -> None:
 
 
 def _light_trees(parts: _Parts, trees: list[Element]) -> None:
-    from smartshapes.examples.tree import _cylinders
+    from smartshapes.core.primitives import cylinders as _cylinders
 
     if not trees:
         return

@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from smartshapes.examples.noise import perlin2
+from smartshapes.core.noise import perlin2
 from smartshapes.waterfalls.controllers import cardinal_spline
 from smartshapes.waterfalls.isotonic import least_change_spans
 from smartshapes.waterfalls.params import WaterfallParams

@@ -32,7 +32,7 @@ _NODE_STYLE = {"source": ("^", "#1b9e77"), "well": ("v", "#7570b3"), "branch": (
 
 
 def _hillshade(z: np.ndarray, cell) -> np.ndarray:
-    from smartshapes.examples.terrain import hillshade
+    from smartshapes.core.shading import hillshade
 
     return np.nan_to_num(hillshade(Heightmap(z, cell_size=cell)), nan=0.6)
 

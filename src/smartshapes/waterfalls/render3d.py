@@ -114,7 +114,7 @@ def render_scene(result, *, size: tuple[int, int] = (1280, 800), azimuth: float 
     ``terrain_triangles``, ``water_triangles``, ``strokes``, ``water_pixels``).
     """
     from smartshapes.core.heightmap import Heightmap
-    from smartshapes.examples.terrain import terrain_colors
+    from smartshapes.core.shading import terrain_colors
     from smartshapes.waterfalls.export import TYPE_COLORS
 
     T = result.terrain

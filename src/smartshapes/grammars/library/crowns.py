@@ -82,7 +82,7 @@ def _turtle(seeds: Sequence[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray, n
     The same derivation and turtle as :func:`smartshapes.examples.tree.lsystem_tree` (depth 2,
     branching 3), vectorised over the trees (the word has the same modules for every seed).
     """
-    from smartshapes.examples.tree import _UP
+    from smartshapes.core.primitives import UP as _UP
 
     w0, args = _derive_batch(seeds)
     N = len(seeds)

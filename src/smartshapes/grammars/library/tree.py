@@ -138,7 +138,7 @@ GEOM = "geometric"
 # --- geometry helpers ----------------------------------------------------------------------------
 def branch_vertices(S: np.ndarray, E: np.ndarray, R: np.ndarray, sides: int = SIDES) -> np.ndarray:
     """(n, 2 sides + 2, 3) cylinder vertices of branches (the layout of ``tree_mesh``)."""
-    from smartshapes.examples.tree import _cylinders  # the foundation's cylinder builder
+    from smartshapes.core.primitives import cylinders as _cylinders  # the foundation's cylinder builder
 
     V, _ = _cylinders(np.atleast_2d(S), np.atleast_2d(E), np.atleast_1d(R), sides)
     return V.reshape(len(np.atleast_2d(S)), 2 * sides + 2, 3)
