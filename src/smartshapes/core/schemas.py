@@ -28,8 +28,6 @@ import math
 import re
 from typing import Any
 
-import numpy as np
-
 from smartshapes.core.validate import (
     BIG,
     COORD,
@@ -39,7 +37,6 @@ from smartshapes.core.validate import (
     Int,
     Limits,
     Map,
-    Null,
     Num,
     Nullable,
     Obj,

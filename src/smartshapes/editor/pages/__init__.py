@@ -41,8 +41,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from smartshapes.core.mesh import ray_triangle_hit  # noqa: F401  (re-exported for pages)
 from smartshapes.errors import BadFile, BadInput, EditorError, SmartShapesError
 
