@@ -6,8 +6,9 @@ the plug-ins of the ``smartshapes.tools`` entry-point group). Each adds its verb
 ``register(parser)`` of the CLI module its :class:`~smartshapes.manifest.ToolSpec` names (an
 ``argparse`` sub-parser to fill); a verb's handler is stored as ``func`` and receives the parsed
 arguments. The top-level parser is built from the manifest alone: a command line imports only
-the tool it names (``smartshapes --help``, ``demo``, ``edit`` and ``info`` import none). Options are parsed by :mod:`smartshapes.cli_types` (finite, bounded, integer where it
-must be; ``--at -1.5,0,2`` is a value). Any :class:`~smartshapes.errors.SmartShapesError` or
+the tool it names (``smartshapes --help``, ``demo``, ``edit`` and ``info`` import none). Options
+are parsed by :mod:`smartshapes.cli_types` (finite, bounded, integer where it must be;
+``--at -1.5,0,2`` is a value). Any :class:`~smartshapes.errors.SmartShapesError` or
 environment error (disk full, permission denied) becomes one line on stderr and exit code 2; any
 other exception one line with "please report" and exit code 3 (``-vv`` shows the traceback); a
 closed output pipe exits quietly (141); Ctrl-C exits with 130.
@@ -118,8 +119,7 @@ def _import_tool_cli(tool: manifest.ToolSpec):
     try:
         return importlib.import_module(tool.cli)
     except ModuleNotFoundError as exc:
-        parents = {tool.cli.rsplit(".", i)[0] for i in range(tool.cli.count(".") + 1)} - {"smartshapes"}
-        if exc.name not in parents:
+        if not manifest.is_absent(tool.cli, exc):
             raise  # a real import error inside the tool's CLI module (or a missing dependency)
         return None
 

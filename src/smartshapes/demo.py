@@ -114,7 +114,7 @@ def _load_section_modules() -> None:
         try:
             importlib.import_module(name)
         except ModuleNotFoundError as exc:
-            if exc.name not in {name.rsplit(".", i)[0] for i in range(name.count(".") + 1)} - {"smartshapes"}:
+            if not manifest.is_absent(name, exc):
                 raise
 
 

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 
 __all__ = ["ToolSpec", "BUILTIN", "ENTRY_POINT_GROUP", "RESERVED", "tools", "builtin", "get", "names",
-           "json_describer", "extension_describers", "resolve"]
+           "json_describer", "extension_describers", "is_absent", "resolve"]
 
 log = logging.getLogger("smartshapes")
 
@@ -221,6 +221,14 @@ def extension_describers() -> dict[str, str]:
         for ext, ref in t.extensions.items():
             out.setdefault(ext, ref)
     return out
+
+
+def is_absent(module: str, exc: ModuleNotFoundError) -> bool:
+    """True when ``exc`` says ``module`` itself, or a package above it other than ``smartshapes``, is
+    not there (a tool left out of this install), False for a module that one imports (a bug, or a
+    missing dependency the CLI reports as such)."""
+    parents = {module.rsplit(".", i)[0] for i in range(module.count(".") + 1)}
+    return exc.name in parents - {"smartshapes"}
 
 
 def resolve(ref: str):
