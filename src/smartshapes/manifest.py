@@ -11,7 +11,10 @@ A :class:`ToolSpec` names, by module path only, what a tool plugs into the shell
 * ``json_formats`` / ``extensions``: the describers ``smartshapes info`` uses for the JSON files
   whose ``"format"`` field it names, and for the file extensions of its own binary formats, as
   ``"module:function"`` with ``function(obj, path)`` resp. ``function(path)`` returning a dict
-  (:func:`smartshapes.core.io.describe` imports only the describer that matches the file).
+  (:func:`smartshapes.core.io.describe` imports only the describer that matches the file);
+* ``element_checks``: for the complex objects (``smartshapes.element`` files) whose root type it
+  makes, ``"module:function"`` with ``function(root) -> CoherencyChecks``, the checks ``info``
+  reports.
 
 This module imports nothing but the standard library (it sits below every layer that reads
 it: ``core.io`` for the describers, the CLI, the demo and the editor), and names no tool's code
@@ -38,7 +41,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 
 __all__ = ["ToolSpec", "BUILTIN", "ENTRY_POINT_GROUP", "RESERVED", "tools", "builtin", "get", "names",
-           "json_describer", "extension_describers", "is_absent", "resolve"]
+           "json_describer", "extension_describers", "element_checks", "is_absent", "resolve"]
 
 log = logging.getLogger("smartshapes")
 
@@ -74,6 +77,8 @@ class ToolSpec:
         ``"format"`` field of a JSON file -> ``"module:function"``, ``function(obj, path) -> dict``.
     extensions : mapping
         Lower-case file extension (``".stf"``) -> ``"module:function"``, ``function(path) -> dict``.
+    element_checks : mapping
+        Root element type (``"tree"``) -> ``"module:function"``, ``function(root) -> CoherencyChecks``.
     """
 
     name: str
@@ -85,6 +90,7 @@ class ToolSpec:
     editor: str | None = None
     json_formats: Mapping[str, str] = field(default_factory=dict)
     extensions: Mapping[str, str] = field(default_factory=dict)
+    element_checks: Mapping[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not _NAME_RE.match(self.name) or self.name in RESERVED:
@@ -95,7 +101,7 @@ class ToolSpec:
             mod = getattr(self, what)
             if mod is not None and (not isinstance(mod, str) or not re.match(r"^[A-Za-z_][\w.]*$", mod)):
                 raise ValueError(f"tool {self.name!r}: {what} must be a module path, got {mod!r}")
-        for what in ("json_formats", "extensions"):
+        for what in ("json_formats", "extensions", "element_checks"):
             table = dict(getattr(self, what))
             for key, ref in table.items():
                 if not isinstance(ref, str) or not _REF_RE.match(ref):
@@ -126,11 +132,13 @@ BUILTIN: tuple[ToolSpec, ...] = (
     ToolSpec(
         "grammars", "sculpt hierarchical objects whose deformation rules keep them coherent", "3.4",
         cli="smartshapes.grammars.cli", demo="smartshapes.grammars.demo", demo_order=20, editor="smartshapes.editor.pages.grammars",
+        element_checks={t: "smartshapes.grammars.library:checks_for" for t in ("tree", "house", "forest", "village", "flock", "scene")},
     ),
     ToolSpec(
         "waterfalls", "draw river and waterfall networks over a terrain; flows, meshes and carved terrain follow", "4.2",
         cli="smartshapes.waterfalls.cli", demo="smartshapes.waterfalls.demo", demo_order=40, editor="smartshapes.editor.pages.waterfalls",
-        json_formats={"smartshapes.waterfalls.scene": "smartshapes.waterfalls.controllers:_describe_scene"},
+        json_formats={"smartshapes.waterfalls.scene": "smartshapes.waterfalls.controllers:_describe_scene",
+                      "smartshapes.waterfalls.network": "smartshapes.waterfalls.controllers:_describe_network"},
     ),
     ToolSpec(
         "fluids", "extract space-time features from liquid mesh sequences; copy, edit and paste them", "4.3",
@@ -211,6 +219,14 @@ def json_describer(fmt: str) -> str | None:
     for t in tools():
         if fmt in t.json_formats:
             return t.json_formats[fmt]
+    return None
+
+
+def element_checks(root_type: str) -> str | None:
+    """``"module:function"`` giving the coherency checks of complex objects of root type ``root_type``, or None."""
+    for t in tools():
+        if root_type in t.element_checks:
+            return t.element_checks[root_type]
     return None
 
 

@@ -72,14 +72,31 @@ def test_every_builtin_tool_declares_modules_that_exist():
 
 def test_the_manifest_describers_are_those_the_tools_register():
     """The tools still register their describers at import (for callers of core.io that import
-    them first); the manifest must name the same functions."""
+    them first); the manifest must name the same functions, and every one of them (else
+    ``smartshapes info``, which imports no tool first, would not know the format)."""
     from smartshapes.core import io as core_io
 
     for tool in manifest.builtin():
-        if tool.cli:
-            importlib.import_module(tool.cli)
-        for fmt, ref in tool.json_formats.items():
-            assert core_io.JSON_DESCRIBERS.get(fmt, manifest.resolve(ref)) is manifest.resolve(ref), fmt
+        importlib.import_module(tool.cli)
+    declared = {fmt: ref for tool in manifest.builtin() for fmt, ref in tool.json_formats.items()}
+    for fmt, fn in core_io.JSON_DESCRIBERS.items():
+        if fmt != "smartshapes.element":
+            assert fmt in declared, f"{fmt} is registered in core.io but declared in no ToolSpec"
+            assert manifest.resolve(declared[fmt]) is fn, fmt
+    assert not core_io.EXTENSION_DESCRIBERS and not core_io.ELEMENT_CHECKS  # all in the manifest
+
+
+def test_info_on_a_grammar_object_reports_its_grammars_checks_through_the_manifest(tmp_path):
+    from smartshapes.cli import main as _  # noqa: F401  (the CLI is importable without any tool)
+
+    assert manifest.element_checks("tree") == "smartshapes.grammars.library:checks_for"
+    assert manifest.element_checks("no-such-type") is None
+    house = tmp_path / "h.json"
+    r = subprocess.run([sys.executable, "-m", "smartshapes", "grammars", "new", "house", "--size", "1", "-o", str(house)],
+                       capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(SRC)}, timeout=300)
+    assert r.returncode == 0, r.stderr
+    got = _loaded_after(f"from smartshapes.cli import main\nassert main(['info', '--json', {str(house)!r}]) == 0")
+    assert got["tools"] == ["grammars"] or set(got["tools"]) <= {"grammars", "examples"}, got
 
 
 @pytest.mark.parametrize("kwargs", [

@@ -16,7 +16,6 @@ import pytest
 
 from shared_data import require_shared
 from smartshapes.cli import main
-from smartshapes.core.coherency import summarize
 from smartshapes.core.io import describe
 from smartshapes.errors import BadInput
 from smartshapes.waterfalls.complex_object import NETWORK_CHECKS

@@ -1499,19 +1499,19 @@ def _describe_element(obj: dict, path: Path) -> dict[str, Any]:
 
 
 #: root element type -> ``"module:function"`` giving the CoherencyChecks of such an object
-#: (``fn(root) -> CoherencyChecks``), imported only when one is described
-ELEMENT_CHECKS: dict[str, str] = {t: "smartshapes.grammars.library:checks_for" for t in ("tree", "house", "forest", "village", "flock", "scene")}
+#: (``fn(root) -> CoherencyChecks``), imported only when one is described, in addition to the
+#: tools' own (:attr:`smartshapes.manifest.ToolSpec.element_checks`; an entry here takes precedence)
+ELEMENT_CHECKS: dict[str, str] = {}
 
 
 def _element_checks(root: Any) -> Any:
     """The coherency checks of an element file's tool, or None when its root type is not a known one."""
-    import importlib
+    from smartshapes import manifest
 
-    ref = ELEMENT_CHECKS.get(root.type)
+    ref = ELEMENT_CHECKS.get(root.type) or manifest.element_checks(root.type)
     if ref is None:
         return None
-    module, func = ref.split(":")
-    return getattr(importlib.import_module(module), func)(root)
+    return manifest.resolve(ref)(root)
 
 
 #: ``"format"`` field of a JSON file -> ``fn(obj, path) -> dict`` (or ``"module:function"``) used by
