@@ -374,7 +374,7 @@ def saturation_work(capacity: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     return np.zeros(cap), np.zeros(cap), np.full(cap, -1, dtype=np.int64), np.zeros(cap, dtype=np.int64), np.zeros(2, dtype=np.int64)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)  # nogil: the independent chains of a small type run in threads
 def mh_run(g, t, logH, invw, nb, F, fgeo, mut, state, mode, log_beta_area, pick, accept, prop, box, sat, A, dA, mark, touched, ctr):
     """Run ``len(pick)`` Metropolis-Hastings proposals for type ``t`` (see the module docstring).
 

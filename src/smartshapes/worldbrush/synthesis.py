@@ -64,6 +64,7 @@ Acceptance ratio (``ratio``) and count control (``count``), measured on the real
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -79,6 +80,8 @@ __all__ = ["TypeModel", "SynthesisModel", "Convergence", "DEFAULT_CONVERGENCE", 
 RATIOS = ("geyer-moller", "balanced")
 COUNTS = ("fixed", "free")
 DEFAULT_SWEEPS = 60
+#: threads for the independent chains of one type (the machine's cores, at most 4)
+CHAIN_THREADS = max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)))
 #: random pairs per bin of the factors' own PCF in a painted zone (:func:`_factor_targets`)
 FACTOR_PCF_PAINT_SAMPLES = 1000
 #: h floor outside the hard core, so a bin no exemplar pair fell in is unlikely, not forbidden
@@ -637,9 +640,26 @@ def _run_type(
     """
     n_el = n_star if init is None else len(init)
     R = 1 if (convergence is None or targets is None or init is not None) else convergence.chains(n_el)
+
+    def one(chain_rng):
+        return _chain(fixed_xy, fixed_kind, zone, region_extent, t, tables, n_star, sweeps, mode, chain_rng, init=init, targets=targets, convergence=convergence, **kwargs)
+
+    if R == 1:
+        outs = [one(rng)]
+    else:
+        # independent chains, each with its own stream spawned from rng (the result does not depend
+        # on the threads' order); the MH kernel releases the GIL, so they share the machine's cores
+        streams = rng.spawn(R)
+        workers = min(R, CHAIN_THREADS)
+        if workers > 1:
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="smartshapes-mh") as ex:
+                outs = list(ex.map(one, streams))
+        else:
+            outs = [one(s) for s in streams]
     best = None
-    for _ in range(R):
-        out = _chain(fixed_xy, fixed_kind, zone, region_extent, t, tables, n_star, sweeps, mode, rng, init=init, targets=targets, convergence=convergence, **kwargs)
+    for out in outs:
         if best is None or out[2]["error"] < best[2]["error"]:
             best = out
     best[2]["chains"] = R
