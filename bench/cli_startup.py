@@ -67,7 +67,7 @@ def main() -> None:
             ["--help"],
             ["--version"],
             ["info", "h.json"],
-            ["worldbrush", "--help"],
+            *([tool, "--help"] for tool in ("parts", "worldbrush", "grammars", "waterfalls", "fluids")),
             ["grammars", "new", "house", "--size", "1", "-o", "out.json"],
         ]
         print(f"A = {new}\nB = {old}\nmedians of {opts.runs} runs each, A and B in turn; ratio = median of A/B pair by pair\n")
@@ -76,7 +76,7 @@ def main() -> None:
             r = pair(new, old, ["-m", "smartshapes", *args], opts.runs, cwd)
             print(f"{'smartshapes ' + ' '.join(args):<44} {r['a_cpu']:8.3f} {r['b_cpu']:8.3f} {r['ratio_cpu']:8.3f} {r['a_wall']:9.3f} {r['b_wall']:9.3f} {r['ratio_wall']:9.3f}")
         print("\nthe CLI layer's own share (A only): a tool command against importing that tool's CLI module alone")
-        for tool in ("worldbrush", "grammars"):
+        for tool in ("parts", "worldbrush", "grammars", "waterfalls", "fluids"):
             r = pair(new, new, ["-m", "smartshapes", tool, "--help"], opts.runs, cwd, b_args=["-c", f"import smartshapes.{tool}.cli"])
             print(f"{'smartshapes ' + tool + ' --help':<44} {r['a_cpu']:8.3f} {r['b_cpu']:8.3f} {r['ratio_cpu']:8.3f}   overhead {r['a_cpu'] - r['b_cpu']:+.3f} s cpu")
 

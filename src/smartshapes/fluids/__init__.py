@@ -30,16 +30,54 @@ Example
 >>> frames = fluids.paste_frames("ocean/", [(rep, fluids.SpaceTimeTransform((0, 0, 0), time_scale=2))])  # doctest: +SKIP
 """
 
-from smartshapes.fluids.aggregation import DEFAULT_EPSILON, DEFAULT_WEIGHTS, SpaceTimeFeature, aggregate, edge_costs, path_cover
-from smartshapes.fluids.detection import DetectionParams, FrameDetector, curvature
-from smartshapes.fluids.extraction import FeatureSet, extract_features, load_features, open_sequence
-from smartshapes.fluids.fileformat import feature_from_bytes, feature_to_bytes, load_feature, save_feature
-from smartshapes.fluids.insertion import Placement, TargetFrame, insert_frame
-from smartshapes.fluids.representation import FeatureRepresentation, MeshFrame, TextureFrame, represent_feature
-from smartshapes.fluids.segmentation import FrameFeature, segment
-from smartshapes.fluids.temporality import Temporality, temporality
-from smartshapes.fluids.tools import (CutReport, PasteReport, SpaceTimeTransform, copy_feature, cut_frames, paste_frames,
-                                      write_frames_like)
+import sys as _sys
+import types as _types
+
+# the names below are imported on first use (PEP 562), so "smartshapes fluids --help" does not load the pipeline (numba kernels, trimesh, scipy)
+_LAZY = {
+    "DEFAULT_EPSILON": "aggregation", "DEFAULT_WEIGHTS": "aggregation", "SpaceTimeFeature": "aggregation", "aggregate": "aggregation", "edge_costs": "aggregation", "path_cover": "aggregation",
+    "DetectionParams": "detection", "FrameDetector": "detection", "curvature": "detection",
+    "FeatureSet": "extraction", "extract_features": "extraction", "load_features": "extraction", "open_sequence": "extraction",
+    "feature_from_bytes": "fileformat", "feature_to_bytes": "fileformat", "load_feature": "fileformat", "save_feature": "fileformat",
+    "Placement": "insertion", "TargetFrame": "insertion", "insert_frame": "insertion",
+    "FeatureRepresentation": "representation", "MeshFrame": "representation", "TextureFrame": "representation", "represent_feature": "representation",
+    "FrameFeature": "segmentation", "segment": "segmentation",
+    "Temporality": "temporality", "temporality": "temporality",
+    "CutReport": "tools", "PasteReport": "tools", "SpaceTimeTransform": "tools", "copy_feature": "tools", "cut_frames": "tools", "paste_frames": "tools", "write_frames_like": "tools",
+}
+
+
+def __getattr__(name: str):
+    import importlib
+    import importlib.util
+
+    mod = _LAZY.get(name)
+    if mod is None:
+        # a submodule, as ``import smartshapes.fluids`` used to load them all
+        if not name.startswith("_") and importlib.util.find_spec(f"{__name__}.{name}") is not None:
+            return importlib.import_module(f"{__name__}.{name}")
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
+class _Package(_types.ModuleType):
+    """This package's module type: the function ``temporality`` keeps its name over the submodule
+    ``temporality`` when that submodule is first imported (the import system binds a submodule as
+    an attribute of its package), as it did when this package imported everything at once."""
+
+    def __setattr__(self, name: str, value: object) -> None:
+        if name in _LAZY and _LAZY[name] == name and isinstance(value, _types.ModuleType):
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+
+_sys.modules[__name__].__class__ = _Package
 
 __all__ = [
     "DEFAULT_EPSILON", "DEFAULT_WEIGHTS", "DetectionParams", "FrameDetector", "curvature", "FrameFeature", "segment",

@@ -13,7 +13,6 @@ from pathlib import Path
 
 from smartshapes.errors import BadInput
 from smartshapes import cli_types as ct
-from smartshapes.fluids import extraction as _extraction  # noqa: F401  (registers the FEATURES.json describer for `smartshapes info`)
 
 __all__ = ["register"]
 

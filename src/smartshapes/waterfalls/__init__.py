@@ -30,6 +30,7 @@ incrementally after an edit; :func:`write_outputs` writes a build folder atomica
 
 >>> from smartshapes.examples.terrain import fbm_terrain
 >>> from smartshapes.examples.waterfall_scene import example_network
+>>> from smartshapes.waterfalls import build_scene, metric_terrain
 >>> T = metric_terrain(fbm_terrain((65, 65), seed=1))
 >>> scene = build_scene(example_network(T, seed=0), T)
 >>> scene.check()["conservation"]["worst_m3s"] < 1e-9
@@ -45,19 +46,42 @@ import os as _os
 
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from smartshapes.waterfalls.classification import APPEARANCE, ARCHETYPES, TYPES, classify, segment_hydraulics
-from smartshapes.waterfalls.controllers import Controller, ControllerNetwork, ControlPoint, cardinal_spline, load_scene, save_scene
-from smartshapes.waterfalls.export import write_outputs
-from smartshapes.waterfalls.grid import TerrainGrid, metric_terrain
-from smartshapes.waterfalls.hydraulics import HydraulicGraph, build_hydraulic_graph
-from smartshapes.waterfalls.maps import ParameterMaps, build_maps
-from smartshapes.waterfalls.mesh import IntegrationMesh, SplashEmitters, build_integration_mesh
-from smartshapes.waterfalls.network import WaterfallNetwork, build_waterfall_network
-from smartshapes.waterfalls.params import WaterfallParams
-from smartshapes.waterfalls.pipeline import SceneResult, WaterfallScene, build_scene, check_scene
-from smartshapes.waterfalls.poisson import PoissonHierarchy, solve_constrained_poisson
-from smartshapes.waterfalls.slope import CorrectedNetwork, correct_slopes
-from smartshapes.waterfalls.terrain import TerrainAdaptation, adapt_terrain
+# the names below are imported on first use (PEP 562), so "smartshapes waterfalls --help" does not load the pipeline (numba kernels, scipy)
+_LAZY = {
+    "APPEARANCE": "classification", "ARCHETYPES": "classification", "TYPES": "classification", "classify": "classification", "segment_hydraulics": "classification",
+    "Controller": "controllers", "ControllerNetwork": "controllers", "ControlPoint": "controllers", "cardinal_spline": "controllers", "load_scene": "controllers", "save_scene": "controllers",
+    "write_outputs": "export",
+    "TerrainGrid": "grid", "metric_terrain": "grid",
+    "HydraulicGraph": "hydraulics", "build_hydraulic_graph": "hydraulics",
+    "ParameterMaps": "maps", "build_maps": "maps",
+    "IntegrationMesh": "mesh", "SplashEmitters": "mesh", "build_integration_mesh": "mesh",
+    "WaterfallNetwork": "network", "build_waterfall_network": "network",
+    "WaterfallParams": "params",
+    "SceneResult": "pipeline", "WaterfallScene": "pipeline", "build_scene": "pipeline", "check_scene": "pipeline",
+    "PoissonHierarchy": "poisson", "solve_constrained_poisson": "poisson",
+    "CorrectedNetwork": "slope", "correct_slopes": "slope",
+    "TerrainAdaptation": "terrain", "adapt_terrain": "terrain",
+}
+
+
+def __getattr__(name: str):
+    import importlib
+    import importlib.util
+
+    mod = _LAZY.get(name)
+    if mod is None:
+        # a submodule, as ``import smartshapes.waterfalls`` used to load them all
+        if not name.startswith("_") and importlib.util.find_spec(f"{__name__}.{name}") is not None:
+            return importlib.import_module(f"{__name__}.{name}")
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "APPEARANCE",

@@ -19,7 +19,6 @@ from pathlib import Path
 
 from smartshapes.errors import BadInput
 from smartshapes import cli_types as ct
-from smartshapes.waterfalls import controllers as _controllers  # noqa: F401  (registers the SCENE.json describer for `smartshapes info`)
 
 __all__ = ["register"]
 

@@ -13,12 +13,13 @@ import csv
 import io
 import re
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from smartshapes.errors import BadInput
 from smartshapes import cli_types as ct
-from smartshapes.worldbrush import io as wio  # registers the world/palette describers for `smartshapes info`
+
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = ["register"]
 
@@ -54,6 +55,7 @@ def _out(args, *, suffix: str) -> Path:
 
 
 def _rng(args) -> np.random.Generator:
+    import numpy as np
     return np.random.default_rng(args.seed)
 
 
@@ -65,6 +67,7 @@ def _counts(report: dict) -> str:
 # --- verbs ---------------------------------------------------------------------------------------
 def _cmd_pipette(args) -> int:
     from smartshapes.worldbrush.color import pipette
+    from smartshapes.worldbrush import io as wio
 
     world = wio.load_world(args.world)
     zone = _zone(args, "zone")
@@ -82,11 +85,13 @@ def _cmd_pipette(args) -> int:
 
 
 def _palette_color(args, name: str):
+    from smartshapes.worldbrush import io as wio
     return wio.load_palette(args.palette).get(name)
 
 
 def _cmd_paste(args) -> int:
     from smartshapes.worldbrush.tools import paste
+    from smartshapes.worldbrush import io as wio
 
     out = _out(args, suffix=".json")
     world = wio.load_world(args.world)
@@ -112,6 +117,7 @@ def _cmd_paste(args) -> int:
 def _cmd_brush(args) -> int:
     from smartshapes.worldbrush.tools import brush
     from smartshapes.worldbrush.zones import parse_points
+    from smartshapes.worldbrush import io as wio
 
     out = _out(args, suffix=".json")
     world = wio.load_world(args.world)
@@ -126,6 +132,7 @@ def _cmd_brush(args) -> int:
 
 def _cmd_gradient(args) -> int:
     from smartshapes.worldbrush.tools import gradient
+    from smartshapes.worldbrush import io as wio
 
     out = _out(args, suffix=".json")
     world = wio.load_world(args.world)
@@ -138,6 +145,7 @@ def _cmd_gradient(args) -> int:
 
 def _cmd_stretch(args) -> int:
     from smartshapes.worldbrush.tools import stretch
+    from smartshapes.worldbrush import io as wio
 
     out = _out(args, suffix=".json")
     world = wio.load_world(args.world)
@@ -150,6 +158,7 @@ def _cmd_stretch(args) -> int:
 def _cmd_move(args) -> int:
     from smartshapes.worldbrush.tools import move
     from smartshapes.worldbrush.zones import parse_points
+    from smartshapes.worldbrush import io as wio
 
     out = _out(args, suffix=".json")
     world = wio.load_world(args.world)
@@ -165,6 +174,7 @@ def _cmd_move(args) -> int:
 
 def _cmd_interpolate(args) -> int:
     from smartshapes.worldbrush.interpolation import interpolate_colors
+    from smartshapes.worldbrush import io as wio
 
     pal = wio.load_palette(args.palette)
     c = interpolate_colors(pal.get(args.a), pal.get(args.b), args.t, name=args.name)
@@ -177,6 +187,7 @@ def _cmd_interpolate(args) -> int:
 def _cmd_pcf(args) -> int:
     from smartshapes.core.io import write_text_atomic
     from smartshapes.worldbrush.analysis import pcf_table
+    from smartshapes.worldbrush import io as wio
 
     out = _out(args, suffix=".csv")
     world = wio.load_world(args.world)
@@ -194,6 +205,7 @@ def _cmd_pcf(args) -> int:
 
 def _cmd_render(args) -> int:
     from smartshapes.worldbrush.render import render_png
+    from smartshapes.worldbrush import io as wio
 
     out = _out(args, suffix=".png")
     world = wio.load_world(args.world)
