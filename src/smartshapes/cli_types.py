@@ -204,7 +204,7 @@ def frames_slice(*, max_index: int = 10**7) -> Callable[[str], str]:
     def parse(text: str) -> str:
         parts = str(text).split(":")
         ok = 1 <= len(parts) <= 3 and (len(parts) > 1 or parts[0].strip() != "")
-        vals = []
+        vals: list[int | None] = []
         for p in parts if ok else ():
             p = p.strip()
             if p == "":

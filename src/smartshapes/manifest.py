@@ -39,6 +39,7 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import Any
 
 __all__ = ["ToolSpec", "BUILTIN", "ENTRY_POINT_GROUP", "RESERVED", "tools", "builtin", "get", "names",
            "json_describer", "extension_describers", "element_checks", "is_absent", "resolve"]
@@ -247,7 +248,7 @@ def is_absent(module: str, exc: ModuleNotFoundError) -> bool:
     return exc.name in parents - {"smartshapes"}
 
 
-def resolve(ref: str):
+def resolve(ref: str) -> Any:
     """Import ``"module:function"`` and return the function."""
     import importlib
 

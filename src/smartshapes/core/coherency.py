@@ -72,7 +72,7 @@ class Check:
     def measure(self, element: Element) -> list[tuple[str, float]]:
         """``[(detail, magnitude), ...]`` of this check on one element (NaN counts as infinite)."""
         out = self.fn(element)
-        pairs = [("", float(out))] if np.isscalar(out) else [(str(d), float(m)) for d, m in out]  # type: ignore[union-attr]
+        pairs = [("", float(out))] if np.isscalar(out) else [(str(d), float(m)) for d, m in out]  # type: ignore[union-attr, arg-type]
         return [(d, float("inf") if np.isnan(m) else m) for d, m in pairs]
 
 
@@ -95,7 +95,7 @@ class CoherencyChecks:
         self.checks.setdefault(type, []).append(check)
         return check
 
-    def internal(self, type: str, *, name: str | None = None, tolerance: float = 1e-9, unit: str = "") -> Callable:
+    def internal(self, type: str, *, name: str | None = None, tolerance: float = 1e-9, unit: str = "") -> Callable[[Callable[[Element], CheckResult]], Callable[[Element], CheckResult]]:
         """Decorator: declare an internal-coherency check (depends on the element's own parameters)."""
 
         def deco(fn: Callable[[Element], CheckResult]) -> Callable[[Element], CheckResult]:
@@ -104,7 +104,7 @@ class CoherencyChecks:
 
         return deco
 
-    def hierarchical(self, type: str, *, name: str | None = None, tolerance: float = 1e-9, unit: str = "") -> Callable:
+    def hierarchical(self, type: str, *, name: str | None = None, tolerance: float = 1e-9, unit: str = "") -> Callable[[Callable[[Element], CheckResult]], Callable[[Element], CheckResult]]:
         """Decorator: declare a hierarchical-coherency check (depends on the element and its children)."""
 
         def deco(fn: Callable[[Element], CheckResult]) -> Callable[[Element], CheckResult]:

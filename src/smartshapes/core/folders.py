@@ -204,7 +204,7 @@ def _alive(pid: int) -> bool:
 
 def _stale_entries(parent: Path, name: str) -> list[tuple[Path, str, float]]:
     """``(path, kind, mtime)`` of the temporaries of ``name`` in ``parent`` left by dead processes."""
-    out = []
+    out: list[tuple[Path, str, float]] = []
     prefix = f".{name}."
     now = time.time()
     try:
@@ -296,9 +296,9 @@ def atomic_folder(target: PathLike, *, carry: Callable[[str], bool] | None = Non
         raise BadFile(target, f"cannot be written: {e.strerror or type(e).__name__} in {str(parent)!r}", "choose a writable folder") from None
     try:
         if carry is not None and target.is_dir():
-            for e in os.scandir(target):
-                if e.is_file(follow_symlinks=False) and not e.name.startswith(f".{target.name}.") and carry(e.name):
-                    shutil.copy2(e.path, tmp / e.name)
+            for entry in os.scandir(target):
+                if entry.is_file(follow_symlinks=False) and not entry.name.startswith(f".{target.name}.") and carry(entry.name):
+                    shutil.copy2(entry.path, tmp / entry.name)
         yield tmp
         swap_in(tmp, target)
     except BaseException:

@@ -37,7 +37,7 @@ import warnings
 import zipfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import Any, BinaryIO, TextIO
+from typing import IO, Any
 
 import numpy as np
 
@@ -96,7 +96,7 @@ def _check_output_path(path: PathLike) -> Path:
 @contextlib.contextmanager
 def atomic_write(
     path: PathLike, mode: str = "wb", *, encoding: str = "utf-8", newline: str | None = None
-) -> Iterator[BinaryIO | TextIO]:
+) -> Iterator[IO[Any]]:
     """Open ``path`` for writing so that it is replaced all at once, or not at all.
 
     The data go to a hidden temporary file in the same folder (same filesystem, so the final
@@ -250,7 +250,7 @@ def save_npz_atomic(path: PathLike, /, **arrays: Any) -> Path:
             raise BadInput(f"cannot write {os.fspath(path)}: array {k!r} holds Python objects; store numbers or strings")
         clean[k] = a
     with atomic_write(path, "wb") as f:
-        np.savez_compressed(f, **clean)
+        np.savez_compressed(f, **clean)  # type: ignore[arg-type]  # the stubs read a name as allow_pickle
     return Path(path)
 
 
@@ -825,8 +825,8 @@ def save_mesh(mesh: Any, path: PathLike) -> Path:
         return write_text_atomic(p, _obj_text({"": (V, F)}))
     tm = trimesh.Trimesh(V, F, process=False, validate=False)
     file_type = ext.lstrip(".")
-    data = tm.export(file_type=file_type, **({"digits": 17} if ext == ".off" else {}))
-    return write_bytes_atomic(p, data if isinstance(data, bytes) else data.encode("utf-8"))
+    data = tm.export(file_type=file_type, **({"digits": 17} if ext == ".off" else {}))  # type: ignore[arg-type]  # trimesh's stubs miss its exporters' keywords
+    return write_bytes_atomic(p, data if isinstance(data, bytes) else data.encode("utf-8"))  # type: ignore[union-attr]  # not a dict for a mesh export
 
 
 def save_mesh_parts(parts: Mapping[str, Any], path: PathLike) -> Path:
@@ -1089,7 +1089,7 @@ def _load_tiff(p: Path, nodata: float | None, max_cells: int = 0) -> tuple[np.nd
                     raise BadFile(p, f"has {spp} samples per pixel (a colour image?); a heightmap TIFF has one band", "export a single-band elevation TIFF")
                 _check_cells(p, tuple(page.shape), max_cells)  # before decoding: compressed zeros are tiny
                 a = page.asarray()
-                tags = {t.code: t.value for t in page.tags.values()}
+                tags = {t.code: t.value for t in page.tags.values()}  # type: ignore[union-attr]  # the first page is a TiffPage
                 geokeys = tf.geotiff_metadata if tf.is_geotiff else None
                 n_pages = len(tf.pages)
     except SmartShapesError:
@@ -1240,7 +1240,7 @@ def _load_asc(p: Path, nodata: float | None, max_cells: int = 0) -> tuple[np.nda
         if bad.size:
             raise BadFile(p, first_bad, "fix that row or the ncols header")
         raise BadFile(p, f"has {len(counts)} rows of values, expected {nrows} (nrows)", "fix the nrows header or remove the extra rows")
-    z = z.reshape(nrows, ncols)
+    z = z.reshape(nrows, ncols)  # type: ignore[assignment]
     nd = nodata if nodata is not None else file_nodata
     if nd is not None and math.isfinite(nd):
         z[z == nd] = np.nan

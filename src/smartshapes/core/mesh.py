@@ -468,7 +468,7 @@ def mass_matrix(V, F, *, kind: str = "voronoi") -> sp.csr_matrix:
         obtuse_corner = cot < 0  # angle > 90 degrees
         obtuse_face = obtuse_corner.any(axis=1)
         mixed = np.where(obtuse_corner, area[:, None] / 2.0, area[:, None] / 4.0)
-        corner = np.where(obtuse_face[:, None], mixed, vor)
+        corner = np.where(obtuse_face[:, None], mixed, vor)  # type: ignore[index]  # an array (numpy's stubs allow a scalar)
         corner[bad] = 0.0
     else:
         raise BadInput(f"mass_matrix: kind must be 'voronoi' or 'barycentric', got {kind!r}")
@@ -709,7 +709,7 @@ def component_volumes(V, F, *, labels=None) -> np.ndarray:
     cnt = np.bincount(corner_lab, minlength=k).astype(np.float64)
     P = V[F].reshape(-1, 3)
     ref = np.stack([np.bincount(corner_lab, weights=P[:, d], minlength=k) for d in range(3)], axis=1)
-    ref /= np.maximum(cnt, 1)[:, None]
+    ref /= np.maximum(cnt, 1)[:, None]  # type: ignore[misc]  # float sums of weights (the stubs read bincount as int)
     Q = V[F] - ref[labels][:, None, :]
     tet = np.einsum("ij,ij->i", Q[:, 0], np.cross(Q[:, 1], Q[:, 2])) / 6.0
     vol = np.bincount(labels, weights=tet, minlength=k)

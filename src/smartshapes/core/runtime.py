@@ -17,6 +17,7 @@ import os
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 __all__ = ["configure_numba_cache", "writable_dir"]
 
@@ -56,7 +57,7 @@ def _disable_numba_caching() -> None:
     if getattr(original, "_smartshapes_safe", False):
         return
 
-    def enable_caching(self):  # pragma: no cover - only without any writable folder
+    def enable_caching(self: Any) -> None:  # pragma: no cover - only without any writable folder
         try:
             original(self)
         except RuntimeError:
@@ -65,7 +66,7 @@ def _disable_numba_caching() -> None:
             self._cache = NullCache()
 
     enable_caching._smartshapes_safe = True  # type: ignore[attr-defined]
-    dispatcher.Dispatcher.enable_caching = enable_caching
+    dispatcher.Dispatcher.enable_caching = enable_caching  # type: ignore[method-assign]  # numba's hook, patched on purpose
 
 
 def configure_numba_cache() -> str | None:
@@ -105,7 +106,7 @@ def configure_numba_cache() -> str | None:
             try:
                 from numba.core import config
 
-                config.CACHE_DIR = chosen or ""
+                config.CACHE_DIR = chosen or ""  # type: ignore[attr-defined]  # set at run time by numba
             except Exception:
                 pass
     _done = chosen or ""

@@ -160,10 +160,10 @@ class MeshSequence:
             entries = list(os.scandir(p))
         except PermissionError as e:
             raise BadFile(p, "cannot be listed: permission denied") from e
-        for e in entries:
-            if e.name.startswith(".") or not e.is_file():
+        for entry in entries:
+            if entry.name.startswith(".") or not entry.is_file():
                 continue
-            stem, ext = os.path.splitext(e.name)
+            stem, ext = os.path.splitext(entry.name)
             ext = ext.lower()
             if ext not in FRAME_FORMATS:
                 continue
@@ -172,7 +172,7 @@ class MeshSequence:
                 continue
             if self._prefix is not None and m["prefix"] != self._prefix:
                 continue
-            groups.setdefault((m["prefix"], ext), []).append((int(m["num"]), e.path))
+            groups.setdefault((m["prefix"], ext), []).append((int(m["num"]), entry.path))
         if not groups:
             which = f" with prefix {self._prefix!r}" if self._prefix is not None else ""
             raise BadFile(
@@ -396,7 +396,7 @@ class MeshSequence:
                 fr = self[j]
                 nv[j], nf[j] = len(fr.vertices), len(fr.faces)  # type: ignore[union-attr]
             else:
-                nv[j], nf[j] = shapes[0][0], shapes[1][0]
+                nv[j], nf[j] = shapes[0][0], shapes[1][0]  # type: ignore[index]  # both shapes are read
         return nv, nf
 
     def summary(self) -> dict[str, np.ndarray]:

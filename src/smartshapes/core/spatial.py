@@ -233,7 +233,7 @@ class _IndexBase:
         -------
         list of q int64 arrays
         """
-        offsets, idx = self.query_radius_csr(points, r)
+        offsets, idx = self.query_radius_csr(points, r)  # type: ignore[attr-defined]  # every index class defines it
         if len(offsets) == 1:
             return []
         return np.split(idx, offsets[1:-1])
@@ -363,20 +363,20 @@ class KDTreeIndex(_IndexBase):
         if q == 0 or kk == 0:
             return dist, ids
         w = _workers(q)
-        _, j = self._tree.query(Q, k=kk, workers=w)
+        _, j = self._tree.query(Q, k=kk, workers=w)  # type: ignore[union-attr]  # not None: n > 0 here
         j = np.asarray(j, dtype=np.int64).reshape(q, kk)
         d2 = _sqdist(Q[:, None, :], self._p[j])
         # ties at the k-th distance (or a rounding difference with scipy) may leave out a point
         # the canonical (distance, id) order wants: widen those rows until all candidates are in
         kth = np.sqrt(d2.max(axis=1))
-        cnt = np.asarray(self._tree.query_ball_point(Q, kth * _R_HI, return_length=True, workers=w), dtype=np.int64)
+        cnt = np.asarray(self._tree.query_ball_point(Q, kth * _R_HI, return_length=True, workers=w), dtype=np.int64)  # type: ignore[union-attr]  # not None: n > 0 here
         rows = np.flatnonzero(cnt > kk)
         order = np.lexsort((j, d2), axis=1)
         j = np.take_along_axis(j, order, axis=1)
         d2 = np.take_along_axis(d2, order, axis=1)
         if len(rows):
             kw = int(cnt[rows].max())
-            _, jw = self._tree.query(Q[rows], k=kw, workers=_workers(len(rows)))
+            _, jw = self._tree.query(Q[rows], k=kw, workers=_workers(len(rows)))  # type: ignore[union-attr]  # not None: n > 0 here
             jw = np.asarray(jw, dtype=np.int64).reshape(len(rows), kw)
             d2w = _sqdist(Q[rows][:, None, :], self._p[jw])
             ow = np.lexsort((jw, d2w), axis=1)[:, :kk]
