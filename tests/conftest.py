@@ -41,6 +41,9 @@ def pytest_sessionfinish(session, exitstatus):
         return
     reporter = session.config.pluginmanager.get_plugin("terminalreporter")
     skipped = reporter.stats.get("skipped", []) if reporter else []
+    # a docstring whose every example is marked +SKIP (it needs a server, a cluster or shared data
+    # at a path of the reader's) is documentation, not a test left out: it does not fail CI
+    skipped = [rep for rep in skipped if not (isinstance(rep.longrepr, tuple) and "skipped by +SKIP" in str(rep.longrepr[-1]))]
     if skipped and session.exitstatus == 0:
         if reporter:
             reporter.write_line(f"CI=true: {len(skipped)} test(s) were skipped; under CI that is a failure", red=True)

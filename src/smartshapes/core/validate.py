@@ -31,7 +31,7 @@ Examples
 >>> check({"x": "abc"}, schema, where="a.json")
 Traceback (most recent call last):
 ...
-smartshapes.errors.BadFile: a.json: at $.x: expected a number >= 0, found a string
+smartshapes.errors.BadFile: a.json: at $.x: expected a finite number >= 0, found a string
 """
 
 from __future__ import annotations
