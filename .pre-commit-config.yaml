@@ -1,5 +1,5 @@
 # pre-commit hooks (issue 16, item 5): the checks .ci/run makes before the tests, run on each
-# commit. `pip install pre-commit && pre-commit install`. Local hooks with language: system use
+# commit (ruff format rewrites the staged files it would change; commit again after). `pip install pre-commit && pre-commit install`. Local hooks with language: system use
 # the ruff, lint-imports and mypy of your environment (the test extras), so they need no network
 # and check with the versions and settings ([tool.*] in pyproject.toml) CI uses.
 repos:
@@ -8,6 +8,12 @@ repos:
       - id: ruff
         name: ruff check
         entry: ruff check --force-exclude
+        language: system
+        types_or: [python, pyi]
+        require_serial: true
+      - id: ruff-format
+        name: ruff format
+        entry: ruff format --force-exclude
         language: system
         types_or: [python, pyi]
         require_serial: true

@@ -46,8 +46,10 @@ def pair(a: Path, b: Path, args: list[str], runs: int, cwd: Path, b_args: list[s
         B.append(_run(b, b_args, cwd))
     med = statistics.median
     return {
-        "a_wall": med(x[0] for x in A), "a_cpu": med(x[1] for x in A),
-        "b_wall": med(x[0] for x in B), "b_cpu": med(x[1] for x in B),
+        "a_wall": med(x[0] for x in A),
+        "a_cpu": med(x[1] for x in A),
+        "b_wall": med(x[0] for x in B),
+        "b_cpu": med(x[1] for x in B),
         "ratio_cpu": med(x[1] / y[1] for x, y in zip(A, B)),
         "ratio_wall": med(x[0] / y[0] for x, y in zip(A, B)),
     }
@@ -61,8 +63,12 @@ def main() -> None:
     new, old = HERE / "src", opts.baseline / "src"
     with tempfile.TemporaryDirectory() as d:
         cwd = Path(d)
-        subprocess.run([sys.executable, "-m", "smartshapes", "grammars", "new", "house", "--size", "1", "-o", str(cwd / "h.json")],
-                       env={**os.environ, "PYTHONPATH": str(new)}, check=True, stdout=subprocess.DEVNULL)
+        subprocess.run(
+            [sys.executable, "-m", "smartshapes", "grammars", "new", "house", "--size", "1", "-o", str(cwd / "h.json")],
+            env={**os.environ, "PYTHONPATH": str(new)},
+            check=True,
+            stdout=subprocess.DEVNULL,
+        )
         commands = [
             ["--help"],
             ["--version"],
@@ -74,11 +80,15 @@ def main() -> None:
         print(f"{'command':<44} {'A cpu s':>8} {'B cpu s':>8} {'A/B cpu':>8} {'A wall s':>9} {'B wall s':>9} {'A/B wall':>9}")
         for args in commands:
             r = pair(new, old, ["-m", "smartshapes", *args], opts.runs, cwd)
-            print(f"{'smartshapes ' + ' '.join(args):<44} {r['a_cpu']:8.3f} {r['b_cpu']:8.3f} {r['ratio_cpu']:8.3f} {r['a_wall']:9.3f} {r['b_wall']:9.3f} {r['ratio_wall']:9.3f}")
+            print(
+                f"{'smartshapes ' + ' '.join(args):<44} {r['a_cpu']:8.3f} {r['b_cpu']:8.3f} {r['ratio_cpu']:8.3f} {r['a_wall']:9.3f} {r['b_wall']:9.3f} {r['ratio_wall']:9.3f}"
+            )
         print("\nthe CLI layer's own share (A only): a tool command against importing that tool's CLI module alone")
         for tool in ("parts", "worldbrush", "grammars", "waterfalls", "fluids"):
             r = pair(new, new, ["-m", "smartshapes", tool, "--help"], opts.runs, cwd, b_args=["-c", f"import smartshapes.{tool}.cli"])
-            print(f"{'smartshapes ' + tool + ' --help':<44} {r['a_cpu']:8.3f} {r['b_cpu']:8.3f} {r['ratio_cpu']:8.3f}   overhead {r['a_cpu'] - r['b_cpu']:+.3f} s cpu")
+            print(
+                f"{'smartshapes ' + tool + ' --help':<44} {r['a_cpu']:8.3f} {r['b_cpu']:8.3f} {r['ratio_cpu']:8.3f}   overhead {r['a_cpu'] - r['b_cpu']:+.3f} s cpu"
+            )
 
 
 if __name__ == "__main__":

@@ -100,15 +100,22 @@ def main() -> None:
                 for _ in run_tasks(client, _noop, [(i,) for i in range(T)], show_progress=False):
                     pass
                 t_noop = time.perf_counter() - t
-            print(f"dask_fluids_dask_{n} frames={T} workers={n} seconds={times[n]:.2f} ms_per_frame={times[n] / T * 1e3:.1f} "
-                  f"one_frame_per_task_s={times[(n, 1)]:.2f} cluster_start_s={t_start:.1f} empty_task_ms={t_noop / T * 1e3:.2f} "
-                  f"same={same(fs, base) and same(fs1, base)}", flush=True)
+            print(
+                f"dask_fluids_dask_{n} frames={T} workers={n} seconds={times[n]:.2f} ms_per_frame={times[n] / T * 1e3:.1f} "
+                f"one_frame_per_task_s={times[(n, 1)]:.2f} cluster_start_s={t_start:.1f} empty_task_ms={t_noop / T * 1e3:.2f} "
+                f"same={same(fs, base) and same(fs1, base)}",
+                flush=True,
+            )
         print(f"dask_fluids_speedup frames={T} ours_dask_2={times[2]:.2f} baseline_dask_1={times[1]:.2f} ratio={times[1] / times[2]:.2f} bound=2")
-        print(f"dask_fluids_vs_local frames={T} ours_dask_2={times[2]:.2f} baseline_local_1_process={t_local:.2f} ratio={t_local / times[2]:.2f} "
-              f"local_pool_2={t_pool:.2f}")
-        print(f"dask_fluids_overhead_ms_per_frame frames={T} ours={(times[1] - t_local) / T * 1e3:.2f} "
-              f"one_frame_per_task={(times[(1, 1)] - t_local) / T * 1e3:.2f} (dask_1 - local_1_process, per frame; "
-              f"detection itself {t_local / T * 1e3:.1f} ms)")
+        print(
+            f"dask_fluids_vs_local frames={T} ours_dask_2={times[2]:.2f} baseline_local_1_process={t_local:.2f} ratio={t_local / times[2]:.2f} "
+            f"local_pool_2={t_pool:.2f}"
+        )
+        print(
+            f"dask_fluids_overhead_ms_per_frame frames={T} ours={(times[1] - t_local) / T * 1e3:.2f} "
+            f"one_frame_per_task={(times[(1, 1)] - t_local) / T * 1e3:.2f} (dask_1 - local_1_process, per frame; "
+            f"detection itself {t_local / T * 1e3:.1f} ms)"
+        )
     finally:
         if args.keep is None:
             shutil.rmtree(tmp, ignore_errors=True)

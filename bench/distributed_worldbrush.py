@@ -69,39 +69,58 @@ def main() -> None:
     empty = World((0, side, 0, side), ex.types)
     D = rect_zone(0, 0, side, side)
     grid = tile_grid(D, color.model)
-    print(f"dask_worldbrush_setup elements={n} side={side:.1f} tiles={grid.nx}x{grid.ny} tile_side={grid.side:.2f} "
-          f"halo={grid.halo:.3f} overlap={grid.overlap:.3f}", flush=True)
+    print(
+        f"dask_worldbrush_setup elements={n} side={side:.1f} tiles={grid.nx}x{grid.ny} tile_side={grid.side:.2f} "
+        f"halo={grid.halo:.3f} overlap={grid.overlap:.3f}",
+        flush=True,
+    )
     paste(World((0, 10, 0, 10), ex.types), color, rect_zone(0, 0, 10, 10), rng=np.random.default_rng(0))  # numba warm
     res = {}
     if not args.skip_single:
         t = time.perf_counter()
         single, _ = paste(empty, color, D, rng=np.random.default_rng(1))
         res["single"] = time.perf_counter() - t
-        print(f"dask_worldbrush_single_process elements={len(single)} seconds={res['single']:.1f} "
-              f"us_per_element={res['single'] / len(single) * 1e6:.1f} count_ratio={len(single) / (lam * side * side):.4f} "
-              f"{fidelity(single.xy, side, g_ex, grid)}", flush=True)
+        print(
+            f"dask_worldbrush_single_process elements={len(single)} seconds={res['single']:.1f} "
+            f"us_per_element={res['single'] / len(single) * 1e6:.1f} count_ratio={len(single) / (lam * side * side):.4f} "
+            f"{fidelity(single.xy, side, g_ex, grid)}",
+            flush=True,
+        )
         del single
     t = time.perf_counter()
     here, rep = tiled_paste(empty, color, D, rng=np.random.default_rng(1))
     res["here"] = time.perf_counter() - t
-    print(f"dask_worldbrush_tiled_here elements={len(here)} seconds={res['here']:.1f} us_per_element={res['here'] / len(here) * 1e6:.1f} "
-          f"count_ratio={len(here) / (lam * side * side):.4f} {fidelity(here.xy, side, g_ex, grid)}", flush=True)
+    print(
+        f"dask_worldbrush_tiled_here elements={len(here)} seconds={res['here']:.1f} us_per_element={res['here'] / len(here) * 1e6:.1f} "
+        f"count_ratio={len(here) / (lam * side * side):.4f} {fidelity(here.xy, side, g_ex, grid)}",
+        flush=True,
+    )
     with dask_client("local", 2, memory_limit="4GiB") as client:
-        tiled_paste(World((0, 12, 0, 12), ex.types), color, rect_zone(0, 0, 12, 12), rng=np.random.default_rng(0), tile=4,
-                    client=client)  # warm both workers
+        tiled_paste(
+            World((0, 12, 0, 12), ex.types), color, rect_zone(0, 0, 12, 12), rng=np.random.default_rng(0), tile=4, client=client
+        )  # warm both workers
         t = time.perf_counter()
         dist, rep2 = tiled_paste(empty, color, D, rng=np.random.default_rng(1), client=client)
         res["dask"] = time.perf_counter() - t
-    print(f"dask_worldbrush_tiled_dask_2 elements={len(dist)} seconds={res['dask']:.1f} us_per_element={res['dask'] / len(dist) * 1e6:.1f} "
-          f"same={dist.same_as(here)} phases_s={[round(p['seconds'], 1) for p in rep2['phases']]}", flush=True)
+    print(
+        f"dask_worldbrush_tiled_dask_2 elements={len(dist)} seconds={res['dask']:.1f} us_per_element={res['dask'] / len(dist) * 1e6:.1f} "
+        f"same={dist.same_as(here)} phases_s={[round(p['seconds'], 1) for p in rep2['phases']]}",
+        flush=True,
+    )
     per = {k: v / n * 1e6 for k, v in res.items()}
     if "single" in res:
-        print(f"dask_worldbrush_us_per_element elements={n} ours_dask_2={per['dask']:.1f} baseline_single_process={per['single']:.1f} "
-              f"ratio={per['single'] / per['dask']:.2f}")
-        print(f"dask_worldbrush_us_per_element elements={n} ours_tiled_here={per['here']:.1f} baseline_single_process={per['single']:.1f} "
-              f"ratio={per['single'] / per['here']:.2f}")
-    print(f"dask_worldbrush_speedup elements={n} ours_dask_2={res['dask']:.1f} baseline_tiled_here={res['here']:.1f} "
-          f"ratio={res['here'] / res['dask']:.2f} bound=2")
+        print(
+            f"dask_worldbrush_us_per_element elements={n} ours_dask_2={per['dask']:.1f} baseline_single_process={per['single']:.1f} "
+            f"ratio={per['single'] / per['dask']:.2f}"
+        )
+        print(
+            f"dask_worldbrush_us_per_element elements={n} ours_tiled_here={per['here']:.1f} baseline_single_process={per['single']:.1f} "
+            f"ratio={per['single'] / per['here']:.2f}"
+        )
+    print(
+        f"dask_worldbrush_speedup elements={n} ours_dask_2={res['dask']:.1f} baseline_tiled_here={res['here']:.1f} "
+        f"ratio={res['here'] / res['dask']:.2f} bound=2"
+    )
 
 
 if __name__ == "__main__":

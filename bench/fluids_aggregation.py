@@ -34,8 +34,16 @@ def figures(fs) -> dict:
             jumps.append(np.linalg.norm(np.asarray(b.centroid) - np.asarray(a.centroid)) / l)
             mixed += a.closed != b.closed
     jumps = np.array(jumps) if jumps else np.zeros(1)
-    return {"epsilon": fs.epsilon, "features": len(fs.features), "long": int((lengths >= 5).sum()), "longest": int(lengths.max()),
-            "links": int(len(jumps)), "jumps>5%l": int((jumps > 0.05).sum()), "max_jump_l": float(jumps.max()), "closed_open": mixed}
+    return {
+        "epsilon": fs.epsilon,
+        "features": len(fs.features),
+        "long": int((lengths >= 5).sum()),
+        "longest": int(lengths.max()),
+        "links": int(len(jumps)),
+        "jumps>5%l": int((jumps > 0.05).sum()),
+        "max_jump_l": float(jumps.max()),
+        "closed_open": mixed,
+    }
 
 
 def main() -> None:
@@ -52,8 +60,10 @@ def main() -> None:
         frame_features = sum(len(x) for x in ours.frame_features)
         for label, fs in (("ours", ours), ("thesis", thesis)):
             f = figures(fs)
-            print(f"aggregation seq={name} frames={fs.n_frames} frame_features={frame_features} reading={label} "
-                  + " ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in f.items()))
+            print(
+                f"aggregation seq={name} frames={fs.n_frames} frame_features={frame_features} reading={label} "
+                + " ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in f.items())
+            )
         print(f"aggregation_time seq={name} extraction_s={t1 - t0:.2f} reaggregate_ms={1e3 * (t2 - t1):.1f}")
 
 

@@ -45,8 +45,17 @@ def best(fn, repeat=5):
 def ours(V, F, params):
     det = FrameDetector.from_arrays(V, F)
     R = det.detect(params)
-    return segment(det.vertices, det.faces, R, frame=0, indptr=det.indptr, indices=det.indices, mesh_boundary=det.mesh_boundary,
-                   adjacency=det.adjacency, min_vertices=params.min_vertices)
+    return segment(
+        det.vertices,
+        det.faces,
+        R,
+        frame=0,
+        indptr=det.indptr,
+        indices=det.indices,
+        mesh_boundary=det.mesh_boundary,
+        adjacency=det.adjacency,
+        min_vertices=params.min_vertices,
+    )
 
 
 def sparse_baseline(V, F, params):
@@ -134,12 +143,16 @@ def main() -> None:
         ours(V, F, params)  # compile / warm the caches
         t_ours = best(lambda: ours(V, F, params), rep)
         t_sparse = best(lambda: sparse_baseline(V, F, params), 3)
-        print(f"detect_frame_ms frame={name} vertices={len(V)} ours={t_ours * 1e3:.1f} baseline_scipy={t_sparse * 1e3:.1f} "
-              f"ratio={t_sparse / t_ours:.1f} target=100 met={t_ours < 0.1}")
+        print(
+            f"detect_frame_ms frame={name} vertices={len(V)} ours={t_ours * 1e3:.1f} baseline_scipy={t_sparse * 1e3:.1f} "
+            f"ratio={t_sparse / t_ours:.1f} target=100 met={t_ours < 0.1}"
+        )
         if not args.quick:
             t_py = best(lambda: python_loop_baseline(V, F, params), 1)
-            print(f"detect_frame_ms frame={name} vertices={len(V)} ours={t_ours * 1e3:.1f} baseline_python_loop={t_py * 1e3:.0f} "
-                  f"ratio={t_py / t_ours:.0f}")
+            print(
+                f"detect_frame_ms frame={name} vertices={len(V)} ours={t_ours * 1e3:.1f} baseline_python_loop={t_py * 1e3:.0f} "
+                f"ratio={t_py / t_ours:.0f}"
+            )
         det = FrameDetector.from_arrays(V, F)
         det.detect(params)
         betas = iter(range(1, 10000))
@@ -147,22 +160,44 @@ def main() -> None:
         def slider_beta():
             p = params.with_(beta=next(betas) % 30 + 1)
             R = det.detect(p)
-            segment(det.vertices, det.faces, R, frame=0, indptr=det.indptr, indices=det.indices, mesh_boundary=det.mesh_boundary,
-                    adjacency=det.adjacency, min_vertices=p.min_vertices)
+            segment(
+                det.vertices,
+                det.faces,
+                R,
+                frame=0,
+                indptr=det.indptr,
+                indices=det.indices,
+                mesh_boundary=det.mesh_boundary,
+                adjacency=det.adjacency,
+                min_vertices=p.min_vertices,
+            )
 
         gammas = iter(np.linspace(4, 12, 10000))
 
         def slider_gamma():
             p = params.with_(gamma=float(next(gammas)))
             R = det.detect(p)
-            segment(det.vertices, det.faces, R, frame=0, indptr=det.indptr, indices=det.indices, mesh_boundary=det.mesh_boundary,
-                    adjacency=det.adjacency, min_vertices=p.min_vertices)
+            segment(
+                det.vertices,
+                det.faces,
+                R,
+                frame=0,
+                indptr=det.indptr,
+                indices=det.indices,
+                mesh_boundary=det.mesh_boundary,
+                adjacency=det.adjacency,
+                min_vertices=p.min_vertices,
+            )
 
         tb, tg = best(slider_beta, rep), best(slider_gamma, rep)
-        print(f"slider_update_ms frame={name} vertices={len(V)} slider=beta ours={tb * 1e3:.1f} baseline_recompute={t_sparse * 1e3:.1f} "
-              f"ratio={t_sparse / tb:.1f} target=50 met={tb < 0.05}")
-        print(f"slider_update_ms frame={name} vertices={len(V)} slider=gamma ours={tg * 1e3:.1f} baseline_recompute={t_sparse * 1e3:.1f} "
-              f"ratio={t_sparse / tg:.1f} target=50 met={tg < 0.05}")
+        print(
+            f"slider_update_ms frame={name} vertices={len(V)} slider=beta ours={tb * 1e3:.1f} baseline_recompute={t_sparse * 1e3:.1f} "
+            f"ratio={t_sparse / tb:.1f} target=50 met={tb < 0.05}"
+        )
+        print(
+            f"slider_update_ms frame={name} vertices={len(V)} slider=gamma ours={tg * 1e3:.1f} baseline_recompute={t_sparse * 1e3:.1f} "
+            f"ratio={t_sparse / tg:.1f} target=50 met={tg < 0.05}"
+        )
 
 
 if __name__ == "__main__":

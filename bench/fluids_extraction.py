@@ -31,8 +31,9 @@ def main() -> None:
     extract_features(src, workers=1, show_progress=False)
     t1 = time.perf_counter() - t
     T = fs.n_frames
-    print(f"extract_s sequence=drop_splash frames={T} workers=2 ours={t2:.2f} baseline_1_process={t1:.2f} ratio={t1 / t2:.2f} "
-          f"target=10 met={t2 < 10}")
+    print(
+        f"extract_s sequence=drop_splash frames={T} workers=2 ours={t2:.2f} baseline_1_process={t1:.2f} ratio={t1 / t2:.2f} target=10 met={t2 < 10}"
+    )
     print(f"extract_ms_per_frame sequence=drop_splash ours={t2 / T * 1e3:.0f} baseline_1_process={t1 / T * 1e3:.0f}")
     t = time.perf_counter()
     for _ in range(10):

@@ -28,8 +28,11 @@ SPLASH = "/work/shared/data/fluids/drop_splash"
 
 def splash_group_ids(fs):
     """The crown splash: the feature of the crown at frame 16 (grown from the drop), its crater, and the droplets above the pool."""
-    crown = next(ff for ff in fs.frame_features[16] if not ff.closed and ff.n_vertices > 300 and ff.centroid[1] > 0.07
-                 and np.hypot(ff.centroid[0], ff.centroid[2]) < 0.1)
+    crown = next(
+        ff
+        for ff in fs.frame_features[16]
+        if not ff.closed and ff.n_vertices > 300 and ff.centroid[1] > 0.07 and np.hypot(ff.centroid[0], ff.centroid[2]) < 0.1
+    )
     inner = [ff for ff in fs.frame_features[20] if not ff.closed and ff.n_vertices > 300 and np.hypot(ff.centroid[0], ff.centroid[2]) < 0.1]
     ids = [fs.feature_of(16, crown.index), fs.feature_of(20, min(inner, key=lambda ff: ff.centroid[1]).index)]
     for f in fs.features:
@@ -60,9 +63,20 @@ def main() -> None:
         apex = 20
         pastes = [
             (group, SpaceTimeTransform((-0.33, 0.0, -0.12), start_frame=2)),
-            (group, SpaceTimeTransform((0.36, 0.0, 0.3), rotation=(0.0, 40.0, 0.0), scale=0.9, start_frame=6, time_scale=1.5, fade_out=12,
-                                       path=((6, (0.0, 0.0, 0.0)), (6 + int(apex * 1.5), (0.0, 0.12, 0.0))), path_features=droplets,
-                                       path_relative=True)),
+            (
+                group,
+                SpaceTimeTransform(
+                    (0.36, 0.0, 0.3),
+                    rotation=(0.0, 40.0, 0.0),
+                    scale=0.9,
+                    start_frame=6,
+                    time_scale=1.5,
+                    fade_out=12,
+                    path=((6, (0.0, 0.0, 0.0)), (6 + int(apex * 1.5), (0.0, 0.12, 0.0))),
+                    path_features=droplets,
+                    path_relative=True,
+                ),
+            ),
         ]
         rp = PasteReport()
         out = list(paste_frames(folder, pastes, report=rp))
@@ -85,8 +99,10 @@ def main() -> None:
         labels.append(f"pasted {t}")
     save_png(contact_sheet(tiles, columns=6, labels=labels), args.out / "fluids_group_paste.png")
     lifted = [e for e in rp.entries if e["paste"] == 1 and e["feature"] in droplets]
-    print(f"fluids_group members={len(ids)} (crown, crater, {len(ids) - 2} droplets) frames={len(group)} stf_kb={size_kb:.0f} "
-          f"pasted_frames={len({e['target_frame'] for e in rp.entries})} droplet_entries_lifted={len(lifted)}")
+    print(
+        f"fluids_group members={len(ids)} (crown, crater, {len(ids) - 2} droplets) frames={len(group)} stf_kb={size_kb:.0f} "
+        f"pasted_frames={len({e['target_frame'] for e in rp.entries})} droplet_entries_lifted={len(lifted)}"
+    )
 
 
 if __name__ == "__main__":

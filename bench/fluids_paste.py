@@ -32,6 +32,7 @@ from smartshapes.fluids.insertion import TargetFrame, insert_frame
 from smartshapes.fluids.patch import grow_part, part_border, smooth_part
 from smartshapes.fluids.tools import SpaceTimeTransform, copy_feature, paste_frames, placement_for
 
+
 def shared_fluids() -> Path:
     env = os.environ.get("SMARTSHAPES_SHARED")
     root = Path(env) if env else Path(__file__).resolve().parents[2] / "shared"
@@ -110,8 +111,11 @@ def main(argv=None) -> None:
         print(f"paste skipped: {src} missing (set SMARTSHAPES_SHARED)")
         return
     fs = extract_features(src, workers=2, show_progress=False)
-    c = [ff for ff in fs.frame_features[16] if not ff.closed and ff.n_vertices > 300 and ff.centroid[1] > 0.07
-         and np.hypot(ff.centroid[0], ff.centroid[2]) < 0.1][0]
+    c = [
+        ff
+        for ff in fs.frame_features[16]
+        if not ff.closed and ff.n_vertices > 300 and ff.centroid[1] > 0.07 and np.hypot(ff.centroid[0], ff.centroid[2]) < 0.1
+    ][0]
     fid = fs.feature_of(16, c.index)
     t = time.perf_counter()
     rep = copy_feature(src, fs, fid)
@@ -137,12 +141,16 @@ def main(argv=None) -> None:
         t_py = best(lambda: python_loop_insert(V, F, rep, k, pl), 2)
         ref = python_loop_insert(V, F, rep, k, pl)
         err = float(np.abs(ref - res.vertices).max())
-        print(f"paste_frame_ms target={name} vertices={len(V)} moved={len(res.moved)} texture={rep.frames[k].size} ours={t_ours * 1e3:.1f} "
-              f"baseline_python_loop={t_py * 1e3:.1f} ratio={t_py / t_ours:.1f} max_diff={err:.1e} target=50 met={t_ours < 0.05}")
-        print(f"paste_frame_refined_ms target={name} moved={len(res_r.moved)} added={res_r.added} "
-              f"levels={res_r.refinement.levels if res_r.refinement else 0} ours={t_ref * 1e3:.1f} unrefined={t_ours * 1e3:.1f} "
-              f"peak_ratio_refined={peak_ratio(res_r, rep, k, 1.0):.3f} peak_ratio_unrefined={peak_ratio(res, rep, k, 1.0):.3f} "
-              f"target=50 met={t_ref < 0.05}")
+        print(
+            f"paste_frame_ms target={name} vertices={len(V)} moved={len(res.moved)} texture={rep.frames[k].size} ours={t_ours * 1e3:.1f} "
+            f"baseline_python_loop={t_py * 1e3:.1f} ratio={t_py / t_ours:.1f} max_diff={err:.1e} target=50 met={t_ours < 0.05}"
+        )
+        print(
+            f"paste_frame_refined_ms target={name} moved={len(res_r.moved)} added={res_r.added} "
+            f"levels={res_r.refinement.levels if res_r.refinement else 0} ours={t_ref * 1e3:.1f} unrefined={t_ours * 1e3:.1f} "
+            f"peak_ratio_refined={peak_ratio(res_r, rep, k, 1.0):.3f} peak_ratio_unrefined={peak_ratio(res, rep, k, 1.0):.3f} "
+            f"target=50 met={t_ref < 0.05}"
+        )
     V, F = ocean.frames[10]
     tf = TargetFrame.from_arrays(V, F)
     pl = placement_for(rep, SpaceTimeTransform((0.9, 0.0, 0.7), rotation=(0, 45, 0), scale=1.3), tf)
@@ -151,22 +159,28 @@ def main(argv=None) -> None:
         tk = best(lambda: insert_frame(TargetFrame.from_arrays(V, F), rep, kk, pl, refine=True), max(2, args.repeat // 2))
         if tk > worst:
             worst, wk, wres = tk, kk, insert_frame(tf, rep, kk, pl, refine=True)
-    print(f"paste_frame_refined_worst_ms target=ocean128x128 scale=1.3 frame={wk} added={wres.added} ours={worst * 1e3:.1f} "
-          f"target=50 met={worst < 0.05}")
+    print(
+        f"paste_frame_refined_worst_ms target=ocean128x128 scale=1.3 frame={wk} added={wres.added} ours={worst * 1e3:.1f} "
+        f"target=50 met={worst < 0.05}"
+    )
     if args.no_sequence:
         return
     from smartshapes.fluids.store import FrameStore
 
     seq = FrameStore(ocean.frames, name="ocean")  # in memory: time the pasting, not the file decompression
-    pastes = [(rep, SpaceTimeTransform((-0.8, 0.0, -0.6), start_frame=2, time_scale=2.0, fade_out=8)),
-              (rep, SpaceTimeTransform((0.9, 0.0, 0.7), rotation=(0, 45, 0), scale=1.3, start_frame=15, fade_in=4))]
+    pastes = [
+        (rep, SpaceTimeTransform((-0.8, 0.0, -0.6), start_frame=2, time_scale=2.0, fade_out=8)),
+        (rep, SpaceTimeTransform((0.9, 0.0, 0.7), rotation=(0, 45, 0), scale=1.3, start_frame=15, fade_in=4)),
+    ]
     times = {}
     for refine in (False, True):
         t = time.perf_counter()
         n = sum(1 for _ in paste_frames(seq, pastes, refine=refine))
         times[refine] = time.perf_counter() - t
-    print(f"paste_sequence_s target=ocean128x128 frames={n} pastes=2 ours={times[False]:.2f} per_frame_ms={times[False] / n * 1e3:.1f} "
-          f"refined={times[True]:.2f} refined_per_frame_ms={times[True] / n * 1e3:.1f}")
+    print(
+        f"paste_sequence_s target=ocean128x128 frames={n} pastes=2 ours={times[False]:.2f} per_frame_ms={times[False] / n * 1e3:.1f} "
+        f"refined={times[True]:.2f} refined_per_frame_ms={times[True] / n * 1e3:.1f}"
+    )
 
 
 if __name__ == "__main__":

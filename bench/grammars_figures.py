@@ -61,10 +61,20 @@ def main() -> None:
     g = get_grammar("house")
 
     shapes = [house(seed=7, floors=2, footprint=s) for s in ("rect", "L", "T", "U")]
-    _panels(args.out / "house_footprints.png", shapes, [f"{s}: {len(h.children[-1].params['wings'])} roof wing(s)" for s, h in zip(("rect", "L", "T", "U"), shapes)],
-            size=320, elevation=30.0)
-    print("house_footprints", ", ".join(f"{s}={len(next(c for c in h.children if c.type == 'floor').params['corners'])} walls" for s, h in zip(("rect", "L", "T", "U"), shapes)),
-          f"violations={sum(len(g.checks.violations(h)) for h in shapes)}")
+    _panels(
+        args.out / "house_footprints.png",
+        shapes,
+        [f"{s}: {len(h.children[-1].params['wings'])} roof wing(s)" for s, h in zip(("rect", "L", "T", "U"), shapes)],
+        size=320,
+        elevation=30.0,
+    )
+    print(
+        "house_footprints",
+        ", ".join(
+            f"{s}={len(next(c for c in h.children if c.type == 'floor').params['corners'])} walls" for s, h in zip(("rect", "L", "T", "U"), shapes)
+        ),
+        f"violations={sum(len(g.checks.violations(h)) for h in shapes)}",
+    )
 
     h = house(seed=11, floors=3, footprint="L")
     f0 = next(c for c in h.children if c.type == "floor")
@@ -75,10 +85,17 @@ def main() -> None:
     d = Translate(1.5 * n)
     out = deform(g, h, d, element=wall.id)
     naive = naive_deform(g, h, d, element=wall.id)
-    _panels(args.out / "house_wall_drag.png", [h, out.root, naive],
-            ["L house", f"wall drag 1.5 m: {len(g.checks.violations(out.root))} violations", f"naive: {len(g.checks.violations(naive))} violations"],
-            size=380, elevation=28.0)
-    print("house_wall_drag rules=" + ",".join(f"{k}:{v}" for k, v in sorted(out.rules_used.items())), f"naive_violations={len(g.checks.violations(naive))}")
+    _panels(
+        args.out / "house_wall_drag.png",
+        [h, out.root, naive],
+        ["L house", f"wall drag 1.5 m: {len(g.checks.violations(out.root))} violations", f"naive: {len(g.checks.violations(naive))} violations"],
+        size=380,
+        elevation=28.0,
+    )
+    print(
+        "house_wall_drag rules=" + ",".join(f"{k}:{v}" for k, v in sorted(out.rules_used.items())),
+        f"naive_violations={len(g.checks.violations(naive))}",
+    )
 
     fg = get_grammar("flock")
     f = flock(200, seed=1)
@@ -87,17 +104,28 @@ def main() -> None:
     sq = {s: deform(fg, f, Scale([s] * 3, c)).root for s in (0.5, 0.35)}
     P6, S6 = _first_version_merge(c + 0.6 * (P - c), H, S, float(f.params["bird_radius"]))
     old = f.copy()
-    for b_ in list(old.children)[len(P6):]:
+    for b_ in list(old.children)[len(P6) :]:
         b_.detach()
     for b_, p, s in zip(old.children, P6, S6):
         b_.params["position"], b_.params["size"] = p, float(s)
     sizes = {k: flock_state(v)[3] for k, v in sq.items()}
-    _panels(args.out / "flock_squeeze.png", [f, sq[0.5], sq[0.35], old],
-            ["200 birds", f"x0.5: {len(sizes[0.5])} birds, max/min {sizes[0.5].max() / sizes[0.5].min():.2f}",
-             f"x0.35: {len(sizes[0.35])} birds, max/min {sizes[0.35].max() / sizes[0.35].min():.2f}",
-             f"first version x0.6: {len(S6)} birds, max/med {S6.max() / np.median(S6):.1f}"], size=320, elevation=20.0)
-    print("flock_squeeze", " ".join(f"x{k}: n={len(v)} max/min={v.max() / v.min():.2f}" for k, v in sizes.items()),
-          f"first_version_x0.6: n={len(S6)} max/median={S6.max() / np.median(S6):.2f}")
+    _panels(
+        args.out / "flock_squeeze.png",
+        [f, sq[0.5], sq[0.35], old],
+        [
+            "200 birds",
+            f"x0.5: {len(sizes[0.5])} birds, max/min {sizes[0.5].max() / sizes[0.5].min():.2f}",
+            f"x0.35: {len(sizes[0.35])} birds, max/min {sizes[0.35].max() / sizes[0.35].min():.2f}",
+            f"first version x0.6: {len(S6)} birds, max/med {S6.max() / np.median(S6):.1f}",
+        ],
+        size=320,
+        elevation=20.0,
+    )
+    print(
+        "flock_squeeze",
+        " ".join(f"x{k}: n={len(v)} max/min={v.max() / v.min():.2f}" for k, v in sizes.items()),
+        f"first_version_x0.6: n={len(S6)} max/median={S6.max() / np.median(S6):.2f}",
+    )
 
 
 if __name__ == "__main__":

@@ -37,7 +37,9 @@ def main() -> None:
     ours = 1e3 * float(np.median(ts))
     base = naive_ms(drag, V)
     assert g.checks.violations(f) == [], "the bench drag must leave the flock coherent"
-    print(f"flock_sculpt_update_ms birds={n0} mesh_vertices={len(V)} updates={n} merged={n0 - len(f.children)} ours={ours:.2f} cpu={1e3 * float(np.median(cs)):.2f} max={1e3 * max(ts):.2f} baseline={base:.2f} ratio={ours / base:.2f} target=30 met={ours < 30}")
+    print(
+        f"flock_sculpt_update_ms birds={n0} mesh_vertices={len(V)} updates={n} merged={n0 - len(f.children)} ours={ours:.2f} cpu={1e3 * float(np.median(cs)):.2f} max={1e3 * max(ts):.2f} baseline={base:.2f} ratio={ours / base:.2f} target=30 met={ours < 30}"
+    )
 
 
 if __name__ == "__main__":

@@ -51,7 +51,9 @@ def main() -> None:
     ours = 1e3 * float(np.median(ts))
     base = naive_ms(drag, V)
     assert g.checks.violations(f) == [], "the bench drag must leave the forest coherent"
-    print(f"forest_sculpt_update_ms trees={n0} mesh_vertices={len(V)} updates={n} merged={merged} inserted={born} ours={ours:.2f} cpu={1e3 * float(np.median(cs)):.2f} max={1e3 * max(ts):.2f} baseline={base:.2f} ratio={ours / base:.2f} target=50 met={ours < 50}")
+    print(
+        f"forest_sculpt_update_ms trees={n0} mesh_vertices={len(V)} updates={n} merged={merged} inserted={born} ours={ours:.2f} cpu={1e3 * float(np.median(cs)):.2f} max={1e3 * max(ts):.2f} baseline={base:.2f} ratio={ours / base:.2f} target=50 met={ours < 50}"
+    )
 
 
 if __name__ == "__main__":

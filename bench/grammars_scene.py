@@ -43,7 +43,9 @@ def main() -> None:
     ours = 1e3 * float(np.median(ts))
     base = naive_ms(drag, V)
     assert g.checks.violations(s) == [], "the bench drag must leave the scene coherent"
-    print(f"scene_sculpt_update_ms trees={counts[0]} houses={counts[1]} birds={counts[2]} mesh_vertices={len(V)} updates={n} ours={ours:.2f} cpu={1e3 * float(np.median(cs)):.2f} max={1e3 * max(ts):.2f} baseline={base:.2f} ratio={ours / base:.2f} target=50 met={ours < 50}")
+    print(
+        f"scene_sculpt_update_ms trees={counts[0]} houses={counts[1]} birds={counts[2]} mesh_vertices={len(V)} updates={n} ours={ours:.2f} cpu={1e3 * float(np.median(cs)):.2f} max={1e3 * max(ts):.2f} baseline={base:.2f} ratio={ours / base:.2f} target=50 met={ours < 50}"
+    )
 
 
 if __name__ == "__main__":

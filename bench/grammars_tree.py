@@ -60,13 +60,17 @@ def main() -> None:
     cpu = CPU[-1]
     base = median_ms(lambda i: drag[i](V), n)
     assert g.checks.violations(work) == [], "the bench drag must leave the tree coherent"
-    print(f"tree_sculpt_update_ms branches={branches}->{len(work.of_type('branch'))} mesh_vertices={len(V)} ours={ours:.2f} cpu={cpu:.2f} baseline={base:.2f} ratio={ours / base:.2f} target=16 met={ours < 16}")
+    print(
+        f"tree_sculpt_update_ms branches={branches}->{len(work.of_type('branch'))} mesh_vertices={len(V)} ours={ours:.2f} cpu={cpu:.2f} baseline={base:.2f} ratio={ours / base:.2f} target=16 met={ours < 16}"
+    )
 
     b = work.children[0].children[0].children[0]  # a depth-2 branch with its subtree
     local = [Sculpt(np.asarray(b.params["end"]), [0.03, 0.0, 0.02], 1.0) for _ in range(n)]
     work2 = work.copy()
     ours = median_ms(lambda i: deform(g, work2, local[i], element=b.id, inplace=True, measure=False), n)
-    print(f"tree_local_update_ms branches={branches} element={b.id} subtree={len(list(b.preorder()))} ours={ours:.2f} cpu={CPU[-1]:.2f} baseline={base:.2f} ratio={ours / base:.2f} target=16 met={ours < 16}")
+    print(
+        f"tree_local_update_ms branches={branches} element={b.id} subtree={len(list(b.preorder()))} ours={ours:.2f} cpu={CPU[-1]:.2f} baseline={base:.2f} ratio={ours / base:.2f} target=16 met={ours < 16}"
+    )
 
     brush = [RadiusChange(c, R, 0.02) for _ in range(n)]
     work3 = work.copy()
@@ -74,7 +78,9 @@ def main() -> None:
     cpu = CPU[-1]
     base_r = median_ms(lambda i: brush[i].factor(V), n)
     assert g.checks.violations(work3) == [], "the radius brush must leave the tree coherent"
-    print(f"tree_radius_update_ms branches={branches} ours={ours:.2f} cpu={cpu:.2f} baseline={base_r:.2f} ratio={ours / base_r:.2f} target=16 met={ours < 16}")
+    print(
+        f"tree_radius_update_ms branches={branches} ours={ours:.2f} cpu={cpu:.2f} baseline={base_r:.2f} ratio={ours / base_r:.2f} target=16 met={ours < 16}"
+    )
 
     # a depth-2 branch dragged in small steps toward a depth-2 branch of another main limb
     work4 = tree.copy()
@@ -94,8 +100,10 @@ def main() -> None:
     ours = median_ms(drag_into, n)
     assert g.checks.violations(work4) == [], "the clamped drag must leave the tree coherent"
     when = f"{np.median(clamped):.2f}" if clamped else "-"
-    print(f"tree_clamped_drag_ms branches={branches} element={b.id} into={q.id} subtree={len(list(b.preorder()))} ours={ours:.2f} cpu={CPU[-1]:.2f} "
-          f"clamped={len(clamped)}/{n} clamped_median={when} target=16 met={ours < 16}")
+    print(
+        f"tree_clamped_drag_ms branches={branches} element={b.id} into={q.id} subtree={len(list(b.preorder()))} ours={ours:.2f} cpu={CPU[-1]:.2f} "
+        f"clamped={len(clamped)}/{n} clamped_median={when} target=16 met={ours < 16}"
+    )
 
 
 if __name__ == "__main__":

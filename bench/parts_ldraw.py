@@ -106,22 +106,30 @@ def timing(td: Path, lib: Path, args) -> None:
     t = time.process_time()
     E = detect_contacts([p.vertices for p in m.parts], [p.faces for p in m.parts])
     base = time.process_time() - t
-    print(f"parts_ldraw graph parts={a.n} connections={len(a.graph.edges)} (studs {a.graph.kinds.count('stud')}) "
-          f"cli_cold wall={cold[0]:.2f}s cpu={cold[1]:.2f}s cli_warm wall={warm[0]:.2f}s cpu={warm[1]:.2f}s "
-          f"api_cpu={min(cpu):.2f}s baseline_contact_graph_cpu={base:.2f}s ({len(E)} touching pairs) ratio={base / min(cpu):.2f} load={os.getloadavg()[0]:.1f}", flush=True)
+    print(
+        f"parts_ldraw graph parts={a.n} connections={len(a.graph.edges)} (studs {a.graph.kinds.count('stud')}) "
+        f"cli_cold wall={cold[0]:.2f}s cpu={cold[1]:.2f}s cli_warm wall={warm[0]:.2f}s cpu={warm[1]:.2f}s "
+        f"api_cpu={min(cpu):.2f}s baseline_contact_graph_cpu={base:.2f}s ({len(E)} touching pairs) ratio={base / min(cpu):.2f} load={os.getloadavg()[0]:.1f}",
+        flush=True,
+    )
     # --- vary --count 5, 720 parts
     b = load_assembly(mid, library=lib)
     for levels, label in ((None, "all levels"), (("cut",), "baseline: brick-level matching cuts only")):
         extra = [] if levels is None else ["--levels", *levels]
-        wall, ccpu = best([cli(["parts", "vary", str(mid), "--mode", "in", "--count", "5", "-o", str(td / "v"), *extra], env) for _ in range(args.repeat)])
+        wall, ccpu = best(
+            [cli(["parts", "vary", str(mid), "--mode", "in", "--count", "5", "-o", str(td / "v"), *extra], env) for _ in range(args.repeat)]
+        )
         cpu = []
         for _ in range(args.repeat):
             t = time.process_time()
             rep = vary(b, mode="in", count=5, seed=0, levels=levels)
             cpu.append(time.process_time() - t)
         types = [min(len(v.cut["s1_types"]), len(v.cut["s2_types"])) for v in rep.variations]
-        print(f"parts_ldraw vary parts={b.n} {label}: variations={len(rep.variations)} multi_type={sum(t >= 2 for t in types)} tried={rep.counts['tried']} "
-              f"cli wall={wall:.2f}s cpu={ccpu:.2f}s api_cpu={min(cpu):.2f}s load={os.getloadavg()[0]:.1f}", flush=True)
+        print(
+            f"parts_ldraw vary parts={b.n} {label}: variations={len(rep.variations)} multi_type={sum(t >= 2 for t in types)} tried={rep.counts['tried']} "
+            f"cli wall={wall:.2f}s cpu={ccpu:.2f}s api_cpu={min(cpu):.2f}s load={os.getloadavg()[0]:.1f}",
+            flush=True,
+        )
 
 
 def pictures(lib: Path, args) -> None:
@@ -136,8 +144,11 @@ def pictures(lib: Path, args) -> None:
         from smartshapes.parts.render import render_views
 
         args.pictures.mkdir(parents=True, exist_ok=True)
-        runs = (("truck", "in", ("10156-1 - LEGO Truck.mpd",)), ("crossing", "in", ("6071 - Forestmens Crossing.mpd",)),
-                ("tractors", "cross", ("tractor.mpd", "4096 - Micro Wheels - EB Tractor and Trailer.mpd")))
+        runs = (
+            ("truck", "in", ("10156-1 - LEGO Truck.mpd",)),
+            ("crossing", "in", ("6071 - Forestmens Crossing.mpd",)),
+            ("tractors", "cross", ("tractor.mpd", "4096 - Micro Wheels - EB Tractor and Trailer.mpd")),
+        )
         for key, mode, files in runs:
             inputs = [load_assembly(lib / "models" / f) for f in files]
             rep = vary(inputs[0], inputs[1] if len(inputs) > 1 else None, mode=mode, count=5, seed=0)
@@ -152,7 +163,9 @@ def pictures(lib: Path, args) -> None:
             for pic in pics:
                 sheet.paste(pic, (0, y))
                 y += pic.height
-            sheet.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(args.pictures / f"parts_lego_{key}.png", optimize=True)
+            sheet.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(
+                args.pictures / f"parts_lego_{key}.png", optimize=True
+            )
             print(f"parts_ldraw pictures {key}: {len(rep.variations)} variations -> {args.pictures / f'parts_lego_{key}.png'}", flush=True)
 
 

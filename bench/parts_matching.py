@@ -19,7 +19,6 @@ import argparse
 import time
 
 
-
 def _best(fn, repeat: int = 3) -> tuple[float, object]:
     out = fn()  # warm-up
     best = float("inf")
@@ -76,13 +75,19 @@ def main() -> None:
             ratio = f"{bt / ours:.0f}" if bt else (f">{args.deadline / ours:.0f}" if base.startswith("timeout") else "-")
             same = "" if bk < 0 else f" brute_cuts={bk}" + (" (same)" if bk == len(s.cuts) else " (DIFFERENT)")
             met = "met" if ours < 1.0 else "NOT met"
-            print(f"parts_matching pair={name} parts={n} q=2 L={L} cuts={len(s.cuts)}{same} ours={ours:.3f} baseline={base} ratio={ratio} target<1s:{met}", flush=True)
+            print(
+                f"parts_matching pair={name} parts={n} q=2 L={L} cuts={len(s.cuts)}{same} ours={ours:.3f} baseline={base} ratio={ratio} target<1s:{met}",
+                flush=True,
+            )
     # the lockstep Algorithm 1 where it is practical (q = 1)
     for name, g1, g2 in pairs[:2]:
         t_join, s = _best(lambda: matching_cuts(g1, g2, q=1, max_length=6), repeat=1)
         t_dfs, s2 = _best(lambda: matching_cuts(g1, g2, q=1, max_length=6, method="dfs"), repeat=1)
         assert {c.key() for c in s.cuts} == {c.key() for c in s2.cuts}
-        print(f"parts_matching_lockstep pair={name} q=1 L=6 cuts={len(s.cuts)} ours={t_join:.3f} baseline={t_dfs:.3f} ratio={t_dfs / t_join:.0f} (baseline: Algorithm 1 in lockstep, same cuts)", flush=True)
+        print(
+            f"parts_matching_lockstep pair={name} q=1 L=6 cuts={len(s.cuts)} ours={t_join:.3f} baseline={t_dfs:.3f} ratio={t_dfs / t_join:.0f} (baseline: Algorithm 1 in lockstep, same cuts)",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -31,14 +31,21 @@ def main() -> None:
     inputs = {}
     models = Path(__file__).resolve().parents[2] / "shared" / "data" / "ldraw" / "models"
     if (models / "tractor.mpd").is_file():
-        inputs["ldraw_tractors"] = (load_assembly(models / "tractor.mpd"), load_assembly(models / "4096 - Micro Wheels - EB Tractor and Trailer.mpd"), 1, ("connected",))
+        inputs["ldraw_tractors"] = (
+            load_assembly(models / "tractor.mpd"),
+            load_assembly(models / "4096 - Micro Wheels - EB Tractor and Trailer.mpd"),
+            1,
+            ("connected",),
+        )
         inputs["ldraw_truck"] = (load_assembly(models / "10156-1 - LEGO Truck.mpd", skip_types=["Minifig"]), None, 2, ("connected",))
-    inputs.update({
-        "ball_track": (ball_track(0), ball_track(1), 1, ("connected", "entry-exit")),
-        "racetrack": (racetrack(0), racetrack(1), 2, ("connected",)),
-        "castle": (castle(0), castle(1), 1, ("connected", "no-collision")),
-        "playground": (playground(0), playground(1), 2, ("connected",)),
-    })
+    inputs.update(
+        {
+            "ball_track": (ball_track(0), ball_track(1), 1, ("connected", "entry-exit")),
+            "racetrack": (racetrack(0), racetrack(1), 2, ("connected",)),
+            "castle": (castle(0), castle(1), 1, ("connected", "no-collision")),
+            "playground": (playground(0), playground(1), 2, ("connected",)),
+        }
+    )
     args.out.mkdir(parents=True, exist_ok=True)
     for name, (a, b, q, vals) in inputs.items():
         gallery = [(a, f"{name} A ({a.n} parts)")] + ([(b, f"{name} B ({b.n} parts)")] if b is not None else [])
@@ -46,12 +53,26 @@ def main() -> None:
             if b is None and mode == "cross":
                 continue
             t = time.perf_counter()
-            rep = vary(a, None if mode == "in" else b, mode=mode, count=args.count, q=q, max_length=8, rounds=3, validators=vals, max_cuts_per_pair=150, time_budget=120)
+            rep = vary(
+                a,
+                None if mode == "in" else b,
+                mode=mode,
+                count=args.count,
+                q=q,
+                max_length=8,
+                rounds=3,
+                validators=vals,
+                max_cuts_per_pair=150,
+                time_budget=120,
+            )
             dt = time.perf_counter() - t
             assert all(not check(v.assembly.graph, rep.rules) for v in rep.variations)
             c = rep.counts
-            print(f"parts_variations input={name} mode={mode} q={q} ours={len(rep.variations)} baseline={c['tried']} duplicates={c['duplicates']} "
-                  f"rejected={c['invalid'] + c['too_distorted']} seconds={dt:.1f}", flush=True)
+            print(
+                f"parts_variations input={name} mode={mode} q={q} ours={len(rep.variations)} baseline={c['tried']} duplicates={c['duplicates']} "
+                f"rejected={c['invalid'] + c['too_distorted']} seconds={dt:.1f}",
+                flush=True,
+            )
             gallery += [(v.assembly, f"{mode} {v.assembly.name} d={v.distortion:.2f}") for v in rep.variations[:8]]
         save_png(render_gallery(gallery, columns=5, cell=220), args.out / f"{name}_variations.png")
     print(f"# galleries in {args.out}")

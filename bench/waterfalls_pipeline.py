@@ -36,7 +36,9 @@ def main() -> None:
     n_ctrl = len(net.controllers)
     for k, (lo, hi) in PAPER.items():
         paper = f"{lo}" if lo == hi else f"{lo}-{hi}"
-        print(f"pipeline_{k}_ms n={args.size} controllers={n_ctrl} ours={1000 * med[k]:.0f} (fastest run {1000 * best[k]:.0f}) paper_gpu={paper} {load_note()}")
+        print(
+            f"pipeline_{k}_ms n={args.size} controllers={n_ctrl} ours={1000 * med[k]:.0f} (fastest run {1000 * best[k]:.0f}) paper_gpu={paper} {load_note()}"
+        )
     paper_total = (sum(v[0] for v in PAPER.values()), sum(v[1] for v in PAPER.values()))
     print(
         f"pipeline_total_ms n={args.size} controllers={n_ctrl} ours={1000 * med['total']:.0f} (fastest run {1000 * best['total']:.0f}) target=2000 "

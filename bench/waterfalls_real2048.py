@@ -85,7 +85,9 @@ def main() -> None:
     m_t, m_p, m_d = statistics.median(terr), statistics.median(tot), statistics.median(dct)
     n_ctrl = len(net.controllers)
     cell = T.cell
-    print(f"real2048 dem={args.dem} n={args.size} cell_m={cell:.1f} controllers={n_ctrl} water_cells={int(R.maps.water.sum())} free_cells={R.adaptation.info.free_cells if R.adaptation.info else 0} {load_note()}")
+    print(
+        f"real2048 dem={args.dem} n={args.size} cell_m={cell:.1f} controllers={n_ctrl} water_cells={int(R.maps.water.sum())} free_cells={R.adaptation.info.free_cells if R.adaptation.info else 0} {load_note()}"
+    )
     print(f"terrain_ms ours={1000 * m_t:.0f} target=400 dct_poisson_ms={1000 * m_d:.0f} ratio={m_t / m_d:.1f}x target_ratio=7")
     print(f"pipeline_ms ours={1000 * m_p:.0f} target=1000 ratio={m_p / m_d:.1f}x target_ratio=18")
     med = {k: statistics.median(s[k] for s in stages) for k in stages[0]}

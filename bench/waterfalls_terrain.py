@@ -78,10 +78,15 @@ def main() -> None:
         p = net.params
         med, best, A = timed(lambda: adapt_terrain(T, R.maps, R.waterfall, p), repeat=args.repeat)
         extra = " target=500 paper_gpu=677-1115" if n == 2048 else ""
-        print(f"terrain_adapt_ms n={n} controllers={len(net.controllers)} free_cells={A.info.free_cells} ours={1000 * med:.0f} (min {1000 * best:.0f}){extra} {load_note()}", flush=True)
+        print(
+            f"terrain_adapt_ms n={n} controllers={len(net.controllers)} free_cells={A.info.free_cells} ours={1000 * med:.0f} (min {1000 * best:.0f}){extra} {load_note()}",
+            flush=True,
+        )
         m = R.maps
         sizes = p.metres(T.cell)
-        value, water, bank, free, _, _ = _constraints(T.z, T.valid, m.water, m.surface, m.halfwidth, m.depth, T.hm.cell_size, p, sizes, bed=m.bed, coverage=m.coverage, kind=m.kind)
+        value, water, bank, free, _, _ = _constraints(
+            T.z, T.valid, m.water, m.surface, m.halfwidth, m.depth, T.hm.cell_size, p, sizes, bed=m.bed, coverage=m.coverage, kind=m.kind
+        )
         valid = T.valid
         fixed = valid & ~free
 
@@ -98,6 +103,7 @@ def main() -> None:
             diff = float(np.abs(u - x_o[free]).max())
             line += f" scipy_cg={1000 * med_c:.0f} ratio={med_c / med_o:.1f} maxdiff_m={diff:.2g}"
             if pyamg is not None and not args.no_pyamg:
+
                 def amg():
                     ml = pyamg.ruge_stuben_solver(Amat)
                     return ml.solve(b, tol=1e-4, accel="cg", maxiter=200)

@@ -72,7 +72,10 @@ def main() -> None:
         ea, qa = measure(a, seeds)
         eb, qb = measure(b, seeds)
         lo, hi = min(qa, qb) - 0.1 * abs(qa - qb), max(qa, qb) + 0.1 * abs(qa - qb)
-        print(f"blend {na}->{nb} t=0 error={ea:.3f} empty={qa:.3f}; t=1 error={eb:.3f} empty={qb:.3f}; targets error<={1.5 * max(ea, eb):.3f} empty in [{lo:.3f}, {hi:.3f}]", flush=True)
+        print(
+            f"blend {na}->{nb} t=0 error={ea:.3f} empty={qa:.3f}; t=1 error={eb:.3f} empty={qb:.3f}; targets error<={1.5 * max(ea, eb):.3f} empty in [{lo:.3f}, {hi:.3f}]",
+            flush=True,
+        )
         for t in TS:
             t0 = time.perf_counter()
             c = interpolate_colors(a, b, t)

@@ -40,7 +40,9 @@ def main() -> None:
     save_palette(Palette([color]), d / "palette.json")
     n = sum(color.intensity.values()) * 230 * 230
     print(f"# calibrated in {time.perf_counter() - t0:.1f} s; the paste paints ~{n:.0f} elements over {len(color.types)} types")
-    print(f"farm-bench -n 5 -- smartshapes worldbrush paste {d}/empty.json --palette {d}/palette.json --color thomas6 --rect 0,0,230,230 -o {d}/out.json")
+    print(
+        f"farm-bench -n 5 -- smartshapes worldbrush paste {d}/empty.json --palette {d}/palette.json --color thomas6 --rect 0,0,230,230 -o {d}/out.json"
+    )
 
 
 if __name__ == "__main__":

@@ -97,8 +97,19 @@ def single(ex, name, model, seeds):
         d.append(len(P) / (4 * ex.count(t)))
         C = np.random.default_rng(200 + s).random((4 * ex.count(t), 2)) * [W[1], W[3]]
         c.append(pcf_mae(g_ex, pcf_kernel(C, W, R), R, lo=0.01, hi=0.25))
-    line("fidelity_pcf_mae", data=name, model=model, seeds=len(seeds), ours=float(np.mean(m)), worst=float(np.max(m)), csr=float(np.mean(c)), ratio=float(np.mean(c) / np.mean(m)),
-         density_min=float(min(d)), density_max=float(max(d)), calibrate_s=tc)
+    line(
+        "fidelity_pcf_mae",
+        data=name,
+        model=model,
+        seeds=len(seeds),
+        ours=float(np.mean(m)),
+        worst=float(np.max(m)),
+        csr=float(np.mean(c)),
+        ratio=float(np.mean(c) / np.mean(m)),
+        density_min=float(min(d)),
+        density_max=float(max(d)),
+        calibrate_s=tc,
+    )
 
 
 def amacrine(ex, model, seeds):
@@ -112,8 +123,17 @@ def amacrine(ex, model, seeds):
         rng = np.random.default_rng(300 + s)
         A, B = rng.random((4 * ex.count("on"), 2)) * [W[1], W[3]], rng.random((4 * ex.count("off"), 2)) * [W[1], W[3]]
         c.append(pcf_mae(g_ex, pcf_kernel(A, W, R, points_b=B), R, lo=0.01, hi=0.25))
-    line("fidelity_cross_pcf_mae", data="amacrine on->off", model=model, seeds=len(seeds), ours=float(np.mean(m)), csr=float(np.mean(c)), ratio=float(np.mean(c) / np.mean(m)),
-         count_min=float(min(dens)), count_max=float(max(dens)))
+    line(
+        "fidelity_cross_pcf_mae",
+        data="amacrine on->off",
+        model=model,
+        seeds=len(seeds),
+        ours=float(np.mean(m)),
+        csr=float(np.mean(c)),
+        ratio=float(np.mean(c) / np.mean(m)),
+        count_min=float(min(dens)),
+        count_max=float(max(dens)),
+    )
 
 
 def copper(ex, lines, model, seeds):
@@ -130,8 +150,17 @@ def copper(ex, lines, model, seeds):
         m.append(wasserstein_distance(segment_distances(out.xy, segs), d_ex))
         C = np.random.default_rng(400 + s).random((len(out), 2)) * [W[1], W[3]]
         c.append(wasserstein_distance(segment_distances(C, segs), d_ex))
-    line("fidelity_gcf_w1_km", data="copper", model=model, seeds=len(seeds), ours=float(np.mean(m)), csr=float(np.mean(c)), ratio=float(np.mean(c) / np.mean(m)),
-         density_min=float(min(dens)), density_max=float(max(dens)))
+    line(
+        "fidelity_gcf_w1_km",
+        data="copper",
+        model=model,
+        seeds=len(seeds),
+        ours=float(np.mean(m)),
+        csr=float(np.mean(c)),
+        ratio=float(np.mean(c) / np.mean(m)),
+        density_min=float(min(dens)),
+        density_max=float(max(dens)),
+    )
 
 
 def main() -> None:
@@ -144,7 +173,9 @@ def main() -> None:
         return
     models = ["gm-fixed"] if args.quick else list(MODELS)
     seeds = range(5)
-    print("# spatstat/R is not installed here: no rmh side-by-side (see the research note: rmh lookup h=g gives cells 0.178, redwood 21.6)", flush=True)
+    print(
+        "# spatstat/R is not installed here: no rmh side-by-side (see the research note: rmh lookup h=g gives cells 0.178, redwood 21.6)", flush=True
+    )
     for model in models:
         for name in ("cells", "redwood", "japanesepines"):
             single(load_world(D / f"{name}.csv"), name, model, seeds)

@@ -155,8 +155,9 @@ def run_rmh(n: int, w: float, h: np.ndarray, T: int, p: float) -> float | None:
         script.write_text(_RMH_SCRIPT)
         table_file.write_text(" ".join(f"{x:.17g}" for x in h))
         try:
-            out = subprocess.run(["Rscript", str(script), str(n), repr(w), repr(p), str(T), str(table_file)],
-                                 capture_output=True, text=True, timeout=900, check=True).stdout.split()
+            out = subprocess.run(
+                ["Rscript", str(script), str(n), repr(w), repr(p), str(T), str(table_file)], capture_output=True, text=True, timeout=900, check=True
+            ).stdout.split()
         except (subprocess.SubprocessError, OSError) as exc:
             print(f"# rmh skipped: {exc}", flush=True)
             return None
@@ -178,7 +179,7 @@ def main() -> None:
     for n in (1_000, 10_000, 100_000):
         S = setup(n, rng)
         same = check_same(S, rng)
-        T = (50_000 if args.quick else 400_000)
+        T = 50_000 if args.quick else 400_000
         ours = run_ours(S, T, mh.MODE_PAIR_GM, rng)
         S2 = setup(n, np.random.default_rng(1))
         ours_free = run_ours(S2, T, mh.MODE_FREE_GM, rng)

@@ -66,9 +66,12 @@ def main() -> None:
         res["calibrate_s"], res["paste_s"] = tc, tp
         results[name] = res
         worst_pair = max(res["per_seed"][0]["pairs"], key=lambda k: max(r["pairs"][k]["max_ratio"] for r in res["per_seed"]))
-        print(f"stability data={name} n={len(ex)} types={len(color.types)} seeds={args.seeds} mae_median={res['mae_median']:.3f} "
-              f"mae_worst={res['mae_worst']:.3f} worst/median={res['worst_over_median']:.2f} (target <= 1.5) worst_seed={res['worst_seed']} "
-              f"max_ratio={res['max_ratio']:.2f} (target <= 2, pair {worst_pair}) calibrate_s={tc:.1f} paste_s={tp:.2f}", flush=True)
+        print(
+            f"stability data={name} n={len(ex)} types={len(color.types)} seeds={args.seeds} mae_median={res['mae_median']:.3f} "
+            f"mae_worst={res['mae_worst']:.3f} worst/median={res['worst_over_median']:.2f} (target <= 1.5) worst_seed={res['worst_seed']} "
+            f"max_ratio={res['max_ratio']:.2f} (target <= 2, pair {worst_pair}) calibrate_s={tc:.1f} paste_s={tp:.2f}",
+            flush=True,
+        )
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))
 

@@ -54,7 +54,16 @@ def test_index_html_references_only_files_that_exist(demo_run):
     for ref in refs:
         assert not re.match(r"^[a-z]+://", ref) and not ref.startswith("/"), f"{ref} is not a relative link"
         assert (out / ref).is_file(), f"index.html links to missing {ref}"
-    for needed in ["terrain/terrain.png", "terrain/terrain.npy", "terrain/terrain.asc", "terrain/terrain.ply", "tree/tree.png", "tree/tree.json", "tree/tree.obj", "demo.json"]:
+    for needed in [
+        "terrain/terrain.png",
+        "terrain/terrain.npy",
+        "terrain/terrain.asc",
+        "terrain/terrain.ply",
+        "tree/tree.png",
+        "tree/tree.json",
+        "tree/tree.obj",
+        "demo.json",
+    ]:
         assert needed in refs
     assert re.search(r'<img src="terrain/terrain.png"', text) and re.search(r'<img src="tree/tree.png"', text)
 

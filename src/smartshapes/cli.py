@@ -83,13 +83,33 @@ def build_parser(only: str | None = None, *, load_tools: bool = True) -> argpars
 
     p = sub.add_parser("edit", help="open the browser editor (a local viser server)", formatter_class=_Formatter)
     p.add_argument("tool", nargs="?", default=None, help="page to open first (home, tree, terrain, or a tool name)")
-    p.add_argument("file", nargs="?", type=Path, default=None, help="file to open in that page (the page must read its type; the error says which pages do)")
+    p.add_argument(
+        "file", nargs="?", type=Path, default=None, help="file to open in that page (the page must read its type; the error says which pages do)"
+    )
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
     p.add_argument("--port", type=cli_types.port(), default=8080, help="port to listen on (default 8080)")
-    p.add_argument("--root", type=Path, default=None, help="working folder: Open and Save in the browser reach files inside it only (default: the current folder)")
-    p.add_argument("--shared", action="store_true", help="one session for every browser tab (collaboration); by default each tab has its own documents and undo")
-    p.add_argument("--library", type=Path, default=None, help="LDraw library folder (holding parts/ and p/) for the Parts page (default: $LDRAWDIR, else the folder above each model)")
-    p.add_argument("--job-timeout", type=cli_types.positive(hi=7 * 86400.0, what="a number of seconds"), default=None, metavar="SECONDS", help="stop any editor job (one click or drag) running longer than this (default 120)")
+    p.add_argument(
+        "--root",
+        type=Path,
+        default=None,
+        help="working folder: Open and Save in the browser reach files inside it only (default: the current folder)",
+    )
+    p.add_argument(
+        "--shared", action="store_true", help="one session for every browser tab (collaboration); by default each tab has its own documents and undo"
+    )
+    p.add_argument(
+        "--library",
+        type=Path,
+        default=None,
+        help="LDraw library folder (holding parts/ and p/) for the Parts page (default: $LDRAWDIR, else the folder above each model)",
+    )
+    p.add_argument(
+        "--job-timeout",
+        type=cli_types.positive(hi=7 * 86400.0, what="a number of seconds"),
+        default=None,
+        metavar="SECONDS",
+        help="stop any editor job (one click or drag) running longer than this (default 120)",
+    )
     p.set_defaults(func=_cmd_edit)
 
     p = sub.add_parser("info", help="say what a file is: mesh stats, heightmap stats, sequence frame count", formatter_class=_Formatter)
@@ -149,8 +169,17 @@ def _cmd_edit(args: argparse.Namespace) -> int:
     from smartshapes.editor.jobs import DEFAULT_BUDGET
 
     token = os.environ.get("SMARTSHAPES_EDITOR_TOKEN") or None  # for scripts that must know the URL in advance
-    serve(tool=args.tool, path=args.file, host=args.host, port=args.port, root=args.root, token=token,
-          shared=args.shared, library=args.library, budget=args.job_timeout or DEFAULT_BUDGET)
+    serve(
+        tool=args.tool,
+        path=args.file,
+        host=args.host,
+        port=args.port,
+        root=args.root,
+        token=token,
+        shared=args.shared,
+        library=args.library,
+        budget=args.job_timeout or DEFAULT_BUDGET,
+    )
     return 0
 
 
@@ -267,9 +296,18 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 #: top-level modules of the dependencies in pyproject.toml -> the package to install
 _DEPENDENCIES = {
-    "numpy": "numpy", "scipy": "scipy", "trimesh": "trimesh", "networkx": "networkx", "shapely": "shapely",
-    "numba": "numba", "PIL": "pillow", "tifffile": "tifffile", "matplotlib": "matplotlib", "viser": "viser",
-    "tqdm": "tqdm", "rich": "rich",
+    "numpy": "numpy",
+    "scipy": "scipy",
+    "trimesh": "trimesh",
+    "networkx": "networkx",
+    "shapely": "shapely",
+    "numba": "numba",
+    "PIL": "pillow",
+    "tifffile": "tifffile",
+    "matplotlib": "matplotlib",
+    "viser": "viser",
+    "tqdm": "tqdm",
+    "rich": "rich",
 }
 #: modules of the optional extras -> the extra that brings them
 _EXTRAS = {"dask": "dask", "distributed": "dask", "playwright": "test", "ot": "test"}

@@ -173,9 +173,16 @@ def _terrain_section(out_dir: Path, seed: int) -> list[DemoItem]:
             f"{valley_mean:.1f} m against {rest_mean:.1f} m elsewhere.",
             {**grid, "valley_mean_m": valley_mean, "rest_mean_m": rest_mean},
         ),
-        DemoItem("Terrain mesh (PLY)", ply, f"Cell centres triangulated: {len(V)} vertices, {len(F)} triangles, z up.", {"vertices": len(V), "faces": len(F)}),
+        DemoItem(
+            "Terrain mesh (PLY)",
+            ply,
+            f"Cell centres triangulated: {len(V)} vertices, {len(F)} triangles, z up.",
+            {"vertices": len(V), "faces": len(F)},
+        ),
         DemoItem("Heights (NPY)", npy, f"Elevation array ({rows}, {cols}) in metres, row 0 north, column 0 west.", grid),
-        DemoItem("Heights (ESRI ASCII grid)", asc, f"The same grid with its georeferencing: origin {hm.origin}, cell size {hm.cell_size[0]:g} m.", grid),
+        DemoItem(
+            "Heights (ESRI ASCII grid)", asc, f"The same grid with its georeferencing: origin {hm.origin}, cell size {hm.cell_size[0]:g} m.", grid
+        ),
     ]
 
 
@@ -219,8 +226,18 @@ def _tree_section(out_dir: Path, seed: int) -> list[DemoItem]:
             f"{worst.get('branch.children_attached', 0.0):.3g} m.",
             {**counts, **{f"{k}_m": v for k, v in worst.items()}, "violations": len(violations)},
         ),
-        DemoItem("Tree mesh (OBJ)", obj, f"One capped {sides}-sided cylinder per branch: {len(mesh.vertices)} vertices, {len(mesh.faces)} triangles.", counts),
-        DemoItem("Complex object (JSON)", json_path, f"The element hierarchy (Element.to_json): 1 tree, {len(branches)} branches with start, end, radius.", {"elements": len(tree)}),
+        DemoItem(
+            "Tree mesh (OBJ)",
+            obj,
+            f"One capped {sides}-sided cylinder per branch: {len(mesh.vertices)} vertices, {len(mesh.faces)} triangles.",
+            counts,
+        ),
+        DemoItem(
+            "Complex object (JSON)",
+            json_path,
+            f"The element hierarchy (Element.to_json): 1 tree, {len(branches)} branches with start, end, radius.",
+            {"elements": len(tree)},
+        ),
         DemoItem(
             "Coherency report (JSON)",
             report_path,
@@ -340,7 +357,9 @@ def run_demo(
     failed = [r for r in records if r["status"] == "failed"]
     if failed:
         listing = "; ".join(f"{r['name']}: {r['error']}" for r in failed)
-        raise SmartShapesError(f"demo: {len(failed)} of {len(records)} section(s) failed ({listing}); the other results are in {index}") from first_error
+        raise SmartShapesError(
+            f"demo: {len(failed)} of {len(records)} section(s) failed ({listing}); the other results are in {index}"
+        ) from first_error
     return index
 
 
@@ -394,7 +413,9 @@ def _render_html(summary: dict[str, Any], timings: Mapping[str, float], tracebac
         parts.append(f'<section id="{esc(sec["name"])}"><h2>{esc(sec["title"])}{took}</h2>')
         if sec["status"] == "failed":
             tb = tracebacks.get(sec["name"], "")
-            parts.append(f'<div class="error"><strong>This section failed.</strong> {esc(sec["error"])}<details><summary>traceback</summary><pre>{esc(tb)}</pre></details></div>')
+            parts.append(
+                f'<div class="error"><strong>This section failed.</strong> {esc(sec["error"])}<details><summary>traceback</summary><pre>{esc(tb)}</pre></details></div>'
+            )
         parts.append('<div class="grid">')
         for item in sec["items"]:
             href = esc(item["path"], quote=True)

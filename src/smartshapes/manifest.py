@@ -41,8 +41,21 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
-__all__ = ["ToolSpec", "BUILTIN", "ENTRY_POINT_GROUP", "RESERVED", "tools", "builtin", "get", "names",
-           "json_describer", "extension_describers", "element_checks", "is_absent", "resolve"]
+__all__ = [
+    "ToolSpec",
+    "BUILTIN",
+    "ENTRY_POINT_GROUP",
+    "RESERVED",
+    "tools",
+    "builtin",
+    "get",
+    "names",
+    "json_describer",
+    "extension_describers",
+    "element_checks",
+    "is_absent",
+    "resolve",
+]
 
 log = logging.getLogger("smartshapes")
 
@@ -120,30 +133,59 @@ class ToolSpec:
 #: the tools of this package, in the order ``smartshapes --help`` lists them (thesis order)
 BUILTIN: tuple[ToolSpec, ...] = (
     ToolSpec(
-        "parts", "swap replaceable substructures between segmented 3D assemblies (shape graphs, matching cuts)", "3.2",
-        cli="smartshapes.parts.cli", demo="smartshapes.parts.demo", demo_order=30, editor="smartshapes.editor.pages.parts",
+        "parts",
+        "swap replaceable substructures between segmented 3D assemblies (shape graphs, matching cuts)",
+        "3.2",
+        cli="smartshapes.parts.cli",
+        demo="smartshapes.parts.demo",
+        demo_order=30,
+        editor="smartshapes.editor.pages.parts",
         json_formats={"smartshapes.parts.graph": "smartshapes.parts:_describe_graph"},
     ),
     ToolSpec(
-        "worldbrush", "learn distribution 'colors' (PCF/GCF/MCF) from a 2D world and paint new distributions", "3.3",
-        cli="smartshapes.worldbrush.cli", demo="smartshapes.worldbrush.demo", demo_order=10, editor="smartshapes.editor.pages.worldbrush",
-        json_formats={"smartshapes.world": "smartshapes.worldbrush.io:_describe_world",
-                      "smartshapes.palette": "smartshapes.worldbrush.io:_describe_palette"},
+        "worldbrush",
+        "learn distribution 'colors' (PCF/GCF/MCF) from a 2D world and paint new distributions",
+        "3.3",
+        cli="smartshapes.worldbrush.cli",
+        demo="smartshapes.worldbrush.demo",
+        demo_order=10,
+        editor="smartshapes.editor.pages.worldbrush",
+        json_formats={
+            "smartshapes.world": "smartshapes.worldbrush.io:_describe_world",
+            "smartshapes.palette": "smartshapes.worldbrush.io:_describe_palette",
+        },
     ),
     ToolSpec(
-        "grammars", "sculpt hierarchical objects whose deformation rules keep them coherent", "3.4",
-        cli="smartshapes.grammars.cli", demo="smartshapes.grammars.demo", demo_order=20, editor="smartshapes.editor.pages.grammars",
+        "grammars",
+        "sculpt hierarchical objects whose deformation rules keep them coherent",
+        "3.4",
+        cli="smartshapes.grammars.cli",
+        demo="smartshapes.grammars.demo",
+        demo_order=20,
+        editor="smartshapes.editor.pages.grammars",
         element_checks={t: "smartshapes.grammars.library:checks_for" for t in ("tree", "house", "forest", "village", "flock", "scene")},
     ),
     ToolSpec(
-        "waterfalls", "draw river and waterfall networks over a terrain; flows, meshes and carved terrain follow", "4.2",
-        cli="smartshapes.waterfalls.cli", demo="smartshapes.waterfalls.demo", demo_order=40, editor="smartshapes.editor.pages.waterfalls",
-        json_formats={"smartshapes.waterfalls.scene": "smartshapes.waterfalls.controllers:_describe_scene",
-                      "smartshapes.waterfalls.network": "smartshapes.waterfalls.controllers:_describe_network"},
+        "waterfalls",
+        "draw river and waterfall networks over a terrain; flows, meshes and carved terrain follow",
+        "4.2",
+        cli="smartshapes.waterfalls.cli",
+        demo="smartshapes.waterfalls.demo",
+        demo_order=40,
+        editor="smartshapes.editor.pages.waterfalls",
+        json_formats={
+            "smartshapes.waterfalls.scene": "smartshapes.waterfalls.controllers:_describe_scene",
+            "smartshapes.waterfalls.network": "smartshapes.waterfalls.controllers:_describe_network",
+        },
     ),
     ToolSpec(
-        "fluids", "extract space-time features from liquid mesh sequences; copy, edit and paste them", "4.3",
-        cli="smartshapes.fluids.cli", demo="smartshapes.fluids.demo", demo_order=50, editor="smartshapes.editor.pages.fluids",
+        "fluids",
+        "extract space-time features from liquid mesh sequences; copy, edit and paste them",
+        "4.3",
+        cli="smartshapes.fluids.cli",
+        demo="smartshapes.fluids.demo",
+        demo_order=50,
+        editor="smartshapes.editor.pages.fluids",
         json_formats={"smartshapes.fluids.features": "smartshapes.fluids.extraction:_describe_features"},
         extensions={".stf": "smartshapes.fluids.fileformat:describe_feature_file"},
     ),
@@ -180,7 +222,9 @@ def _load_plugins() -> tuple[ToolSpec, ...]:
                 log.warning("smartshapes: plug-in tool %r (%s) failed to describe itself: %s: %s", ep.name, ep.value, type(exc).__name__, exc)
                 continue
         if not isinstance(spec, ToolSpec):
-            log.warning("smartshapes: plug-in tool %r (%s) is a %s, not a smartshapes.manifest.ToolSpec; skipped", ep.name, ep.value, type(spec).__name__)
+            log.warning(
+                "smartshapes: plug-in tool %r (%s) is a %s, not a smartshapes.manifest.ToolSpec; skipped", ep.name, ep.value, type(spec).__name__
+            )
             continue
         if spec.name in taken:
             log.warning("smartshapes: plug-in tool %r (%s) takes a name already in use; skipped", spec.name, ep.value)

@@ -115,7 +115,9 @@ def test_edit_serves_the_editor_on_localhost_and_stops_on_sigterm(shared):
     dem = shared("terrain", "hugo_site.asc")
     p = subprocess.Popen(
         [sys.executable, "-m", "smartshapes", "edit", "terrain", str(dem), "--port", "0"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     try:
         line = p.stdout.readline()

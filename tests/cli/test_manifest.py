@@ -19,13 +19,18 @@ TOOL_PACKAGES = {"parts", "worldbrush", "grammars", "waterfalls", "fluids", "exa
 
 def _loaded_after(code: str, *, pythonpath: str = str(SRC)) -> dict:
     """Run ``code`` (which calls the CLI) in a fresh interpreter; what it printed last and which modules it loaded."""
-    probe = "import json, sys\n" + code + "\n" + textwrap.dedent(f"""
+    probe = (
+        "import json, sys\n"
+        + code
+        + "\n"
+        + textwrap.dedent(f"""
         mods = sorted(sys.modules)
         print(json.dumps({{
             "tools": sorted({{m.split('.')[1] for m in mods if m.startswith('smartshapes.') and m.split('.')[1] in {sorted(TOOL_PACKAGES)!r}}}),
             "heavy": sorted(m for m in ('numpy', 'numba', 'trimesh', 'scipy', 'viser') if m in sys.modules),
         }}))
     """)
+    )
     env = {**os.environ, "PYTHONPATH": pythonpath}
     r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
@@ -92,18 +97,30 @@ def test_info_on_a_grammar_object_reports_its_grammars_checks_through_the_manife
     assert manifest.element_checks("tree") == "smartshapes.grammars.library:checks_for"
     assert manifest.element_checks("no-such-type") is None
     house = tmp_path / "h.json"
-    r = subprocess.run([sys.executable, "-m", "smartshapes", "grammars", "new", "house", "--size", "1", "-o", str(house)],
-                       capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(SRC)}, timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-m", "smartshapes", "grammars", "new", "house", "--size", "1", "-o", str(house)],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(SRC)},
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     got = _loaded_after(f"from smartshapes.cli import main\nassert main(['info', '--json', {str(house)!r}]) == 0")
     assert got["tools"] == ["grammars"] or set(got["tools"]) <= {"grammars", "examples"}, got
 
 
-@pytest.mark.parametrize("kwargs", [
-    {"name": "Bad", "help": "x"}, {"name": "info", "help": "x"}, {"name": "ok", "help": ""},
-    {"name": "ok", "help": "two\nlines"}, {"name": "ok", "help": "x", "cli": "not a module"},
-    {"name": "ok", "help": "x", "json_formats": {"f": "nocolon"}}, {"name": "ok", "help": "x", "extensions": {"STF": "m:f"}},
-])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"name": "Bad", "help": "x"},
+        {"name": "info", "help": "x"},
+        {"name": "ok", "help": ""},
+        {"name": "ok", "help": "two\nlines"},
+        {"name": "ok", "help": "x", "cli": "not a module"},
+        {"name": "ok", "help": "x", "json_formats": {"f": "nocolon"}},
+        {"name": "ok", "help": "x", "extensions": {"STF": "m:f"}},
+    ],
+)
 def test_a_malformed_spec_is_refused(kwargs):
     with pytest.raises(ValueError):
         ToolSpec(**kwargs)
@@ -113,13 +130,16 @@ def _plugin(root: Path, entry: str = "myplug.spec:TOOL") -> None:
     pkg = root / "myplug"
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
-    (pkg / "spec.py").write_text(textwrap.dedent("""
+    (pkg / "spec.py").write_text(
+        textwrap.dedent("""
         from smartshapes.manifest import ToolSpec
 
         TOOL = ToolSpec("myplug", "a plug-in tool that says hello", cli="myplug.cli",
                         json_formats={"myplug.thing": "myplug.describe:describe"}, extensions={".thg": "myplug.describe:describe_file"})
-    """))
-    (pkg / "cli.py").write_text(textwrap.dedent("""
+    """)
+    )
+    (pkg / "cli.py").write_text(
+        textwrap.dedent("""
         def _hello(args):
             print(f"hello {args.who}")
             return 0
@@ -129,14 +149,17 @@ def _plugin(root: Path, entry: str = "myplug.spec:TOOL") -> None:
             p = sub.add_parser("hello", help="say hello")
             p.add_argument("who")
             p.set_defaults(func=_hello)
-    """))
-    (pkg / "describe.py").write_text(textwrap.dedent("""
+    """)
+    )
+    (pkg / "describe.py").write_text(
+        textwrap.dedent("""
         def describe(obj, path):
             return {"kind": "thing", "size": obj["size"]}
 
         def describe_file(path):
             return {"kind": "thing file", "first": path.read_text()[:5]}
-    """))
+    """)
+    )
     dist = root / "myplug-0.1.dist-info"
     dist.mkdir()
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: myplug\nVersion: 0.1\n")

@@ -65,7 +65,7 @@ def test_relation_of_element_to_emitter_follows_3_4_3_3():
 
 
 def test_deep_copy_keeps_ids_and_is_independent():
-    house, *_ , win = small_house()
+    house, *_, win = small_house()
     c = house.copy()
     assert c.same_as(house)
     assert [e.id for e in c.preorder()] == [e.id for e in house.preorder()]
@@ -115,7 +115,7 @@ def test_moving_a_child_detaches_it_from_its_old_parent():
 
 
 def test_cycles_and_bad_values_are_refused_with_clear_errors():
-    house, floor0, *_ , win = small_house()
+    house, floor0, *_, win = small_house()
     with pytest.raises(BadInput, match="own descendant"):
         win.add_child(house)
     with pytest.raises(BadInput, match="non-empty string"):

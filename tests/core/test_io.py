@@ -249,11 +249,7 @@ def test_glb_parts_are_named_after_nodes_and_placed_in_world_coordinates(tmp_pat
 
 def test_obj_objects_and_groups_become_parts_holding_only_their_vertices(tmp_path):
     p = tmp_path / "chair.obj"
-    p.write_text(
-        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 1 1 1\nv 2 2 2\nvt 0 0\n"
-        "o seat\nf 1/1 2/1 3/1\n"
-        "o leg\nf 1/1 3/1 4/1\nf 4 5 6\n"
-    )
+    p.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 1 1 1\nv 2 2 2\nvt 0 0\no seat\nf 1/1 2/1 3/1\no leg\nf 1/1 3/1 4/1\nf 4 5 6\n")
     parts = io.load_mesh_parts(p)
     assert set(parts) == {"seat", "leg"}
     assert len(parts["seat"].faces) == 1 and len(parts["seat"].vertices) == 3
@@ -390,7 +386,17 @@ def test_check_mesh_arrays_rejects_wrong_shapes_and_dtypes():
     expect_error(BadInput, "dtype", func=io.check_mesh_arrays, vertices=np.array([["a", "b", "c"]] * 3), faces=[[0, 1, 2]])
     expect_error(BadInput, "dtype", func=io.check_mesh_arrays, vertices=np.eye(3), faces=np.array([[0, 1, 2]], dtype=complex))
     expect_error(BadInput, "vertex -1", func=io.check_mesh_arrays, vertices=np.eye(3), faces=[[0, 1, -1]])
-    err = expect_error(BadFile, "f.npz", "frame 3", "no faces", func=io.check_mesh_arrays, vertices=np.eye(3), faces=np.zeros((0, 3), int), path="f.npz", what="frame 3")
+    err = expect_error(
+        BadFile,
+        "f.npz",
+        "frame 3",
+        "no faces",
+        func=io.check_mesh_arrays,
+        vertices=np.eye(3),
+        faces=np.zeros((0, 3), int),
+        path="f.npz",
+        what="frame 3",
+    )
     assert err.path == "f.npz"
 
 

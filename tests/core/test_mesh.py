@@ -20,6 +20,7 @@ from shared_data import require_shared
 
 # --- helpers ------------------------------------------------------------------------------------
 
+
 def _frame(seq: str, i: int) -> tuple[np.ndarray, np.ndarray]:
     with np.load(require_shared("fluids", seq, f"frame_{i:04d}.npz")) as z:
         return z["vertices"], z["faces"]

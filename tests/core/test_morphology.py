@@ -22,7 +22,6 @@ from smartshapes.errors import BadInput
 from shared_data import require_shared
 
 
-
 def _grid(nx: int, ny: int) -> tuple[np.ndarray, np.ndarray]:
     x, y = np.meshgrid(np.arange(nx, dtype=float), np.arange(ny, dtype=float))
     V = np.stack([x.ravel(), y.ravel(), np.zeros(nx * ny)], axis=1)

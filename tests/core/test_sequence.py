@@ -19,7 +19,6 @@ from smartshapes.errors import BadFile, BadInput, MissingFile, SmartShapesError
 from shared_data import require_shared as shared_data
 
 
-
 def expect_error(exc_type, *phrases, func, **kwargs):
     with pytest.raises(exc_type) as ei:
         func(**kwargs)
@@ -85,7 +84,7 @@ def test_describe_real_sequence_gives_frame_count_and_vertex_range():
 def test_a_loaded_frame_holds_the_file_arrays_as_read_only_float64_and_int64(dam_break):
     seq = MeshSequence(dam_break)
     fr = seq[12]
-    (V, F), = real_frames(dam_break, [12])
+    ((V, F),) = real_frames(dam_break, [12])
     assert isinstance(fr, Frame) and fr.index == 12 and fr.number == 12
     assert fr.path == str(dam_break / "frame_0012.npz")
     assert fr.vertices.dtype == np.float64 and fr.faces.dtype == np.int64

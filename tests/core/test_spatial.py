@@ -550,10 +550,7 @@ def test_grid_insert_kernel_returns_minus_one_when_full_and_remove_rejects_dead_
 
 
 def test_importing_the_module_compiles_nothing():
-    code = (
-        "import smartshapes.core.spatial as s\n"
-        "print(sum(len(f.signatures) for f in vars(s).values() if hasattr(f, 'signatures')))"
-    )
+    code = "import smartshapes.core.spatial as s\nprint(sum(len(f.signatures) for f in vars(s).values() if hasattr(f, 'signatures')))"
     env = dict(os.environ, PYTHONPATH=str(REPO / "src"))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     assert out.stdout.strip() == "0"

@@ -44,8 +44,21 @@ def test_without_dask_the_local_paths_work_and_workers_says_how_to_install_the_e
     r = _no_dask("-q", "fluids", "features", seq, "--scheduler", "local", "-o", tmp_path / "g.json", cwd=tmp_path)
     assert r.returncode == 2 and 'pip install "smartshapes[dask]"' in r.stderr and "--scheduler" in r.stderr
     pal = tmp_path / "pal.json"
-    r = _no_dask("-q", "worldbrush", "pipette", require_shared("points", "cells.csv"), "--zone", "0,0,1,1", "--name", "c",
-                 "--palette", pal, "--sweeps", "10", cwd=tmp_path)
+    r = _no_dask(
+        "-q",
+        "worldbrush",
+        "pipette",
+        require_shared("points", "cells.csv"),
+        "--zone",
+        "0,0,1,1",
+        "--name",
+        "c",
+        "--palette",
+        pal,
+        "--sweeps",
+        "10",
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     save_world(World((0, 4, 0, 4), ["point"]), tmp_path / "w.json")
     paste = ["-q", "worldbrush", "paste", tmp_path / "w.json", "--palette", pal, "--color", "c", "--rect", "0,0,4,4"]

@@ -28,8 +28,12 @@ def same_features(a, b) -> bool:
         if len(fa) != len(fb):
             return False
         for x, y in zip(fa, fb):
-            if not (np.array_equal(x.vertex_ids, y.vertex_ids) and np.array_equal(x.centroid, y.centroid)
-                    and x.area == y.area and (x.volume == y.volume or (np.isnan(x.volume) and np.isnan(y.volume)))):
+            if not (
+                np.array_equal(x.vertex_ids, y.vertex_ids)
+                and np.array_equal(x.centroid, y.centroid)
+                and x.area == y.area
+                and (x.volume == y.volume or (np.isnan(x.volume) and np.isnan(y.volume)))
+            ):
                 return False
     return [f.nodes for f in a.features] == [f.nodes for f in b.features]
 

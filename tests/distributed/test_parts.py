@@ -23,8 +23,10 @@ def tracks(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def tractors():
-    return (str(require_shared("ldraw", "models", "tractor.mpd")),
-            str(require_shared("ldraw", "models", "4096 - Micro Wheels - EB Tractor and Trailer.mpd")))
+    return (
+        str(require_shared("ldraw", "models", "tractor.mpd")),
+        str(require_shared("ldraw", "models", "4096 - Micro Wheels - EB Tractor and Trailer.mpd")),
+    )
 
 
 @pytest.fixture(scope="module")

@@ -137,8 +137,12 @@ def test_redwood_painted_in_tiles_meets_its_fidelity_target_at_the_borders(exemp
 def test_tiles_keep_other_types_and_the_influence_margin_outside_the_zone(exemplar):
     _, color, _, _ = exemplar("cells")
     rng = np.random.default_rng(1)
-    world = World((0, 30, 0, 20), ["rock", "point"], np.column_stack([rng.random(3000) * 30, rng.random(3000) * 20]),
-                  np.r_[np.zeros(1500, int), np.ones(1500, int)])
+    world = World(
+        (0, 30, 0, 20),
+        ["rock", "point"],
+        np.column_stack([rng.random(3000) * 30, rng.random(3000) * 20]),
+        np.r_[np.zeros(1500, int), np.ones(1500, int)],
+    )
     D = rect_zone(2, 2, 20, 18)
     out, rep = tiled_paste(world, color, D, rng=np.random.default_rng(2), influence=1.0, tile_elements=TILE)
     old = world.ids[world.kind == 1][~D.contains(world.xy[world.kind == 1])]

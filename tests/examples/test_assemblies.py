@@ -31,7 +31,10 @@ def test_assemblies_are_connected_typed_and_sized_by_size(kind):
         assert a.graph.n_components() == 1
         assert EXPECTED_TYPES[kind] <= set(a.graph.types) | ({"Start"} if kind == "racetrack" else set())
         assert a.graph.units == "m" and all(np.isfinite(v).all() for v in a.vertices)
-    small, big = GENERATORS[kind](0, {"ball_track": 4, "racetrack": 8, "castle": 3, "playground": 2}[kind]), GENERATORS[kind](0, {"ball_track": 40, "racetrack": 50, "castle": 13, "playground": 20}[kind])
+    small, big = (
+        GENERATORS[kind](0, {"ball_track": 4, "racetrack": 8, "castle": 3, "playground": 2}[kind]),
+        GENERATORS[kind](0, {"ball_track": 40, "racetrack": 50, "castle": 13, "playground": 20}[kind]),
+    )
     assert big.n > 2 * small.n and big.n >= 80
 
 

@@ -54,8 +54,11 @@ def crown_of():
 
 def crown_frame_feature(fs, t):
     """The crown at frame t: the large open frame feature centred on the splash axis, above the pool."""
-    c = [ff for ff in fs.frame_features[t]
-         if not ff.closed and ff.n_vertices > 300 and ff.centroid[1] > 0.07 and np.hypot(ff.centroid[0], ff.centroid[2]) < 0.1]
+    c = [
+        ff
+        for ff in fs.frame_features[t]
+        if not ff.closed and ff.n_vertices > 300 and ff.centroid[1] > 0.07 and np.hypot(ff.centroid[0], ff.centroid[2]) < 0.1
+    ]
     return c[0] if len(c) == 1 else None
 
 

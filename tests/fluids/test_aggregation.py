@@ -62,8 +62,7 @@ def test_the_drop_splash_threshold_reading_keeps_the_falling_drop_in_one_feature
     assert len(ids) == 1  # frames 0..8: the free-falling drop is one space-time feature
     # the text's literal "discard edges whose cost is below ε" would keep only the bad matches:
     # consecutive drop frames (cost ~1e-3 < ε) could then never be linked
-    w = [edge_costs(fs.frame_features[t], fs.frame_features[t + 1], fs.characteristic_length)[drop[t].index, drop[t + 1].index]
-         for t in range(8)]
+    w = [edge_costs(fs.frame_features[t], fs.frame_features[t + 1], fs.characteristic_length)[drop[t].index, drop[t + 1].index] for t in range(8)]
     assert max(w) < fs.epsilon
 
 
@@ -71,8 +70,13 @@ def test_the_drop_splash_threshold_reading_keeps_the_falling_drop_in_one_feature
 @given(st.integers(0, 2**32 - 1), st.integers(2, 6), st.integers(1, 5), st.floats(0.001, 0.5))
 def test_the_cover_is_vertex_disjoint_forward_paths_and_maximal(seed, T, kmax, eps):
     rng = np.random.default_rng(seed)
-    frames = [[ff(t, k, rng.random(3), area=rng.random(), volume=rng.random(), closed=bool(rng.random() < 0.5))
-               for k in range(int(rng.integers(0, kmax + 1)))] for t in range(T)]
+    frames = [
+        [
+            ff(t, k, rng.random(3), area=rng.random(), volume=rng.random(), closed=bool(rng.random() < 0.5))
+            for k in range(int(rng.integers(0, kmax + 1)))
+        ]
+        for t in range(T)
+    ]
     feats = aggregate(frames, 1.0, epsilon=eps)
     nodes = [n for f in feats for n in f.nodes]
     assert sorted(nodes) == sorted((t, k) for t in range(T) for k in range(len(frames[t])))  # a cover, disjoint

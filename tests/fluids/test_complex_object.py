@@ -65,7 +65,9 @@ def test_a_component_in_two_features_and_a_range_past_the_sequence_are_reported(
     twin = SpaceTimeFeature(len(fs.features), a.nodes)  # a second feature over the same components
     v = _by_check(dataclasses.replace(fs, features=[*fs.features, twin]).as_complex_object())
     assert set(v) == {"feature_set.partition"}
-    assert [x.detail for x in v["feature_set.partition"]] == [f"frame {t}: 0 frame feature(s) in no space-time feature, 1 in several, 0 not in the frame" for t in a.frames]
+    assert [x.detail for x in v["feature_set.partition"]] == [
+        f"frame {t}: 0 frame feature(s) in no space-time feature, 1 in several, 0 not in the frame" for t in a.frames
+    ]
     last = fs.n_frames - 1
     tail = max(fs.features, key=lambda f: f.last_frame)
     assert tail.last_frame == last

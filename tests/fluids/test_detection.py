@@ -90,9 +90,18 @@ def test_paint_strokes_override_the_detection():
         det.detect(p, paint_add=np.array([len(V)]))
 
 
-@pytest.mark.parametrize("kw, match", [({"beta": -1}, "beta"), ({"beta": 2.5}, "beta"), ({"gamma": float("nan")}, "gamma"),
-                                       ({"lam": 1.5}, "lam"), ({"morphology": (("blur", 1),)}, "morphology"),
-                                       ({"curvature": "gauss"}, "curvature"), ({"morphology": (("close", -2),)}, "order")])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"beta": -1}, "beta"),
+        ({"beta": 2.5}, "beta"),
+        ({"gamma": float("nan")}, "gamma"),
+        ({"lam": 1.5}, "lam"),
+        ({"morphology": (("blur", 1),)}, "morphology"),
+        ({"curvature": "gauss"}, "curvature"),
+        ({"morphology": (("close", -2),)}, "order"),
+    ],
+)
 def test_bad_parameters_are_refused_by_name(kw, match):
     with pytest.raises(BadInput, match=match):
         DetectionParams(**kw)

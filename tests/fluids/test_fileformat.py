@@ -63,7 +63,7 @@ def test_another_version_is_refused_with_its_number(blob):
 
 def test_a_flipped_byte_fails_a_checksum(blob):
     i = len(blob) - 200
-    bad = blob[:i] + bytes([blob[i] ^ 0x40]) + blob[i + 1:]
+    bad = blob[:i] + bytes([blob[i] ^ 0x40]) + blob[i + 1 :]
     with pytest.raises(BadFile):
         feature_from_bytes(bad, where="crown.stf")
     hlen = struct.unpack("<I", blob[12:16])[0]
@@ -77,9 +77,9 @@ def test_a_compression_bomb_is_bounded(blob):
     # a block announcing R x R x 3 floats but decompressing to much more is refused, not inflated
     hlen = struct.unpack("<I", blob[12:16])[0]
     start = 16 + hlen + 4
-    clen = struct.unpack("<I", blob[start:start + 4])[0]
+    clen = struct.unpack("<I", blob[start : start + 4])[0]
     bomb = zlib.compress(b"\0" * (50 * 1024 * 1024))
-    bad = blob[:start] + struct.pack("<I", len(bomb)) + bomb + blob[start + 4 + clen:]
+    bad = blob[:start] + struct.pack("<I", len(bomb)) + bomb + blob[start + 4 + clen :]
     with pytest.raises(BadFile, match="decompressed"):
         feature_from_bytes(bad)
 
@@ -134,9 +134,16 @@ def _zero_texture_file(R: int, *, fps=30.0, version: int = 2, blocks: bool = Tru
 
     ``blocks=False`` writes empty blocks instead (a file that can only be refused from its header).
     """
-    header = {"kind": "smartshapes.fluids.feature", "source": "crafted", "feature_id": 0, "fps": fps,
-              "axes": np.eye(3).tolist(), "origin": [0.0, 0.0, 0.0], "offsets": [[0.0, 0.0, 0.0]],
-              "frames": [{"kind": "texture", "frame": 0, "centre": [0.0, 0.0, 0.0], "size": R, "half_size": 1.0, "height": 0.0, "base": 0.0}]}
+    header = {
+        "kind": "smartshapes.fluids.feature",
+        "source": "crafted",
+        "feature_id": 0,
+        "fps": fps,
+        "axes": np.eye(3).tolist(),
+        "origin": [0.0, 0.0, 0.0],
+        "offsets": [[0.0, 0.0, 0.0]],
+        "frames": [{"kind": "texture", "frame": 0, "centre": [0.0, 0.0, 0.0], "size": R, "half_size": 1.0, "height": 0.0, "base": 0.0}],
+    }
     import json
 
     hb = json.dumps(header).encode()
@@ -173,9 +180,11 @@ def test_a_texture_bomb_is_refused_before_anything_is_allocated():
 
     # issue 17: a 1.6 MB file announcing one 8192^2 zero texture (1.7 GB decoded) peaked at 2.7 GB
     bomb = _zero_texture_file(8192, blocks=False)  # refused from its header: the blocks are never read
+
     def load():
         with pytest.raises(BadFile, match="out of range|limit"):
             feature_from_bytes(bomb, where="bomb.stf")
+
     assert _peak_bytes(load) < 3 * len(bomb) + 1_000_000
     # within the texture range but past the decoded-size limit: refused the same way
     big = _zero_texture_file(4096, blocks=False)
@@ -202,10 +211,10 @@ def test_a_frame_rate_must_be_positive_or_unknown(fps):
     blob = _zero_texture_file(8, fps=fps if not isinstance(fps, float) or np.isfinite(fps) else None)
     if isinstance(fps, float) and not np.isfinite(fps):  # JSON has no NaN: write it the way Python would
         hlen = struct.unpack("<I", blob[12:16])[0]
-        h = json.loads(blob[16:16 + hlen])
+        h = json.loads(blob[16 : 16 + hlen])
         h["fps"] = float("nan")
         hb = json.dumps(h).encode()
-        blob = blob[:12] + struct.pack("<I", len(hb)) + hb + struct.pack("<I", zlib.crc32(hb)) + blob[16 + hlen + 4:]
+        blob = blob[:12] + struct.pack("<I", len(hb)) + hb + struct.pack("<I", zlib.crc32(hb)) + blob[16 + hlen + 4 :]
     # a NaN is refused already by the bounded JSON loader of the header (JSON has no NaN)
     with pytest.raises(BadFile, match="fps|NaN"):
         feature_from_bytes(blob, where="x.stf")

@@ -126,8 +126,14 @@ def test_a_path_moves_the_droplets_and_not_the_crown(flat, splash_group):
     list(paste_frames(flat, [(g, base)], report=rp0))
     p0 = _placed(rp0)
     # Fig. 4.29: "we edited the trajectory of the droplets to change the height of their fall"
-    lift = SpaceTimeTransform((0.0, 0.0, 0.0), start_frame=0, align=False, path=((18, (0.0, 0.0, 0.0)), (30, (0.0, 0.15, 0.0))),
-                              path_features=tuple(droplets), path_relative=True)
+    lift = SpaceTimeTransform(
+        (0.0, 0.0, 0.0),
+        start_frame=0,
+        align=False,
+        path=((18, (0.0, 0.0, 0.0)), (30, (0.0, 0.15, 0.0))),
+        path_features=tuple(droplets),
+        path_relative=True,
+    )
     rp1 = PasteReport()
     list(paste_frames(flat, [(g, lift)], report=rp1))
     p1 = _placed(rp1)
@@ -160,8 +166,12 @@ def test_cutting_the_group_removes_the_drop_the_crown_and_the_droplets(splash_pa
     assert seq[4].vertices[:, 1].max() > 0.5 and edits[4][0][:, 1].max() < 0.12
     # every droplet of the group is deleted: the frame has that many fewer vertices
     t = 22
-    gone = sum(splash_features.frame_feature(t, k).n_vertices for fid in droplets + [crown]
-               for (tt, k) in splash_features.feature(fid).nodes if tt == t and splash_features.frame_feature(t, k).closed)
+    gone = sum(
+        splash_features.frame_feature(t, k).n_vertices
+        for fid in droplets + [crown]
+        for (tt, k) in splash_features.feature(fid).nodes
+        if tt == t and splash_features.frame_feature(t, k).closed
+    )
     assert len(seq[t].vertices) - len(edits[t][0]) == gone > 0
     # and the crown's sheet is smoothed down towards the pool: the body of water is flat again
     from smartshapes.fluids import operators as ops

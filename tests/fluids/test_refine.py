@@ -215,7 +215,7 @@ def spikes_feature(R: int = 64, half: float = 0.24, height: float = 0.05, *, cov
     h = np.zeros((R, R))
     for i in SPIKES:
         for j in SPIKES:
-            h = np.maximum(h, height * np.exp(-(np.hypot(U - c[j], W - c[i]) / (1.5 * step)) ** 2))
+            h = np.maximum(h, height * np.exp(-((np.hypot(U - c[j], W - c[i]) / (1.5 * step)) ** 2)))
     disp = np.zeros((R, R, 3), np.float32)
     disp[..., 2] = h
     nrm = np.zeros((R, R, 3), np.float32)
@@ -251,12 +251,12 @@ def test_a_refined_paste_keeps_narrow_spikes_that_the_coarse_target_misses():
     k = len(plain.moved)
     assert np.array_equal(ref.moved[:k], plain.moved)  # the target's own vertices of Π move exactly as before
     np.testing.assert_allclose(ref.displacement[:k], plain.displacement, rtol=0, atol=1e-15)
-    assert np.array_equal(ref.vertices[:len(V)], plain.vertices)
+    assert np.array_equal(ref.vertices[: len(V)], plain.vertices)
     check_conforming(V, F, ref.refinement.interpolate(V), ref.faces, ref.refinement, closed=False)
     assert not ref.refinement.on_border.any()  # the spikes are far inside Π: its border is not refined
     # only where the texture has content: every new vertex is near a spike (within a coarse face of its covered disc)
     centres = np.array([[c[j], -c[i]] for i in SPIKES for j in SPIKES])
-    new = ref.vertices[len(V):][:, [0, 2]]
+    new = ref.vertices[len(V) :][:, [0, 2]]
     assert np.linalg.norm(new[:, None] - centres[None], axis=2).min(axis=1).max() < 0.07
 
 

@@ -13,8 +13,9 @@ from smartshapes.fluids.segmentation import segment
 def _features(V, F, params=DetectionParams()):
     det = FrameDetector.from_arrays(V, F)
     R = det.detect(params)
-    return segment(det.vertices, det.faces, R, frame=0, indptr=det.indptr, indices=det.indices,
-                   mesh_boundary=det.mesh_boundary, min_vertices=params.min_vertices)
+    return segment(
+        det.vertices, det.faces, R, frame=0, indptr=det.indptr, indices=det.indices, mesh_boundary=det.mesh_boundary, min_vertices=params.min_vertices
+    )
 
 
 def test_each_bump_is_one_frame_feature_centred_on_its_crest():

@@ -69,8 +69,10 @@ def test_time_scale_stretches_the_feature_and_resamples_between_frames():
 def test_the_crown_pasted_twice_into_the_ocean_keeps_its_displacement_magnitudes(ocean, crown_rep, tmp_path):
     folder, _ = ocean
     rep = crown_rep
-    pastes = [(rep, SpaceTimeTransform((-0.8, 0.0, -0.6), start_frame=2, time_scale=2.0, fade_out=8)),
-              (rep, SpaceTimeTransform((0.9, 0.0, 0.7), rotation=(0, 45, 0), scale=1.3, start_frame=15, fade_in=4))]
+    pastes = [
+        (rep, SpaceTimeTransform((-0.8, 0.0, -0.6), start_frame=2, time_scale=2.0, fade_out=8)),
+        (rep, SpaceTimeTransform((0.9, 0.0, 0.7), rotation=(0, 45, 0), scale=1.3, start_frame=15, fade_in=4)),
+    ]
     rp = PasteReport()
     out = write_frames_like(MeshSequence(folder), paste_frames(folder, pastes, report=rp), tmp_path / "out")
     assert len(out) == 60
@@ -107,8 +109,14 @@ def _ratios(rp: PasteReport, pastes, rep) -> np.ndarray:
         if f.kind == "mesh" or e["blend"] is not None or e["weight"] == 0:
             continue
         s = tr.scale * e["weight"]
-        rows.append((e["target_frame"], e["paste"], e["max_displacement"] / (s * f.max_displacement()),
-                     e["p90_displacement"] / (s * f.displacement_quantile(0.9))))
+        rows.append(
+            (
+                e["target_frame"],
+                e["paste"],
+                e["max_displacement"] / (s * f.max_displacement()),
+                e["p90_displacement"] / (s * f.displacement_quantile(0.9)),
+            )
+        )
     return np.array(rows)
 
 
@@ -122,8 +130,10 @@ def test_refining_the_patch_keeps_the_crowns_peaks_in_the_coarse_ocean(ocean, cr
     survive in a 3 cm ocean. Measured: peak ratio min 0.60 -> 0.83, median 0.76 -> 0.94; p90 0.86-1.11 -> 0.91-1.03."""
     folder, _ = ocean
     rep = crown_rep
-    pastes = [(rep, SpaceTimeTransform((-0.8, 0.0, -0.6), start_frame=2, time_scale=2.0, fade_out=8)),
-              (rep, SpaceTimeTransform((0.9, 0.0, 0.7), rotation=(0, 45, 0), scale=1.3, start_frame=15, fade_in=4))]
+    pastes = [
+        (rep, SpaceTimeTransform((-0.8, 0.0, -0.6), start_frame=2, time_scale=2.0, fade_out=8)),
+        (rep, SpaceTimeTransform((0.9, 0.0, 0.7), rotation=(0, 45, 0), scale=1.3, start_frame=15, fade_in=4)),
+    ]
     plain_rp = PasteReport()
     list(paste_frames(folder, pastes, report=plain_rp, refine=False))
     rp = PasteReport()
@@ -139,7 +149,7 @@ def test_refining_the_patch_keeps_the_crowns_peaks_in_the_coarse_ocean(ocean, cr
         assert np.array_equal(out[t][0], seq[t].vertices) and np.array_equal(out[t][1], seq[t].faces)
     V, F = out[30]  # both pastes are texture frames here: refined, still a conforming manifold
     V0, F0 = seq[30].vertices, seq[30].faces
-    moved = np.abs(V[:len(V0)] - V0).max(axis=1) > 0
+    moved = np.abs(V[: len(V0)] - V0).max(axis=1) > 0
     assert len(V) > len(V0) + 1000 and 0 < moved.sum() < 0.2 * len(V0)  # new vertices appended; the ocean's own move only in Π
     E, c = _edge_counts(F)
     E0, c0 = _edge_counts(F0)
@@ -175,7 +185,7 @@ def test_a_cut_crown_leaves_a_smooth_surface(splash_path, splash_features, crown
         mask[p.ids] = True
         inner = p.ids[~part_border(ip, ix, mask, ops.mesh_boundary_vertices(ip, fc))[p.ids]]
         # distance of each smoothed vertex from the mean of its neighbours: 0 on a harmonic (smooth) surface
-        mean = np.array([V[ix[ip[v]:ip[v + 1]]].mean(axis=0) for v in inner])
+        mean = np.array([V[ix[ip[v] : ip[v + 1]]].mean(axis=0) for v in inner])
         worst = max(worst, float(np.linalg.norm(V[inner] - mean, axis=1).max()))
         # and an independent smoothing of the cut region does not move it either
         again = smooth_part(V, ip, ix, p.ids, part_border(ip, ix, mask, ops.mesh_boundary_vertices(ip, fc)), solver="cg", rtol=1e-12)

@@ -29,11 +29,30 @@ def test_deform_keeps_coherency_and_naive_breaks_it(tmp_path, capsys):
     obj, good, bad = tmp_path / "t.json", tmp_path / "good.json", tmp_path / "bad.json"
     run(capsys, "new", "tree", "--size", "40", "-o", str(obj))
     before = obj.read_bytes()
-    code, out, _ = run(capsys, "deform", str(obj), "--grammar", "tree", "--tool", "sculpt", "--at", "0,0,4", "--by", "1.2,0,0", "--radius", "2", "-o", str(good))
+    code, out, _ = run(
+        capsys, "deform", str(obj), "--grammar", "tree", "--tool", "sculpt", "--at", "0,0,4", "--by", "1.2,0,0", "--radius", "2", "-o", str(good)
+    )
     summary = json.loads(out)
     assert code == 0 and summary["violations"] == 0 and summary["faithfulness"]["measured"] > 0
     assert run(capsys, "check", str(good), "--grammar", "tree")[0] == 0
-    code, out, _ = run(capsys, "deform", str(obj), "--grammar", "tree", "--tool", "sculpt", "--at", "0,0,4", "--by", "1.2,0,0", "--radius", "2", "--naive", "-o", str(bad))
+    code, out, _ = run(
+        capsys,
+        "deform",
+        str(obj),
+        "--grammar",
+        "tree",
+        "--tool",
+        "sculpt",
+        "--at",
+        "0,0,4",
+        "--by",
+        "1.2,0,0",
+        "--radius",
+        "2",
+        "--naive",
+        "-o",
+        str(bad),
+    )
     assert code == 0 and json.loads(out)["violations"] > 0
     code, out, err = run(capsys, "check", str(bad), "--grammar", "tree")
     assert code == 1 and json.loads(out) and "violation" in err
@@ -43,7 +62,24 @@ def test_deform_keeps_coherency_and_naive_breaks_it(tmp_path, capsys):
 def test_local_edit_with_persistence_and_rules_off(tmp_path, capsys):
     obj, out_p = tmp_path / "t.json", tmp_path / "o.json"
     run(capsys, "new", "tree", "--size", "13", "-o", str(obj))
-    code, out, _ = run(capsys, "deform", str(obj), "--tool", "translate", "--element", "tree.b2", "--at", "9,9,9", "--by", "0,3,0", "--persistent", "--rules-off", "branch.split_elongated", "-o", str(out_p))
+    code, out, _ = run(
+        capsys,
+        "deform",
+        str(obj),
+        "--tool",
+        "translate",
+        "--element",
+        "tree.b2",
+        "--at",
+        "9,9,9",
+        "--by",
+        "0,3,0",
+        "--persistent",
+        "--rules-off",
+        "branch.split_elongated",
+        "-o",
+        str(out_p),
+    )
     assert code == 0
     from smartshapes.grammars import load_object
 

@@ -23,7 +23,11 @@ def read_points(name: str):
     path = require_shared("points", name)
     lines = path.read_text(encoding="utf-8").splitlines()
     meta = dict(line[1:].split(":", 1) for line in lines if line.startswith("#"))
-    window = tuple(float(v) for v in meta[" window"].split()[0].split(",")) if " window" in meta else tuple(float(v) for v in meta["window"].split()[0].split(","))
+    window = (
+        tuple(float(v) for v in meta[" window"].split()[0].split(","))
+        if " window" in meta
+        else tuple(float(v) for v in meta["window"].split()[0].split(","))
+    )
     rows = list(csv.DictReader(line for line in lines if not line.startswith("#")))
     return rows, window
 
@@ -262,8 +266,12 @@ def test_a_squeeze_never_pushes_two_crowns_into_each_other(seed):
     assert tree_collisions(out.children) == []
     # the distribution alone (feet kept d_detail / 2 apart, crowns ignored) does push crowns together
     trees, P = forest_positions(f)
-    res = maintain(d(P)[:, :2], boundary=d(np.column_stack([f.params["boundary"], np.zeros(len(f.params["boundary"]))]))[:, :2],
-                   d_min=0.5 * f.params["d_detail"], r_max=f.params["r_max"])
+    res = maintain(
+        d(P)[:, :2],
+        boundary=d(np.column_stack([f.params["boundary"], np.zeros(len(f.params["boundary"]))]))[:, :2],
+        d_min=0.5 * f.params["d_detail"],
+        r_max=f.params["r_max"],
+    )
     kept = [trees[k] for k in np.flatnonzero(res.alive)]
     O = np.column_stack([res.positions[res.alive], np.zeros(len(kept))])
     assert len(tree_collisions(kept, origins=O)) >= 1

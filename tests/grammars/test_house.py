@@ -174,8 +174,11 @@ def test_house_generator_is_deterministic():
 
 
 @settings(max_examples=25)
-@given(seed=st.integers(0, 40), shape=st.sampled_from(["rect", "L", "T", "U"]),
-       edits=st.lists(edit_strategy(("sculpt", "affine", "translate", "scale", "color")), min_size=1, max_size=5))
+@given(
+    seed=st.integers(0, 40),
+    shape=st.sampled_from(["rect", "L", "T", "U"]),
+    edits=st.lists(edit_strategy(("sculpt", "affine", "translate", "scale", "color")), min_size=1, max_size=5),
+)
 def test_random_edit_sequences_keep_the_house_coherent(seed, shape, edits):
     g = get_grammar("house")
     state = house(seed=seed, footprint=shape)

@@ -74,7 +74,11 @@ def test_emitter_relations_select_the_rules_and_stop_the_loop():
                 return ctx.up(sym)
             if sym.relation is Relation.CHILD:
                 others = [c for c in sym.element.children if c is not sym.emitter]
-                return ctx.up(sym) + ([Symbol(tuple(others), sym.deformation, (sym.element,) * len(others), Relation.PARENT)] if others else []) + [Symbol((sym.emitter,), sym.deformation, (sym.element,), Relation.PARENT)]
+                return (
+                    ctx.up(sym)
+                    + ([Symbol(tuple(others), sym.deformation, (sym.element,) * len(others), Relation.PARENT)] if others else [])
+                    + [Symbol((sym.emitter,), sym.deformation, (sym.element,), Relation.PARENT)]
+                )
             if sym.relation is Relation.PARENT:
                 return [ctx.to_self(sym.elements, sym.deformation), *ctx.down(sym.elements, sym.deformation)]
             return [ctx.internal(sym.elements, sym.deformation)]

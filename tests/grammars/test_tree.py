@@ -40,7 +40,13 @@ def two_siblings() -> Element:
     tree = Element("tree", {"origin": np.zeros(3), "bark": BARK.copy(), "foliage": np.array([0.2, 0.5, 0.2])}, id="t")
     trunk = tree.add_child(Element("branch", {"start": np.zeros(3), "end": np.array([0, 0, 2.0]), "radius": 0.2, "rest_length": 2.0}, id="t.trunk"))
     for name, x in (("a", 1.0), ("b", -1.0)):
-        trunk.add_child(Element("branch", {"start": np.array([0, 0, 2.0]), "end": np.array([x, 0, 3.0]), "radius": 0.1, "rest_length": float(np.sqrt(2))}, id=f"t.{name}"))
+        trunk.add_child(
+            Element(
+                "branch",
+                {"start": np.array([0, 0, 2.0]), "end": np.array([x, 0, 3.0]), "radius": 0.1, "rest_length": float(np.sqrt(2))},
+                id=f"t.{name}",
+            )
+        )
     return tree
 
 
@@ -392,7 +398,12 @@ def _run(g, tree, edits, *, naive: bool):
 
 
 @settings(max_examples=25)
-@given(seed=st.integers(0, 50), edits=st.lists(edit_strategy(), min_size=1, max_size=5), sub=st.floats(0, 1), u=st.lists(st.floats(0.1, 0.9), min_size=3, max_size=3))
+@given(
+    seed=st.integers(0, 50),
+    edits=st.lists(edit_strategy(), min_size=1, max_size=5),
+    sub=st.floats(0, 1),
+    u=st.lists(st.floats(0.1, 0.9), min_size=3, max_size=3),
+)
 def test_random_edit_sequences_keep_the_tree_coherent_and_naive_breaks_it(seed, edits, sub, u):
     """Random edits at random levels, global then local or local then global: zero violations after each."""
     g = get_grammar("tree")
@@ -416,7 +427,10 @@ def _drag(tree: Element, which: float, u: list[float], size: float):
 
 
 @settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 50), drags=st.lists(st.tuples(st.floats(0, 1), st.lists(st.floats(0, 1), min_size=5, max_size=5), st.floats(0.1, 1.5)), min_size=1, max_size=6))
+@given(
+    seed=st.integers(0, 50),
+    drags=st.lists(st.tuples(st.floats(0, 1), st.lists(st.floats(0, 1), min_size=5, max_size=5), st.floats(0.1, 1.5)), min_size=1, max_size=6),
+)
 def test_random_drags_never_make_two_branches_intersect(seed, drags):
     """3.4.4.2 over the whole tree: after every drag no pair of branches overlaps deeper than before (brute force)."""
     g = get_grammar("tree")

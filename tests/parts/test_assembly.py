@@ -131,7 +131,11 @@ def test_single_part_missing_and_unknown_files_are_clear_errors(tmp_path):
     with pytest.raises(UnsupportedFormat):
         load_assembly(tmp_path / "x.txt")
     bad = tmp_path / "bad.graph.json"
-    bad.write_text(json.dumps({"format": "smartshapes.parts.graph", "version": 1, "nodes": [{"id": "a", "type": "T"}, {"id": "b", "type": "T"}], "edges": [["a", "zz"]]}))
+    bad.write_text(
+        json.dumps(
+            {"format": "smartshapes.parts.graph", "version": 1, "nodes": [{"id": "a", "type": "T"}, {"id": "b", "type": "T"}], "edges": [["a", "zz"]]}
+        )
+    )
     with pytest.raises(BadFile, match="connects '…', which is not a node"):
         load_assembly(bad)
 

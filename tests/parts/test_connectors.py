@@ -223,7 +223,7 @@ def test_render_shows_ldraw_colours_and_outlines_the_inserted_parts():
     plain = np.asarray(Image.open(io.BytesIO(render_views(a, size=200))).convert("RGB")).astype(int)
     lined = np.asarray(Image.open(io.BytesIO(render_views(a, size=200, outline=minifig))).convert("RGB")).astype(int)
     assert plain.shape[1] == 600  # three views side by side
-    magenta = (np.abs(lined - [230, 0, 126]).sum(axis=2) < 60)
+    magenta = np.abs(lined - [230, 0, 126]).sum(axis=2) < 60
     assert magenta.sum() > 50 and (np.abs(plain - [230, 0, 126]).sum(axis=2) < 60).sum() < magenta.sum() / 5
     # the truck is yellow in LDraw colour 14: its colour shows, not a palette's
     yellow = (plain[..., 0] > 180) & (plain[..., 1] > 140) & (plain[..., 2] < 90)

@@ -63,7 +63,7 @@ def test_on_a_wheel_graph_the_rings_are_networkx_s_planar_embedding():
     nb = g.neighbours()
     ours = {v: [nb[v][i] for i in local_ordering(g.centres[v], g.centres[nb[v]])] for v in range(g.n)}
     theirs = {v: list(emb.neighbors_cw_order(v)) for v in range(g.n)}
-    same = all(ours[v] == theirs[v][theirs[v].index(ours[v][0]):] + theirs[v][: theirs[v].index(ours[v][0])] for v in range(g.n))
+    same = all(ours[v] == theirs[v][theirs[v].index(ours[v][0]) :] + theirs[v][: theirs[v].index(ours[v][0])] for v in range(g.n))
     mirrored = all(_cyclic_equal(ours[v], theirs[v]) for v in range(g.n))
     assert same or mirrored
 

@@ -88,7 +88,9 @@ def _mini_library(tmp_path: Path) -> Path:
 def test_a_missing_part_names_the_model_the_submodel_and_the_part(tmp_path):
     lib = _mini_library(tmp_path)
     model = lib / "models" / "car.mpd"
-    model.write_text("0 FILE main.ldr\n1 16 0 0 0 1 0 0 0 1 0 0 0 1 wheel.ldr\n0 NOFILE\n0 FILE wheel.ldr\n1 16 0 0 0 1 0 0 0 1 0 0 0 1 9999.dat\n0 NOFILE\n")
+    model.write_text(
+        "0 FILE main.ldr\n1 16 0 0 0 1 0 0 0 1 0 0 0 1 wheel.ldr\n0 NOFILE\n0 FILE wheel.ldr\n1 16 0 0 0 1 0 0 0 1 0 0 0 1 9999.dat\n0 NOFILE\n"
+    )
     before = hashlib.sha256(model.read_bytes()).hexdigest()
     with pytest.raises(BadFile) as exc:
         read_ldraw(model)

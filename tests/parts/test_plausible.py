@@ -81,23 +81,34 @@ def _judge(rep, hosts: dict[str, object]) -> list[dict]:
         s2 = set(v.cut["s2"] if v.cut.get("host") == "a" else v.cut["s1"])
         g = host.graph
         inserted = [res.graph.index(i) for i in v.swap.inserted]
-        out.append({
-            "name": res.name,
-            "disjoint": not (s1 & s2) if v.mode == "in" else True,
-            "at_most_half": len(s1) <= g.n / 2 and len(v.swap.inserted) <= hosts[v.parents[1]].graph.n / 2,
-            "part_count_ok": abs(res.n / g.n - 1) <= 0.3,
-            "new_interpenetrations": len(interpenetrations(res, np.array(inserted), inputs=list(hosts.values()))),
-            "unattached": _attachment_errors(host, res, v),
-            "pieces_ok": res.graph.n_components() <= g.n_components(),
-            "rules_ok": check(res.graph, rep.rules) == [],
-            "changed": not looks_same(res, host),
-            "types": (len(set(v.cut["s1_types"])), len(set(v.cut["s2_types"]))),
-        })
+        out.append(
+            {
+                "name": res.name,
+                "disjoint": not (s1 & s2) if v.mode == "in" else True,
+                "at_most_half": len(s1) <= g.n / 2 and len(v.swap.inserted) <= hosts[v.parents[1]].graph.n / 2,
+                "part_count_ok": abs(res.n / g.n - 1) <= 0.3,
+                "new_interpenetrations": len(interpenetrations(res, np.array(inserted), inputs=list(hosts.values()))),
+                "unattached": _attachment_errors(host, res, v),
+                "pieces_ok": res.graph.n_components() <= g.n_components(),
+                "rules_ok": check(res.graph, rep.rules) == [],
+                "changed": not looks_same(res, host),
+                "types": (len(set(v.cut["s1_types"])), len(set(v.cut["s2_types"]))),
+            }
+        )
     return out
 
 
 def _plausible(f: dict) -> bool:
-    return f["disjoint"] and f["at_most_half"] and f["part_count_ok"] and f["new_interpenetrations"] == 0 and not f["unattached"] and f["pieces_ok"] and f["rules_ok"] and f["changed"]
+    return (
+        f["disjoint"]
+        and f["at_most_half"]
+        and f["part_count_ok"]
+        and f["new_interpenetrations"] == 0
+        and not f["unattached"]
+        and f["pieces_ok"]
+        and f["rules_ok"]
+        and f["changed"]
+    )
 
 
 @pytest.mark.parametrize("key", ["truck", "crossing"])

@@ -141,8 +141,15 @@ def _parts(d: Path) -> dict[str, Path]:
     names = list(asm.graph.ids)
     labels = write_json_atomic(d / "track.labels.json", {"labels": {n: t for n, t in zip(names, asm.graph.types)}, "rigid": [], "name": "track"})
     (d / "pairs.txt").write_text("track.glb track.glb\n")
-    return {"parts_glb": glb, "parts_graph_json": js, "parts_graph": graph_only, "parts_rules": rules, "parts_cuts": cuts, "parts_labels": labels,
-            "parts_pairs": d / "pairs.txt"}
+    return {
+        "parts_glb": glb,
+        "parts_graph_json": js,
+        "parts_graph": graph_only,
+        "parts_rules": rules,
+        "parts_cuts": cuts,
+        "parts_labels": labels,
+        "parts_pairs": d / "pairs.txt",
+    }
 
 
 def make_samples(d: Path) -> dict[str, Path]:
@@ -262,8 +269,19 @@ def _reader_table():
 
 READERS = _reader_table()
 #: readers of JSON documents (deep-nesting and JSON-structure fuzzing apply)
-JSON_READERS = ["world", "palette", "object", "scene", "features", "parts_graph", "parts_rules", "parts_cuts", "parts_labels",
-                "parts_assembly_json", "json_any"]
+JSON_READERS = [
+    "world",
+    "palette",
+    "object",
+    "scene",
+    "features",
+    "parts_graph",
+    "parts_rules",
+    "parts_cuts",
+    "parts_labels",
+    "parts_assembly_json",
+    "json_any",
+]
 #: readers whose code belongs to an engineer still rewriting it (xfail, not strict); none left
 PENDING: dict[str, str] = {}
 
@@ -309,21 +327,23 @@ def _limits(mem: int | None):
     return apply
 
 
-def bounded_python(code: str, *, timeout: float = 120.0, mem: int | None = MEM_LIMIT, env: dict | None = None,
-                   cwd: str | None = None) -> subprocess.CompletedProcess:
+def bounded_python(
+    code: str, *, timeout: float = 120.0, mem: int | None = MEM_LIMIT, env: dict | None = None, cwd: str | None = None
+) -> subprocess.CompletedProcess:
     """Run ``code`` in a fresh interpreter under RLIMIT_AS ``mem`` and ``timeout`` seconds (killed after)."""
     e = {**os.environ, "PYTHONPATH": str(REPO / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""), **(env or {})}
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout, preexec_fn=_limits(mem),
-                          env=e, cwd=cwd)
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout, preexec_fn=_limits(mem), env=e, cwd=cwd)
 
 
-def bounded_cli(*args: str, timeout: float = 300.0, mem: int | None = MEM_LIMIT, env: dict | None = None, cwd: str | None = None,
-                stdout=None) -> subprocess.CompletedProcess:
+def bounded_cli(
+    *args: str, timeout: float = 300.0, mem: int | None = MEM_LIMIT, env: dict | None = None, cwd: str | None = None, stdout=None
+) -> subprocess.CompletedProcess:
     """``python -m smartshapes ARGS`` under the same bounds."""
     e = {**os.environ, "PYTHONPATH": str(REPO / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""), **(env or {})}
     kw = {"stdout": stdout, "stderr": subprocess.PIPE} if stdout is not None else {"capture_output": True}
-    return subprocess.run([sys.executable, "-m", "smartshapes", *map(str, args)], text=True, timeout=timeout,
-                          preexec_fn=_limits(mem), env=e, cwd=cwd, **kw)
+    return subprocess.run(
+        [sys.executable, "-m", "smartshapes", *map(str, args)], text=True, timeout=timeout, preexec_fn=_limits(mem), env=e, cwd=cwd, **kw
+    )
 
 
 def json_of(path: Path):

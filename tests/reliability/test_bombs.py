@@ -55,9 +55,16 @@ def stf_texture_bomb(path: Path, size: int = 8192) -> Path:
     """A .stf with one ``size``^2 texture frame of zeros (8192: 1.6 GB of arrays in ~1.6 MB)."""
     from smartshapes.fluids.fileformat import END, MAGIC, VERSION
 
-    header = {"kind": "smartshapes.fluids.feature", "source": "bomb", "feature_id": 0, "fps": 24.0,
-              "axes": np.eye(3).tolist(), "origin": [0, 0, 0], "offsets": [[0, 0, 0]],
-              "frames": [{"kind": "texture", "frame": 0, "centre": [0, 0, 0], "size": size, "half_size": 1.0, "height": 0.0, "base": 0.0}]}
+    header = {
+        "kind": "smartshapes.fluids.feature",
+        "source": "bomb",
+        "feature_id": 0,
+        "fps": 24.0,
+        "axes": np.eye(3).tolist(),
+        "origin": [0, 0, 0],
+        "offsets": [[0, 0, 0]],
+        "frames": [{"kind": "texture", "frame": 0, "centre": [0, 0, 0], "size": size, "half_size": 1.0, "height": 0.0, "base": 0.0}],
+    }
     hb = json.dumps(header).encode()
     with open(path, "wb") as f:
         f.write(MAGIC + struct.pack("<HHI", VERSION, 0, len(hb)) + hb + struct.pack("<I", zlib.crc32(hb)))
@@ -182,8 +189,7 @@ def _mpd_bomb(path: Path, levels: int = 40) -> Path:
 def test_mpd_exponential_expansion_is_refused_within_bounds(tmp_path, shared):
     p = _mpd_bomb(tmp_path / "bomb.mpd")
     lib = shared("ldraw")
-    result, peak = _run_reader(f"from smartshapes.parts.assembly import load_assembly; load_assembly({str(p)!r}, library={str(lib)!r})",
-                               timeout=180)
+    result, peak = _run_reader(f"from smartshapes.parts.assembly import load_assembly; load_assembly({str(p)!r}, library={str(lib)!r})", timeout=180)
     assert result.startswith("error") and "limit" in result, result
     assert peak < PEAK_LIMIT_MB
 
@@ -192,7 +198,8 @@ def test_mpd_exponential_expansion_with_parts_at_the_leaves_is_refused(tmp_path,
     """The issue's variant: each sub-model uses the next twice, a real part at the bottom."""
     p = _mpd_bomb(tmp_path / "bomb.mpd")
     p.write_text(p.read_text().replace("3 16 0 0 0 1 0 0 0 0 1", "1 4 0 0 0 1 0 0 0 1 0 0 0 1 3001.dat"))
-    result, peak = _run_reader(f"from smartshapes.parts.assembly import load_assembly; load_assembly({str(p)!r}, library={str(shared('ldraw'))!r})",
-                               timeout=180)
+    result, peak = _run_reader(
+        f"from smartshapes.parts.assembly import load_assembly; load_assembly({str(p)!r}, library={str(shared('ldraw'))!r})", timeout=180
+    )
     assert result.startswith("error") and "limit" in result, result
     assert peak < PEAK_LIMIT_MB

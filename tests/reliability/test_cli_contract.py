@@ -115,7 +115,7 @@ def _negative_value(a) -> str:
     if name == "points":
         return "-1.5,-2 -3,4 -0.5,-.25"
     k = int(name.split()[0])
-    return ",".join(["-1.5", "0", "-.5", "2"] * 3)[: None] if k == 12 else ",".join(["-1.5", "0", "2", "-3"][:k])
+    return ",".join(["-1.5", "0", "-.5", "2"] * 3)[:None] if k == 12 else ",".join(["-1.5", "0", "2", "-3"][:k])
 
 
 def test_every_coordinate_option_takes_negative_numbers_as_written():
@@ -145,31 +145,108 @@ def test_negative_numbers_reach_the_verbs_through_main(samples, tmp_path, capsys
     assert main(["worldbrush", "move", str(samples["world"]), "--rect", "-1,-1,20,20", "--by", "-0.5,-0.25", "-o", str(out)]) == 0
     assert out.exists()
     out2 = tmp_path / "house2.json"
-    assert main(["grammars", "deform", str(samples["object"]), "--tool", "translate", "--at", "-1.5,0,2", "--by", "-0.1,0,0.2",
-                 "-o", str(out2)]) == 0
+    assert main(["grammars", "deform", str(samples["object"]), "--tool", "translate", "--at", "-1.5,0,2", "--by", "-0.1,0,0.2", "-o", str(out2)]) == 0
     assert out2.exists()
 
 
-@pytest.mark.parametrize("argv, option", [
-    (["fluids", "render", "{bumps}", "--frames", "0:4:0", "-o", "{tmp}/r.png"], "--frames"),
-    (["worldbrush", "gradient", "{world}", "--palette", "{palette}", "--from", "village", "--to", "village", "--rect", "0,0,40,40",
-      "--slices", "10000000", "-o", "{tmp}/o.json"], "--slices"),
-    (["waterfalls", "check", "{scene}", "-t", "{terrain}", "--cell-size", "1e-300"], "--cell-size"),
-    (["grammars", "deform", "{object}", "--tool", "sculpt", "--at", "0,0,0", "--by", "1e300,0,0", "-o", "{tmp}/o.json"], "--by"),
-    (["worldbrush", "paste", "{world}", "--palette", "{palette}", "--color", "village", "--rect", "0,0,1,1", "--influence", "nan",
-      "-o", "{tmp}/o.json"], "--influence"),
-    (["fluids", "temporality", "{bumps}", "--workers", "0"], "--workers"),
-    (["worldbrush", "pipette", "{world}", "--zone", "0,0,40,40", "--name", "x", "--palette", "{tmp}/p.json", "--sweeps", "-5"], "--sweeps"),
-    (["worldbrush", "brush", "{world}", "--palette", "{palette}", "--color", "village", "--stroke", "0,0 40,40", "--radius", "2",
-      "--spacing", "1e-12", "-o", "{tmp}/o.json"], "dabs"),
-    (["worldbrush", "paste", "{world}", "--palette", "{palette}", "--color", "village", "--rect", "0,0,40,40", "--tile", "1e-300",
-      "-o", "{tmp}/o.json"], "tile"),
-    (["demo", "--seed", "-1", "-o", "{tmp}/d"], "--seed"),
-    (["fluids", "render", "{bumps}", "--size", "100000x1", "-o", "{tmp}/r.png"], "--size"),
-])
+@pytest.mark.parametrize(
+    "argv, option",
+    [
+        (["fluids", "render", "{bumps}", "--frames", "0:4:0", "-o", "{tmp}/r.png"], "--frames"),
+        (
+            [
+                "worldbrush",
+                "gradient",
+                "{world}",
+                "--palette",
+                "{palette}",
+                "--from",
+                "village",
+                "--to",
+                "village",
+                "--rect",
+                "0,0,40,40",
+                "--slices",
+                "10000000",
+                "-o",
+                "{tmp}/o.json",
+            ],
+            "--slices",
+        ),
+        (["waterfalls", "check", "{scene}", "-t", "{terrain}", "--cell-size", "1e-300"], "--cell-size"),
+        (["grammars", "deform", "{object}", "--tool", "sculpt", "--at", "0,0,0", "--by", "1e300,0,0", "-o", "{tmp}/o.json"], "--by"),
+        (
+            [
+                "worldbrush",
+                "paste",
+                "{world}",
+                "--palette",
+                "{palette}",
+                "--color",
+                "village",
+                "--rect",
+                "0,0,1,1",
+                "--influence",
+                "nan",
+                "-o",
+                "{tmp}/o.json",
+            ],
+            "--influence",
+        ),
+        (["fluids", "temporality", "{bumps}", "--workers", "0"], "--workers"),
+        (["worldbrush", "pipette", "{world}", "--zone", "0,0,40,40", "--name", "x", "--palette", "{tmp}/p.json", "--sweeps", "-5"], "--sweeps"),
+        (
+            [
+                "worldbrush",
+                "brush",
+                "{world}",
+                "--palette",
+                "{palette}",
+                "--color",
+                "village",
+                "--stroke",
+                "0,0 40,40",
+                "--radius",
+                "2",
+                "--spacing",
+                "1e-12",
+                "-o",
+                "{tmp}/o.json",
+            ],
+            "dabs",
+        ),
+        (
+            [
+                "worldbrush",
+                "paste",
+                "{world}",
+                "--palette",
+                "{palette}",
+                "--color",
+                "village",
+                "--rect",
+                "0,0,40,40",
+                "--tile",
+                "1e-300",
+                "-o",
+                "{tmp}/o.json",
+            ],
+            "tile",
+        ),
+        (["demo", "--seed", "-1", "-o", "{tmp}/d"], "--seed"),
+        (["fluids", "render", "{bumps}", "--size", "100000x1", "-o", "{tmp}/r.png"], "--size"),
+    ],
+)
 def test_the_issues_bad_options_are_one_line_errors(samples, tmp_path, capsys, argv, option):
-    subst = {"{bumps}": samples["bumps"], "{world}": samples["world"], "{palette}": samples["palette"], "{scene}": samples["scene"],
-             "{terrain}": samples["heightmap_asc"], "{object}": samples["object"], "{tmp}": tmp_path}
+    subst = {
+        "{bumps}": samples["bumps"],
+        "{world}": samples["world"],
+        "{palette}": samples["palette"],
+        "{scene}": samples["scene"],
+        "{terrain}": samples["heightmap_asc"],
+        "{object}": samples["object"],
+        "{tmp}": tmp_path,
+    }
     args = []
     for a in argv:
         for k, v in subst.items():
@@ -227,8 +304,9 @@ def test_a_closed_pipe_exits_quietly(samples):
     r, w = os.pipe()
     os.close(r)
     env = {**os.environ, "PYTHONPATH": str(REPO / "src")}
-    p = subprocess.run([sys.executable, "-m", "smartshapes", "info", str(samples["world"]), "--json"], stdout=w, stderr=subprocess.PIPE,
-                       env=env, timeout=120)
+    p = subprocess.run(
+        [sys.executable, "-m", "smartshapes", "info", str(samples["world"]), "--json"], stdout=w, stderr=subprocess.PIPE, env=env, timeout=120
+    )
     os.close(w)
     assert p.returncode == cli_mod.EXIT_BROKEN_PIPE and p.stderr == b"", p.stderr.decode()[-2000:]
 
@@ -251,8 +329,14 @@ def test_a_full_disk_is_one_line_and_leaves_nothing_behind(samples, tmp_path):
 
     (tmp_path / "out.json").write_text("previous")
     env = {**os.environ, "PYTHONPATH": str(REPO / "src")}
-    r = subprocess.run([sys.executable, "-m", "smartshapes", "grammars", "new", "tree", "-o", str(tmp_path / "out.json")],
-                       capture_output=True, text=True, env=env, timeout=300, preexec_fn=small_files)
+    r = subprocess.run(
+        [sys.executable, "-m", "smartshapes", "grammars", "new", "tree", "-o", str(tmp_path / "out.json")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+        preexec_fn=small_files,
+    )
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) == 1 and "out.json" in lines[0] and "Traceback" not in r.stderr, r.stderr
     assert (tmp_path / "out.json").read_text() == "previous"
@@ -267,8 +351,7 @@ def test_the_cli_starts_when_no_cache_folder_is_writable(tmp_path):
         (d / "__pycache__").write_text("not a folder")
     env = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_", "XDG_"))}
     env.update(HOME="/etc/hostname", PYTHONPATH=str(tmp_path / "site"), PYTHONDONTWRITEBYTECODE="1")
-    code = ("import os, smartshapes; from smartshapes.core import spatial; import numpy as np; "
-            "print('CACHE', os.environ.get('NUMBA_CACHE_DIR'))")
+    code = "import os, smartshapes; from smartshapes.core import spatial; import numpy as np; print('CACHE', os.environ.get('NUMBA_CACHE_DIR'))"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "smartshapes-numba-cache" in r.stdout

@@ -102,16 +102,16 @@ def apply_mutations(data: bytes, muts) -> bytes:
         elif kind == "insert":
             b[pos:pos] = arg
         elif kind == "delete":
-            del b[pos:pos + arg]
+            del b[pos : pos + arg]
         elif kind == "dup":
-            b[pos:pos] = b[pos:pos + arg]
+            b[pos:pos] = b[pos : pos + arg]
         elif kind == "truncate":
             del b[pos:]
         else:
             nums = list(_NUMBER.finditer(bytes(b)))
             if nums:
                 m = nums[pos % len(nums)]
-                b[m.start():m.end()] = arg
+                b[m.start() : m.end()] = arg
     return bytes(b)
 
 
@@ -142,8 +142,12 @@ def test_byte_mutations_of_every_reader(reader, samples, tmp_path):
     _, fn = READERS[reader]
     case_dir = tmp_path / "case"
 
-    @settings(max_examples=EXAMPLES.get(reader, DEFAULT_EXAMPLES), deadline=None, database=None,
-              suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow, HealthCheck.data_too_large])
+    @settings(
+        max_examples=EXAMPLES.get(reader, DEFAULT_EXAMPLES),
+        deadline=None,
+        database=None,
+        suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow, HealthCheck.data_too_large],
+    )
     @given(st.lists(byte_mutation(len(valid)), min_size=1, max_size=6))
     def one(muts):
         p = _write_case(case_dir, sample, apply_mutations(valid, muts))
@@ -155,11 +159,19 @@ def test_byte_mutations_of_every_reader(reader, samples, tmp_path):
 
 
 def json_values(secret: str = SECRET):
-    leaves = (st.none() | st.booleans() | st.integers(-(2**80), 2**80)
-              | st.floats(allow_nan=False, allow_infinity=False) | st.sampled_from([1e308, -1e308, 1e-308, 0.0, -0.0, 2**53 + 1])
-              | st.text(max_size=20) | st.just(secret) | st.just(f"admin,{secret}"))
-    return st.recursive(leaves, lambda kids: st.lists(kids, max_size=6) | st.dictionaries(st.text(max_size=8) | st.just(secret), kids, max_size=6),
-                        max_leaves=30)
+    leaves = (
+        st.none()
+        | st.booleans()
+        | st.integers(-(2**80), 2**80)
+        | st.floats(allow_nan=False, allow_infinity=False)
+        | st.sampled_from([1e308, -1e308, 1e-308, 0.0, -0.0, 2**53 + 1])
+        | st.text(max_size=20)
+        | st.just(secret)
+        | st.just(f"admin,{secret}")
+    )
+    return st.recursive(
+        leaves, lambda kids: st.lists(kids, max_size=6) | st.dictionaries(st.text(max_size=8) | st.just(secret), kids, max_size=6), max_leaves=30
+    )
 
 
 def _paths(doc, prefix=()):
@@ -189,8 +201,12 @@ def test_json_structure_mutations_of_every_json_reader(reader, samples, tmp_path
     paths = list(_paths(json.loads(valid)))
     case_dir = tmp_path / "case"
 
-    @settings(max_examples=EXAMPLES.get(reader, DEFAULT_EXAMPLES), deadline=None, database=None,
-              suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow, HealthCheck.data_too_large])
+    @settings(
+        max_examples=EXAMPLES.get(reader, DEFAULT_EXAMPLES),
+        deadline=None,
+        database=None,
+        suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow, HealthCheck.data_too_large],
+    )
     @given(st.lists(st.tuples(st.integers(0, len(paths) - 1), json_values()), min_size=1, max_size=3))
     def one(changes):
         doc = json.loads(valid)

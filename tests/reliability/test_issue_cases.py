@@ -46,11 +46,29 @@ def _info_is_one_line_error(path):
 _ASC = "ncols {nc}\nnrows {nr}\nxllcorner {x}\nyllcorner {y}\ncellsize {cs}\nNODATA_value -9999\n1 2\n3 4\n"
 
 
-@pytest.mark.parametrize("field, value", [
-    ("nc", "nan"), ("nc", "inf"), ("nc", "1e400"), ("nc", "-inf"), ("nr", "nan"), ("nr", "1e400"), ("nc", "1e30"), ("nc", "0"),
-    ("x", "nan"), ("y", "nan"), ("x", "inf"), ("x", "1e400"), ("cs", "nan"), ("cs", "1e-400"), ("cs", "inf"), ("cs", "-1"),
-    ("x", SECRET), ("nc", SECRET),
-])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("nc", "nan"),
+        ("nc", "inf"),
+        ("nc", "1e400"),
+        ("nc", "-inf"),
+        ("nr", "nan"),
+        ("nr", "1e400"),
+        ("nc", "1e30"),
+        ("nc", "0"),
+        ("x", "nan"),
+        ("y", "nan"),
+        ("x", "inf"),
+        ("x", "1e400"),
+        ("cs", "nan"),
+        ("cs", "1e-400"),
+        ("cs", "inf"),
+        ("cs", "-1"),
+        ("x", SECRET),
+        ("nc", SECRET),
+    ],
+)
 def test_asc_headers_with_non_numbers_are_refused(tmp_path, field, value):
     from smartshapes.core.io import load_heightmap
 
@@ -74,8 +92,12 @@ def test_tiff_with_a_nan_origin_is_refused(tmp_path):
     from smartshapes.core.io import load_heightmap
 
     z = np.arange(16, dtype=np.float32).reshape(4, 4)
-    for tie, scale in [((0, 0, 0, float("nan"), 100.0, 0), (1.0, 1.0, 0.0)), ((0, 0, 0, 5.0, float("inf"), 0), (1.0, 1.0, 0.0)),
-                       ((0, 0, 0, 5.0, 5.0, 0), (float("nan"), 1.0, 0.0)), ((0, 0, 0, 1e300, 5.0, 0), (1.0, 1.0, 0.0))]:
+    for tie, scale in [
+        ((0, 0, 0, float("nan"), 100.0, 0), (1.0, 1.0, 0.0)),
+        ((0, 0, 0, 5.0, float("inf"), 0), (1.0, 1.0, 0.0)),
+        ((0, 0, 0, 5.0, 5.0, 0), (float("nan"), 1.0, 0.0)),
+        ((0, 0, 0, 1e300, 5.0, 0), (1.0, 1.0, 0.0)),
+    ]:
         p = tmp_path / "nan.tif"
         tifffile.imwrite(p, z, extratags=[(33550, "d", 3, scale, True), (33922, "d", 6, tie, True)])
         _expect_badfile(load_heightmap, p)
@@ -169,19 +191,22 @@ def test_a_palette_whose_density_over_its_area_is_absurd_is_refused(samples, tmp
 # ------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("chunk", [
-    "not json " + SECRET,
-    "[" * 100_000,
-    '{"z_min": NaN, "z_max": 1, "code_min": 0, "code_max": 65535}',
-    '{"z_min": 0, "z_max": 1e400, "code_min": 0, "code_max": 65535}',
-    '{"z_min": 0, "z_max": 1, "code_min": "a", "code_max": 65535}',
-    '{"z_min": 5, "z_max": 1, "code_min": 0, "code_max": 65535}',
-    '{"z_min": 0, "z_max": 1, "code_min": 10, "code_max": 10}',
-    '{"z_min": 0, "z_max": 1, "code_min": 0, "code_max": 65535, "origin": [NaN, 0]}',
-    '{"z_min": 0, "z_max": 1, "code_min": 0, "code_max": 65535, "cell_size": [0, 1]}',
-    '{"z_min": 0, "z_max": 1}',
-    "5",
-])
+@pytest.mark.parametrize(
+    "chunk",
+    [
+        "not json " + SECRET,
+        "[" * 100_000,
+        '{"z_min": NaN, "z_max": 1, "code_min": 0, "code_max": 65535}',
+        '{"z_min": 0, "z_max": 1e400, "code_min": 0, "code_max": 65535}',
+        '{"z_min": 0, "z_max": 1, "code_min": "a", "code_max": 65535}',
+        '{"z_min": 5, "z_max": 1, "code_min": 0, "code_max": 65535}',
+        '{"z_min": 0, "z_max": 1, "code_min": 10, "code_max": 10}',
+        '{"z_min": 0, "z_max": 1, "code_min": 0, "code_max": 65535, "origin": [NaN, 0]}',
+        '{"z_min": 0, "z_max": 1, "code_min": 0, "code_max": 65535, "cell_size": [0, 1]}',
+        '{"z_min": 0, "z_max": 1}',
+        "5",
+    ],
+)
 def test_a_bad_smartshapes_png_chunk_is_a_clean_error(tmp_path, chunk):
     from PIL import Image, PngImagePlugin
 
@@ -203,10 +228,10 @@ def test_a_bad_smartshapes_png_chunk_is_a_clean_error(tmp_path, chunk):
 def rewrite_stf_header(data: bytes, change) -> bytes:
     """A copy of ``.stf`` bytes whose header JSON went through ``change(dict)`` (checksum updated)."""
     hlen = struct.unpack("<I", data[12:16])[0]
-    h = json.loads(data[16:16 + hlen])
+    h = json.loads(data[16 : 16 + hlen])
     change(h)
     hb = json.dumps(h).encode()
-    return data[:12] + struct.pack("<I", len(hb)) + hb + struct.pack("<I", zlib.crc32(hb)) + data[16 + hlen + 4:]
+    return data[:12] + struct.pack("<I", len(hb)) + hb + struct.pack("<I", zlib.crc32(hb)) + data[16 + hlen + 4 :]
 
 
 @pytest.mark.parametrize("fps", [-24, float("inf"), 1e9, SECRET])
@@ -228,11 +253,14 @@ def test_stf_with_a_valid_header_still_loads(samples, tmp_path):
     assert len(load_feature(p)) >= 1
 
 
-@pytest.mark.parametrize("text", [
-    "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n",
-    "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 3 2 0\n",
-    "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/0 2/1 3/1\n",
-])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n",
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 3 2 0\n",
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/0 2/1 3/1\n",
+    ],
+)
 def test_obj_faces_with_index_0_are_refused(tmp_path, text):
     from smartshapes.core.io import load_mesh
 

@@ -107,8 +107,7 @@ def test_sigkill_at_any_point_leaves_the_old_or_the_new_version_whole(kind, tmp_
     durations = []
     hits = 0
     for trial in range(TRIALS):
-        p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                             start_new_session=True)
+        p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
         try:
             t0 = time.perf_counter()
             line = p.stdout.readline()  # the first save is complete: from now on a kill hits a later save

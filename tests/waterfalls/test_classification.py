@@ -7,7 +7,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from smartshapes.waterfalls.classification import APPEARANCE, ARCHETYPES, CONTACT_TYPES, FREE_FALL_TYPES, TYPES, classify, segment_hydraulics, type_index
+from smartshapes.waterfalls.classification import (
+    APPEARANCE,
+    ARCHETYPES,
+    CONTACT_TYPES,
+    FREE_FALL_TYPES,
+    TYPES,
+    classify,
+    segment_hydraulics,
+    type_index,
+)
 
 
 def test_every_archetype_is_classified_as_itself_and_is_plausible():

@@ -103,8 +103,10 @@ def test_a_point_off_the_terrain_is_reported_with_the_old_message(zion_scene):
     xs, ys = T.hm.cell_centers()
     x, y = float(xs[-1]) + 400.0, float(broken.points[pid].xy[1])
     broken.move_point(pid, (x, y))
-    old = (f"point {pid!r} at ({x:.2f}, {y:.2f}) is off the terrain "
-           f"(x {xs[0]:.2f}..{xs[-1]:.2f}, y {ys[-1]:.2f}..{ys[0]:.2f}); coordinates are terrain metres")
+    old = (
+        f"point {pid!r} at ({x:.2f}, {y:.2f}) is off the terrain "
+        f"(x {xs[0]:.2f}..{xs[-1]:.2f}, y {ys[-1]:.2f}..{ys[0]:.2f}); coordinates are terrain metres"
+    )
     with pytest.raises(BadInput) as e:
         broken.validate_on(T)
     assert str(e.value) == old
@@ -132,7 +134,11 @@ def test_info_reports_the_hierarchy_and_violations_of_scene_and_network_files(zi
     assert main(["info", "--json", str(p)]) == 0
     d = json.loads(capsys.readouterr().out)
     co = d["complex_object"]
-    assert d["kind"] == "waterfall network" and co["types"]["node"] == len(graph.nodes) and co["types"]["controller"] == len(graph.arcs) + sum(c.type == "pool" for c in corrected.network.controllers.values())
+    assert (
+        d["kind"] == "waterfall network"
+        and co["types"]["node"] == len(graph.nodes)
+        and co["types"]["controller"] == len(graph.arcs) + sum(c.type == "pool" for c in corrected.network.controllers.values())
+    )
     assert "controller_network.flow_conservation" not in co["coherency"]["by_check"]
     assert co["coherency"]["by_check"].get("controller.plausible_types", 0) == len(W.implausible_segments())
 
@@ -146,11 +152,17 @@ def test_info_reports_the_hierarchy_and_violations_of_scene_and_network_files(zi
     assert any(f"node {node.id!r}" in line for line in co["first"])
 
 
-@pytest.mark.parametrize("doc", [
-    {"nodes": [{"id": "hidden_1", "type": "source", "xyz": [0, 0, 0], "inflow": 0}], "arcs": [{"origin": "hidden_1", "end": "hidden_2", "flow": 1, "controller": "c1", "kind": "contact"}]},
-    {"nodes": "hidden_text"},
-    {"points": {"p1": ["hidden_x", 1, 2]}},
-])
+@pytest.mark.parametrize(
+    "doc",
+    [
+        {
+            "nodes": [{"id": "hidden_1", "type": "source", "xyz": [0, 0, 0], "inflow": 0}],
+            "arcs": [{"origin": "hidden_1", "end": "hidden_2", "flow": 1, "controller": "c1", "kind": "contact"}],
+        },
+        {"nodes": "hidden_text"},
+        {"points": {"p1": ["hidden_x", 1, 2]}},
+    ],
+)
 def test_a_malformed_network_file_is_one_error_naming_the_file_not_its_contents(tmp_path, doc):
     from smartshapes.errors import BadFile
 
@@ -167,9 +179,10 @@ def test_a_controller_over_nodata_is_reported_with_the_old_message(dem):
 
     T = dem("hugo")
     xs, ys = T.hm.cell_centers()
+
     def holed(r):  # a row with nodata between two finite cells
         f = np.flatnonzero(np.isfinite(T.z[r]))
-        return f.size > 2 and np.isnan(T.z[r, f[0]:f[-1]]).any()
+        return f.size > 2 and np.isnan(T.z[r, f[0] : f[-1]]).any()
 
     r = next(r for r in range(T.shape[0]) if holed(r))
     finite = np.flatnonzero(np.isfinite(T.z[r]))

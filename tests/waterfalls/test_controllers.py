@@ -45,13 +45,26 @@ def test_scene_json_round_trip_keeps_everything(tmp_path):
         ("{not json", "not valid JSON"),
         (json.dumps({"points": {}, "controllers": [{"id": "c", "type": "contact", "points": ["x", "y"]}]}), "unknown point 'x'"),
         (json.dumps({"points": {"a": {"xy": [0, 0]}}, "controllers": [{"id": "p", "type": "pool"}]}), "pool without a contour"),
-        (json.dumps({"points": {"a": {"xy": [0, 0]}, "b": {"xy": [1, 1]}}, "controllers": [{"id": "p", "type": "pool", "points": ["a", "b"]}]}), "at least 3"),
-        (json.dumps({"points": {"a": {"xy": [0, 0]}, "b": {"xy": [1, 1]}}, "controllers": [{"id": "f", "type": "waterfall", "points": ["a", "b"]}]}), r"controllers\[0\]\.type: expected one of 'contact'"),
+        (
+            json.dumps({"points": {"a": {"xy": [0, 0]}, "b": {"xy": [1, 1]}}, "controllers": [{"id": "p", "type": "pool", "points": ["a", "b"]}]}),
+            "at least 3",
+        ),
+        (
+            json.dumps(
+                {"points": {"a": {"xy": [0, 0]}, "b": {"xy": [1, 1]}}, "controllers": [{"id": "f", "type": "waterfall", "points": ["a", "b"]}]}
+            ),
+            r"controllers\[0\]\.type: expected one of 'contact'",
+        ),
         (json.dumps({"points": {"a": {"xy": [0, 0], "z": 1, "offset": 2}}, "controllers": []}), "both 'z' and 'offset'"),
         (json.dumps({"points": {"a": {"xy": [0, "x"]}}, "controllers": []}), r"points\[key #0\]\.xy\[1\]: expected a finite number"),
         (json.dumps({"format": "other", "points": {}, "controllers": []}), "not a smartshapes waterfalls scene file"),
         (json.dumps({"points": {}, "controllers": [], "colour": 1}), "unknown key"),
-        (json.dumps({"points": {"a": {"xy": [0, 0]}, "b": {"xy": [1, 1]}}, "controllers": [{"id": "f", "type": "free_fall", "points": ["a", "b", "a"]}]}), "exactly 2"),
+        (
+            json.dumps(
+                {"points": {"a": {"xy": [0, 0]}, "b": {"xy": [1, 1]}}, "controllers": [{"id": "f", "type": "free_fall", "points": ["a", "b", "a"]}]}
+            ),
+            "exactly 2",
+        ),
         (json.dumps({"params": {"min_slop": 1}, "points": {}, "controllers": []}), "unknown parameter"),
     ],
 )
@@ -130,6 +143,11 @@ def test_polygon_contains_with_tolerance():
 
 def test_controller_checks_reject_degenerate_arcs():
     net = net_from({"a": (0, 0), "b": (1, 1)}, [])
-    for c, match in ((Controller("x", "contact", ("a",)), "at least 2"), (Controller("x", "contact", ("a", "a")), "repeats"), (Controller("x", "contact", ("a", "b", "a")), "closed"), (Controller("x", "contact", ("a", "b"), flow=-1), "positive")):
+    for c, match in (
+        (Controller("x", "contact", ("a",)), "at least 2"),
+        (Controller("x", "contact", ("a", "a")), "repeats"),
+        (Controller("x", "contact", ("a", "b", "a")), "closed"),
+        (Controller("x", "contact", ("a", "b"), flow=-1), "positive"),
+    ):
         with pytest.raises(BadInput, match=match):
             net.add_controller(c)

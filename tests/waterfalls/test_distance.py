@@ -11,7 +11,9 @@ from smartshapes.waterfalls.distance import edt
 
 
 @settings(max_examples=30, deadline=None)
-@given(rows=st.integers(1, 40), cols=st.integers(1, 40), p=st.floats(0.0, 0.3), dx=st.floats(0.1, 5.0), dy=st.floats(0.1, 5.0), seed=st.integers(0, 9999))
+@given(
+    rows=st.integers(1, 40), cols=st.integers(1, 40), p=st.floats(0.0, 0.3), dx=st.floats(0.1, 5.0), dy=st.floats(0.1, 5.0), seed=st.integers(0, 9999)
+)
 def test_distances_match_scipy_and_indices_point_at_features(rows, cols, p, dx, dy, seed):
     f = np.random.default_rng(seed).random((rows, cols)) < p
     d, r, c = edt(f, (dx, dy))

@@ -18,7 +18,15 @@ def _graph(net, T=None):
 def test_branch_repartition_follows_eq_4_1_and_4_2():
     # one inflow heading east, three outflows at 0, 90 and 180 - 45 degrees
     pts = {"s": (10, 40, 50.0), "j": (40, 40, 40.0), "e": (70, 40, 0.0), "n": (40, 70, 0.0), "w": (19, 61, 0.0)}
-    net = net_from(pts, [("in", "contact", ["s", "j"], {"flow": 3.0}), ("east", "contact", ["j", "e"]), ("north", "contact", ["j", "n"]), ("back", "contact", ["j", "w"])])
+    net = net_from(
+        pts,
+        [
+            ("in", "contact", ["s", "j"], {"flow": 3.0}),
+            ("east", "contact", ["j", "e"]),
+            ("north", "contact", ["j", "n"]),
+            ("back", "contact", ["j", "w"]),
+        ],
+    )
     G = _graph(net)
     u = np.array([1.0, 0.0])
     v = {"east": np.array([1, 0.0]), "north": np.array([0, 1.0]), "back": np.array([-1, 1.0]) / np.sqrt(2)}
@@ -31,7 +39,15 @@ def test_branch_repartition_follows_eq_4_1_and_4_2():
 
 def test_two_inflows_each_share_by_their_own_direction():
     pts = {"a": (10, 10, 50.0), "b": (10, 70, 50.0), "j": (40, 40, 40.0), "x": (70, 10, 0.0), "y": (70, 70, 0.0)}
-    net = net_from(pts, [("ia", "contact", ["a", "j"], {"flow": 2.0}), ("ib", "contact", ["b", "j"], {"flow": 1.0}), ("ox", "contact", ["j", "x"]), ("oy", "contact", ["j", "y"])])
+    net = net_from(
+        pts,
+        [
+            ("ia", "contact", ["a", "j"], {"flow": 2.0}),
+            ("ib", "contact", ["b", "j"], {"flow": 1.0}),
+            ("ox", "contact", ["j", "x"]),
+            ("oy", "contact", ["j", "y"]),
+        ],
+    )
     G = _graph(net)
     s = 1 / np.sqrt(2)
     ua, ub = np.array([s, s]), np.array([s, -s])

@@ -200,7 +200,13 @@ def test_water_narrower_than_a_cell_covers_its_cells_by_the_fraction_it_covers()
     for i in range(n - 1):
         F += [[L[i], C[i], C[i + 1]], [L[i], C[i + 1], L[i + 1]], [C[i], R[i], R[i + 1]], [C[i], R[i + 1], C[i + 1]]]
     attrs = {k: np.zeros(3 * n) for k in ("flow", "speed", "foam", "rocks", "waves")}
-    attrs.update(type=np.full(3 * n, 5), velocity=np.zeros((3 * n, 2)), halfwidth=np.full(3 * n, h), depth=np.full(3 * n, 1.0), section=np.concatenate([np.zeros(n), np.ones(n), np.zeros(n)]))
+    attrs.update(
+        type=np.full(3 * n, 5),
+        velocity=np.zeros((3 * n, 2)),
+        halfwidth=np.full(3 * n, h),
+        depth=np.full(3 * n, 1.0),
+        section=np.concatenate([np.zeros(n), np.ones(n), np.zeros(n)]),
+    )
     M = IntegrationMesh(V, np.array(F), attrs, np.zeros(len(F), int), [("c", "contact")])
     r = rasterize_mesh(M, T, samples=8)
     cols = (xs > 3) & (xs < 37)

@@ -215,7 +215,11 @@ def test_acute_confluences_join_watertight_at_any_angle(angle):
     for name, s in (("a", 1.0), ("b", -1.0)):
         d = np.array([s * np.sin(a / 2), np.cos(a / 2)])
         pts[f"{name}0"], pts[f"{name}1"] = tuple(j + arm * d), tuple(j + 0.5 * arm * d)
-    net = net_from(pts, [("a", "contact", ["a0", "a1", "j"], {"flow": 2.0}), ("b", "contact", ["b0", "b1", "j"], {"flow": 2.0}), ("o", "contact", ["j", "o"])], WaterfallParams(max_width_cells=6.0))
+    net = net_from(
+        pts,
+        [("a", "contact", ["a0", "a1", "j"], {"flow": 2.0}), ("b", "contact", ["b0", "b1", "j"], {"flow": 2.0}), ("o", "contact", ["j", "o"])],
+        WaterfallParams(max_width_cells=6.0),
+    )
     R = build_scene(net, plane_terrain((200, 100), slope=(0.0, 0.05)))
     assert assert_no_cracks(R) == 1
     assert R.mesh.joins["j"]["kind"] == "branch"

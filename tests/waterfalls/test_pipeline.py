@@ -35,7 +35,9 @@ def test_example_networks_are_coherent_as_written(dem):
     net = example_network(T, seed=0, falls=1)
     R = build_scene(net, T)
     ch = R.check()
-    assert not ch["downhill"]["lowered_points"] and not ch["downhill"]["raised_points"] and not ch["loops"] and ch["downhill"]["worst_deficit_m"] <= 1e-9
+    assert (
+        not ch["downhill"]["lowered_points"] and not ch["downhill"]["raised_points"] and not ch["loops"] and ch["downhill"]["worst_deficit_m"] <= 1e-9
+    )
     assert not ch["implausible"]
 
 

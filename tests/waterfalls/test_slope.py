@@ -26,8 +26,18 @@ def _qp(t, w, edges, gaps):
     """Reference solution of the least-change problem by SLSQP."""
     from scipy.optimize import minimize
 
-    cons = [{"type": "ineq", "fun": (lambda z, a=a, b=b, g=g: z[a] - z[b] - g), "jac": (lambda z, a=a, b=b: np.eye(len(t))[a] - np.eye(len(t))[b])} for (a, b), g in zip(edges, gaps)]
-    res = minimize(lambda z: np.sum(w * (z - t) ** 2), t.copy(), jac=lambda z: 2 * w * (z - t), constraints=cons, method="SLSQP", options={"ftol": 1e-12, "maxiter": 500})
+    cons = [
+        {"type": "ineq", "fun": (lambda z, a=a, b=b, g=g: z[a] - z[b] - g), "jac": (lambda z, a=a, b=b: np.eye(len(t))[a] - np.eye(len(t))[b])}
+        for (a, b), g in zip(edges, gaps)
+    ]
+    res = minimize(
+        lambda z: np.sum(w * (z - t) ** 2),
+        t.copy(),
+        jac=lambda z: 2 * w * (z - t),
+        constraints=cons,
+        method="SLSQP",
+        options={"ftol": 1e-12, "maxiter": 500},
+    )
     return res.x
 
 
@@ -116,7 +126,15 @@ def test_pool_planes_move_with_the_network_and_attached_points_take_the_level():
     pts = {"a": (5, 35, 8.0), "top": (20, 25, 7.0), "bot": (20, 15, 50.0), "o": (35, 5, 0.0)}
     for k in range(6):
         pts[f"q{k}"] = (20 + 5 * np.cos(k), 15 + 5 * np.sin(k), 9.0)
-    net = net_from(pts, [("c", "contact", ["a", "top"]), ("f", "free_fall", ["top", "bot"]), ("p", "pool", [f"q{k}" for k in range(6)]), ("out", "contact", ["bot", "o"])])
+    net = net_from(
+        pts,
+        [
+            ("c", "contact", ["a", "top"]),
+            ("f", "free_fall", ["top", "bot"]),
+            ("p", "pool", [f"q{k}" for k in range(6)]),
+            ("out", "contact", ["bot", "o"]),
+        ],
+    )
     C = correct_slopes(net, T)
     assert C.levels["p"] < C.xyz["top"][2]
     assert C.xyz["bot"][2] == pytest.approx(C.levels["p"])

@@ -48,7 +48,9 @@ def hugo_network() -> ControllerNetwork:
         "s0": (290.0, 175.0), "s1": (400.0, 215.0), "s2": (500.0, 250.0),
         "o1": (650.0, 280.0), "o2": (735.0, 272.0),
     }  # fmt: skip
-    return net_from(pts, [("north", "contact", ["n0", "n1", "j"]), ("south", "contact", ["s0", "s1", "s2", "j"]), ("outlet", "contact", ["j", "o1", "o2"])])
+    return net_from(
+        pts, [("north", "contact", ["n0", "n1", "j"]), ("south", "contact", ["s0", "s1", "s2", "j"]), ("outlet", "contact", ["j", "o1", "o2"])]
+    )
 
 
 def exploradores_network() -> ControllerNetwork:
@@ -120,7 +122,13 @@ def _ring(cx, cy, radius, n, prefix="q"):
 
 def exploradores_branch_fall_network() -> ControllerNetwork:
     """San Valentin: two streams meet at the cliff edge and fall together (a fall from a 3-arc branch) into a pool."""
-    pts = {"u0": (_EX(170), _EY(584)), "u1": (_EX(171), _EY(590)), "w0": (_EX(176), _EY(590)), "w1": (_EX(179), _EY(594)), "top": (_EX(171), _EY(596))}
+    pts = {
+        "u0": (_EX(170), _EY(584)),
+        "u1": (_EX(171), _EY(590)),
+        "w0": (_EX(176), _EY(590)),
+        "w1": (_EX(179), _EY(594)),
+        "top": (_EX(171), _EY(596)),
+    }
     pts["bot"] = (_EX(171), _EY(604))
     pts["o1"] = (_EX(173), _EY(614))
     pts.update(_ring(_EX(171), _EY(604), 80.0, 8))
@@ -193,21 +201,41 @@ def cliff_fall_network(kind: str, *, flow: float = 2.0, angle_deg: float = 10.0)
     params = WaterfallParams(max_width_cells=6.0)  # ribbons at most 6 m wide on the 1 m grid
     if kind == "branch":
         pts = {"a0": (30.0, 110.0), "b0": (70.0, 110.0), "top": (50.0, 62.0), "bot": (50.0, 40.0), "o": (50.0, 8.0)}
-        ctrl = [("a", "contact", ["a0", "top"], {"flow": flow}), ("b", "contact", ["b0", "top"], {"flow": flow}), ("f", "free_fall", ["top", "bot"]), ("o", "contact", ["bot", "o"])]
+        ctrl = [
+            ("a", "contact", ["a0", "top"], {"flow": flow}),
+            ("b", "contact", ["b0", "top"], {"flow": flow}),
+            ("f", "free_fall", ["top", "bot"]),
+            ("o", "contact", ["bot", "o"]),
+        ]
     elif kind == "split":
         pts = {"a0": (50.0, 112.0), "top": (50.0, 63.0), "e": (92.0, 70.0), "bot": (45.0, 40.0), "o": (45.0, 8.0)}
-        ctrl = [("a", "contact", ["a0", "top"], {"flow": flow}), ("e", "contact", ["top", "e"]), ("f", "free_fall", ["top", "bot"]), ("o", "contact", ["bot", "o"])]
+        ctrl = [
+            ("a", "contact", ["a0", "top"], {"flow": flow}),
+            ("e", "contact", ["top", "e"]),
+            ("f", "free_fall", ["top", "bot"]),
+            ("o", "contact", ["bot", "o"]),
+        ]
     elif kind == "pool_lip":
         pts = {"a0": (50.0, 114.0)}
         pts.update(_ring(50.0, 80.0, 14.0, 8, "p"))
         pts["lip"] = (50.0, 66.0)
         pts["bot"] = (50.0, 40.0)
         pts["o"] = (50.0, 8.0)
-        ctrl = [("a", "contact", ["a0", "p2"], {"flow": flow}), ("lake", "pool", [f"p{k}" for k in range(8)]), ("f", "free_fall", ["lip", "bot"]), ("o", "contact", ["bot", "o"])]
+        ctrl = [
+            ("a", "contact", ["a0", "p2"], {"flow": flow}),
+            ("lake", "pool", [f"p{k}" for k in range(8)]),
+            ("f", "free_fall", ["lip", "bot"]),
+            ("o", "contact", ["bot", "o"]),
+        ]
     elif kind == "into_pool":
         pts = {"a0": (50.0, 112.0), "top": (50.0, 62.0), "bot": (50.0, 38.0), "o": (50.0, 6.0)}
         pts.update(_ring(50.0, 38.0, 14.0, 8))
-        ctrl = [("a", "contact", ["a0", "top"], {"flow": flow}), ("f", "free_fall", ["top", "bot"]), ("lake", "pool", [f"q{k}" for k in range(8)]), ("o", "contact", ["q6", "o"])]
+        ctrl = [
+            ("a", "contact", ["a0", "top"], {"flow": flow}),
+            ("f", "free_fall", ["top", "bot"]),
+            ("lake", "pool", [f"q{k}" for k in range(8)]),
+            ("o", "contact", ["q6", "o"]),
+        ]
     elif kind == "acute":
         a = np.radians(angle_deg)
         j = np.array([50.0, 10.0])

@@ -85,7 +85,9 @@ class CoherencyChecks:
 
     checks: dict[str, list[Check]] = field(default_factory=dict)
 
-    def register(self, type: str, kind: Kind, fn: Callable[[Element], CheckResult], *, name: str | None = None, tolerance: float = 1e-9, unit: str = "") -> Check:
+    def register(
+        self, type: str, kind: Kind, fn: Callable[[Element], CheckResult], *, name: str | None = None, tolerance: float = 1e-9, unit: str = ""
+    ) -> Check:
         """Add a check for elements of ``type``; returns the :class:`Check`."""
         if kind not in ("internal", "hierarchical"):
             raise BadInput(f"a coherency check is 'internal' or 'hierarchical', got {kind!r}")
@@ -95,7 +97,9 @@ class CoherencyChecks:
         self.checks.setdefault(type, []).append(check)
         return check
 
-    def internal(self, type: str, *, name: str | None = None, tolerance: float = 1e-9, unit: str = "") -> Callable[[Callable[[Element], CheckResult]], Callable[[Element], CheckResult]]:
+    def internal(
+        self, type: str, *, name: str | None = None, tolerance: float = 1e-9, unit: str = ""
+    ) -> Callable[[Callable[[Element], CheckResult]], Callable[[Element], CheckResult]]:
         """Decorator: declare an internal-coherency check (depends on the element's own parameters)."""
 
         def deco(fn: Callable[[Element], CheckResult]) -> Callable[[Element], CheckResult]:
@@ -104,7 +108,9 @@ class CoherencyChecks:
 
         return deco
 
-    def hierarchical(self, type: str, *, name: str | None = None, tolerance: float = 1e-9, unit: str = "") -> Callable[[Callable[[Element], CheckResult]], Callable[[Element], CheckResult]]:
+    def hierarchical(
+        self, type: str, *, name: str | None = None, tolerance: float = 1e-9, unit: str = ""
+    ) -> Callable[[Callable[[Element], CheckResult]], Callable[[Element], CheckResult]]:
         """Decorator: declare a hierarchical-coherency check (depends on the element and its children)."""
 
         def deco(fn: Callable[[Element], CheckResult]) -> Callable[[Element], CheckResult]:

@@ -429,4 +429,4 @@ class Element:
         except BadInput as exc:  # its own checks quote ids and types: no string of the file is repeated
             msg = str(exc)
             head = where if msg.startswith(where) else ""
-            raise BadInput(head + redact(msg[len(head):], data)) from None
+            raise BadInput(head + redact(msg[len(head) :], data)) from None

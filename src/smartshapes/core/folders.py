@@ -66,8 +66,20 @@ def is_temp_folder(path: PathLike) -> bool:
 _AT_FDCWD = -100
 _RENAME_EXCHANGE = 2  # linux/fs.h
 _RENAME_SWAP = 2  # macOS stdio.h
-_SYS_RENAMEAT2 = {"x86_64": 316, "amd64": 316, "aarch64": 276, "arm64": 276, "riscv64": 276, "i386": 353, "i686": 353,
-                  "armv7l": 382, "ppc64le": 357, "ppc64": 357, "s390x": 347, "loongarch64": 276}
+_SYS_RENAMEAT2 = {
+    "x86_64": 316,
+    "amd64": 316,
+    "aarch64": 276,
+    "arm64": 276,
+    "riscv64": 276,
+    "i386": 353,
+    "i686": 353,
+    "armv7l": 382,
+    "ppc64le": 357,
+    "ppc64": 357,
+    "s390x": 347,
+    "loongarch64": 276,
+}
 _libc = None
 _unsupported = False
 
@@ -97,8 +109,14 @@ def _exchange(a: Path, b: Path) -> None:
             nr = _SYS_RENAMEAT2.get(platform.machine().lower())
             if nr is None:
                 raise OSError(errno.ENOSYS, "renameat2 is not available")
-            rc = libc.syscall(ctypes.c_long(nr), ctypes.c_int(_AT_FDCWD), ctypes.c_char_p(fa), ctypes.c_int(_AT_FDCWD),
-                              ctypes.c_char_p(fb), ctypes.c_uint(_RENAME_EXCHANGE))
+            rc = libc.syscall(
+                ctypes.c_long(nr),
+                ctypes.c_int(_AT_FDCWD),
+                ctypes.c_char_p(fa),
+                ctypes.c_int(_AT_FDCWD),
+                ctypes.c_char_p(fb),
+                ctypes.c_uint(_RENAME_EXCHANGE),
+            )
     elif sys.platform == "darwin":
         fn = getattr(libc, "renamex_np", None)
         if fn is None:
@@ -239,8 +257,9 @@ def recover_folder(target: PathLike) -> bool:
     if os.path.lexists(target):
         return False
     parent = target.parent if str(target.parent) else Path(".")
-    olds = sorted((p for p, kind, _ in _stale_entries(parent, target.name) if kind == "old" and p.is_dir()),
-                  key=lambda p: p.stat().st_mtime, reverse=True)
+    olds = sorted(
+        (p for p, kind, _ in _stale_entries(parent, target.name) if kind == "old" and p.is_dir()), key=lambda p: p.stat().st_mtime, reverse=True
+    )
     if not olds:
         return False
     os.rename(olds[0], target)

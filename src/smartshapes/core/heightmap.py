@@ -95,12 +95,7 @@ class Heightmap:
         c0 = np.minimum(np.floor(col).astype(np.intp), cols - 2)
         fr, fc = row - r0, col - c0
         z = self.z
-        return (
-            z[r0, c0] * (1 - fr) * (1 - fc)
-            + z[r0, c0 + 1] * (1 - fr) * fc
-            + z[r0 + 1, c0] * fr * (1 - fc)
-            + z[r0 + 1, c0 + 1] * fr * fc
-        )
+        return z[r0, c0] * (1 - fr) * (1 - fc) + z[r0, c0 + 1] * (1 - fr) * fc + z[r0 + 1, c0] * fr * (1 - fc) + z[r0 + 1, c0 + 1] * fr * fc
 
     def gradient(self) -> tuple[np.ndarray, np.ndarray]:
         """(dz/dx, dz/dy) per cell, world units (central differences; y points north)."""

@@ -94,9 +94,7 @@ def _check_output_path(path: PathLike) -> Path:
 
 
 @contextlib.contextmanager
-def atomic_write(
-    path: PathLike, mode: str = "wb", *, encoding: str = "utf-8", newline: str | None = None
-) -> Iterator[IO[Any]]:
+def atomic_write(path: PathLike, mode: str = "wb", *, encoding: str = "utf-8", newline: str | None = None) -> Iterator[IO[Any]]:
     """Open ``path`` for writing so that it is replaced all at once, or not at all.
 
     The data go to a hidden temporary file in the same folder (same filesystem, so the final
@@ -162,8 +160,11 @@ def atomic_write(
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         if e.errno in _WRITE_ERRNOS:  # disk full, quota, read-only, I/O error: the old file is intact
-            raise BadFile(target, f"cannot be written: {e.strerror or type(e).__name__}", "free some space or choose another folder; "
-                          "the previous file, if any, is unchanged") from None
+            raise BadFile(
+                target,
+                f"cannot be written: {e.strerror or type(e).__name__}",
+                "free some space or choose another folder; the previous file, if any, is unchanged",
+            ) from None
         raise
     except BaseException:
         with contextlib.suppress(OSError):
@@ -397,7 +398,7 @@ def loads_json(
     declared = doc.get("format") if isinstance(doc, dict) else None
     if format is not None and isinstance(declared, str) and declared != format:
         name = format.replace("smartshapes.", "smartshapes ").replace(".", " ")
-        raise BadFile(where, f"is not a {name} file (expected \"format\": \"{format}\")", fix or (spec.fix if spec else None))
+        raise BadFile(where, f'is not a {name} file (expected "format": "{format}")', fix or (spec.fix if spec else None))
     if spec is None and schema is None and isinstance(doc, dict) and isinstance(doc.get("format"), str):
         spec = v.schema_for(doc["format"])  # a document declaring a known format follows its schema
     if schema is not None:
@@ -447,9 +448,7 @@ def _npz_error(p: PathLike, e: BaseException) -> BadFile:
 # ==========================================================================================
 
 
-def check_mesh_arrays(
-    vertices: Any, faces: Any, *, path: PathLike | None = None, what: str = "mesh"
-) -> tuple[np.ndarray, np.ndarray]:
+def check_mesh_arrays(vertices: Any, faces: Any, *, path: PathLike | None = None, what: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
     """Validate a triangle mesh given as arrays and return them as ``(V, 3) float64, (F, 3) int64``.
 
     Checks shapes, dtypes (vertices real numbers, faces integers), NaN/inf coordinates, that the
@@ -490,8 +489,10 @@ def check_mesh_arrays(
     far = np.abs(V).max(axis=1) > _MAX_COORD if len(V) else np.zeros(0, bool)
     if far.any():
         bad = np.flatnonzero(far)
-        raise fail(f"{bad.size} vertices are farther than {_MAX_COORD:g} from the origin (first: vertex {int(bad[0])})",
-                   "the file is corrupt, or its units are absurd; re-export the mesh")
+        raise fail(
+            f"{bad.size} vertices are farther than {_MAX_COORD:g} from the origin (first: vertex {int(bad[0])})",
+            "the file is corrupt, or its units are absurd; re-export the mesh",
+        )
     lo, hi = int(F.min()), int(F.max())
     if lo < 0 or hi >= len(V):
         worst = lo if lo < 0 else hi
@@ -567,8 +568,11 @@ def _sniff_mesh_bytes(p: Path, ext: str) -> None:
             bad = _OBJ_ZERO_INDEX.search(data)
             if bad is not None:
                 line = data.count(b"\n", 0, bad.start()) + 1
-                raise BadFile(p, f"line {line}: a face refers to vertex 0, but OBJ indices start at 1 (negative ones count from the end)",
-                              "the exporter is broken; export it again")
+                raise BadFile(
+                    p,
+                    f"line {line}: a face refers to vertex 0, but OBJ indices start at 1 (negative ones count from the end)",
+                    "the exporter is broken; export it again",
+                )
 
 
 #: a face (``f``) or line (``l``) element with an index of 0 (vertex, texture or normal): OBJ has none
@@ -882,7 +886,9 @@ def _finish_heightmap(
     except (TypeError, ValueError):
         raise BadFile(p, "cell size must be one or two numbers and the origin two numbers") from None
     if not np.all(np.isfinite(cs)) or np.any(cs <= 0) or np.any(cs > _MAX_COORD):
-        raise BadFile(p, f"cell size must be positive and at most {_MAX_COORD:g}, got {tuple(cs.tolist())}", "fix the georeference or pass cell_size=")
+        raise BadFile(
+            p, f"cell size must be positive and at most {_MAX_COORD:g}, got {tuple(cs.tolist())}", "fix the georeference or pass cell_size="
+        )
     if not np.all(np.isfinite(og)) or np.any(np.abs(og) > _MAX_COORD):
         raise BadFile(p, f"the origin (south-west corner) must be finite, within {_MAX_COORD:g} of 0", "fix the georeference or pass origin=")
     try:
@@ -902,8 +908,11 @@ def _check_cells(p: Path, shape: tuple, max_cells: int) -> None:
     except (TypeError, ValueError):
         raise BadFile(p, "announces a grid shape that is not a list of sizes") from None
     if n > limit:
-        raise BadFile(p, f"announces a grid of {'x'.join(str(int(x)) for x in shape)} = {n} cells, more than the {limit} allowed",
-                      "pass max_cells= to load_heightmap if the grid is real, or resample it")
+        raise BadFile(
+            p,
+            f"announces a grid of {'x'.join(str(int(x)) for x in shape)} = {n} cells, more than the {limit} allowed",
+            "pass max_cells= to load_heightmap if the grid is real, or resample it",
+        )
 
 
 def _numeric_grid(a: np.ndarray, p: Path) -> np.ndarray:
@@ -1086,7 +1095,9 @@ def _load_tiff(p: Path, nodata: float | None, max_cells: int = 0) -> tuple[np.nd
                 page = tf.pages[0]
                 spp = int(getattr(page, "samplesperpixel", 1))
                 if spp > 1:
-                    raise BadFile(p, f"has {spp} samples per pixel (a colour image?); a heightmap TIFF has one band", "export a single-band elevation TIFF")
+                    raise BadFile(
+                        p, f"has {spp} samples per pixel (a colour image?); a heightmap TIFF has one band", "export a single-band elevation TIFF"
+                    )
                 _check_cells(p, tuple(page.shape), max_cells)  # before decoding: compressed zeros are tiny
                 a = page.asarray()
                 tags = {t.code: t.value for t in page.tags.values()}  # type: ignore[union-attr]  # the first page is a TiffPage

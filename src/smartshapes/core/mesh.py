@@ -198,8 +198,7 @@ def vertex_mask(selection, n_vertices: int, *, name: str = "vertex selection") -
         return np.zeros(n_vertices, dtype=bool)
     if sel.dtype.kind not in "iu" or sel.ndim != 1:
         raise BadInput(
-            f"{name}: expected a boolean mask of length {n_vertices} or a 1-D array of vertex indices, "
-            f"got dtype {sel.dtype} and shape {sel.shape}"
+            f"{name}: expected a boolean mask of length {n_vertices} or a 1-D array of vertex indices, got dtype {sel.dtype} and shape {sel.shape}"
         )
     if sel.min() < 0 or sel.max() >= n_vertices:
         raise BadInput(f"{name}: vertex indices must lie in 0..{n_vertices - 1}, got {int(sel.min())}..{int(sel.max())}")
@@ -766,9 +765,7 @@ def submesh(V, F, vertex_ids) -> SubMesh:
     return SubMesh(V[vertex_map], old_to_new[F[face_map]], vertex_map, face_map)
 
 
-def smooth_laplacian(
-    V, F, vertex_ids, *, iterations: int = 10, lam: float = 0.5, kind: str = "uniform"
-) -> np.ndarray:
+def smooth_laplacian(V, F, vertex_ids, *, iterations: int = 10, lam: float = 0.5, kind: str = "uniform") -> np.ndarray:
     """Explicit Laplacian smoothing of the selected vertices; all others stay exactly where they are.
 
     Each iteration applies ``x_i <- x_i + lam * (sum_j w_ij (x_j - x_i)) / sum_j w_ij`` to the selected
@@ -818,8 +815,9 @@ def smooth_laplacian(
 
 
 # --- cached wrapper -----------------------------------------------------------------------------
-_TOPOLOGY_KEYS = frozenset({"adjacency", "edges", "uniform_laplacian", "vertex_components", "face_components",
-                            "boundary_edges", "boundary_vertices", "is_closed"})
+_TOPOLOGY_KEYS = frozenset(
+    {"adjacency", "edges", "uniform_laplacian", "vertex_components", "face_components", "boundary_edges", "boundary_vertices", "is_closed"}
+)
 
 
 class SurfaceMesh:
@@ -976,9 +974,7 @@ class SurfaceMesh:
     @property
     def component_volumes(self) -> np.ndarray:
         """(count,) volume per face component, NaN for open ones, see :func:`component_volumes`."""
-        return self._cached(
-            "component_volumes", lambda: component_volumes(self._V, self._F, labels=self.face_components[1])
-        )
+        return self._cached("component_volumes", lambda: component_volumes(self._V, self._F, labels=self.face_components[1]))
 
     @property
     def cotangent_laplacian(self) -> sp.csr_matrix:

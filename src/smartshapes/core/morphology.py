@@ -36,8 +36,7 @@ def _adjacency(A) -> sp.csr_matrix:
     A = getattr(A, "adjacency", A)
     if not sp.issparse(A) or A.ndim != 2 or A.shape[0] != A.shape[1]:
         raise BadInput(
-            "morphology: expected a square sparse vertex adjacency (smartshapes.core.mesh.vertex_adjacency) "
-            f"or a SurfaceMesh, got {type(A).__name__}"
+            f"morphology: expected a square sparse vertex adjacency (smartshapes.core.mesh.vertex_adjacency) or a SurfaceMesh, got {type(A).__name__}"
         )
     if A.dtype != bool:
         A = A.astype(bool)

@@ -49,8 +49,23 @@ from smartshapes.core.validate import (
     register_schema,
 )
 
-__all__ = ["NAME", "ID", "coord", "length", "WORLD", "PALETTE", "ELEMENT", "SCENE", "FEATURES", "PARTS_GRAPH", "PARTS_RULES",
-           "PARTS_CUTS", "PARTS_LABELS", "PNG_META", "MAX_ELEMENTS"]
+__all__ = [
+    "NAME",
+    "ID",
+    "coord",
+    "length",
+    "WORLD",
+    "PALETTE",
+    "ELEMENT",
+    "SCENE",
+    "FEATURES",
+    "PARTS_GRAPH",
+    "PARTS_RULES",
+    "PARTS_CUTS",
+    "PARTS_LABELS",
+    "PNG_META",
+    "MAX_ELEMENTS",
+]
 
 #: most elements / nodes / items of one list we accept in any format
 MAX_ELEMENTS = 5_000_000
@@ -198,8 +213,11 @@ def _color_counts(c: dict, path: str) -> None:
     if isinstance(area, (int, float)) and area > 0:
         for i, (t, lam) in enumerate(c["intensity"].items()):
             if lam * area > MAX_ELEMENTS:
-                raise SchemaError(f"{path}.intensity", f"densities whose count over the colour's area ({area:g}) is at most {MAX_ELEMENTS}",
-                                  "a density that many elements cannot follow")
+                raise SchemaError(
+                    f"{path}.intensity",
+                    f"densities whose count over the colour's area ({area:g}) is at most {MAX_ELEMENTS}",
+                    "a density that many elements cannot follow",
+                )
 
 
 _COLOR = Checked(
@@ -429,8 +447,17 @@ _FEATURE = Checked(
             "first_frame": _FRAME,
             "last_frame": _FRAME,
             "frames": Arr(
-                Obj({"frame": _FRAME, "index": Int(0, 10**9), "centroid": Arr(coord(nullable=True), length=3), "area": Num(0.0, 1e18, nullable=True),
-                     "volume": Nullable(Num(-1e27, 1e27)), "closed": Bool(), "n_vertices": Int(0, 10**9)}),
+                Obj(
+                    {
+                        "frame": _FRAME,
+                        "index": Int(0, 10**9),
+                        "centroid": Arr(coord(nullable=True), length=3),
+                        "area": Num(0.0, 1e18, nullable=True),
+                        "volume": Nullable(Num(-1e27, 1e27)),
+                        "closed": Bool(),
+                        "n_vertices": Int(0, 10**9),
+                    }
+                ),
                 max_len=10**6,
             ),
         },
@@ -455,8 +482,13 @@ FEATURES = Obj(
         "format": Str(choices=("smartshapes.fluids.features",)),
         "version": Int(1, 10**6),
         "sequence": Obj(
-            {"source": Nullable(Str(max_len=4096)), "frames": Int(1, 10**7), "frame_numbers": Arr(Int(0, 10**9), max_len=10**7),
-             "characteristic_length": Num(0.0, COORD, nullable=True), "bounds": Any_()},
+            {
+                "source": Nullable(Str(max_len=4096)),
+                "frames": Int(1, 10**7),
+                "frame_numbers": Arr(Int(0, 10**9), max_len=10**7),
+                "characteristic_length": Num(0.0, COORD, nullable=True),
+                "bounds": Any_(),
+            },
             required=("frames",),
         ),
         "detection": _DETECTION,
@@ -464,8 +496,10 @@ FEATURES = Obj(
             {"epsilon": Num(0.0, 1e9), "weights": Arr(Num(0.0, 1e9), length=3), "link_closed_open": Bool()},
             required=("epsilon", "weights"),
         ),
-        "paint": Map(Obj({"add": Arr(Int(0, 2**31 - 1), max_len=10**8), "remove": Arr(Int(0, 2**31 - 1), max_len=10**8)},
-                         required=("add", "remove")), key=Str(max_len=12)),
+        "paint": Map(
+            Obj({"add": Arr(Int(0, 2**31 - 1), max_len=10**8), "remove": Arr(Int(0, 2**31 - 1), max_len=10**8)}, required=("add", "remove")),
+            key=Str(max_len=12),
+        ),
         "features": Arr(_FEATURE, max_len=10**6),
     },
     required=("format", "version", "sequence", "detection", "aggregation", "features"),
@@ -503,7 +537,10 @@ PARTS_GRAPH = Obj(
             max_len=1_000_000,
         ),
         # [a, b] (contact) or [a, b, connector kind] (LDraw connections: stud, pin, axle, ...)
-        "edges": Arr(OneOf(Tup(_PART_ID, _PART_ID), Tup(_PART_ID, _PART_ID, Str(max_len=100)), expected="an edge [part, part] or [part, part, kind]"), max_len=10_000_000),
+        "edges": Arr(
+            OneOf(Tup(_PART_ID, _PART_ID), Tup(_PART_ID, _PART_ID, Str(max_len=100)), expected="an edge [part, part] or [part, part, kind]"),
+            max_len=10_000_000,
+        ),
         "substructures": Arr(Any_(), max_len=1_000_000),
     },
     required=("format", "version", "nodes"),
@@ -587,8 +624,9 @@ PNG_META = Checked(
         required=("z_min", "z_max", "code_min", "code_max"),
         expected="a heightmap range {z_min, z_max, code_min, code_max}",
     ),
-    lambda d, p: _require(d["code_max"] > d["code_min"] and d["z_max"] >= d["z_min"], p, "code_max > code_min and z_max >= z_min",
-                          "an empty or inverted range"),
+    lambda d, p: _require(
+        d["code_max"] > d["code_min"] and d["z_max"] >= d["z_min"], p, "code_max > code_min and z_max >= z_min", "an empty or inverted range"
+    ),
 )
 
 _FIX = {

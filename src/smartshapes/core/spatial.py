@@ -400,9 +400,7 @@ class KDTreeIndex(_IndexBase):
 # Dynamic uniform grid: flat arrays + numba kernels
 # --------------------------------------------------------------------------------------------
 
-GridArrays = namedtuple(
-    "GridArrays", ["pos", "nxt", "prv", "bkt", "head", "perm", "slot", "state", "geom", "origin", "lim", "mode"]
-)
+GridArrays = namedtuple("GridArrays", ["pos", "nxt", "prv", "bkt", "head", "perm", "slot", "state", "geom", "origin", "lim", "mode"])
 GridArrays.__doc__ = """The flat arrays of a :class:`UniformGrid`, as the ``grid_*`` numba kernels take them.
 
 pos : (capacity, d) float64   coordinates by id (NaN for free ids)

@@ -273,9 +273,7 @@ def matrix_to_wxyz(R) -> np.ndarray:
     R = np.asarray(R, dtype=np.float64)[..., :3, :3]
     # Shepperd's method, branch on the largest of the four squared components
     t = np.trace(R, axis1=-2, axis2=-1)
-    cands = np.stack(
-        [1 + t, 1 + 2 * R[..., 0, 0] - t, 1 + 2 * R[..., 1, 1] - t, 1 + 2 * R[..., 2, 2] - t], axis=-1
-    )
+    cands = np.stack([1 + t, 1 + 2 * R[..., 0, 0] - t, 1 + 2 * R[..., 1, 1] - t, 1 + 2 * R[..., 2, 2] - t], axis=-1)
     k = np.argmax(cands, axis=-1)
     q = np.empty(R.shape[:-2] + (4,))
     s = np.sqrt(np.maximum(np.take_along_axis(cands, k[..., None], -1)[..., 0], EPS)) * 2

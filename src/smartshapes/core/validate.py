@@ -199,7 +199,11 @@ def parse_json(data: bytes | str, where: str | os.PathLike[str], *, limits: Limi
         raise BadFile(where, f"{what} holds about {items} items, more than the {limits.max_items} allowed", "split the data or raise the limit")
     depth = _max_depth(skeleton)
     if depth > limits.max_depth:
-        raise BadFile(where, f"{what} is nested {depth} levels deep, more than the {limits.max_depth} allowed", "no smartshapes file nests that deep; is it the right file?")
+        raise BadFile(
+            where,
+            f"{what} is nested {depth} levels deep, more than the {limits.max_depth} allowed",
+            "no smartshapes file nests that deep; is it the right file?",
+        )
     try:
         return json.loads(text, parse_float=_parse_float, parse_int=_parse_int, parse_constant=_parse_constant)
     except _NumberError as e:
@@ -581,7 +585,7 @@ def guarded(where: str | os.PathLike[str], what: str, fn: Callable[[], Any], fix
             msg = str(e)
             for prefix in (f"{where_s}: ", where_s):
                 if msg.startswith(prefix):
-                    msg = msg[len(prefix):]
+                    msg = msg[len(prefix) :]
                     break
             raise BadFile(where, redact(msg, doc), fix) from None
         raise

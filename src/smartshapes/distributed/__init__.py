@@ -19,11 +19,32 @@ Example
 ...     fs = extract_features_distributed("/shared/splash", client=client)
 """
 
-from smartshapes.distributed.cluster import (INSTALL_HINT, DaskError, DaskNotInstalled, add_cluster_options, client_from_args,
-                                             dask_available, dask_client, require_distributed, run_tasks)
+from smartshapes.distributed.cluster import (
+    INSTALL_HINT,
+    DaskError,
+    DaskNotInstalled,
+    add_cluster_options,
+    client_from_args,
+    dask_available,
+    dask_client,
+    require_distributed,
+    run_tasks,
+)
 
-__all__ = ["INSTALL_HINT", "DaskError", "DaskNotInstalled", "dask_available", "require_distributed", "dask_client", "run_tasks",
-           "add_cluster_options", "client_from_args", "extract_features_distributed", "tiled_paste", "vary_many"]
+__all__ = [
+    "INSTALL_HINT",
+    "DaskError",
+    "DaskNotInstalled",
+    "dask_available",
+    "require_distributed",
+    "dask_client",
+    "run_tasks",
+    "add_cluster_options",
+    "client_from_args",
+    "extract_features_distributed",
+    "tiled_paste",
+    "vary_many",
+]
 
 
 def __getattr__(name):  # the tool modules load on first use

@@ -31,8 +31,19 @@ from typing import Any
 from smartshapes.core.progress import progress
 from smartshapes.errors import BadInput, SmartShapesError
 
-__all__ = ["DaskNotInstalled", "DaskError", "INSTALL_HINT", "dask_available", "require_distributed", "dask_client",
-           "run_tasks", "check_workers", "worker_count", "add_cluster_options", "client_from_args"]
+__all__ = [
+    "DaskNotInstalled",
+    "DaskError",
+    "INSTALL_HINT",
+    "dask_available",
+    "require_distributed",
+    "dask_client",
+    "run_tasks",
+    "check_workers",
+    "worker_count",
+    "add_cluster_options",
+    "client_from_args",
+]
 
 INSTALL_HINT = 'pip install "smartshapes[dask]"  (or: pip install dask distributed)'
 
@@ -97,25 +108,38 @@ def check_workers(client, *, timeout: float = 10.0) -> dict[str, dict]:
     try:
         client.wait_for_workers(1, timeout=timeout)
     except Exception as e:  # noqa: BLE001 - distributed raises TimeoutError / OSError variants
-        raise DaskError(f"the Dask scheduler {client.scheduler.address} has no worker after {timeout:g} s ({type(e).__name__}); "
-                        "start some with 'dask worker SCHEDULER_ADDRESS'") from None
+        raise DaskError(
+            f"the Dask scheduler {client.scheduler.address} has no worker after {timeout:g} s ({type(e).__name__}); "
+            "start some with 'dask worker SCHEDULER_ADDRESS'"
+        ) from None
     try:
         infos = client.run(_worker_info)
     except Exception as e:  # noqa: BLE001 - a worker that cannot unpickle smartshapes' function fails here
-        raise DaskError(f"the Dask workers of {client.scheduler.address} cannot run smartshapes ({type(e).__name__}: {e}); install "
-                        "this smartshapes (with its dependencies) in the workers' environment") from None
+        raise DaskError(
+            f"the Dask workers of {client.scheduler.address} cannot run smartshapes ({type(e).__name__}: {e}); install "
+            "this smartshapes (with its dependencies) in the workers' environment"
+        ) from None
     bad = {w: i for w, i in infos.items() if "error" in i or i.get("smartshapes") != smartshapes.__version__}
     if bad:
         w, i = next(iter(bad.items()))
         why = i.get("error") or f"smartshapes {i.get('smartshapes')} (this client runs {smartshapes.__version__})"
-        raise DaskError(f"{len(bad)} of {len(infos)} Dask workers cannot run this smartshapes, e.g. {w}: {why}; install the same "
-                        f"smartshapes in the workers' environment ({i.get('executable')})")
+        raise DaskError(
+            f"{len(bad)} of {len(infos)} Dask workers cannot run this smartshapes, e.g. {w}: {why}; install the same "
+            f"smartshapes in the workers' environment ({i.get('executable')})"
+        )
     return infos
 
 
 @contextlib.contextmanager
-def dask_client(scheduler: str | os.PathLike[str] | None = None, workers: int | None = None, *, memory_limit: str | float | None = "auto",
-                threads_per_worker: int = 1, timeout: float = 10.0, check: bool = True) -> Iterator[Any]:
+def dask_client(
+    scheduler: str | os.PathLike[str] | None = None,
+    workers: int | None = None,
+    *,
+    memory_limit: str | float | None = "auto",
+    threads_per_worker: int = 1,
+    timeout: float = 10.0,
+    check: bool = True,
+) -> Iterator[Any]:
     """A ``distributed.Client`` for the duration of a ``with`` block.
 
     Parameters
@@ -149,8 +173,10 @@ def dask_client(scheduler: str | os.PathLike[str] | None = None, workers: int | 
     what = "--workers" if sched is None else "--scheduler local" if sched == "local" else "--scheduler"
     distributed = require_distributed(what)
     if sched is not None and sched != "local" and workers is not None:
-        raise BadInput(f"--workers {workers} starts a local cluster; with --scheduler {sched} the cluster's own workers are used "
-                       "(drop --workers, or use --scheduler local --workers N)")
+        raise BadInput(
+            f"--workers {workers} starts a local cluster; with --scheduler {sched} the cluster's own workers are used "
+            "(drop --workers, or use --scheduler local --workers N)"
+        )
     # Dask logs its life cycle at INFO: show it only when smartshapes itself logs INFO (smartshapes -v)
     dlog = logging.getLogger("distributed")
     old_level = dlog.level
@@ -167,9 +193,15 @@ def dask_client(scheduler: str | os.PathLike[str] | None = None, workers: int | 
             try:
                 # every socket on the loopback interface; the scheduler's HTTP server on a free port (not 8787)
                 with dask.config.set({"distributed.nanny.pre-spawn-environ": env}):
-                    cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=int(threads_per_worker), processes=True,
-                                                       host="127.0.0.1", dashboard_address="127.0.0.1:0", memory_limit=memory_limit,
-                                                       silence_logs=dlog.level)
+                    cluster = distributed.LocalCluster(
+                        n_workers=n,
+                        threads_per_worker=int(threads_per_worker),
+                        processes=True,
+                        host="127.0.0.1",
+                        dashboard_address="127.0.0.1:0",
+                        memory_limit=memory_limit,
+                        silence_logs=dlog.level,
+                    )
             except Exception as e:  # noqa: BLE001 - port clashes, spawn failures
                 raise DaskError(f"could not start a local Dask cluster of {n} workers: {type(e).__name__}: {e}") from None
             client = distributed.Client(cluster)
@@ -184,8 +216,10 @@ def dask_client(scheduler: str | os.PathLike[str] | None = None, workers: int | 
                 else:
                     client = distributed.Client(sched, timeout=f"{timeout}s")
             except Exception as e:  # noqa: BLE001 - OSError / TimeoutError / ValueError from comm
-                raise DaskError(f"cannot reach the Dask scheduler at {sched}: {type(e).__name__}: {e} (start one with 'dask scheduler' "
-                                "and workers with 'dask worker ADDRESS', or use --workers N for a local cluster)") from None
+                raise DaskError(
+                    f"cannot reach the Dask scheduler at {sched}: {type(e).__name__}: {e} (start one with 'dask scheduler' "
+                    "and workers with 'dask worker ADDRESS', or use --workers N for a local cluster)"
+                ) from None
         if check:
             check_workers(client, timeout=timeout)
         yield client
@@ -207,14 +241,26 @@ def _unwrap(e: BaseException, desc: str) -> BaseException:
 
     killed = getattr(distributed.scheduler, "KilledWorker", None)
     if killed is not None and isinstance(e, killed):
-        return DaskError(f"{desc}: the workers running one task died too many times ({e}); they were probably killed for "
-                         "using too much memory: give the workers more memory or split the work finer")
+        return DaskError(
+            f"{desc}: the workers running one task died too many times ({e}); they were probably killed for "
+            "using too much memory: give the workers more memory or split the work finer"
+        )
     return e
 
 
-def run_tasks(client, fn: Callable, items: Iterable[tuple], *, total: int | None = None, max_pending: int | None = None,
-              desc: str = "dask", show_progress: bool = True, unit: str = "task", key: str | None = None,
-              weights: list[int] | None = None) -> Iterator[tuple[int, Any]]:
+def run_tasks(
+    client,
+    fn: Callable,
+    items: Iterable[tuple],
+    *,
+    total: int | None = None,
+    max_pending: int | None = None,
+    desc: str = "dask",
+    show_progress: bool = True,
+    unit: str = "task",
+    key: str | None = None,
+    weights: list[int] | None = None,
+) -> Iterator[tuple[int, Any]]:
     """Submit ``fn(*args)`` for every ``args`` of ``items`` and yield ``(i, result)`` as tasks complete.
 
     Parameters
@@ -297,9 +343,13 @@ def add_cluster_options(p, *, workers: bool = True) -> None:
     """Add ``--scheduler`` (and ``--workers`` unless the verb has its own) to an argparse parser."""
     from smartshapes import cli_types as ct
 
-    g = p.add_argument_group("Dask (optional extra: pip install \"smartshapes[dask]\")")
-    g.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                   help="run on a Dask cluster: tcp://HOST:PORT of its scheduler, a scheduler JSON file, or 'local'")
+    g = p.add_argument_group('Dask (optional extra: pip install "smartshapes[dask]")')
+    g.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default=None,
+        help="run on a Dask cluster: tcp://HOST:PORT of its scheduler, a scheduler JSON file, or 'local'",
+    )
     if workers:
         g.add_argument("--workers", type=ct.workers(), default=None, metavar="N", help="run on a local Dask cluster of N worker processes")
 

@@ -62,8 +62,17 @@ def _detect_arrays(frames: list[tuple[int, np.ndarray, np.ndarray]], params, pai
         det = FrameDetector.from_arrays(V, F)
         add, rem = paint.get(t, (None, None))
         R = det.detect(params, paint_add=add, paint_remove=rem)
-        feats = segment(det.vertices, det.faces, R, frame=t, indptr=det.indptr, indices=det.indices,
-                        mesh_boundary=det.mesh_boundary, adjacency=det.adjacency, min_vertices=params.min_vertices)
+        feats = segment(
+            det.vertices,
+            det.faces,
+            R,
+            frame=t,
+            indptr=det.indptr,
+            indices=det.indices,
+            mesh_boundary=det.mesh_boundary,
+            adjacency=det.adjacency,
+            min_vertices=params.min_vertices,
+        )
         out.append((t, feats, np.stack([det.vertices.min(axis=0), det.vertices.max(axis=0)])))
     return out
 
@@ -89,8 +98,10 @@ def _frames_mode(client, seq, frames: str) -> str:
     if not blind:
         return "storage"
     if frames == "storage":
-        raise DaskError(f"{len(blind)} of {len(seen)} Dask workers cannot read {seq.source} (e.g. {blind[0]}); put the sequence on a "
-                        "filesystem every worker sees at the same path, or ship the frames (frames='ship')")
+        raise DaskError(
+            f"{len(blind)} of {len(seen)} Dask workers cannot read {seq.source} (e.g. {blind[0]}); put the sequence on a "
+            "filesystem every worker sees at the same path, or ship the frames (frames='ship')"
+        )
     log.info("fluids: %d of %d Dask workers cannot read %s; shipping frames from the client", len(blind), len(seen), seq.source)
     return "ship"
 
@@ -146,8 +157,9 @@ def extract_features_distributed(
 
     epsilon = DEFAULT_EPSILON if epsilon is None else epsilon
     weights = DEFAULT_WEIGHTS if weights is None else weights
-    if frames_per_task is not None and (isinstance(frames_per_task, bool) or not isinstance(frames_per_task, (int, np.integer))
-                                        or frames_per_task < 1):
+    if frames_per_task is not None and (
+        isinstance(frames_per_task, bool) or not isinstance(frames_per_task, (int, np.integer)) or frames_per_task < 1
+    ):
         raise BadInput(f"frames_per_task must be a whole number >= 1, got {frames_per_task!r}")
     seq = open_sequence(source)
     params = params or DetectionParams()
@@ -162,6 +174,7 @@ def extract_features_distributed(
         items: Any = ((shared_seq, g, params, {t: paint[t] for t in g if t in paint}) for g in groups)
         fn, cap = _detect_frames, None
     else:
+
         def shipped():
             for g in groups:
                 loaded = [(t, load_frame(seq, t)) for t in g]  # validated here, as the local path does
@@ -170,8 +183,17 @@ def extract_features_distributed(
         items, fn, cap = shipped(), _detect_arrays, 2 * max(1, worker_count(client))
     results: dict[int, tuple] = {}
     try:
-        for _, chunk in run_tasks(client, fn, items, total=len(groups), max_pending=cap, desc="fluids: detecting (dask)",
-                                  show_progress=show_progress, unit="frame", weights=[len(g) for g in groups]):
+        for _, chunk in run_tasks(
+            client,
+            fn,
+            items,
+            total=len(groups),
+            max_pending=cap,
+            desc="fluids: detecting (dask)",
+            show_progress=show_progress,
+            unit="frame",
+            weights=[len(g) for g in groups],
+        ):
             for t, feats, bbox in chunk:
                 results[t] = (_readonly_features(feats), bbox)
     finally:
@@ -184,5 +206,4 @@ def extract_features_distributed(
     w = tuple(float(x) for x in weights)
     epsilon = resolve_epsilon(epsilon, characteristic_length(bounds))  # a number, or "thesis" (0.3 L(M))
     feats = aggregate(frame_features, characteristic_length(bounds), epsilon=epsilon, weights=w, link_closed_open=link_closed_open)
-    return FeatureSet(str(seq.source), seq.frame_numbers, params, float(epsilon), w, bounds, frame_features, feats, paint,
-                      bool(link_closed_open))
+    return FeatureSet(str(seq.source), seq.frame_numbers, params, float(epsilon), w, bounds, frame_features, feats, paint, bool(link_closed_open))

@@ -56,8 +56,13 @@ class ManyReport:
     seconds: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
-        return {"count": len(self.variations), "pairs": len(self.pairs), "counts": dict(self.counts), "seconds": round(self.seconds, 3),
-                "variations": [{"pair": i, "inputs": list(self.pairs[i].names), **v.summary()} for i, v in self.variations]}
+        return {
+            "count": len(self.variations),
+            "pairs": len(self.pairs),
+            "counts": dict(self.counts),
+            "seconds": round(self.seconds, 3),
+            "variations": [{"pair": i, "inputs": list(self.pairs[i].names), **v.summary()} for i, v in self.variations],
+        }
 
 
 def _load(spec, load_kwargs: dict):
@@ -106,8 +111,18 @@ def read_pairs(path: str | os.PathLike[str]) -> list[tuple[str, str | None]]:
     return out
 
 
-def vary_many(pairs: Sequence[tuple[Any, Any]], *, mode: str, count: int = 10, seed: int = 0, total: int | None = None,
-              client=None, load: dict | None = None, show_progress: bool = False, **vary_kwargs) -> ManyReport:
+def vary_many(
+    pairs: Sequence[tuple[Any, Any]],
+    *,
+    mode: str,
+    count: int = 10,
+    seed: int = 0,
+    total: int | None = None,
+    client=None,
+    load: dict | None = None,
+    show_progress: bool = False,
+    **vary_kwargs,
+) -> ManyReport:
     """:func:`smartshapes.parts.vary` over many pairs (one task each), deduplicated across pairs.
 
     Parameters
@@ -199,15 +214,31 @@ def cli_vary_many(args) -> int:
     if out.exists() and not out.is_dir():
         raise BadInput(f"{out}: -o must be a folder (a file has this name)")
     with client_from_args(args) as client:
-        rep = vary_many(pairs, mode=args.mode, count=args.count, seed=args.seed, total=args.total, client=client, load=load,
-                        show_progress=True, q=args.q, max_length=args.max_length, rounds=args.rounds, validators=args.validators,
-                        max_distortion=args.max_distortion, keep=args.keep, change=args.change)
+        rep = vary_many(
+            pairs,
+            mode=args.mode,
+            count=args.count,
+            seed=args.seed,
+            total=args.total,
+            client=client,
+            load=load,
+            show_progress=True,
+            q=args.q,
+            max_length=args.max_length,
+            rounds=args.rounds,
+            validators=args.validators,
+            max_distortion=args.max_distortion,
+            keep=args.keep,
+            change=args.change,
+        )
         where = "on Dask" if client is not None else "in this process"
     out.mkdir(parents=True, exist_ok=True)
     for _, v in rep.variations:
         save_assembly(v.assembly, out / v.assembly.name)
     write_json_atomic(out / "vary.json", rep.to_dict(), indent=1)
     c = rep.counts
-    print(f"{len(rep.variations)} distinct valid {args.mode} variations of {len(pairs)} pairs {where} ({c.get('tried', 0)} swaps tried, "
-          f"{c['duplicates_across_pairs']} duplicates across pairs dropped) in {rep.seconds:.1f} s -> {out}")
+    print(
+        f"{len(rep.variations)} distinct valid {args.mode} variations of {len(pairs)} pairs {where} ({c.get('tried', 0)} swaps tried, "
+        f"{c['duplicates_across_pairs']} duplicates across pairs dropped) in {rep.seconds:.1f} s -> {out}"
+    )
     return 0

@@ -58,8 +58,18 @@ import numpy as np
 from smartshapes.errors import BadInput
 from smartshapes.worldbrush.zones import Zone, rect_zone
 
-__all__ = ["TileGrid", "tile_grid", "interaction_range", "tiled_paste", "edge_excess", "band_pcf", "seam_pcfs", "parse_tile", "PHASES",
-           "TILE_ELEMENTS"]
+__all__ = [
+    "TileGrid",
+    "tile_grid",
+    "interaction_range",
+    "tiled_paste",
+    "edge_excess",
+    "band_pcf",
+    "seam_pcfs",
+    "parse_tile",
+    "PHASES",
+    "TILE_ELEMENTS",
+]
 
 PHASES = 4
 #: default number of elements a tile holds (its side follows from the color's total intensity)
@@ -105,8 +115,12 @@ class TileGrid:
         """Tile (i, j) as (x0, y0, x1, y1), clipped to the extent on the last row and column."""
         x0 = self.x0 + i * self.side
         y0 = self.y0 + j * self.side
-        return (x0, y0, min(x0 + self.side, self.x1) if i == self.nx - 1 else x0 + self.side,
-                min(y0 + self.side, self.y1) if j == self.ny - 1 else y0 + self.side)
+        return (
+            x0,
+            y0,
+            min(x0 + self.side, self.x1) if i == self.nx - 1 else x0 + self.side,
+            min(y0 + self.side, self.y1) if j == self.ny - 1 else y0 + self.side,
+        )
 
     @staticmethod
     def phase(i: int, j: int) -> int:
@@ -120,8 +134,12 @@ class TileGrid:
     def painted_neighbours(self, i: int, j: int) -> list[tuple[int, int]]:
         """The 8-neighbours of tile (i, j) in the grid painted before it (lower phase)."""
         p = self.phase(i, j)
-        return [(i + di, j + dj) for dj in (-1, 0, 1) for di in (-1, 0, 1) if (di or dj)
-                and 0 <= i + di < self.nx and 0 <= j + dj < self.ny and self.phase(i + di, j + dj) < p]
+        return [
+            (i + di, j + dj)
+            for dj in (-1, 0, 1)
+            for di in (-1, 0, 1)
+            if (di or dj) and 0 <= i + di < self.nx and 0 <= j + dj < self.ny and self.phase(i + di, j + dj) < p
+        ]
 
     def cells(self, xy: np.ndarray) -> np.ndarray:
         """(n,) int64: the padded cell id of each point (a ring of one cell around the grid for halos)."""
@@ -138,8 +156,9 @@ class TileGrid:
 MAX_TILES = 100_000
 
 
-def tile_grid(zone: Zone, model, *, tile: float | None = None, halo: float | None = None, overlap: float | None = None,
-              tile_elements: int = TILE_ELEMENTS) -> TileGrid:
+def tile_grid(
+    zone: Zone, model, *, tile: float | None = None, halo: float | None = None, overlap: float | None = None, tile_elements: int = TILE_ELEMENTS
+) -> TileGrid:
     """The tiling of ``zone``'s bounding box for ``model``.
 
     ``halo`` defaults to the model's interaction range and may not be smaller; ``overlap``
@@ -152,8 +171,10 @@ def tile_grid(zone: Zone, model, *, tile: float | None = None, halo: float | Non
     if not (math.isfinite(h) and h >= 0):
         raise BadInput(f"halo must be a finite width >= 0, got {halo!r}")
     if h < needed * (1 - 1e-9):
-        raise BadInput(f"halo {h:.6g} is narrower than the color's interaction range {needed:.6g}: tiles would miss neighbours "
-                       "across their borders (seams); leave the halo out or make it wider")
+        raise BadInput(
+            f"halo {h:.6g} is narrower than the color's interaction range {needed:.6g}: tiles would miss neighbours "
+            "across their borders (seams); leave the halo out or make it wider"
+        )
     m = h if overlap is None else float(overlap)
     if not (math.isfinite(m) and m >= 0):
         raise BadInput(f"overlap must be a finite width >= 0, got {overlap!r}")
@@ -165,8 +186,10 @@ def tile_grid(zone: Zone, model, *, tile: float | None = None, halo: float | Non
         if not (math.isfinite(s) and s > 0):
             raise BadInput(f"tile side must be a positive number, got {tile!r}")
         if s < 2 * (m + h) * (1 - 1e-9):
-            raise BadInput(f"tile side {s:.6g} is less than twice overlap + halo ({m:.6g} + {h:.6g}): tiles of one checkerboard phase "
-                           f"would share influence zones; use a tile side >= {2 * (m + h):.6g}")
+            raise BadInput(
+                f"tile side {s:.6g} is less than twice overlap + halo ({m:.6g} + {h:.6g}): tiles of one checkerboard phase "
+                f"would share influence zones; use a tile side >= {2 * (m + h):.6g}"
+            )
     if not math.isfinite(s) or s <= 0:
         raise BadInput("the color has no pair interaction and no intensity: nothing to tile")
     x0, x1, y0, y1 = zone.extent
@@ -210,8 +233,14 @@ def _pilot(model, attributes, side: float, overlap: float, seed, sweeps) -> tupl
     from smartshapes.worldbrush.world import World
 
     L = side + 2 * overlap
-    out, _ = synthesize(World((0.0, L, 0.0, L), list(model.types)), model, rect_zone(0.0, 0.0, L, L),
-                        rng=np.random.default_rng(np.random.SeedSequence(seed)), sweeps=sweeps, attributes=attributes)
+    out, _ = synthesize(
+        World((0.0, L, 0.0, L), list(model.types)),
+        model,
+        rect_zone(0.0, 0.0, L, L),
+        rng=np.random.default_rng(np.random.SeedSequence(seed)),
+        sweeps=sweeps,
+        attributes=attributes,
+    )
     P = out.xy
     kept = int(np.count_nonzero((P[:, 0] >= overlap) & (P[:, 0] < overlap + side) & (P[:, 1] >= overlap) & (P[:, 1] < overlap + side)))
     return kept, sum(float(tm.intensity) for tm in model.per_type.values()) * side * side
@@ -248,9 +277,21 @@ def _free_length(zone: Zone, painted: Zone | None, D: Zone, side: float) -> floa
 
 
 # --- client side ---------------------------------------------------------------------------------
-def tiled_paste(world, color, zone: Zone, *, rng: np.random.Generator, influence: float = 0.0, tile: float | None = None,
-                halo: float | None = None, overlap: float | None = None, tile_elements: int = TILE_ELEMENTS,
-                sweeps: int | None = None, client=None, show_progress: bool = False):
+def tiled_paste(
+    world,
+    color,
+    zone: Zone,
+    *,
+    rng: np.random.Generator,
+    influence: float = 0.0,
+    tile: float | None = None,
+    halo: float | None = None,
+    overlap: float | None = None,
+    tile_elements: int = TILE_ELEMENTS,
+    sweeps: int | None = None,
+    client=None,
+    show_progress: bool = False,
+):
     """Paste ``color`` into ``zone`` tile by tile (module docstring), in-process or on a Dask cluster.
 
     Parameters
@@ -302,11 +343,17 @@ def tiled_paste(world, color, zone: Zone, *, rng: np.random.Generator, influence
         # the world's graphs and maps and the model reach the workers once, as task results they share
         shared = client.submit(_identity, static, pure=False)
         shared_model = client.submit(_identity, model, pure=False)
-    report: dict = {"grid": {"nx": grid.nx, "ny": grid.ny, "side": grid.side, "halo": grid.halo, "overlap": grid.overlap},
-                    "phases": [], "tiles": {}}
+    report: dict = {"grid": {"nx": grid.nx, "ny": grid.ny, "side": grid.side, "halo": grid.halo, "overlap": grid.overlap}, "phases": [], "tiles": {}}
     counts = {t: 0 for t in model.types}
-    bar = iter(progress(range(len(grid)), desc="worldbrush: tiles" + (" (dask)" if client is not None else ""), total=len(grid),
-                        enabled=show_progress, unit="tile"))
+    bar = iter(
+        progress(
+            range(len(grid)),
+            desc="worldbrush: tiles" + (" (dask)" if client is not None else ""),
+            total=len(grid),
+            enabled=show_progress,
+            unit="tile",
+        )
+    )
     m, reach = grid.overlap, grid.reach
     rho = 1.0
     if m > 0:  # pilots: free-standing tiles measure the color's edge excess (seeds [root, 0, 0, k]: no tile uses 4 numbers)
@@ -347,7 +394,7 @@ def tiled_paste(world, color, zone: Zone, *, rng: np.random.Generator, influence
                     excess = (rho - 1.0) * (_free_length(sz, union, D, grid.side) / full_len) * (full_area / max(sz.area, 1e-300))
                     scale = float(np.clip(1.0 / max(1.0 + excess, 1e-6), 0.5, 2.0))
                 region = rect_zone(x0 - reach, y0 - reach, x1 + reach, y1 + reach).intersection(allowed)
-                idx = np.sort(np.concatenate([order[starts[c]:starts[c + 1]] for c in grid.neighbourhood(i, j)]))
+                idx = np.sort(np.concatenate([order[starts[c] : starts[c + 1]] for c in grid.neighbourhood(i, j)]))
                 idx = idx[region.contains(world.xy[idx])]
                 arrays = (world.xy[idx], world.kind[idx], world.angle[idx], world.radius[idx], world.mark[idx])
                 jobs.append(((i, j), (shared, shared_model, color.attributes, tz, sz, region, arrays, [root, i, j], sweeps, scale)))
@@ -359,8 +406,9 @@ def tiled_paste(world, color, zone: Zone, *, rng: np.random.Generator, influence
             else:
                 from smartshapes.distributed.cluster import run_tasks
 
-                for k, res in run_tasks(client, _paint_tile, [a for _, a in jobs], desc=f"worldbrush: phase {phase + 1}/{PHASES}",
-                                        show_progress=False):
+                for k, res in run_tasks(
+                    client, _paint_tile, [a for _, a in jobs], desc=f"worldbrush: phase {phase + 1}/{PHASES}", show_progress=False
+                ):
                     results[jobs[k][0]] = res
                     next(bar, None)
             parts = [results[ij] for ij, _ in jobs]  # tile order, whatever the completion order
@@ -378,8 +426,14 @@ def tiled_paste(world, color, zone: Zone, *, rng: np.random.Generator, influence
         if client is not None:
             shared.release()
             shared_model.release()
-    report.update(tool="tiled paste", color=color.name, influence=float(influence), zone_area=D.area,
-                  types={t: {"count": c} for t, c in counts.items()}, seconds=time.perf_counter() - t_start)
+    report.update(
+        tool="tiled paste",
+        color=color.name,
+        influence=float(influence),
+        zone_area=D.area,
+        types={t: {"count": c} for t, c in counts.items()},
+        seconds=time.perf_counter() - t_start,
+    )
     return world, report
 
 
@@ -469,9 +523,13 @@ def seam_pcfs(points, grid: TileGrid, r, *, extent=None, band: float | None = No
     b = 0.5 / math.sqrt(lam) if band is None else float(band)
     R = float(r.max()) + 0.15 / math.sqrt(lam)
     s = grid.side
-    lines = {"border": ([grid.x0 + i * s for i in range(1, grid.nx)], [grid.y0 + j * s for j in range(1, grid.ny)]),
-             "inside": ([grid.x0 + (i + 0.5) * s for i in range(grid.nx) if grid.x0 + (i + 1) * s <= grid.x1 + 1e-9],
-                        [grid.y0 + (j + 0.5) * s for j in range(grid.ny) if grid.y0 + (j + 1) * s <= grid.y1 + 1e-9])}
+    lines = {
+        "border": ([grid.x0 + i * s for i in range(1, grid.nx)], [grid.y0 + j * s for j in range(1, grid.ny)]),
+        "inside": (
+            [grid.x0 + (i + 0.5) * s for i in range(grid.nx) if grid.x0 + (i + 1) * s <= grid.x1 + 1e-9],
+            [grid.y0 + (j + 0.5) * s for j in range(grid.ny) if grid.y0 + (j + 1) * s <= grid.y1 + 1e-9],
+        ),
+    }
     out: dict[str, np.ndarray] = {"r": r}
     for name, (xs, ys) in lines.items():
         gs, npairs = [], 0

@@ -21,4 +21,3 @@ Modules (imported on use, so ``import smartshapes.examples`` stays cheap):
 from __future__ import annotations
 
 __all__: list[str] = []
-

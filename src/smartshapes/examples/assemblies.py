@@ -41,11 +41,30 @@ __all__ = ["ball_track", "racetrack", "castle", "playground", "GENERATORS", "TYP
 
 #: colour of each part type (RGB 0-255)
 TYPE_COLORS: dict[str, tuple[int, int, int]] = {
-    "Base": (150, 120, 90), "Support": (110, 130, 165), "Track": (230, 120, 40), "Curve": (240, 170, 40), "Entry": (40, 160, 70),
-    "Exit": (200, 50, 60), "Ball": (60, 110, 220), "Road": (70, 70, 75), "Start": (235, 235, 235), "Tile": (110, 170, 90),
-    "Barrier": (220, 40, 40), "Tower": (170, 160, 150), "Wall": (190, 180, 160), "Gate": (130, 90, 60), "Crenel": (160, 150, 140),
-    "Roof": (150, 40, 40), "Flag": (250, 210, 40), "Keep": (150, 145, 140), "Ground": (120, 160, 90), "Platform": (200, 140, 70),
-    "Post": (120, 80, 50), "Bridge": (180, 120, 60), "Slide": (40, 140, 220), "Ladder": (150, 100, 60),
+    "Base": (150, 120, 90),
+    "Support": (110, 130, 165),
+    "Track": (230, 120, 40),
+    "Curve": (240, 170, 40),
+    "Entry": (40, 160, 70),
+    "Exit": (200, 50, 60),
+    "Ball": (60, 110, 220),
+    "Road": (70, 70, 75),
+    "Start": (235, 235, 235),
+    "Tile": (110, 170, 90),
+    "Barrier": (220, 40, 40),
+    "Tower": (170, 160, 150),
+    "Wall": (190, 180, 160),
+    "Gate": (130, 90, 60),
+    "Crenel": (160, 150, 140),
+    "Roof": (150, 40, 40),
+    "Flag": (250, 210, 40),
+    "Keep": (150, 145, 140),
+    "Ground": (120, 160, 90),
+    "Platform": (200, 140, 70),
+    "Post": (120, 80, 50),
+    "Bridge": (180, 120, 60),
+    "Slide": (40, 140, 220),
+    "Ladder": (150, 100, 60),
 }
 RIGID_TYPES = frozenset({"Ball", "Roof", "Flag", "Crenel"})
 
@@ -84,8 +103,9 @@ class _Builder:
         from smartshapes.parts.assembly import assembly_from_parts
 
         colors = {pid: TYPE_COLORS.get(t, (170, 170, 170)) for pid, t, _, _ in self.parts}
-        asm = assembly_from_parts(self.parts, connections=self.edges, name=self.name, source="smartshapes.examples.assemblies", units="m",
-                                  rigid=RIGID_TYPES, colors=colors)
+        asm = assembly_from_parts(
+            self.parts, connections=self.edges, name=self.name, source="smartshapes.examples.assemblies", units="m", rigid=RIGID_TYPES, colors=colors
+        )
         asm.meta["generator"] = self.name
         return asm
 
@@ -192,7 +212,12 @@ def racetrack(seed: int = 0, size: int = 16) -> Assembly:
     w = max(2, n // 4 + int(rng.integers(-1, 2)))
     h = max(2, n // 2 - w)
     # the loop: a w x h rectangle of cells, with random outward bumps on the long sides
-    loop = [(x, 0) for x in range(w)] + [(w - 1, y) for y in range(1, h)] + [(x, h - 1) for x in range(w - 2, -1, -1)] + [(0, y) for y in range(h - 2, 0, -1)]
+    loop = (
+        [(x, 0) for x in range(w)]
+        + [(w - 1, y) for y in range(1, h)]
+        + [(x, h - 1) for x in range(w - 2, -1, -1)]
+        + [(0, y) for y in range(h - 2, 0, -1)]
+    )
     cells = list(loop)
     for _ in range(int(rng.integers(0, 3))):
         # push an inner straight stretch of the bottom side one cell down: x..x+1 become a notch

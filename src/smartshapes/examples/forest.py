@@ -81,8 +81,17 @@ def square_boundary(side: float, *, per_edge: int = 24, center=(0.0, 0.0)) -> np
     return rectangle_boundary(c - side / 2, c + side / 2, per_edge=per_edge)
 
 
-def forest_from_points(points: np.ndarray, boundary: np.ndarray, *, seed: int = 0, ground: float = 0.0, height: float = 4.5, heights: np.ndarray | None = None,
-                       id_prefix: str = "forest", untangle: bool = True) -> Element:
+def forest_from_points(
+    points: np.ndarray,
+    boundary: np.ndarray,
+    *,
+    seed: int = 0,
+    ground: float = 0.0,
+    height: float = 4.5,
+    heights: np.ndarray | None = None,
+    id_prefix: str = "forest",
+    untangle: bool = True,
+) -> Element:
     """A forest whose trees stand at ``points`` (n, 2), inside ``boundary`` (k, 2); spacing learned from them.
 
     ``heights`` (n,) gives each tree's height (m); by default they are ``height`` times U(0.8, 1.2).
@@ -128,7 +137,13 @@ def forest_from_points(points: np.ndarray, boundary: np.ndarray, *, seed: int = 
         root.add_child(
             Element(
                 "tree",
-                {"origin": np.array([P[k, 0], P[k, 1], ground]), "height": float(H[k]), "seed": int(S[k]), "foliage": F[k].copy(), "bark": BARK.copy()},
+                {
+                    "origin": np.array([P[k, 0], P[k, 1], ground]),
+                    "height": float(H[k]),
+                    "seed": int(S[k]),
+                    "foliage": F[k].copy(),
+                    "bark": BARK.copy(),
+                },
                 id=f"{id_prefix}.t{k}",
             )
         )

@@ -142,9 +142,18 @@ def bump_animation(*, frames: int = 40, size: float = 2.0, resolution: int = 128
             if b.first <= t <= b.last:
                 Y = Y + _bump_height(X, Z, b.centre(t), b.radius, b.height)
         out.append((np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1), F))
-    truth = {"bumps": [{"first": b.first, "last": min(b.last, T - 1), "radius": b.radius,
-                        "centres": np.array([[*b.centre(t)[:1], b.height, b.centre(t)[1]] for t in range(b.first, min(b.last, T - 1) + 1)])}
-                       for b in bumps if b.first < T]}
+    truth = {
+        "bumps": [
+            {
+                "first": b.first,
+                "last": min(b.last, T - 1),
+                "radius": b.radius,
+                "centres": np.array([[*b.centre(t)[:1], b.height, b.centre(t)[1]] for t in range(b.first, min(b.last, T - 1) + 1)]),
+            }
+            for b in bumps
+            if b.first < T
+        ]
+    }
     return LiquidExample(out, float(fps), truth, "bumps")
 
 
@@ -217,7 +226,7 @@ def tessendorf_ocean(
     Lw = V * V / g
     w = np.array([np.cos(wind_direction), np.sin(wind_direction)])
     kdotw = (KX * w[0] + KZ * w[1]) / ks
-    P = np.exp(-1.0 / (ks * Lw) ** 2) / ks**4 * kdotw**2 * np.exp(-(ks * Lw / 1000.0) ** 2)
+    P = np.exp(-1.0 / (ks * Lw) ** 2) / ks**4 * kdotw**2 * np.exp(-((ks * Lw / 1000.0) ** 2))
     P[k == 0] = 0.0
     xi = rng.standard_normal((2, n, n))
     h0 = (xi[0] + 1j * xi[1]) * np.sqrt(P / 2)

@@ -282,8 +282,14 @@ def lsystem_tree(
     if not isinstance(id_prefix, str) or not id_prefix:
         raise BadInput(f"id_prefix must be a non-empty string, got {id_prefix!r}")
     word = derive(
-        seed=seed, depth=depth, branching=branching, trunk_length=trunk_length, trunk_radius=trunk_radius,
-        length_ratio=length_ratio, radius_ratio=radius_ratio, spread_deg=spread_deg,
+        seed=seed,
+        depth=depth,
+        branching=branching,
+        trunk_length=trunk_length,
+        trunk_radius=trunk_radius,
+        length_ratio=length_ratio,
+        radius_ratio=radius_ratio,
+        spread_deg=spread_deg,
     )
     return interpret(word, origin=o, tropism=tropism, id_prefix=id_prefix)
 
@@ -398,7 +404,9 @@ def branch_arrays(root: Element) -> tuple[list[str], np.ndarray, np.ndarray, np.
     for b in branches:
         s, t, r = _point(b, "start"), _point(b, "end"), _radius(b)
         if s is None or t is None or r is None:
-            raise BadInput(f"branch {b.id}: params need 'start' and 'end' as 3 finite numbers and 'radius' as a finite number; got {sorted(b.params)}")
+            raise BadInput(
+                f"branch {b.id}: params need 'start' and 'end' as 3 finite numbers and 'radius' as a finite number; got {sorted(b.params)}"
+            )
         starts.append(s)
         ends.append(t)
         radii.append(r)

@@ -363,7 +363,9 @@ def example_network(
             if L:
                 reg = regions.setdefault(L, {"depth": float(depths_[L]), "cells": int(sizes_[L]), "hits": []})
                 reg["hits"].append((ri, i))
-    pool_regions = sorted((L for L, g in regions.items() if g["depth"] <= max_pool_depth), key=lambda L: -regions[L]["cells"])[: max(0, int(max_pools))]
+    pool_regions = sorted((L for L, g in regions.items() if g["depth"] <= max_pool_depth), key=lambda L: -regions[L]["cells"])[
+        : max(0, int(max_pools))
+    ]
     # --- falls: spans whose inclination is nearest a free-fall archetype -----------------------
     from smartshapes.waterfalls.classification import ARCHETYPES, CONTACT_TYPES, TYPES
 

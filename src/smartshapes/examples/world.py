@@ -110,5 +110,6 @@ def village_world(seed: int = 0, *, size: tuple[float, float] = (240.0, 160.0)):
     dist = segment_distances(np.column_stack([X.ravel(), Y.ravel()]), segs).reshape(rows, cols)
     z = 30.0 * np.asarray(fbm2(X / 90.0, Y / 90.0, octaves=4, seed=seed)) + 0.15 * dist
     elev = Heightmap(z, (W / cols, H / rows), (0.0, 0.0), source=f"village_world(seed={seed}) elevation")
-    return World(extent, list(WORLD_TYPES), xy, kind, angle=angle, radius=radius,
-                 graphs=[Graph("river", river), Graph("road", road)], maps={"elevation": elev})
+    return World(
+        extent, list(WORLD_TYPES), xy, kind, angle=angle, radius=radius, graphs=[Graph("river", river), Graph("road", road)], maps={"elevation": elev}
+    )

@@ -42,8 +42,16 @@ import numpy as np
 from smartshapes.errors import BadInput
 from smartshapes.fluids.segmentation import FrameFeature
 
-__all__ = ["DEFAULT_WEIGHTS", "DEFAULT_EPSILON", "THESIS_EPSILON_FACTOR", "resolve_epsilon", "SpaceTimeFeature", "edge_costs",
-           "path_cover", "aggregate"]
+__all__ = [
+    "DEFAULT_WEIGHTS",
+    "DEFAULT_EPSILON",
+    "THESIS_EPSILON_FACTOR",
+    "resolve_epsilon",
+    "SpaceTimeFeature",
+    "edge_costs",
+    "path_cover",
+    "aggregate",
+]
 
 DEFAULT_WEIGHTS = (0.6, 0.2, 0.2)
 DEFAULT_EPSILON = 0.01
@@ -208,7 +216,7 @@ def aggregate(
         tails.append(offsets[t] + i)
         heads.append(offsets[t + 1] + j)
         costs.append(w[i, j])
-    cat = (lambda xs, dt: np.concatenate(xs).astype(dt) if xs else np.zeros(0, dt))
+    cat = lambda xs, dt: np.concatenate(xs).astype(dt) if xs else np.zeros(0, dt)
     succ = path_cover(cat(tails, np.int64), cat(heads, np.int64), cat(costs, np.float64), n)
     has_pred = np.zeros(n, dtype=bool)
     has_pred[succ[succ >= 0]] = True

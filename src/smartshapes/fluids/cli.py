@@ -43,27 +43,53 @@ def _detection_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("detection (thesis 4.3.3.2) and aggregation (4.3.3.4)")
     g.add_argument("--beta", type=ct.integer(0, 1000), default=10, help="diffusion iterations of the curvature, Eq. 4.19 (default 10)")
     g.add_argument("--gamma", type=ct.finite(-1e9, 1e9), default=8.0, help="curvature threshold in 1/length units, Eq. 4.20 (default 8)")
-    g.add_argument("--curvature", choices=("convex", "thesis", "magnitude"), default="convex",
-                   help="sign: convex = 2H, positive on crests (default); thesis = norm.Δpos; magnitude = |2H|")
+    g.add_argument(
+        "--curvature",
+        choices=("convex", "thesis", "magnitude"),
+        default="convex",
+        help="sign: convex = 2H, positive on crests (default); thesis = norm.Δpos; magnitude = |2H|",
+    )
     m = g.add_mutually_exclusive_group()
     m.add_argument("--close", type=ct.integer(0, 1000), metavar="K", help="closure of order K after the threshold (default 3)")
     m.add_argument("--open", type=ct.integer(0, 1000), metavar="K", help="opening of order K after the threshold instead of the closure")
     m.add_argument("--no-morphology", action="store_true", help="no erosion/dilation after the threshold")
     g.add_argument("--min-vertices", type=ct.count(10**9), default=20, help="drop frame features with fewer vertices (default 20)")
     t = g.add_mutually_exclusive_group()
-    t.add_argument("--threshold", type=ct.nonnegative(1e9), default=None, metavar="E",
-                   help="aggregation threshold: edges costing more than E (Eq. 4.22) are dropped (default 0.01)")
-    t.add_argument("--thesis-threshold", action="store_true",
-                   help="the thesis's threshold read literally, E = 0.3 x L(M) (L the bounding-box diagonal; fewer, longer features)")
-    g.add_argument("--paint-in", action="append", default=[], metavar="X,Y,Z@T",
-                   help="paint the vertices within --brush of X,Y,Z at frame T into the region of interest (repeatable)")
-    g.add_argument("--paint-out", action="append", default=[], metavar="X,Y,Z@T",
-                   help="paint them out of it (repeatable; strokes apply in the order given, ins first)")
+    t.add_argument(
+        "--threshold",
+        type=ct.nonnegative(1e9),
+        default=None,
+        metavar="E",
+        help="aggregation threshold: edges costing more than E (Eq. 4.22) are dropped (default 0.01)",
+    )
+    t.add_argument(
+        "--thesis-threshold",
+        action="store_true",
+        help="the thesis's threshold read literally, E = 0.3 x L(M) (L the bounding-box diagonal; fewer, longer features)",
+    )
+    g.add_argument(
+        "--paint-in",
+        action="append",
+        default=[],
+        metavar="X,Y,Z@T",
+        help="paint the vertices within --brush of X,Y,Z at frame T into the region of interest (repeatable)",
+    )
+    g.add_argument(
+        "--paint-out",
+        action="append",
+        default=[],
+        metavar="X,Y,Z@T",
+        help="paint them out of it (repeatable; strokes apply in the order given, ins first)",
+    )
     g.add_argument("--brush", type=ct.positive(hi=1e9), default=0.02, metavar="R", help="paint radius, length units (default 0.02)")
     g.add_argument("--split-merges", action="store_true", help="end a feature when a closed part (a drop) joins an open one")
     g.add_argument("--workers", type=ct.workers(), default=None, help="processes for the per-frame work (default: CPU count)")
-    g.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                   help="per-frame work on Dask: tcp://HOST:PORT, a scheduler JSON file, or 'local' (--workers processes)")
+    g.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default=None,
+        help="per-frame work on Dask: tcp://HOST:PORT, a scheduler JSON file, or 'local' (--workers processes)",
+    )
 
 
 def _params(args):
@@ -96,10 +122,12 @@ def _extract(args, seq):
         from smartshapes.distributed import dask_client, extract_features_distributed
 
         with dask_client(args.scheduler, args.workers) as client:
-            return extract_features_distributed(seq, _params(args), client=client, epsilon=eps, paint=paint,
-                                                link_closed_open=not args.split_merges, show_progress=True)
-    return extract_features(seq, _params(args), epsilon=eps, paint=paint, link_closed_open=not args.split_merges, workers=args.workers,
-                            show_progress=True)
+            return extract_features_distributed(
+                seq, _params(args), client=client, epsilon=eps, paint=paint, link_closed_open=not args.split_merges, show_progress=True
+            )
+    return extract_features(
+        seq, _params(args), epsilon=eps, paint=paint, link_closed_open=not args.split_merges, workers=args.workers, show_progress=True
+    )
 
 
 def _which(args, seq, fs) -> list[int]:
@@ -123,9 +151,19 @@ def _which(args, seq, fs) -> list[int]:
 
 
 def _selection(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--feature", metavar="IDS", help="id(s) of the space-time feature(s), e.g. 3 or 2,3,7 or 4-9 (see 'features'); "
-                   "several make a feature group, handled as one")
-    p.add_argument("--pick", action="append", default=[], type=ct.vector_text(3), metavar="X,Y,Z", help="select the feature under this point (repeatable: a group) ...")
+    p.add_argument(
+        "--feature",
+        metavar="IDS",
+        help="id(s) of the space-time feature(s), e.g. 3 or 2,3,7 or 4-9 (see 'features'); several make a feature group, handled as one",
+    )
+    p.add_argument(
+        "--pick",
+        action="append",
+        default=[],
+        type=ct.vector_text(3),
+        metavar="X,Y,Z",
+        help="select the feature under this point (repeatable: a group) ...",
+    )
     p.add_argument("--frame", type=ct.integer(0, 10**7), metavar="T", help="... at this frame (0-based)")
 
 
@@ -144,8 +182,10 @@ def _cmd_features(args) -> int:
     fs = _extract(args, seq)
     fs.save(args.output)
     spans = sorted((len(f) for f in fs.features), reverse=True)[:5]
-    print(f"features: {len(fs.features)} space-time features from {sum(len(f) for f in fs.frame_features)} frame features "
-          f"in {fs.n_frames} frames (longest: {', '.join(map(str, spans))} frames) written to {args.output}")
+    print(
+        f"features: {len(fs.features)} space-time features from {sum(len(f) for f in fs.frame_features)} frame features "
+        f"in {fs.n_frames} frames (longest: {', '.join(map(str, spans))} frames) written to {args.output}"
+    )
     return 0
 
 
@@ -163,9 +203,11 @@ def _cmd_copy(args) -> int:
     ids = _which(args, seq, fs)
     rep = copy_features(seq, fs, ids, margin=args.margin, texture_size=args.texture_size)
     what = f"group of {len(ids)} features {','.join(map(str, ids))}" if isinstance(rep, FeatureGroup) else f"feature {ids[0]}"
-    print(f"copy: {what} (frames {rep.first_frame}..{rep.last_frame if isinstance(rep, FeatureGroup) else rep.frames[-1].frame}, "
-          f"{rep.kinds.count('m')} mesh and {rep.kinds.count('t')} texture frames, largest displacement {rep.max_displacements().max():.4g}) "
-          f"saved to {save_feature(rep, out)}")
+    print(
+        f"copy: {what} (frames {rep.first_frame}..{rep.last_frame if isinstance(rep, FeatureGroup) else rep.frames[-1].frame}, "
+        f"{rep.kinds.count('m')} mesh and {rep.kinds.count('t')} texture frames, largest displacement {rep.max_displacements().max():.4g}) "
+        f"saved to {save_feature(rep, out)}"
+    )
     return 0
 
 
@@ -180,8 +222,10 @@ def _cmd_cut(args) -> int:
     rep = CutReport()
     write_frames_like(seq, cut_frames(seq, fs, ids, margin=args.margin, report=rep), out, overwrite=args.overwrite)
     what = f"features {','.join(map(str, ids))}" if len(ids) > 1 else f"feature {ids[0]}"
-    print(f"cut: {what} removed from frames {rep.frames[0]}..{rep.frames[-1]} ({sum(rep.smoothed)} vertices smoothed, "
-          f"{sum(rep.deleted)} deleted, up to {max(rep.max_removed):.4g} removed); {len(seq)} frames written to {out}")
+    print(
+        f"cut: {what} removed from frames {rep.frames[0]}..{rep.frames[-1]} ({sum(rep.smoothed)} vertices smoothed, "
+        f"{sum(rep.deleted)} deleted, up to {max(rep.max_removed):.4g} removed); {len(seq)} frames written to {out}"
+    )
     return 0
 
 
@@ -192,11 +236,19 @@ def _cmd_paste(args) -> int:
     from smartshapes.fluids.tools import PasteReport, SpaceTimeTransform, paste_frames, write_frames_like
 
     path = tuple((t, p) for p, t in (_at(x, "--path") for x in args.path))
-    tr = SpaceTimeTransform(_vec3(args.at, "--at"), rotation=_vec3(args.rotate, "--rotate"), scale=args.scale,
-                            start_frame=args.frame, time_scale=args.time_scale, fade_in=args.fade_in, fade_out=args.fade_out,
-                            align=not args.keep_orientation, path=path,
-                            path_features=tuple(parse_feature_ids(args.path_features)) if args.path_features else None,
-                            path_relative=args.path_relative)
+    tr = SpaceTimeTransform(
+        _vec3(args.at, "--at"),
+        rotation=_vec3(args.rotate, "--rotate"),
+        scale=args.scale,
+        start_frame=args.frame,
+        time_scale=args.time_scale,
+        fade_in=args.fade_in,
+        fade_out=args.fade_out,
+        align=not args.keep_orientation,
+        path=path,
+        path_features=tuple(parse_feature_ids(args.path_features)) if args.path_features else None,
+        path_relative=args.path_relative,
+    )
     seq = open_sequence(args.target)
     out = _out_folder(args, seq.source)
     rep = load_feature(args.feature_file)
@@ -207,15 +259,19 @@ def _cmd_paste(args) -> int:
     def landed(frames):  # raised before the new sequence is swapped in: OUT_SEQ stays as it was
         yield from frames
         if not any(e["moved"] or e["added"] for e in report.entries):
-            raise BadInput(f"paste: nothing lands at --at {args.at}: the feature touches no vertex of {seq.source} in frames "
-                           f"{tr.start_frame}.. (is the point on or near the liquid surface?)")
+            raise BadInput(
+                f"paste: nothing lands at --at {args.at}: the feature touches no vertex of {seq.source} in frames "
+                f"{tr.start_frame}.. (is the point on or near the liquid surface?)"
+            )
 
     write_frames_like(seq, landed(paste_frames(seq, [(rep, tr)], report=report, refine=not args.no_refine)), out, overwrite=args.overwrite)
     touched = sorted({e["target_frame"] for e in report.entries})
     what = f"group of {len(rep.members)} features" if isinstance(rep, FeatureGroup) else "feature"
     moved = f", trajectory through {len(path)} key(s)" if path else ""
-    print(f"paste: {len(rep)}-frame {what} pasted at {tr.position} into frames {touched[0]}..{touched[-1]} "
-          f"(time scale {tr.time_scale:g}, fade in {tr.fade_in}, fade out {tr.fade_out}{moved}); {len(seq)} frames written to {out}")
+    print(
+        f"paste: {len(rep)}-frame {what} pasted at {tr.position} into frames {touched[0]}..{touched[-1]} "
+        f"(time scale {tr.time_scale:g}, fade in {tr.fade_in}, fade out {tr.fade_out}{moved}); {len(seq)} frames written to {out}"
+    )
     return 0
 
 
@@ -238,8 +294,10 @@ def _check_lands(seq, rep, tr, at_text: str) -> None:
     drift = float(np.max(np.linalg.norm(np.asarray(rep.offsets), axis=1))) if len(rep.offsets) else 0.0
     reach = tr.scale * (drift + max(sizes, default=0.0))
     if not d <= 1.5 * reach + 1e-9 * (1.0 + float(np.abs(np.asarray(tr.position)).max())):
-        raise BadInput(f"paste: nothing lands at --at {at_text}: the target surface at frame {tr.start_frame} is {d:.4g} away, "
-                       f"the feature reaches {reach:.4g}; choose a point on or near the liquid surface")
+        raise BadInput(
+            f"paste: nothing lands at --at {at_text}: the target surface at frame {tr.start_frame} is {d:.4g} away, "
+            f"the feature reaches {reach:.4g}; choose a point on or near the liquid surface"
+        )
 
 
 def _frames(spec: str | None, n: int) -> list[int]:
@@ -293,7 +351,9 @@ def _cmd_temporality(args) -> int:
         print(json.dumps(r.to_dict()))
     else:
         extra = f", period {r.period} frames" if r.period else ""
-        print(f"temporality: {r.kind} (confidence {r.confidence:.2f}{extra}; recurrence {r.recurrence:.2f}, drift {r.trend:.2f}, change {r.change:.2f} in {r.changing or '-'})")
+        print(
+            f"temporality: {r.kind} (confidence {r.confidence:.2f}{extra}; recurrence {r.recurrence:.2f}, drift {r.trend:.2f}, change {r.change:.2f} in {r.changing or '-'})"
+        )
     return 0
 
 
@@ -325,7 +385,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", type=Path, required=True, help="FEATURES.json to write")
     p.set_defaults(func=_cmd_features)
 
-    p = sub.add_parser("copy", help="copy a space-time feature into a feature file (.stf: meshes and displacement textures, 4.3.4)", formatter_class=fmt)
+    p = sub.add_parser(
+        "copy", help="copy a space-time feature into a feature file (.stf: meshes and displacement textures, 4.3.4)", formatter_class=fmt
+    )
     p.add_argument("seq", type=Path)
     _selection(p)
     _detection_options(p)
@@ -348,25 +410,42 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("feature_file", type=Path, help="FEATURE.stf (from 'copy')")
     p.add_argument("--at", required=True, type=ct.vector_text(3), metavar="X,Y,Z", help="target point where the feature lands")
     p.add_argument("--frame", type=ct.integer(0, 10**7), required=True, metavar="T", help="target frame of the feature's first frame")
-    p.add_argument("--rotate", default="0,0,0", type=ct.vector_text(3, bound=1e6, names="RX,RY,RZ"), metavar="RX,RY,RZ", help="rotation in degrees about the world axes (default 0,0,0)")
+    p.add_argument(
+        "--rotate",
+        default="0,0,0",
+        type=ct.vector_text(3, bound=1e6, names="RX,RY,RZ"),
+        metavar="RX,RY,RZ",
+        help="rotation in degrees about the world axes (default 0,0,0)",
+    )
     p.add_argument("--scale", type=ct.finite(1e-6, 1e6, lo_open=False), default=1.0, help="spatial scale (default 1)")
     p.add_argument("--time-scale", type=ct.finite(1e-3, 1e3), default=1.0, help="> 1 slows the feature down, < 1 speeds it up (default 1)")
     p.add_argument("--fade-in", type=ct.integer(0, 10**6), default=0, metavar="N", help="frames over which it grows in (default 0)")
     p.add_argument("--fade-out", type=ct.integer(0, 10**6), default=0, metavar="N", help="frames over which it fades out (default 0)")
     p.add_argument("--keep-orientation", action="store_true", help="do not align the feature with the target surface's normal")
-    p.add_argument("--path", action="append", default=[], metavar="X,Y,Z@T",
-                   help="trajectory editing: at target frame T the feature's centre passes through X,Y,Z (repeatable; the offset is "
-                        "interpolated between keys and held outside them)")
+    p.add_argument(
+        "--path",
+        action="append",
+        default=[],
+        metavar="X,Y,Z@T",
+        help="trajectory editing: at target frame T the feature's centre passes through X,Y,Z (repeatable; the offset is "
+        "interpolated between keys and held outside them)",
+    )
     p.add_argument("--path-features", metavar="IDS", help="the group's features the path moves (source ids, e.g. 4,5,9; default all)")
     p.add_argument("--path-relative", action="store_true", help="read the --path points as offsets DX,DY,DZ instead of positions")
-    p.add_argument("--no-refine", action="store_true", help="do not refine the target patch to the feature's texel size (the thesis's insertion as written; vertex counts unchanged)")
+    p.add_argument(
+        "--no-refine",
+        action="store_true",
+        help="do not refine the target patch to the feature's texel size (the thesis's insertion as written; vertex counts unchanged)",
+    )
     p.add_argument("--overwrite", action="store_true", help="replace frames already in OUT_SEQ")
     p.add_argument("-o", "--output", type=Path, required=True, help="OUT_SEQ/ folder")
     p.set_defaults(func=_cmd_paste)
 
     p = sub.add_parser("render", help="contact sheet of frames, coloured by space-time feature or curvature", formatter_class=fmt)
     p.add_argument("seq", type=Path)
-    p.add_argument("--frames", type=ct.frames_slice(), metavar="A:B[:S]", help="frames to show, a Python slice (default: 12 spread over the sequence)")
+    p.add_argument(
+        "--frames", type=ct.frames_slice(), metavar="A:B[:S]", help="frames to show, a Python slice (default: 12 spread over the sequence)"
+    )
     p.add_argument("--features", type=Path, help="FEATURES.json: colour its features (re-detected with its parameters)")
     p.add_argument("--color", choices=("water", "curvature"), default="water", help="colouring without --features")
     p.add_argument("--size", type=ct.size_wxh(), default="320x240", help="tile size WxH (default 320x240)")

@@ -57,8 +57,11 @@ FEATURE_CHECKS = CoherencyChecks()
 
 def _root(source: str, frames: int, bounds: Any, l: float, epsilon: float | None, counts: list[int] | None, sequence=None) -> Element:
     params: dict[str, Any] = {
-        "source": str(source), "frames": int(frames), "bounds": np.asarray(bounds, dtype=np.float64).reshape(2, 3),
-        "characteristic_length": float(l), "epsilon": None if epsilon is None else float(epsilon),
+        "source": str(source),
+        "frames": int(frames),
+        "bounds": np.asarray(bounds, dtype=np.float64).reshape(2, 3),
+        "characteristic_length": float(l),
+        "epsilon": None if epsilon is None else float(epsilon),
         "frame_features": None if counts is None else [int(c) for c in counts],
     }
     if sequence is not None:
@@ -69,11 +72,19 @@ def _root(source: str, frames: int, bounds: Any, l: float, epsilon: float | None
 def _piece(fid: int, rec: Mapping[str, Any]) -> Element:
     closed = bool(rec["closed"])
     vol = rec.get("volume")
-    return Element("frame_feature", {
-        "frame": int(rec["frame"]), "index": int(rec["index"]), "centroid": np.asarray(rec["centroid"], dtype=np.float64).reshape(3),
-        "area": float(rec["area"]) if rec.get("area") is not None else float("nan"),
-        "volume": None if vol is None or not closed else float(vol), "closed": closed, "n_vertices": int(rec["n_vertices"]),
-    }, id=f"F{fid}@{int(rec['frame'])}")
+    return Element(
+        "frame_feature",
+        {
+            "frame": int(rec["frame"]),
+            "index": int(rec["index"]),
+            "centroid": np.asarray(rec["centroid"], dtype=np.float64).reshape(3),
+            "area": float(rec["area"]) if rec.get("area") is not None else float("nan"),
+            "volume": None if vol is None or not closed else float(vol),
+            "closed": closed,
+            "n_vertices": int(rec["n_vertices"]),
+        },
+        id=f"F{fid}@{int(rec['frame'])}",
+    )
 
 
 def feature_set_object(fs, *, sequence=None, pieces: bool = True) -> Element:
@@ -85,11 +96,19 @@ def feature_set_object(fs, *, sequence=None, pieces: bool = True) -> Element:
     root = _root(fs.source, fs.n_frames, fs.bounds, fs.characteristic_length, fs.epsilon, [len(f) for f in fs.frame_features], sequence)
     if pieces:
         for f in fs.features:
-            fe = root.add_child(Element("feature", {"feature": int(f.id), "first_frame": int(f.first_frame), "last_frame": int(f.last_frame)}, id=f"F{f.id}"))
+            fe = root.add_child(
+                Element("feature", {"feature": int(f.id), "first_frame": int(f.first_frame), "last_frame": int(f.last_frame)}, id=f"F{f.id}")
+            )
             for t, k in f.nodes:
                 known = 0 <= t < len(fs.frame_features) and 0 <= k < len(fs.frame_features[t])
-                fe.add_child(_piece(f.id, fs.frame_features[t][k].summary() if known else {"frame": t, "index": k, "centroid": [None] * 3,
-                                                                                            "area": None, "closed": False, "n_vertices": 0}))
+                fe.add_child(
+                    _piece(
+                        f.id,
+                        fs.frame_features[t][k].summary()
+                        if known
+                        else {"frame": t, "index": k, "centroid": [None] * 3, "area": None, "closed": False, "n_vertices": 0},
+                    )
+                )
     return root
 
 
@@ -107,7 +126,9 @@ def feature_set_object_from_json(d: Mapping[str, Any], *, where: str = "FEATURES
         root = _root(seq.get("source"), int(seq["frames"]), bounds, float(l), d.get("aggregation", {}).get("epsilon"), seq.get("frame_features"))
         for f in d["features"]:
             fid = int(f["id"])
-            fe = root.add_child(Element("feature", {"feature": fid, "first_frame": int(f["first_frame"]), "last_frame": int(f["last_frame"])}, id=f"F{fid}"))
+            fe = root.add_child(
+                Element("feature", {"feature": fid, "first_frame": int(f["first_frame"]), "last_frame": int(f["last_frame"])}, id=f"F{fid}")
+            )
             for rec in f.get("frames", []):
                 fe.add_child(_piece(fid, rec))
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
@@ -151,7 +172,12 @@ def _partition(e: Element):
         several = sum(1 for k in range(n) if seen.get((t, k), 0) > 1)
         unknown = sum(1 for (tt, k) in seen if tt == t and not 0 <= k < n)
         if missing or several or unknown:
-            out.append((f"frame {t}: {missing} frame feature(s) in no space-time feature, {several} in several, {unknown} not in the frame", float(missing + several + unknown)))
+            out.append(
+                (
+                    f"frame {t}: {missing} frame feature(s) in no space-time feature, {several} in several, {unknown} not in the frame",
+                    float(missing + several + unknown),
+                )
+            )
     unknown_frames = sorted({tt for (tt, _) in seen if not 0 <= tt < len(counts)})
     if unknown_frames:
         out.append((f"frame features at frames {unknown_frames[:8]} outside the sequence's 0..{len(counts) - 1}", float(len(unknown_frames))))
@@ -179,7 +205,11 @@ def _consecutive(e: Element):
     bad = len(missing) + len(several) + len(outside)
     if not bad:
         return 0.0
-    parts = [f"{what} {ts[:8]}" for what, ts in (("no frame feature at frames", missing), ("several at frames", several), ("frame features outside it at frames", outside)) if ts]
+    parts = [
+        f"{what} {ts[:8]}"
+        for what, ts in (("no frame feature at frames", missing), ("several at frames", several), ("frame features outside it at frames", outside))
+        if ts
+    ]
     return [(f"feature {e.params['feature']} (frames {a}..{b}): " + "; ".join(parts), float(bad))]
 
 
@@ -199,7 +229,12 @@ def _in_bounds(e: Element):
     lo, hi = root["bounds"]
     c = np.asarray(e.params["centroid"], dtype=np.float64)
     d = float(np.linalg.norm(np.maximum(np.maximum(lo - c, c - hi), 0.0))) if np.all(np.isfinite(c)) else float("inf")
-    return [(f"frame feature {e.params['index']} of frame {e.params['frame']}: centroid {np.round(c, 4).tolist()} is outside the sequence's bounding box", d)]
+    return [
+        (
+            f"frame feature {e.params['index']} of frame {e.params['frame']}: centroid {np.round(c, 4).tolist()} is outside the sequence's bounding box",
+            d,
+        )
+    ]
 
 
 @FEATURE_CHECKS.internal("frame_feature", name="frame_feature.measures", tolerance=0.0, unit="")
@@ -209,4 +244,6 @@ def _measures(e: Element):
         return 0.0
     area, vol = e.params["area"], e.params["volume"]
     bad = not (np.isfinite(area) and area >= 0) or (e.params["closed"] and (vol is None or not np.isfinite(vol)))
-    return [(f"frame feature {e.params['index']} of frame {e.params['frame']}: area {area:.4g}, volume {vol}, closed {e.params['closed']}", float(bad))]
+    return [
+        (f"frame feature {e.params['index']} of frame {e.params['frame']}: area {area:.4g}, volume {vol}, closed {e.params['closed']}", float(bad))
+    ]

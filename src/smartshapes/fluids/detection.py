@@ -118,8 +118,14 @@ class DetectionParams:
         return replace(self, **changes)
 
     def to_dict(self) -> dict:
-        return {"beta": self.beta, "gamma": self.gamma, "lam": self.lam, "morphology": [list(m) for m in self.morphology],
-                "curvature": self.curvature, "min_vertices": self.min_vertices}
+        return {
+            "beta": self.beta,
+            "gamma": self.gamma,
+            "lam": self.lam,
+            "morphology": [list(m) for m in self.morphology],
+            "curvature": self.curvature,
+            "min_vertices": self.min_vertices,
+        }
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], *, where: str = "detection parameters") -> "DetectionParams":

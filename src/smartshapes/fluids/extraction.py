@@ -41,8 +41,19 @@ from smartshapes.fluids.aggregation import DEFAULT_EPSILON, DEFAULT_WEIGHTS, Spa
 from smartshapes.fluids.detection import DetectionParams, FrameDetector
 from smartshapes.fluids.segmentation import FrameFeature, segment
 
-__all__ = ["FEATURES_FORMAT", "FeatureSet", "open_sequence", "load_frame", "detect_frame", "extract_features", "load_features", "characteristic_length",
-           "map_frames", "paint_stroke", "paint_strokes"]
+__all__ = [
+    "FEATURES_FORMAT",
+    "FeatureSet",
+    "open_sequence",
+    "load_frame",
+    "detect_frame",
+    "extract_features",
+    "load_features",
+    "characteristic_length",
+    "map_frames",
+    "paint_stroke",
+    "paint_strokes",
+]
 
 FEATURES_FORMAT = "smartshapes.fluids.features"
 FEATURES_VERSION = 1
@@ -64,8 +75,11 @@ def open_sequence(source: str | os.PathLike[str] | MeshSequence) -> MeshSequence
     if seq.gaps:
         from smartshapes.core.sequence import _short_list
 
-        raise BadFile(seq.source, f"frames are missing: numbers {_short_list(seq.gaps)} have no file",
-                      "a liquid animation needs every frame; add the missing frames")
+        raise BadFile(
+            seq.source,
+            f"frames are missing: numbers {_short_list(seq.gaps)} have no file",
+            "a liquid animation needs every frame; add the missing frames",
+        )
     return seq
 
 
@@ -80,7 +94,7 @@ def _face_count_in_file(path: str) -> int | None:
             with open(path, "rb") as fh:
                 head = fh.read(65536)
             end = head.find(b"end_header")
-            for line in head[:end if end >= 0 else len(head)].splitlines():
+            for line in head[: end if end >= 0 else len(head)].splitlines():
                 parts = line.split()
                 if len(parts) == 3 and parts[0] == b"element" and parts[1] == b"face":
                     return int(parts[2])
@@ -98,8 +112,11 @@ def load_frame(seq: MeshSequence, t: int):
     fr = seq[t]
     declared = _face_count_in_file(fr.path) if seq.format in (".obj", ".ply") else None
     if declared is not None and len(fr.faces) > declared:
-        raise BadFile(fr.path, f"frame {fr.number}: holds {declared} faces of which some are not triangles (they load as "
-                      f"{len(fr.faces)} triangles)", "export the frames as triangle meshes")
+        raise BadFile(
+            fr.path,
+            f"frame {fr.number}: holds {declared} faces of which some are not triangles (they load as {len(fr.faces)} triangles)",
+            "export the frames as triangle meshes",
+        )
     return fr
 
 
@@ -115,8 +132,17 @@ def detect_frame(seq: MeshSequence, t: int, params: DetectionParams, paint: tupl
     det = FrameDetector.from_arrays(fr.vertices, fr.faces)
     add, rem = paint if paint is not None else (None, None)
     R = det.detect(params, paint_add=add, paint_remove=rem)
-    feats = segment(det.vertices, det.faces, R, frame=t, indptr=det.indptr, indices=det.indices,
-                    mesh_boundary=det.mesh_boundary, adjacency=det.adjacency, min_vertices=params.min_vertices)
+    feats = segment(
+        det.vertices,
+        det.faces,
+        R,
+        frame=t,
+        indptr=det.indptr,
+        indices=det.indices,
+        mesh_boundary=det.mesh_boundary,
+        adjacency=det.adjacency,
+        min_vertices=params.min_vertices,
+    )
     return feats, np.stack([det.vertices.min(axis=0), det.vertices.max(axis=0)])
 
 
@@ -134,7 +160,7 @@ def map_frames(seq: MeshSequence, fn, *, workers: int | None = None, show_progre
     workers = max(1, min(int(workers or min(os.cpu_count() or 1, 8)), T))
     if workers == 1:
         return [fn(load_frame(seq, t)) for t in progress(range(T), desc=desc, total=T, enabled=show_progress, unit="frame")]
-    chunks = [c for c in (list(range(T))[i::workers * 2] for i in range(workers * 2)) if c]
+    chunks = [c for c in (list(range(T))[i :: workers * 2] for i in range(workers * 2)) if c]
     out: dict[int, Any] = {}
     with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context()) as pool:
         futs = [pool.submit(_apply_chunk, seq, c, fn) for c in chunks]
@@ -258,23 +284,27 @@ class FeatureSet:
             j = inside[np.argmin(d2[inside])]
             if d2[j] <= r * r:
                 return int(lab[j])
-        raise BadInput(f"no space-time feature at {p.round(4).tolist()} in frame {t} (nearest feature vertex is farther than "
-                       f"{r:.3g}); pick on a highlighted region or lower gamma")
+        raise BadInput(
+            f"no space-time feature at {p.round(4).tolist()} in frame {t} (nearest feature vertex is farther than "
+            f"{r:.3g}); pick on a highlighted region or lower gamma"
+        )
 
     def _frame_index(self, frame: int) -> int:
         if isinstance(frame, bool) or not isinstance(frame, (int, np.integer)) or not 0 <= int(frame) < self.n_frames:
             raise BadInput(f"frame must be an index in 0..{self.n_frames - 1}, got {frame!r}")
         return int(frame)
 
-    def reaggregate(self, *, epsilon: float | None = None, weights: Sequence[float] | None = None,
-                    link_closed_open: bool | None = None) -> "FeatureSet":
+    def reaggregate(
+        self, *, epsilon: float | None = None, weights: Sequence[float] | None = None, link_closed_open: bool | None = None
+    ) -> "FeatureSet":
         """A new set with the same frame features aggregated with another threshold / weights."""
         eps = self.epsilon if epsilon is None else float(epsilon)
         w = self.weights if weights is None else tuple(float(x) for x in weights)
         lco = self.link_closed_open if link_closed_open is None else bool(link_closed_open)
         feats = aggregate(self.frame_features, self.characteristic_length, epsilon=eps, weights=w, link_closed_open=lco)
-        return FeatureSet(self.source, list(self.frame_numbers), self.params, eps, w, self.bounds.copy(),
-                          self.frame_features, feats, dict(self.paint), lco)
+        return FeatureSet(
+            self.source, list(self.frame_numbers), self.params, eps, w, self.bounds.copy(), self.frame_features, feats, dict(self.paint), lco
+        )
 
     def as_complex_object(self, *, sequence=None):
         """This set as a complex object of thesis 3.1: ``feature_set`` -> ``feature`` -> ``frame_feature``.
@@ -304,8 +334,12 @@ class FeatureSet:
             "aggregation": {"epsilon": self.epsilon, "weights": list(self.weights), "link_closed_open": self.link_closed_open},
             "paint": {str(t): {"add": a.tolist(), "remove": r.tolist()} for t, (a, r) in sorted(self.paint.items())},
             "features": [
-                {"id": f.id, "first_frame": f.first_frame, "last_frame": f.last_frame,
-                 "frames": [self.frame_features[t][k].summary() for t, k in f.nodes]}
+                {
+                    "id": f.id,
+                    "first_frame": f.first_frame,
+                    "last_frame": f.last_frame,
+                    "frames": [self.frame_features[t][k].summary() for t, k in f.nodes],
+                }
                 for f in self.features
             ],
         }
@@ -324,8 +358,9 @@ def normalise_paint(paint, n_frames: int) -> dict[int, tuple[np.ndarray, np.ndar
     return out
 
 
-def paint_stroke(paint: Paint | None, vertices: np.ndarray, frame: int, point, radius: float, *,
-                 add: bool) -> tuple[dict[int, tuple[np.ndarray, np.ndarray]], np.ndarray]:
+def paint_stroke(
+    paint: Paint | None, vertices: np.ndarray, frame: int, point, radius: float, *, add: bool
+) -> tuple[dict[int, tuple[np.ndarray, np.ndarray]], np.ndarray]:
     """Paint (4.3.3.2): the vertices of ``frame`` within ``radius`` of ``point`` painted into (``add``) or out of ``R^t``.
 
     The nearest vertex is painted when none is within the radius. Returns the new paint dict
@@ -352,8 +387,9 @@ def paint_stroke(paint: Paint | None, vertices: np.ndarray, frame: int, point, r
     return out, ids
 
 
-def paint_strokes(source: str | os.PathLike[str] | MeshSequence, strokes: Sequence[tuple[int, Any, float, bool]],
-                  paint: Paint | None = None) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+def paint_strokes(
+    source: str | os.PathLike[str] | MeshSequence, strokes: Sequence[tuple[int, Any, float, bool]], paint: Paint | None = None
+) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     """Apply ``strokes`` ``(frame, point, radius, add)`` in order with :func:`paint_stroke` (the CLI's ``--paint-in`` / ``--paint-out``)."""
     seq = open_sequence(source)
     out = normalise_paint(paint, len(seq))
@@ -407,7 +443,7 @@ def extract_features(
         for t in progress(range(T), desc="fluids: detecting", total=T, enabled=show_progress, unit="frame"):
             results[t] = detect_frame(seq, t, params, paint.get(t))
     else:
-        chunks = [list(range(T))[i::workers * 2] for i in range(workers * 2)]
+        chunks = [list(range(T))[i :: workers * 2] for i in range(workers * 2)]
         chunks = [c for c in chunks if c]
         with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context()) as pool:
             futs = [pool.submit(_detect_chunk, seq, c, params, {t: paint[t] for t in c if t in paint}) for c in chunks]
@@ -420,8 +456,7 @@ def extract_features(
     w = tuple(float(x) for x in weights)
     epsilon = resolve_epsilon(epsilon, characteristic_length(bounds))
     feats = aggregate(frame_features, characteristic_length(bounds), epsilon=epsilon, weights=w, link_closed_open=link_closed_open)
-    return FeatureSet(str(seq.source), seq.frame_numbers, params, float(epsilon), w, bounds, frame_features, feats, paint,
-                      bool(link_closed_open))
+    return FeatureSet(str(seq.source), seq.frame_numbers, params, float(epsilon), w, bounds, frame_features, feats, paint, bool(link_closed_open))
 
 
 def _describe_features(obj: dict, path: Path) -> dict:
@@ -435,9 +470,15 @@ def _describe_features(obj: dict, path: Path) -> dict:
         raise BadInput("features must be a list")
     lengths = sorted((int(f["last_frame"]) - int(f["first_frame"]) + 1 for f in feats), reverse=True)
     seq = obj.get("sequence", {})
-    return {"kind": "fluids features", "sequence": seq.get("source"), "frames": seq.get("frames"), "features": len(feats),
-            "longest": lengths[:5], "detection": obj.get("detection"),
-            "complex_object": summarize(feature_set_object_from_json(obj, where=str(path)), FEATURE_CHECKS)}
+    return {
+        "kind": "fluids features",
+        "sequence": seq.get("source"),
+        "frames": seq.get("frames"),
+        "features": len(feats),
+        "longest": lengths[:5],
+        "detection": obj.get("detection"),
+        "complex_object": summarize(feature_set_object_from_json(obj, where=str(path)), FEATURE_CHECKS),
+    }
 
 
 def _register_describer() -> None:
@@ -460,13 +501,17 @@ def _recorded_sequence(path: Path, source: object) -> Path:
     if not src.is_absolute() and not src.exists():
         src = path.parent / src
     if not src.exists():
-        raise BadFile(path, "records a sequence that does not exist on this machine",
-                      "pass the sequence too: load_features(path, sequence=FOLDER)")
+        raise BadFile(path, "records a sequence that does not exist on this machine", "pass the sequence too: load_features(path, sequence=FOLDER)")
     return src
 
 
-def load_features(path: str | os.PathLike[str], sequence: str | os.PathLike[str] | MeshSequence | None = None, *,
-                  workers: int | None = None, show_progress: bool = False) -> FeatureSet:
+def load_features(
+    path: str | os.PathLike[str],
+    sequence: str | os.PathLike[str] | MeshSequence | None = None,
+    *,
+    workers: int | None = None,
+    show_progress: bool = False,
+) -> FeatureSet:
     """Read FEATURES.json and rebuild the full FeatureSet by re-running its extraction.
 
     ``sequence`` defaults to the source recorded in the file. The rebuilt features must match the
@@ -475,8 +520,11 @@ def load_features(path: str | os.PathLike[str], sequence: str | os.PathLike[str]
     d = load_json(path, format=FEATURES_FORMAT)  # bounded parse + schema (smartshapes.core.schemas.FEATURES)
     p = Path(path)
     if not isinstance(d, dict) or d.get("format") != FEATURES_FORMAT:
-        raise BadFile(p, f"is not a features file (format {d.get('format') if isinstance(d, dict) else None!r}, expected {FEATURES_FORMAT!r})",
-                      "write it with 'smartshapes fluids features'")
+        raise BadFile(
+            p,
+            f"is not a features file (format {d.get('format') if isinstance(d, dict) else None!r}, expected {FEATURES_FORMAT!r})",
+            "write it with 'smartshapes fluids features'",
+        )
     if d.get("version") != FEATURES_VERSION:
         raise BadFile(p, f"has version {d.get('version')!r}; this smartshapes reads version {FEATURES_VERSION}")
     try:
@@ -494,12 +542,16 @@ def load_features(path: str | os.PathLike[str], sequence: str | os.PathLike[str]
     else:
         seq = open_sequence(_recorded_sequence(p, recorded.get("source")))
     if len(seq) != recorded.get("frames"):
-        raise BadFile(p, f"describes {recorded.get('frames')} frames but {seq.source} has {len(seq)}", "use the sequence the features were computed on")
-    fs = extract_features(seq, params, epsilon=eps, weights=weights, paint=paint, link_closed_open=lco, workers=workers,
-                          show_progress=show_progress)
+        raise BadFile(
+            p, f"describes {recorded.get('frames')} frames but {seq.source} has {len(seq)}", "use the sequence the features were computed on"
+        )
+    fs = extract_features(seq, params, epsilon=eps, weights=weights, paint=paint, link_closed_open=lco, workers=workers, show_progress=show_progress)
     mine = [(f.id, f.first_frame, f.last_frame) for f in fs.features]
     theirs = [(int(f["id"]), int(f["first_frame"]), int(f["last_frame"])) for f in features]
     if mine != theirs:
-        raise BadFile(p, f"its {len(theirs)} features do not match the {len(mine)} found again on {seq.source}",
-                      "the sequence changed since; run 'smartshapes fluids features' again")
+        raise BadFile(
+            p,
+            f"its {len(theirs)} features do not match the {len(mine)} found again on {seq.source}",
+            "the sequence changed since; run 'smartshapes fluids features' again",
+        )
     return fs

@@ -85,8 +85,11 @@ _HEADER_LIMITS = Limits(max_bytes=_MAX_HEADER, max_depth=8, max_items=4_000_000)
 def _arrays_of(f) -> list[tuple[str, np.ndarray]]:
     if isinstance(f, MeshFrame):
         return [("vertices", np.ascontiguousarray(f.vertices, dtype="<f4")), ("faces", np.ascontiguousarray(f.faces, dtype="<i4"))]
-    return [("disp", np.ascontiguousarray(f.disp, dtype="<f4")), ("normal", np.ascontiguousarray(f.normal, dtype="<f4")),
-            ("mask", np.ascontiguousarray(f.mask, dtype=np.uint8))]
+    return [
+        ("disp", np.ascontiguousarray(f.disp, dtype="<f4")),
+        ("normal", np.ascontiguousarray(f.normal, dtype="<f4")),
+        ("mask", np.ascontiguousarray(f.mask, dtype=np.uint8)),
+    ]
 
 
 def _frames_header(rep: FeatureRepresentation) -> list[dict]:
@@ -110,13 +113,25 @@ def feature_to_bytes(rep: FeatureRepresentation | FeatureGroup) -> bytes:
     if isinstance(rep, FeatureGroup):
         members = rep.members
         header: dict[str, Any] = {
-            "kind": GROUP_KIND, "source": str(rep.source), "fps": _fps_out(rep.fps), "axes": rep.axes.tolist(), "origin": rep.origin.tolist(),
+            "kind": GROUP_KIND,
+            "source": str(rep.source),
+            "fps": _fps_out(rep.fps),
+            "axes": rep.axes.tolist(),
+            "origin": rep.origin.tolist(),
             "members": [{"feature_id": int(m.feature_id), "offsets": m.offsets.tolist(), "frames": _frames_header(m)} for m in members],
         }
     elif isinstance(rep, FeatureRepresentation):
         members = [rep]
-        header = {"kind": KIND, "source": str(rep.source), "feature_id": int(rep.feature_id), "fps": _fps_out(rep.fps),
-                  "axes": rep.axes.tolist(), "origin": rep.origin.tolist(), "offsets": rep.offsets.tolist(), "frames": _frames_header(rep)}
+        header = {
+            "kind": KIND,
+            "source": str(rep.source),
+            "feature_id": int(rep.feature_id),
+            "fps": _fps_out(rep.fps),
+            "axes": rep.axes.tolist(),
+            "origin": rep.origin.tolist(),
+            "offsets": rep.offsets.tolist(),
+            "frames": _frames_header(rep),
+        }
     else:
         raise BadInput(f"only a feature or a feature group can be saved as .stf, not a {type(rep).__name__}")
     hb = json.dumps(header, separators=(",", ":")).encode("utf-8")
@@ -154,7 +169,7 @@ class _Reader:
     def take(self, n: int, what: str) -> bytes:
         if n < 0 or self.pos + n > len(self.data):
             raise self.fail(f"truncated: {what} needs {n} bytes at offset {self.pos}, only {len(self.data) - self.pos} left")
-        b = bytes(self.data[self.pos:self.pos + n])
+        b = bytes(self.data[self.pos : self.pos + n])
         self.pos += n
         return b
 
@@ -162,7 +177,7 @@ class _Reader:
         """Like :meth:`take` without copying (for compressed blocks, which can be large)."""
         if n < 0 or self.pos + n > len(self.data):
             raise self.fail(f"truncated: {what} needs {n} bytes at offset {self.pos}, only {len(self.data) - self.pos} left")
-        v = self.data[self.pos:self.pos + n]
+        v = self.data[self.pos : self.pos + n]
         self.pos += n
         return v
 
@@ -211,7 +226,7 @@ def _block(r: _Reader, dtype: str, shape: tuple[int, ...], what: str) -> np.ndar
     clen = r.u32(f"{what} length")
     if clen > len(r.data) - r.pos:
         raise r.fail(f"truncated: {what} needs {clen} bytes at offset {r.pos}, only {len(r.data) - r.pos} left")
-    comp = r.data[r.pos:r.pos + clen]
+    comp = r.data[r.pos : r.pos + clen]
     r.pos += clen
     buf = np.empty(expected, dtype=np.uint8)
     d = zlib.decompressobj()
@@ -222,7 +237,7 @@ def _block(r: _Reader, dtype: str, shape: tuple[int, ...], what: str) -> np.ndar
             piece = d.decompress(pending, min(expected + 1 - filled, _PIECE))
             if filled + len(piece) > expected:
                 raise r.fail(f"{what}: holds more than the {expected} bytes announced once decompressed")
-            buf[filled:filled + len(piece)] = np.frombuffer(piece, dtype=np.uint8)
+            buf[filled : filled + len(piece)] = np.frombuffer(piece, dtype=np.uint8)
             filled += len(piece)
             pending = d.unconsumed_tail
             if d.eof or (not piece and not pending):
@@ -237,7 +252,7 @@ def _block(r: _Reader, dtype: str, shape: tuple[int, ...], what: str) -> np.ndar
     a = buf.view(dtype)
     if a.dtype.kind == "f":
         for i in range(0, len(a), 1 << 20):  # in slices: no array-sized temporary
-            if not np.isfinite(a[i:i + (1 << 20)]).all():
+            if not np.isfinite(a[i : i + (1 << 20)]).all():
                 raise r.fail(f"{what}: holds NaN or infinite values")
     return a.reshape(shape)
 
@@ -320,12 +335,16 @@ def _read_frames(r: _Reader, frames_h: list, where: str) -> list:
 
 def _parse(data: bytes, where: str, max_bytes: int) -> FeatureRepresentation | FeatureGroup:
     r = _Reader(data, where)
-    if len(data) < len(MAGIC) or data[:len(MAGIC)] != MAGIC:
-        raise r.fail("is not a smartshapes space-time feature file (bad magic bytes)", "export features with 'smartshapes fluids copy -o FEATURE.stf'")
+    if len(data) < len(MAGIC) or data[: len(MAGIC)] != MAGIC:
+        raise r.fail(
+            "is not a smartshapes space-time feature file (bad magic bytes)", "export features with 'smartshapes fluids copy -o FEATURE.stf'"
+        )
     r.take(len(MAGIC), "magic")
     version, flags, hlen = struct.unpack("<HHI", r.take(8, "version and header length"))
     if version not in READS:
-        raise r.fail(f"has format version {version}; this smartshapes reads versions {', '.join(map(str, READS))}", "export it again with this version")
+        raise r.fail(
+            f"has format version {version}; this smartshapes reads versions {', '.join(map(str, READS))}", "export it again with this version"
+        )
     if flags != 0:
         raise r.fail(f"has unknown flags {flags:#x}")
     if hlen > _MAX_HEADER:
@@ -363,8 +382,10 @@ def _parse(data: bytes, where: str, max_bytes: int) -> FeatureRepresentation | F
         frames_of.append(frames_h)
         total += _frames_sizes(frames_h, r, pre)
     if total > max_bytes:
-        raise r.fail(f"its arrays take {total} bytes once decompressed, more than the limit of {max_bytes} bytes",
-                     "if the file is genuine, load it with a larger max_bytes (smartshapes.fluids.load_feature(path, max_bytes=...))")
+        raise r.fail(
+            f"its arrays take {total} bytes once decompressed, more than the limit of {max_bytes} bytes",
+            "if the file is genuine, load it with a larger max_bytes (smartshapes.fluids.load_feature(path, max_bytes=...))",
+        )
     if total > _DEFLATE_RATIO * len(data) + (1 << 20):
         raise r.fail(f"announces {total} bytes of arrays, more than {len(data)} compressed bytes can hold (the file is corrupt)")
     members = []

@@ -173,8 +173,16 @@ def feature_ids(fs: FeatureSet, ids: Sequence[int]) -> list[int]:
     return seen
 
 
-def copy_group(seq: MeshSequence | str | os.PathLike, fs: FeatureSet, ids: Sequence[int], *, margin: int = 2,
-               texture_size: int | None = None, fps: float = 0.0, up=(0.0, 1.0, 0.0)) -> FeatureGroup:
+def copy_group(
+    seq: MeshSequence | str | os.PathLike,
+    fs: FeatureSet,
+    ids: Sequence[int],
+    *,
+    margin: int = 2,
+    texture_size: int | None = None,
+    fps: float = 0.0,
+    up=(0.0, 1.0, 0.0),
+) -> FeatureGroup:
     """Copy (4.3.5) a feature group: every feature of ``ids`` represented in one shared local frame.
 
     Parameters
@@ -208,6 +216,18 @@ def copy_group(seq: MeshSequence | str | os.PathLike, fs: FeatureSet, ids: Seque
     axes = _local_frame(normal)
     first = min(ids, key=lambda f: (fs.feature(f).first_frame, -len(fs.feature(f))))
     origin = np.asarray(frames_of[first][0][2].centroid, dtype=np.float64)
-    members = [represent_feature(frames_of[fid], margin=margin, texture_size=texture_size, source=str(seq.source), feature_id=int(fid),
-                                 fps=fps, axes=axes, origin=origin, patches=patches_of[fid]) for fid in ids]
+    members = [
+        represent_feature(
+            frames_of[fid],
+            margin=margin,
+            texture_size=texture_size,
+            source=str(seq.source),
+            feature_id=int(fid),
+            fps=fps,
+            axes=axes,
+            origin=origin,
+            patches=patches_of[fid],
+        )
+        for fid in ids
+    ]
     return FeatureGroup(members, str(seq.source), float(fps))

@@ -158,8 +158,7 @@ def insert_frame(
         raise BadInput(f"fade weight must be in [0, 1], got {weight!r}")
     if isinstance(refine_levels, bool) or not isinstance(refine_levels, (int, np.integer)) or not 0 <= refine_levels <= 6:
         raise BadInput(f"refine_levels must be a whole number in 0..6, got {refine_levels!r}")
-    if (isinstance(refine_texels, bool) or not isinstance(refine_texels, numbers.Real) or not np.isfinite(refine_texels)
-            or refine_texels <= 0):
+    if isinstance(refine_texels, bool) or not isinstance(refine_texels, numbers.Real) or not np.isfinite(refine_texels) or refine_texels <= 0:
         raise BadInput(f"refine_texels must be a positive number of texels, got {refine_texels!r}")
     f = rep.frames[k]
     V, F = target.vertices, target.faces
@@ -171,8 +170,9 @@ def insert_frame(
         W = placement.to_world(q)
         if weight <= 0:
             return InsertResult(V.copy(), F.copy(), empty, np.zeros((0, 3)), 0, np.zeros(0))
-        return InsertResult(np.concatenate([V, W]), np.concatenate([F, f.faces.astype(np.int64) + len(V)]), empty, np.zeros((0, 3)),
-                            len(W), np.zeros(0))
+        return InsertResult(
+            np.concatenate([V, W]), np.concatenate([F, f.faces.astype(np.int64) + len(V)]), empty, np.zeros((0, 3)), len(W), np.zeros(0)
+        )
     centre = f.centre + rep.offsets[k]
     foot = np.array([centre[0], centre[1], f.base])
     p = placement.to_world(foot)
@@ -203,7 +203,7 @@ def insert_frame(
 
         def covered(X, T):  # split only the faces whose (u, v) box reads a covered texel
             if len(uv_of[0]) < len(X):
-                uv_of[0] = np.concatenate([uv_of[0], placement.to_local(X[len(uv_of[0]):])[:, :2]])
+                uv_of[0] = np.concatenate([uv_of[0], placement.to_local(X[len(uv_of[0]) :])[:, :2]])
             uv_c = np.take(uv_of[0], T, axis=0)
             hit = np.zeros(len(T), dtype=bool)
             for msk, lo, st in texs:

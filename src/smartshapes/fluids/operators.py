@@ -344,8 +344,7 @@ def _stats(V, F, labels, k, open_vertex):
         area[c] += ar
         for d in range(3):
             cen[c, d] += ar * (V[a, d] + V[b, d] + V[c3, d]) / 3.0
-        vol[c] += (p0[0] * (p1[1] * p2[2] - p1[2] * p2[1]) + p0[1] * (p1[2] * p2[0] - p1[0] * p2[2])
-                   + p0[2] * (p1[0] * p2[1] - p1[1] * p2[0])) / 6.0
+        vol[c] += (p0[0] * (p1[1] * p2[2] - p1[2] * p2[1]) + p0[1] * (p1[2] * p2[0] - p1[0] * p2[2]) + p0[2] * (p1[0] * p2[1] - p1[1] * p2[0])) / 6.0
     for c in range(k):
         if area[c] > 0.0:
             for d in range(3):

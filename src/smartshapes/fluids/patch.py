@@ -46,8 +46,17 @@ def part_border(indptr: np.ndarray, indices: np.ndarray, mask: np.ndarray, mesh_
     return _border(indptr, indices, np.ascontiguousarray(mask, dtype=np.bool_), np.ascontiguousarray(mesh_boundary, dtype=np.bool_))
 
 
-def smooth_part(V: np.ndarray, indptr: np.ndarray, indices: np.ndarray, ids: np.ndarray, fixed: np.ndarray, *,
-                solver: str = "direct", rtol: float = 1e-10, iterations: int = 20) -> np.ndarray:
+def smooth_part(
+    V: np.ndarray,
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    ids: np.ndarray,
+    fixed: np.ndarray,
+    *,
+    solver: str = "direct",
+    rtol: float = 1e-10,
+    iterations: int = 20,
+) -> np.ndarray:
     """Harmonic smoothing of the vertices ``ids`` with the ``fixed`` ones (a mask over all) held.
 
     Parameters
@@ -182,8 +191,15 @@ def grow_part(V, indptr, indices, seed: int, centre, axes, half_extents) -> np.n
     -------
     (n,) bool mask, connected, containing the seed.
     """
-    return _grow(np.ascontiguousarray(V, dtype=np.float64), indptr, indices, int(seed), np.asarray(centre, dtype=np.float64),
-                 np.ascontiguousarray(axes, dtype=np.float64), np.asarray(half_extents, dtype=np.float64))
+    return _grow(
+        np.ascontiguousarray(V, dtype=np.float64),
+        indptr,
+        indices,
+        int(seed),
+        np.asarray(centre, dtype=np.float64),
+        np.ascontiguousarray(axes, dtype=np.float64),
+        np.asarray(half_extents, dtype=np.float64),
+    )
 
 
 @numba.njit(cache=True)
@@ -235,9 +251,15 @@ def rasterise_uv(UV: np.ndarray, height: np.ndarray, F: np.ndarray, attrs: np.nd
     -------
     texture : (size, size, C) float64, coverage : (size, size) bool
     """
-    return _raster_uv(np.ascontiguousarray(UV, dtype=np.float64), np.ascontiguousarray(height, dtype=np.float64),
-                      np.ascontiguousarray(F, dtype=np.int64), np.ascontiguousarray(attrs, dtype=np.float64), int(size),
-                      np.asarray(lo, dtype=np.float64), float(step))
+    return _raster_uv(
+        np.ascontiguousarray(UV, dtype=np.float64),
+        np.ascontiguousarray(height, dtype=np.float64),
+        np.ascontiguousarray(F, dtype=np.int64),
+        np.ascontiguousarray(attrs, dtype=np.float64),
+        int(size),
+        np.asarray(lo, dtype=np.float64),
+        float(step),
+    )
 
 
 def sample_bilinear(tex: np.ndarray, uv: np.ndarray, lo, step: float) -> np.ndarray:

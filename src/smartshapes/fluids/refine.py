@@ -95,14 +95,16 @@ class Refinement:
         n = self.n_vertices
         for lo, hi in zip(self.level_starts[:-1], self.level_starts[1:]):  # parents precede children: one level at a time
             p = self.parents[lo:hi]
-            out[n + lo:n + hi] = 0.5 * (np.take(out, p[:, 0], axis=0) + np.take(out, p[:, 1], axis=0))
+            out[n + lo : n + hi] = 0.5 * (np.take(out, p[:, 0], axis=0) + np.take(out, p[:, 1], axis=0))
         return out
 
 
 # children of a face (a, b, c) whose split edges come first, as indices into (a, b, c, m_ab, m_bc, m_ca)
 _GREEN1 = np.array([[0, 3, 2], [3, 1, 2]])  # ab split
-_GREEN2 = (np.array([[3, 1, 4], [0, 3, 4], [0, 4, 2]]),  # ab, bc split: quad (a, m_ab, m_bc, c) cut along a-m_bc
-           np.array([[3, 1, 4], [0, 3, 2], [3, 4, 2]]))  # ... or along m_ab-c
+_GREEN2 = (
+    np.array([[3, 1, 4], [0, 3, 4], [0, 4, 2]]),  # ab, bc split: quad (a, m_ab, m_bc, c) cut along a-m_bc
+    np.array([[3, 1, 4], [0, 3, 2], [3, 4, 2]]),
+)  # ... or along m_ab-c
 _RED = np.array([[0, 3, 5], [3, 1, 4], [5, 4, 2], [3, 4, 5]])
 
 
@@ -146,8 +148,7 @@ def _too_long(X: np.ndarray, XT: np.ndarray, T: np.ndarray, ids: np.ndarray, lim
     return out
 
 
-def refine_faces(vertices, faces, face_mask, max_edge: float, max_level: int = 3, *,
-                 split_if=None) -> tuple[np.ndarray, np.ndarray, Refinement]:
+def refine_faces(vertices, faces, face_mask, max_edge: float, max_level: int = 3, *, split_if=None) -> tuple[np.ndarray, np.ndarray, Refinement]:
     """Conforming midpoint (red-green) refinement of the faces ``face_mask`` longer than ``max_edge``.
 
     Parameters
@@ -240,7 +241,7 @@ def refine_faces(vertices, faces, face_mask, max_edge: float, max_level: int = 3
         s = ns == 2
         Qs = _rows(Q, s)
         P = np.take(X, Qs, axis=0)
-        diag = (((P[:, 0] - P[:, 4]) ** 2).sum(1) <= ((P[:, 3] - P[:, 2]) ** 2).sum(1))  # the shorter diagonal
+        diag = ((P[:, 0] - P[:, 4]) ** 2).sum(1) <= ((P[:, 3] - P[:, 2]) ** 2).sum(1)  # the shorter diagonal
         kids.append(np.where(np.repeat(diag, 3)[:, None], _children(Qs, _GREEN2[0]), _children(Qs, _GREEN2[1])))
         s = ns == 3
         kids.append(_children(_rows(Q, s), _RED))

@@ -18,13 +18,36 @@ import numpy as np
 
 from smartshapes.errors import BadInput
 
-__all__ = ["Camera", "default_camera", "render_frame", "contact_sheet", "save_png", "curvature_colors", "feature_colors", "render_sequence", "WATER", "FEATURE_COLORS"]
+__all__ = [
+    "Camera",
+    "default_camera",
+    "render_frame",
+    "contact_sheet",
+    "save_png",
+    "curvature_colors",
+    "feature_colors",
+    "render_sequence",
+    "WATER",
+    "FEATURE_COLORS",
+]
 
 WATER = np.array([110, 160, 205], dtype=np.uint8)
 #: distinct colours for features (cycled)
 FEATURE_COLORS = np.array(
-    [[230, 80, 60], [250, 170, 40], [90, 190, 90], [170, 90, 200], [240, 120, 180], [60, 200, 200],
-     [200, 200, 60], [140, 100, 60], [255, 255, 255], [120, 120, 255]], dtype=np.uint8)
+    [
+        [230, 80, 60],
+        [250, 170, 40],
+        [90, 190, 90],
+        [170, 90, 200],
+        [240, 120, 180],
+        [60, 200, 200],
+        [200, 200, 60],
+        [140, 100, 60],
+        [255, 255, 255],
+        [120, 120, 255],
+    ],
+    dtype=np.uint8,
+)
 
 
 class Camera:
@@ -157,7 +180,7 @@ def contact_sheet(images: Sequence[np.ndarray], *, columns: int | None = None, l
     for i, im in enumerate(images):
         r, c = divmod(i, cols)
         y, x = pad + r * (H + label_h + pad), pad + c * (W + pad)
-        sheet[y:y + H, x:x + W] = im[:H, :W]
+        sheet[y : y + H, x : x + W] = im[:H, :W]
     if labels:
         from PIL import Image, ImageDraw
 
@@ -205,8 +228,16 @@ def feature_colors(labels: np.ndarray, *, base=WATER) -> np.ndarray:
     return col
 
 
-def render_sequence(seq, frames: Sequence[int], *, features=None, size: tuple[int, int] = (320, 240), columns: int | None = None,
-                    camera: Camera | None = None, color_by: str = "water") -> np.ndarray:
+def render_sequence(
+    seq,
+    frames: Sequence[int],
+    *,
+    features=None,
+    size: tuple[int, int] = (320, 240),
+    columns: int | None = None,
+    camera: Camera | None = None,
+    color_by: str = "water",
+) -> np.ndarray:
     """A contact sheet of some frames of a sequence, one labelled tile per frame.
 
     Parameters

@@ -42,7 +42,16 @@ from smartshapes.fluids import operators as ops
 from smartshapes.fluids.patch import part_border, rasterise_uv, smooth_part
 from smartshapes.fluids.segmentation import FrameFeature
 
-__all__ = ["MeshFrame", "TextureFrame", "FrameRep", "FeatureRepresentation", "represent_feature", "feature_patch", "open_patches", "auto_texture_size"]
+__all__ = [
+    "MeshFrame",
+    "TextureFrame",
+    "FrameRep",
+    "FeatureRepresentation",
+    "represent_feature",
+    "feature_patch",
+    "open_patches",
+    "auto_texture_size",
+]
 
 
 @dataclass(eq=False)
@@ -267,7 +276,9 @@ def represent_feature(
     """
     if not frames:
         raise BadInput("cannot represent an empty feature")
-    if texture_size is not None and (isinstance(texture_size, bool) or not isinstance(texture_size, (int, np.integer)) or not 4 <= texture_size <= 1024):
+    if texture_size is not None and (
+        isinstance(texture_size, bool) or not isinstance(texture_size, (int, np.integer)) or not 4 <= texture_size <= 1024
+    ):
         raise BadInput(f"texture_size must be a whole number in 4..1024, got {texture_size!r}")
     if patches is None:
         patches, nsum = open_patches(frames, margin=margin)
@@ -300,6 +311,16 @@ def represent_feature(
         ln = np.linalg.norm(nt, axis=2, keepdims=True)
         nt = np.divide(nt, ln, out=np.zeros_like(nt), where=ln > 1e-12)
         ql = (p.S - origin) @ axes.T
-        reps.append(TextureFrame(ff.frame, centre, half, tex[..., :3].astype(np.float32), nt.astype(np.float32), cover,
-                                 float(ql[:, 2].max() - ql[:, 2].min()), float(q[:, 2].mean())))
+        reps.append(
+            TextureFrame(
+                ff.frame,
+                centre,
+                half,
+                tex[..., :3].astype(np.float32),
+                nt.astype(np.float32),
+                cover,
+                float(ql[:, 2].max() - ql[:, 2].min()),
+                float(q[:, 2].mean()),
+            )
+        )
     return FeatureRepresentation(reps, axes, origin, None, source, int(feature_id), float(fps))

@@ -65,8 +65,18 @@ class FrameFeature:
         }
 
 
-def segment(V: np.ndarray, F: np.ndarray, R: np.ndarray, *, frame: int, indptr: np.ndarray, indices: np.ndarray,
-            mesh_boundary: np.ndarray, adjacency=None, min_vertices: int = 1) -> list[FrameFeature]:
+def segment(
+    V: np.ndarray,
+    F: np.ndarray,
+    R: np.ndarray,
+    *,
+    frame: int,
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    mesh_boundary: np.ndarray,
+    adjacency=None,
+    min_vertices: int = 1,
+) -> list[FrameFeature]:
     """Connected components of ``R`` as frame features (Eq. 4.21).
 
     Parameters
@@ -97,10 +107,9 @@ def segment(V: np.ndarray, F: np.ndarray, R: np.ndarray, *, frame: int, indptr: 
     for c in range(count):
         if stats["n_vertices"][c] < min_vertices:
             continue
-        ids = ids_sorted[bounds[c]:bounds[c + 1]]
+        ids = ids_sorted[bounds[c] : bounds[c + 1]]
         ids.setflags(write=False)
         cen = stats["centroid"][c].copy()
         cen.setflags(write=False)
-        out.append(FrameFeature(int(frame), len(out), ids, cen, float(stats["area"][c]),
-                                float(stats["volume"][c]), bool(stats["closed"][c])))
+        out.append(FrameFeature(int(frame), len(out), ids, cen, float(stats["area"][c]), float(stats["volume"][c]), bool(stats["closed"][c])))
     return out

@@ -56,8 +56,24 @@ from smartshapes.fluids.detection import curvature
 
 __all__ = ["DESCRIPTOR_NAMES", "Temporality", "frame_descriptors", "classify_descriptors", "temporality"]
 
-DESCRIPTOR_NAMES = ("area", "volume", "components", "extent_x", "extent_y", "extent_z", "mean_x", "mean_y", "mean_z",
-                    "std_x", "std_y", "std_z", "mean_abs_curv", "curv_p90", "curv_p99", "vertices")
+DESCRIPTOR_NAMES = (
+    "area",
+    "volume",
+    "components",
+    "extent_x",
+    "extent_y",
+    "extent_z",
+    "mean_x",
+    "mean_y",
+    "mean_z",
+    "std_x",
+    "std_y",
+    "std_z",
+    "mean_abs_curv",
+    "curv_p90",
+    "curv_p99",
+    "vertices",
+)
 PERIODIC_MIN = 0.5
 TREND_MIN = 0.3
 CHANGE_MIN = 0.08
@@ -81,8 +97,10 @@ def frame_descriptors(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     mean = w @ V
     std = np.sqrt(np.maximum(w @ (V - mean) ** 2, 0))
     ext = V.max(axis=0) - V.min(axis=0)
-    return np.array([area, volume, ncomp, *ext, *mean, *std, float(w @ np.abs(curv)),
-                     float(np.percentile(curv, 90)), float(np.percentile(curv, 99)), len(V)], dtype=np.float64)
+    return np.array(
+        [area, volume, ncomp, *ext, *mean, *std, float(w @ np.abs(curv)), float(np.percentile(curv, 90)), float(np.percentile(curv, 99)), len(V)],
+        dtype=np.float64,
+    )
 
 
 @dataclass(frozen=True)
@@ -99,10 +117,16 @@ class Temporality:
     changing: str = ""  #: the descriptor that changes most
 
     def to_dict(self) -> dict:
-        return {"temporality": self.kind, "confidence": round(self.confidence, 3), "period": self.period,
-                "recurrence": round(self.recurrence, 3), "trend": round(self.trend, 3),
-                "change": round(self.change, 3), "changing": self.changing,
-                "lag_distance": [round(float(x), 4) for x in self.lag_distance]}
+        return {
+            "temporality": self.kind,
+            "confidence": round(self.confidence, 3),
+            "period": self.period,
+            "recurrence": round(self.recurrence, 3),
+            "trend": round(self.trend, 3),
+            "change": round(self.change, 3),
+            "changing": self.changing,
+            "lag_distance": [round(float(x), 4) for x in self.lag_distance],
+        }
 
 
 def classify_descriptors(D: np.ndarray) -> Temporality:

@@ -34,9 +34,27 @@ from smartshapes.fluids.groups import FeatureGroup, copy_group, feature_ids
 from smartshapes.fluids.insertion import InsertResult, Placement, TargetFrame, insert_frame
 from smartshapes.fluids.representation import FeatureRepresentation, _local_frame, feature_patch, represent_feature
 
-__all__ = ["SpaceTimeTransform", "PasteFrame", "PasteReport", "CutReport", "copy_feature", "copy_group", "copy_features", "cut_frames",
-           "paste_frames", "placement_for", "timeline", "group_timeline", "fade_weight", "write_frames_like", "euler_matrix", "paste_edits",
-           "cut_edits", "FeatureGroup", "path_offsets"]
+__all__ = [
+    "SpaceTimeTransform",
+    "PasteFrame",
+    "PasteReport",
+    "CutReport",
+    "copy_feature",
+    "copy_group",
+    "copy_features",
+    "cut_frames",
+    "paste_frames",
+    "placement_for",
+    "timeline",
+    "group_timeline",
+    "fade_weight",
+    "write_frames_like",
+    "euler_matrix",
+    "paste_edits",
+    "cut_edits",
+    "FeatureGroup",
+    "path_offsets",
+]
 
 
 def euler_matrix(degrees) -> np.ndarray:
@@ -211,8 +229,9 @@ def placement_for(rep: FeatureRepresentation | FeatureGroup, tr: SpaceTimeTransf
     return Placement(p, M, tr.scale, rep.anchor())
 
 
-def copy_feature(seq: MeshSequence | str | os.PathLike, fs: FeatureSet, feature_id: int, *, margin: int = 2,
-                 texture_size: int | None = None, fps: float = 0.0) -> FeatureRepresentation:
+def copy_feature(
+    seq: MeshSequence | str | os.PathLike, fs: FeatureSet, feature_id: int, *, margin: int = 2, texture_size: int | None = None, fps: float = 0.0
+) -> FeatureRepresentation:
     """Copy (4.3.5): the representation of space-time feature ``feature_id``."""
     seq = open_sequence(seq)
     check_same_sequence(fs, seq)  # the core check feature_set.same_sequence (thesis 3.1.2)
@@ -223,8 +242,15 @@ def copy_feature(seq: MeshSequence | str | os.PathLike, fs: FeatureSet, feature_
     return represent_feature(frames, margin=margin, texture_size=texture_size, source=str(seq.source), feature_id=int(feature_id), fps=fps)
 
 
-def copy_features(seq: MeshSequence | str | os.PathLike, fs: FeatureSet, ids: int | Sequence[int], *, margin: int = 2,
-                  texture_size: int | None = None, fps: float = 0.0) -> FeatureRepresentation | FeatureGroup:
+def copy_features(
+    seq: MeshSequence | str | os.PathLike,
+    fs: FeatureSet,
+    ids: int | Sequence[int],
+    *,
+    margin: int = 2,
+    texture_size: int | None = None,
+    fps: float = 0.0,
+) -> FeatureRepresentation | FeatureGroup:
     """Copy (4.3.5) one feature (an int, or a list of one) or a feature group (several ids, :func:`copy_group`)."""
     ids = [ids] if isinstance(ids, (int, np.integer)) and not isinstance(ids, bool) else list(ids)
     if len(ids) == 1:
@@ -289,8 +315,9 @@ def _cut_plan(fs: FeatureSet, ids) -> dict[int, list]:
     return plan
 
 
-def cut_edits(seq: MeshSequence | str | os.PathLike, fs: FeatureSet, feature_id: int | Sequence[int], *, margin: int = 2,
-              report: CutReport | None = None) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+def cut_edits(
+    seq: MeshSequence | str | os.PathLike, fs: FeatureSet, feature_id: int | Sequence[int], *, margin: int = 2, report: CutReport | None = None
+) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     """Cut (4.3.5) one feature or a group (several ids), only the frames it changes: ``{frame: (V, F)}`` (see :func:`cut_frames`)."""
     seq = open_sequence(seq)
     _check_same(seq, fs)
@@ -301,8 +328,9 @@ def cut_edits(seq: MeshSequence | str | os.PathLike, fs: FeatureSet, feature_id:
     return out
 
 
-def cut_frames(seq: MeshSequence | str | os.PathLike, fs: FeatureSet, feature_id: int | Sequence[int], *, margin: int = 2,
-               report: CutReport | None = None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+def cut_frames(
+    seq: MeshSequence | str | os.PathLike, fs: FeatureSet, feature_id: int | Sequence[int], *, margin: int = 2, report: CutReport | None = None
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """Cut (4.3.5): every frame of ``seq``, with the feature (or every feature of a group) removed where it exists.
 
     Open frame features: the vertices of ``S`` (the feature dilated by ``margin``) move to ``S'``;
@@ -380,8 +408,13 @@ def _centre_at(rep: FeatureRepresentation, u: float) -> np.ndarray:
     return (1 - w) * C[k0] + w * C[k0 + 1]
 
 
-def path_offsets(members: Sequence[FeatureRepresentation], plans: Sequence[dict[int, PasteFrame]], moved: Sequence[bool],
-                 tr: SpaceTimeTransform, placement: Placement) -> dict[int, np.ndarray]:
+def path_offsets(
+    members: Sequence[FeatureRepresentation],
+    plans: Sequence[dict[int, PasteFrame]],
+    moved: Sequence[bool],
+    tr: SpaceTimeTransform,
+    placement: Placement,
+) -> dict[int, np.ndarray]:
     """Trajectory editing (4.3.5) of a paste: ``{target frame: local offset}`` of the moved members.
 
     At each key ``(T, X)`` of ``tr.path`` the world offset is ``X - c(T)`` (``c`` the mean placed
@@ -432,19 +465,34 @@ def _paste_into(V, F, t, pastes: list[_Paste], report, refine=True):
             if report is not None:
                 mags = np.linalg.norm(res.displacement, axis=1) if len(res.displacement) else np.zeros(0)
                 inside = mags[res.coverage > 0.5] if len(mags) else mags
-                report.entries.append({"paste": j, "feature": int(rep.feature_id), "target_frame": t, "k": k, "blend": blend, "weight": pf.weight,
-                                       "max_displacement": float(mags.max()) if mags.size else 0.0,
-                                       "median_displacement": float(np.median(inside)) if inside.size else 0.0,
-                                       "p90_displacement": float(np.quantile(inside, 0.9)) if inside.size else 0.0,
-                                       "moved": int(len(res.moved)), "added": res.added,
-                                       "centre": [float(x) for x in ps.placement.to_world(rep.frames[k].centre + rep.offsets[k])]})
+                report.entries.append(
+                    {
+                        "paste": j,
+                        "feature": int(rep.feature_id),
+                        "target_frame": t,
+                        "k": k,
+                        "blend": blend,
+                        "weight": pf.weight,
+                        "max_displacement": float(mags.max()) if mags.size else 0.0,
+                        "median_displacement": float(np.median(inside)) if inside.size else 0.0,
+                        "p90_displacement": float(np.quantile(inside, 0.9)) if inside.size else 0.0,
+                        "moved": int(len(res.moved)),
+                        "added": res.added,
+                        "centre": [float(x) for x in ps.placement.to_world(rep.frames[k].centre + rep.offsets[k])],
+                    }
+                )
             V, F = res.vertices, res.faces
             tf = TargetFrame.from_arrays(V, F) if res.added else TargetFrame(V, F, tf.indptr, tf.indices, tf.mesh_boundary)
     return V, F
 
 
-def paste_frames(target: MeshSequence | str | os.PathLike, pastes: Sequence[tuple[FeatureRepresentation | FeatureGroup, SpaceTimeTransform]],
-                 *, report: PasteReport | None = None, refine: bool = True) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+def paste_frames(
+    target: MeshSequence | str | os.PathLike,
+    pastes: Sequence[tuple[FeatureRepresentation | FeatureGroup, SpaceTimeTransform]],
+    *,
+    report: PasteReport | None = None,
+    refine: bool = True,
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """Paste (4.3.5): every frame of ``target`` with the features pasted, in order.
 
     Parameters
@@ -468,8 +516,13 @@ def paste_frames(target: MeshSequence | str | os.PathLike, pastes: Sequence[tupl
         yield _paste_into(fr.vertices, fr.faces, t, plans, report, refine)
 
 
-def paste_edits(target: MeshSequence | str | os.PathLike, pastes: Sequence[tuple[FeatureRepresentation | FeatureGroup, SpaceTimeTransform]],
-                *, report: PasteReport | None = None, refine: bool = True) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+def paste_edits(
+    target: MeshSequence | str | os.PathLike,
+    pastes: Sequence[tuple[FeatureRepresentation | FeatureGroup, SpaceTimeTransform]],
+    *,
+    report: PasteReport | None = None,
+    refine: bool = True,
+) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     """Paste (4.3.5), only the frames it changes: ``{frame: (V, F)}`` (see :func:`paste_frames`)."""
     seq = open_sequence(target)
     plans = _paste_plans(len(seq), pastes)
@@ -483,8 +536,9 @@ def paste_edits(target: MeshSequence | str | os.PathLike, pastes: Sequence[tuple
 _NUM = re.compile(r"^(?P<prefix>.*?)(?P<num>\d+)$")
 
 
-def write_frames_like(seq: MeshSequence, frames: Iterable[tuple[np.ndarray, np.ndarray]], out: str | os.PathLike,
-                      *, overwrite: bool = False) -> list[Path]:
+def write_frames_like(
+    seq: MeshSequence, frames: Iterable[tuple[np.ndarray, np.ndarray]], out: str | os.PathLike, *, overwrite: bool = False
+) -> list[Path]:
     """Write frames into folder ``out`` with the same names, numbering and format as ``seq``.
 
     The folder is created if needed; ``out`` must not be the source folder (the input is never

@@ -89,7 +89,17 @@ def _cmd_deform(args: argparse.Namespace) -> int:
         summary = res.summary()
     save_object(out, args.output)
     violations = g.checks.violations(out)
-    summary.update({"grammar": g.name, "tool": args.tool, "element": args.element, "radius": radius, "elements": len(out), "violations": len(violations), "output": str(args.output)})
+    summary.update(
+        {
+            "grammar": g.name,
+            "tool": args.tool,
+            "element": args.element,
+            "radius": radius,
+            "elements": len(out),
+            "violations": len(violations),
+            "output": str(args.output),
+        }
+    )
     print(json.dumps(summary, indent=None if args.quiet_json else 1))
     return 0
 
@@ -97,7 +107,24 @@ def _cmd_deform(args: argparse.Namespace) -> int:
 def _cmd_check(args: argparse.Namespace) -> int:
     g, root = _load(args.object, args.grammar)
     v = g.checks.violations(root)
-    print(json.dumps([{"check": x.check, "kind": x.kind, "element": x.element_id, "type": x.element_type, "magnitude": x.magnitude, "tolerance": x.tolerance, "unit": x.unit, "detail": x.detail} for x in v], indent=1))
+    print(
+        json.dumps(
+            [
+                {
+                    "check": x.check,
+                    "kind": x.kind,
+                    "element": x.element_id,
+                    "type": x.element_type,
+                    "magnitude": x.magnitude,
+                    "tolerance": x.tolerance,
+                    "unit": x.unit,
+                    "detail": x.detail,
+                }
+                for x in v
+            ],
+            indent=1,
+        )
+    )
     if v:
         print(f"{len(v)} coherency violation(s) under grammar {g.name!r}", file=sys.stderr)
         return 1
@@ -139,23 +166,45 @@ def register(parser: argparse.ArgumentParser) -> None:
     p = sub.add_parser("new", help="make an example object (procedural, deterministic under --seed) as element JSON")
     p.add_argument("kind", choices=sorted(KINDS), help="; ".join(f"{k}: --size counts {v[0]}" for k, v in KINDS.items()))
     p.add_argument("--seed", type=ct.seed(), default=0, help="random seed (same seed, same object; default 0)")
-    p.add_argument("--size", type=ct.count(100_000), default=None, help="how big (see kind); defaults: " + ", ".join(f"{k} {v[1]}" for k, v in KINDS.items()))
-    p.add_argument("--footprint", choices=("rect", "L", "T", "U"), default=None,
-                   help="house only: the ground plan, a rectangle or an orthogonal L, T or U (default rect)")
+    p.add_argument(
+        "--size", type=ct.count(100_000), default=None, help="how big (see kind); defaults: " + ", ".join(f"{k} {v[1]}" for k, v in KINDS.items())
+    )
+    p.add_argument(
+        "--footprint",
+        choices=("rect", "L", "T", "U"),
+        default=None,
+        help="house only: the ground plan, a rectangle or an orthogonal L, T or U (default rect)",
+    )
     p.add_argument("-o", "--output", type=Path, required=True, help="OBJ.json to write")
     p.set_defaults(func=_cmd_new)
 
     p = sub.add_parser("deform", help="apply one edit, interpreted by the grammar's rules so the object stays coherent (or --naive)")
     p.add_argument("object", type=Path, help="OBJ.json (element JSON; never modified)")
-    p.add_argument("--grammar", choices=sorted(GRAMMARS), default=None, help="grammar interpreting the edit (default: the one made for the object's root type)")
-    p.add_argument("--tool", choices=TOOLS, required=True, help="sculpt: brush drag; affine: shear-stretch (or --matrix); translate; scale (--by = factors); radius (drag up thickens); color (--by = RGB)")
+    p.add_argument(
+        "--grammar", choices=sorted(GRAMMARS), default=None, help="grammar interpreting the edit (default: the one made for the object's root type)"
+    )
+    p.add_argument(
+        "--tool",
+        choices=TOOLS,
+        required=True,
+        help="sculpt: brush drag; affine: shear-stretch (or --matrix); translate; scale (--by = factors); radius (drag up thickens); color (--by = RGB)",
+    )
     p.add_argument("--element", default=None, help="id of the element edited locally (then --at is its anchor and is ignored)")
     p.add_argument("--at", default=None, type=ct.vector_text(3, bound=1e6), help="X,Y,Z where the tool grabs the object (m)")
-    p.add_argument("--by", required=True, type=ct.vector_text(3, bound=1e6, names="DX,DY,DZ"), help="DX,DY,DZ: the drag (m), or scale factors, or an RGB colour")
+    p.add_argument(
+        "--by", required=True, type=ct.vector_text(3, bound=1e6, names="DX,DY,DZ"), help="DX,DY,DZ: the drag (m), or scale factors, or an RGB colour"
+    )
     p.add_argument("--radius", type=ct.positive(hi=1e6), default=None, help="brush falloff radius R (m); default a fifth of the object's size")
-    p.add_argument("--matrix", default=None, type=ct.vector_text(12, bound=1e6, names="a 3x4 matrix, row by row"), help="affine tool: 12 numbers, a 3x4 matrix row by row")
+    p.add_argument(
+        "--matrix",
+        default=None,
+        type=ct.vector_text(12, bound=1e6, names="a 3x4 matrix, row by row"),
+        help="affine tool: 12 numbers, a 3x4 matrix row by row",
+    )
     p.add_argument("--persistent", action="store_true", help="tag the edited element persistent: later global edits keep its shape")
-    p.add_argument("--rules-off", default="", help="comma-separated rule names to switch off for this edit ('smartshapes grammars rules NAME' lists them)")
+    p.add_argument(
+        "--rules-off", default="", help="comma-separated rule names to switch off for this edit ('smartshapes grammars rules NAME' lists them)"
+    )
     p.add_argument("--naive", action="store_true", help="the same edit without any grammar (each element deformed on its own), for comparison")
     p.add_argument("--quiet-json", action="store_true", help="print the summary on one line")
     p.add_argument("-o", "--output", type=Path, required=True, help="OUT.json to write")

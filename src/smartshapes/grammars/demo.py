@@ -123,7 +123,12 @@ def grammars_section(out_dir: Path, seed: int) -> list[DemoItem]:
             naive_target = eid if eid is None or any(e.id == eid for e in naive.preorder()) else None
             naive = naive_deform(g, naive, d, element=naive_target)
         vg, vn = g.checks.violations(state), g.checks.violations(naive)
-        png = _panels(out_dir / f"{name}.png", [root, state, naive], ["initial", f"grammar: {len(vg)} violations", f"naive: {len(vn)} violations"], elevation=35.0 if name in ("forest", "village", "scene") else 20.0)
+        png = _panels(
+            out_dir / f"{name}.png",
+            [root, state, naive],
+            ["initial", f"grammar: {len(vg)} violations", f"naive: {len(vn)} violations"],
+            elevation=35.0 if name in ("forest", "village", "scene") else 20.0,
+        )
         glb = export_object(state, out_dir / f"{name}.glb")
         save_object(state, out_dir / f"{name}.json")
         figures = {"elements_before": len(root), "elements_after": len(state), "violations_grammar": len(vg), "violations_naive": len(vn)}
@@ -137,7 +142,14 @@ def grammars_section(out_dir: Path, seed: int) -> list[DemoItem]:
                 figures,
             )
         )
-        items.append(DemoItem(f"{name.capitalize()} after the edits (GLB)", glb, f"The grammar result with colours: {len(state)} elements.", {"elements": len(state)}))
+        items.append(
+            DemoItem(
+                f"{name.capitalize()} after the edits (GLB)",
+                glb,
+                f"The grammar result with colours: {len(state)} elements.",
+                {"elements": len(state)},
+            )
+        )
     items.append(_persistence(out_dir, seed))
     return items
 
@@ -156,6 +168,7 @@ def _persistence(out_dir: Path, seed: int) -> DemoItem:
     orange = [0.95, 0.55, 0.1]
     squeeze = Scale([0.55, 0.55, 1.0], np.r_[np.asarray(f.params["boundary"]).mean(axis=0), 0.0])
     chosen = None
+
     def edit(t, persistent=False):
         """Paint the tree orange (so it shows), then bend it."""
         painted = deform(g, f, Colour(orange, crown_centres([t])[0], 0.5), element=t.id).root
@@ -176,7 +189,13 @@ def _persistence(out_dir: Path, seed: int) -> DemoItem:
     kept_local = edit(t, persistent=True)
     kept = deform(g, kept_local, squeeze).root
     residual = rigid_residual(shape_signature(kept_local.find(t.id)), shape_signature(kept.find(t.id)))
-    png = _panels(out_dir / "persistence.png", [f, local, lost, kept], ["(a) initial", "(b) one tree bent", "(c) squeeze: edit lost", "(d) persistent: kept"], size=320, elevation=55.0)
+    png = _panels(
+        out_dir / "persistence.png",
+        [f, local, lost, kept],
+        ["(a) initial", "(b) one tree bent", "(c) squeeze: edit lost", "(d) persistent: kept"],
+        size=320,
+        elevation=55.0,
+    )
     return DemoItem(
         "Persistent editing (Fig. 3.42)",
         png,

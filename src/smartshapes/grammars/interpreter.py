@@ -322,7 +322,9 @@ def deform(
     return EditResult(work, fa, interp.rewrites, len(interp.terminals), dict(interp.rules_used))
 
 
-def naive_deform(grammar: Grammar, root: Element, deformation: Deformation, *, element: Element | str | None = None, inplace: bool = False) -> Element:
+def naive_deform(
+    grammar: Grammar, root: Element, deformation: Deformation, *, element: Element | str | None = None, inplace: bool = False
+) -> Element:
     """The same edit without any grammar: ``d`` applied to each element's visual representation on its own.
 
     This is the "classical" object deformation of thesis 3.4.2.1 (Fig. 3.4): every element of

@@ -146,7 +146,9 @@ def _light_trees(parts: _Parts, trees: list[Element]) -> None:
     parts.add("foliage", Vc, Fc, _colours(fol, len(F0), len(trees)), trees, len(F0))
 
 
-_BOX_F = np.array([[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6], [0, 4, 5], [0, 5, 1], [1, 5, 6], [1, 6, 2], [2, 6, 7], [2, 7, 3], [3, 7, 4], [3, 4, 0]])
+_BOX_F = np.array(
+    [[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6], [0, 4, 5], [0, 5, 1], [1, 5, 6], [1, 6, 2], [2, 6, 7], [2, 7, 3], [3, 7, 4], [3, 4, 0]]
+)
 
 
 def _walls(parts: _Parts, walls: list[Element], thickness: float = 0.25) -> None:
@@ -298,7 +300,16 @@ def export_object(root: Element, path: str | os.PathLike[str]) -> Path:
     return write_bytes_atomic(p, scene.export(file_type="glb"))
 
 
-def render_png(root: Element, path: str | os.PathLike[str], *, size: int = 640, azimuth: float = 35.0, elevation: float = 25.0, title: str | None = None, bounds: tuple[np.ndarray, np.ndarray] | None = None) -> Path:
+def render_png(
+    root: Element,
+    path: str | os.PathLike[str],
+    *,
+    size: int = 640,
+    azimuth: float = 35.0,
+    elevation: float = 25.0,
+    title: str | None = None,
+    bounds: tuple[np.ndarray, np.ndarray] | None = None,
+) -> Path:
     """Orthographic flat-shaded preview of the object (painter's algorithm), written atomically as PNG.
 
     ``bounds`` (lo (3,), hi (3,)) fixes the framing, so before / after / naive renders line up.

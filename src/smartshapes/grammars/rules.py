@@ -197,7 +197,9 @@ class Grammar:
         """
 
         def deco(fn: RuleFn) -> RuleFn:
-            self.add_rule(Rule(name, _kinds(types), _kinds(kinds), _relations(relations), fn, enabled, when, priority, doc or (fn.__doc__ or "").strip()))
+            self.add_rule(
+                Rule(name, _kinds(types), _kinds(kinds), _relations(relations), fn, enabled, when, priority, doc or (fn.__doc__ or "").strip())
+            )
             return fn
 
         return deco
@@ -326,14 +328,18 @@ class Grammar:
                 + " -- is this the right --grammar for this object?"
             )
         names = ", ".join(r.name for r in cands)
-        raise BadInput(f"every rule for a {sym.deformation.kind!r} deformation of a {sym.type!r} element reached from {sym.relation.value} is switched off ({names}); switch one back on")
+        raise BadInput(
+            f"every rule for a {sym.deformation.kind!r} deformation of a {sym.type!r} element reached from {sym.relation.value} is switched off ({names}); switch one back on"
+        )
 
     def applier(self, type: str, kind: str, geometric: bool) -> ApplyFn:
         fn = self._appliers.get((type, kind))
         if fn is None and geometric:
             fn = self._appliers.get((type, "geometric"))
         if fn is None:
-            raise BadInput(f"grammar {self.name!r} has no internal deformation for a {kind!r} deformation of a {type!r} element; register one with @grammar.internal({type!r}, {kind!r})")
+            raise BadInput(
+                f"grammar {self.name!r} has no internal deformation for a {kind!r} deformation of a {type!r} element; register one with @grammar.internal({type!r}, {kind!r})"
+            )
         return fn
 
     def naive_fn(self, type: str) -> ApplyFn:
@@ -370,7 +376,10 @@ class Grammar:
         return {
             "name": self.name,
             "doc": self.doc,
-            "types": {t: {"points": list(et.points), "colours": list(et.colours), "radius": et.radius, "doc": et.doc} for t, et in sorted(self.types.items())},
+            "types": {
+                t: {"points": list(et.points), "colours": list(et.colours), "radius": et.radius, "doc": et.doc}
+                for t, et in sorted(self.types.items())
+            },
             "rules": [
                 {
                     "name": r.name,
@@ -503,7 +512,9 @@ class Context:
         els = (elements,) if isinstance(elements, Element) else tuple(elements)
         return Symbol(els, deformation, els, Relation.SELF)
 
-    def send(self, elements: Sequence[Element] | Element, deformation: Deformation, emitter: Element | None, relation: Relation | None = None) -> Symbol:
+    def send(
+        self, elements: Sequence[Element] | Element, deformation: Deformation, emitter: Element | None, relation: Relation | None = None
+    ) -> Symbol:
         """``(e, d, S)`` for any emitter (relation computed from the first element when omitted)."""
         return Symbol(elements, deformation, emitter, relation)
 

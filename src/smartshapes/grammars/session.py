@@ -35,13 +35,25 @@ class EditRecord:
     naive: bool = False
 
     def to_dict(self) -> dict[str, Any]:
-        return {"deformation": self.deformation.to_dict(), "element": self.element, "rules_off": list(self.rules_off), "persistent": self.persistent, "naive": self.naive}
+        return {
+            "deformation": self.deformation.to_dict(),
+            "element": self.element,
+            "rules_off": list(self.rules_off),
+            "persistent": self.persistent,
+            "naive": self.naive,
+        }
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "EditRecord":
         if not isinstance(d, dict) or "deformation" not in d:
             raise BadInput(f"an edit record needs a 'deformation', got {d!r:.80}")
-        return cls(deformation_from_dict(d["deformation"]), d.get("element"), tuple(d.get("rules_off", ())), bool(d.get("persistent", False)), bool(d.get("naive", False)))
+        return cls(
+            deformation_from_dict(d["deformation"]),
+            d.get("element"),
+            tuple(d.get("rules_off", ())),
+            bool(d.get("persistent", False)),
+            bool(d.get("naive", False)),
+        )
 
 
 def _run(grammar: Grammar, state: Element, rec: EditRecord) -> tuple[Element, Faithfulness | None]:
@@ -80,7 +92,9 @@ class EditSession:
         """The current object (do not mutate it; edits go through :meth:`apply`)."""
         return self._states[-1]
 
-    def apply(self, deformation: Deformation, *, element: str | None = None, rules_off: Iterable[str] = (), persistent: bool = False, naive: bool = False) -> Element:
+    def apply(
+        self, deformation: Deformation, *, element: str | None = None, rules_off: Iterable[str] = (), persistent: bool = False, naive: bool = False
+    ) -> Element:
         """Interpret and apply one edit; clears the redo stack; returns the new state."""
         rec = EditRecord(deformation, element, tuple(rules_off), persistent, naive)
         new, self.last_faithfulness = _run(self.grammar, self.state, rec)

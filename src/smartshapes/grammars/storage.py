@@ -35,7 +35,7 @@ def load_object(path: str | os.PathLike[str], grammar=None) -> Element:
     except BadInput as exc:
         msg = str(exc)
         if msg.startswith(str(p)):
-            msg = msg[len(str(p)):].lstrip(": ")
+            msg = msg[len(str(p)) :].lstrip(": ")
         raise BadFile(p, msg, "write it with 'smartshapes grammars new' or Element.to_json") from None
     if grammar is not None:
         try:

@@ -141,7 +141,9 @@ class Terminal:
 
     __slots__ = ("elements", "deformation", "apply", "phase", "rule")
 
-    def __init__(self, elements: Element | Sequence[Element], deformation: Deformation, apply: Callable[[list, Any], None], *, phase: int = PHASE_INTERNAL):
+    def __init__(
+        self, elements: Element | Sequence[Element], deformation: Deformation, apply: Callable[[list, Any], None], *, phase: int = PHASE_INTERNAL
+    ):
         self.elements = (elements,) if isinstance(elements, Element) else tuple(elements)
         self.deformation = deformation
         self.apply = apply

@@ -58,7 +58,9 @@ def tool_deformation(tool: str, at, by, radius: float, *, matrix=None) -> Deform
         A[:3, 2] += by / float(radius)
         A[:3, 3] = at - A[:3, :3] @ at
         if A[2, 2] <= 0:
-            raise BadInput(f"degenerate edit: an affine drag of {by[2]:g} m down over a radius of {radius:g} m flattens the object; use a larger --radius")
+            raise BadInput(
+                f"degenerate edit: an affine drag of {by[2]:g} m down over a radius of {radius:g} m flattens the object; use a larger --radius"
+            )
         return Affine(A)
     if tool == "radius":
         return RadiusChange(at, radius, by[2] / float(radius))

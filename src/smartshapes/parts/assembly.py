@@ -61,8 +61,22 @@ __all__ = ["Assembly", "load_assembly", "save_assembly", "assembly_from_parts", 
 ASSEMBLY_FORMATS = (".ldr", ".mpd", ".glb", ".gltf", ".obj", ".ply", ".stl", ".off", ".json")
 
 _PALETTE = np.array(
-    [[230, 159, 0], [86, 180, 233], [0, 158, 115], [240, 228, 66], [0, 114, 178], [213, 94, 0], [204, 121, 167],
-     [150, 150, 150], [120, 80, 40], [160, 60, 200], [40, 170, 170], [200, 40, 60]], dtype=np.uint8)
+    [
+        [230, 159, 0],
+        [86, 180, 233],
+        [0, 158, 115],
+        [240, 228, 66],
+        [0, 114, 178],
+        [213, 94, 0],
+        [204, 121, 167],
+        [150, 150, 150],
+        [120, 80, 40],
+        [160, 60, 200],
+        [40, 170, 170],
+        [200, 40, 60],
+    ],
+    dtype=np.uint8,
+)
 
 
 def box_mesh(lo: Any, hi: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -110,7 +124,9 @@ class Assembly:
 
     def __post_init__(self) -> None:
         if len(self.vertices) != self.graph.n or len(self.faces) != self.graph.n:
-            raise BadInput(f"assembly {self.graph.name!r}: {self.graph.n} parts but {len(self.vertices)} vertex arrays and {len(self.faces)} face arrays")
+            raise BadInput(
+                f"assembly {self.graph.name!r}: {self.graph.n} parts but {len(self.vertices)} vertex arrays and {len(self.faces)} face arrays"
+            )
         self.vertices = [np.asarray(v, dtype=np.float64).reshape(-1, 3) for v in self.vertices]
         self.faces = [np.asarray(f, dtype=np.int64).reshape(-1, 3) for f in self.faces]
         if self.connectors is not None and len(self.connectors) != self.graph.n:
@@ -151,9 +167,31 @@ class Assembly:
 
     def copy(self) -> "Assembly":
         g = self.graph
-        g2 = ShapeGraph(list(g.ids), list(g.types), g.bboxes.copy(), g.edges.copy(), g.rigid.copy(), g.colors.copy(), list(g.names), g.name, g.source, g.units, g.mesh, g.poses.copy(),
-                        list(g.kinds), g.codes.copy(), list(g.groups), [dict(s) for s in g.substructures])
-        out = Assembly(g2, [v.copy() for v in self.vertices], [f.copy() for f in self.faces], dict(self.meta), None if self.connectors is None else list(self.connectors))
+        g2 = ShapeGraph(
+            list(g.ids),
+            list(g.types),
+            g.bboxes.copy(),
+            g.edges.copy(),
+            g.rigid.copy(),
+            g.colors.copy(),
+            list(g.names),
+            g.name,
+            g.source,
+            g.units,
+            g.mesh,
+            g.poses.copy(),
+            list(g.kinds),
+            g.codes.copy(),
+            list(g.groups),
+            [dict(s) for s in g.substructures],
+        )
+        out = Assembly(
+            g2,
+            [v.copy() for v in self.vertices],
+            [f.copy() for f in self.faces],
+            dict(self.meta),
+            None if self.connectors is None else list(self.connectors),
+        )
         out.local = None if self.local is None else list(self.local)
         return out
 
@@ -187,7 +225,11 @@ def assembly_from_parts(
     parts = list(parts)
     where = where or name
     if len(parts) < 2:
-        raise BadFile(where, f"has {len(parts)} part{'s' if len(parts) != 1 else ''}; an assembly needs at least two parts to connect and swap", "segment the model into parts (nodes, groups or connected components)")
+        raise BadFile(
+            where,
+            f"has {len(parts)} part{'s' if len(parts) != 1 else ''}; an assembly needs at least two parts to connect and swap",
+            "segment the model into parts (nodes, groups or connected components)",
+        )
     ids = [str(p[0]) for p in parts]
     types = [str(p[1]) for p in parts]
     Vs, Fs = [], []
@@ -234,18 +276,18 @@ def _read_sidecar(path: Path | None) -> dict[str, Any]:
     p = check_input_file(path, formats=(".json",), what="labels sidecar")
     d = load_json(p, format="smartshapes.parts.labels")  # bounded parse + schema (smartshapes.core.schemas.PARTS_LABELS)
     if not isinstance(d, dict):
-        raise BadFile(p, "a labels sidecar must be a JSON object with \"labels\" (and optionally \"connections\", \"rigid\")")
+        raise BadFile(p, 'a labels sidecar must be a JSON object with "labels" (and optionally "connections", "rigid")')
     for key in d:
         if key not in ("labels", "connections", "rigid", "contact_tol", "name"):
             raise BadFile(p, f"unknown key {key!r}", "use labels, connections, rigid, contact_tol, name")
     if "labels" in d and not isinstance(d["labels"], (dict, list)):
-        raise BadFile(p, "\"labels\" must map part names to types, or list one type per part")
+        raise BadFile(p, '"labels" must map part names to types, or list one type per part')
     if "connections" in d and not (isinstance(d["connections"], list) and all(isinstance(c, list) and len(c) == 2 for c in d["connections"])):
-        raise BadFile(p, "\"connections\" must be a list of [part, part] pairs")
+        raise BadFile(p, '"connections" must be a list of [part, part] pairs')
     if "rigid" in d and not (isinstance(d["rigid"], list) and all(isinstance(x, str) for x in d["rigid"])):
-        raise BadFile(p, "\"rigid\" must be a list of part names or types")
+        raise BadFile(p, '"rigid" must be a list of part names or types')
     if "contact_tol" in d and not (isinstance(d["contact_tol"], (int, float)) and 0 <= d["contact_tol"] < 1):
-        raise BadFile(p, "\"contact_tol\" must be a fraction in [0, 1)")
+        raise BadFile(p, '"contact_tol" must be a fraction in [0, 1)')
     d["_path"] = str(p)
     return d
 
@@ -255,15 +297,23 @@ def _labels_for(names: list[str], side: dict[str, Any], where: str, *, need: boo
     src = side.get("_path", where)
     if labels is None:
         if need:
-            raise BadFile(where, f"its {len(names)} parts are unnamed connected components: their types need a labels sidecar", "pass --labels L.json with {\"labels\": [type per component]}")
+            raise BadFile(
+                where,
+                f"its {len(names)} parts are unnamed connected components: their types need a labels sidecar",
+                'pass --labels L.json with {"labels": [type per component]}',
+            )
         return [type_from_name(n) for n in names]
     if isinstance(labels, list):
         if len(labels) != len(names):
-            raise BadFile(src, f"\"labels\" lists {len(labels)} types but the model has {len(names)} parts", "give one type per part, in file order")
+            raise BadFile(src, f'"labels" lists {len(labels)} types but the model has {len(names)} parts', "give one type per part, in file order")
         return [str(t) for t in labels]
     missing = [n for n in names if n not in labels]
     if missing:
-        raise BadFile(src, f"\"labels\" gives no type for part {missing[0]!r}" + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""), "add the part to \"labels\"")
+        raise BadFile(
+            src,
+            f'"labels" gives no type for part {missing[0]!r}' + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""),
+            'add the part to "labels"',
+        )
     return [str(labels[n]) for n in names]
 
 
@@ -375,7 +425,9 @@ def _load_ldraw_assembly(p: Path, side: dict[str, Any], tol: float, skip: set[st
     model = read_ldraw(p, library=library, max_parts=DEFAULT_MAX_PARTS if max_parts is None else max_parts)
     insts = [q for q in model.parts if q.type not in skip and q.type.split()[0] not in skip]  # "Minifig" also skips "Minifig Headwear"
     if len(insts) < 2:
-        raise BadFile(p, f"has {len(insts)} part{'s' if len(insts) != 1 else ''} (after --skip); an assembly needs at least two parts to connect and swap")
+        raise BadFile(
+            p, f"has {len(insts)} part{'s' if len(insts) != 1 else ''} (after --skip); an assembly needs at least two parts to connect and swap"
+        )
     ids = [f"p{k}" for k in range(len(insts))]
     cons = _placed_connectors(insts)
     Vs = [q.vertices for q in insts]
@@ -385,14 +437,23 @@ def _load_ldraw_assembly(p: Path, side: dict[str, Any], tol: float, skip: set[st
         E = []
         for k, (a, b) in enumerate(side["connections"]):
             if str(a) not in index or str(b) not in index:
-                raise BadFile(side["_path"], f"connection {k} ({a!r}, {b!r}) names a part that does not exist", "use the part ids p0, p1, ... of the model")
+                raise BadFile(
+                    side["_path"], f"connection {k} ({a!r}, {b!r}) names a part that does not exist", "use the part ids p0, p1, ... of the model"
+                )
             E.append((index[str(a)], index[str(b)]))
         E = np.asarray(E, dtype=np.int64).reshape(-1, 2)
         kinds = ["contact"] * len(E)
         stats: dict[str, int] = {}
     else:
-        E, kinds, stats = ldraw_connections(cons, Vs, Fs, [q.description for q in insts], contact_tol=tol,
-                                            local=[(q.file.lower(), q.mesh.vertices, q.faces) for q in insts], poses=np.stack([q.matrix for q in insts]))
+        E, kinds, stats = ldraw_connections(
+            cons,
+            Vs,
+            Fs,
+            [q.description for q in insts],
+            contact_tol=tol,
+            local=[(q.file.lower(), q.mesh.vertices, q.faces) for q in insts],
+            poses=np.stack([q.matrix for q in insts]),
+        )
     bb = np.stack([np.stack([v.min(axis=0), v.max(axis=0)]) for v in Vs])
     used = {q.group for q in insts}
     keep_groups = set()
@@ -402,13 +463,43 @@ def _load_ldraw_assembly(p: Path, side: dict[str, Any], tol: float, skip: set[st
             keep_groups.add(gid)
             gid = byid[gid].parent
     subs = [{"id": s.id, "name": s.file, "class": s.file, "parent": s.parent, "pose": s.matrix} for s in model.submodels if s.id in keep_groups]
-    g = ShapeGraph(ids, [q.type for q in insts], bb, E, np.full(len(insts), bool(all_rigid)), np.array([q.color for q in insts], dtype=np.uint8), [q.file for q in insts],
-                   p.stem, str(p), "LDU", None, np.stack([q.matrix for q in insts]), kinds, np.array([q.color_code for q in insts], dtype=np.int64), [q.group for q in insts], subs)
+    g = ShapeGraph(
+        ids,
+        [q.type for q in insts],
+        bb,
+        E,
+        np.full(len(insts), bool(all_rigid)),
+        np.array([q.color for q in insts], dtype=np.uint8),
+        [q.file for q in insts],
+        p.stem,
+        str(p),
+        "LDU",
+        None,
+        np.stack([q.matrix for q in insts]),
+        kinds,
+        np.array([q.color_code for q in insts], dtype=np.int64),
+        [q.group for q in insts],
+        subs,
+    )
     cls = substructure_classes([g])
     for s in g.substructures:
         s["class"] = cls[(0, s["id"])] if s.get("parent") else s["name"]
-    asm = Assembly(g, Vs, Fs, {"source": str(p), "format": "ldraw", "library": str(model.library.root), "triangles": model.triangles, "quads": model.quads, "connections": stats, "contact_tol": tol,
-                                 "descriptions": {q.file: q.description for q in insts}}, cons)
+    asm = Assembly(
+        g,
+        Vs,
+        Fs,
+        {
+            "source": str(p),
+            "format": "ldraw",
+            "library": str(model.library.root),
+            "triangles": model.triangles,
+            "quads": model.quads,
+            "connections": stats,
+            "contact_tol": tol,
+            "descriptions": {q.file: q.description for q in insts},
+        },
+        cons,
+    )
     # world = L (W v) and the pose is [L W_R | L W_t], so in the pose's frame a vertex is v: the file's own
     asm.local = [(q.file.lower(), q.mesh.vertices, q.faces) for q in insts]
     return asm
@@ -455,13 +546,22 @@ def _load_mesh_assembly(p: Path, side: dict[str, Any], tol: float, skip: set[str
         for a, b in side["connections"]:
             if a not in by_name or b not in by_name:
                 missing = a if a not in by_name else b
-                raise BadFile(side["_path"], f"connection [{a!r}, {b!r}] names part {missing!r}, which is not in {p.name}", f"use the part names of the model ({', '.join(names[:6])}{', ...' if len(names) > 6 else ''})")
+                raise BadFile(
+                    side["_path"],
+                    f"connection [{a!r}, {b!r}] names part {missing!r}, which is not in {p.name}",
+                    f"use the part names of the model ({', '.join(names[:6])}{', ...' if len(names) > 6 else ''})",
+                )
             conns.append((by_name[a], by_name[b]))
         kept = {ids[k] for k in keep}
         conns = [(a, b) for a, b in conns if a in kept and b in kept]
     asm = assembly_from_parts(
-        [(ids[k], types[k], geo[names[k]][0], geo[names[k]][1]) for k in keep], connections=conns, name=p.stem, source=str(p),
-        rigid=[by_name.get(x, x) for x in side.get("rigid", [])], contact_tol=tol, where=str(p),
+        [(ids[k], types[k], geo[names[k]][0], geo[names[k]][1]) for k in keep],
+        connections=conns,
+        name=p.stem,
+        source=str(p),
+        rigid=[by_name.get(x, x) for x in side.get("rigid", [])],
+        contact_tol=tol,
+        where=str(p),
     )
     asm.graph.names = [names[k] for k in keep]
     asm.meta["format"] = p.suffix.lower()[1:]
@@ -473,7 +573,7 @@ def _load_graph_assembly(p: Path) -> Assembly:
 
     d = read_json(p, "shape graph")
     if not isinstance(d, dict) or d.get("format") != GRAPH_FORMAT:
-        raise BadFile(p, f"is not a shape graph (expected \"format\": \"{GRAPH_FORMAT}\")", "pass a model or a file written by 'smartshapes parts graph'")
+        raise BadFile(p, f'is not a shape graph (expected "format": "{GRAPH_FORMAT}")', "pass a model or a file written by 'smartshapes parts graph'")
     g = parse_graph(d, p)
     if g.n < 2:
         raise BadFile(p, f"has {g.n} part; an assembly needs at least two parts")
@@ -482,7 +582,9 @@ def _load_graph_assembly(p: Path) -> Assembly:
         mp = (p.parent / g.mesh) if not Path(g.mesh).is_absolute() else Path(g.mesh)
         if not mp.is_file():
             # the path is named by the file, not repeated from it (issue 17: messages never quote file contents)
-            raise MissingFile(p, "its \"mesh\" field names a mesh file that does not exist", "keep NAME.glb beside NAME.graph.json, or set \"mesh\": null")
+            raise MissingFile(
+                p, 'its "mesh" field names a mesh file that does not exist', 'keep NAME.glb beside NAME.graph.json, or set "mesh": null'
+            )
         parts = load_mesh_parts(mp)
         for k, pid in enumerate(g.ids):
             m = parts.get(pid)
@@ -532,8 +634,16 @@ def assembly_glb_bytes(asm: Assembly) -> bytes:
         F = np.ascontiguousarray(asm.faces[k], dtype=np.uint32)
         C = np.ascontiguousarray(np.broadcast_to(np.append(asm.graph.colors[k], 255).astype(np.uint8), (len(V), 4)))
         pv = view(V.tobytes(), 34962)
-        accessors.append({"bufferView": pv, "componentType": 5126, "count": len(V), "type": "VEC3",
-                          "min": V.min(axis=0).tolist() if len(V) else [0, 0, 0], "max": V.max(axis=0).tolist() if len(V) else [0, 0, 0]})
+        accessors.append(
+            {
+                "bufferView": pv,
+                "componentType": 5126,
+                "count": len(V),
+                "type": "VEC3",
+                "min": V.min(axis=0).tolist() if len(V) else [0, 0, 0],
+                "max": V.max(axis=0).tolist() if len(V) else [0, 0, 0],
+            }
+        )
         ap = len(accessors) - 1
         cv = view(C.tobytes(), 34962)
         accessors.append({"bufferView": cv, "componentType": 5121, "normalized": True, "count": len(V), "type": "VEC4"})
@@ -545,12 +655,22 @@ def assembly_glb_bytes(asm: Assembly) -> bytes:
         nodes.append({"name": pid, "mesh": k})
     binary = b"".join(chunks)
     binary += b"\0" * ((-len(binary)) % 4)
-    doc = {"asset": {"version": "2.0", "generator": "smartshapes.parts"}, "scene": 0, "scenes": [{"nodes": list(range(len(nodes)))}],
-           "nodes": nodes, "meshes": meshes, "accessors": accessors, "bufferViews": views, "buffers": [{"byteLength": len(binary)}]}
+    doc = {
+        "asset": {"version": "2.0", "generator": "smartshapes.parts"},
+        "scene": 0,
+        "scenes": [{"nodes": list(range(len(nodes)))}],
+        "nodes": nodes,
+        "meshes": meshes,
+        "accessors": accessors,
+        "bufferViews": views,
+        "buffers": [{"byteLength": len(binary)}],
+    }
     js = json.dumps(doc, separators=(",", ":")).encode("utf-8")
     js += b" " * ((-len(js)) % 4)
     total = 12 + 8 + len(js) + 8 + len(binary)
-    return b"".join([struct.pack("<4sII", b"glTF", 2, total), struct.pack("<I4s", len(js), b"JSON"), js, struct.pack("<I4s", len(binary), b"BIN\0"), binary])
+    return b"".join(
+        [struct.pack("<4sII", b"glTF", 2, total), struct.pack("<I4s", len(js), b"JSON"), js, struct.pack("<I4s", len(binary), b"BIN\0"), binary]
+    )
 
 
 def save_assembly(asm: Assembly, path: str | os.PathLike[str], *, extra: dict[str, Any] | None = None) -> tuple[Path, Path]:

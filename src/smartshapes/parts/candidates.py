@@ -136,7 +136,14 @@ def _level_pairs(gx: ShapeGraph, gy: ShapeGraph, same: bool, *, q: int, max_leng
             for c in s.cuts[:limit]:
                 s1 = np.unique(np.concatenate([ma[k] for k in c.s1.tolist()]))
                 s2 = np.unique(np.concatenate([mb[k] for k in c.s2.tolist()]))
-                out.append(Candidate(s1, s2, "level", {"level": [La.name, Lb.name], "nodes": [[La.ids[k] for k in c.s1.tolist()], [Lb.ids[k] for k in c.s2.tolist()]]}))
+                out.append(
+                    Candidate(
+                        s1,
+                        s2,
+                        "level",
+                        {"level": [La.name, Lb.name], "nodes": [[La.ids[k] for k in c.s1.tolist()], [Lb.ids[k] for k in c.s2.tolist()]]},
+                    )
+                )
     return out
 
 
@@ -195,7 +202,7 @@ def small_cuts(g: ShapeGraph, *, seed: int = 0, max_per_group: int = 64) -> list
     csize = np.bincount(comp, minlength=ncomp)
 
     def subtree(c: int) -> np.ndarray:
-        return pre[tin[c]: tin[c] + size[c]]
+        return pre[tin[c] : tin[c] + size[c]]
 
     def smaller(S: np.ndarray, k: int) -> list[np.ndarray]:
         """The side(s) of at most half the component: S or its complement (both on a tie)."""
@@ -280,8 +287,18 @@ def _bridge_pairs(gx: ShapeGraph, gy: ShapeGraph, same: bool, seed: int) -> list
     return out
 
 
-def candidates(gx: ShapeGraph, gy: ShapeGraph | None = None, *, q: int = 1, max_length: int = 8, seed: int = 0, levels=LEVELS, max_cuts: int = 400,
-               order: str = "types", max_size_ratio: float | None = None) -> Iterator[Candidate]:
+def candidates(
+    gx: ShapeGraph,
+    gy: ShapeGraph | None = None,
+    *,
+    q: int = 1,
+    max_length: int = 8,
+    seed: int = 0,
+    levels=LEVELS,
+    max_cuts: int = 400,
+    order: str = "types",
+    max_size_ratio: float | None = None,
+) -> Iterator[Candidate]:
     """Candidate (S1, S2) pairs between host ``gx`` and donor ``gy`` (None: in-object), level by level.
 
     Within a level the order is seeded-random, then (``order="types"``) pairs with more part
@@ -320,8 +337,13 @@ def candidates(gx: ShapeGraph, gy: ShapeGraph | None = None, *, q: int = 1, max_
         items = [items[k] for k in perm]
         if order == "types":
             # more part types first, then different parts (a swap of identical parts only turns them)
-            items.sort(key=lambda c: (-(len(set(gx.types[i] for i in c.s1.tolist())) + len(set(gy.types[i] for i in c.s2.tolist()))),
-                                      _key_of(gx, c.s1) == _key_of(gy, c.s2), len(c.s1) == len(c.s2)))
+            items.sort(
+                key=lambda c: (
+                    -(len(set(gx.types[i] for i in c.s1.tolist())) + len(set(gy.types[i] for i in c.s2.tolist()))),
+                    _key_of(gx, c.s1) == _key_of(gy, c.s2),
+                    len(c.s1) == len(c.s2),
+                )
+            )
         else:
             items.sort(key=lambda c: len(c.s1) == len(c.s2))
         queues.append(items)

@@ -28,18 +28,46 @@ __all__ = ["register"]
 
 def _load_opts(p: argparse.ArgumentParser, *, labels: bool = True) -> None:
     if labels:
-        p.add_argument("--labels", type=Path, default=None, help="JSON sidecar with part labels / connections / rigid parts (default: <stem>.labels.json if present)")
-    p.add_argument("--library", type=Path, default=None, help="LDraw library folder holding parts/ and p/ (default: $LDRAWDIR, else the folder above the model)")
+        p.add_argument(
+            "--labels",
+            type=Path,
+            default=None,
+            help="JSON sidecar with part labels / connections / rigid parts (default: <stem>.labels.json if present)",
+        )
+    p.add_argument(
+        "--library", type=Path, default=None, help="LDraw library folder holding parts/ and p/ (default: $LDRAWDIR, else the folder above the model)"
+    )
     p.add_argument("--skip", nargs="*", default=[], metavar="TYPE", help="part types to leave out (e.g. Minifig)")
-    p.add_argument("--rigid", default=None, help="'all', 'none' or comma-separated types/ids the skinning keeps rigid (default: LDraw all, else the sidecar's)")
-    p.add_argument("--contact-tol", type=ct.fraction(hi_open=True), default=None, help="contact tolerance as a fraction of the smaller part's box diagonal (default 0.02)")
-    p.add_argument("--max-parts", type=ct.count(10**9), default=None, help="LDraw: most part instances a model may expand to through its sub-models (default 200000)")
+    p.add_argument(
+        "--rigid", default=None, help="'all', 'none' or comma-separated types/ids the skinning keeps rigid (default: LDraw all, else the sidecar's)"
+    )
+    p.add_argument(
+        "--contact-tol",
+        type=ct.fraction(hi_open=True),
+        default=None,
+        help="contact tolerance as a fraction of the smaller part's box diagonal (default 0.02)",
+    )
+    p.add_argument(
+        "--max-parts",
+        type=ct.count(10**9),
+        default=None,
+        help="LDraw: most part instances a model may expand to through its sub-models (default 200000)",
+    )
 
 
 def _search_opts(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--q", type=ct.integer(0, 4), default=1, choices=range(0, 5), metavar="{0,1,2,...}", help="ordering violations (dummy edges) allowed in each dual graph (default 1)")
+    p.add_argument(
+        "--q",
+        type=ct.integer(0, 4),
+        default=1,
+        choices=range(0, 5),
+        metavar="{0,1,2,...}",
+        help="ordering violations (dummy edges) allowed in each dual graph (default 1)",
+    )
     p.add_argument("--max-length", type=ct.count(64), default=8, help="longest cut, in connections crossed (default 8)")
-    p.add_argument("--method", choices=("join", "dfs"), default="join", help="join: per-graph DFS joined on type sequences (fast); dfs: Algorithm 1 in lockstep")
+    p.add_argument(
+        "--method", choices=("join", "dfs"), default="join", help="join: per-graph DFS joined on type sequences (fast); dfs: Algorithm 1 in lockstep"
+    )
 
 
 def _rigid(value: str | None):
@@ -53,8 +81,15 @@ def _rigid(value: str | None):
 def _load(path: Path, args: argparse.Namespace, *, labels: Path | None = None):
     from smartshapes.parts.assembly import load_assembly
 
-    return load_assembly(path, labels=labels, library=args.library, rigid=_rigid(args.rigid), contact_tol=args.contact_tol, skip_types=args.skip,
-                         max_parts=getattr(args, "max_parts", None))
+    return load_assembly(
+        path,
+        labels=labels,
+        library=args.library,
+        rigid=_rigid(args.rigid),
+        contact_tol=args.contact_tol,
+        skip_types=args.skip,
+        max_parts=getattr(args, "max_parts", None),
+    )
 
 
 def _write_json(path: Path, obj) -> Path:
@@ -113,7 +148,9 @@ def _pick_cut(args: argparse.Namespace, a, b):
         return guarded(args.cuts, "cuts file", lambda: MatchingCut.from_dict(cuts[args.cut], a.graph, (b or a).graph, where=str(args.cuts)), doc=d)
     s = matching_cuts(a.graph, b.graph if b is not None else None, q=args.q, max_length=args.max_length, method=args.method)
     if not s.cuts:
-        raise BadInput(f"no matching cut between {a.name} and {(b or a).name} with q={args.q}, length <= {args.max_length}; try a larger --q or --max-length")
+        raise BadInput(
+            f"no matching cut between {a.name} and {(b or a).name} with q={args.q}, length <= {args.max_length}; try a larger --q or --max-length"
+        )
     if not 0 <= args.cut < len(s.cuts):
         raise BadInput(f"--cut {args.cut}: there are {len(s.cuts)} matching cuts (0..{len(s.cuts) - 1}); list them with 'smartshapes parts cuts'")
     return s.cuts[args.cut]
@@ -140,7 +177,9 @@ def _cmd_swap(args: argparse.Namespace) -> int:
         for r in results:
             files = _save_result(r, tmp / _safe(r.assembly.name))
             report.append({**r.summary(), **files})
-            print(f"{out / files['graph']} ({r.assembly.n} parts; distortion {r.distortion['score']:.3g}; frames land within {r.errors['mapped']['origin_max']:.3g})")
+            print(
+                f"{out / files['graph']} ({r.assembly.n} parts; distortion {r.distortion['score']:.3g}; frames land within {r.errors['mapped']['origin_max']:.3g})"
+            )
         _write_json(tmp / "swap.json", {"cut": cut.to_dict(a.graph, (b or a).graph), "results": report})
     return 0
 
@@ -177,13 +216,28 @@ def _cmd_vary(args: argparse.Namespace) -> int:
     from smartshapes.parts.plausibility import CHECKS, Bounds
 
     checks = CHECKS if args.checks is None else tuple(args.checks)
-    bounds = Bounds(max_fraction=args.max_fraction, allow_large=args.allow_large, part_bound=args.part_bound, max_size_ratio=args.max_size_ratio, checks=checks)
+    bounds = Bounds(
+        max_fraction=args.max_fraction, allow_large=args.allow_large, part_bound=args.part_bound, max_size_ratio=args.max_size_ratio, checks=checks
+    )
     a = _load(args.a, args)
     b = _load(args.b, args) if args.b is not None else None
     rep = vary(
-        a, b, mode=args.mode, count=args.count, seed=args.seed, q=args.q, max_length=args.max_length, rounds=args.rounds,
-        validators=args.validators, max_distortion=args.max_distortion, keep=args.keep, change=args.change, progress=True,
-        bounds=bounds, levels=args.levels, max_cuts_per_pair=args.max_candidates,
+        a,
+        b,
+        mode=args.mode,
+        count=args.count,
+        seed=args.seed,
+        q=args.q,
+        max_length=args.max_length,
+        rounds=args.rounds,
+        validators=args.validators,
+        max_distortion=args.max_distortion,
+        keep=args.keep,
+        change=args.change,
+        progress=True,
+        bounds=bounds,
+        levels=args.levels,
+        max_cuts_per_pair=args.max_candidates,
     )
     out = Path(args.output)
     if out.exists() and not out.is_dir():
@@ -196,17 +250,21 @@ def _cmd_vary(args: argparse.Namespace) -> int:
             from smartshapes.parts.render import render_views, save_png
 
             for v, f in zip(rep.variations, files):
-                f["png"] = save_png(render_views(v.assembly, outline=v.swap.inserted, title=f"{v.assembly.name}: {v.cut.get('level')} swap, inserted parts outlined"),
-                                    tmp / f"{v.assembly.name}.png").name
+                f["png"] = save_png(
+                    render_views(v.assembly, outline=v.swap.inserted, title=f"{v.assembly.name}: {v.cut.get('level')} swap, inserted parts outlined"),
+                    tmp / f"{v.assembly.name}.png",
+                ).name
         d = rep.to_dict()
         for vd, f in zip(d["variations"], files):
             vd["files"] = f
         _write_json(tmp / "vary.json", d)
     c = rep.counts
-    rejected = ", ".join(f"{k[len('rejected_'):]} {v}" for k, v in c.items() if k.startswith("rejected_") and v)
-    print(f"{len(rep.variations)} distinct plausible {args.mode} variations ({c['tried']} swaps tried, {c['duplicates']} duplicates, "
-          f"{c['rule_violations']} against the rules, {c['implausible']} implausible{f' ({rejected})' if rejected else ''}, "
-          f"{c['invalid']} rejected by validators or not docking, {c['too_distorted']} too distorted) in {rep.seconds:.1f} s -> {out}")
+    rejected = ", ".join(f"{k[len('rejected_') :]} {v}" for k, v in c.items() if k.startswith("rejected_") and v)
+    print(
+        f"{len(rep.variations)} distinct plausible {args.mode} variations ({c['tried']} swaps tried, {c['duplicates']} duplicates, "
+        f"{c['rule_violations']} against the rules, {c['implausible']} implausible{f' ({rejected})' if rejected else ''}, "
+        f"{c['invalid']} rejected by validators or not docking, {c['too_distorted']} too distorted) in {rep.seconds:.1f} s -> {out}"
+    )
     return 0
 
 
@@ -284,7 +342,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("b", type=Path, nargs="?", default=None, help="omit for an in-object swap")
     _load_opts(p, labels=False)
     _search_opts(p)
-    p.add_argument("--cut", type=ct.integer(0, 10**9), required=True, help="index of the cut (as listed by 'parts cuts' with the same --q/--max-length)")
+    p.add_argument(
+        "--cut", type=ct.integer(0, 10**9), required=True, help="index of the cut (as listed by 'parts cuts' with the same --q/--max-length)"
+    )
     p.add_argument("--cuts", type=Path, default=None, help="read the cut from this CUTS.json instead of searching again")
     p.add_argument("--structural", action="store_true", help="structural variation: keep the host's own part shapes (3.2.4.3)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
@@ -299,7 +359,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--count", type=ct.count(10_000), default=10, help="most variations (default 10)")
     p.add_argument("--rounds", type=ct.count(100), default=3, help="results feed back as inputs this many times at most (default 3)")
     p.add_argument("--seed", type=ct.seed(), default=0, help="random seed of the order cuts are tried in (default 0)")
-    p.add_argument("--validators", nargs="*", default=["connected"], help="global validators: connected, entry-exit, no-collision (default connected)")
+    p.add_argument(
+        "--validators", nargs="*", default=["connected"], help="global validators: connected, entry-exit, no-collision (default connected)"
+    )
     p.add_argument("--max-distortion", type=ct.nonnegative(1e12), default=None, help="reject swaps whose distortion score is above this")
     p.add_argument("--keep", nargs="*", default=[], metavar="ID", help="part ids of A that must stay")
     p.add_argument("--change", nargs="*", default=[], metavar="ID", help="part ids of A of which at least one must be replaced")
@@ -307,9 +369,20 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--max-fraction", type=ct.fraction(), default=0.5, help="most share of its model S1 or S2 may be (default 0.5)")
     p.add_argument("--part-bound", type=ct.nonnegative(100.0), default=0.3, help="most relative change of the part count (default 0.3: +-30%%)")
     p.add_argument("--max-size-ratio", type=ct.positive(hi=1e6), default=2.0, help="most ratio of the box diagonals of S1 and S2 (default 2)")
-    p.add_argument("--checks", nargs="*", default=None, metavar="CHECK",
-                   help="plausibility checks to run (default all: disjoint size part-count fit interpenetration attachments connected; none: --checks)")
-    p.add_argument("--levels", nargs="*", default=None, metavar="LEVEL", help="candidate levels: substructure level bridge cut (default all for LDraw; cut bridge otherwise)")
+    p.add_argument(
+        "--checks",
+        nargs="*",
+        default=None,
+        metavar="CHECK",
+        help="plausibility checks to run (default all: disjoint size part-count fit interpenetration attachments connected; none: --checks)",
+    )
+    p.add_argument(
+        "--levels",
+        nargs="*",
+        default=None,
+        metavar="LEVEL",
+        help="candidate levels: substructure level bridge cut (default all for LDraw; cut bridge otherwise)",
+    )
     p.add_argument("--max-candidates", type=ct.count(10**6), default=200, help="candidates tried per pair of assemblies (default 200)")
     p.add_argument("--render", action="store_true", help="also write NAME.png: three views, the inserted parts outlined")
     p.add_argument("--pairs", type=Path, default=None, help="a file listing one 'A [B]' pair per line: vary each, drop duplicates across pairs")
@@ -328,7 +401,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     p = sub.add_parser("render", help="a PNG of an assembly from two or three sides, parts in their (LDraw) colours, swapped parts outlined")
     p.add_argument("input", type=Path, help="GRAPH.json (with its GLB), GLB, or an LDraw .ldr/.mpd")
     _load_opts(p)
-    p.add_argument("--outline", nargs="*", default=None, metavar="ID", help="part ids to outline (default: the inserted parts a vary/swap result records)")
+    p.add_argument(
+        "--outline", nargs="*", default=None, metavar="ID", help="part ids to outline (default: the inserted parts a vary/swap result records)"
+    )
     p.add_argument("--views", type=ct.integer(1, 3), default=3, choices=(1, 2, 3), help="number of views (default 3)")
     p.add_argument("--size", type=ct.integer(32, 4096), default=420, help="pixels per view (default 420)")
     p.add_argument("--title", default=None, help="caption (default: name and part count)")

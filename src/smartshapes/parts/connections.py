@@ -88,7 +88,9 @@ def ldraw_connections(
     # 2. parts no connector attaches: contact
     lone = ~mated
     if lone.any():
-        E = detect_contacts(vertices, faces, contact_tol=contact_tol, select=lambda p: lone[p[:, 0]] | lone[p[:, 1]], bboxes=bb, local=local, poses=poses)
+        E = detect_contacts(
+            vertices, faces, contact_tol=contact_tol, select=lambda p: lone[p[:, 0]] | lone[p[:, 1]], bboxes=bb, local=local, poses=poses
+        )
         for i, j in E.tolist():
             if (i, j) not in have:
                 have.add((i, j))
@@ -98,7 +100,9 @@ def ldraw_connections(
     # 3. pieces still apart: every touching pair across them
     comp = _components(n, np.asarray(edges, dtype=np.int64).reshape(-1, 2))
     if len(np.unique(comp)) > 1:
-        E = detect_contacts(vertices, faces, contact_tol=contact_tol, select=lambda p: comp[p[:, 0]] != comp[p[:, 1]], bboxes=bb, local=local, poses=poses)
+        E = detect_contacts(
+            vertices, faces, contact_tol=contact_tol, select=lambda p: comp[p[:, 0]] != comp[p[:, 1]], bboxes=bb, local=local, poses=poses
+        )
         for i, j in E.tolist():
             if (i, j) not in have:
                 have.add((i, j))

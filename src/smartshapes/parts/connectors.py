@@ -300,7 +300,9 @@ def antistud_cells(tris: np.ndarray, *, max_levels: int = 4) -> Connectors:
 
 
 # --- mating ---------------------------------------------------------------------------------------
-def find_mates(c: Connectors, *, pos_tol: float = DEFAULT_POS_TOL, angle_tol: float = DEFAULT_ANGLE_TOL, same_owner: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def find_mates(
+    c: Connectors, *, pos_tol: float = DEFAULT_POS_TOL, angle_tol: float = DEFAULT_ANGLE_TOL, same_owner: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Mating connector pairs among ``c`` (world frame).
 
     Returns ``(male, female, pos_err, angle_err)``: indices into ``c`` and the errors (LDU,

@@ -77,7 +77,15 @@ def _any_within(P, T, tol2):  # pragma: no cover - compiled
     """True when some point of P (k, 3) is within sqrt(tol2) of some triangle of T (t, 3, 3)."""
     for i in range(P.shape[0]):
         for j in range(T.shape[0]):
-            if _pt_tri_d2(P[i, 0], P[i, 1], P[i, 2], T[j], ) <= tol2:
+            if (
+                _pt_tri_d2(
+                    P[i, 0],
+                    P[i, 1],
+                    P[i, 2],
+                    T[j],
+                )
+                <= tol2
+            ):
                 return True
     return False
 
@@ -89,7 +97,14 @@ def _region_contact(P, T, Tlo, Thi, rlo, rhi, tol2):  # pragma: no cover - compi
     sel = np.empty(T.shape[0], dtype=np.int64)
     m = 0
     for j in range(T.shape[0]):
-        if Thi[j, 0] >= rlo[0] and Thi[j, 1] >= rlo[1] and Thi[j, 2] >= rlo[2] and Tlo[j, 0] <= rhi[0] and Tlo[j, 1] <= rhi[1] and Tlo[j, 2] <= rhi[2]:
+        if (
+            Thi[j, 0] >= rlo[0]
+            and Thi[j, 1] >= rlo[1]
+            and Thi[j, 2] >= rlo[2]
+            and Tlo[j, 0] <= rhi[0]
+            and Tlo[j, 1] <= rhi[1]
+            and Tlo[j, 2] <= rhi[2]
+        ):
             sel[m] = j
             m += 1
     if m == 0:
@@ -102,7 +117,14 @@ def _region_contact(P, T, Tlo, Thi, rlo, rhi, tol2):  # pragma: no cover - compi
         for q in range(m):
             j = sel[q]
             # the triangle's box, grown by tol, must hold the point
-            if px < Tlo[j, 0] - tol or px > Thi[j, 0] + tol or py < Tlo[j, 1] - tol or py > Thi[j, 1] + tol or pz < Tlo[j, 2] - tol or pz > Thi[j, 2] + tol:
+            if (
+                px < Tlo[j, 0] - tol
+                or px > Thi[j, 0] + tol
+                or py < Tlo[j, 1] - tol
+                or py > Thi[j, 1] + tol
+                or pz < Tlo[j, 2] - tol
+                or pz > Thi[j, 2] + tol
+            ):
                 continue
             if _pt_tri_d2(px, py, pz, T[j]) <= tol2:
                 return True
@@ -149,7 +171,14 @@ def _sorted_mesh(V: np.ndarray, F: np.ndarray):
     t = V[np.asarray(F)]
     lo_, hi_ = t.min(axis=1), t.max(axis=1)
     o = np.argsort(lo_[:, 0], kind="stable")
-    return P, P[:, 0].copy(), np.ascontiguousarray(t[o]), np.ascontiguousarray(lo_[o]), np.ascontiguousarray(hi_[o]), float((hi_[:, 0] - lo_[:, 0]).max()) if len(t) else 0.0
+    return (
+        P,
+        P[:, 0].copy(),
+        np.ascontiguousarray(t[o]),
+        np.ascontiguousarray(lo_[o]),
+        np.ascontiguousarray(hi_[o]),
+        float((hi_[:, 0] - lo_[:, 0]).max()) if len(t) else 0.0,
+    )
 
 
 def _box_to(M: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -161,8 +190,16 @@ def _box_to(M: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, 
     return cc - rr, cc + rr
 
 
-def detect_contacts(vertices: list[np.ndarray], faces: list[np.ndarray], *, contact_tol: float = DEFAULT_CONTACT_TOL,
-                    select=None, bboxes: np.ndarray | None = None, local=None, poses: np.ndarray | None = None) -> np.ndarray:
+def detect_contacts(
+    vertices: list[np.ndarray],
+    faces: list[np.ndarray],
+    *,
+    contact_tol: float = DEFAULT_CONTACT_TOL,
+    select=None,
+    bboxes: np.ndarray | None = None,
+    local=None,
+    poses: np.ndarray | None = None,
+) -> np.ndarray:
     """Connections ``(m, 2)`` (i < j) between parts whose surfaces come within the relative tolerance.
 
     Parameters
@@ -204,7 +241,12 @@ def detect_contacts(vertices: list[np.ndarray], faces: list[np.ndarray], *, cont
         t = V[np.asarray(faces[k])]
         lo_, hi_ = t.min(axis=1), t.max(axis=1)
         o = np.argsort(lo_[:, 0], kind="stable")
-        tris[k] = (np.ascontiguousarray(t[o]), np.ascontiguousarray(lo_[o]), np.ascontiguousarray(hi_[o]), float((hi_[:, 0] - lo_[:, 0]).max()) if len(t) else 0.0)
+        tris[k] = (
+            np.ascontiguousarray(t[o]),
+            np.ascontiguousarray(lo_[o]),
+            np.ascontiguousarray(hi_[o]),
+            float((hi_[:, 0] - lo_[:, 0]).max()) if len(t) else 0.0,
+        )
     found = []
     for i, j in pairs.tolist():
         tol = float(min(ptol[i], ptol[j]))
@@ -259,7 +301,10 @@ def _local_contacts(pairs: np.ndarray, bb: np.ndarray, ptol: np.ndarray, local, 
     found = []
     for q, (i, j) in enumerate(pairs.tolist()):
         t2 = float(tol[q]) ** 2
-        for a, b, (alo, ahi), (blo, bhi) in ((i, j, (box_i[0][q], box_i[1][q]), (box_j[0][q], box_j[1][q])), (j, i, (box_j[0][q], box_j[1][q]), (box_i[0][q], box_i[1][q]))):
+        for a, b, (alo, ahi), (blo, bhi) in (
+            (i, j, (box_i[0][q], box_i[1][q]), (box_j[0][q], box_j[1][q])),
+            (j, i, (box_j[0][q], box_j[1][q]), (box_i[0][q], box_i[1][q])),
+        ):
             Pa, pax = mesh(a)[:2]
             p0, p1 = np.searchsorted(pax, alo[0]), np.searchsorted(pax, ahi[0], side="right")
             if p0 >= p1:

@@ -117,13 +117,26 @@ def rotation_aligning(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _spin(axis: np.ndarray, angle: float) -> np.ndarray:
     x, y, z = axis / np.linalg.norm(axis)
     c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c + x * x * (1 - c), x * y * (1 - c) - z * s, x * z * (1 - c) + y * s],
-                     [y * x * (1 - c) + z * s, c + y * y * (1 - c), y * z * (1 - c) - x * s],
-                     [z * x * (1 - c) - y * s, z * y * (1 - c) + x * s, c + z * z * (1 - c)]])
+    return np.array(
+        [
+            [c + x * x * (1 - c), x * y * (1 - c) - z * s, x * z * (1 - c) + y * s],
+            [y * x * (1 - c) + z * s, c + y * y * (1 - c), y * z * (1 - c) - x * s],
+            [z * x * (1 - c) - y * s, z * y * (1 - c) + x * s, c + z * z * (1 - c)],
+        ]
+    )
 
 
-def dock(host, s1: np.ndarray, donor, s2: np.ndarray, *, pos_tol: float = DEFAULT_POS_TOL, angle_tol: float = DEFAULT_ANGLE_TOL,
-         max_anchor_sites: int = 8, max_candidates: int = 4096) -> Docking | None:
+def dock(
+    host,
+    s1: np.ndarray,
+    donor,
+    s2: np.ndarray,
+    *,
+    pos_tol: float = DEFAULT_POS_TOL,
+    angle_tol: float = DEFAULT_ANGLE_TOL,
+    max_anchor_sites: int = 8,
+    max_candidates: int = 4096,
+) -> Docking | None:
     """The best rigid placement of ``donor``'s ``s2`` in place of ``host``'s ``s1`` (see the module doc).
 
     Returns None when S1's boundary has no connector docking sites (use the frames instead) or
@@ -171,7 +184,11 @@ def dock(host, s1: np.ndarray, donor, s2: np.ndarray, *, pos_tol: float = DEFAUL
     hit = np.isfinite(dist)
     cos_tol = np.cos(np.radians(angle_tol))
     idx_c = np.where(hit, idx, 0)
-    ok = hit & (d_in.kinds[np.tile(np.arange(len(d_in)), K)] == h_in.kinds[idx_c]) & (np.einsum("ij,ij->i", X.reshape(-1, 3), h_in.axis[idx_c]) >= cos_tol)
+    ok = (
+        hit
+        & (d_in.kinds[np.tile(np.arange(len(d_in)), K)] == h_in.kinds[idx_c])
+        & (np.einsum("ij,ij->i", X.reshape(-1, 3), h_in.axis[idx_c]) >= cos_tol)
+    )
     ok = ok.reshape(K, -1)
     idx_c = idx_c.reshape(K, -1)
     landed = np.zeros(K, dtype=np.int64)

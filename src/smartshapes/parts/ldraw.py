@@ -87,7 +87,11 @@ class LDrawLibrary:
     def __init__(self, root: str | os.PathLike[str]):
         self.root = Path(root)
         if not (self.root / "parts").is_dir() or not (self.root / "p").is_dir():
-            raise MissingFile(self.root, "is not an LDraw library: it needs the folders parts/ and p/", "point LDRAWDIR or --library at the folder that holds parts/ and p/")
+            raise MissingFile(
+                self.root,
+                "is not an LDraw library: it needs the folders parts/ and p/",
+                "point LDRAWDIR or --library at the folder that holds parts/ and p/",
+            )
         self._index: dict[str, dict[str, Path]] = {}
         for folder in _LIBRARY_FOLDERS:
             base = self.root / folder
@@ -114,8 +118,14 @@ class LDrawLibrary:
         if got is None:
             return None
         meta, pm = got
-        f = LDrawFile(name=str(meta.get("name", path.name)), path=path, description=str(meta.get("description", "")), header_kind=str(meta.get("header_kind", "")),
-                      category=str(meta.get("category", "")), cached=pm)
+        f = LDrawFile(
+            name=str(meta.get("name", path.name)),
+            path=path,
+            description=str(meta.get("description", "")),
+            header_kind=str(meta.get("header_kind", "")),
+            category=str(meta.get("category", "")),
+            cached=pm,
+        )
         self._files[path] = f
         self._meshes[(path, "")] = pm
         return f
@@ -203,7 +213,9 @@ def _cache_load(lib: "LDrawLibrary", path: Path) -> tuple[dict, "PartMesh"] | No
         with np.load(f, allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))
             con = Connectors(z["ck"].astype(np.int64), z["cp"], z["ca"], z["cl"], np.zeros(len(z["ck"]), np.int64))
-            pm = PartMesh(z["v"], z["f"].astype(np.int64), z["fc"].astype(np.int64), int(meta["triangles"]), int(meta["quads"]), con, np.zeros((0, 3, 3)))
+            pm = PartMesh(
+                z["v"], z["f"].astype(np.int64), z["fc"].astype(np.int64), int(meta["triangles"]), int(meta["quads"]), con, np.zeros((0, 3, 3))
+            )
         return meta, pm
     except Exception:  # a damaged or foreign file: ignore it (it is only a cache)
         return None
@@ -220,10 +232,27 @@ def _cache_save(lib: "LDrawLibrary", path: Path, f: "LDrawFile", pm: "PartMesh")
         from smartshapes.core.io import write_bytes_atomic
 
         d.mkdir(parents=True, exist_ok=True)
-        meta = {"name": f.name, "description": f.description, "category": f.category, "header_kind": f.header_kind, "triangles": pm.triangles, "quads": pm.quads}
+        meta = {
+            "name": f.name,
+            "description": f.description,
+            "category": f.category,
+            "header_kind": f.header_kind,
+            "triangles": pm.triangles,
+            "quads": pm.quads,
+        }
         buf = io.BytesIO()
         c = pm.connectors
-        np.savez(buf, v=pm.vertices, f=pm.faces.astype(np.int32), fc=pm.face_codes.astype(np.int32), ck=c.kinds.astype(np.int8), cp=c.pos, ca=c.axis, cl=c.length, meta=np.array(json.dumps(meta)))
+        np.savez(
+            buf,
+            v=pm.vertices,
+            f=pm.faces.astype(np.int32),
+            fc=pm.face_codes.astype(np.int32),
+            ck=c.kinds.astype(np.int8),
+            cp=c.pos,
+            ca=c.axis,
+            cl=c.length,
+            meta=np.array(json.dumps(meta)),
+        )
         write_bytes_atomic(d / (_cache_key(lib, path) + ".npz"), buf.getvalue())
     except Exception:  # a read-only or full disk: go on without the cache
         pass
@@ -247,7 +276,8 @@ def find_library(model: str | os.PathLike[str], library: str | os.PathLike[str] 
         if (folder / "parts").is_dir() and (folder / "p").is_dir():
             return _library(folder)
     raise MissingFile(
-        Path(model), "no LDraw library found: LDRAWDIR is not set and no folder above the model holds parts/ and p/",
+        Path(model),
+        "no LDraw library found: LDRAWDIR is not set and no folder above the model holds parts/ and p/",
         "set LDRAWDIR or pass --library FOLDER (the folder holding parts/ and p/)",
     )
 
@@ -304,7 +334,9 @@ def _floats(tokens: list[str], path: Path, line_no: int, what: str) -> np.ndarra
     try:
         a = np.array([float(t) for t in tokens], dtype=np.float64)
     except ValueError:
-        raise BadFile(path, f"line {line_no}: {what} has a non-numeric value", "fix or remove the line") from None  # the line is not repeated (issue 17)
+        raise BadFile(
+            path, f"line {line_no}: {what} has a non-numeric value", "fix or remove the line"
+        ) from None  # the line is not repeated (issue 17)
     if not np.all(np.isfinite(a)):
         raise BadFile(path, f"line {line_no}: {what} has an infinite or NaN value", "fix or remove the line")
     return a
@@ -397,7 +429,11 @@ def _split_mpd(lines: list[str], path: Path) -> dict[str, LDrawFile]:
     if not starts:
         return {_key(path.name): _parse_text(lines, path, path.name)}
     if any(raw.strip() for raw in lines[: starts[0]] if not raw.strip().startswith("0")):
-        raise BadFile(path, f"line {next(i + 1 for i, r in enumerate(lines[: starts[0]]) if r.strip() and not r.strip().startswith('0'))}: content before the first '0 FILE' line", "start each sub-model with '0 FILE <name>'")
+        raise BadFile(
+            path,
+            f"line {next(i + 1 for i, r in enumerate(lines[: starts[0]]) if r.strip() and not r.strip().startswith('0'))}: content before the first '0 FILE' line",
+            "start each sub-model with '0 FILE <name>'",
+        )
     out: dict[str, LDrawFile] = {}
     for j, s in enumerate(starts):
         end = starts[j + 1] if j + 1 < len(starts) else len(lines)
@@ -629,7 +665,9 @@ class _Expander:
         if c is not None:
             return c
         if id(f) in stack:
-            raise BadFile(self.model_path, f"sub-model {f.name!r} references itself (directly or through other sub-models)", "remove the circular reference")
+            raise BadFile(
+                self.model_path, f"sub-model {f.name!r} references itself (directly or through other sub-models)", "remove the circular reference"
+            )
         if len(stack) > _MAX_DEPTH:
             raise BadFile(self.model_path, f"sub-models are nested more than {_MAX_DEPTH} levels deep (at {f.name!r})", "flatten the model")
         total = 0
@@ -666,7 +704,11 @@ class _Expander:
             if is_part:
                 pm = self.part_mesh(sub)
                 if len(pm.faces) == 0:
-                    raise BadFile(self.model_path, f"line {r.line} (in {f.name!r}): part {r.name!r} ({sub.description or 'no description'}) has no geometry (no triangles or quads)", "use a part file that has surfaces")
+                    raise BadFile(
+                        self.model_path,
+                        f"line {r.line} (in {f.name!r}): part {r.name!r} ({sub.description or 'no description'}) has no geometry (no triangles or quads)",
+                        "use a part file that has surfaces",
+                    )
                 world = _world(W)
                 V = pm.vertices @ world[:3, :3].T + world[:3, 3]
                 out.append(
@@ -731,10 +773,18 @@ def read_ldraw(path: str | os.PathLike[str], *, library: str | os.PathLike[str] 
     ex = _Expander(p, lib, mpd)
     n = ex.count(main)
     if n > max_parts:
-        raise BadFile(p, f"expands to {n:,} part instances through its sub-models, more than the limit of {int(max_parts):,}", "raise the limit (--max-parts / max_parts=) if the model really is that large")
+        raise BadFile(
+            p,
+            f"expands to {n:,} part instances through its sub-models, more than the limit of {int(max_parts):,}",
+            "raise the limit (--max-parts / max_parts=) if the model really is that large",
+        )
     m = ex.nodes(main)
     if m > max_parts:
-        raise BadFile(p, f"expands to {m:,} sub-model instances, more than the limit of {int(max_parts):,}", "raise the limit (--max-parts / max_parts=) if the model really is that large")
+        raise BadFile(
+            p,
+            f"expands to {m:,} sub-model instances, more than the limit of {int(max_parts):,}",
+            "raise the limit (--max-parts / max_parts=) if the model really is that large",
+        )
     parts: list[PartInstance] = []
     counts = [0, 0]
     groups = [SubmodelInstance("s0", main.name, main.description, None, _world(np.eye(4)), 16, 0, 0)]
@@ -746,7 +796,17 @@ def read_ldraw(path: str | os.PathLike[str], *, library: str | os.PathLike[str] 
 
 # --- colours ---------------------------------------------------------------------------------------
 _FALLBACK = (160, 160, 160)
-_DEFAULT_COLORS = {0: (27, 42, 52), 1: (30, 90, 168), 2: (0, 133, 43), 4: (180, 0, 0), 7: (138, 146, 141), 14: (250, 200, 10), 15: (244, 244, 244), 71: (160, 165, 169), 72: (108, 110, 104)}
+_DEFAULT_COLORS = {
+    0: (27, 42, 52),
+    1: (30, 90, 168),
+    2: (0, 133, 43),
+    4: (180, 0, 0),
+    7: (138, 146, 141),
+    14: (250, 200, 10),
+    15: (244, 244, 244),
+    71: (160, 165, 169),
+    72: (108, 110, 104),
+}
 
 
 def ldraw_colors(path: str | os.PathLike[str]) -> dict[int, tuple[int, int, int]]:

@@ -167,8 +167,9 @@ def _colour_edge(e, branch, edges, col, pip, pix, pie, on, newly, pending):  # p
 
 
 @numba.njit(cache=True)
-def _dfs(ip1, ix1, fl1, t1, ip2, ix2, fl2, t2, dist2, use_dist, maxlen, q, same, max_results,
-         prune, E1, pip1, pix1, pie1, pt1, E2, pip2, pix2, pie2, pt2):  # pragma: no cover - compiled
+def _dfs(
+    ip1, ix1, fl1, t1, ip2, ix2, fl2, t2, dist2, use_dist, maxlen, q, same, max_results, prune, E1, pip1, pix1, pie1, pt1, E2, pip2, pix2, pie2, pt2
+):  # pragma: no cover - compiled
     n1 = ip1.shape[0] - 1
     n2 = ip2.shape[0] - 1
     np1 = pip1.shape[0] - 1
@@ -643,12 +644,29 @@ def matching_cycles(
     E1 = np.ascontiguousarray(D1.primal, dtype=np.int64)
     E2 = np.ascontiguousarray(D2.primal, dtype=np.int64)
     c1, c2, lens, viols, truncated = _dfs(
-        *P1.csr, t1, *P2.csr, t2, d2, use_dist, int(max_length), int(q), bool(same), int(max_results),
-        bool(prune), E1, *_primal_csr(E1, len(pt1)), pt1, E2, *_primal_csr(E2, len(pt2)), pt2,
+        *P1.csr,
+        t1,
+        *P2.csr,
+        t2,
+        d2,
+        use_dist,
+        int(max_length),
+        int(q),
+        bool(same),
+        int(max_results),
+        bool(prune),
+        E1,
+        *_primal_csr(E1, len(pt1)),
+        pt1,
+        E2,
+        *_primal_csr(E2, len(pt2)),
+        pt2,
     )
     if prune and len(lens):
         # two colourings of the same pair of cycles may both succeed: keep each pair once
-        key = np.concatenate([c1 * (np.arange(c1.shape[1])[None, :] < lens[:, None]), c2 * (np.arange(c2.shape[1])[None, :] < lens[:, None]), lens[:, None]], axis=1)
+        key = np.concatenate(
+            [c1 * (np.arange(c1.shape[1])[None, :] < lens[:, None]), c2 * (np.arange(c2.shape[1])[None, :] < lens[:, None]), lens[:, None]], axis=1
+        )
         _, first = np.unique(key, axis=0, return_index=True)
         first = np.sort(first)
         c1, c2, lens, viols = c1[first], c2[first], lens[first], viols[first]
@@ -712,7 +730,9 @@ def brute_force_matching_cycles(
     return out
 
 
-def brute_force_matching_cuts(g1: ShapeGraph, g2: ShapeGraph | None = None, *, q: int = 0, max_length: int = DEFAULT_MAX_LENGTH, deadline: float | None = None) -> set[tuple]:
+def brute_force_matching_cuts(
+    g1: ShapeGraph, g2: ShapeGraph | None = None, *, q: int = 0, max_length: int = DEFAULT_MAX_LENGTH, deadline: float | None = None
+) -> set[tuple]:
     """Reference cut set: brute-force typed cycles, then the cut rules of :func:`matching_cuts` in plain networkx.
 
     Independent of the numba search (sides by ``networkx.connected_components``). Returns the
@@ -842,8 +862,9 @@ def _cut_test(edges, n, cycles, lens):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
-def _pair_cuts(r1, r2, rot, dr, seq1, seq2, lens1, u1, u2, ns1, roots1, lab1, size1, min1, ns2, roots2, lab2, size2,
-               E1, E2, pt1, pt2, n1, n2, m2, same, W):  # pragma: no cover - compiled
+def _pair_cuts(
+    r1, r2, rot, dr, seq1, seq2, lens1, u1, u2, ns1, roots1, lab1, size1, min1, ns2, roots2, lab2, size2, E1, E2, pt1, pt2, n1, n2, m2, same, W
+):  # pragma: no cover - compiled
     """Check every cycle pair against each choice of sides; return the valid (pair, j1, j2) and keys.
 
     A valid choice: inside parts of corresponding cut edges have the same type (orientation),
@@ -932,16 +953,33 @@ def _pair_cuts(r1, r2, rot, dr, seq1, seq2, lens1, u1, u2, ns1, roots1, lab1, si
                 keys[count, 2] = ub
                 keys[count, 3] = j2
                 keys[count, 4] = L
-                keys[count, 5:5 + L] = srt
-                keys[count, 5 + L:] = -1
+                keys[count, 5 : 5 + L] = srt
+                keys[count, 5 + L :] = -1
                 count += 1
     return out[:count], keys[:count]
 
 
-_HASH = np.array([0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9, 0xD6E8FEB86659FD93, 0xFF51AFD7ED558CCD,
-                  0xC4CEB9FE1A85EC53, 0x2545F4914F6CDD1D, 0x94D049BB133111EB, 0xBF58476D1CE4E5B9, 0x632BE59BD9B4E019,
-                  0x85EBCA77C2B2AE63, 0x27D4EB2F165667C5, 0xE7037ED1A0B428DB, 0x8EBC6AF09C88C6E3, 0x589965CC75374CC3,
-                  0x1D8E4E27C47D124F], dtype=np.uint64)
+_HASH = np.array(
+    [
+        0x9E3779B97F4A7C15,
+        0xC2B2AE3D27D4EB4F,
+        0x165667B19E3779F9,
+        0xD6E8FEB86659FD93,
+        0xFF51AFD7ED558CCD,
+        0xC4CEB9FE1A85EC53,
+        0x2545F4914F6CDD1D,
+        0x94D049BB133111EB,
+        0xBF58476D1CE4E5B9,
+        0x632BE59BD9B4E019,
+        0x85EBCA77C2B2AE63,
+        0x27D4EB2F165667C5,
+        0xE7037ED1A0B428DB,
+        0x8EBC6AF09C88C6E3,
+        0x589965CC75374CC3,
+        0x1D8E4E27C47D124F,
+    ],
+    dtype=np.uint64,
+)
 
 
 def _row_hash(M: np.ndarray) -> np.ndarray:
@@ -1203,11 +1241,19 @@ def _side(g: ShapeGraph, seq: np.ndarray, lens: np.ndarray, viols: np.ndarray) -
     if len(ulens):
         ns, roots, labels, sizes, mins = _cut_test(g.edges, g.n, sets, ulens)
     else:
-        ns, roots, labels, sizes, mins = np.zeros(0, np.int64), np.zeros((0, 2), np.int64), np.zeros((0, g.n), np.int32), np.zeros((0, 2), np.int64), np.zeros((0, 2), np.int64)
+        ns, roots, labels, sizes, mins = (
+            np.zeros(0, np.int64),
+            np.zeros((0, 2), np.int64),
+            np.zeros((0, g.n), np.int32),
+            np.zeros((0, 2), np.int64),
+            np.zeros((0, 2), np.int64),
+        )
     return _Side(seq, lens, viols, inv, ns, roots, labels, sizes, mins)
 
 
-def cut_cycles(D: DualGraph, *, max_length: int = DEFAULT_MAX_LENGTH, q: int = 0, only_cuts: bool = True, _prepared: _Prepared | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def cut_cycles(
+    D: DualGraph, *, max_length: int = DEFAULT_MAX_LENGTH, q: int = 0, only_cuts: bool = True, _prepared: _Prepared | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every cycle of one dual graph whose edges cut the shape graph: ``(cycles (K, max_length) padded -1, lengths, violations)``.
 
     The DFS's colouring test prunes (see ``prune`` in :func:`matching_cycles`); with
@@ -1217,7 +1263,9 @@ def cut_cycles(D: DualGraph, *, max_length: int = DEFAULT_MAX_LENGTH, q: int = 0
     return _cut_cycles_of([(D, _prepared or _prepare(D, q))], max_length=max_length, q=q, only_cuts=only_cuts)[0]
 
 
-def _cut_cycles_of(jobs: list[tuple[DualGraph, _Prepared]], *, max_length: int, q: int, only_cuts: bool = True) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def _cut_cycles_of(
+    jobs: list[tuple[DualGraph, _Prepared]], *, max_length: int, q: int, only_cuts: bool = True
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """:func:`cut_cycles` of several dual graphs at once, on one pool of threads.
 
     The start nodes of every graph are dealt into interleaved strides (a few per thread, so
@@ -1319,7 +1367,9 @@ def matching_cuts(
     W = int(max_length)
     truncated = False
     if method == "dfs":
-        c1, c2, lens, viols, truncated = matching_cycles(D1, D2, max_length=W, q=q, same=same, prune=True, max_results=max_results, _prepared=(P1, P2))
+        c1, c2, lens, viols, truncated = matching_cycles(
+            D1, D2, max_length=W, q=q, same=same, prune=True, max_results=max_results, _prepared=(P1, P2)
+        )
         n_pairs = len(lens)
         seq1, seq2 = c1, c2
         lens1, lens2 = lens, lens
@@ -1352,9 +1402,31 @@ def matching_cuts(
         n_pairs = len(r1)
     t_search = time.perf_counter() - t0
     if n_pairs:
-        rest = (seq1, seq2, lens1, S1.uinv, S2.uinv, S1.nsides, S1.roots, S1.labels, S1.sizes, S1.mins,
-                S2.nsides, S2.roots, S2.labels, S2.sizes, np.ascontiguousarray(g1.edges), np.ascontiguousarray(g2.edges), pt1, pt2,
-                g1.n, g2.n, max(len(g2.edges), 1), same, W)
+        rest = (
+            seq1,
+            seq2,
+            lens1,
+            S1.uinv,
+            S2.uinv,
+            S1.nsides,
+            S1.roots,
+            S1.labels,
+            S1.sizes,
+            S1.mins,
+            S2.nsides,
+            S2.roots,
+            S2.labels,
+            S2.sizes,
+            np.ascontiguousarray(g1.edges),
+            np.ascontiguousarray(g2.edges),
+            pt1,
+            pt2,
+            g1.n,
+            g2.n,
+            max(len(g2.edges), 1),
+            same,
+            W,
+        )
         T = _threads(max(D1.n, D2.n)) if n_pairs >= 20_000 else 1
         if T == 1:
             out, keys = _pair_cuts(r1, r2, rot, dr, *rest)
@@ -1363,7 +1435,14 @@ def matching_cuts(
 
             cuts = np.linspace(0, n_pairs, T + 1).astype(np.int64)
             with ThreadPoolExecutor(max_workers=T) as ex:
-                parts = list(ex.map(lambda k: _pair_cuts(r1[cuts[k]:cuts[k + 1]], r2[cuts[k]:cuts[k + 1]], rot[cuts[k]:cuts[k + 1]], dr[cuts[k]:cuts[k + 1]], *rest), range(T)))
+                parts = list(
+                    ex.map(
+                        lambda k: _pair_cuts(
+                            r1[cuts[k] : cuts[k + 1]], r2[cuts[k] : cuts[k + 1]], rot[cuts[k] : cuts[k + 1]], dr[cuts[k] : cuts[k + 1]], *rest
+                        ),
+                        range(T),
+                    )
+                )
             for k, (o, _) in enumerate(parts):
                 o[:, 0] += cuts[k]
             out = np.concatenate([o for o, _ in parts])
@@ -1396,9 +1475,23 @@ def matching_cuts(
         chosen = chosen[: int(max_cuts)]
     lazy = _LazyCuts(g1, g2, chosen, out, r1, r2, rot, dr, seq1, seq2, lens1, S1, S2, va, vb, viol_of)
     dt = time.perf_counter() - t0
-    return CutSearch(lazy, int(n_pairs), bool(truncated), dt, int(q), W, same, method,
-                     {"dual_nodes": [D1.n, D2.n], "dual_links": [len(D1.links), len(D2.links)], "dummy_edges": [len(D1.dummy), len(D2.dummy)],
-                      "cycles": [int(len(lens1)), int(len(lens2))] if method == "join" else None, "search_seconds": t_search})
+    return CutSearch(
+        lazy,
+        int(n_pairs),
+        bool(truncated),
+        dt,
+        int(q),
+        W,
+        same,
+        method,
+        {
+            "dual_nodes": [D1.n, D2.n],
+            "dual_links": [len(D1.links), len(D2.links)],
+            "dummy_edges": [len(D1.dummy), len(D2.dummy)],
+            "cycles": [int(len(lens1)), int(len(lens2))] if method == "join" else None,
+            "search_seconds": t_search,
+        },
+    )
 
 
 class _LazyCuts(Sequence):

@@ -47,7 +47,7 @@ class Solid:
 
     @property
     def volume(self) -> float:
-        return float(len(self.centres)) * self.pitch ** 3
+        return float(len(self.centres)) * self.pitch**3
 
 
 @numba.njit(cache=True)
@@ -61,8 +61,12 @@ def _parity_axis(tris, origin, pitch, shape, axis):  # pragma: no cover - compil
     T = tris.shape[0]
     # pass 1: count crossings per column
     for t in range(T):
-        u0 = tris[t, 0, a1]; u1 = tris[t, 1, a1]; u2 = tris[t, 2, a1]
-        v0 = tris[t, 0, a2]; v1 = tris[t, 1, a2]; v2 = tris[t, 2, a2]
+        u0 = tris[t, 0, a1]
+        u1 = tris[t, 1, a1]
+        u2 = tris[t, 2, a1]
+        v0 = tris[t, 0, a2]
+        v1 = tris[t, 1, a2]
+        v2 = tris[t, 2, a2]
         det = (u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0)
         if abs(det) < 1e-12:
             continue
@@ -77,7 +81,7 @@ def _parity_axis(tris, origin, pitch, shape, axis):  # pragma: no cover - compil
                 l1 = ((u1 - pu) * (v2 - pv) - (u2 - pu) * (v1 - pv)) / det
                 l2 = ((u2 - pu) * (v0 - pv) - (u0 - pu) * (v2 - pv)) / det
                 l3 = 1.0 - l1 - l2
-                if l1 >= 0 and l2 >= 0 and l3 >= 0 and (l1 > 0 or l2 > 0) :
+                if l1 >= 0 and l2 >= 0 and l3 >= 0 and (l1 > 0 or l2 > 0):
                     counts[i, j] += 1
     offs = np.zeros(n1 * n2 + 1, dtype=np.int64)
     for i in range(n1):
@@ -86,9 +90,15 @@ def _parity_axis(tris, origin, pitch, shape, axis):  # pragma: no cover - compil
     depth = np.empty(offs[-1], dtype=np.float64)
     fill = np.zeros(n1 * n2, dtype=np.int64)
     for t in range(T):
-        u0 = tris[t, 0, a1]; u1 = tris[t, 1, a1]; u2 = tris[t, 2, a1]
-        v0 = tris[t, 0, a2]; v1 = tris[t, 1, a2]; v2 = tris[t, 2, a2]
-        w0 = tris[t, 0, axis]; w1 = tris[t, 1, axis]; w2 = tris[t, 2, axis]
+        u0 = tris[t, 0, a1]
+        u1 = tris[t, 1, a1]
+        u2 = tris[t, 2, a1]
+        v0 = tris[t, 0, a2]
+        v1 = tris[t, 1, a2]
+        v2 = tris[t, 2, a2]
+        w0 = tris[t, 0, axis]
+        w1 = tris[t, 1, axis]
+        w2 = tris[t, 2, axis]
         det = (u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0)
         if abs(det) < 1e-12:
             continue
@@ -114,7 +124,7 @@ def _parity_axis(tris, origin, pitch, shape, axis):  # pragma: no cover - compil
             k = offs[c + 1] - offs[c]
             if k < 2:
                 continue
-            d = np.sort(depth[offs[c]:offs[c + 1]])
+            d = np.sort(depth[offs[c] : offs[c + 1]])
             # merge near-duplicate crossings (shared edges of two triangles)
             m = 0
             buf = np.empty(k, dtype=np.float64)
@@ -130,7 +140,9 @@ def _parity_axis(tris, origin, pitch, shape, axis):  # pragma: no cover - compil
     return inside
 
 
-def solid_voxels(vertices: np.ndarray, faces: np.ndarray, *, pitch: float | None = None, max_voxels: int = _MAX_VOXELS, region: tuple | None = None) -> Solid:
+def solid_voxels(
+    vertices: np.ndarray, faces: np.ndarray, *, pitch: float | None = None, max_voxels: int = _MAX_VOXELS, region: tuple | None = None
+) -> Solid:
     """The occupied voxels of a mesh (its own frame): see the module docstring.
 
     ``region`` ``(lo, hi)`` limits the grid to that box of the mesh's frame (the rays still see
@@ -152,7 +164,7 @@ def solid_voxels(vertices: np.ndarray, faces: np.ndarray, *, pitch: float | None
         while np.prod(np.ceil(ext / pitch) + 2) > max_voxels:
             pitch *= 2.0
     origin = np.floor(lo / pitch) * pitch - pitch
-    shape = (np.ceil((hi - origin) / pitch).astype(np.int64) + 1)
+    shape = np.ceil((hi - origin) / pitch).astype(np.int64) + 1
     tris = np.ascontiguousarray(V[F])
     votes = np.zeros(tuple(shape.tolist()), dtype=np.uint8)
     for axis in range(3):
@@ -195,4 +207,4 @@ def overlap_volume(a: Solid, pose_a: np.ndarray, b: Solid, pose_b: np.ndarray) -
     if not ok.any():
         return 0.0
     hit = b.occ[idx[ok, 0], idx[ok, 1], idx[ok, 2]]
-    return float(hit.sum()) * a.pitch ** 3
+    return float(hit.sum()) * a.pitch**3

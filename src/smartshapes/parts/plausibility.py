@@ -201,7 +201,7 @@ def interpenetrations(asm, inserted: np.ndarray, *, bounds: Bounds | None = None
         sj, Pj = _solid(asm, j, pitch, region)
         v = overlap_volume(si, Pi, sj, Pj)
         small = min(_volume(asm, i, pitch), _volume(asm, j, pitch)) or 1.0
-        if v > max(b.overlap_voxels * pitch ** 3, b.overlap_fraction * small):
+        if v > max(b.overlap_voxels * pitch**3, b.overlap_fraction * small):
             if index and _seen(index, g.names[i], g.names[j], _rel_pose(Pi, Pj)):
                 continue
             out.append({"parts": [g.ids[i], g.ids[j]], "names": [g.names[i], g.names[j]], "volume": round(v, 3), "fraction": round(v / small, 4)})
@@ -251,13 +251,17 @@ def _attachments(host, s1, donor, s2, res, in_result: np.ndarray) -> tuple[list[
         if ok:
             realised += 1
         else:
-            problems.append(f"{g1.ids[u]} ({g1.types[u]}) was attached to S1 by {'/'.join(sorted(kinds))} but nothing of S2 {'clips on it' if want_conn else 'touches it'}")
+            problems.append(
+                f"{g1.ids[u]} ({g1.types[u]}) was attached to S1 by {'/'.join(sorted(kinds))} but nothing of S2 {'clips on it' if want_conn else 'touches it'}"
+            )
     s2 = np.asarray(s2, dtype=np.int64)
     donor_needed = int(att2[s2].sum())
     donor_realised = int(sum(1 for j, i in enumerate(s2.tolist()) if att2[i] and attached[in_result[j]]))
     if donor_realised < donor_needed:
         missing = [g2.ids[i] for j, i in enumerate(s2.tolist()) if att2[i] and not attached[in_result[j]]]
-        problems.append(f"{donor_needed - donor_realised} part(s) of S2 attached outside S2 in {g2.name} are attached to nothing in the result ({', '.join(missing[:4])})")
+        problems.append(
+            f"{donor_needed - donor_realised} part(s) of S2 attached outside S2 in {g2.name} are attached to nothing in the result ({', '.join(missing[:4])})"
+        )
     # errors of the connector mates across the boundary
     pos_err = ang_err = 0.0
     if res.connectors is not None:
@@ -272,8 +276,14 @@ def _attachments(host, s1, donor, s2, res, in_result: np.ndarray) -> tuple[list[
             cross = ins[C.owner[m]] != ins[C.owner[f]]
             if cross.any():
                 pos_err, ang_err = float(pe[cross].max()), float(ae[cross].max())
-    figures = {"needed": needed, "realised": realised, "donor_needed": donor_needed, "donor_realised": donor_realised,
-               "max_position_error": round(pos_err, 4), "max_angle_error": round(ang_err, 4)}
+    figures = {
+        "needed": needed,
+        "realised": realised,
+        "donor_needed": donor_needed,
+        "donor_realised": donor_realised,
+        "max_position_error": round(pos_err, 4),
+        "max_angle_error": round(ang_err, 4),
+    }
     return problems, figures
 
 
@@ -301,7 +311,9 @@ def precheck(host, s1: np.ndarray, donor, s2: np.ndarray, *, in_object: bool, bo
     return out
 
 
-def assess(host, s1: np.ndarray, donor, s2: np.ndarray, res, *, in_object: bool, bounds: Bounds | None = None, inputs=(), stop_early: bool = False) -> tuple[dict[str, list[str]], dict[str, Any]]:
+def assess(
+    host, s1: np.ndarray, donor, s2: np.ndarray, res, *, in_object: bool, bounds: Bounds | None = None, inputs=(), stop_early: bool = False
+) -> tuple[dict[str, list[str]], dict[str, Any]]:
     """Problems (by check; empty lists when plausible) and figures of ``res`` = ``host - s1 + s2``.
 
     ``res`` is the result assembly; its inserted parts are its last ``len(s2)`` nodes (what
@@ -361,7 +373,9 @@ def assess(host, s1: np.ndarray, donor, s2: np.ndarray, res, *, in_object: bool,
         fig["interpenetrations"] = len(pen)
         fig["worst_overlap"] = max((x["volume"] for x in pen), default=0.0)
         for x in pen[:6]:
-            problems["interpenetration"].append(f"{x['parts'][0]} ({x['names'][0]}) and {x['parts'][1]} ({x['names'][1]}) share {x['volume']:.0f} {'LDU^3' if gr.units == 'LDU' else 'units^3'} ({x['fraction']:.0%} of the smaller)")
+            problems["interpenetration"].append(
+                f"{x['parts'][0]} ({x['names'][0]}) and {x['parts'][1]} ({x['names'][1]}) share {x['volume']:.0f} {'LDU^3' if gr.units == 'LDU' else 'units^3'} ({x['fraction']:.0%} of the smaller)"
+            )
         if len(pen) > 6:
             problems["interpenetration"].append(f"... and {len(pen) - 6} more pairs")
     return {k: v for k, v in problems.items() if v}, fig

@@ -79,8 +79,17 @@ def _outline(mask: np.ndarray, width: int) -> np.ndarray:
     return binary_dilation(mask, np.ones((3, 3), dtype=bool), iterations=max(width, 1)) & ~mask
 
 
-def _picture(asm: Assembly, size: int, *, highlight: Iterable[str] | None, frames: Sequence[np.ndarray] | None, azimuth: float, elevation: float,
-             outline: Iterable[str] | None = None, outline_color: tuple[int, int, int] = (230, 0, 126)):
+def _picture(
+    asm: Assembly,
+    size: int,
+    *,
+    highlight: Iterable[str] | None,
+    frames: Sequence[np.ndarray] | None,
+    azimuth: float,
+    elevation: float,
+    outline: Iterable[str] | None = None,
+    outline_color: tuple[int, int, int] = (230, 0, 126),
+):
     from PIL import Image, ImageDraw
 
     toward, right, up = _view(azimuth, elevation)
@@ -124,7 +133,17 @@ def _picture(asm: Assembly, size: int, *, highlight: Iterable[str] | None, frame
     img[:] = BACKGROUND
     zbuf = np.full((W, W), np.inf)
     ids = np.full((W, W), -1, dtype=np.int64)
-    _raster(np.ascontiguousarray(to_px(S)), np.ascontiguousarray(-(tri @ toward)), colors, W, W, img, zbuf, ids, np.ascontiguousarray(owner, dtype=np.int64))
+    _raster(
+        np.ascontiguousarray(to_px(S)),
+        np.ascontiguousarray(-(tri @ toward)),
+        colors,
+        W,
+        W,
+        img,
+        zbuf,
+        ids,
+        np.ascontiguousarray(owner, dtype=np.int64),
+    )
     if outline is not None:
         ol = set(outline)
         sel = np.array([asm.graph.ids[k] in ol for k in range(asm.n)] + [False])
@@ -213,8 +232,21 @@ def render_gallery(
     colour, the others greyed; ``outlines``: parts outlined, every part in its colour)."""
     from PIL import Image
 
-    pics = [_caption(_picture(a, cell, highlight=None if highlights is None else highlights[k], frames=None, azimuth=azimuth, elevation=elevation,
-                              outline=None if outlines is None else outlines[k]), c) for k, (a, c) in enumerate(items)]
+    pics = [
+        _caption(
+            _picture(
+                a,
+                cell,
+                highlight=None if highlights is None else highlights[k],
+                frames=None,
+                azimuth=azimuth,
+                elevation=elevation,
+                outline=None if outlines is None else outlines[k],
+            ),
+            c,
+        )
+        for k, (a, c) in enumerate(items)
+    ]
     n = max(1, len(pics))
     cols = min(columns, n)
     rows = (n + cols - 1) // cols

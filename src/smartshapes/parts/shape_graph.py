@@ -222,9 +222,22 @@ class ShapeGraph:
         e = remap[self.edges]
         keep = (e >= 0).all(axis=1)
         return ShapeGraph(
-            [self.ids[i] for i in idx], [self.types[i] for i in idx], self.bboxes[idx], e[keep],
-            self.rigid[idx], self.colors[idx], [self.names[i] for i in idx], name or self.name, self.source, self.units, None, self.poses[idx],
-            [k for k, ok in zip(self.kinds, keep.tolist()) if ok], self.codes[idx], [self.groups[i] for i in idx], self.substructures,
+            [self.ids[i] for i in idx],
+            [self.types[i] for i in idx],
+            self.bboxes[idx],
+            e[keep],
+            self.rigid[idx],
+            self.colors[idx],
+            [self.names[i] for i in idx],
+            name or self.name,
+            self.source,
+            self.units,
+            None,
+            self.poses[idx],
+            [k for k, ok in zip(self.kinds, keep.tolist()) if ok],
+            self.codes[idx],
+            [self.groups[i] for i in idx],
+            self.substructures,
         )
 
     def edge_kind(self, a: int, b: int) -> str:
@@ -283,13 +296,36 @@ def graph_to_dict(g: ShapeGraph) -> dict[str, Any]:
         "units": g.units,
         "mesh": g.mesh,
         "nodes": [
-            {"id": g.ids[i], "type": g.types[i], "bbox": np.round(g.bboxes[i], 9).tolist(), "rigid": bool(g.rigid[i]), "color": [int(c) for c in g.colors[i]], "name": g.names[i],
-             "pose": np.round(g.poses[i], 9).tolist(), **({"code": int(g.codes[i])} if g.codes[i] >= 0 else {}), **({"group": g.groups[i]} if g.groups[i] else {})}
+            {
+                "id": g.ids[i],
+                "type": g.types[i],
+                "bbox": np.round(g.bboxes[i], 9).tolist(),
+                "rigid": bool(g.rigid[i]),
+                "color": [int(c) for c in g.colors[i]],
+                "name": g.names[i],
+                "pose": np.round(g.poses[i], 9).tolist(),
+                **({"code": int(g.codes[i])} if g.codes[i] >= 0 else {}),
+                **({"group": g.groups[i]} if g.groups[i] else {}),
+            }
             for i in range(g.n)
         ],
         "edges": [[g.ids[a], g.ids[b]] if k == "contact" else [g.ids[a], g.ids[b], k] for (a, b), k in zip(g.edges.tolist(), g.kinds)],
-        **({"substructures": [{"id": s["id"], "name": s.get("name", s["id"]), "class": s.get("class", s.get("name", s["id"])), "parent": s.get("parent"),
-                                 "pose": np.round(np.asarray(s.get("pose", np.eye(4)), dtype=np.float64), 12).tolist()} for s in g.substructures]} if g.substructures else {}),
+        **(
+            {
+                "substructures": [
+                    {
+                        "id": s["id"],
+                        "name": s.get("name", s["id"]),
+                        "class": s.get("class", s.get("name", s["id"])),
+                        "parent": s.get("parent"),
+                        "pose": np.round(np.asarray(s.get("pose", np.eye(4)), dtype=np.float64), 12).tolist(),
+                    }
+                    for s in g.substructures
+                ]
+            }
+            if g.substructures
+            else {}
+        ),
     }
 
 
@@ -300,29 +336,29 @@ def graph_from_dict(d: Any, *, where: str = "graph") -> ShapeGraph:
         return BadFile(where, problem, fix)
 
     if not isinstance(d, dict) or d.get("format") != GRAPH_FORMAT:
-        raise fail(f"is not a shape graph (expected \"format\": \"{GRAPH_FORMAT}\")", "write it with 'smartshapes parts graph'")
+        raise fail(f'is not a shape graph (expected "format": "{GRAPH_FORMAT}")', "write it with 'smartshapes parts graph'")
     if d.get("version") != 1:
         raise fail(f"shape graph version {d.get('version')!r} is not supported (this reader knows version 1)")
     nodes = d.get("nodes")
     if not isinstance(nodes, list) or not nodes:
-        raise fail("\"nodes\" must be a non-empty list")
+        raise fail('"nodes" must be a non-empty list')
     ids, types, boxes, rigid, colors, names, poses, codes, groups = [], [], [], [], [], [], [], [], []
     for k, nd in enumerate(nodes):
         if not isinstance(nd, dict) or "id" not in nd or "type" not in nd:
-            raise fail(f"nodes[{k}] needs an \"id\" and a \"type\"")
+            raise fail(f'nodes[{k}] needs an "id" and a "type"')
         ids.append(str(nd["id"]))
         types.append(str(nd["type"]))
         try:
             bb = np.asarray(nd.get("bbox", [[0, 0, 0], [0, 0, 0]]), dtype=np.float64)
         except (TypeError, ValueError):
-            raise fail(f"nodes[{k}] ({nd['id']}): \"bbox\" must be [[x0, y0, z0], [x1, y1, z1]]") from None
+            raise fail(f'nodes[{k}] ({nd["id"]}): "bbox" must be [[x0, y0, z0], [x1, y1, z1]]') from None
         if bb.shape != (2, 3) or not np.all(np.isfinite(bb)) or np.any(bb[0] > bb[1]):
-            raise fail(f"nodes[{k}] ({nd['id']}): \"bbox\" must be [[x0, y0, z0], [x1, y1, z1]] with min <= max")
+            raise fail(f'nodes[{k}] ({nd["id"]}): "bbox" must be [[x0, y0, z0], [x1, y1, z1]] with min <= max')
         boxes.append(bb)
         rigid.append(bool(nd.get("rigid", False)))
         c = nd.get("color", [170, 170, 170])
         if not (isinstance(c, list) and len(c) == 3 and all(isinstance(x, (int, float)) and 0 <= x <= 255 for x in c)):
-            raise fail(f"nodes[{k}] ({nd['id']}): \"color\" must be [r, g, b] in 0..255")
+            raise fail(f'nodes[{k}] ({nd["id"]}): "color" must be [r, g, b] in 0..255')
         colors.append(c)
         names.append(str(nd.get("name", nd["id"])))
         pose = nd.get("pose")
@@ -333,17 +369,17 @@ def graph_from_dict(d: Any, *, where: str = "graph") -> ShapeGraph:
             try:
                 P = np.asarray(pose, dtype=np.float64)
             except (TypeError, ValueError):
-                raise fail(f"nodes[{k}] ({nd['id']}): \"pose\" must be a 4 x 4 matrix") from None
+                raise fail(f'nodes[{k}] ({nd["id"]}): "pose" must be a 4 x 4 matrix') from None
             if P.shape != (4, 4) or not np.all(np.isfinite(P)):
-                raise fail(f"nodes[{k}] ({nd['id']}): \"pose\" must be a finite 4 x 4 matrix")
+                raise fail(f'nodes[{k}] ({nd["id"]}): "pose" must be a finite 4 x 4 matrix')
         poses.append(P)
         code = nd.get("code", -1)
         if not (isinstance(code, int) and not isinstance(code, bool) and code >= -1):
-            raise fail(f"nodes[{k}] ({nd['id']}): \"code\" must be an LDraw colour code (an integer >= 0)")
+            raise fail(f'nodes[{k}] ({nd["id"]}): "code" must be an LDraw colour code (an integer >= 0)')
         codes.append(code)
         grp = nd.get("group", "")
         if not isinstance(grp, str):
-            raise fail(f"nodes[{k}] ({nd['id']}): \"group\" must be a substructure id (a string)")
+            raise fail(f'nodes[{k}] ({nd["id"]}): "group" must be a substructure id (a string)')
         groups.append(grp)
     if len(set(ids)) != len(ids):
         dup = next(i for i, c in Counter(ids).items() if c > 1)
@@ -351,7 +387,7 @@ def graph_from_dict(d: Any, *, where: str = "graph") -> ShapeGraph:
     index = {k: i for i, k in enumerate(ids)}
     edges = d.get("edges", [])
     if not isinstance(edges, list):
-        raise fail("\"edges\" must be a list of [id, id] pairs")
+        raise fail('"edges" must be a list of [id, id] pairs')
     E = []
     K = []
     for k, e in enumerate(edges):
@@ -369,32 +405,49 @@ def graph_from_dict(d: Any, *, where: str = "graph") -> ShapeGraph:
     mesh = d.get("mesh")
     subs = d.get("substructures", [])
     if not isinstance(subs, list):
-        raise fail("\"substructures\" must be a list of {id, name, class, parent, pose}")
+        raise fail('"substructures" must be a list of {id, name, class, parent, pose}')
     S = []
     known = set()
     for k, sd in enumerate(subs):
         if not (isinstance(sd, dict) and isinstance(sd.get("id"), str)):
-            raise fail(f"substructures[{k}] needs an \"id\" (a string)")
+            raise fail(f'substructures[{k}] needs an "id" (a string)')
         par = sd.get("parent")
         if par is not None and not isinstance(par, str):
-            raise fail(f"substructures[{k}] ({sd['id']}): \"parent\" must be a substructure id or null")
+            raise fail(f'substructures[{k}] ({sd["id"]}): "parent" must be a substructure id or null')
         try:
             P = np.asarray(sd.get("pose", np.eye(4)), dtype=np.float64)
         except (TypeError, ValueError):
-            raise fail(f"substructures[{k}] ({sd['id']}): \"pose\" must be a 4 x 4 matrix") from None
+            raise fail(f'substructures[{k}] ({sd["id"]}): "pose" must be a 4 x 4 matrix') from None
         if P.shape != (4, 4) or not np.all(np.isfinite(P)):
-            raise fail(f"substructures[{k}] ({sd['id']}): \"pose\" must be a finite 4 x 4 matrix")
-        S.append({"id": sd["id"], "name": str(sd.get("name", sd["id"])), "class": str(sd.get("class", sd.get("name", sd["id"]))), "parent": par, "pose": P})
+            raise fail(f'substructures[{k}] ({sd["id"]}): "pose" must be a finite 4 x 4 matrix')
+        S.append(
+            {"id": sd["id"], "name": str(sd.get("name", sd["id"])), "class": str(sd.get("class", sd.get("name", sd["id"]))), "parent": par, "pose": P}
+        )
         known.add(sd["id"])
     for k, sd in enumerate(S):
         if sd["parent"] is not None and sd["parent"] not in known:
             raise fail(f"substructures[{k}] ({sd['id']}): parent {sd['parent']!r} is not a substructure")
     bad = [g for g in groups if g and g not in known]
     if bad:
-        raise fail(f"a node's \"group\" {bad[0]!r} is not a substructure", "list it under \"substructures\" or drop the group")
-    return ShapeGraph(ids, types, np.stack(boxes), np.asarray(E, dtype=np.int64).reshape(-1, 2), np.array(rigid), np.asarray(colors), names,
-                      str(d.get("name", "assembly")), str(d.get("source", "")), str(d.get("units", "")), None if mesh in (None, "") else str(mesh), np.stack(poses),
-                      K, np.asarray(codes, dtype=np.int64), groups, S)
+        raise fail(f'a node\'s "group" {bad[0]!r} is not a substructure', 'list it under "substructures" or drop the group')
+    return ShapeGraph(
+        ids,
+        types,
+        np.stack(boxes),
+        np.asarray(E, dtype=np.int64).reshape(-1, 2),
+        np.array(rigid),
+        np.asarray(colors),
+        names,
+        str(d.get("name", "assembly")),
+        str(d.get("source", "")),
+        str(d.get("units", "")),
+        None if mesh in (None, "") else str(mesh),
+        np.stack(poses),
+        K,
+        np.asarray(codes, dtype=np.int64),
+        groups,
+        S,
+    )
 
 
 def read_json(path: str | os.PathLike[str], what: str) -> Any:
@@ -525,31 +578,31 @@ class RuleTable:
     @classmethod
     def from_dict(cls, d: Any, *, where: str = "rules") -> "RuleTable":
         if not isinstance(d, dict) or d.get("format") != RULES_FORMAT:
-            raise BadFile(where, f"is not a rule table (expected \"format\": \"{RULES_FORMAT}\")", "write it with 'smartshapes parts rules'")
+            raise BadFile(where, f'is not a rule table (expected "format": "{RULES_FORMAT}")', "write it with 'smartshapes parts rules'")
         if d.get("version") != 1:
             raise BadFile(where, f"rule table version {d.get('version')!r} is not supported (this reader knows version 1)")
         r = cls(sources=[str(s) for s in d.get("sources", [])])
         pairs = d.get("pairs", [])
         if not isinstance(pairs, list):
-            raise BadFile(where, "\"pairs\" must be a list of [type, type]")
+            raise BadFile(where, '"pairs" must be a list of [type, type]')
         for k, p in enumerate(pairs):
             if not (isinstance(p, list) and len(p) == 2 and all(isinstance(x, str) for x in p)):
                 raise BadFile(where, f"pairs[{k}] must be [type, type], got {p!r}")
             r.pairs.add(_pair(p[0], p[1]))
         sigs = d.get("signatures", {})
         if not isinstance(sigs, dict):
-            raise BadFile(where, "\"signatures\" must map a type to a list of {neighbour type: count}")
+            raise BadFile(where, '"signatures" must map a type to a list of {neighbour type: count}')
         for t, lst in sigs.items():
             if not isinstance(lst, list) or not all(isinstance(s, dict) and all(isinstance(v, int) and v > 0 for v in s.values()) for s in lst):
                 raise BadFile(where, f"signatures[{t!r}] must be a list of {{type: positive count}}")
             r.signatures[str(t)] = {tuple(sorted((str(k), int(v)) for k, v in s.items())) for s in lst}
         mode = d.get("mode", "exact")
         if mode not in ("exact", "sites"):
-            raise BadFile(where, f"\"mode\" must be \"exact\" or \"sites\", got {str(mode)[:40]!r}")
+            raise BadFile(where, f'"mode" must be "exact" or "sites", got {str(mode)[:40]!r}')
         r.mode = mode
         kp = d.get("kinded_pairs", [])
         if not isinstance(kp, list) or not all(isinstance(p, list) and len(p) == 3 and all(isinstance(x, str) for x in p) for p in kp):
-            raise BadFile(where, "\"kinded_pairs\" must be a list of [type, type, kind]")
+            raise BadFile(where, '"kinded_pairs" must be a list of [type, type, kind]')
         r.kinded = {_pair(p[0], p[1]) + (p[2],) for p in kp}
         if not r.kinded:  # an older table: every pair with the contact kind
             r.kinded = {p + ("contact",) for p in r.pairs}
@@ -608,10 +661,24 @@ def check(g: ShapeGraph, rules: RuleTable) -> list[dict[str, Any]]:
     for (a, b), k in zip(g.edges.tolist(), g.kinds):
         ta, tb = g.types[a], g.types[b]
         if not rules.allows(ta, tb):
-            out.append({"kind": "rule", "parts": [g.ids[a], g.ids[b]], "types": [ta, tb], "message": f"connection {g.ids[a]}-{g.ids[b]}: R({ta}, {tb}) is false"})
+            out.append(
+                {
+                    "kind": "rule",
+                    "parts": [g.ids[a], g.ids[b]],
+                    "types": [ta, tb],
+                    "message": f"connection {g.ids[a]}-{g.ids[b]}: R({ta}, {tb}) is false",
+                }
+            )
         elif rules.mode == "sites" and _pair(ta, tb) + (k,) not in rules.kinded:
-            out.append({"kind": "site", "parts": [g.ids[a], g.ids[b]], "types": [ta, tb], "connector": k,
-                        "message": f"connection {g.ids[a]}-{g.ids[b]}: {ta} and {tb} are never joined by {k} in the inputs"})
+            out.append(
+                {
+                    "kind": "site",
+                    "parts": [g.ids[a], g.ids[b]],
+                    "types": [ta, tb],
+                    "connector": k,
+                    "message": f"connection {g.ids[a]}-{g.ids[b]}: {ta} and {tb} are never joined by {k} in the inputs",
+                }
+            )
     if rules.mode == "sites":
         return out
     for i, s in enumerate(_signatures(g)):

@@ -234,7 +234,12 @@ def skin_parts(
     rigid = np.asarray(rigid, dtype=bool)
     whole = None
     if group_rigid and len(vertices) > 1 and rigid.all():
-        whole = rigid_fit(np.concatenate([np.asarray(v, dtype=np.float64) for v in vertices]), frames_from, frames_to, weights=np.full(len(frames_from), 1.0 / len(frames_from)))
+        whole = rigid_fit(
+            np.concatenate([np.asarray(v, dtype=np.float64) for v in vertices]),
+            frames_from,
+            frames_to,
+            weights=np.full(len(frames_from), 1.0 / len(frames_from)),
+        )
     for k, V in enumerate(vertices):
         V = np.asarray(V, dtype=np.float64)
         if rigid[k]:
@@ -268,4 +273,8 @@ def frame_errors(frames_a: np.ndarray, frames_b: np.ndarray, *, scale: float = 1
     # |R - I|_F = 2 sqrt(2) sin(theta / 2): accurate for tiny angles, unlike arccos of the trace
     f = np.linalg.norm(R - np.eye(3), axis=(1, 2))
     ang = np.degrees(2.0 * np.arcsin(np.clip(f / (2.0 * np.sqrt(2.0)), 0.0, 1.0)))
-    return {"origin_max": float(d.max()) if len(d) else 0.0, "origin_rel_max": float(d.max() / scale) if len(d) else 0.0, "axis_deg_max": float(ang.max()) if len(ang) else 0.0}
+    return {
+        "origin_max": float(d.max()) if len(d) else 0.0,
+        "origin_rel_max": float(d.max() / scale) if len(d) else 0.0,
+        "axis_deg_max": float(ang.max()) if len(ang) else 0.0,
+    }

@@ -115,8 +115,17 @@ def _host_shape_for(host: Assembly, typ: str, size: np.ndarray, prefer: np.ndarr
     return cands[int(np.argmin(d))]
 
 
-def substituted_graph(g1: ShapeGraph, s_host: np.ndarray, out_host: np.ndarray, g2: ShapeGraph, s_donor: np.ndarray, in_donor: np.ndarray, *, name: str = "result",
-                      cut_kinds: list[str] | None = None) -> ShapeGraph:
+def substituted_graph(
+    g1: ShapeGraph,
+    s_host: np.ndarray,
+    out_host: np.ndarray,
+    g2: ShapeGraph,
+    s_donor: np.ndarray,
+    in_donor: np.ndarray,
+    *,
+    name: str = "result",
+    cut_kinds: list[str] | None = None,
+) -> ShapeGraph:
     """The shape graph ``(G1 - S1) + copy(S2)`` alone (no geometry): what the rules and the duplicate test need.
 
     Node order and edges are those :func:`replace_substructure` produces; boxes are the parts' old ones.
@@ -205,7 +214,9 @@ def replace_substructure(
     bad = [i for i in range(len(in_host)) if g1.types[in_host[i]] != g2.types[in_donor[i]] or g1.types[out_host[i]] != g2.types[out_donor[i]]]
     if bad:
         i = bad[0]
-        raise BadInput(f"cut connection {i} does not match: host {g1.types[out_host[i]]}-{g1.types[in_host[i]]}, donor {g2.types[out_donor[i]]}-{g2.types[in_donor[i]]}")
+        raise BadInput(
+            f"cut connection {i} does not match: host {g1.types[out_host[i]]}-{g1.types[in_host[i]]}, donor {g2.types[out_donor[i]]}-{g2.types[in_donor[i]]}"
+        )
     kept = np.flatnonzero(~in_S)
     F_host = boundary_frames(g1.bboxes, in_host, out_host)
     F_donor = boundary_frames(g2.bboxes, in_donor, out_donor)
@@ -278,11 +289,24 @@ def replace_substructure(
     e_donor = e_donor[kd]
     e_cut = np.stack([remap_host[out_host], remap_donor[in_donor]], axis=1)
     edges = np.concatenate([e_host, e_donor, e_cut])
-    kinds = [k for k, ok in zip(g1.kinds, kh.tolist()) if ok] + [k for k, ok in zip(g2.kinds, kd.tolist()) if ok] + [g1.edge_kind(int(a), int(b)) for a, b in zip(in_host, out_host)]
+    kinds = (
+        [k for k, ok in zip(g1.kinds, kh.tolist()) if ok]
+        + [k for k, ok in zip(g2.kinds, kd.tolist()) if ok]
+        + [g1.edge_kind(int(a), int(b)) for a, b in zip(in_host, out_host)]
+    )
     ids = [g1.ids[i] for i in kept.tolist()] + new_ids
     types = [g1.types[i] for i in kept.tolist()] + [g2.types[i] for i in s_donor.tolist()]
     rigid = np.concatenate([g1.rigid[kept], g2.rigid[s_donor]])
-    colors = np.concatenate([g1.colors[kept], (g1.colors[[_host_shape_for(host, g2.types[i], g2.bboxes[i, 1] - g2.bboxes[i, 0], s_host) or 0 for i in s_donor.tolist()]] if structural else g2.colors[s_donor])])
+    colors = np.concatenate(
+        [
+            g1.colors[kept],
+            (
+                g1.colors[[_host_shape_for(host, g2.types[i], g2.bboxes[i, 1] - g2.bboxes[i, 0], s_host) or 0 for i in s_donor.tolist()]]
+                if structural
+                else g2.colors[s_donor]
+            ),
+        ]
+    )
     names = [g1.names[i] for i in kept.tolist()] + [g2.names[i] for i in s_donor.tolist()]
     poses = np.concatenate([g1.poses[kept], np.stack(new_poses)])
     V = [host.vertices[i] for i in kept.tolist()] + list(new_V)
@@ -304,15 +328,21 @@ def replace_substructure(
     return SwapResult(result, new_ids, [g1.ids[i] for i in s_host.tolist()], F_host, mapped, recomputed, errors, distortion, mode, extra)
 
 
-def swap(a: Assembly, b: Assembly, cut: MatchingCut, *, structural: bool = False, names: tuple[str, str] | None = None) -> tuple[SwapResult, SwapResult]:
+def swap(
+    a: Assembly, b: Assembly, cut: MatchingCut, *, structural: bool = False, names: tuple[str, str] | None = None
+) -> tuple[SwapResult, SwapResult]:
     """Cross-object replacement (3.2.4.1): exchange S1 of ``a`` and S2 of ``b`` along ``cut``.
 
     Returns ``(A', B')``. ``cut`` must come from ``matching_cuts(a.graph, b.graph)``.
     """
     mode = "structural" if structural else "cross"
     na, nb = names or (f"{a.name}'", f"{b.name}'")
-    ra = replace_substructure(a, cut.s1, cut.inside1, cut.outside1, b, cut.s2, cut.inside2, cut.outside2, structural=structural, tag="b", name=na, mode=mode)
-    rb = replace_substructure(b, cut.s2, cut.inside2, cut.outside2, a, cut.s1, cut.inside1, cut.outside1, structural=structural, tag="a", name=nb, mode=mode)
+    ra = replace_substructure(
+        a, cut.s1, cut.inside1, cut.outside1, b, cut.s2, cut.inside2, cut.outside2, structural=structural, tag="b", name=na, mode=mode
+    )
+    rb = replace_substructure(
+        b, cut.s2, cut.inside2, cut.outside2, a, cut.s1, cut.inside1, cut.outside1, structural=structural, tag="a", name=nb, mode=mode
+    )
     return ra, rb
 
 
@@ -322,7 +352,20 @@ def in_object_swap(a: Assembly, cut: MatchingCut, *, structural: bool = False, n
     ``cut`` must come from ``matching_cuts(a.graph)`` (the in-object search).
     """
     mode = "structural" if structural else "in"
-    return replace_substructure(a, cut.s1, cut.inside1, cut.outside1, a, cut.s2, cut.inside2, cut.outside2, structural=structural, tag=tag, name=name or f"{a.name}'", mode=mode)
+    return replace_substructure(
+        a,
+        cut.s1,
+        cut.inside1,
+        cut.outside1,
+        a,
+        cut.s2,
+        cut.inside2,
+        cut.outside2,
+        structural=structural,
+        tag=tag,
+        name=name or f"{a.name}'",
+        mode=mode,
+    )
 
 
 # --- substructures of a result -------------------------------------------------------------------
@@ -335,7 +378,9 @@ def _ancestors(g: ShapeGraph, gid: str) -> list[str]:
     return out
 
 
-def _result_groups(g1: ShapeGraph, s_host: np.ndarray, kept: np.ndarray, g2: ShapeGraph, s_donor: np.ndarray, T: np.ndarray, tag: str) -> tuple[list[str], list[dict]]:
+def _result_groups(
+    g1: ShapeGraph, s_host: np.ndarray, kept: np.ndarray, g2: ShapeGraph, s_donor: np.ndarray, T: np.ndarray, tag: str
+) -> tuple[list[str], list[dict]]:
     """Groups of the result's nodes (kept host parts, then inserted ones) and its substructure tree.
 
     Host substructures keep their ids while they keep a part. A donor substructure wholly inside
@@ -371,9 +416,15 @@ def _result_groups(g1: ShapeGraph, s_host: np.ndarray, kept: np.ndarray, g2: Sha
     for s in g2.substructures:
         if s["id"] in copied:
             par = s.get("parent")
-            subs.append({"id": copied[s["id"]], "name": s.get("name", s["id"]), "class": s.get("class", s.get("name", s["id"])),
-                         "parent": copied.get(par, attach or None) if par is not None else (attach or None),
-                         "pose": T @ np.asarray(s.get("pose", np.eye(4)), dtype=np.float64)})
+            subs.append(
+                {
+                    "id": copied[s["id"]],
+                    "name": s.get("name", s["id"]),
+                    "class": s.get("class", s.get("name", s["id"])),
+                    "parent": copied.get(par, attach or None) if par is not None else (attach or None),
+                    "pose": T @ np.asarray(s.get("pose", np.eye(4)), dtype=np.float64),
+                }
+            )
     groups = [g1.groups[i] for i in kept.tolist()] + [copied.get(g2.groups[i], attach) for i in np.asarray(s_donor).tolist()]
     return groups, subs
 
@@ -391,7 +442,9 @@ def _site_frames(C) -> np.ndarray:
 UP_AXIS = np.array([0.0, 0.0, 1.0])
 
 
-def boundary_connections(asm: Assembly, inserted: np.ndarray, host_lone: np.ndarray | None = None, *, contact_tol: float = 0.02) -> tuple[np.ndarray, list[str]]:
+def boundary_connections(
+    asm: Assembly, inserted: np.ndarray, host_lone: np.ndarray | None = None, *, contact_tol: float = 0.02
+) -> tuple[np.ndarray, list[str]]:
     """Connections between the ``inserted`` parts of ``asm`` and the others, from geometry.
 
     As :func:`smartshapes.parts.connections.ldraw_connections` does for a whole model, restricted
@@ -437,7 +490,9 @@ def boundary_connections(asm: Assembly, inserted: np.ndarray, host_lone: np.ndar
         Vs = [asm.vertices[k] for k in sub.tolist()]
         Fs = [asm.faces[k] for k in sub.tolist()]
         have = set(E)
-        hits = detect_contacts(Vs, Fs, contact_tol=contact_tol, select=lambda p: (local_ins[p[:, 0]] != local_ins[p[:, 1]]) & (lone[p[:, 0]] | lone[p[:, 1]]))
+        hits = detect_contacts(
+            Vs, Fs, contact_tol=contact_tol, select=lambda p: (local_ins[p[:, 0]] != local_ins[p[:, 1]]) & (lone[p[:, 0]] | lone[p[:, 1]])
+        )
         desc = asm.meta.get("descriptions", {})
         for a, b in hits.tolist():
             key = (min(sub[a], sub[b]), max(sub[a], sub[b]))
@@ -448,8 +503,18 @@ def boundary_connections(asm: Assembly, inserted: np.ndarray, host_lone: np.ndar
     return np.asarray(E, dtype=np.int64).reshape(-1, 2), K
 
 
-def docked_substitution(host: Assembly, s_host: np.ndarray, donor: Assembly, s_donor: np.ndarray, T: np.ndarray, *, tag: str = "", name: str | None = None,
-                        mode: str = "cross", docking: Any = None) -> SwapResult:
+def docked_substitution(
+    host: Assembly,
+    s_host: np.ndarray,
+    donor: Assembly,
+    s_donor: np.ndarray,
+    T: np.ndarray,
+    *,
+    tag: str = "",
+    name: str | None = None,
+    mode: str = "cross",
+    docking: Any = None,
+) -> SwapResult:
     """``(host - S_host) + T(S_donor)``: the donor's parts moved rigidly by ``T`` (4, 4), re-connected from geometry.
 
     The connections between the inserted parts and the host are not copied from the cut but
@@ -491,11 +556,30 @@ def docked_substitution(host: Assembly, s_host: np.ndarray, donor: Assembly, s_d
         cons = [host.connectors[i] for i in kept.tolist()] + new_C
     base_edges = np.concatenate([e_host[kh], e_donor[kd]])
     base_kinds = [k for k, ok in zip(g1.kinds, kh.tolist()) if ok] + [k for k, ok in zip(g2.kinds, kd.tolist()) if ok]
-    g = ShapeGraph(ids, types, bb, base_edges, np.concatenate([g1.rigid[kept], g2.rigid[s_donor]]), np.concatenate([g1.colors[kept], g2.colors[s_donor]]),
-                   [g1.names[i] for i in kept.tolist()] + [g2.names[i] for i in s_donor.tolist()], name or f"{g1.name}'", g1.source, g1.units, None,
-                   np.concatenate([g1.poses[kept], new_P]), base_kinds, np.concatenate([g1.codes[kept], g2.codes[s_donor]]), groups, subs)
-    meta = {"parents": [g1.name, g2.name], "mode": mode, **{k: v for k, v in host.meta.items() if k in ("format", "library")},
-            "descriptions": {**donor.meta.get("descriptions", {}), **host.meta.get("descriptions", {})}}
+    g = ShapeGraph(
+        ids,
+        types,
+        bb,
+        base_edges,
+        np.concatenate([g1.rigid[kept], g2.rigid[s_donor]]),
+        np.concatenate([g1.colors[kept], g2.colors[s_donor]]),
+        [g1.names[i] for i in kept.tolist()] + [g2.names[i] for i in s_donor.tolist()],
+        name or f"{g1.name}'",
+        g1.source,
+        g1.units,
+        None,
+        np.concatenate([g1.poses[kept], new_P]),
+        base_kinds,
+        np.concatenate([g1.codes[kept], g2.codes[s_donor]]),
+        groups,
+        subs,
+    )
+    meta = {
+        "parents": [g1.name, g2.name],
+        "mode": mode,
+        **{k: v for k, v in host.meta.items() if k in ("format", "library")},
+        "descriptions": {**donor.meta.get("descriptions", {}), **host.meta.get("descriptions", {})},
+    }
     result = Assembly(g, V, F, meta, cons)  # kept parts share the host's (unchanged) arrays
     if host.local is not None and donor.local is not None:
         result.local = [host.local[i] for i in kept.tolist()] + [donor.local[i] for i in s_donor.tolist()]
@@ -521,5 +605,22 @@ def docked_substitution(host: Assembly, s_host: np.ndarray, donor: Assembly, s_d
     zero = {"origin_max": 0.0, "origin_rel_max": 0.0, "axis_deg_max": 0.0}
     info = {"placement": "docking" if docking is not None else "frames", "transform": np.round(T, 9).tolist()}
     if docking is not None:
-        info["docking"] = {"neighbours": docking.neighbours, "realised": docking.realised, "sites": docking.sites, "landed": docking.landed, "method": docking.method}
-    return SwapResult(result, new_ids, [g1.ids[i] for i in s_host.tolist()], frames_host, frames_mapped, frames_host, {"mapped": zero, "recomputed": zero}, distortion, mode, info)
+        info["docking"] = {
+            "neighbours": docking.neighbours,
+            "realised": docking.realised,
+            "sites": docking.sites,
+            "landed": docking.landed,
+            "method": docking.method,
+        }
+    return SwapResult(
+        result,
+        new_ids,
+        [g1.ids[i] for i in s_host.tolist()],
+        frames_host,
+        frames_mapped,
+        frames_host,
+        {"mapped": zero, "recomputed": zero},
+        distortion,
+        mode,
+        info,
+    )

@@ -62,7 +62,14 @@ def substructure_classes(graphs: Iterable[ShapeGraph], *, size_ratio: float = DE
         for s in g.substructures:
             parts = members.get(s["id"], np.zeros(0, np.int64))
             items.append((gi, s["id"]))
-            info.append((str(s.get("name", s["id"])).lower(), base_name(s.get("name", s["id"])) if s.get("parent") else f"<root {gi}>", frozenset(g.types[i] for i in parts.tolist()), len(parts)))
+            info.append(
+                (
+                    str(s.get("name", s["id"])).lower(),
+                    base_name(s.get("name", s["id"])) if s.get("parent") else f"<root {gi}>",
+                    frozenset(g.types[i] for i in parts.tolist()),
+                    len(parts),
+                )
+            )
     parent = list(range(len(items)))
 
     def find(x: int) -> int:
@@ -165,5 +172,7 @@ def level_graph(g: ShapeGraph, sid: str, classes: dict[str, str]) -> tuple[Shape
             kinds[(min(x, y), max(x, y))].add(k)
     E = sorted(kinds)
     bb = np.stack([np.stack([g.bboxes[m, 0].min(axis=0), g.bboxes[m, 1].max(axis=0)]) for m in members]) if members else np.zeros((0, 2, 3))
-    lg = ShapeGraph(ids, types, bb, np.asarray(E, dtype=np.int64).reshape(-1, 2), name=f"{g.name}/{sid}", kinds=[connection_kind(kinds[e]) for e in E])
+    lg = ShapeGraph(
+        ids, types, bb, np.asarray(E, dtype=np.int64).reshape(-1, 2), name=f"{g.name}/{sid}", kinds=[connection_kind(kinds[e]) for e in E]
+    )
     return lg, members

@@ -87,7 +87,8 @@ def no_collision(asm: Assembly, *, fraction: float = 0.25) -> list[str]:
     bad = np.argwhere(np.triu(frac > fraction, 1) & ~conn)
     g = asm.graph
     return [f"parts {g.ids[i]} and {g.ids[j]} overlap ({frac[i, j]:.0%} of the smaller) without being connected" for i, j in bad[:10].tolist()] + (
-        [f"... and {len(bad) - 10} more overlapping pairs"] if len(bad) > 10 else [])
+        [f"... and {len(bad) - 10} more overlapping pairs"] if len(bad) > 10 else []
+    )
 
 
 VALIDATORS: dict[str, Validator] = {"connected": connected, "entry-exit": entry_exit, "no-collision": no_collision}

@@ -82,7 +82,12 @@ class VariationReport:
     seconds: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
-        return {"count": len(self.variations), "counts": dict(self.counts), "seconds": round(self.seconds, 3), "variations": [v.summary() for v in self.variations]}
+        return {
+            "count": len(self.variations),
+            "counts": dict(self.counts),
+            "seconds": round(self.seconds, 3),
+            "variations": [v.summary() for v in self.variations],
+        }
 
 
 class IsomorphismIndex:
@@ -133,8 +138,12 @@ def _cut_summary(g1, g2, cand) -> dict[str, Any]:
     if cand.cut is not None:
         d = cand.cut.to_dict(g1, g2)
     else:
-        d = {"s1": [g1.ids[i] for i in cand.s1.tolist()], "s2": [g2.ids[i] for i in cand.s2.tolist()],
-             "s1_types": _hist(g1, cand.s1), "s2_types": _hist(g2, cand.s2)}
+        d = {
+            "s1": [g1.ids[i] for i in cand.s1.tolist()],
+            "s2": [g2.ids[i] for i in cand.s2.tolist()],
+            "s1_types": _hist(g1, cand.s1),
+            "s2_types": _hist(g2, cand.s2),
+        }
     d["level"] = cand.level
     d.update({k: v for k, v in cand.info.items() if k not in d})
     return d
@@ -281,8 +290,17 @@ def vary(
     baseline = set()
     for x in inputs:
         baseline |= set(run_validators(x, vals))
-    counts: dict[str, int] = {"cuts": 0, "tried": 0, "duplicates": 0, "rule_violations": 0, "invalid": 0, "too_distorted": 0, "constrained": 0, "implausible": 0,
-                              **{f"rejected_{c}": 0 for c in bounds.checks}}
+    counts: dict[str, int] = {
+        "cuts": 0,
+        "tried": 0,
+        "duplicates": 0,
+        "rule_violations": 0,
+        "invalid": 0,
+        "too_distorted": 0,
+        "constrained": 0,
+        "implausible": 0,
+        **{f"rejected_{c}": 0 for c in bounds.checks},
+    }
     results: list[Variation] = []
     origin = {id(a): "a"}
     if b is not None:
@@ -318,8 +336,17 @@ def vary(
             if y is not None and lineage[id(x)] == "b" and lineage[id(y)] == "a":
                 x, y = y, x
             tried_here = 0
-            gen = candidates(x.graph, None if y is None else y.graph, q=q, max_length=max_length, seed=int(rng.integers(2**31)), levels=levels, max_cuts=max_cuts_per_pair, order=cand_order,
-                             max_size_ratio=bounds.max_size_ratio if "fit" in bounds.checks else None)
+            gen = candidates(
+                x.graph,
+                None if y is None else y.graph,
+                q=q,
+                max_length=max_length,
+                seed=int(rng.integers(2**31)),
+                levels=levels,
+                max_cuts=max_cuts_per_pair,
+                order=cand_order,
+                max_size_ratio=bounds.max_size_ratio if "fit" in bounds.checks else None,
+            )
             for cand in _spread(gen, replaced, id(x)):
                 if done or tried_here >= max_cuts_per_pair:
                     break
@@ -345,8 +372,20 @@ def vary(
                         for k in early:
                             counts[f"rejected_{k}"] += 1
                         continue
-                    res = _substitute(host, sh, dn, sd, cand, side, lego=lego, structural=structural, tag=tag if y is not None else f"c{rnd + 1}", mode=mode,
-                                      dock=dock, docked=docked_substitution)
+                    res = _substitute(
+                        host,
+                        sh,
+                        dn,
+                        sd,
+                        cand,
+                        side,
+                        lego=lego,
+                        structural=structural,
+                        tag=tag if y is not None else f"c{rnd + 1}",
+                        mode=mode,
+                        dock=dock,
+                        docked=docked_substitution,
+                    )
                     if res is None:
                         counts["invalid"] += 1
                         continue
@@ -419,14 +458,23 @@ def _reconnect(asm: Assembly) -> None:
 
     g = asm.graph
     desc = asm.meta.get("descriptions", {})
-    E, K, stats = ldraw_connections(asm.connectors, asm.vertices, asm.faces, [desc.get(n, t) for n, t in zip(g.names, g.types)],
-                                    contact_tol=float(asm.meta.get("contact_tol", 0.02)), local=asm.local, poses=g.poses if asm.local is not None else None)
+    E, K, stats = ldraw_connections(
+        asm.connectors,
+        asm.vertices,
+        asm.faces,
+        [desc.get(n, t) for n, t in zip(g.names, g.types)],
+        contact_tol=float(asm.meta.get("contact_tol", 0.02)),
+        local=asm.local,
+        poses=g.poses if asm.local is not None else None,
+    )
     g.edges, g.kinds = E, K
     g.__post_init__()
     asm.meta["connections"] = stats
 
 
-def _substitute(host, s_host, donor, s_donor, cand, side: int, *, lego: bool, structural: bool, tag: str, mode: str, dock, docked) -> SwapResult | None:
+def _substitute(
+    host, s_host, donor, s_donor, cand, side: int, *, lego: bool, structural: bool, tag: str, mode: str, dock, docked
+) -> SwapResult | None:
     """One substitution: docked rigidly for LDraw parts, skinned along the cut for meshes."""
     if lego and not structural:
         from smartshapes.parts.docking import docking_sites
@@ -450,4 +498,17 @@ def _substitute(host, s_host, donor, s_donor, cand, side: int, *, lego: bool, st
         if corr is None:
             return None
         ih, oh, idn, odn = corr
-    return replace_substructure(host, s_host, ih, oh, donor, s_donor, idn, odn, structural=structural, tag=tag, name=f"{host.name}'", mode=mode if mode != "cross" else "cross")
+    return replace_substructure(
+        host,
+        s_host,
+        ih,
+        oh,
+        donor,
+        s_donor,
+        idn,
+        odn,
+        structural=structural,
+        tag=tag,
+        name=f"{host.name}'",
+        mode=mode if mode != "cross" else "cross",
+    )

@@ -123,7 +123,7 @@ def classify(slope_deg: np.ndarray, flow_pct: np.ndarray, free_fall: np.ndarray 
     f = np.clip(np.atleast_1d(np.asarray(flow_pct, dtype=np.float64)), 0.0, 100.0)
     ff = np.broadcast_to(np.asarray(free_fall, dtype=bool), s.shape)
     q = np.stack([s, f], axis=-1) / _SCALE
-    d = (((q[:, None, :] - ARCHETYPES[None] / _SCALE) ** 2).sum(axis=-1))
+    d = ((q[:, None, :] - ARCHETYPES[None] / _SCALE) ** 2).sum(axis=-1)
     nearest_all = d.argmin(axis=1)
     k_ff = _FF[d[:, _FF].argmin(axis=1)]
     k_ct = _CT[d[:, _CT].argmin(axis=1)]

@@ -24,8 +24,16 @@ __all__ = ["register"]
 
 
 def _terrain_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--terrain", "-t", required=True, type=Path, help="heightmap: .asc, .tif, .png (16-bit) or .npy; NaN / nodata cells are never crossed")
-    p.add_argument("--cell-size", type=ct.finite(1e-3, 1e5, what="a cell size in metres"), default=None, metavar="M", help="metres per cell, overriding the file (needed for .npy; geographic grids are converted otherwise)")
+    p.add_argument(
+        "--terrain", "-t", required=True, type=Path, help="heightmap: .asc, .tif, .png (16-bit) or .npy; NaN / nodata cells are never crossed"
+    )
+    p.add_argument(
+        "--cell-size",
+        type=ct.finite(1e-3, 1e5, what="a cell size in metres"),
+        default=None,
+        metavar="M",
+        help="metres per cell, overriding the file (needed for .npy; geographic grids are converted otherwise)",
+    )
 
 
 def _load_terrain(args):
@@ -110,11 +118,16 @@ def _cmd_check(args: argparse.Namespace) -> int:
     else:
         d = rep["downhill"]
         moved = d["lowered_points"] + d["raised_points"]
-        print(f"downhill: {len(moved)} point(s) and {len(d['lowered_pools']) + len(d['raised_pools'])} pool(s) off the minimum slope, moved with the least change" + ("" if not moved else ": " + ", ".join(f"{x['point']} ({x['from']:.2f} -> {x['to']:.2f} m)" for x in moved[:8])))
+        print(
+            f"downhill: {len(moved)} point(s) and {len(d['lowered_pools']) + len(d['raised_pools'])} pool(s) off the minimum slope, moved with the least change"
+            + ("" if not moved else ": " + ", ".join(f"{x['point']} ({x['from']:.2f} -> {x['to']:.2f} m)" for x in moved[:8]))
+        )
         print(f"loops: {len(rep['loops'])}" + ("" if not rep["loops"] else " (removed " + ", ".join(lp["removed"] for lp in rep["loops"]) + ")"))
-        print(f"flow conservation: worst |in - out| = {rep['conservation']['worst_m3s']:.3g} m3/s over {len(rep['conservation']['per_node'])} node(s)")
+        print(
+            f"flow conservation: worst |in - out| = {rep['conservation']['worst_m3s']:.3g} m3/s over {len(rep['conservation']['per_node'])} node(s)"
+        )
         imp = rep["implausible"]
-        print(f"implausible segments: {len(imp)}" + ("" if not imp else " in " + ", ".join(sorted({s['controller'] for s in imp}))))
+        print(f"implausible segments: {len(imp)}" + ("" if not imp else " in " + ", ".join(sorted({s["controller"] for s in imp}))))
         for note in rep["notes"]:
             print(f"note: {note}")
         print("coherent" if rep["ok"] else "not coherent as written (build corrects slopes and removes loops)")
@@ -136,18 +149,27 @@ def _cmd_example(args: argparse.Namespace) -> int:
     net = example_network(terrain, seed=args.seed, max_controllers=args.controllers, falls=args.falls, runoff=args.runoff)
     save_scene(net, out)
     kinds = [c.type for c in net.controllers.values()]
-    print(f"waterfalls example: {kinds.count('contact')} contacts, {kinds.count('free_fall')} free falls, {kinds.count('pool')} pools, {len(net.points)} points -> {out}")
+    print(
+        f"waterfalls example: {kinds.count('contact')} contacts, {kinds.count('free_fall')} free falls, {kinds.count('pool')} pools, {len(net.points)} points -> {out}"
+    )
     return 0
 
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the waterfalls verbs to the ``smartshapes waterfalls`` sub-parser."""
     sub = parser.add_subparsers(dest="verb", metavar="VERB")
-    p = sub.add_parser("build", help="run the whole pipeline: hydraulic graph, waterfall network, mesh, maps, carved terrain", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "build",
+        help="run the whole pipeline: hydraulic graph, waterfall network, mesh, maps, carved terrain",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("scene", type=Path, help="SCENE.json: named control points and typed controllers (see smartshapes.waterfalls.controllers)")
     _terrain_args(p)
     p.add_argument("--output", "-o", required=True, type=Path, help="output folder (written atomically; replaced if it exists)")
-    p.add_argument("--seed", type=ct.seed(), default=None, help="seed of the Perlin random cost of the trajectories (default: the scene's params.seed)")
+    p.add_argument(
+        "--seed", type=ct.seed(), default=None, help="seed of the Perlin random cost of the trajectories (default: the scene's params.seed)"
+    )
     p.set_defaults(func=_cmd_build)
 
     p = sub.add_parser("check", help="report downhill violations, loops, flow conservation and implausible segments (exit 1 if any)")
@@ -162,7 +184,14 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--output", "-o", required=True, type=Path, help="SCENE.json to write")
     p.add_argument("--seed", type=ct.seed(), default=0, help="random seed: the same seed gives the same scene (default 0)")
     p.add_argument("--controllers", type=ct.count(1000), default=12, help="most contact reaches (default 12)")
-    p.add_argument("--falls", type=ct.integer(0, 100), default=1, help="most free falls, where a channel is steeper than every contact type (default 1)")
-    p.add_argument("--runoff", type=ct.positive(hi=1e6), default=0.02, help="flow per drainage area, m^3/s per km^2 (default 0.02, bankfull-like; widths grow as sqrt(flow))")
+    p.add_argument(
+        "--falls", type=ct.integer(0, 100), default=1, help="most free falls, where a channel is steeper than every contact type (default 1)"
+    )
+    p.add_argument(
+        "--runoff",
+        type=ct.positive(hi=1e6),
+        default=0.02,
+        help="flow per drainage area, m^3/s per km^2 (default 0.02, bankfull-like; widths grow as sqrt(flow))",
+    )
     p.set_defaults(func=_cmd_example)
     parser.set_defaults(func=lambda args, _p=parser: (_p.print_help(), 0)[1])

@@ -77,7 +77,9 @@ def _f(v: Any) -> float | None:
 
 
 def _controller_element(c: Controller, points: Mapping[str, ControlPoint], xyz: Mapping[str, np.ndarray] | None) -> Element:
-    e = Element("controller", {"kind": c.type, "points": list(c.points), "flow": _f(c.flow), "strength": _f(c.strength), "level": _f(c.level)}, id=c.id)
+    e = Element(
+        "controller", {"kind": c.type, "points": list(c.points), "flow": _f(c.flow), "strength": _f(c.strength), "level": _f(c.level)}, id=c.id
+    )
     for pid in c.points:
         p = points.get(pid)
         params: dict[str, Any] = {"point": pid}
@@ -99,10 +101,20 @@ def _add_graph(root: Element, graph) -> None:
             by_id[a.controller] = ce
         ce.params["flow"] = float(a.flow)
     for n in graph.nodes.values():
-        root.add_child(Element("node", {
-            "node": n.id, "kind": n.type, "inflow": float(n.inflow), "xyz": np.asarray(n.xyz, dtype=np.float64).copy(),
-            "arcs_in": [graph.arcs[i].controller for i in n.arcs_in], "arcs_out": [graph.arcs[i].controller for i in n.arcs_out],
-        }, id=f"node:{n.id}"))
+        root.add_child(
+            Element(
+                "node",
+                {
+                    "node": n.id,
+                    "kind": n.type,
+                    "inflow": float(n.inflow),
+                    "xyz": np.asarray(n.xyz, dtype=np.float64).copy(),
+                    "arcs_in": [graph.arcs[i].controller for i in n.arcs_in],
+                    "arcs_out": [graph.arcs[i].controller for i in n.arcs_out],
+                },
+                id=f"node:{n.id}",
+            )
+        )
 
 
 def network_object(
@@ -172,18 +184,29 @@ def network_object_from_json(d: Mapping[str, Any], *, where: str = "network.json
         params = WaterfallParams.from_dict(d.get("params"), where=f"{where}: params")
         xyz = {str(k): np.asarray(v, dtype=np.float64).reshape(3) for k, v in dict(d.get("points", {})).items()}
         pts = {k: ControlPoint(k, v[:2].copy(), float(v[2])) for k, v in xyz.items()}
-        ctrls = [Controller(str(c["id"]), str(c["type"]), tuple(str(p) for p in c["points"]), c.get("flow"), c.get("strength"), c.get("level")) for c in d.get("controllers", [])]
-        nodes = {str(n["id"]): HydraulicNode(str(n["id"]), str(n["type"]), np.asarray(n["xyz"], dtype=np.float64).reshape(3), inflow=float(n["inflow"])) for n in d.get("nodes", [])}
+        ctrls = [
+            Controller(str(c["id"]), str(c["type"]), tuple(str(p) for p in c["points"]), c.get("flow"), c.get("strength"), c.get("level"))
+            for c in d.get("controllers", [])
+        ]
+        nodes = {
+            str(n["id"]): HydraulicNode(str(n["id"]), str(n["type"]), np.asarray(n["xyz"], dtype=np.float64).reshape(3), inflow=float(n["inflow"]))
+            for n in d.get("nodes", [])
+        }
         arcs = []
         for i, a in enumerate(d.get("arcs", [])):
             arc = HydraulicArc(str(a["controller"]), str(a["kind"]), str(a["origin"]), str(a["end"]), float(a["flow"]))
             for key, side in ((arc.origin, "arcs_out"), (arc.end, "arcs_in")):
                 if key not in nodes:
-                    raise BadInput(f"{where}: arc {i} starts or ends at a node the file does not list; write it again with 'smartshapes waterfalls build'")
+                    raise BadInput(
+                        f"{where}: arc {i} starts or ends at a node the file does not list; write it again with 'smartshapes waterfalls build'"
+                    )
                 getattr(nodes[key], side).append(i)
             arcs.append(arc)
-        bad = [{"controller": s["controller"], "segment": int(s["index"]), "type": s["type"], "angle": float(s["angle"]), "flow": float(s["flow"])}
-               for s in d.get("segments", []) if s.get("implausible")]
+        bad = [
+            {"controller": s["controller"], "segment": int(s["index"]), "type": s["type"], "angle": float(s["angle"]), "flow": float(s["flow"])}
+            for s in d.get("segments", [])
+            if s.get("implausible")
+        ]
     except BadInput:
         raise
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
@@ -242,8 +265,10 @@ def _point_on_terrain(e: Element):
         return 0.0
     x, y = (float(v) for v in e.params["xy"])
     d = float(_outside(ext, np.array([x, y]))[0])
-    msg = (f"point {e.params['point']!r} at ({x:.2f}, {y:.2f}) is off the terrain "
-           f"(x {ext[0]:.2f}..{ext[1]:.2f}, y {ext[2]:.2f}..{ext[3]:.2f}); coordinates are terrain metres")
+    msg = (
+        f"point {e.params['point']!r} at ({x:.2f}, {y:.2f}) is off the terrain "
+        f"(x {ext[0]:.2f}..{ext[1]:.2f}, y {ext[2]:.2f}..{ext[3]:.2f}); coordinates are terrain metres"
+    )
     return [(msg, d)]
 
 
@@ -268,7 +293,12 @@ def _controller_over_data(e: Element):
         return 0.0
     k = int(np.argmax(bad))
     pts = e.params["curve"]
-    return [(f"controller {e.id!r} crosses nodata (NaN terrain) near ({pts[k, 0]:.2f}, {pts[k, 1]:.2f}); water cannot be placed over missing terrain", float(bad.sum()))]
+    return [
+        (
+            f"controller {e.id!r} crosses nodata (NaN terrain) near ({pts[k, 0]:.2f}, {pts[k, 1]:.2f}); water cannot be placed over missing terrain",
+            float(bad.sum()),
+        )
+    ]
 
 
 @NETWORK_CHECKS.hierarchical("controller", name="controller.downhill", tolerance=1e-9, unit=" m")
@@ -294,5 +324,10 @@ def _downhill(e: Element):
 def _plausible(e: Element):
     """Every segment's slope-flow type is of its controller's category (contact / free fall, Table 4.1)."""
     other = "contact" if e.params["kind"] == "free_fall" else "free-fall"
-    return [(f"segment {r['segment']} ({r['type']} at {r['angle']:.1f} deg, {r['flow']:.4g} m^3/s) is nearer a {other} archetype than any of its own category",
-             1.0) for r in e.params.get("implausible", [])] or 0.0
+    return [
+        (
+            f"segment {r['segment']} ({r['type']} at {r['angle']:.1f} deg, {r['flow']:.4g} m^3/s) is nearer a {other} archetype than any of its own category",
+            1.0,
+        )
+        for r in e.params.get("implausible", [])
+    ] or 0.0

@@ -379,7 +379,11 @@ class ControllerNetwork:
 
     def pool_levels(self, xyz: dict[str, np.ndarray]) -> dict[str, float]:
         """Plane height of every pool: its ``level``, else the mean height of its contour points."""
-        return {c.id: (float(c.level) if c.level is not None else float(np.mean([xyz[p][2] for p in c.points]))) for c in self.controllers.values() if c.type == "pool"}
+        return {
+            c.id: (float(c.level) if c.level is not None else float(np.mean([xyz[p][2] for p in c.points])))
+            for c in self.controllers.values()
+            if c.type == "pool"
+        }
 
     def pool_contour(self, cid: str, xyz: dict[str, np.ndarray]) -> np.ndarray:
         """Closed cardinal-spline contour (m, 2) of a pool."""
@@ -406,7 +410,9 @@ class ControllerNetwork:
                 x, y = xyz[pid][0], xyz[pid][1]
                 for pool in pools:
                     b = boxes[pool.id]
-                    if pid in members[pool.id] or (b[0] <= x <= b[1] and b[2] <= y <= b[3] and polygon_contains(contours[pool.id], xyz[pid][None, :2], tol=tol)[0]):
+                    if pid in members[pool.id] or (
+                        b[0] <= x <= b[1] and b[2] <= y <= b[3] and polygon_contains(contours[pool.id], xyz[pid][None, :2], tol=tol)[0]
+                    ):
                         out[pid] = pool.id
                         break
         return out
@@ -537,7 +543,10 @@ class ControllerNetwork:
             cid = cd.get("id", f"c{i + 1}")
             ids = cd.get("points", cd.get("contour"))
             if not isinstance(ids, list) or not all(isinstance(p, str) for p in ids):
-                raise BadInput(f"{where}: controller {cid!r} needs 'points': a list of point ids" + (" (a pool without a contour)" if cd.get("type") == "pool" else ""))
+                raise BadInput(
+                    f"{where}: controller {cid!r} needs 'points': a list of point ids"
+                    + (" (a pool without a contour)" if cd.get("type") == "pool" else "")
+                )
             net.add_controller(Controller(str(cid), str(cd.get("type")), tuple(ids), cd.get("flow"), cd.get("strength"), cd.get("level")))
         return net
 
@@ -553,7 +562,9 @@ def load_scene(path: str | os.PathLike[str]) -> ControllerNetwork:
         return guarded(p, "waterfall scene", lambda: ControllerNetwork.from_dict(d, where=str(p)), doc=d)
     except BadInput as e:
         msg = str(e)
-        raise BadFile(p, msg[len(str(p)) + 2 :] if msg.startswith(str(p)) else msg, "see the SCENE.json schema in smartshapes.waterfalls.controllers") from None
+        raise BadFile(
+            p, msg[len(str(p)) + 2 :] if msg.startswith(str(p)) else msg, "see the SCENE.json schema in smartshapes.waterfalls.controllers"
+        ) from None
 
 
 def save_scene(net: ControllerNetwork, path: str | os.PathLike[str]) -> Path:

@@ -65,13 +65,39 @@ def waterfalls_section(out_dir: Path, seed: int) -> list[DemoItem]:
         "speed": "Eq. 4.7 across ribbons, Eqs. 4.8-4.9 in branches, stable fluids in pools (free falls are animated ballistically instead).",
         "foam": "Table 4.1 foam values per type, Gaussian-filtered at type transitions; pools inherit the foam of the falls that feed them.",
     }
-    items = [DemoItem(f"Layer: {k}", layers[k], cap[k], figs if k == "controllers" else {}) for k in ("controllers", "graph", "types", "carved", "speed", "foam")]
+    items = [
+        DemoItem(f"Layer: {k}", layers[k], cap[k], figs if k == "controllers" else {})
+        for k in ("controllers", "graph", "types", "carved", "speed", "foam")
+    ]
     items += [
-        DemoItem("Scene (SCENE.json)", scene_path, "The controller network as a scene file: named control points and typed controllers.", {"points": len(net.points)}),
-        DemoItem("Water mesh (GLB)", build / "water.glb", f"The integration mesh M with per-vertex type, flow, speed, foam, rocks and waves: {R.mesh.vertices.shape[0]} vertices, {R.mesh.faces.shape[0]} triangles; {figs['watertight_joins']} of {figs['joins']} joins watertight.", {"vertices": int(R.mesh.vertices.shape[0]), "faces": int(R.mesh.faces.shape[0])}),
-        DemoItem("Hydraulic and waterfall network (JSON)", build / "network.json", "Nodes (source / well / branch / pool), arcs with flows, and every fine segment's type, slope, flow, speed, width and depth."),
-        DemoItem("3D view (render.png)", build / "render.png", f"Oblique offscreen 3D view of the carved terrain (heights x{R_render['exaggeration']:.1f}) with the water mesh coloured by type and whitened by its foam (Table 4.1), as in the thesis's Figs. 4.19-4.21; drawn by a Numba z-buffer rasteriser, no GPU.", {"water_pixels": R_render["water_pixels"]}),
-        DemoItem("Carved terrain (16-bit PNG)", build / "terrain.png", "The adapted heightfield on the input grid, metric range in the PNG text chunk (also terrain.npy, terrain.asc)."),
+        DemoItem(
+            "Scene (SCENE.json)",
+            scene_path,
+            "The controller network as a scene file: named control points and typed controllers.",
+            {"points": len(net.points)},
+        ),
+        DemoItem(
+            "Water mesh (GLB)",
+            build / "water.glb",
+            f"The integration mesh M with per-vertex type, flow, speed, foam, rocks and waves: {R.mesh.vertices.shape[0]} vertices, {R.mesh.faces.shape[0]} triangles; {figs['watertight_joins']} of {figs['joins']} joins watertight.",
+            {"vertices": int(R.mesh.vertices.shape[0]), "faces": int(R.mesh.faces.shape[0])},
+        ),
+        DemoItem(
+            "Hydraulic and waterfall network (JSON)",
+            build / "network.json",
+            "Nodes (source / well / branch / pool), arcs with flows, and every fine segment's type, slope, flow, speed, width and depth.",
+        ),
+        DemoItem(
+            "3D view (render.png)",
+            build / "render.png",
+            f"Oblique offscreen 3D view of the carved terrain (heights x{R_render['exaggeration']:.1f}) with the water mesh coloured by type and whitened by its foam (Table 4.1), as in the thesis's Figs. 4.19-4.21; drawn by a Numba z-buffer rasteriser, no GPU.",
+            {"water_pixels": R_render["water_pixels"]},
+        ),
+        DemoItem(
+            "Carved terrain (16-bit PNG)",
+            build / "terrain.png",
+            "The adapted heightfield on the input grid, metric range in the PNG text chunk (also terrain.npy, terrain.asc).",
+        ),
         DemoItem("Types map (PNG)", build / "maps" / "types.png", "The type of each water cell, rendered top-down at the terrain resolution."),
         DemoItem("Build report (JSON)", build / "report.json", "Coherency check, counts, mesh joins and parameters of this build."),
     ]

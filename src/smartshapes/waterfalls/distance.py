@@ -228,5 +228,14 @@ def nearest_within(sources: np.ndarray, allowed: np.ndarray, cell: tuple[float, 
     sr, sc = np.nonzero(sources)
     dist = np.full(sources.shape, np.inf)
     near = np.full(sources.shape, -1, dtype=np.int64)
-    _brushfire(sr.astype(np.int32), sc.astype(np.int32), np.ascontiguousarray(allowed, dtype=np.bool_), float(cell[0]), float(cell[1]), float(radius), dist, near)
+    _brushfire(
+        sr.astype(np.int32),
+        sc.astype(np.int32),
+        np.ascontiguousarray(allowed, dtype=np.bool_),
+        float(cell[0]),
+        float(cell[1]),
+        float(radius),
+        dist,
+        near,
+    )
     return dist, near

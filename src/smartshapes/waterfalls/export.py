@@ -93,7 +93,9 @@ def network_json(result) -> dict:
     return {
         "format": "smartshapes.waterfalls.network",
         "version": 1,
-        "nodes": [{"id": n.id, "type": n.type, "inflow": n.inflow, "depth": W.nodes[n.id].depth, "xyz": [float(v) for v in n.xyz]} for n in g.nodes.values()],
+        "nodes": [
+            {"id": n.id, "type": n.type, "inflow": n.inflow, "depth": W.nodes[n.id].depth, "xyz": [float(v) for v in n.xyz]} for n in g.nodes.values()
+        ],
         "arcs": [{"origin": a.origin, "end": a.end, "flow": a.flow, "controller": a.controller, "kind": a.kind} for a in g.arcs],
         "segments": W.to_json_segments(),
         "points": {pid: [float(v) for v in p] for pid, p in result.corrected.xyz.items()},
@@ -129,7 +131,8 @@ def write_outputs(result, outdir: str | os.PathLike[str], *, extra_report: dict 
         m = result.maps
         (tmp / "maps" / "water.png").write_bytes(_png(m.water.astype(np.uint8) * 255))
         (tmp / "splashes.json").write_text(
-            json.dumps({"format": "smartshapes.waterfalls.splashes", "version": 1, "emitters": result.mesh.emitters.to_json()}, indent=1), encoding="utf-8"
+            json.dumps({"format": "smartshapes.waterfalls.splashes", "version": 1, "emitters": result.mesh.emitters.to_json()}, indent=1),
+            encoding="utf-8",
         )
         for name in ("foam", "rocks", "waves", "particles"):
             (tmp / "maps" / f"{name}.png").write_bytes(_png(_grey(getattr(m, name))))
@@ -167,7 +170,12 @@ def write_outputs(result, outdir: str | os.PathLike[str], *, extra_report: dict 
             "format": "smartshapes.waterfalls.report",
             "version": 1,
             "timings": {k: float(v) for k, v in result.timings.items()} if timings else {},
-            "terrain": {"source": str(src.source), "shape": list(src.shape), "cell_size_m": list(result.terrain.hm.cell_size), "note": result.terrain.note},
+            "terrain": {
+                "source": str(src.source),
+                "shape": list(src.shape),
+                "cell_size_m": list(result.terrain.hm.cell_size),
+                "note": result.terrain.note,
+            },
             "counts": {
                 "controllers": len(result.corrected.network.controllers),
                 "nodes": len(result.graph.nodes),

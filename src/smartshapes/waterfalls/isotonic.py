@@ -75,7 +75,9 @@ def pava_nonincreasing(y: np.ndarray, w: np.ndarray | None = None) -> np.ndarray
     return _pava(y, np.maximum(w, 1e-12))
 
 
-def least_change_chain(t: np.ndarray, gaps: np.ndarray, w: np.ndarray | None = None, *, first: float | None = None, last: float | None = None) -> np.ndarray:
+def least_change_chain(
+    t: np.ndarray, gaps: np.ndarray, w: np.ndarray | None = None, *, first: float | None = None, last: float | None = None
+) -> np.ndarray:
     """The heights closest to ``t`` that drop by at least ``gaps`` from each point to the next.
 
     Parameters
@@ -182,7 +184,13 @@ def least_change_spans(target: np.ndarray, step: np.ndarray, ci: np.ndarray, ctr
     (``L`` the span's path length), the weights twice the length each sample stands for.
     Returns (m,) heights.
     """
-    return _spans(np.ascontiguousarray(target, dtype=np.float64), np.ascontiguousarray(step, dtype=np.float64), np.ascontiguousarray(ci, dtype=np.int64), np.ascontiguousarray(ctrl_z, dtype=np.float64), float(min_slope))
+    return _spans(
+        np.ascontiguousarray(target, dtype=np.float64),
+        np.ascontiguousarray(step, dtype=np.float64),
+        np.ascontiguousarray(ci, dtype=np.int64),
+        np.ascontiguousarray(ctrl_z, dtype=np.float64),
+        float(min_slope),
+    )
 
 
 @nb.njit(cache=True)
@@ -219,7 +227,9 @@ def _hildreth(t, w, eu, ev, g, tol, max_sweeps):
     return z, max_sweeps
 
 
-def least_change_dag(t: np.ndarray, w: np.ndarray, edges: np.ndarray, gaps: np.ndarray, order: np.ndarray, *, tol: float = 1e-7, max_sweeps: int = 20000) -> tuple[np.ndarray, int]:
+def least_change_dag(
+    t: np.ndarray, w: np.ndarray, edges: np.ndarray, gaps: np.ndarray, order: np.ndarray, *, tol: float = 1e-7, max_sweeps: int = 20000
+) -> tuple[np.ndarray, int]:
     """Least-change heights on a directed acyclic graph (see the module docstring).
 
     Parameters

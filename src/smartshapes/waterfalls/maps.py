@@ -200,7 +200,9 @@ def _raster(tri, vals, ftype, fpart, fkind, rows, cols, r0, r1, c0, c1, out, typ
                 kind_map[r - r0, c - c0] = fkind[f]
 
 
-def rasterize_mesh(mesh: IntegrationMesh, terrain, *, window: tuple[int, int, int, int] | None = None, samples: int | None = None) -> dict[str, np.ndarray]:
+def rasterize_mesh(
+    mesh: IntegrationMesh, terrain, *, window: tuple[int, int, int, int] | None = None, samples: int | None = None
+) -> dict[str, np.ndarray]:
     """Rasterise the non-fall parts of M on the terrain grid (or a window ``(r0, r1, c0, c1)`` of it).
 
     Each cell is sampled ``samples x samples`` times (default :func:`samples_per_cell`), so water
@@ -234,13 +236,54 @@ def rasterize_mesh(mesh: IntegrationMesh, terrain, *, window: tuple[int, int, in
         row, col = terrain.hm.world_to_index(V[:, 0], V[:, 1])
         tri = np.stack([row[F], col[F]], axis=-1)
         a = mesh.attributes
-        per_vertex = np.column_stack([V[:, 2], a["velocity"][:, 0], a["velocity"][:, 1], a["foam"], a["rocks"], a["waves"], _particles(mesh), a["halfwidth"], a["depth"], a["flow"]])
+        per_vertex = np.column_stack(
+            [
+                V[:, 2],
+                a["velocity"][:, 0],
+                a["velocity"][:, 1],
+                a["foam"],
+                a["rocks"],
+                a["waves"],
+                _particles(mesh),
+                a["halfwidth"],
+                a["depth"],
+                a["flow"],
+            ]
+        )
         sec = a.get("section")
         bedv = (a["depth"] * (sec if sec is not None else 0.0))[F]
-        _raster_cov(tri, per_vertex[F], np.ascontiguousarray(bedv), a["type"][F].astype(np.int32), mesh.face_part[sel][order].astype(np.int32), fkind[sel][order].astype(np.int32), rows, cols, r0, r1, c0, c1, k, out, type_map, part_map, kind_map, bits, centre, vol)
+        _raster_cov(
+            tri,
+            per_vertex[F],
+            np.ascontiguousarray(bedv),
+            a["type"][F].astype(np.int32),
+            mesh.face_part[sel][order].astype(np.int32),
+            fkind[sel][order].astype(np.int32),
+            rows,
+            cols,
+            r0,
+            r1,
+            c0,
+            c1,
+            k,
+            out,
+            type_map,
+            part_map,
+            kind_map,
+            bits,
+            centre,
+            vol,
+        )
     res = {name: out[q] for q, name in enumerate(CHANNELS)}
     n = _popcount(bits)
-    res.update(type=type_map, part=part_map, kind=kind_map, coverage=(n / float(k * k)).astype(np.float32), bed=(vol / float(k * k)).astype(np.float32), centre=centre)
+    res.update(
+        type=type_map,
+        part=part_map,
+        kind=kind_map,
+        coverage=(n / float(k * k)).astype(np.float32),
+        bed=(vol / float(k * k)).astype(np.float32),
+        centre=centre,
+    )
     return res
 
 
@@ -287,7 +330,23 @@ def _fall_raster(mesh: IntegrationMesh, terrain, window) -> tuple[tuple[int, int
     part = np.full(sh, -1, dtype=np.int32)
     nf = F.shape[0]
     z = np.zeros(nf, np.int32)
-    _raster(tri, _particles(mesh)[F][:, :, None], np.zeros((nf, 3), np.int32), z, z, rows, cols, a0, a1, b0, b1, out, np.empty(sh, np.int32), part, np.empty(sh, np.int32))
+    _raster(
+        tri,
+        _particles(mesh)[F][:, :, None],
+        np.zeros((nf, 3), np.int32),
+        z,
+        z,
+        rows,
+        cols,
+        a0,
+        a1,
+        b0,
+        b1,
+        out,
+        np.empty(sh, np.int32),
+        part,
+        np.empty(sh, np.int32),
+    )
     return box, out[0], part >= 0
 
 
@@ -486,7 +545,9 @@ def _project(u, v, mask, iters):
             v[i, j] -= 0.5 * (ps - pn)
 
 
-def stable_fluid(mask: np.ndarray, forced: np.ndarray, forced_vel: np.ndarray, *, steps: int = 20, cell: float = 1.0, pressure_iters: int = 30) -> np.ndarray:
+def stable_fluid(
+    mask: np.ndarray, forced: np.ndarray, forced_vel: np.ndarray, *, steps: int = 20, cell: float = 1.0, pressure_iters: int = 30
+) -> np.ndarray:
     """Top-view velocity (2, h, w) (m/s, x east / y north) after ``steps`` stable-fluid steps.
 
     Parameters
@@ -551,7 +612,25 @@ class ParameterMaps:
     timings: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, np.ndarray]:
-        return {k: getattr(self, k) for k in ("water", "surface", "kind", "type", "part", "foam", "rocks", "waves", "particles", "speed", "halfwidth", "depth", "coverage", "bed")}
+        return {
+            k: getattr(self, k)
+            for k in (
+                "water",
+                "surface",
+                "kind",
+                "type",
+                "part",
+                "foam",
+                "rocks",
+                "waves",
+                "particles",
+                "speed",
+                "halfwidth",
+                "depth",
+                "coverage",
+                "bed",
+            )
+        }
 
 
 def _branch_speed(mesh: IntegrationMesh, W: WaterfallNetwork, ras: dict, terrain, window, groups: dict) -> None:
@@ -658,7 +737,23 @@ def _particles_map(particles: np.ndarray, water: np.ndarray, mesh: IntegrationMe
             part = np.full(sh, -1, dtype=np.int32)
             z = np.zeros(F.shape[0], np.int32)
             tri = np.stack([row[F], col[F]], axis=-1)
-            _raster(tri, pf[F][:, :, None], np.zeros((F.shape[0], 3), np.int32), z, z, rows, cols, a0 + r0, a1 + r0, b0 + c0, b1 + c0, out, np.empty(sh, np.int32), part, np.empty(sh, np.int32))
+            _raster(
+                tri,
+                pf[F][:, :, None],
+                np.zeros((F.shape[0], 3), np.int32),
+                z,
+                z,
+                rows,
+                cols,
+                a0 + r0,
+                a1 + r0,
+                b0 + c0,
+                b1 + c0,
+                out,
+                np.empty(sh, np.int32),
+                part,
+                np.empty(sh, np.int32),
+            )
             fm = part >= 0
             sub[fm] = np.maximum(sub[fm], out[0][fm])
             mask |= fm

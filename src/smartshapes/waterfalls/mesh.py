@@ -845,7 +845,9 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
                 q = secs[i][1]
                 end = 0 if role == "out" else -1
                 fall_shift[(cid, END[role])] = q - paths[cid][end]
-                if (cid not in fall_dir) and np.linalg.norm(paths[cid][-1, :2] - paths[cid][0, :2]) < 1e-6 * max(1.0, abs(paths[cid][0, 2] - paths[cid][-1, 2])):
+                if (cid not in fall_dir) and np.linalg.norm(paths[cid][-1, :2] - paths[cid][0, :2]) < 1e-6 * max(
+                    1.0, abs(paths[cid][0, 2] - paths[cid][-1, 2])
+                ):
                     fall_dir[cid] = e["d"] if role == "out" else -e["d"]
         fan_plan[node_id] = {"ends": [(e["cid"], e["role"]) for e in info], "merges": merges, "valid": valid}
     for a in arcs.values():  # falls: move the ends that sit on a pool lip or on a branch polygon's rim
@@ -935,8 +937,19 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
             n_own = _perp(tt)
             w0 = 0.5 * float(a.width[0])
             top, bot = (cid, "start") in shared, (cid, "end") in shared
-            n_top, h_top = (chain_offsets[a.origin][0] / max(np.linalg.norm(chain_offsets[a.origin][0]), 1e-12), float(np.linalg.norm(chain_offsets[a.origin][0]))) if top else (n_own, w0)
-            n_bot, h_bot = (chain_offsets[a.end][0] / max(np.linalg.norm(chain_offsets[a.end][0]), 1e-12), float(np.linalg.norm(chain_offsets[a.end][0]))) if bot else (n_own, w0)
+            n_top, h_top = (
+                (
+                    chain_offsets[a.origin][0] / max(np.linalg.norm(chain_offsets[a.origin][0]), 1e-12),
+                    float(np.linalg.norm(chain_offsets[a.origin][0])),
+                )
+                if top
+                else (n_own, w0)
+            )
+            n_bot, h_bot = (
+                (chain_offsets[a.end][0] / max(np.linalg.norm(chain_offsets[a.end][0]), 1e-12), float(np.linalg.norm(chain_offsets[a.end][0])))
+                if bot
+                else (n_own, w0)
+            )
             if float(n_top @ n_bot) < 0:
                 if bot and not top:
                     n_top = -n_top
@@ -1048,9 +1061,22 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
             ids = np.concatenate(sec_ids)
             ang = np.arctan2(V[ids, 1] - c[1], V[ids, 0] - c[0])
             order = ids[np.argsort(ang, kind="stable")]
-            ci = B.add(c, type_=ma.kappa[-1], flow=node.inflow, speed=0.0, vel=0.0, halfwidth=float(B.attr("halfwidth", ids).mean()), depth=node.depth, section=1.0)
+            ci = B.add(
+                c,
+                type_=ma.kappa[-1],
+                flow=node.inflow,
+                speed=0.0,
+                vel=0.0,
+                halfwidth=float(B.attr("halfwidth", ids).mean()),
+                depth=node.depth,
+                section=1.0,
+            )
             B.faces(np.column_stack([np.full(ids.size, ci[0]), order, np.roll(order, -1)]), part)
-            joins[node_id] = {"kind": "branch", "watertight": False, "note": "ribbon ends overlap even at the longest trims (arcs too short): fan from the node"}
+            joins[node_id] = {
+                "kind": "branch",
+                "watertight": False,
+                "note": "ribbon ends overlap even at the longest trims (arcs too short): fan from the node",
+            }
             V = B.positions()
 
     # ---- 5. pools -------------------------------------------------------------------------------
@@ -1139,7 +1165,15 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
         idx = np.empty(len(vids), dtype=np.int64)
         inflow = W.nodes[node_id].inflow if node_id in W.nodes else 0.0
         if new:
-            idx[new] = B.add(np.column_stack([poly[new], np.full(len(new), level)]), type_=POOL_TYPE, flow=inflow, speed=0.0, vel=0.0, halfwidth=min_halfwidth, depth=depth)
+            idx[new] = B.add(
+                np.column_stack([poly[new], np.full(len(new), level)]),
+                type_=POOL_TYPE,
+                flow=inflow,
+                speed=0.0,
+                vel=0.0,
+                halfwidth=min_halfwidth,
+                depth=depth,
+            )
         for k, vid in enumerate(vids):
             if vid is not None:
                 idx[k] = vid

@@ -121,7 +121,22 @@ class WaterfallNetwork:
                 p0, p1 = a.xyz[:1], a.xyz[-1:]
             else:
                 p0, p1 = a.xyz[:-1], a.xyz[1:]
-            rows.append((np.full(k, a.controller, dtype=object), np.full(k, a.kind, dtype=object), a.kappa, a.slope, a.angle, np.full(k, a.flow), a.speed, a.width, a.depth, a.implausible, p0, p1))
+            rows.append(
+                (
+                    np.full(k, a.controller, dtype=object),
+                    np.full(k, a.kind, dtype=object),
+                    a.kappa,
+                    a.slope,
+                    a.angle,
+                    np.full(k, a.flow),
+                    a.speed,
+                    a.width,
+                    a.depth,
+                    a.implausible,
+                    p0,
+                    p1,
+                )
+            )
         if not rows:
             return {}
         names = ("controller", "kind", "kappa", "slope", "angle", "flow", "speed", "width", "depth", "implausible", "p0", "p1")
@@ -132,7 +147,9 @@ class WaterfallNetwork:
         out = []
         for a in self.arcs.values():
             for i in np.flatnonzero(a.implausible):
-                out.append({"controller": a.controller, "segment": int(i), "type": TYPES[int(a.kappa[i])], "angle": float(a.angle[i]), "flow": a.flow})
+                out.append(
+                    {"controller": a.controller, "segment": int(i), "type": TYPES[int(a.kappa[i])], "angle": float(a.angle[i]), "flow": a.flow}
+                )
         return out
 
     def to_json_segments(self) -> list[dict]:
@@ -247,7 +264,9 @@ def build_waterfall_network(corrected: CorrectedNetwork, graph: HydraulicGraph, 
             geometry=(params.width_coef, params.width_exp, params.depth_coef, params.depth_exp),
             max_depth=params.max_depth,
         )
-        arcs[c.id] = ArcPath(c.id, c.type, arc.origin, arc.end, arc.flow, path, s_raw if c.type == "free_fall" else s, angle, kappa, bad, speed, width, depth)
+        arcs[c.id] = ArcPath(
+            c.id, c.type, arc.origin, arc.end, arc.flow, path, s_raw if c.type == "free_fall" else s, angle, kappa, bad, speed, width, depth
+        )
     nodes: dict[str, WaterfallNode] = {}
     pool_depth: dict[str, float] = {}
     pool_bed: dict[str, float] = {}

@@ -144,7 +144,26 @@ class WaterfallParams:
             if not ok:
                 raise BadInput(f"params.{name} must be a {'non-negative' if allow_zero else 'positive'} number, got {v!r}")
 
-        for name in ("max_turn", "min_slope", "source_flow", "max_flow", "sigma", "min_detail_cells", "start_spacing", "k_speed", "min_width_cells", "max_width_cells", "pool_depth_factor", "bank_cells", "influence_cells", "width_coef", "width_exp", "depth_coef", "depth_exp", "max_depth"):
+        for name in (
+            "max_turn",
+            "min_slope",
+            "source_flow",
+            "max_flow",
+            "sigma",
+            "min_detail_cells",
+            "start_spacing",
+            "k_speed",
+            "min_width_cells",
+            "max_width_cells",
+            "pool_depth_factor",
+            "bank_cells",
+            "influence_cells",
+            "width_coef",
+            "width_exp",
+            "depth_coef",
+            "depth_exp",
+            "max_depth",
+        ):
             positive(name)
         for name in ("min_drop", "w_g", "w_a", "w_r", "bank_slope", "filter_cells", "bank_transition"):
             positive(name, allow_zero=True)

@@ -79,8 +79,15 @@ def scene_object(corrected: CorrectedNetwork, graph: HydraulicGraph | None = Non
     from smartshapes.waterfalls.complex_object import network_object
 
     net = corrected.network
-    return network_object(net.controllers.values(), net.points, net.params, terrain=terrain, xyz=corrected.xyz, graph=graph,
-                          implausible=W.implausible_segments() if W is not None else ())
+    return network_object(
+        net.controllers.values(),
+        net.points,
+        net.params,
+        terrain=terrain,
+        xyz=corrected.xyz,
+        graph=graph,
+        implausible=W.implausible_segments() if W is not None else (),
+    )
 
 
 def check_scene(corrected: CorrectedNetwork, graph: HydraulicGraph, W: WaterfallNetwork | None = None, *, tol: float = 1e-9) -> dict:
@@ -100,8 +107,17 @@ def check_scene(corrected: CorrectedNetwork, graph: HydraulicGraph, W: Waterfall
     implausible = W.implausible_segments() if W is not None else []
     rep = corrected.report
     return {
-        "ok": not rep.changed and worst_c <= tol * max(1.0, max((n.inflow for n in graph.nodes.values()), default=1.0)) and not implausible and worst <= 1e-9,
-        "downhill": {"worst_deficit_m": worst, "lowered_points": rep.lowered, "lowered_pools": rep.pools_lowered, "raised_points": rep.raised, "raised_pools": rep.pools_raised},
+        "ok": not rep.changed
+        and worst_c <= tol * max(1.0, max((n.inflow for n in graph.nodes.values()), default=1.0))
+        and not implausible
+        and worst <= 1e-9,
+        "downhill": {
+            "worst_deficit_m": worst,
+            "lowered_points": rep.lowered,
+            "lowered_pools": rep.pools_lowered,
+            "raised_points": rep.raised,
+            "raised_pools": rep.pools_raised,
+        },
         "loops": rep.loops,
         "conservation": {"worst_m3s": worst_c, "per_node": cons},
         "implausible": implausible,

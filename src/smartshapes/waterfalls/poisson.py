@@ -75,8 +75,6 @@ class _Dual:
         return (self.par if work >= PARALLEL_MIN else self.ser)(*args)
 
 
-
-
 def _count_runs(free):
     rows, cols = free.shape
     counts = np.zeros(rows, dtype=np.int64)

@@ -90,7 +90,15 @@ def render_layers(result, out_dir: str | os.PathLike[str], *, prefix: str = "", 
             pts, _ = cardinal_spline(P, net.params.samples_per_span, tension=net.params.tension)
             ax.plot(pts[:, 0], pts[:, 1], color="#2171b5" if c.type == "contact" else "#00d0ff", lw=1.6)
         ax.plot(P[:, 0], P[:, 1], "o", ms=2.5, color="white", mec="black", mew=0.4)
-    ax.legend(handles=[Line2D([], [], color="#2171b5", label="contact"), Line2D([], [], color="#00d0ff", label="free fall"), Line2D([], [], color="#1f78b4", lw=6, alpha=0.4, label="pool")], fontsize=7, loc="lower right")
+    ax.legend(
+        handles=[
+            Line2D([], [], color="#2171b5", label="contact"),
+            Line2D([], [], color="#00d0ff", label="free fall"),
+            Line2D([], [], color="#1f78b4", lw=6, alpha=0.4, label="pool"),
+        ],
+        fontsize=7,
+        loc="lower right",
+    )
     save(fig, "controllers")
 
     # 2. hydraulic graph
@@ -100,7 +108,12 @@ def render_layers(result, out_dir: str | os.PathLike[str], *, prefix: str = "", 
     fmax = max((a.flow for a in G.arcs), default=1.0)
     for a in G.arcs:
         p, q = G.nodes[a.origin].xyz, G.nodes[a.end].xyz
-        ax.annotate("", xy=(q[0], q[1]), xytext=(p[0], p[1]), arrowprops=dict(arrowstyle="-|>", lw=0.8 + 5.0 * a.flow / fmax, color="#08519c", shrinkA=3, shrinkB=3))
+        ax.annotate(
+            "",
+            xy=(q[0], q[1]),
+            xytext=(p[0], p[1]),
+            arrowprops=dict(arrowstyle="-|>", lw=0.8 + 5.0 * a.flow / fmax, color="#08519c", shrinkA=3, shrinkB=3),
+        )
     for n in G.nodes.values():
         m, col = _NODE_STYLE[n.type]
         ax.plot(n.xyz[0], n.xyz[1], m, color=col, ms=7, mec="black", mew=0.5)
@@ -127,7 +140,10 @@ def render_layers(result, out_dir: str | os.PathLike[str], *, prefix: str = "", 
         for p, q, k, bad in segs:
             used.add(int(k))
             ax.plot([p[0], q[0]], [p[1], q[1]], color="red" if bad else TYPE_COLORS[k] / 255.0, lw=2.4 if bad else 1.0)
-    handles = [Line2D([], [], color=TYPE_COLORS[k] / 255.0, lw=4, label=TYPES[k]) for k in sorted(used)] + [Line2D([], [], color=TYPE_COLORS[POOL_TYPE] / 255.0, lw=4, label="pool"), Line2D([], [], color="red", lw=2, label="implausible")]
+    handles = [Line2D([], [], color=TYPE_COLORS[k] / 255.0, lw=4, label=TYPES[k]) for k in sorted(used)] + [
+        Line2D([], [], color=TYPE_COLORS[POOL_TYPE] / 255.0, lw=4, label="pool"),
+        Line2D([], [], color="red", lw=2, label="implausible"),
+    ]
     ax.legend(handles=handles, fontsize=6, loc="lower right", ncol=2)
     save(fig, "types")
 
@@ -152,7 +168,17 @@ def render_layers(result, out_dir: str | os.PathLike[str], *, prefix: str = "", 
     ok = m.water[rr, cc] & (sp[rr, cc] > 0)
     vmax = float(sp[m.water].max()) if m.water.any() and sp.max() > 0 else 1.0
     arrow = step * float(np.mean(hm.cell_size))  # the fastest water gets an arrow one sample step long
-    ax.quiver(xs[cc[ok]], ys[rr[ok]], m.speed[0][rr[ok], cc[ok]], m.speed[1][rr[ok], cc[ok]], color="white", angles="xy", scale_units="xy", scale=vmax / arrow, width=0.003)
+    ax.quiver(
+        xs[cc[ok]],
+        ys[rr[ok]],
+        m.speed[0][rr[ok], cc[ok]],
+        m.speed[1][rr[ok], cc[ok]],
+        color="white",
+        angles="xy",
+        scale_units="xy",
+        scale=vmax / arrow,
+        width=0.003,
+    )
     save(fig, "speed")
 
     # 6. foam

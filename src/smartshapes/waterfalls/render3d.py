@@ -107,7 +107,16 @@ def _lambert(normal: np.ndarray, light: np.ndarray) -> np.ndarray:
     return np.clip(normal @ light, 0.0, 1.0)
 
 
-def render_scene(result, *, size: tuple[int, int] = (1280, 800), azimuth: float = 200.0, elevation: float = 35.0, exaggeration: float | None = None, min_stroke_px: float = 2.0, max_vertices: int = 600) -> tuple[np.ndarray, dict]:
+def render_scene(
+    result,
+    *,
+    size: tuple[int, int] = (1280, 800),
+    azimuth: float = 200.0,
+    elevation: float = 35.0,
+    exaggeration: float | None = None,
+    min_stroke_px: float = 2.0,
+    max_vertices: int = 600,
+) -> tuple[np.ndarray, dict]:
     """Render the carved terrain and the water of a :class:`SceneResult` (see the module docstring).
 
     Returns the (H, W, 3) uint8 image and a dict of what was drawn (``exaggeration``,
@@ -140,7 +149,12 @@ def render_scene(result, *, size: tuple[int, int] = (1280, 800), azimuth: float 
     X, Y = np.meshgrid(xs, ys)
     Z = np.where(valid, zc, lo) * ex
     P = np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
-    rgb = terrain_colors(Heightmap(np.where(valid, zc, np.nan), cell_size=(hm.cell_size[0] * step, hm.cell_size[1] * step))).reshape(-1, 3).astype(np.float64) / 255.0
+    rgb = (
+        terrain_colors(Heightmap(np.where(valid, zc, np.nan), cell_size=(hm.cell_size[0] * step, hm.cell_size[1] * step)))
+        .reshape(-1, 3)
+        .astype(np.float64)
+        / 255.0
+    )
     gy, gx = np.gradient(Z, -(hm.cell_size[1] * step), hm.cell_size[0] * step)  # rows go south
     N = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1).reshape(-1, 3)
     N /= np.linalg.norm(N, axis=1, keepdims=True)

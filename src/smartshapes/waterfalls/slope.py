@@ -71,7 +71,14 @@ class SlopeReport:
         return bool(self.lowered or self.pools_lowered or self.raised or self.pools_raised or self.loops)
 
     def to_dict(self) -> dict:
-        return {"lowered": self.lowered, "pools_lowered": self.pools_lowered, "raised": self.raised, "pools_raised": self.pools_raised, "loops": self.loops, "notes": self.notes}
+        return {
+            "lowered": self.lowered,
+            "pools_lowered": self.pools_lowered,
+            "raised": self.raised,
+            "pools_raised": self.pools_raised,
+            "loops": self.loops,
+            "notes": self.notes,
+        }
 
 
 @dataclass
@@ -117,7 +124,9 @@ def _arc_graph(net: ControllerNetwork, xyz: dict[str, np.ndarray], attach: dict[
     return G
 
 
-def _least_change(net: ControllerNetwork, terrain, xyz: dict[str, np.ndarray], attach: dict[str, str], G: nx.MultiDiGraph, nodes: list[str], order: list[str]) -> tuple[dict[str, float], dict[str, float]]:
+def _least_change(
+    net: ControllerNetwork, terrain, xyz: dict[str, np.ndarray], attach: dict[str, str], G: nx.MultiDiGraph, nodes: list[str], order: list[str]
+) -> tuple[dict[str, float], dict[str, float]]:
     """(asked, corrected) height per graph node: the least-change downhill heights (module docstring)."""
     params = net.params
     idx = {n: i for i, n in enumerate(nodes)}

@@ -179,7 +179,9 @@ def _max_raise(W, params) -> float | None:
     return float(params.bank_transition) * max(d) if d else None
 
 
-def adapt_terrain(terrain, maps, W, params, *, window: tuple[int, int, int, int] | None = None, previous: TerrainAdaptation | None = None, tol: float = 1e-4) -> TerrainAdaptation:
+def adapt_terrain(
+    terrain, maps, W, params, *, window: tuple[int, int, int, int] | None = None, previous: TerrainAdaptation | None = None, tol: float = 1e-4
+) -> TerrainAdaptation:
     """Carve the terrain under the water of ``maps`` (see the module docstring).
 
     Parameters
@@ -218,7 +220,19 @@ def adapt_terrain(terrain, maps, W, params, *, window: tuple[int, int, int, int]
     reg = (slice(g0, g1), slice(h0, h1))
     valid_r = terrain.valid[reg]
     value, water, bank, free, lo, hi = _constraints(
-        z_full[reg], valid_r, maps.water[reg], maps.surface[reg], maps.halfwidth[reg], maps.depth[reg], cell, params, sizes, bed=maps.bed[reg], coverage=maps.coverage[reg], kind=maps.kind[reg], max_raise=_max_raise(W, params)
+        z_full[reg],
+        valid_r,
+        maps.water[reg],
+        maps.surface[reg],
+        maps.halfwidth[reg],
+        maps.depth[reg],
+        cell,
+        params,
+        sizes,
+        bed=maps.bed[reg],
+        coverage=maps.coverage[reg],
+        kind=maps.kind[reg],
+        max_raise=_max_raise(W, params),
     )
     timings["constraints"] = time.perf_counter() - t0
     # crop to the window
@@ -310,7 +324,9 @@ def overhang_displacement(terrain, maps, W, params, *, previous: TerrainAdaptati
         u = u / n
         R = max(float(a.width[0]), 2.0 * c)
         pad = infl + n + 2 * R
-        rr, cc = terrain.cell_of(np.array([[top[0] - pad, top[1] + pad], [top[0] + pad, top[1] - pad], [bot[0] - pad, bot[1] + pad], [bot[0] + pad, bot[1] - pad]]))
+        rr, cc = terrain.cell_of(
+            np.array([[top[0] - pad, top[1] + pad], [top[0] + pad, top[1] - pad], [bot[0] - pad, bot[1] + pad], [bot[0] + pad, bot[1] - pad]])
+        )
         wr0, wr1 = int(rr.min()), int(rr.max()) + 1
         wc0, wc1 = int(cc.min()), int(cc.max()) + 1
         if wr1 - wr0 < 3 or wc1 - wc0 < 3:
@@ -326,7 +342,12 @@ def overhang_displacement(terrain, maps, W, params, *, previous: TerrainAdaptati
         near_kind = np.where(nr >= 0, kind[np.clip(nr, 0, None), np.clip(nc, 0, None)], -1)
         near_part = np.where(nr >= 0, part[np.clip(nr, 0, None), np.clip(nc, 0, None)], -1)
         top_cells = bank & (np.hypot(X - top[0], Y - top[1]) <= R) & (near_kind != 2)
-        pool_part = int(part[np.clip(terrain.cell_of(bot[None, :2])[0][0] - wr0, 0, wr1 - wr0 - 1), np.clip(terrain.cell_of(bot[None, :2])[1][0] - wc0, 0, wc1 - wc0 - 1)])
+        pool_part = int(
+            part[
+                np.clip(terrain.cell_of(bot[None, :2])[0][0] - wr0, 0, wr1 - wr0 - 1),
+                np.clip(terrain.cell_of(bot[None, :2])[1][0] - wc0, 0, wc1 - wc0 - 1),
+            ]
+        )
         behind = (X - bot[0]) * u[0] + (Y - bot[1]) * u[1] < 0
         foot = bank & (near_kind == 2) & behind & (np.hypot(X - bot[0], Y - bot[1]) <= n + 2 * R)
         if pool_part >= 0:

@@ -41,8 +41,9 @@ def _is_lightweight(t: Element) -> bool:
     return not any(c.type == "branch" for c in t._children)  # noqa: SLF001
 
 
-def _derive_batch(seeds: Sequence[int], *, depth: int = 2, b: int = 3, length_ratio: float = 0.7, radius_ratio: float = 0.6,
-                  spread_deg: float = 35.0) -> tuple[list[tuple[str, tuple]], list[np.ndarray | None]]:
+def _derive_batch(
+    seeds: Sequence[int], *, depth: int = 2, b: int = 3, length_ratio: float = 0.7, radius_ratio: float = 0.6, spread_deg: float = 35.0
+) -> tuple[list[tuple[str, tuple]], list[np.ndarray | None]]:
     """:func:`smartshapes.examples.tree.derive` for many seeds at once: the word's modules and, per module, its args (N, k).
 
     Every seed's generator is drawn once (``random(10 * applications)``) and mapped exactly as
@@ -63,14 +64,19 @@ def _derive_batch(seeds: Sequence[int], *, depth: int = 2, b: int = 3, length_ra
             u = U[:, k]
             k += 1
             phase = 0.0 + (360.0 - 0.0) * u[:, 0]
-            jitter = jl + (jh - jl) * u[:, 1:1 + b]
-            pitch = spread_deg * (0.75 + (1.25 - 0.75) * u[:, 1 + b:1 + 2 * b])
-            ratio = length_ratio * (0.85 + (1.15 - 0.85) * u[:, 1 + 2 * b:1 + 3 * b])
+            jitter = jl + (jh - jl) * u[:, 1 : 1 + b]
+            pitch = spread_deg * (0.75 + (1.25 - 0.75) * u[:, 1 + b : 1 + 2 * b])
+            ratio = length_ratio * (0.85 + (1.15 - 0.85) * u[:, 1 + 2 * b : 1 + 3 * b])
             nxt.append(("F", a))
             for i in range(b):
                 roll = phase + 360.0 * i / b + jitter[:, i]
-                nxt += [("[", None), ("/", roll[:, None]), ("&", pitch[:, i:i + 1]),
-                        ("A", np.column_stack([a[:, 0] * ratio[:, i], a[:, 1] * radius_ratio])), ("]", None)]
+                nxt += [
+                    ("[", None),
+                    ("/", roll[:, None]),
+                    ("&", pitch[:, i : i + 1]),
+                    ("A", np.column_stack([a[:, 0] * ratio[:, i], a[:, 1] * radius_ratio])),
+                    ("]", None),
+                ]
         word = nxt
     word = [("F", a) if sym == "A" else (sym, a) for sym, a in word]
     return [(sym, ()) for sym, _ in word], [a for _, a in word]
@@ -140,8 +146,15 @@ def _self_intersecting(S: np.ndarray, E: np.ndarray, R: np.ndarray, parent: np.n
     I, J = np.triu_indices(k, 1)
     kind = _pair_kind(parent, I, J)
     N = len(S)
-    dep = _capsule_depth(S[:, I].reshape(-1, 3), E[:, I].reshape(-1, 3), R[:, I].ravel(), S[:, J].reshape(-1, 3), E[:, J].reshape(-1, 3),
-                         R[:, J].ravel(), np.tile(kind, N))
+    dep = _capsule_depth(
+        S[:, I].reshape(-1, 3),
+        E[:, I].reshape(-1, 3),
+        R[:, I].ravel(),
+        S[:, J].reshape(-1, 3),
+        E[:, J].reshape(-1, 3),
+        R[:, J].ravel(),
+        np.tile(kind, N),
+    )
     return (dep.reshape(N, -1) > 0.0).any(axis=1)
 
 
@@ -173,8 +186,11 @@ def template_capsules(trees: Sequence[Element]) -> list[tuple[np.ndarray, np.nda
         if got is None:  # untangle re-rolls, shortens or prunes some branches: read the exact template
             probe = Element("tree", {"origin": np.zeros(3), "height": h, "seed": sd}, id="probe")
             br = [b for b in tree_template(probe).descendants() if b.type == "branch"]
-            got = _CACHE[(sd, h)] = (np.array([b.params["start"] for b in br]), np.array([b.params["end"] for b in br]),  # type: ignore[index]
-                                     np.array([float(b.params["radius"]) for b in br]))
+            got = _CACHE[(sd, h)] = (
+                np.array([b.params["start"] for b in br]),
+                np.array([b.params["end"] for b in br]),  # type: ignore[index]
+                np.array([float(b.params["radius"]) for b in br]),
+            )
         out.append(got)
     return out
 
@@ -201,9 +217,11 @@ def tree_capsules(trees: Sequence[Element], *, origins: np.ndarray | None = None
             continue
         br = [b for b in t.descendants() if b.type == "branch"]
         o = np.asarray(t.params["origin"], dtype=np.float64)
-        parts[i] = (np.array([b.params["start"] for b in br], dtype=np.float64).reshape(-1, 3) - o,
-                    np.array([b.params["end"] for b in br], dtype=np.float64).reshape(-1, 3) - o,
-                    np.array([float(b.params["radius"]) for b in br]))
+        parts[i] = (
+            np.array([b.params["start"] for b in br], dtype=np.float64).reshape(-1, 3) - o,
+            np.array([b.params["end"] for b in br], dtype=np.float64).reshape(-1, 3) - o,
+            np.array([float(b.params["radius"]) for b in br]),
+        )
     O = np.array([t.params["origin"] for t in trees], dtype=np.float64).reshape(n, 3) if O2 is None else O2
     counts = np.fromiter((len(p[2]) for p in parts), dtype=np.int64, count=n)
     owner = np.repeat(np.arange(n), counts)
@@ -268,6 +286,7 @@ def capsule_pairs_depth(S, E, R, owner, *, candidates: np.ndarray | None = None)
     if not len(ta):
         z = np.zeros(0, dtype=np.int64)
         return z, z, np.zeros(0)
+
     def reaching(t_own, t_other):  # per tree pair, the capsules of t_own inside t_other's box
         k = count[t_own]
         pair = np.repeat(np.arange(len(t_own)), k)
@@ -307,8 +326,9 @@ def _clusters(P: np.ndarray, h: float) -> list[tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-def tree_collisions(trees: Sequence[Element], *, among: np.ndarray | None = None, origins: np.ndarray | None = None,
-                    heights: np.ndarray | None = None) -> list[tuple[int, int, float]]:
+def tree_collisions(
+    trees: Sequence[Element], *, among: np.ndarray | None = None, origins: np.ndarray | None = None, heights: np.ndarray | None = None
+) -> list[tuple[int, int, float]]:
     """Pairs ``(i, j, depth)`` (``i < j`` indices into ``trees``) whose branches intersect, deepest penetration in m.
 
     ``among`` ((n,) bool, optional): only pairs with at least one of these trees (and only trees

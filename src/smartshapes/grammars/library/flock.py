@@ -48,7 +48,17 @@ from smartshapes.grammars.library.packing import pack_spheres, sphere_overlaps
 from smartshapes.grammars.rules import Context, Grammar
 from smartshapes.grammars.symbols import PHASE_TOPOLOGY, Symbol
 
-__all__ = ["flock_grammar", "install_flock_rules", "FLOCK_CHECKS", "contacts", "resolve_contacts", "flock_state", "merged_size", "MERGE_CAP", "PACK_REACH"]
+__all__ = [
+    "flock_grammar",
+    "install_flock_rules",
+    "FLOCK_CHECKS",
+    "contacts",
+    "resolve_contacts",
+    "flock_state",
+    "merged_size",
+    "MERGE_CAP",
+    "PACK_REACH",
+]
 
 GEOM = "geometric"
 
@@ -407,7 +417,9 @@ def install_flock_rules(g: Grammar) -> Grammar:
 
 def flock_grammar() -> Grammar:
     """The flock grammar of thesis 3.4.4.4 (see the module docstring)."""
-    g = Grammar("flock", doc="Flocks: birds move and turn with the deformation and merge when they touch (volume kept), so they never interpenetrate.")
+    g = Grammar(
+        "flock", doc="Flocks: birds move and turn with the deformation and merge when they touch (volume kept), so they never interpenetrate."
+    )
     return install_flock_rules(g)
 
 

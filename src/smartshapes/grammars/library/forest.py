@@ -121,8 +121,16 @@ def _region(d: Deformation) -> tuple[np.ndarray, np.ndarray] | None:
     return None if sup is None else (sup[0][:2], sup[1][:2])
 
 
-def _redistribute(forest: Element, d: Deformation, ctx: Context, *, keep: bool = True, anchor: Element | None = None, anchor_xy: np.ndarray | None = None,
-                  anchor_out: list | None = None) -> list:
+def _redistribute(
+    forest: Element,
+    d: Deformation,
+    ctx: Context,
+    *,
+    keep: bool = True,
+    anchor: Element | None = None,
+    anchor_xy: np.ndarray | None = None,
+    anchor_out: list | None = None,
+) -> list:
     """Move the trees by d and keep the distribution quasi-uniform (array-level, all trees at once).
 
     ``anchor_out``: receives where the edited tree's foot ends up (held back if its crown would
@@ -225,8 +233,17 @@ def _pool_of(seed: int) -> tuple[int, ...]:
     return pool
 
 
-def _resolve_crowns(forest: Element, trees: list[Element], P3: np.ndarray, Q: np.ndarray, alive: np.ndarray, born: list[Element],
-                    anchor: Element | None, *, rounds: int = 16) -> tuple[np.ndarray, dict[int, int]]:
+def _resolve_crowns(
+    forest: Element,
+    trees: list[Element],
+    P3: np.ndarray,
+    Q: np.ndarray,
+    alive: np.ndarray,
+    born: list[Element],
+    anchor: Element | None,
+    *,
+    rounds: int = 16,
+) -> tuple[np.ndarray, dict[int, int]]:
     """Keep the branches of neighbouring trees apart after the distribution moved, merged and inserted trees.
 
     Trees that moved or were born are tested against their neighbours (:func:`~smartshapes.grammars.library.crowns.tree_collisions`);
@@ -270,6 +287,7 @@ def _resolve_crowns(forest: Element, trees: list[Element], P3: np.ndarray, Q: np
         if i >= n_live or j >= n_live:
             return 0.0
         if (i, j) not in before:
+
             def was(k):  # as it was before the edit (a redrawn crown: its old seed)
                 return Element("tree", own_m[k], id=members[k].id) if k in own_m else members[k]
 
@@ -338,7 +356,11 @@ def install_forest_rules(g: Grammar) -> Grammar:
 
     if "tree.down" not in g.rule_names():
         install_tree_rules(g)
-    g.declare("forest", anchor=lambda e: np.r_[np.asarray(e.params["boundary"], dtype=np.float64).mean(axis=0), float(e.params.get("ground", 0.0))], doc="a 2D distribution of trees inside a boundary")
+    g.declare(
+        "forest",
+        anchor=lambda e: np.r_[np.asarray(e.params["boundary"], dtype=np.float64).mean(axis=0), float(e.params.get("ground", 0.0))],
+        doc="a 2D distribution of trees inside a boundary",
+    )
     g.checks = g.checks.merge(FOREST_CHECKS)
 
     @g.rule("forest", GEOM, "parent", name="forest.persistent", priority=3, when=lambda s: s.element.persistent)
@@ -406,8 +428,11 @@ def install_forest_rules(g: Grammar) -> Grammar:
 
 def forest_grammar() -> Grammar:
     """The forest grammar (tree rules included): see the module docstring."""
-    g = Grammar("forest", doc="Forests: trees stay upright on the ground, at least d_detail/2 apart, with no hole wider than d_detail; "
-                "too-close trees merge and stretched regions get new trees (edge collapse and split on the Delaunay mesh).")
+    g = Grammar(
+        "forest",
+        doc="Forests: trees stay upright on the ground, at least d_detail/2 apart, with no hole wider than d_detail; "
+        "too-close trees merge and stretched regions get new trees (edge collapse and split on the Delaunay mesh).",
+    )
     return install_forest_rules(g)
 
 
@@ -422,7 +447,9 @@ def min_spacing(e: Element) -> list[tuple[str, float]]:
     if len(trees) < 2:
         return []
     pr, dist = close_pairs(P[:, :2], 0.5 * float(e.params["d_detail"]))
-    return [(f"trees {trees[i].id} and {trees[j].id}", 0.5 * float(e.params["d_detail"]) - float(dd)) for (i, j), dd in zip(pr.tolist(), dist.tolist())]
+    return [
+        (f"trees {trees[i].id} and {trees[j].id}", 0.5 * float(e.params["d_detail"]) - float(dd)) for (i, j), dd in zip(pr.tolist(), dist.tolist())
+    ]
 
 
 @FOREST_CHECKS.hierarchical("forest", name="forest.coverage", tolerance=1e-9, unit="m")
@@ -463,4 +490,3 @@ def inside_boundary(e: Element) -> list[tuple[str, float]]:
         return []
     out = polygon_distance_outside(P[:, :2], np.asarray(e.params["boundary"]))
     return [(f"tree {trees[i].id}", float(out[i])) for i in np.flatnonzero(out > 0) if not trees[i].persistent]
-

@@ -371,8 +371,17 @@ def _wall_params(corners: np.ndarray, j: int, z0: float, h: float) -> dict[str, 
     return {"start": np.array([a[0], a[1], z0]), "end": np.array([b[0], b[1], z0]), "height": float(h)}
 
 
-def _roof_params(corners: np.ndarray, z: float, height: float, width: float, depth: float, *, footprint: np.ndarray | None = None,
-                 origin: np.ndarray | None = None, yaw: float = 0.0) -> dict[str, Any]:
+def _roof_params(
+    corners: np.ndarray,
+    z: float,
+    height: float,
+    width: float,
+    depth: float,
+    *,
+    footprint: np.ndarray | None = None,
+    origin: np.ndarray | None = None,
+    yaw: float = 0.0,
+) -> dict[str, Any]:
     """Eaves, wings and ridges of the roof on ``corners`` (k, 2) at height ``z`` (one gable per wing, ridge along its long side)."""
     C = np.column_stack([corners, np.full(len(corners), z)])
     if footprint is None or origin is None:
@@ -401,8 +410,14 @@ def _roof_for(lay: "HouseLayout") -> dict[str, Any]:
 def apply_layout(house: Element, lay: HouseLayout) -> None:
     """Rebuild the floors, walls, windows and roof of ``house`` from ``lay``, keeping ids where they exist."""
     p = house.params
-    p.update(origin=np.asarray(lay.origin, dtype=np.float64).copy(), yaw=float(lay.yaw), width=float(lay.width), depth=float(lay.depth),
-             roof_height=float(lay.roof_height), footprint=lay.local_footprint().copy())
+    p.update(
+        origin=np.asarray(lay.origin, dtype=np.float64).copy(),
+        yaw=float(lay.yaw),
+        width=float(lay.width),
+        depth=float(lay.depth),
+        roof_height=float(lay.roof_height),
+        footprint=lay.local_footprint().copy(),
+    )
     if lay.next_floor is not None:
         p["next_floor"] = int(lay.next_floor)
     corners = lay.corners()
@@ -434,7 +449,7 @@ def apply_layout(house: Element, lay: HouseLayout) -> None:
             w.params.update(_wall_params(corners, j, z, h))
             f.add_child(w)
             walls.append(w)
-        for wid, wall, t, width in (lay.windows[i] if i < len(lay.windows) else []):
+        for wid, wall, t, width in lay.windows[i] if i < len(lay.windows) else []:
             if not 0 <= wall < k:
                 continue
             e = kids.get(wid)
@@ -490,9 +505,27 @@ def build_house(
     problem = _polygon_problem(F)
     if problem is not None:
         raise BadInput(f"house footprint: {problem}")
-    house = Element("house", {"origin": o, "yaw": float(yaw), "width": float(width), "depth": float(depth), "h_min": float(h_min), "h_max": float(h_max), "roof_height": float(roof_height), "next_floor": int(floors)}, id=id)
+    house = Element(
+        "house",
+        {
+            "origin": o,
+            "yaw": float(yaw),
+            "width": float(width),
+            "depth": float(depth),
+            "h_min": float(h_min),
+            "h_max": float(h_max),
+            "roof_height": float(roof_height),
+            "next_floor": int(floors),
+        },
+        id=id,
+    )
     fids = [f"{id}.f{i}" for i in range(floors)]
-    lay = _recentred(HouseLayout(o, float(yaw), float(width), float(depth), [float(floor_height)] * floors, float(roof_height), float(h_min), float(h_max), fids, []), F)
+    lay = _recentred(
+        HouseLayout(
+            o, float(yaw), float(width), float(depth), [float(floor_height)] * floors, float(roof_height), float(h_min), float(h_max), fids, []
+        ),
+        F,
+    )
     L = np.linalg.norm(np.roll(lay.local_footprint(), -1, axis=0) - lay.local_footprint(), axis=1)
     wins = []
     for fid in fids:
@@ -518,7 +551,9 @@ def floor_area(house: Element) -> float:
 
 
 # --- layout changes ------------------------------------------------------------------------------
-def _fresh_floor_ids(house: Element, lay: HouseLayout, heights: list[float], index: int, ops: list[tuple[str, int]]) -> tuple[list[str], list[list], int]:
+def _fresh_floor_ids(
+    house: Element, lay: HouseLayout, heights: list[float], index: int, ops: list[tuple[str, int]]
+) -> tuple[list[str], list[list], int]:
     """Floor ids, windows and the next floor counter after :func:`normalise_heights` changed floor ``index``."""
     ids = list(lay.floor_ids)
     wins = [list(w) for w in lay.windows]
@@ -614,11 +649,33 @@ def install_house_rules(g: Grammar) -> Grammar:
     """Add the house rules, types and checks to ``g``."""
     from smartshapes.grammars.library.colour import install_colour_rules
 
-    g.declare("house", points=("origin",), anchor=lambda e: np.asarray(e.params["origin"], dtype=np.float64) + np.array([0, 0, sum(float(f.params["height"]) for f in e.children if f.type == "floor")]), doc="a house: ground centre, yaw, footprint size, floor bounds")
-    g.declare("floor", anchor=lambda e: np.r_[np.asarray(e.params["corners"]).mean(axis=0), float(e.params["z0"]) + float(e.params["height"])], doc="a storey: z0, height, footprint corners")
-    g.declare("wall", points=("start", "end"), anchor=lambda e: 0.5 * (np.asarray(e.params["start"]) + np.asarray(e.params["end"])) + np.array([0, 0, 0.5 * float(e.params["height"])]), doc="a wall: bottom edge start-end, height")
+    g.declare(
+        "house",
+        points=("origin",),
+        anchor=lambda e: (
+            np.asarray(e.params["origin"], dtype=np.float64)
+            + np.array([0, 0, sum(float(f.params["height"]) for f in e.children if f.type == "floor")])
+        ),
+        doc="a house: ground centre, yaw, footprint size, floor bounds",
+    )
+    g.declare(
+        "floor",
+        anchor=lambda e: np.r_[np.asarray(e.params["corners"]).mean(axis=0), float(e.params["z0"]) + float(e.params["height"])],
+        doc="a storey: z0, height, footprint corners",
+    )
+    g.declare(
+        "wall",
+        points=("start", "end"),
+        anchor=lambda e: 0.5 * (np.asarray(e.params["start"]) + np.asarray(e.params["end"])) + np.array([0, 0, 0.5 * float(e.params["height"])]),
+        doc="a wall: bottom edge start-end, height",
+    )
     g.declare("window", points=("center",), doc="a window on a wall: position t, width; derived centre")
-    g.declare("roof", points=("corners", "ridge", "ridges", "wings"), anchor=lambda e: np.asarray(e.params["ridge"]).mean(axis=0), doc="a roof of one gable per wing: eave corners, wings, ridges")
+    g.declare(
+        "roof",
+        points=("corners", "ridge", "ridges", "wings"),
+        anchor=lambda e: np.asarray(e.params["ridge"]).mean(axis=0),
+        doc="a roof of one gable per wing: eave corners, wings, ridges",
+    )
     g.checks = g.checks.merge(HOUSE_CHECKS)
 
     @g.rule("house", GEOM, "parent", name="house.persistent", priority=2, when=lambda s: any(e.persistent for e in s.elements))
@@ -869,8 +926,11 @@ def install_house_rules(g: Grammar) -> Grammar:
 
 def house_grammar() -> Grammar:
     """The house grammar of thesis 3.4.4.3 (see the module docstring)."""
-    g = Grammar("house", doc="Houses of floors, walls, windows and a gable roof: walls orthogonal and closing each floor, floors stacked with "
-                "bounded heights (too high splits, too low merges), the roof on the last floor, windows inside their walls.")
+    g = Grammar(
+        "house",
+        doc="Houses of floors, walls, windows and a gable roof: walls orthogonal and closing each floor, floors stacked with "
+        "bounded heights (too high splits, too low merges), the roof on the last floor, windows inside their walls.",
+    )
     return install_house_rules(g)
 
 
@@ -957,7 +1017,11 @@ def walls_closed(f: Element) -> list[tuple[str, float]]:
     for k, w in enumerate(walls):
         a = np.r_[C[k], z0]
         b = np.r_[C[(k + 1) % len(C)], z0]
-        dev = max(float(np.abs(np.asarray(w.params["start"]) - a).max()), float(np.abs(np.asarray(w.params["end"]) - b).max()), abs(float(w.params["height"]) - h))
+        dev = max(
+            float(np.abs(np.asarray(w.params["start"]) - a).max()),
+            float(np.abs(np.asarray(w.params["end"]) - b).max()),
+            abs(float(w.params["height"]) - h),
+        )
         out.append((f"wall {w.id}", dev))
     return out
 

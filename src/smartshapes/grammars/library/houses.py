@@ -53,7 +53,9 @@ GEOM = "geometric"
 GAP = 1.0
 
 
-def rect_overlap(C: np.ndarray, yaw: np.ndarray, W: np.ndarray, D: np.ndarray, I: np.ndarray, J: np.ndarray, gap: float = GAP) -> tuple[np.ndarray, np.ndarray]:
+def rect_overlap(
+    C: np.ndarray, yaw: np.ndarray, W: np.ndarray, D: np.ndarray, I: np.ndarray, J: np.ndarray, gap: float = GAP
+) -> tuple[np.ndarray, np.ndarray]:
     """Penetration depth (p,) of footprint pairs ``(I, J)`` grown by ``gap`` (> 0: too close), and the separating axis (p, 2).
 
     Separating-axis test on the two rectangles' four axes; the depth is the smallest overlap of
@@ -186,7 +188,9 @@ def _split(plan: _Plan, pinned: np.ndarray, boundary: np.ndarray, r_max: float, 
         nidx = len(idx)
         for k in np.flatnonzero(big)[np.argsort(-r[big], kind="stable")].tolist():
             verts = [int(idx[v]) for v in tri[k] if v < nidx]
-            cands = [v for v in verts if not pinned[v] and plan.alive[v] and plan.W[v] / math.sqrt(2) >= MIN_SIDE and plan.D[v] / math.sqrt(2) >= MIN_SIDE]
+            cands = [
+                v for v in verts if not pinned[v] and plan.alive[v] and plan.W[v] / math.sqrt(2) >= MIN_SIDE and plan.D[v] / math.sqrt(2) >= MIN_SIDE
+            ]
             if not cands:
                 continue
             v = max(cands, key=lambda q: (plan.W[q] * plan.D[q] * plan.F[q], -q))
@@ -221,8 +225,18 @@ def _layout_for(house: Element, centre: np.ndarray, yaw: float, w: float, d: flo
         ids.append(fid)
         wins.append([(f"{fid}.n{x[0].rsplit('.n', 1)[-1]}", x[1], x[2], x[3]) for x in (wins[-1] if wins else [])])
     ids, wins = ids[: len(heights)], wins[: len(heights)]
-    return replace(lay, origin=np.array([centre[0], centre[1], ground]), yaw=float(yaw), width=float(w), depth=float(d), heights=[float(h) for h in heights], floor_ids=ids,
-                   windows=[[x for x in row if x[1] < 4] for row in wins], next_floor=counter, footprint=None)  # a village house is a rectangle
+    return replace(
+        lay,
+        origin=np.array([centre[0], centre[1], ground]),
+        yaw=float(yaw),
+        width=float(w),
+        depth=float(d),
+        heights=[float(h) for h in heights],
+        floor_ids=ids,
+        windows=[[x for x in row if x[1] < 4] for row in wins],
+        next_floor=counter,
+        footprint=None,
+    )  # a village house is a rectangle
 
 
 def _plan_terminals(ctx: Context, v: Element, plan: _Plan, d: Deformation, moved_only: np.ndarray, P0: np.ndarray) -> list:
@@ -250,7 +264,17 @@ def _plan_terminals(ctx: Context, v: Element, plan: _Plan, d: Deformation, moved
             hid = f"{v.id}.h{k0 + j}"
             while hid in taken:
                 hid += "x"
-            nh = build_house(origin=(float(c[0]), float(c[1]), ground), yaw=yaw, width=max(w, MIN_SIDE), depth=max(dd, MIN_SIDE), floors=len(hs), floor_height=float(np.clip(hs[0], 2.0, 4.2)), roof_height=float(plan.houses[src].params.get("roof_height", 2.5)), windows_per_wall=1, id=hid)
+            nh = build_house(
+                origin=(float(c[0]), float(c[1]), ground),
+                yaw=yaw,
+                width=max(w, MIN_SIDE),
+                depth=max(dd, MIN_SIDE),
+                floors=len(hs),
+                floor_height=float(np.clip(hs[0], 2.0, 4.2)),
+                roof_height=float(plan.houses[src].params.get("roof_height", 2.5)),
+                windows_per_wall=1,
+                id=hid,
+            )
             apply_layout(nh, _layout_for(nh, c, yaw, w, dd, hs, ground))
             born.append(nh)
         out.append(ctx.terminal((v,), Insert(born), insert_children, phase=PHASE_TOPOLOGY))
@@ -310,7 +334,11 @@ def install_village_rules(g: Grammar) -> Grammar:
 
     if "house.reshape" not in g.rule_names():
         install_house_rules(g)
-    g.declare("village", anchor=lambda e: np.r_[np.asarray(e.params["boundary"], dtype=np.float64).mean(axis=0), float(e.params.get("ground", 0.0))], doc="a distribution of houses that keeps its total floor area")
+    g.declare(
+        "village",
+        anchor=lambda e: np.r_[np.asarray(e.params["boundary"], dtype=np.float64).mean(axis=0), float(e.params.get("ground", 0.0))],
+        doc="a distribution of houses that keeps its total floor area",
+    )
     g.checks = g.checks.merge(VILLAGE_CHECKS)
     from smartshapes.grammars.library.colour import install_colour_rules
 
@@ -344,13 +372,27 @@ def install_village_rules(g: Grammar) -> Grammar:
             return out + ctx.up(sym)
         return ctx.up(sym)
 
-    @g.rule("house", GEOM, "none", name="house.edit_in_village", priority=3, when=lambda s: s.element.parent is not None and s.element.parent.type == "village")
+    @g.rule(
+        "house",
+        GEOM,
+        "none",
+        name="house.edit_in_village",
+        priority=3,
+        when=lambda s: s.element.parent is not None and s.element.parent.type == "village",
+    )
     def house_edit_in_village(sym: Symbol, ctx: Context):
         """A house edited inside a village reshapes itself and tells the village (``D_down ⊕ D_up``)."""
         rule = ctx.grammar.get_rule("house.reshape")
         return list(rule.fn(sym, ctx)) + ctx.up(sym)
 
-    @g.rule("house", "extrude", "child", name="house.extrude_in_village", priority=3, when=lambda s: s.element.parent is not None and s.element.parent.type == "village")
+    @g.rule(
+        "house",
+        "extrude",
+        "child",
+        name="house.extrude_in_village",
+        priority=3,
+        when=lambda s: s.element.parent is not None and s.element.parent.type == "village",
+    )
     def house_extrude_in_village(sym: Symbol, ctx: Context):
         """A wall extruded inside a village: the house grows, then the village settles around it."""
         rule = ctx.grammar.get_rule("house.extrude")
@@ -380,8 +422,11 @@ def install_village_rules(g: Grammar) -> Grammar:
 
 def houses_grammar() -> Grammar:
     """The village grammar (house rules included): see the module docstring."""
-    g = Grammar("houses", doc="Villages: house footprints never overlap; squeezed houses merge into larger ones and stretched regions split "
-                "large houses, keeping the total floor area (the inhabitants the village can house).")
+    g = Grammar(
+        "houses",
+        doc="Villages: house footprints never overlap; squeezed houses merge into larger ones and stretched regions split "
+        "large houses, keeping the total floor area (the inhabitants the village can house).",
+    )
     return install_village_rules(g)
 
 
@@ -411,4 +456,8 @@ def floor_area_kept(v: Element) -> float:
 def village_on_ground(v: Element) -> list[tuple[str, float]]:
     """How far each house stands above or below the village's ground."""
     g0 = float(v.params.get("ground", 0.0))
-    return [(f"house {h.id}", abs(float(np.asarray(h.params["origin"])[2]) - g0)) for h in v.children if h.type == "house" and abs(float(np.asarray(h.params["origin"])[2]) - g0) > 1e-9]
+    return [
+        (f"house {h.id}", abs(float(np.asarray(h.params["origin"])[2]) - g0))
+        for h in v.children
+        if h.type == "house" and abs(float(np.asarray(h.params["origin"])[2]) - g0) > 1e-9
+    ]

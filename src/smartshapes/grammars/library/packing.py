@@ -137,4 +137,16 @@ def pack_spheres(
         return 0.0
     w = np.where(movable, 1.0 / np.maximum(R, 1e-12) ** 3, 0.0)
     w = w / max(float(w.max()), 1e-300)
-    return float(_pack(P, np.ascontiguousarray(T, dtype=np.float64), R.astype(np.float64), w, reach.astype(np.float64), np.ascontiguousarray(pairs, dtype=np.int64), int(iters), float(tol), float(margin)))
+    return float(
+        _pack(
+            P,
+            np.ascontiguousarray(T, dtype=np.float64),
+            R.astype(np.float64),
+            w,
+            reach.astype(np.float64),
+            np.ascontiguousarray(pairs, dtype=np.int64),
+            int(iters),
+            float(tol),
+            float(margin),
+        )
+    )

@@ -143,8 +143,15 @@ def settle_scene(s: Element, d: Deformation) -> None:
                 region = None
             trees = [t for t, k in zip(trees, keep) if k]
             P = P[keep]
-            res = maintain(P[:, :2], boundary=np.asarray(f.params["boundary"]), d_min=0.5 * float(f.params["d_detail"]), r_max=r_max,
-                           pinned=np.array([t.persistent for t in trees], dtype=bool), region=region, obstacles=grown)
+            res = maintain(
+                P[:, :2],
+                boundary=np.asarray(f.params["boundary"]),
+                d_min=0.5 * float(f.params["d_detail"]),
+                r_max=r_max,
+                pinned=np.array([t.persistent for t in trees], dtype=bool),
+                region=region,
+                obstacles=grown,
+            )
             k0 = int(f.params.get("next_tree", len(trees)))
             born = [new_tree(f, k0 + j, xy) for j, xy in enumerate(res.inserted)]
             # branches of neighbouring trees kept apart, as the forest does (crowns redrawn or trees held back)
@@ -241,8 +248,11 @@ def scene_grammar() -> Grammar:
     from smartshapes.grammars.library.forest import install_forest_rules
     from smartshapes.grammars.library.houses import install_village_rules
 
-    g = Grammar("scene", doc="Scenes: one gesture deforms the forest, the village and the flock together; trees yield to houses and birds "
-                "fly clear of both; every child keeps its own coherency.")
+    g = Grammar(
+        "scene",
+        doc="Scenes: one gesture deforms the forest, the village and the flock together; trees yield to houses and birds "
+        "fly clear of both; every child keeps its own coherency.",
+    )
     install_forest_rules(g)
     install_village_rules(g)
     install_flock_rules(g)
@@ -253,7 +263,14 @@ def scene_grammar() -> Grammar:
         for s in els:
             settle_scene(s, d)
 
-    @g.rule("forest", GEOM, "parent", name="scene.forest_moves", priority=2, when=lambda s: s.emitter is not None and s.emitter.type == "scene" and not s.element.persistent)
+    @g.rule(
+        "forest",
+        GEOM,
+        "parent",
+        name="scene.forest_moves",
+        priority=2,
+        when=lambda s: s.emitter is not None and s.emitter.type == "scene" and not s.element.persistent,
+    )
     def scene_forest_moves(sym: Symbol, ctx: Context):
         """In a scene the forest's trees only move with d: the scene's settle does the collapse and split once, knowing the houses."""
         from smartshapes.grammars.library.forest import _redistribute

@@ -172,7 +172,9 @@ def _check_lengths(elements: Sequence[Element], S: np.ndarray, E: np.ndarray) ->
     bad = np.flatnonzero(~(L > MIN_BRANCH_LENGTH))
     if bad.size:
         e = elements[int(bad[0])]
-        raise BadInput(f"degenerate edit: branch {e.id} would get length {L[bad[0]]:.3g} m (zero-length branch); use a smaller displacement or radius")
+        raise BadInput(
+            f"degenerate edit: branch {e.id} would get length {L[bad[0]]:.3g} m (zero-length branch); use a smaller displacement or radius"
+        )
     return L
 
 
@@ -279,7 +281,7 @@ class _Table:
         """One past the last row of the subtree of row ``i`` (the next row at its depth or above)."""
         got = self._ends.get(i)
         if got is None:
-            after = np.flatnonzero(self.depth[i + 1:] <= self.depth[i])
+            after = np.flatnonzero(self.depth[i + 1 :] <= self.depth[i])
             got = self._ends[i] = int(i + 1 + after[0]) if after.size else len(self.els)
         return got
 
@@ -470,7 +472,7 @@ class _Frames(Deformation):
         return len(self.M)
 
     def row(self, i: int) -> "_Frames":
-        return _Frames(self.M[i:i + 1])
+        return _Frames(self.M[i : i + 1])
 
     def take(self, index: np.ndarray) -> "_Frames":
         return _Frames(self.M[np.asarray(index)])
@@ -516,8 +518,9 @@ class _Plan:
         self.table, self.S1, self.E1 = table, S1, E1
 
 
-def _plan_motions(tops: Sequence[Element], d: Deformation, exclude: set | frozenset = frozenset(), reseeded: dict | None = None,
-                  born: dict | None = None) -> _Plan:
+def _plan_motions(
+    tops: Sequence[Element], d: Deformation, exclude: set | frozenset = frozenset(), reseeded: dict | None = None, born: dict | None = None
+) -> _Plan:
     """Decide how each branch below ``tops`` moves so that no two branches newly intersect (3.4.4.2).
 
     The thesis's rule propagates the deformation "down the hierarchy only if it does not
@@ -552,8 +555,8 @@ def _plan_motions(tops: Sequence[Element], d: Deformation, exclude: set | frozen
     in_scope = np.zeros(n, dtype=bool)
     top_of = np.full(n, -1, dtype=np.int64)
     for k in range(len(T)):
-        in_scope[T[k]:ends[k]] = True
-        top_of[T[k]:ends[k]] = k
+        in_scope[T[k] : ends[k]] = True
+        top_of[T[k] : ends[k]] = k
     sc = np.flatnonzero(in_scope)
     S0, E0, R, par, dep = tab.S, tab.E, tab.R, tab.parent, tab.depth
     DS, DE = d(S0[sc]), d(E0[sc])
@@ -698,8 +701,13 @@ RESEEDED = "forest.reseeded"
 BORN = "forest.born"
 
 
-def neighbour_obstacles(tree: Element, exclude: set | frozenset = frozenset(), box: tuple[np.ndarray, np.ndarray] | None = None,
-                        reseeded: dict | None = None, born: dict | None = None):
+def neighbour_obstacles(
+    tree: Element,
+    exclude: set | frozenset = frozenset(),
+    box: tuple[np.ndarray, np.ndarray] | None = None,
+    reseeded: dict | None = None,
+    born: dict | None = None,
+):
     """The branches of the trees around ``tree`` in its forest as capsules ``(S, E, R)``, or None (not in a forest).
 
     Trees are pre-selected on their feet (within their reach bound of ``box``, default the tree's
@@ -907,7 +915,7 @@ def _drop_crossing_sprouts(sprouts: list[Element]) -> None:
     owner = np.full(len(tab), -1, dtype=np.int64)
     for k, sp in enumerate(sprouts):
         r = tab.index[id(sp)]
-        owner[r:tab.end(r)] = k
+        owner[r : tab.end(r)] = k
     I, J = _near_pairs(tab, tab.S, tab.E, tab.R, owner >= 0)
     bad = _penetration(tab.S, tab.E, tab.R, tab.parent, I, J) > PENETRATION_EPS
     dropped: set[int] = set()
@@ -932,7 +940,9 @@ def _fresh(ids: set[str], base: str) -> str:
 
 def _sprout(at: np.ndarray, axis: np.ndarray, *, seed: int, length: float, radius: float, prefix: str) -> Element:
     """A local L-system (thesis 3.4.4.2) grown at ``at``, leaning away from ``axis``: its first branch."""
-    word = [("/", (float(seed % 360),)), ("&", (50.0,))] + derive(seed=seed, depth=1, branching=2, trunk_length=length, trunk_radius=radius, length_ratio=0.7, radius_ratio=0.6, spread_deg=30.0)
+    word = [("/", (float(seed % 360),)), ("&", (50.0,))] + derive(
+        seed=seed, depth=1, branching=2, trunk_length=length, trunk_radius=radius, length_ratio=0.7, radius_ratio=0.6, spread_deg=30.0
+    )
     local = interpret(word, origin=np.zeros(3), tropism=0.0, id_prefix=prefix)
     R = rot([0.0, 0.0, 1.0], axis)[:3, :3]
     first = local.children[0]
@@ -1032,8 +1042,21 @@ def _bend_emitter(sym: Symbol, what: str) -> Symbol:
 
 def install_tree_rules(g: Grammar) -> Grammar:
     """Add the tree rules, appliers, types and checks to ``g`` (see the module docstring)."""
-    g.declare("tree", points=("origin",), colours=("foliage", "bark"), anchor=_tree_anchor, doc="a tree: origin (foot), bark and foliage colours; children: its trunk")
-    g.declare("branch", points=("start", "end"), radius="radius", anchor=lambda e: np.asarray(e.params["end"], dtype=np.float64), samples=_axis_samples, doc="a cylinder from start to end with a radius and a rest length")
+    g.declare(
+        "tree",
+        points=("origin",),
+        colours=("foliage", "bark"),
+        anchor=_tree_anchor,
+        doc="a tree: origin (foot), bark and foliage colours; children: its trunk",
+    )
+    g.declare(
+        "branch",
+        points=("start", "end"),
+        radius="radius",
+        anchor=lambda e: np.asarray(e.params["end"], dtype=np.float64),
+        samples=_axis_samples,
+        doc="a cylinder from start to end with a radius and a rest length",
+    )
     g.options.setdefault("split_ratio", SPLIT_RATIO)
     g.checks = g.checks.merge(TREE_GRAMMAR_CHECKS)
     g.internal("branch", GEOM)(_apply_branch_geometric)
@@ -1041,7 +1064,14 @@ def install_tree_rules(g: Grammar) -> Grammar:
     g.internal("branch", "radius")(_apply_radius)
 
     # -- tree (root) ---------------------------------------------------------------------------
-    @g.rule("tree", GEOM, ("none", "parent"), name="tree.persistent", priority=3, when=lambda s: any(e.persistent for e in s.elements) and s.relation is Relation.PARENT)
+    @g.rule(
+        "tree",
+        GEOM,
+        ("none", "parent"),
+        name="tree.persistent",
+        priority=3,
+        when=lambda s: any(e.persistent for e in s.elements) and s.relation is Relation.PARENT,
+    )
     def tree_persistent(sym: Symbol, ctx: Context):
         """A persistent tree reached from above keeps its shape: it only follows its origin rigidly (3.4.3.5)."""
         keep, pers = _persistent_split(sym)
@@ -1055,7 +1085,18 @@ def install_tree_rules(g: Grammar) -> Grammar:
         out += ctx.down(els, t)
         return out
 
-    @g.rule("tree", GEOM, ("none", "parent"), name="tree.instantiate", priority=2, when=lambda s: not s.deformation.is_rigid() and any(_is_lightweight(e) for e in s.elements) and (s.relation is Relation.PARENT or s.element.parent is None))
+    @g.rule(
+        "tree",
+        GEOM,
+        ("none", "parent"),
+        name="tree.instantiate",
+        priority=2,
+        when=lambda s: (
+            not s.deformation.is_rigid()
+            and any(_is_lightweight(e) for e in s.elements)
+            and (s.relation is Relation.PARENT or s.element.parent is None)
+        ),
+    )
     def tree_instantiate(sym: Symbol, ctx: Context):
         """A lightweight tree that is bent grows its branches (its template), interpreted by this grammar."""
         from smartshapes.grammars.interpreter import apply_terminals, interpret as _interpret
@@ -1072,8 +1113,9 @@ def install_tree_rules(g: Grammar) -> Grammar:
             template = tree_template(e)
             P = np.array([b.params[k] for b in template.descendants() if b.type == "branch" for k in ("start", "end")])
             Q = np.vstack([P, d(P)])
-            got = neighbour_obstacles(e, ctx.memo.get(MERGED, frozenset()), (Q.min(axis=0) - 1.0, Q.max(axis=0) + 1.0), ctx.memo.get(RESEEDED),
-                                      ctx.memo.get(BORN))
+            got = neighbour_obstacles(
+                e, ctx.memo.get(MERGED, frozenset()), (Q.min(axis=0) - 1.0, Q.max(axis=0) + 1.0), ctx.memo.get(RESEEDED), ctx.memo.get(BORN)
+            )
             if got is not None:
                 template.params["neighbours"] = got  # read by the no-intersection plan of the template's trunk
             it = _interpret(ctx.grammar, template, d, rules_off=ctx.off)
@@ -1435,7 +1477,9 @@ def _hits(c: int, s: np.ndarray, e: np.ndarray, S: np.ndarray, E: np.ndarray, R:
         return np.zeros(m, dtype=bool)
     kind = np.where(par[o] == par[c], SIBLINGS, APART)
     kind = np.tile(np.where(o == par[c], PARENT_SECOND, kind), m)
-    depth = _capsule_depth(np.broadcast_to(s, (m * k, 3)), np.repeat(e, k, axis=0), R[c], np.tile(S[o], (m, 1)), np.tile(E[o], (m, 1)), np.tile(R[o], m), kind)
+    depth = _capsule_depth(
+        np.broadcast_to(s, (m * k, 3)), np.repeat(e, k, axis=0), R[c], np.tile(S[o], (m, 1)), np.tile(E[o], (m, 1)), np.tile(R[o], m), kind
+    )
     return np.any(depth.reshape(m, k) > -UNTANGLE_CLEARANCE * (R[c] + R[o])[None, :], axis=1)
 
 
@@ -1500,7 +1544,6 @@ def untangle(tree: Element) -> Element:
     return tree
 
 
-
 def _crown_centre(e: Element) -> np.ndarray:
     o = np.asarray(e.params.get("origin", np.zeros(3)), dtype=np.float64)
     h = float(e.params.get("height", 0.0))
@@ -1525,7 +1568,9 @@ def _prepare(tree: Element, *, foliage=FOLIAGE) -> Element:
     return tree
 
 
-def grammar_tree(*, seed: int = 0, depth: int = 4, branching: int = 3, origin=(0.0, 0.0, 0.0), id_prefix: str = "tree", foliage=FOLIAGE, **kwargs) -> Element:
+def grammar_tree(
+    *, seed: int = 0, depth: int = 4, branching: int = 3, origin=(0.0, 0.0, 0.0), id_prefix: str = "tree", foliage=FOLIAGE, **kwargs
+) -> Element:
     """An L-system tree (:func:`~smartshapes.examples.tree.lsystem_tree`) ready for the tree grammar.
 
     Adds ``bark`` / ``foliage`` colours to the root and ``rest_length`` to every branch.
@@ -1559,7 +1604,10 @@ def tree_template(tree: Element) -> Element:
 
 def tree_grammar() -> Grammar:
     """The tree grammar of thesis 3.4.2.3-3.4.4.2 (see the module docstring)."""
-    g = Grammar("tree", doc="L-system trees: branches stay cylinders attached at their parent's end, thinner than it, "
-                "never pushed into another branch; elongated branches split and sprout; sculpts can be read as radius changes; "
-                "paint recolours foliage only.")
+    g = Grammar(
+        "tree",
+        doc="L-system trees: branches stay cylinders attached at their parent's end, thinner than it, "
+        "never pushed into another branch; elongated branches split and sprout; sculpts can be read as radius changes; "
+        "paint recolours foliage only.",
+    )
     return install_tree_rules(g)
