@@ -47,6 +47,30 @@ def test_a_tool_command_imports_that_tool_only():
     assert got["tools"] == ["grammars"]
 
 
+@pytest.mark.parametrize("tool", ["waterfalls", "fluids"])
+def test_a_tool_help_imports_none_of_its_heavy_dependencies(tool):
+    """Building the tool's sub-parser imports argparse-level helpers only (issue 16, item 3: <= 0.3 s)."""
+    got = _loaded_after(f"from smartshapes.cli import main\ntry:\n    main([{tool!r}, '--help'])\nexcept SystemExit:\n    pass")
+    assert got == {"tools": [tool], "heavy": []}
+
+
+def test_lazy_tool_packages_still_offer_their_names_and_submodules():
+    import smartshapes.fluids as fluids
+    import smartshapes.waterfalls as waterfalls
+
+    for pkg in (fluids, waterfalls):
+        for name in pkg.__all__:
+            assert getattr(pkg, name) is not None, (pkg.__name__, name)
+        assert set(pkg.__all__) <= set(dir(pkg))
+    assert waterfalls.build_scene is importlib.import_module("smartshapes.waterfalls.pipeline").build_scene
+    assert fluids.extraction is importlib.import_module("smartshapes.fluids.extraction")
+    # the function keeps its name over the submodule of the same name, as with eager imports
+    importlib.import_module("smartshapes.fluids.temporality")
+    assert callable(fluids.temporality) and fluids.temporality.__module__ == "smartshapes.fluids.temporality"
+    with pytest.raises(AttributeError):
+        fluids.no_such_name
+
+
 def test_info_imports_only_the_tool_whose_describer_matches(tmp_path):
     world = tmp_path / "w.json"
     world.write_text(json.dumps({"format": "smartshapes.world", "version": 1, "extent": [0, 3, 0, 2], "elements": []}))
