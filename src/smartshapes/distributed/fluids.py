@@ -48,7 +48,7 @@ def _detect_frames(seq: MeshSequence, frames: list[int], params, paint: dict) ->
     """Task: detection + segmentation of ``frames`` of ``seq``, read from storage on the worker."""
     from smartshapes.fluids.extraction import detect_frame
 
-    return [(t, *detect_frame(seq, t, params, paint.get(t))) for t in frames]
+    return [(t, *detect_frame(seq, t, params, paint.get(t))) for t in frames]  # type: ignore[misc]
 
 
 def _detect_arrays(frames: list[tuple[int, np.ndarray, np.ndarray]], params, paint: dict) -> list[tuple[int, list, np.ndarray]]:
@@ -180,7 +180,7 @@ def extract_features_distributed(
                 loaded = [(t, load_frame(seq, t)) for t in g]  # validated here, as the local path does
                 yield [(t, f.vertices, f.faces) for t, f in loaded], params, {t: paint[t] for t in g if t in paint}
 
-        items, fn, cap = shipped(), _detect_arrays, 2 * max(1, worker_count(client))
+        items, fn, cap = shipped(), _detect_arrays, 2 * max(1, worker_count(client))  # type: ignore[assignment]
     results: dict[int, tuple] = {}
     try:
         for _, chunk in run_tasks(
@@ -206,4 +206,4 @@ def extract_features_distributed(
     w = tuple(float(x) for x in weights)
     epsilon = resolve_epsilon(epsilon, characteristic_length(bounds))  # a number, or "thesis" (0.3 L(M))
     feats = aggregate(frame_features, characteristic_length(bounds), epsilon=epsilon, weights=w, link_closed_open=link_closed_open)
-    return FeatureSet(str(seq.source), seq.frame_numbers, params, float(epsilon), w, bounds, frame_features, feats, paint, bool(link_closed_open))
+    return FeatureSet(str(seq.source), seq.frame_numbers, params, float(epsilon), w, bounds, frame_features, feats, paint, bool(link_closed_open))  # type: ignore[arg-type]

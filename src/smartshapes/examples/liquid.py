@@ -33,13 +33,13 @@ __all__ = ["BumpTrack", "LiquidExample", "grid_faces", "bump_animation", "DEFAUL
 
 
 def _int(name: str, v: Any, lo: int, hi: int) -> int:
-    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not float(v).is_integer() or not lo <= v <= hi:
+    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not float(v).is_integer() or not lo <= v <= hi:  # type: ignore[operator]
         raise BadInput(f"{name} must be a whole number in {lo}..{hi}, got {v!r}")
-    return int(v)
+    return int(v)  # type: ignore[call-overload]
 
 
 def _pos(name: str, v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not np.isfinite(v) or v <= 0:
+    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not np.isfinite(v) or v <= 0:  # type: ignore[call-overload]
         raise BadInput(f"{name} must be a positive number, got {v!r}")
     return float(v)
 

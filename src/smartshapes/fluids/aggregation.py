@@ -222,7 +222,7 @@ def aggregate(
     has_pred[succ[succ >= 0]] = True
     frame_of = np.repeat(np.arange(len(frames)), np.diff(offsets))
     local = np.arange(n) - offsets[frame_of]
-    out = []
+    out: list[SpaceTimeFeature] = []
     for start in np.flatnonzero(~has_pred):  # node ids are ordered by (frame, index)
         nodes = []
         v = int(start)

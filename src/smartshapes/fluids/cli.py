@@ -467,4 +467,4 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", type=Path, required=True, help="folder to write")
     p.set_defaults(func=_cmd_example)
 
-    parser.set_defaults(func=lambda args: (parser.print_help(), 0)[1])
+    parser.set_defaults(func=lambda args: (parser.print_help(), 0)[1])  # type: ignore[func-returns-value]

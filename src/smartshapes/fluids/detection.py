@@ -53,7 +53,7 @@ MORPHOLOGY_OPS = {
 def _int(name: str, value: Any, lo: int, hi: int) -> int:
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or not float(value).is_integer():
         raise BadInput(f"{name} must be a whole number, got {value!r}")
-    v = int(value)
+    v = int(value)  # type: ignore[call-overload]
     if not lo <= v <= hi:
         raise BadInput(f"{name} must be between {lo} and {hi}, got {v}")
     return v

@@ -81,7 +81,7 @@ class FrameStore:
             V, F = self.overrides[t]
             return Frame(V, F, t, f"{self.name}[edited frame {t}]", self._numbers[t])
         if self._seq is not None:
-            return self._seq[t]
+            return self._seq[t]  # type: ignore[return-value]
         V, F = self._list[t]  # type: ignore[index]
         return Frame(V, F, t, f"{self.name}[frame {t}]", t)
 

@@ -69,7 +69,7 @@ def euler_matrix(degrees) -> np.ndarray:
 
 
 def _num(name: str, v, *, lo: float | None = None, positive: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not np.isfinite(v):
+    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not np.isfinite(v):  # type: ignore[call-overload]
         raise BadInput(f"{name} must be a finite number, got {v!r}")
     v = float(v)
     if positive and v <= 0:
@@ -215,7 +215,7 @@ def placement_for(rep: FeatureRepresentation | FeatureGroup, tr: SpaceTimeTransf
 
         V = target.vertices
         d2 = np.einsum("ij,ij->i", V - p, V - p)
-        half = max((f.half_size for f in rep.frames if f.kind == "texture"), default=0.0) * tr.scale
+        half = max((f.half_size for f in rep.frames if f.kind == "texture"), default=0.0) * tr.scale  # type: ignore[union-attr]
         near = np.flatnonzero(d2 <= max(half, 1e-9) ** 2)
         if near.size < 3:
             near = np.argsort(d2)[:16]
@@ -252,7 +252,7 @@ def copy_features(
     fps: float = 0.0,
 ) -> FeatureRepresentation | FeatureGroup:
     """Copy (4.3.5) one feature (an int, or a list of one) or a feature group (several ids, :func:`copy_group`)."""
-    ids = [ids] if isinstance(ids, (int, np.integer)) and not isinstance(ids, bool) else list(ids)
+    ids = [ids] if isinstance(ids, (int, np.integer)) and not isinstance(ids, bool) else list(ids)  # type: ignore[arg-type]
     if len(ids) == 1:
         return copy_feature(seq, fs, ids[0], margin=margin, texture_size=texture_size, fps=fps)
     return copy_group(seq, fs, ids, margin=margin, texture_size=texture_size, fps=fps)

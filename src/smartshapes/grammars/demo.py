@@ -30,7 +30,7 @@ def _panels(path: Path, roots, titles, *, size: int = 380, elevation: float = 25
 
     pts = np.concatenate([V for r in roots for V, _, _ in object_meshes(r).values()])
     bounds = (pts.min(axis=0), pts.max(axis=0))
-    images = []
+    images: list[Image.Image] = []
     for r, t in zip(roots, titles):
         buf = path.with_suffix(f".{len(images)}.tmp.png")
         render_png(r, buf, size=size, elevation=elevation, title=t, bounds=bounds)
@@ -166,7 +166,7 @@ def _persistence(out_dir: Path, seed: int) -> DemoItem:
     g = get_grammar("forest")
     f = forest(130, seed=seed)
     orange = [0.95, 0.55, 0.1]
-    squeeze = Scale([0.55, 0.55, 1.0], np.r_[np.asarray(f.params["boundary"]).mean(axis=0), 0.0])
+    squeeze = Scale([0.55, 0.55, 1.0], np.r_[np.asarray(f.params["boundary"]).mean(axis=0), 0.0])  # type: ignore[arg-type]
     chosen = None
 
     def edit(t, persistent=False):

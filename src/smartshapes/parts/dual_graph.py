@@ -128,7 +128,7 @@ class DualGraph:
 def dual_type_names(g: ShapeGraph) -> list[tuple[str, ...]]:
     """Type of every dual node: the sorted type pair of its primal edge, plus its connector kind
     when that is not ``contact`` (so a stud connection only matches a stud connection)."""
-    return [tuple(sorted((g.types[a], g.types[b]))) + (() if k == "contact" else (k,)) for (a, b), k in zip(g.edges.tolist(), g.kinds)]  # type: ignore[misc]
+    return [tuple(sorted((g.types[a], g.types[b]))) + (() if k == "contact" else (k,)) for (a, b), k in zip(g.edges.tolist(), g.kinds)]  # type: ignore[arg-type, misc]
 
 
 def dual_graph(g: ShapeGraph) -> DualGraph:
@@ -165,4 +165,4 @@ def dual_graph(g: ShapeGraph) -> DualGraph:
         D = D[np.lexsort((D[:, 1], D[:, 0]))]
     else:
         D = np.zeros((0, 2), dtype=np.int64)
-    return DualGraph(g.edges.copy(), dual_type_names(g), L, D, list(g.types))
+    return DualGraph(g.edges.copy(), dual_type_names(g), L, D, list(g.types))  # type: ignore[arg-type]

@@ -1287,7 +1287,7 @@ def _cut_cycles_of(
         from concurrent.futures import ThreadPoolExecutor
 
         with ThreadPoolExecutor(max_workers=T) as ex:
-            parts = list(ex.map(lambda t: _cut_cycles(*calls[t[0]], t[1], t[2], bool(only_cuts)), tasks))
+            parts = list(ex.map(lambda t: _cut_cycles(*calls[t[0]], t[1], t[2], bool(only_cuts)), tasks))  # type: ignore[call-arg]
     out = []
     for j in range(len(jobs)):
         mine = [p for t, p in zip(tasks, parts) if t[0] == j]

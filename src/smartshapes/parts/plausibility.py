@@ -119,7 +119,7 @@ def _solid(asm, k: int, pitch: float, region_world: np.ndarray | None = None):
     if getattr(asm, "local", None) is not None:
         base = (asm.local[k][0], len(Vl), len(asm.faces[k]), pitch)
     else:
-        base = (g.names[k], len(Vl), len(asm.faces[k]), pitch, round(float(np.abs(Vl).sum()), 3))
+        base = (g.names[k], len(Vl), len(asm.faces[k]), pitch, round(float(np.abs(Vl).sum()), 3))  # type: ignore[assignment]
     ext = Vl.max(axis=0) - Vl.min(axis=0)
     region = None
     if region_world is not None and np.prod(ext / pitch + 2) > _BIG:

@@ -102,7 +102,7 @@ def _picture(
     sun = np.array([0.35, -0.45, 0.82])
     sun /= np.linalg.norm(sun)
     light = 0.42 + 0.58 * np.abs(n @ sun)
-    base = asm.graph.colors[owner].astype(np.float64) / 255.0
+    base = asm.graph.colors[owner].astype(np.float64) / 255.0  # type: ignore[index]
     if highlight is not None:
         hl = set(highlight)
         mask = np.array([asm.graph.ids[k] in hl for k in range(asm.n)])[owner]
@@ -158,7 +158,7 @@ def _picture(
             e = to_px(fr_pts[1][k])
             for a, b in zip(o, e):
                 d.line([tuple(a), tuple(b)], fill=col, width=3 * _SS)
-    return pic.resize((size, size), Image.LANCZOS)
+    return pic.resize((size, size), Image.LANCZOS)  # type: ignore[attr-defined]
 
 
 def _png(pic) -> bytes:

@@ -442,7 +442,7 @@ class ControllerNetwork:
         changed = True
         while changed:
             changed = False
-            ends = set()
+            ends: set[Any] = set()
             for c in net.controllers.values():
                 if c.is_arc:
                     ends.update((c.points[0], c.points[-1]))

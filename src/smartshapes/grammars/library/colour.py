@@ -86,7 +86,7 @@ def install_colour_rules(g: Grammar, *, forest: bool = False, ignore: tuple[str,
     """Add the paint rules for trees (and forests, and ``ignore``-d types) to ``g``; returns ``g``."""
     if "tree.paint_foliage" not in g.rule_names():
         g.checks = g.checks.merge(COLOUR_CHECKS)
-        g.internal("tree", "color")(_apply_foliage)
+        g.internal("tree", "color")(_apply_foliage)  # type: ignore[arg-type]
 
         @g.rule("tree", "color", ("none", "parent", "child"), name="tree.paint_foliage")
         def paint_foliage(sym: Symbol, ctx: Context):
@@ -141,7 +141,7 @@ def install_colour_rules(g: Grammar, *, forest: bool = False, ignore: tuple[str,
             kids = [c for f in sym.elements for c in f._children if c.type == "tree" and c._children]  # noqa: SLF001
             if not kids:
                 return []
-            lo, hi = d.support()
+            lo, hi = d.support()  # type: ignore[misc]
             C = crown_centres(kids)
             near = [kids[i] for i in np.flatnonzero(np.all((C >= lo - 1e-9) & (C <= hi + 1e-9), axis=1))]
             return [Symbol(tuple(near), d, tuple(c.parent for c in near), Relation.PARENT)] if near else []

@@ -398,14 +398,14 @@ def install_flock_rules(g: Grammar) -> Grammar:
         """The edited bird moves with d; birds it now touches are absorbed by it; the edit goes up to a scene."""
         f, bird, d = sym.element, sym.emitter, sym.deformation
         birds, P0, H0, S0 = flock_state(f)
-        i = birds.index(bird)
+        i = birds.index(bird)  # type: ignore[arg-type]
         P, H = P0.copy(), H0.copy()
         P[i] = d(P0[i][None])[0]
         h = d.displace_vectors(P0[i][None], H0[i][None])[0]
         H[i] = h / np.linalg.norm(h) if np.linalg.norm(h) > 1e-12 else H0[i]
         pinned = np.array([b.persistent for b in birds], dtype=bool)
         pinned[i] = True
-        out: list = [Symbol((bird,), d, (f,), Relation.PARENT)]
+        out: list = [Symbol((bird,), d, (f,), Relation.PARENT)]  # type: ignore[arg-type]
         if ctx.enabled("flock.merge_on_contact"):
             P2, H2, S2, alive = resolve_contacts(P, H, S0, float(f.params["bird_radius"]), pinned)
             out += _flock_terminals(f, birds, P0, P2, H0, H2, S0, S2, alive, ctx, skip=i)
