@@ -19,13 +19,18 @@ TOOL_PACKAGES = {"parts", "worldbrush", "grammars", "waterfalls", "fluids", "exa
 
 def _loaded_after(code: str, *, pythonpath: str = str(SRC)) -> dict:
     """Run ``code`` (which calls the CLI) in a fresh interpreter; what it printed last and which modules it loaded."""
-    probe = "import json, sys\n" + code + "\n" + textwrap.dedent(f"""
+    probe = (
+        "import json, sys\n"
+        + code
+        + "\n"
+        + textwrap.dedent(f"""
         mods = sorted(sys.modules)
         print(json.dumps({{
             "tools": sorted({{m.split('.')[1] for m in mods if m.startswith('smartshapes.') and m.split('.')[1] in {sorted(TOOL_PACKAGES)!r}}}),
             "heavy": sorted(m for m in ('numpy', 'numba', 'trimesh', 'scipy', 'viser') if m in sys.modules),
         }}))
     """)
+    )
     env = {**os.environ, "PYTHONPATH": pythonpath}
     r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
@@ -40,6 +45,30 @@ def test_help_imports_no_tool_and_no_heavy_dependency():
 def test_a_tool_command_imports_that_tool_only():
     got = _loaded_after("from smartshapes.cli import main\nmain(['grammars', '--help'])")
     assert got["tools"] == ["grammars"]
+
+
+@pytest.mark.parametrize("tool", ["waterfalls", "fluids"])
+def test_a_tool_help_imports_none_of_its_heavy_dependencies(tool):
+    """Building the tool's sub-parser imports argparse-level helpers only (issue 16, item 3: <= 0.3 s)."""
+    got = _loaded_after(f"from smartshapes.cli import main\ntry:\n    main([{tool!r}, '--help'])\nexcept SystemExit:\n    pass")
+    assert got == {"tools": [tool], "heavy": []}
+
+
+def test_lazy_tool_packages_still_offer_their_names_and_submodules():
+    import smartshapes.fluids as fluids
+    import smartshapes.waterfalls as waterfalls
+
+    for pkg in (fluids, waterfalls):
+        for name in pkg.__all__:
+            assert getattr(pkg, name) is not None, (pkg.__name__, name)
+        assert set(pkg.__all__) <= set(dir(pkg))
+    assert waterfalls.build_scene is importlib.import_module("smartshapes.waterfalls.pipeline").build_scene
+    assert fluids.extraction is importlib.import_module("smartshapes.fluids.extraction")
+    # the function keeps its name over the submodule of the same name, as with eager imports
+    importlib.import_module("smartshapes.fluids.temporality")
+    assert callable(fluids.temporality) and fluids.temporality.__module__ == "smartshapes.fluids.temporality"
+    with pytest.raises(AttributeError):
+        fluids.no_such_name
 
 
 def test_info_imports_only_the_tool_whose_describer_matches(tmp_path):
@@ -92,18 +121,30 @@ def test_info_on_a_grammar_object_reports_its_grammars_checks_through_the_manife
     assert manifest.element_checks("tree") == "smartshapes.grammars.library:checks_for"
     assert manifest.element_checks("no-such-type") is None
     house = tmp_path / "h.json"
-    r = subprocess.run([sys.executable, "-m", "smartshapes", "grammars", "new", "house", "--size", "1", "-o", str(house)],
-                       capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(SRC)}, timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-m", "smartshapes", "grammars", "new", "house", "--size", "1", "-o", str(house)],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(SRC)},
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     got = _loaded_after(f"from smartshapes.cli import main\nassert main(['info', '--json', {str(house)!r}]) == 0")
     assert got["tools"] == ["grammars"] or set(got["tools"]) <= {"grammars", "examples"}, got
 
 
-@pytest.mark.parametrize("kwargs", [
-    {"name": "Bad", "help": "x"}, {"name": "info", "help": "x"}, {"name": "ok", "help": ""},
-    {"name": "ok", "help": "two\nlines"}, {"name": "ok", "help": "x", "cli": "not a module"},
-    {"name": "ok", "help": "x", "json_formats": {"f": "nocolon"}}, {"name": "ok", "help": "x", "extensions": {"STF": "m:f"}},
-])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"name": "Bad", "help": "x"},
+        {"name": "info", "help": "x"},
+        {"name": "ok", "help": ""},
+        {"name": "ok", "help": "two\nlines"},
+        {"name": "ok", "help": "x", "cli": "not a module"},
+        {"name": "ok", "help": "x", "json_formats": {"f": "nocolon"}},
+        {"name": "ok", "help": "x", "extensions": {"STF": "m:f"}},
+    ],
+)
 def test_a_malformed_spec_is_refused(kwargs):
     with pytest.raises(ValueError):
         ToolSpec(**kwargs)
@@ -113,13 +154,16 @@ def _plugin(root: Path, entry: str = "myplug.spec:TOOL") -> None:
     pkg = root / "myplug"
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
-    (pkg / "spec.py").write_text(textwrap.dedent("""
+    (pkg / "spec.py").write_text(
+        textwrap.dedent("""
         from smartshapes.manifest import ToolSpec
 
         TOOL = ToolSpec("myplug", "a plug-in tool that says hello", cli="myplug.cli",
                         json_formats={"myplug.thing": "myplug.describe:describe"}, extensions={".thg": "myplug.describe:describe_file"})
-    """))
-    (pkg / "cli.py").write_text(textwrap.dedent("""
+    """)
+    )
+    (pkg / "cli.py").write_text(
+        textwrap.dedent("""
         def _hello(args):
             print(f"hello {args.who}")
             return 0
@@ -129,14 +173,17 @@ def _plugin(root: Path, entry: str = "myplug.spec:TOOL") -> None:
             p = sub.add_parser("hello", help="say hello")
             p.add_argument("who")
             p.set_defaults(func=_hello)
-    """))
-    (pkg / "describe.py").write_text(textwrap.dedent("""
+    """)
+    )
+    (pkg / "describe.py").write_text(
+        textwrap.dedent("""
         def describe(obj, path):
             return {"kind": "thing", "size": obj["size"]}
 
         def describe_file(path):
             return {"kind": "thing file", "first": path.read_text()[:5]}
-    """))
+    """)
+    )
     dist = root / "myplug-0.1.dist-info"
     dist.mkdir()
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: myplug\nVersion: 0.1\n")

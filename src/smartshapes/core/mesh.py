@@ -198,8 +198,7 @@ def vertex_mask(selection, n_vertices: int, *, name: str = "vertex selection") -
         return np.zeros(n_vertices, dtype=bool)
     if sel.dtype.kind not in "iu" or sel.ndim != 1:
         raise BadInput(
-            f"{name}: expected a boolean mask of length {n_vertices} or a 1-D array of vertex indices, "
-            f"got dtype {sel.dtype} and shape {sel.shape}"
+            f"{name}: expected a boolean mask of length {n_vertices} or a 1-D array of vertex indices, got dtype {sel.dtype} and shape {sel.shape}"
         )
     if sel.min() < 0 or sel.max() >= n_vertices:
         raise BadInput(f"{name}: vertex indices must lie in 0..{n_vertices - 1}, got {int(sel.min())}..{int(sel.max())}")
@@ -468,7 +467,7 @@ def mass_matrix(V, F, *, kind: str = "voronoi") -> sp.csr_matrix:
         obtuse_corner = cot < 0  # angle > 90 degrees
         obtuse_face = obtuse_corner.any(axis=1)
         mixed = np.where(obtuse_corner, area[:, None] / 2.0, area[:, None] / 4.0)
-        corner = np.where(obtuse_face[:, None], mixed, vor)
+        corner = np.where(obtuse_face[:, None], mixed, vor)  # type: ignore[index]  # an array (numpy's stubs allow a scalar)
         corner[bad] = 0.0
     else:
         raise BadInput(f"mass_matrix: kind must be 'voronoi' or 'barycentric', got {kind!r}")
@@ -709,7 +708,7 @@ def component_volumes(V, F, *, labels=None) -> np.ndarray:
     cnt = np.bincount(corner_lab, minlength=k).astype(np.float64)
     P = V[F].reshape(-1, 3)
     ref = np.stack([np.bincount(corner_lab, weights=P[:, d], minlength=k) for d in range(3)], axis=1)
-    ref /= np.maximum(cnt, 1)[:, None]
+    ref /= np.maximum(cnt, 1)[:, None]  # type: ignore[misc]  # float sums of weights (the stubs read bincount as int)
     Q = V[F] - ref[labels][:, None, :]
     tet = np.einsum("ij,ij->i", Q[:, 0], np.cross(Q[:, 1], Q[:, 2])) / 6.0
     vol = np.bincount(labels, weights=tet, minlength=k)
@@ -766,9 +765,7 @@ def submesh(V, F, vertex_ids) -> SubMesh:
     return SubMesh(V[vertex_map], old_to_new[F[face_map]], vertex_map, face_map)
 
 
-def smooth_laplacian(
-    V, F, vertex_ids, *, iterations: int = 10, lam: float = 0.5, kind: str = "uniform"
-) -> np.ndarray:
+def smooth_laplacian(V, F, vertex_ids, *, iterations: int = 10, lam: float = 0.5, kind: str = "uniform") -> np.ndarray:
     """Explicit Laplacian smoothing of the selected vertices; all others stay exactly where they are.
 
     Each iteration applies ``x_i <- x_i + lam * (sum_j w_ij (x_j - x_i)) / sum_j w_ij`` to the selected
@@ -818,8 +815,9 @@ def smooth_laplacian(
 
 
 # --- cached wrapper -----------------------------------------------------------------------------
-_TOPOLOGY_KEYS = frozenset({"adjacency", "edges", "uniform_laplacian", "vertex_components", "face_components",
-                            "boundary_edges", "boundary_vertices", "is_closed"})
+_TOPOLOGY_KEYS = frozenset(
+    {"adjacency", "edges", "uniform_laplacian", "vertex_components", "face_components", "boundary_edges", "boundary_vertices", "is_closed"}
+)
 
 
 class SurfaceMesh:
@@ -976,9 +974,7 @@ class SurfaceMesh:
     @property
     def component_volumes(self) -> np.ndarray:
         """(count,) volume per face component, NaN for open ones, see :func:`component_volumes`."""
-        return self._cached(
-            "component_volumes", lambda: component_volumes(self._V, self._F, labels=self.face_components[1])
-        )
+        return self._cached("component_volumes", lambda: component_volumes(self._V, self._F, labels=self.face_components[1]))
 
     @property
     def cotangent_laplacian(self) -> sp.csr_matrix:

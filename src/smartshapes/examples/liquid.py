@@ -33,13 +33,13 @@ __all__ = ["BumpTrack", "LiquidExample", "grid_faces", "bump_animation", "DEFAUL
 
 
 def _int(name: str, v: Any, lo: int, hi: int) -> int:
-    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not float(v).is_integer() or not lo <= v <= hi:
+    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not float(v).is_integer() or not lo <= v <= hi:  # type: ignore[operator]
         raise BadInput(f"{name} must be a whole number in {lo}..{hi}, got {v!r}")
-    return int(v)
+    return int(v)  # type: ignore[call-overload]
 
 
 def _pos(name: str, v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not np.isfinite(v) or v <= 0:
+    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not np.isfinite(v) or v <= 0:  # type: ignore[call-overload]
         raise BadInput(f"{name} must be a positive number, got {v!r}")
     return float(v)
 
@@ -142,9 +142,18 @@ def bump_animation(*, frames: int = 40, size: float = 2.0, resolution: int = 128
             if b.first <= t <= b.last:
                 Y = Y + _bump_height(X, Z, b.centre(t), b.radius, b.height)
         out.append((np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1), F))
-    truth = {"bumps": [{"first": b.first, "last": min(b.last, T - 1), "radius": b.radius,
-                        "centres": np.array([[*b.centre(t)[:1], b.height, b.centre(t)[1]] for t in range(b.first, min(b.last, T - 1) + 1)])}
-                       for b in bumps if b.first < T]}
+    truth = {
+        "bumps": [
+            {
+                "first": b.first,
+                "last": min(b.last, T - 1),
+                "radius": b.radius,
+                "centres": np.array([[*b.centre(t)[:1], b.height, b.centre(t)[1]] for t in range(b.first, min(b.last, T - 1) + 1)]),
+            }
+            for b in bumps
+            if b.first < T
+        ]
+    }
     return LiquidExample(out, float(fps), truth, "bumps")
 
 
@@ -217,7 +226,7 @@ def tessendorf_ocean(
     Lw = V * V / g
     w = np.array([np.cos(wind_direction), np.sin(wind_direction)])
     kdotw = (KX * w[0] + KZ * w[1]) / ks
-    P = np.exp(-1.0 / (ks * Lw) ** 2) / ks**4 * kdotw**2 * np.exp(-(ks * Lw / 1000.0) ** 2)
+    P = np.exp(-1.0 / (ks * Lw) ** 2) / ks**4 * kdotw**2 * np.exp(-((ks * Lw / 1000.0) ** 2))
     P[k == 0] = 0.0
     xi = rng.standard_normal((2, n, n))
     h0 = (xi[0] + 1j * xi[1]) * np.sqrt(P / 2)

@@ -48,7 +48,17 @@ from smartshapes.grammars.library.packing import pack_spheres, sphere_overlaps
 from smartshapes.grammars.rules import Context, Grammar
 from smartshapes.grammars.symbols import PHASE_TOPOLOGY, Symbol
 
-__all__ = ["flock_grammar", "install_flock_rules", "FLOCK_CHECKS", "contacts", "resolve_contacts", "flock_state", "merged_size", "MERGE_CAP", "PACK_REACH"]
+__all__ = [
+    "flock_grammar",
+    "install_flock_rules",
+    "FLOCK_CHECKS",
+    "contacts",
+    "resolve_contacts",
+    "flock_state",
+    "merged_size",
+    "MERGE_CAP",
+    "PACK_REACH",
+]
 
 GEOM = "geometric"
 
@@ -388,14 +398,14 @@ def install_flock_rules(g: Grammar) -> Grammar:
         """The edited bird moves with d; birds it now touches are absorbed by it; the edit goes up to a scene."""
         f, bird, d = sym.element, sym.emitter, sym.deformation
         birds, P0, H0, S0 = flock_state(f)
-        i = birds.index(bird)
+        i = birds.index(bird)  # type: ignore[arg-type]
         P, H = P0.copy(), H0.copy()
         P[i] = d(P0[i][None])[0]
         h = d.displace_vectors(P0[i][None], H0[i][None])[0]
         H[i] = h / np.linalg.norm(h) if np.linalg.norm(h) > 1e-12 else H0[i]
         pinned = np.array([b.persistent for b in birds], dtype=bool)
         pinned[i] = True
-        out: list = [Symbol((bird,), d, (f,), Relation.PARENT)]
+        out: list = [Symbol((bird,), d, (f,), Relation.PARENT)]  # type: ignore[arg-type]
         if ctx.enabled("flock.merge_on_contact"):
             P2, H2, S2, alive = resolve_contacts(P, H, S0, float(f.params["bird_radius"]), pinned)
             out += _flock_terminals(f, birds, P0, P2, H0, H2, S0, S2, alive, ctx, skip=i)
@@ -407,7 +417,9 @@ def install_flock_rules(g: Grammar) -> Grammar:
 
 def flock_grammar() -> Grammar:
     """The flock grammar of thesis 3.4.4.4 (see the module docstring)."""
-    g = Grammar("flock", doc="Flocks: birds move and turn with the deformation and merge when they touch (volume kept), so they never interpenetrate.")
+    g = Grammar(
+        "flock", doc="Flocks: birds move and turn with the deformation and merge when they touch (volume kept), so they never interpenetrate."
+    )
     return install_flock_rules(g)
 
 
