@@ -40,19 +40,48 @@ def test_pipette_writes_calibrated_colors_to_the_palette(ws):
 def test_paste_brush_gradient_stretch_move_and_render_end_to_end(ws, capsys):
     d, cells, pal = ws
     empty = d / "empty.json"
-    code, out = run(["paste", empty, "--palette", pal, "--color", "cells", "--rect", "0,0,1.5,2", "--influence", "0.1", "--seed", "3", "-o", d / "a.json"], capsys)
+    code, out = run(
+        ["paste", empty, "--palette", pal, "--color", "cells", "--rect", "0,0,1.5,2", "--influence", "0.1", "--seed", "3", "-o", d / "a.json"], capsys
+    )
     assert code == 0 and "point 126" in out.out
     a = load_world(d / "a.json")
     assert len(a) == 126 and (a.xy[:, 0] < 1.5).all()
-    code, _ = run(["paste", empty, "--palette", pal, "--color", "cells", "--rect", "0,0,1.5,2", "--influence", "0.1", "--seed", "3", "-o", d / "a2.json"], capsys)
+    code, _ = run(
+        ["paste", empty, "--palette", pal, "--color", "cells", "--rect", "0,0,1.5,2", "--influence", "0.1", "--seed", "3", "-o", d / "a2.json"],
+        capsys,
+    )
     assert load_world(d / "a2.json").same_as(a)  # --seed makes it reproducible
-    code, out = run(["brush", d / "a.json", "--palette", pal, "--color", "redwood", "--stroke", "1.8,0.3 2.7,1.7", "--radius", "0.25", "-o", d / "b.json"], capsys)
+    code, out = run(
+        ["brush", d / "a.json", "--palette", pal, "--color", "redwood", "--stroke", "1.8,0.3 2.7,1.7", "--radius", "0.25", "-o", d / "b.json"], capsys
+    )
     assert code == 0 and "dabs of radius 0.25" in out.out and len(load_world(d / "b.json")) > len(a)
-    code, out = run(["brush", d / "a.json", "--palette", pal, "--color", "redwood", "--stroke", "1.8,0.3 2.7,1.7", "--radius", "0.25", "--graph", "road", "-o", d / "b2.json"], capsys)
+    code, out = run(
+        [
+            "brush",
+            d / "a.json",
+            "--palette",
+            pal,
+            "--color",
+            "redwood",
+            "--stroke",
+            "1.8,0.3 2.7,1.7",
+            "--radius",
+            "0.25",
+            "--graph",
+            "road",
+            "-o",
+            d / "b2.json",
+        ],
+        capsys,
+    )
     assert code == 0 and "laid as a road" in out.out and load_world(d / "b2.json").graph_types() == ["road"]  # the stroke is a road now
-    code, out = run(["paste", empty, "--palette", pal, "--color", "cells", "--rect", "0,0,1.5,2", "--no-graphs", "--seed", "3", "-o", d / "a3.json"], capsys)
+    code, out = run(
+        ["paste", empty, "--palette", pal, "--color", "cells", "--rect", "0,0,1.5,2", "--no-graphs", "--seed", "3", "-o", d / "a3.json"], capsys
+    )
     assert code == 0 and load_world(d / "a3.json").same_as(a)  # a color without graphs: --no-graphs changes nothing
-    code, _ = run(["gradient", empty, "--palette", pal, "--from", "cells", "--to", "redwood", "--rect", "0,0,3,2", "--slices", "3", "-o", d / "c.json"], capsys)
+    code, _ = run(
+        ["gradient", empty, "--palette", pal, "--from", "cells", "--to", "redwood", "--rect", "0,0,3,2", "--slices", "3", "-o", d / "c.json"], capsys
+    )
     assert code == 0 and len(load_world(d / "c.json")) == pytest.approx(6 * 52, abs=3)
     code, out = run(["stretch", d / "a.json", "--rect", "0,0,1.5,2", "--axis", "x", "--amount", "0.4", "-o", d / "e.json"], capsys)
     assert code == 0 and load_world(d / "e.json").extent == (0, 3.4, 0, 2)

@@ -14,8 +14,14 @@ def village():
     rng = np.random.default_rng(0)
     houses = rng.random((30, 2)) * 10
     trees = rng.random((120, 2)) * 10
-    return World((0, 10, 0, 10), ["house", "tree"], np.vstack([houses, trees]), np.r_[np.zeros(30, int), np.ones(120, int)],
-                 radius=np.r_[np.full(30, 0.4), np.full(120, np.nan)], graphs=[Graph("river", [[0, 5], [10, 5]])])
+    return World(
+        (0, 10, 0, 10),
+        ["house", "tree"],
+        np.vstack([houses, trees]),
+        np.r_[np.zeros(30, int), np.ones(120, int)],
+        radius=np.r_[np.full(30, 0.4), np.full(120, np.nan)],
+        graphs=[Graph("river", [[0, 5], [10, 5]])],
+    )
 
 
 def test_default_matrix_is_every_type_on_itself_and_all_lower_types_by_pcf():

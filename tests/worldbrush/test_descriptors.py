@@ -24,7 +24,12 @@ from smartshapes.worldbrush.descriptors import (
 )
 from smartshapes.worldbrush.zones import polygon_zone, rect_zone
 
-REFS = [("cells", "cells", None), ("redwood", "redwood", None), ("japanesepines", "japanesepines", None), ("amacrine_on_off", "amacrine", ("on", "off"))]
+REFS = [
+    ("cells", "cells", None),
+    ("redwood", "redwood", None),
+    ("japanesepines", "japanesepines", None),
+    ("amacrine_on_off", "amacrine", ("on", "off")),
+]
 
 
 # --- analytic cases -------------------------------------------------------------------------------
@@ -114,7 +119,14 @@ def test_significance_is_a_unit_z_score_for_uniform_points_and_large_for_real_in
     zone = rect_zone(0, 0, 1, 1)
     csr = [significance(pcf_histogram(rng.random((42, 2)), zone, 0.05 / math.sqrt(42), 50)) for _ in range(40)]
     assert abs(np.mean(csr)) < 0.6 and 0.6 < np.std(csr) < 1.5
-    z = {n: significance(pcf_histogram(points_world(n).points("point"), zone if n != "redwood" else rect_zone(0, -1, 1, 0), 0.05 / math.sqrt(len(points_world(n))), 50)) for n in ("cells", "redwood", "japanesepines")}
+    z = {
+        n: significance(
+            pcf_histogram(
+                points_world(n).points("point"), zone if n != "redwood" else rect_zone(0, -1, 1, 0), 0.05 / math.sqrt(len(points_world(n))), 50
+            )
+        )
+        for n in ("cells", "redwood", "japanesepines")
+    }
     assert z["cells"] > 3 and z["redwood"] > 10 and z["japanesepines"] < 3  # regular, clustered, CSR-like
 
 

@@ -94,7 +94,9 @@ def test_copper_points_keep_their_distance_to_the_lineaments_better_than_random(
     lines = load_segments_csv(require_shared("points", "copper_lines.csv"), graph_type="lineament")
     ex = World(ex.extent, ex.types, ex.xy, ex.kind, graphs=lines)
     x0, x1, y0, y1 = ex.extent
-    color = pipette(ex, rect_zone(x0, y0, x1, y1), "copper", interactions="point:pcf:point,point:gcf:lineament").calibrated(rng=np.random.default_rng(0))
+    color = pipette(ex, rect_zone(x0, y0, x1, y1), "copper", interactions="point:pcf:point,point:gcf:lineament").calibrated(
+        rng=np.random.default_rng(0)
+    )
     # the 4x world: the lineaments tiled 2 x 2 (shifted to start at the origin)
     w, h = x1 - x0, y1 - y0
     tiled = []

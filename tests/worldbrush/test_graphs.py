@@ -113,7 +113,9 @@ def test_a_color_pasted_along_an_existing_river_keeps_that_river():
 
     ex = village_world(0)
     W, H = ex.extent[1], ex.extent[3]
-    bank = pipette(ex, rect_zone(0, 0, W, H), "riverbank", types=["rock"], interactions="rock:gcf:river").calibrated(rng=np.random.default_rng(0), iterations=6, repeats=1)
+    bank = pipette(ex, rect_zone(0, 0, W, H), "riverbank", types=["rock"], interactions="rock:gcf:river").calibrated(
+        rng=np.random.default_rng(0), iterations=6, repeats=1
+    )
     assert bank.graphs.get("graphs")  # the stencil holds the exemplar's river
     big = (0.0, 2 * W, 0.0, 2 * H)
     river = river_polyline(big, 1)
@@ -166,4 +168,6 @@ def test_rocks_pasted_along_another_river_spread_along_it_instead_of_clumping():
         out, _ = paste(world, bank, corridor, rng=np.random.default_rng(s))
         c = per_stretch(out, river)
         assert (c > 0).mean() >= 0.85, f"seed {s}: rocks on {(c > 0).mean():.0%} of the river's 40 m stretches"
-        assert c.var() / c.mean() <= max(6.0, 4 * c_ex.var() / c_ex.mean()), f"seed {s}: rocks clump along the river (dispersion {c.var() / c.mean():.1f})"
+        assert c.var() / c.mean() <= max(6.0, 4 * c_ex.var() / c_ex.mean()), (
+            f"seed {s}: rocks clump along the river (dispersion {c.var() / c.mean():.1f})"
+        )

@@ -93,8 +93,10 @@ def test_interpolated_colors_paint_without_recalibration_and_sit_between_the_end
     assert mid.intensity["point"] == pytest.approx(0.5 * (a.intensity["point"] + b.intensity["point"]))
     out, rep = paste(World((0, 2, 0, 2), ["point"]), mid, rect_zone(0, 0, 2, 2), rng=np.random.default_rng(0))
     assert len(out) == pytest.approx(4 * mid.intensity["point"], abs=1)
+
     # the hard core of the interpolated pair table lies between the two ends' cores
     def core(c):
         w, h = c.model.per_type["point"].pairs["point"]
         return np.flatnonzero(h > 0)[0] * w
+
     assert core(b) < core(mid) < core(a)

@@ -17,8 +17,17 @@ from shared_data import require_shared
 
 def rich_world():
     hm = Heightmap(np.arange(12, dtype=float).reshape(3, 4), (2.5, 2.0), (0.0, 0.0))
-    return World((0, 10, 0, 6), ["house", "tree"], [[1, 1], [2, 2.5]], [0, 1], angle=[0.3, np.nan], radius=[np.nan, 1.5],
-                 mark=[np.nan, 12.0], graphs=[Graph("road", [[0, 0], [5, 5], [10, 5]])], maps={"elevation": hm})
+    return World(
+        (0, 10, 0, 6),
+        ["house", "tree"],
+        [[1, 1], [2, 2.5]],
+        [0, 1],
+        angle=[0.3, np.nan],
+        radius=[np.nan, 1.5],
+        mark=[np.nan, 12.0],
+        graphs=[Graph("road", [[0, 0], [5, 5], [10, 5]])],
+        maps={"elevation": hm},
+    )
 
 
 def test_a_json_world_round_trips_exactly(tmp_path):

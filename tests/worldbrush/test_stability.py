@@ -55,8 +55,14 @@ def test_an_attractive_pairwise_model_collapses_and_its_geyer_saturation_does_no
     mean_a = 0.5 * lam * math.pi * (10 * w) ** 2 * math.log(gain)
     runs = {}
     for sat in (None, 2.0 * mean_a):
-        out, _ = synthesize(World((0, 1, 0, 1), ["point"]), _attractive_model(lam, gain, sat), rect_zone(0, 0, 1, 1),
-                            rng=np.random.default_rng(3), sweeps=150, convergence=None)
+        out, _ = synthesize(
+            World((0, 1, 0, 1), ["point"]),
+            _attractive_model(lam, gain, sat),
+            rect_zone(0, 0, 1, 1),
+            rng=np.random.default_rng(3),
+            sweeps=150,
+            convergence=None,
+        )
         runs[sat is None] = _short_range_pcf(out)
     assert runs[True] > 8.0  # clumps: the pairwise model pulls everyone together
     assert runs[False] < 0.5 * runs[True] and runs[False] < 5.0
@@ -83,8 +89,29 @@ def test_the_kernel_keeps_each_elements_attraction_up_to_date():
     mut = mid.copy()
     state = np.array([len(mid), 0, 0, 0], dtype=np.int64)
     T = 20 * len(mid)
-    mh.mh_run(g, 0, logH, invw, nb, np.zeros((1, 1)), np.array([0.0, 0, 1, 1]), mut, state, mh.MODE_PAIR_GM, 0.0,
-              rng.random(T), rng.random(T), rng.random((T, 2)), np.zeros(4), tm.saturation, A, dA, mark, touched, ctr)
+    mh.mh_run(
+        g,
+        0,
+        logH,
+        invw,
+        nb,
+        np.zeros((1, 1)),
+        np.array([0.0, 0, 1, 1]),
+        mut,
+        state,
+        mh.MODE_PAIR_GM,
+        0.0,
+        rng.random(T),
+        rng.random(T),
+        rng.random((T, 2)),
+        np.zeros(4),
+        tm.saturation,
+        A,
+        dA,
+        mark,
+        touched,
+        ctr,
+    )
     assert state[3] > 100  # moves were accepted
     fresh = np.zeros_like(A)
     mh.attraction_init(g, 0, logH, invw, nb, everyone, fresh)

@@ -51,7 +51,9 @@ def test_the_grid_ratio_equals_a_brute_force_sum_over_every_element(seed, spread
     ids = grid.insert_many(mh.layered_points(P, kinds, cell))
     Q = rng.random((50, 2)) * 4.4 - 0.2
     skip = rng.integers(-1, 300, 50)
-    ours = mh.log_ratio_at(grid.arrays(), logH, 1 / w, nb, np.zeros((1, 1)), np.array([0.0, 0, 1, 1]), Q, np.where(skip >= 0, ids[np.maximum(skip, 0)], -1))
+    ours = mh.log_ratio_at(
+        grid.arrays(), logH, 1 / w, nb, np.zeros((1, 1)), np.array([0.0, 0, 1, 1]), Q, np.where(skip >= 0, ids[np.maximum(skip, 0)], -1)
+    )
     ref = np.array([_brute_log_ratio(P, kinds, Q[i], logH, w, nb, skip[i]) for i in range(50)])
     assert np.array_equal(np.isneginf(ours), np.isneginf(ref))
     fin = np.isfinite(ref)

@@ -13,8 +13,9 @@ from smartshapes.worldbrush.zones import parse_points, parse_rect
 
 
 def small_world():
-    return World((0, 10, 0, 5), ["house", "tree"], [[1, 1], [2, 2], [3, 3]], [0, 1, 1], radius=[0.5, np.nan, 0.2],
-                 graphs=[Graph("river", [[0, 0], [10, 5]])])
+    return World(
+        (0, 10, 0, 5), ["house", "tree"], [[1, 1], [2, 2], [3, 3]], [0, 1, 1], radius=[0.5, np.nan, 0.2], graphs=[Graph("river", [[0, 0], [10, 5]])]
+    )
 
 
 def test_elements_are_arrays_per_type_with_stable_ids():

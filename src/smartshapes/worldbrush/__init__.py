@@ -19,15 +19,67 @@ transport of their histograms.
 True
 """
 
-from smartshapes.worldbrush.color import Color, Palette, default_interactions, parse_interactions, pipette
-from smartshapes.worldbrush.descriptors import GCF, MCF, PCF, gcf_histogram, mcf_histogram, pcf_histogram, pcf_kernel, segment_distances, significance
-from smartshapes.worldbrush.interpolation import icdf_barycenter, interpolate_colors, interpolate_histogram
-from smartshapes.worldbrush.io import load_palette, load_world, save_palette, save_world
-from smartshapes.worldbrush.strauss import PiecewiseStrauss, interpolate_strauss, learn_strauss
-from smartshapes.worldbrush.synthesis import SynthesisModel, calibrate, synthesize
-from smartshapes.worldbrush.tools import brush, gradient, move, paste, stretch
-from smartshapes.worldbrush.world import Graph, World
-from smartshapes.worldbrush.zones import Zone, disc_zone, polygon_zone, rect_zone
+# the names below are imported on first use (PEP 562), so "smartshapes worldbrush --help" does not load numba and scipy
+_LAZY = {
+    "Color": "color",
+    "Palette": "color",
+    "default_interactions": "color",
+    "parse_interactions": "color",
+    "pipette": "color",
+    "GCF": "descriptors",
+    "MCF": "descriptors",
+    "PCF": "descriptors",
+    "gcf_histogram": "descriptors",
+    "mcf_histogram": "descriptors",
+    "pcf_histogram": "descriptors",
+    "pcf_kernel": "descriptors",
+    "segment_distances": "descriptors",
+    "significance": "descriptors",
+    "icdf_barycenter": "interpolation",
+    "interpolate_colors": "interpolation",
+    "interpolate_histogram": "interpolation",
+    "load_palette": "io",
+    "load_world": "io",
+    "save_palette": "io",
+    "save_world": "io",
+    "PiecewiseStrauss": "strauss",
+    "interpolate_strauss": "strauss",
+    "learn_strauss": "strauss",
+    "SynthesisModel": "synthesis",
+    "calibrate": "synthesis",
+    "synthesize": "synthesis",
+    "brush": "tools",
+    "gradient": "tools",
+    "move": "tools",
+    "paste": "tools",
+    "stretch": "tools",
+    "Graph": "world",
+    "World": "world",
+    "Zone": "zones",
+    "disc_zone": "zones",
+    "polygon_zone": "zones",
+    "rect_zone": "zones",
+}
+
+
+def __getattr__(name: str):
+    import importlib
+    import importlib.util
+
+    mod = _LAZY.get(name)
+    if mod is None:
+        # a submodule, as ``import smartshapes.worldbrush`` used to load them all
+        if not name.startswith("_") and importlib.util.find_spec(f"{__name__}.{name}") is not None:
+            return importlib.import_module(f"{__name__}.{name}")
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "World",

@@ -24,7 +24,19 @@ import numpy as np
 from smartshapes.errors import BadInput
 from smartshapes.worldbrush.descriptors import pcf_kernel, segment_distances
 
-__all__ = ["pcf_table", "pcf_mae", "graph_distance_w1", "FIDELITY_R", "fidelity_radii", "type_pairs", "pcf_set", "pcf_errors", "paste_sweep", "empty_quadrat_fraction", "color_target_error"]
+__all__ = [
+    "pcf_table",
+    "pcf_mae",
+    "graph_distance_w1",
+    "FIDELITY_R",
+    "fidelity_radii",
+    "type_pairs",
+    "pcf_set",
+    "pcf_errors",
+    "paste_sweep",
+    "empty_quadrat_fraction",
+    "color_target_error",
+]
 
 #: the r grid of the fidelity metric, in units of the window's smaller side: 256 steps of 1/1024
 FIDELITY_R = np.arange(1, 257) / 1024.0
@@ -141,7 +153,9 @@ def pcf_errors(g_ref: dict, g: dict) -> dict:
     return {"pairs": per, "mae": float(np.mean(maes)) if maes else 0.0, "max_ratio": max([v["max_ratio"] for v in per.values()] + [0.0])}
 
 
-def paste_sweep(exemplar, color, seeds, *, scale: float = 4.0, lo: float = 0.01, hi: float = 0.25, seed_base: int = 100, paste_kwargs: dict | None = None) -> dict:
+def paste_sweep(
+    exemplar, color, seeds, *, scale: float = 4.0, lo: float = 0.01, hi: float = 0.25, seed_base: int = 100, paste_kwargs: dict | None = None
+) -> dict:
     """Paste ``color`` over ``scale`` times the exemplar's area once per seed; measure every PCF against the exemplar's.
 
     The exemplar is the world the color was learned from (its whole extent). Each seed ``s``
@@ -170,7 +184,13 @@ def paste_sweep(exemplar, color, seeds, *, scale: float = 4.0, lo: float = 0.01,
     g_ref = pcf_set(_by_type(exemplar, types), exemplar.extent, r, pairs)
     rows = []
     for s in seeds:
-        out, _ = paste(World(W, list(exemplar.types), graphs=[]), color, rect_zone(W[0], W[2], W[1], W[3]), rng=np.random.default_rng(seed_base + int(s)), **(paste_kwargs or {}))
+        out, _ = paste(
+            World(W, list(exemplar.types), graphs=[]),
+            color,
+            rect_zone(W[0], W[2], W[1], W[3]),
+            rng=np.random.default_rng(seed_base + int(s)),
+            **(paste_kwargs or {}),
+        )
         e = pcf_errors(g_ref, pcf_set(_by_type(out, types), W, r, pairs))
         rows.append({"seed": int(s), "mae": e["mae"], "max_ratio": e["max_ratio"], "pairs": e["pairs"], "counts": {t: out.count(t) for t in types}})
     maes = np.array([row["mae"] for row in rows])

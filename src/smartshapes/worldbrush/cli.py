@@ -56,6 +56,7 @@ def _out(args, *, suffix: str) -> Path:
 
 def _rng(args) -> np.random.Generator:
     import numpy as np
+
     return np.random.default_rng(args.seed)
 
 
@@ -80,12 +81,15 @@ def _cmd_pipette(args) -> int:
     palette.add(color)
     wio.save_palette(palette, args.palette)
     dens = ", ".join(f"{t} {color.intensity[t]:.4g}/unit^2" for t in color.types)
-    print(f"pipette: color {color.name!r} ({dens}; {len(color.active)} active descriptors{', calibrated' if color.model else ''}) saved to {args.palette}")
+    print(
+        f"pipette: color {color.name!r} ({dens}; {len(color.active)} active descriptors{', calibrated' if color.model else ''}) saved to {args.palette}"
+    )
     return 0
 
 
 def _palette_color(args, name: str):
     from smartshapes.worldbrush import io as wio
+
     return wio.load_palette(args.palette).get(name)
 
 
@@ -103,8 +107,9 @@ def _cmd_paste(args) -> int:
         from smartshapes.distributed.worldbrush import parse_tile
 
         with client_from_args(args) as client:
-            new, rep = tiled_paste(world, color, _zone(args), influence=args.influence, rng=_rng(args), tile=parse_tile(args.tile),
-                                   client=client, show_progress=True)
+            new, rep = tiled_paste(
+                world, color, _zone(args), influence=args.influence, rng=_rng(args), tile=parse_tile(args.tile), client=client, show_progress=True
+            )
             where = "Dask" if client is not None else "this process"
         g = rep["grid"]
         print(f"paste: {g['nx']}x{g['ny']} tiles of side {g['side']:.4g} (halo {g['halo']:.4g}) painted on {where}")
@@ -151,7 +156,9 @@ def _cmd_stretch(args) -> int:
     world = wio.load_world(args.world)
     new, rep = stretch(world, _zone(args), args.axis, args.amount, rng=_rng(args))
     wio.save_world(new, out)
-    print(f"stretch: cut found, {rep['moved']} elements moved by {args.amount:g} along {args.axis}, {rep['added']} synthesised in the gap; wrote {out}")
+    print(
+        f"stretch: cut found, {rep['moved']} elements moved by {args.amount:g} along {args.axis}, {rep['added']} synthesised in the gap; wrote {out}"
+    )
     return 0
 
 
@@ -167,8 +174,10 @@ def _cmd_move(args) -> int:
         raise BadInput(f"--by takes one displacement DX,DY, got {len(by)}")
     new, rep = move(world, _zone(args), by[0], steps=args.steps, rng=_rng(args))
     wio.save_world(new, out)
-    print(f"move: {rep['selected']} selected, moved in {rep['steps']} steps; {rep['kept_identity']} kept their identity, {rep['discarded']} discarded "
-          f"(up to {rep['most_discarded']} temporarily, {rep['restored']} restorations), {rep['replaced']} replaced at the destination; wrote {out}")
+    print(
+        f"move: {rep['selected']} selected, moved in {rep['steps']} steps; {rep['kept_identity']} kept their identity, {rep['discarded']} discarded "
+        f"(up to {rep['most_discarded']} temporarily, {rep['restored']} restorations), {rep['replaced']} replaced at the destination; wrote {out}"
+    )
     return 0
 
 
@@ -193,7 +202,9 @@ def _cmd_pcf(args) -> int:
     world = wio.load_world(args.world)
     tab = pcf_table(world, args.type, b=args.vs, zone=_zone(args, "zone", required=False), rmax=args.rmax)
     buf = io.StringIO()
-    buf.write(f"# pair correlation function of {args.type}{' against ' + args.vs if args.vs else ''} in {args.world}; kernel estimate, spatstat conventions\n")
+    buf.write(
+        f"# pair correlation function of {args.type}{' against ' + args.vs if args.vs else ''} in {args.world}; kernel estimate, spatstat conventions\n"
+    )
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["r", "g_translate", "g_iso"])
     for row in zip(*(tab[k] for k in ("r", "g_translate", "g_iso"))):
@@ -234,8 +245,13 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--name", required=True, help="name of the color in the palette")
     p.add_argument("--palette", required=True, type=Path, help="palette JSON (created if missing)")
     p.add_argument("--types", help="comma-separated types to learn (default: all types in the zone)")
-    p.add_argument("--interactions", help="interaction matrix: 'auto' (significant descriptors) or 'A:pcf:B,A:gcf:ROADS,...' (default: PCFs on self and lower types)")
-    p.add_argument("--ratio", default="geyer-moller", choices=["geyer-moller", "balanced"], help="acceptance ratio the color paints with (default geyer-moller)")
+    p.add_argument(
+        "--interactions",
+        help="interaction matrix: 'auto' (significant descriptors) or 'A:pcf:B,A:gcf:ROADS,...' (default: PCFs on self and lower types)",
+    )
+    p.add_argument(
+        "--ratio", default="geyer-moller", choices=["geyer-moller", "balanced"], help="acceptance ratio the color paints with (default geyer-moller)"
+    )
     p.add_argument("--count", default="fixed", choices=["fixed", "free"], help="count control (default fixed: births and deaths paired)")
     p.add_argument("--sweeps", type=ct.count(10_000), default=60, help="Metropolis-Hastings proposals per element (default 60)")
     p.add_argument("--no-calibrate", action="store_true", help="store the descriptors only (calibrate later)")
@@ -248,8 +264,18 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--rect", type=ct.vector_text(4, names="X0,Y0,X1,Y1"), help="synthesis zone X0,Y0,X1,Y1")
     p.add_argument("--polygon", type=ct.points_text(min_points=3), help="or a closed polygon 'x,y x,y x,y ...'")
     p.add_argument("--influence", type=ct.nonnegative(), default=0.0, help="influence margin width around the zone (default 0)")
-    p.add_argument("--no-graphs", action="store_true", help="do not lay the color's roads and rivers in the zone (by default a color learned with graphs lays them first)")
-    p.add_argument("--tile", type=ct.positive_or_auto(), default=None, metavar="SIDE|auto", help="paint a large zone in tiles with halos (implied by --scheduler/--workers)")
+    p.add_argument(
+        "--no-graphs",
+        action="store_true",
+        help="do not lay the color's roads and rivers in the zone (by default a color learned with graphs lays them first)",
+    )
+    p.add_argument(
+        "--tile",
+        type=ct.positive_or_auto(),
+        default=None,
+        metavar="SIDE|auto",
+        help="paint a large zone in tiles with halos (implied by --scheduler/--workers)",
+    )
     from smartshapes.distributed.cluster import add_cluster_options
 
     add_cluster_options(p)
@@ -263,7 +289,12 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--stroke", required=True, type=ct.points_text(), help="stroke points 'x,y x,y ...'")
     p.add_argument("--radius", required=True, type=ct.positive(), help="dab radius")
     p.add_argument("--spacing", type=ct.positive(), default=None, help="distance between dabs (default: the radius)")
-    p.add_argument("--graph", default=None, metavar="TYPE", help="also lay the stroke as a graph of this type (road, river); the color's elements follow their GCF to it")
+    p.add_argument(
+        "--graph",
+        default=None,
+        metavar="TYPE",
+        help="also lay the stroke as a graph of this type (road, river); the color's elements follow their GCF to it",
+    )
     p.add_argument("-o", "--output", required=True, help="output JSON world")
     _seed(p)
 
@@ -286,11 +317,20 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, help="output JSON world")
     _seed(p)
 
-    p = verb("move", "move a selection in small steps, keeping its color (displacement-only Metropolis-Hastings; elements under it hidden only while it passes)", _cmd_move)
+    p = verb(
+        "move",
+        "move a selection in small steps, keeping its color (displacement-only Metropolis-Hastings; elements under it hidden only while it passes)",
+        _cmd_move,
+    )
     p.add_argument("world", help="JSON world or point CSV (x,y[,type][,mark] with a '# window:' line)")
     p.add_argument("--rect", required=True, type=ct.vector_text(4, names="X0,Y0,X1,Y1"), help="the selection X0,Y0,X1,Y1")
     p.add_argument("--by", required=True, type=ct.vector_text(2, names="DX,DY"), help="displacement DX,DY")
-    p.add_argument("--steps", type=ct.count(100_000), default=None, help="move in N equal small steps (default: steps of at most half the mean spacing; 1 = one jump)")
+    p.add_argument(
+        "--steps",
+        type=ct.count(100_000),
+        default=None,
+        help="move in N equal small steps (default: steps of at most half the mean spacing; 1 = one jump)",
+    )
     p.add_argument("-o", "--output", required=True, help="output JSON world")
     _seed(p)
 

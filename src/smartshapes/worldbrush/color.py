@@ -35,7 +35,16 @@ from smartshapes.worldbrush.descriptors import (
 )
 from smartshapes.worldbrush.zones import Zone
 
-__all__ = ["Color", "Palette", "pipette", "default_interactions", "parse_interactions", "PCF_BIN_FACTOR", "PCF_RANGE_FACTOR", "SIGNIFICANCE_THRESHOLD"]
+__all__ = [
+    "Color",
+    "Palette",
+    "pipette",
+    "default_interactions",
+    "parse_interactions",
+    "PCF_BIN_FACTOR",
+    "PCF_RANGE_FACTOR",
+    "SIGNIFICANCE_THRESHOLD",
+]
 
 #: PCF bin width = PCF_BIN_FACTOR / sqrt(lambda_b); range = PCF_RANGE_FACTOR / sqrt(lambda_b)
 PCF_BIN_FACTOR = 0.05
@@ -75,7 +84,9 @@ def parse_interactions(text: str, types: Sequence[str]) -> list[str]:
             if b not in types:
                 raise BadInput(f"interaction {item!r}: unknown type {b!r}; the color has {', '.join(types)}")
             if types.index(b) > types.index(a):
-                raise BadInput(f"interaction {item!r}: {a} can only depend on itself or lower types, and {b} is higher (type order: {', '.join(types)})")
+                raise BadInput(
+                    f"interaction {item!r}: {a} can only depend on itself or lower types, and {b} is higher (type order: {', '.join(types)})"
+                )
         keys.append(f"{kind}:{a}:{b}")
     return keys
 
@@ -141,22 +152,57 @@ class Color:
     def with_interactions(self, active: Iterable[str]) -> Color:
         """A copy with another interaction matrix (the calibrated model is dropped)."""
         active = list(active)
-        c = Color(self.name, list(self.types), dict(self.intensity), dict(self.descriptors), active, self.area, self.attributes, None, dict(self.source), self.graphs)
+        c = Color(
+            self.name,
+            list(self.types),
+            dict(self.intensity),
+            dict(self.descriptors),
+            active,
+            self.area,
+            self.attributes,
+            None,
+            dict(self.source),
+            self.graphs,
+        )
         return c
 
     def renamed(self, name: str) -> Color:
-        return Color(name, list(self.types), dict(self.intensity), dict(self.descriptors), list(self.active), self.area, self.attributes, self.model, dict(self.source), self.graphs)
+        return Color(
+            name,
+            list(self.types),
+            dict(self.intensity),
+            dict(self.descriptors),
+            list(self.active),
+            self.area,
+            self.attributes,
+            self.model,
+            dict(self.source),
+            self.graphs,
+        )
 
     def calibrated(self, *, rng: np.random.Generator, **kwargs) -> Color:
         """A copy with its synthesis model calibrated (:func:`smartshapes.worldbrush.synthesis.calibrate`)."""
         from smartshapes.worldbrush.synthesis import calibrate
 
         model = calibrate(self, rng=rng, **kwargs)
-        return Color(self.name, list(self.types), dict(self.intensity), dict(self.descriptors), list(self.active), self.area, self.attributes, model, dict(self.source), self.graphs)
+        return Color(
+            self.name,
+            list(self.types),
+            dict(self.intensity),
+            dict(self.descriptors),
+            list(self.active),
+            self.area,
+            self.attributes,
+            model,
+            dict(self.source),
+            self.graphs,
+        )
 
     def require_model(self):
         if self.model is None:
-            raise BadInput(f"color {self.name!r} has no calibrated synthesis model; calibrate it first (Color.calibrated, or `smartshapes worldbrush pipette` which does it)")
+            raise BadInput(
+                f"color {self.name!r} has no calibrated synthesis model; calibrate it first (Color.calibrated, or `smartshapes worldbrush pipette` which does it)"
+            )
         return self.model
 
     # --- serialisation -------------------------------------------------------------------------
@@ -249,7 +295,7 @@ class Palette:
     @classmethod
     def from_dict(cls, d: dict, *, where: str = "palette") -> Palette:
         if not isinstance(d, dict) or d.get("format") != "smartshapes.palette":
-            raise BadInput(f"{where}: not a smartshapes palette (expected \"format\": \"smartshapes.palette\")")
+            raise BadInput(f'{where}: not a smartshapes palette (expected "format": "smartshapes.palette")')
         cols = d.get("colors", [])
         if not isinstance(cols, list):
             raise BadInput(f"{where}: 'colors' must be a list of color records")
@@ -407,7 +453,9 @@ def pipette(
         active = list(interactions)
     missing = [k for k in active if k not in descriptors]
     if missing:
-        raise BadInput(f"interactions {missing} cannot be measured in this zone (a type with one element has no PCF with itself; graphs and maps must exist)")
+        raise BadInput(
+            f"interactions {missing} cannot be measured in this zone (a type with one element has no PCF with itself; graphs and maps must exist)"
+        )
     _inhomogeneous_pcfs(descriptors, active, world, zone)
     attributes = {}
     for t in types:
@@ -417,7 +465,7 @@ def pipette(
             v = getattr(world, key)[m]
             v = v[np.isfinite(v)]
             if len(v):
-                att[key] = v[: _ATTRIBUTE_SAMPLES].tolist()
+                att[key] = v[:_ATTRIBUTE_SAMPLES].tolist()
         attributes[t] = att
     src = {"zone": zone.to_dict(), **(source or {})}
     from smartshapes.worldbrush.graphs import graph_stencil

@@ -81,7 +81,9 @@ def worldbrush_section(out_dir: Path, seed: int) -> list[DemoItem]:
     village = pipette(ex, village_zone, "village", types=["house", "tree"]).calibrated(rng=rng, **fast)
     forest_zone = rect_zone(0.6 * W, 0.0, W, 0.4 * H)
     forest = pipette(ex, forest_zone, "forest", types=["tree"]).calibrated(rng=rng, **fast)
-    riverbank = pipette(ex, rect_zone(0, 0, W, H), "riverbank", types=["rock"], interactions="rock:pcf:rock,rock:gcf:river").calibrated(rng=rng, **fast)
+    riverbank = pipette(ex, rect_zone(0, 0, W, H), "riverbank", types=["rock"], interactions="rock:pcf:rock,rock:gcf:river").calibrated(
+        rng=rng, **fast
+    )
     palette = Palette([village, forest, riverbank])
     palette_json = save_palette(palette, out_dir / "palette.json")
 
@@ -124,13 +126,40 @@ def worldbrush_section(out_dir: Path, seed: int) -> list[DemoItem]:
     )
     counts = world.counts()
     return [
-        DemoItem("Exemplar world", exemplar_png, f"Procedural exemplar (seed {seed}): {ex.counts()['house']} houses (regular), {ex.counts()['tree']} trees (clustered), {ex.counts()['rock']} rocks along the river.", {"elements": ex.counts()}),
-        DemoItem("Exemplar (JSON world)", exemplar_json, "The exemplar as a JSON world: typed elements, river and road graphs, an elevation map.", {"elements": len(ex)}),
-        DemoItem("Palette", palette_json, "Colors learned with the pipette and calibrated: village (houses + garden trees), forest (trees), riverbank (rocks; PCF and GCF to the river).",
-                 {c.name: {"types": c.types, "intensity_per_ha": {t: round(v * 1e4, 2) for t, v in c.intensity.items()}, "active": c.active} for c in palette}),
-        DemoItem("Painted world", painted_png, "A world 4x larger painted with every tool: pasted village (then stretched), brushed forest (a block of it moved), a forest-to-village gradient, riverbank rocks pasted in the river corridor.", {"elements": counts, "steps": steps}),
+        DemoItem(
+            "Exemplar world",
+            exemplar_png,
+            f"Procedural exemplar (seed {seed}): {ex.counts()['house']} houses (regular), {ex.counts()['tree']} trees (clustered), {ex.counts()['rock']} rocks along the river.",
+            {"elements": ex.counts()},
+        ),
+        DemoItem(
+            "Exemplar (JSON world)",
+            exemplar_json,
+            "The exemplar as a JSON world: typed elements, river and road graphs, an elevation map.",
+            {"elements": len(ex)},
+        ),
+        DemoItem(
+            "Palette",
+            palette_json,
+            "Colors learned with the pipette and calibrated: village (houses + garden trees), forest (trees), riverbank (rocks; PCF and GCF to the river).",
+            {
+                c.name: {"types": c.types, "intensity_per_ha": {t: round(v * 1e4, 2) for t, v in c.intensity.items()}, "active": c.active}
+                for c in palette
+            },
+        ),
+        DemoItem(
+            "Painted world",
+            painted_png,
+            "A world 4x larger painted with every tool: pasted village (then stretched), brushed forest (a block of it moved), a forest-to-village gradient, riverbank rocks pasted in the river corridor.",
+            {"elements": counts, "steps": steps},
+        ),
         DemoItem("Painted world (JSON)", painted_json, f"{len(world)} elements.", {"elements": counts}),
-        DemoItem("PCF: exemplar vs painted", out_dir / "pcf.png", "Kernel PCFs (spatstat conventions) of the exemplar zones and of the painted ones; MAE over the plotted range.", {"pcf_mae": maes}),
+        DemoItem(
+            "PCF: exemplar vs painted",
+            out_dir / "pcf.png",
+            "Kernel PCFs (spatstat conventions) of the exemplar zones and of the painted ones; MAE over the plotted range.",
+            {"pcf_mae": maes},
+        ),
     ]
 
 

@@ -143,7 +143,9 @@ def _pairs(A: np.ndarray, B: np.ndarray | None, radius: float) -> tuple[np.ndarr
     return i, j, d
 
 
-def pcf_kernel(points, window, r, *, points_b=None, correction: str = "translate", stoyan: float = 0.15, bandwidth: float | None = None) -> np.ndarray:
+def pcf_kernel(
+    points, window, r, *, points_b=None, correction: str = "translate", stoyan: float = 0.15, bandwidth: float | None = None
+) -> np.ndarray:
     """Kernel estimate of the pair correlation function g(r), spatstat conventions.
 
     Parameters
@@ -278,7 +280,15 @@ class PCF:
         return (np.arange(self.n_bins) + 0.5) * self.bin_width
 
     def to_dict(self) -> dict:
-        return {"kind": "pcf", "a": self.a, "b": self.b, "bin_width": self.bin_width, "values": self.values, "counts": self.counts, "expected": self.expected}
+        return {
+            "kind": "pcf",
+            "a": self.a,
+            "b": self.b,
+            "bin_width": self.bin_width,
+            "values": self.values,
+            "counts": self.counts,
+            "expected": self.expected,
+        }
 
 
 @dataclass
@@ -318,7 +328,16 @@ class GCF:
         return np.asarray(self.values, dtype=np.float64)[k]
 
     def to_dict(self) -> dict:
-        return {"kind": "gcf", "a": self.a, "graph": self.graph, "bin_width": self.bin_width, "values": self.values, "counts": self.counts, "expected": self.expected, "dispersion": self.dispersion}
+        return {
+            "kind": "gcf",
+            "a": self.a,
+            "graph": self.graph,
+            "bin_width": self.bin_width,
+            "values": self.values,
+            "counts": self.counts,
+            "expected": self.expected,
+            "dispersion": self.dispersion,
+        }
 
 
 @dataclass
@@ -358,7 +377,16 @@ class MCF:
         return np.where(np.isfinite(u), np.asarray(self.values, dtype=np.float64)[k], 1.0)
 
     def to_dict(self) -> dict:
-        return {"kind": "mcf", "a": self.a, "map": self.map, "edges": self.edges, "values": self.values, "counts": self.counts, "expected": self.expected, "dispersion": self.dispersion}
+        return {
+            "kind": "mcf",
+            "a": self.a,
+            "map": self.map,
+            "edges": self.edges,
+            "values": self.values,
+            "counts": self.counts,
+            "expected": self.expected,
+            "dispersion": self.dispersion,
+        }
 
 
 def descriptor_from_dict(d: dict):
@@ -541,7 +569,9 @@ def default_bins(n: int, lo: int = 6, hi: int = 24) -> int:
     return int(np.clip(round(math.sqrt(max(n, 1))), lo, hi))
 
 
-def gcf_histogram(points, segments, zone, *, bin_width: float | None = None, n_bins: int | None = None, a: str = "a", graph: str = "graph", shifts: int = 39) -> GCF:
+def gcf_histogram(
+    points, segments, zone, *, bin_width: float | None = None, n_bins: int | None = None, a: str = "a", graph: str = "graph", shifts: int = 39
+) -> GCF:
     """GCF: likelihood ratio of the nearest-graph distance of ``points`` against uniform locations of ``zone``.
 
     Bins ``[k w, (k+1) w)`` up to the 99th percentile of the zone's distances (the last bin takes

@@ -39,7 +39,17 @@ import numpy as np
 
 from smartshapes.errors import BadInput
 
-__all__ = ["icdf_barycenter", "interpolate_histogram", "linear_interpolate_histogram", "interpolate_colors", "resample_histogram", "color_fingerprint", "blend_cache_info", "clear_blend_cache", "BLEND_ITERATIONS"]
+__all__ = [
+    "icdf_barycenter",
+    "interpolate_histogram",
+    "linear_interpolate_histogram",
+    "interpolate_colors",
+    "resample_histogram",
+    "color_fingerprint",
+    "blend_cache_info",
+    "clear_blend_cache",
+    "BLEND_ITERATIONS",
+]
 
 
 def _check_t(t: float) -> float:
@@ -267,7 +277,9 @@ def _interpolated_tables(a, b, t: float, types: list[str], intensity: dict):
     return SynthesisModel(types, per, ma.ratio, ma.count, max(ma.sweeps, mb.sweeps), {"interpolated": {"from": a.name, "to": b.name, "t": t}})
 
 
-def interpolate_colors(a, b, t: float, *, name: str | None = None, calibrate: bool = True, cache: bool = True, rng: np.random.Generator | None = None, **calibrate_kwargs):
+def interpolate_colors(
+    a, b, t: float, *, name: str | None = None, calibrate: bool = True, cache: bool = True, rng: np.random.Generator | None = None, **calibrate_kwargs
+):
     """The color ``t`` of the way from ``a`` to ``b`` (t = 0: a, t = 1: b).
 
     Types are the union of both (a type one color lacks has intensity 0 there); intensities
@@ -313,8 +325,18 @@ def interpolate_colors(a, b, t: float, *, name: str | None = None, calibrate: bo
     attrs = {x: (a.attributes.get(x) if t < 0.5 else b.attributes.get(x)) or a.attributes.get(x) or b.attributes.get(x) or {} for x in types}
     nm = name or f"{a.name}~{b.name}@{t:g}"
     tables = _interpolated_tables(a, b, t, types, intensity)
-    blend = Color(nm, types, intensity, desc, active, (1 - t) * a.area + t * b.area, attrs, None if calibrate else tables, {"interpolated": [a.name, b.name, t]},
-                  (a.graphs if t < 0.5 else b.graphs) or a.graphs or b.graphs)
+    blend = Color(
+        nm,
+        types,
+        intensity,
+        desc,
+        active,
+        (1 - t) * a.area + t * b.area,
+        attrs,
+        None if calibrate else tables,
+        {"interpolated": [a.name, b.name, t]},
+        (a.graphs if t < 0.5 else b.graphs) or a.graphs or b.graphs,
+    )
     if not calibrate:
         return blend
     ref = a.model or b.model

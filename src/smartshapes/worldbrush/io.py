@@ -215,8 +215,9 @@ def _window(lines: list[str], p: Path) -> tuple[float, float, float, float] | No
             try:
                 return as_extent(tok[0].split(","), f"line {ln} window")
             except BadInput:  # its message quotes the values: not repeated
-                raise BadFile(p, f"line {ln}: '# window:' must be four finite numbers with xmin < xmax and ymin < ymax",
-                              "write '# window: xmin,xmax,ymin,ymax'") from None
+                raise BadFile(
+                    p, f"line {ln}: '# window:' must be four finite numbers with xmin < xmax and ymin < ymax", "write '# window: xmin,xmax,ymin,ymax'"
+                ) from None
     return None
 
 
@@ -265,7 +266,9 @@ def read_points_csv(path: PathLike) -> World:
         tnames.append(t)
     if n == 0:
         if window is None:
-            raise BadFile(p, "has no rows and no '# window:' line, so the world has no extent", "add points or a '# window: xmin,xmax,ymin,ymax' line")
+            raise BadFile(
+                p, "has no rows and no '# window:' line, so the world has no extent", "add points or a '# window: xmin,xmax,ymin,ymax' line"
+            )
         return World(window, [DEFAULT_TYPE])
     if window is None:
         lo, hi = xy.min(axis=0), xy.max(axis=0)
@@ -367,10 +370,7 @@ def _describe_palette(obj: dict, path: Path) -> dict:
     return {
         "kind": "palette",
         "format": PALETTE_FORMAT,
-        "colors": {
-            c.name: {"types": c.types, "intensity": c.intensity, "active": c.active, "calibrated": c.model is not None}
-            for c in pal
-        },
+        "colors": {c.name: {"types": c.types, "intensity": c.intensity, "active": c.active, "calibrated": c.model is not None} for c in pal},
     }
 
 

@@ -97,7 +97,9 @@ class MoveSession:
             raise BadInput(f"expected a World, got {type(world).__name__}")
         x0, x1, y0, y1 = world.extent
         if not zone.overlaps_extent(world.extent):
-            raise BadInput(f"the move selection {[round(v, 6) for v in zone.extent]} (xmin, xmax, ymin, ymax) lies outside the world extent {list(world.extent)}")
+            raise BadInput(
+                f"the move selection {[round(v, 6) for v in zone.extent]} (xmin, xmax, ymin, ymax) lies outside the world extent {list(world.extent)}"
+            )
         R = zone.intersection(rect_zone(x0, y0, x1, y1))
         sel = R.contains(world.xy)
         if R.is_empty or not sel.any():
@@ -235,7 +237,11 @@ class MoveSession:
                 if len(fx_all):
                     from scipy.spatial import cKDTree
 
-                    dist, _ = cKDTree(env_xy[near_env]).query(mv.xy[mine], k=1, distance_upper_bound=qr) if near_env.any() else (np.full(len(mine), np.inf), None)
+                    dist, _ = (
+                        cKDTree(env_xy[near_env]).query(mv.xy[mine], k=1, distance_upper_bound=qr)
+                        if near_env.any()
+                        else (np.full(len(mine), np.inf), None)
+                    )
                     inner = ~np.isfinite(dist)
                 if inner.any():
                     # ... unless they are below the threshold (a restored neighbour came too close)
@@ -250,8 +256,21 @@ class MoveSession:
             fixed_kind = np.concatenate([fk_all, mv.kind[mine[inner]]])
             if len(concerned) == 0:
                 continue
-            pos, _, st = _run_type(fixed_xy, fixed_kind, Z, (rx0, rx1, ry0, ry1), t, tables, 0, sweeps, mh.MODE_DISPLACE, self.rng,
-                                   init=mv.xy[concerned], displacement=self.step_sd / math.sqrt(lam), saturation=self.model.per_type[tname].saturation)
+            pos, _, st = _run_type(
+                fixed_xy,
+                fixed_kind,
+                Z,
+                (rx0, rx1, ry0, ry1),
+                t,
+                tables,
+                0,
+                sweeps,
+                mh.MODE_DISPLACE,
+                self.rng,
+                init=mv.xy[concerned],
+                displacement=self.step_sd / math.sqrt(lam),
+                saturation=self.model.per_type[tname].saturation,
+            )
             order = st["origin"]
             idx = concerned[order]
             mv.xy[idx] = pos
@@ -306,9 +325,17 @@ def _log_ratios_self(fixed_xy, fixed_kind, same_xy, which, t: int, tables, exten
 
 def _concat(a: World, b: World, graphs) -> World:
     return World(
-        a.extent, a.types, np.vstack([a.xy, b.xy]), np.concatenate([a.kind, b.kind]), np.concatenate([a.angle, b.angle]),
-        np.concatenate([a.radius, b.radius]), np.concatenate([a.mark, b.mark]), np.concatenate([a.ids, b.ids]),
-        graphs, dict(a.maps), max(a.next_id, b.next_id),
+        a.extent,
+        a.types,
+        np.vstack([a.xy, b.xy]),
+        np.concatenate([a.kind, b.kind]),
+        np.concatenate([a.angle, b.angle]),
+        np.concatenate([a.radius, b.radius]),
+        np.concatenate([a.mark, b.mark]),
+        np.concatenate([a.ids, b.ids]),
+        graphs,
+        dict(a.maps),
+        max(a.next_id, b.next_id),
     )
 
 

@@ -165,8 +165,26 @@ class StraussColor:
                     pairs[b] = (d.bin_width, m.table(d.bin_width, d.n_bins))
             factors = ref.per_type[t].factors if ref is not None and t in ref.per_type else []
             per[t] = TypeModel(t, base.intensity[t], pairs, factors)
-        model = SynthesisModel(list(base.types), per, getattr(ref, "ratio", "geyer-moller"), getattr(ref, "count", "fixed"), getattr(ref, "sweeps", 60), {"strauss": {f"{a}:{b}": m.to_dict() for (a, b), m in self.models.items()}})
-        return Color(name or base.name, list(base.types), dict(base.intensity), dict(base.descriptors), list(base.active), base.area, base.attributes, model, dict(base.source), base.graphs)
+        model = SynthesisModel(
+            list(base.types),
+            per,
+            getattr(ref, "ratio", "geyer-moller"),
+            getattr(ref, "count", "fixed"),
+            getattr(ref, "sweeps", 60),
+            {"strauss": {f"{a}:{b}": m.to_dict() for (a, b), m in self.models.items()}},
+        )
+        return Color(
+            name or base.name,
+            list(base.types),
+            dict(base.intensity),
+            dict(base.descriptors),
+            list(base.active),
+            base.area,
+            base.attributes,
+            model,
+            dict(base.source),
+            base.graphs,
+        )
 
 
 def learn_strauss(color, *, pieces: int = 3, rng: np.random.Generator, **calibrate_kwargs) -> StraussColor:
@@ -200,7 +218,18 @@ def learn_strauss(color, *, pieces: int = 3, rng: np.random.Generator, **calibra
         models[(d.a, d.b)] = PiecewiseStrauss(radii, np.array(gam))
     from smartshapes.worldbrush.color import Color
 
-    c2 = Color(color.name, list(color.types), dict(color.intensity), dict(color.descriptors), list(color.active), color.area, color.attributes, model, dict(color.source), color.graphs)
+    c2 = Color(
+        color.name,
+        list(color.types),
+        dict(color.intensity),
+        dict(color.descriptors),
+        list(color.active),
+        color.area,
+        color.attributes,
+        model,
+        dict(color.source),
+        color.graphs,
+    )
     return StraussColor(c2, models)
 
 

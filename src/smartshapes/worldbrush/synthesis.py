@@ -75,7 +75,22 @@ from smartshapes.worldbrush import mh
 from smartshapes.worldbrush.descriptors import GCF, MCF, PCF, distance_field, factor_pcf, pcf_histogram
 from smartshapes.worldbrush.zones import Zone, rect_zone
 
-__all__ = ["TypeModel", "SynthesisModel", "Convergence", "DEFAULT_CONVERGENCE", "SATURATION", "saturation_level", "model_intensities", "RATIOS", "COUNTS", "synthesize", "calibrate", "model_tables", "stochastic_round", "DEFAULT_SWEEPS"]
+__all__ = [
+    "TypeModel",
+    "SynthesisModel",
+    "Convergence",
+    "DEFAULT_CONVERGENCE",
+    "SATURATION",
+    "saturation_level",
+    "model_intensities",
+    "RATIOS",
+    "COUNTS",
+    "synthesize",
+    "calibrate",
+    "model_tables",
+    "stochastic_round",
+    "DEFAULT_SWEEPS",
+]
 
 RATIOS = ("geyer-moller", "balanced")
 COUNTS = ("fixed", "free")
@@ -130,8 +145,15 @@ class TypeModel:
     targets: dict[str, tuple[float, np.ndarray]] | None = None
 
     def copy(self) -> TypeModel:
-        return TypeModel(self.type, self.intensity, {b: (w, np.array(h, dtype=np.float64)) for b, (w, h) in self.pairs.items()}, list(self.factors), self.log_beta,
-                         self.saturation, None if self.targets is None else dict(self.targets))
+        return TypeModel(
+            self.type,
+            self.intensity,
+            {b: (w, np.array(h, dtype=np.float64)) for b, (w, h) in self.pairs.items()},
+            list(self.factors),
+            self.log_beta,
+            self.saturation,
+            None if self.targets is None else dict(self.targets),
+        )
 
     def to_dict(self) -> dict:
         return {
@@ -154,8 +176,15 @@ class TypeModel:
             sat = d.get("saturation")
             tg = d.get("targets")
             targets = None if tg is None else {str(b): (float(v["bin_width"]), np.asarray(v["g"], dtype=np.float64)) for b, v in tg.items()}
-            return cls(str(d["type"]), float(d["intensity"]), pairs, [descriptor_from_dict(f) for f in d.get("factors", [])], None if lb is None else float(lb),
-                       None if sat is None else float(sat), targets)
+            return cls(
+                str(d["type"]),
+                float(d["intensity"]),
+                pairs,
+                [descriptor_from_dict(f) for f in d.get("factors", [])],
+                None if lb is None else float(lb),
+                None if sat is None else float(sat),
+                targets,
+            )
         except (KeyError, TypeError, ValueError) as e:
             raise BadInput(f"type model record is malformed ({type(e).__name__}: {e})") from None
 
@@ -560,7 +589,29 @@ def _chain(
         pick = rng.random(n_prop)
         accept = rng.random(n_prop)
         prop = rng.normal(0.0, float(displacement), (n_prop, 2)) if mode == mh.MODE_DISPLACE else zone.sample(rng, n_prop)
-        mh.mh_run(g, int(t), logH, invw, nb, F, fgeo, mut, state, int(mode), float(log_beta_area), pick, accept, np.ascontiguousarray(prop), box, sat, A, dA, mark, touched, ctr)
+        mh.mh_run(
+            g,
+            int(t),
+            logH,
+            invw,
+            nb,
+            F,
+            fgeo,
+            mut,
+            state,
+            int(mode),
+            float(log_beta_area),
+            pick,
+            accept,
+            np.ascontiguousarray(prop),
+            box,
+            sat,
+            A,
+            dA,
+            mark,
+            touched,
+            ctr,
+        )
 
     conv = convergence
     history: list[float] = []
@@ -600,8 +651,18 @@ def _chain(
     m = int(state[0]) if best_state is None else len(best_state[0])
     ids = mut[:m].copy() if best_state is None else best_state[0]
     pos = g.pos[ids, :2].copy() if best_state is None else best_state[1]
-    stats = {"proposals": int(done * n_el), "sweeps": done, "births": int(state[1]), "deaths": int(state[2]), "moves": int(state[3]), "count": m, "valid_start": int(valid),
-             "convergence": history, "best_sweeps": None if best_state is None else best_state[2], "error": min(history) if history else math.inf}
+    stats = {
+        "proposals": int(done * n_el),
+        "sweeps": done,
+        "births": int(state[1]),
+        "deaths": int(state[2]),
+        "moves": int(state[3]),
+        "count": m,
+        "valid_start": int(valid),
+        "convergence": history,
+        "best_sweeps": None if best_state is None else best_state[2],
+        "error": min(history) if history else math.inf,
+    }
     if mode == mh.MODE_DISPLACE:
         # final log ratio of each element among the others (for the move tool's discard threshold)
         lr = mh.log_ratio_at(g, logH, invw, nb, F, fgeo, pos, ids)
@@ -642,7 +703,22 @@ def _run_type(
     R = 1 if (convergence is None or targets is None or init is not None) else convergence.chains(n_el)
 
     def one(chain_rng):
-        return _chain(fixed_xy, fixed_kind, zone, region_extent, t, tables, n_star, sweeps, mode, chain_rng, init=init, targets=targets, convergence=convergence, **kwargs)
+        return _chain(
+            fixed_xy,
+            fixed_kind,
+            zone,
+            region_extent,
+            t,
+            tables,
+            n_star,
+            sweeps,
+            mode,
+            chain_rng,
+            init=init,
+            targets=targets,
+            convergence=convergence,
+            **kwargs,
+        )
 
     if R == 1:
         outs = [one(rng)]
@@ -664,8 +740,6 @@ def _run_type(
             best = out
     best[2]["chains"] = R
     return best
-
-
 
 
 # =============================================================================================
@@ -762,8 +836,21 @@ def synthesize(
         if targets is not None:
             targets = _factor_targets(targets, tm, model, world, zone, (rx0, rx1, ry0, ry1), field_, tables[2])
         pos, _, stats = _run_type(
-            world.xy[in_region], world.kind[in_region], zone, (rx0, rx1, ry0, ry1), t, tables, n_star, sweeps, mode, rng, field=field_, log_beta_area=lba,
-            saturation=tm.saturation, targets=targets, convergence=convergence,
+            world.xy[in_region],
+            world.kind[in_region],
+            zone,
+            (rx0, rx1, ry0, ry1),
+            t,
+            tables,
+            n_star,
+            sweeps,
+            mode,
+            rng,
+            field=field_,
+            log_beta_area=lba,
+            saturation=tm.saturation,
+            targets=targets,
+            convergence=convergence,
         )
         att = _sample_attributes((attributes or {}).get(tname), len(pos), rng)
         world = world.added(pos, t, **att)
@@ -896,8 +983,13 @@ def calibrate(
         targets = [d for d in color.active_descriptors(t) if isinstance(d, PCF)]
         factors = [d for d in color.active_descriptors(t) if not isinstance(d, PCF)]
         proj = project if project is not None else (lambda d, h: h)
-        tm = TypeModel(t, lam[t], {d.b: (d.bin_width, proj(d, _start_table(d, initial, t))) for d in targets}, factors,
-                       targets={d.b: (d.bin_width, np.asarray(d.values, dtype=np.float64).copy()) for d in targets} or None)
+        tm = TypeModel(
+            t,
+            lam[t],
+            {d.b: (d.bin_width, proj(d, _start_table(d, initial, t))) for d in targets},
+            factors,
+            targets={d.b: (d.bin_width, np.asarray(d.values, dtype=np.float64).copy()) for d in targets} or None,
+        )
         kappa = math.inf if raw else (SATURATION if saturation is None else float(saturation))
         if raw:  # the thesis as written: h = g, a fixed number of sweeps
             tm.targets = None
@@ -914,8 +1006,22 @@ def calibrate(
             counts = []
             last = np.zeros((0, 2))
             for _ in range(repeats):
-                pos, _, st = _run_type(placed_xy, placed_k, window, ext, ti, tables, n_star, sweeps, mode, seed_rng, log_beta_area=(tmod.log_beta or math.log(lam[t])) + math.log(side * side),
-                                       saturation=tmod.saturation, targets=_targets_array(tmod, types, tables[2], lam), convergence=convergence)
+                pos, _, st = _run_type(
+                    placed_xy,
+                    placed_k,
+                    window,
+                    ext,
+                    ti,
+                    tables,
+                    n_star,
+                    sweeps,
+                    mode,
+                    seed_rng,
+                    log_beta_area=(tmod.log_beta or math.log(lam[t])) + math.log(side * side),
+                    saturation=tmod.saturation,
+                    targets=_targets_array(tmod, types, tables[2], lam),
+                    convergence=convergence,
+                )
                 counts.append(len(pos))
                 last = pos
                 for d in targets:
@@ -928,7 +1034,9 @@ def calibrate(
         def error(gs: dict) -> float:
             if not gs:
                 return 0.0
-            e = [np.abs(_smooth(gs[b], half[b], frozen[b]) - _smooth(tgt[b], half[b], frozen[b]))[~frozen[b]].mean() for b in gs if (~frozen[b]).any()]
+            e = [
+                np.abs(_smooth(gs[b], half[b], frozen[b]) - _smooth(tgt[b], half[b], frozen[b]))[~frozen[b]].mean() for b in gs if (~frozen[b]).any()
+            ]
             if not e:
                 return 0.0
             return float(np.mean(e))
@@ -969,8 +1077,22 @@ def calibrate(
         report["types"][t] = {"iteration": best[2], "error": best[0], "history": history, "count_ratio": best[3] / max(n_star, 1)}
         # the calibrated pattern of t becomes a fixed lower type for the next types
         ctab = model_tables(chosen, types)
-        pos, _, _ = _run_type(placed_xy, placed_k, window, ext, ti, ctab, n_star, sweeps, mode, rng, log_beta_area=(chosen.log_beta or math.log(lam[t])) + math.log(side * side),
-                              saturation=chosen.saturation, targets=_targets_array(chosen, types, ctab[2], lam), convergence=convergence)
+        pos, _, _ = _run_type(
+            placed_xy,
+            placed_k,
+            window,
+            ext,
+            ti,
+            ctab,
+            n_star,
+            sweeps,
+            mode,
+            rng,
+            log_beta_area=(chosen.log_beta or math.log(lam[t])) + math.log(side * side),
+            saturation=chosen.saturation,
+            targets=_targets_array(chosen, types, ctab[2], lam),
+            convergence=convergence,
+        )
         placed_xy = np.vstack([placed_xy, pos])
         placed_k = np.concatenate([placed_k, np.full(len(pos), ti, dtype=np.int32)])
     report["seconds"] = time.perf_counter() - t_start

@@ -128,7 +128,15 @@ def stroke_dabs(stroke, radius: float, spacing: float | None = None) -> np.ndarr
 
 
 def brush(
-    world: World, color: Color, stroke, radius: float, *, spacing: float | None = None, rng: np.random.Generator, sweeps: int | None = None, graph: str | None = None
+    world: World,
+    color: Color,
+    stroke,
+    radius: float,
+    *,
+    spacing: float | None = None,
+    rng: np.random.Generator,
+    sweeps: int | None = None,
+    graph: str | None = None,
 ) -> tuple[World, dict]:
     """Brush ``color`` along ``stroke`` (Fig. 3.21): dabs of ``radius``, influence = previous dabs.
 
@@ -158,7 +166,14 @@ def brush(
             continue
         ts = time.perf_counter()
         world, rep = synthesize(world, model, D, influence=done, rng=rng, sweeps=sweeps, attributes=color.attributes)
-        dabs.append({"center": [float(c[0]), float(c[1])], "area": D.area, "added": sum(v["count"] for v in rep["types"].values()), "seconds": time.perf_counter() - ts})
+        dabs.append(
+            {
+                "center": [float(c[0]), float(c[1])],
+                "area": D.area,
+                "added": sum(v["count"] for v in rep["types"].values()),
+                "seconds": time.perf_counter() - ts,
+            }
+        )
         done = disc if done is None else done.union(disc)
     if not dabs:
         raise BadInput(f"the brush stroke never touches the world extent {list(world.extent)}")
@@ -166,7 +181,15 @@ def brush(
 
 
 def gradient(
-    world: World, color_a: Color, color_b: Color, zone: Zone, slices: int, *, axis: str | None = None, rng: np.random.Generator, sweeps: int | None = None
+    world: World,
+    color_a: Color,
+    color_b: Color,
+    zone: Zone,
+    slices: int,
+    *,
+    axis: str | None = None,
+    rng: np.random.Generator,
+    sweeps: int | None = None,
 ) -> tuple[World, dict]:
     """Paint a gradient from ``color_a`` to ``color_b`` across the rectangle ``zone`` in ``slices`` slices (Fig. 3.22).
 
@@ -200,7 +223,14 @@ def gradient(
         world, rep = synthesize(world, c.model, S, influence=prev, rng=rng, sweeps=sweeps, attributes=c.attributes)
         rep_slices.append({"t": t, "counts": {k: v["count"] for k, v in rep["types"].items()}})
         prev = S
-    return world, {"tool": "gradient", "from": color_a.name, "to": color_b.name, "axis": axis, "slices": rep_slices, "seconds": time.perf_counter() - t0}
+    return world, {
+        "tool": "gradient",
+        "from": color_a.name,
+        "to": color_b.name,
+        "axis": axis,
+        "slices": rep_slices,
+        "seconds": time.perf_counter() - t0,
+    }
 
 
 # =============================================================================================
@@ -300,7 +330,9 @@ def stretch(
         graphs.append(type(g)(g.type, _swap(G) if sw else G, g.closed))
     ex0, ex1, ey0, ey1 = world.extent
     extent = (ex0, ex1, ey0, ey1 + amount) if sw else (ex0, ex1 + amount, ey0, ey1)
-    stretched = World(extent, list(world.types), new_xy, world.kind, world.angle, world.radius, world.mark, world.ids, graphs, dict(world.maps), world.next_id)
+    stretched = World(
+        extent, list(world.types), new_xy, world.kind, world.angle, world.radius, world.mark, world.ids, graphs, dict(world.maps), world.next_id
+    )
     gap_uv = np.vstack([np.column_stack([us, vs]), np.column_stack([us[::-1] + amount, vs[::-1]])])
     gap = polygon_zone(_swap(gap_uv) if sw else gap_uv)
     influence = rect_zone(rx0, ry0, rx1, ry1 + amount) if sw else rect_zone(rx0, ry0, rx1 + amount, ry1)
@@ -324,8 +356,17 @@ def stretch(
 
 
 def move(
-    world: World, zone: Zone, by=None, *, rng: np.random.Generator, color: Color | None = None, path=None, steps: int | None = None,
-    sweeps: int = 4, step: float = 0.25, settle: int = 20,
+    world: World,
+    zone: Zone,
+    by=None,
+    *,
+    rng: np.random.Generator,
+    color: Color | None = None,
+    path=None,
+    steps: int | None = None,
+    sweeps: int = 4,
+    step: float = 0.25,
+    settle: int = 20,
 ) -> tuple[World, dict]:
     """Move the elements inside ``zone`` by ``by = (dx, dy)`` (or along ``path``) in small steps, keeping their color (Fig. 3.24).
 

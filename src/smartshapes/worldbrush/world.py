@@ -264,8 +264,17 @@ class World:
     # --- editing (every method returns a new World) ----------------------------------------------
     def copy(self) -> World:
         return World(
-            self.extent, list(self.types), self.xy, self.kind, self.angle, self.radius, self.mark, self.ids,
-            [g.copy() for g in self.graphs], dict(self.maps), self.next_id,
+            self.extent,
+            list(self.types),
+            self.xy,
+            self.kind,
+            self.angle,
+            self.radius,
+            self.mark,
+            self.ids,
+            [g.copy() for g in self.graphs],
+            dict(self.maps),
+            self.next_id,
         )
 
     def __deepcopy__(self, memo) -> World:
@@ -277,8 +286,17 @@ class World:
         if keep.dtype == bool and keep.shape != (len(self),):
             raise BadInput(f"subset mask must have shape ({len(self)},), got {keep.shape}")
         return World(
-            self.extent, list(self.types), self.xy[keep], self.kind[keep], self.angle[keep], self.radius[keep],
-            self.mark[keep], self.ids[keep], [g.copy() for g in self.graphs], dict(self.maps), self.next_id,
+            self.extent,
+            list(self.types),
+            self.xy[keep],
+            self.kind[keep],
+            self.angle[keep],
+            self.radius[keep],
+            self.mark[keep],
+            self.ids[keep],
+            [g.copy() for g in self.graphs],
+            dict(self.maps),
+            self.next_id,
         )
 
     def with_types(self, types: Iterable[str]) -> World:
@@ -311,12 +329,17 @@ class World:
         kind = np.broadcast_to(np.asarray(kind, dtype=np.int32), (n,))
         ids = np.arange(self.next_id, self.next_id + n, dtype=np.int64)
         w = World(
-            self.extent, list(self.types),
-            np.vstack([self.xy, xy]), np.concatenate([self.kind, kind]),
+            self.extent,
+            list(self.types),
+            np.vstack([self.xy, xy]),
+            np.concatenate([self.kind, kind]),
             np.concatenate([self.angle, _column(angle, n, "angle")]),
             np.concatenate([self.radius, _column(radius, n, "radius")]),
             np.concatenate([self.mark, _column(mark, n, "mark")]),
-            np.concatenate([self.ids, ids]), [g.copy() for g in self.graphs], dict(self.maps), self.next_id + n,
+            np.concatenate([self.ids, ids]),
+            [g.copy() for g in self.graphs],
+            dict(self.maps),
+            self.next_id + n,
         )
         return w
 
