@@ -107,3 +107,60 @@ def test_flows_follow_the_drainage_area_at_any_cell_size(cell):
     assert flows[-1] <= 0.02 * area_km2 * 1.0001
     assert flows[-1] >= 0.02 * area_km2 * 0.3
     assert not failures(measure_scene(R))
+
+
+# ------------------------------------------------------------------------------------------
+# Sparse control points (issue 13, item 6): the channels drawn as a user would draw them
+# ------------------------------------------------------------------------------------------
+
+
+def test_simplify_channel_keeps_the_ends_the_bends_and_the_depressions():
+    from smartshapes.examples.waterfall_scene import simplify_channel
+
+    # an L-shaped channel of 10 m cells: 40 cells east, then 40 cells south
+    xy = np.array([(10.0 * i, 0.0) for i in range(40)] + [(390.0, -10.0 * k) for k in range(1, 41)])
+    off = np.zeros(len(xy))
+    K = simplify_channel(xy, off, np.full(len(xy), 5.0))
+    assert K[0] == 0 and K[-1] == len(xy) - 1 and 39 in K  # the corner is a control point
+    assert len(K) <= 8  # two straight runs need few points (the spline check adds a few at the bend)
+    off[60:64] = 1.2  # a filled pit: the water stands 1.2 m above the terrain there
+    K2 = simplify_channel(xy, off, np.full(len(xy), 5.0), tol_offset=0.5)
+    assert any(60 <= k < 64 for k in K2)
+    # the cardinal spline through the kept points stays within the tolerance of every cell
+    from smartshapes.examples.waterfall_scene import _poly_dist
+    from smartshapes.waterfalls.controllers import cardinal_spline
+
+    dense, _ = cardinal_spline(xy[K2], 64)
+    assert _poly_dist(xy, dense).max() <= 5.0
+
+
+def test_simplify_channel_splits_spans_whose_spline_crosses_nodata_or_climbs():
+    from smartshapes.examples.waterfall_scene import simplify_channel
+
+    xy = np.column_stack([10.0 * np.arange(50), np.zeros(50)])
+    tol = np.full(50, 5.0)
+    assert len(simplify_channel(xy, np.zeros(50), tol)) == 2
+    hole = lambda P: np.abs(P[:, 0] - 245.0) > 3.0  # noqa: E731  a nodata gap the chord would cross
+    K = simplify_channel(xy, np.zeros(50), tol, ok=hole)
+    assert len(K) > 2
+    # a bank the straight chord would climb: the terrain under the spline 5 m above the profile
+    height = np.linspace(200.0, 150.0, 50)
+    ground = lambda P: np.interp(P[:, 0], xy[:, 0], height) + 5.0 * (np.abs(P[:, 0] - 250.0) < 15.0)  # noqa: E731
+    K = simplify_channel(xy, np.zeros(50), tol, height=height, tol_height=1.0, ground=ground)
+    assert len(K) > 2
+
+
+def test_example_controllers_are_sparse_where_the_grid_resolves_the_channel(dem):
+    """On a grid finer than the channel's relief (the Front Range SRTM resampled to 23 m cells),
+    the contacts need at most 60 % of one point per D8 cell; the scene still meets every target."""
+    from scipy import ndimage
+
+    T0 = dem("frontrange")
+    zz = ndimage.zoom(T0.z, 512 / T0.shape[0], order=1)
+    dx, dy = T0.hm.cell_size
+    T = metric_terrain(Heightmap(zz, cell_size=(dx * T0.shape[1] / zz.shape[1], dy * T0.shape[0] / zz.shape[0]), source="frontrange x3.6"))
+    net = example_network(T, seed=0)
+    dense = example_network(T, seed=0, spacing=1)  # one control point per D8 cell
+    pts = lambda n: sum(len(c.points) for c in n.controllers.values() if c.type == "contact")  # noqa: E731
+    assert pts(net) <= 0.6 * pts(dense)
+    assert not failures(measure_scene(build_scene(net, T)))

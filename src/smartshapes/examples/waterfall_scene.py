@@ -12,9 +12,18 @@ for cells of 1 m to 100 m:
    and rises until the channel tree has at most ``max_controllers`` reaches (one reach = from a
    channel head or junction to the next junction or outlet): the controllers are on the main
    channels;
-4. each reach becomes contact controllers through **every cell centre** of its D8 path, on the
-   *filled* terrain (``offset = filled - terrain``), so the water lies on the drainage: the
-   slope correction then has almost nothing left to do;
+4. each reach becomes contact controllers on the *filled* terrain (``offset = filled -
+   terrain``), so the water lies on the drainage, with **sparse control points**, as a user
+   would draw them (:func:`simplify_channel`): Douglas-Peucker on the D8 path, a cell kept
+   where the path bends by more than ``tolerance`` cells (or a quarter of the channel's width),
+   where the filled height or its offset leaves the interpolation between the kept ones by more
+   than ``tolerance_height`` / ``tolerance_offset`` metres, and where the cardinal spline
+   through the kept points would leave that tolerance, climb a bank or cross nodata; the ends
+   (confluences, falls, pool rims) are always kept. The scene's ``start_spacing`` is 1: the
+   fine path is the spline sampled every detail size, not displaced further (the example has
+   already read the path from the drainage; on a coarse DEM the midpoint displacement of
+   Eq. 4.3 would climb the banks). ``spacing=1`` gives the previous scene, a point on every
+   cell;
 5. along a reach, a **filled depression** (cells where the filled surface is more than
    ``pond_depth`` above the terrain) becomes a **pool** at its spill level when it is at most
    ``max_pool_depth`` deep and its contour is clean (up to ``max_pools`` of them, the largest
@@ -255,6 +264,115 @@ def _region_contour(mask: np.ndarray, hm, valid: np.ndarray, max_points: int = 1
     return pts
 
 
+def _seg_dist(P: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Distance (m,) of points P (m, 2) to the segment [A, B] (2,)."""
+    ab = B - A
+    L2 = float(ab @ ab)
+    t = np.clip(((P - A) @ ab) / L2, 0.0, 1.0) if L2 > 0 else np.zeros(P.shape[0])
+    return np.hypot(*(P - (A + t[:, None] * ab)).T)
+
+
+def _poly_dist(P: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """Distance (m,) of points P (m, 2) to the polyline Q (k, 2)."""
+    A, B = Q[:-1], Q[1:]
+    ab = B - A
+    L2 = np.maximum((ab**2).sum(axis=1), 1e-300)
+    t = np.clip(((P[:, None, :] - A[None]) * ab[None]).sum(axis=2) / L2[None], 0.0, 1.0)
+    d = P[:, None, :] - (A[None] + t[..., None] * ab[None])
+    return np.sqrt((d**2).sum(axis=2)).min(axis=1)
+
+
+def simplify_channel(xy: np.ndarray, offset: np.ndarray, tol: np.ndarray, *, tol_offset: float = 0.5, height: np.ndarray | None = None, tol_height: float = 1.0, max_gap: float = np.inf, tension: float = 0.0, ok=None, ground=None, samples: int = 16) -> np.ndarray:
+    """Indices of the cells of a channel path kept as control points, as a user would draw them.
+
+    Douglas-Peucker (Ramer 1972; Douglas & Peucker 1973) on the path, then a check of the
+    cardinal spline through the kept points:
+
+    1. a span ``[i, j]`` keeps its farthest cell ``k`` when ``k`` is more than ``tol[k]`` (m)
+       from the chord, or its ``offset`` (m above the terrain, the filled height) differs by
+       more than ``tol_offset`` from the offsets interpolated along the span, or the span is
+       longer than ``max_gap`` metres of path (then its middle cell);
+    2. the spline through the kept points is sampled (``samples`` per span) and a span is
+       split again at its farthest cell while one of its cells lies more than ``tol`` from the
+       spline (a Catmull-Rom spline overshoots at a sharp bend) or, when ``ok`` is given, one
+       of its samples fails ``ok`` (nodata, off the grid).
+
+    Parameters
+    ----------
+    xy : (n, 2) float
+        Cell centres along the channel (metres), upstream first; the ends are always kept
+        (they are the confluences, falls and pool rims of the network).
+    offset : (n,) float
+        Height of the water above the terrain at each cell (m).
+    tol : (n,) float
+        Horizontal tolerance per cell (m): half a cell, or a quarter of the channel's width
+        where it is wider.
+    ok : callable, optional
+        ``ok(points (m, 2)) -> (m,) bool``.
+
+    Returns
+    -------
+    (k,) int, increasing, first 0 and last n - 1.
+    """
+    from smartshapes.waterfalls.controllers import cardinal_spline
+
+    xy = np.asarray(xy, dtype=np.float64)
+    n = xy.shape[0]
+    if n <= 2:
+        return np.arange(n)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    keep = np.zeros(n, bool)
+    keep[[0, n - 1]] = True
+    stack = [(0, n - 1)]
+    while stack:  # 1. Douglas-Peucker with the offset and gap criteria
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        mid = np.arange(i + 1, j)
+        dh = _seg_dist(xy[mid], xy[i], xy[j]) / tol[mid]
+        f = (s[mid] - s[i]) / max(s[j] - s[i], 1e-12)
+        dv = np.abs(offset[mid] - (offset[i] + f * (offset[j] - offset[i]))) / tol_offset
+        score = np.maximum(dh, dv)
+        if height is not None:
+            score = np.maximum(score, np.abs(height[mid] - (height[i] + f * (height[j] - height[i]))) / tol_height)
+        k = int(np.argmax(score))
+        if score[k] <= 1.0:
+            if s[j] - s[i] <= max_gap:
+                continue
+            k = int(np.argmin(np.abs(s[mid] - 0.5 * (s[i] + s[j]))))
+        k = int(mid[k])
+        keep[k] = True
+        stack += [(i, k), (k, j)]
+    for _ in range(n):  # 2. the spline through them
+        K = np.flatnonzero(keep)
+        if K.size >= n:
+            break
+        dense, _ = cardinal_spline(xy[K], samples, tension=tension)
+        good = ok(dense) if ok is not None else np.ones(dense.shape[0], bool)
+        gz = ground(dense) if ground is not None else None
+        added = False
+        for a in range(K.size - 1):
+            i, j = int(K[a]), int(K[a + 1])
+            if j - i < 2:
+                continue
+            Q = dense[a * samples : (a + 1) * samples + 1]
+            mid = np.arange(i + 1, j)
+            d = _poly_dist(xy[mid], Q) / tol[mid]
+            bad = not good[a * samples : (a + 1) * samples + 1].all()
+            if ground is not None and not bad:
+                # the terrain under the spline against the channel's own profile at the same
+                # fraction of the span's path length (no climbing onto a bank)
+                sq = s[i] + (s[j] - s[i]) * np.arange(samples + 1) / samples
+                bad = bool(np.nanmax(np.abs(gz[a * samples : (a + 1) * samples + 1] - np.interp(sq, s, height))) > tol_height)
+            if d.max() > 1.0 or bad:
+                k = int(mid[np.argmax(d)]) if d.max() > 1.0 else (i + j) // 2
+                keep[k] = True
+                added = True
+        if not added:
+            break
+    return np.flatnonzero(keep)
+
+
 def example_network(
     terrain,
     *,
@@ -267,6 +385,11 @@ def example_network(
     pond_depth: float = 1.5,
     max_pool_depth: float = 12.0,
     max_pools: int = 4,
+    tolerance: float = 0.5,
+    tolerance_offset: float = 0.5,
+    tolerance_height: float | None = 1.0,
+    refine_spacing: float = 1.0,
+    max_gap: float = np.inf,
 ):
     """A controller network following the terrain's main drainage (see the module docstring).
 
@@ -279,7 +402,16 @@ def example_network(
     max_controllers : int
         Most channel reaches (each may be split at a fall, a pool or a cut).
     spacing : int, optional
-        Cells between control points along a reach (default 1: every cell of the D8 path).
+        Cells between control points along a reach (1: every cell of the D8 path). By default
+        the path is simplified instead (:func:`simplify_channel`), as a user would draw it.
+    tolerance : float
+        Cells: how far the spline through the kept control points may leave the D8 path (or a
+        quarter of the channel's width where that is more).
+    tolerance_offset : float
+        Metres: how far the filled height of a dropped cell may leave the heights interpolated
+        between the kept ones.
+    max_gap : float
+        Most cells of path between two control points.
     falls : int
         Most free falls with their plunge pools.
     fall_grade : float, optional
@@ -309,7 +441,7 @@ def example_network(
     rows, cols = hm.shape
     if min(rows, cols) < 8:
         raise BadInput(f"{hm.source}: the terrain is too small for an example network ({rows} x {cols} cells; need 8 x 8)")
-    step = max(1, int(spacing)) if spacing else 1
+    step = max(1, int(spacing)) if spacing else None
     dx, dy = (float(v) for v in hm.cell_size)
     cell = float(np.sqrt(dx * dy))
     f, down, acc = d8_accumulation(hm.z, hm.cell_size)
@@ -332,6 +464,8 @@ def example_network(
     xs, ys = hm.cell_centers()
     XS, YS = np.meshgrid(xs, ys)
     net = ControllerNetwork()
+    if step is None:
+        net.params = net.params.with_(start_spacing=float(refine_spacing))
     params = net.params
 
     def rc(q: int) -> tuple[int, int]:
@@ -466,13 +600,27 @@ def example_network(
     # --- controllers -----------------------------------------------------------------------------
     n_ctrl = 0
     n_fall = 0
+    path_cells: dict[str, list[int]] = {}  # contact id -> the D8 cells it was drawn through
     pool_ctrl_done: set[str] = set()
 
+    def on_data(pts: np.ndarray) -> np.ndarray:
+        r_, c_ = terrain.cell_of(pts)
+        return terrain.inside(pts) & valid[r_, c_] & np.isfinite(terrain.height(pts))
+
     def sample(cells: list[int]) -> list[int]:
-        idx = list(range(0, len(cells), step))
-        if idx[-1] != len(cells) - 1:
-            idx.append(len(cells) - 1)
-        return [cells[k] for k in idx]
+        if step is not None:
+            idx = list(range(0, len(cells), step))
+            if idx[-1] != len(cells) - 1:
+                idx.append(len(cells) - 1)
+            return [cells[k] for k in idx]
+        if len(cells) <= 2:
+            return list(cells)
+        RC = np.array([rc(q) for q in cells])
+        P = np.column_stack([xs[RC[:, 1]], ys[RC[:, 0]]])
+        width = params.width_coef * (runoff * area[RC[:, 0], RC[:, 1]] / 1e6) ** params.width_exp
+        tol = np.maximum(tolerance * cell, 0.25 * width)
+        K = simplify_channel(P, fill[RC[:, 0], RC[:, 1]], tol, tol_offset=tolerance_offset, height=f[RC[:, 0], RC[:, 1]] if tolerance_height else None, tol_height=tolerance_height or 1.0, max_gap=max_gap * cell, tension=params.tension, ok=on_data, ground=terrain.height if tolerance_height else None)
+        return [cells[k] for k in K]
 
     def on_ring(q: int) -> bool:
         r, c = rc(q)
@@ -503,6 +651,7 @@ def example_network(
         if len(names) >= 2:
             n_ctrl += 1
             net.add_controller(Controller(f"c{n_ctrl}", "contact", tuple(names)))
+            path_cells[f"c{n_ctrl}"] = list(cells)
         if pc["end"] == "fall" and names:
             top, bot = pc["fall"]
             tname, bname = pid(top), pid(bot)
@@ -595,10 +744,11 @@ def example_network(
             continue  # fed from upstream: Eqs. 4.1-4.2 give its flow
         # the area just above its end (its end may be a junction, whose area counts the
         # other branches too)
-        last = c.points[-2] if len(c.points) > 2 else c.points[-1]
-        if c.type == "free_fall" or len(c.points) == 2:
-            last = c.points[0]
-        q = cell_of_point.get(last, cell_of_point.get(c.points[0]))
+        q = cell_of_point.get(c.points[0])
+        path = path_cells.get(c.id.split(".")[0])
+        end = cell_of_point.get(c.points[-1])
+        if c.type == "contact" and path is not None and end in path:
+            q = path[max(path.index(end) - 1, 0)]
         a_m2 = float(area.flat[q]) if q is not None else float(thr)
         c.flow = max(runoff * a_m2 / 1e6, 1e-6)
     from smartshapes.waterfalls.hydraulics import build_hydraulic_graph
