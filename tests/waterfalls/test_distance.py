@@ -33,3 +33,19 @@ def test_feature_cells_are_at_distance_zero_pointing_at_themselves():
     d, r, c = edt(f)
     assert d[2, 3] == 0 and (r[2, 3], c[2, 3]) == (2, 3)
     assert d[4, 0] == 0 and (r[4, 0], c[4, 0]) == (4, 0)
+
+
+def test_the_sparse_brushfire_reaches_the_same_cells_with_the_same_distances():
+    from smartshapes.waterfalls.distance import border_cells, nearest_within, nearest_within_sparse, water_border
+
+    rng = np.random.default_rng(5)
+    src = rng.random((60, 70)) < 0.01
+    allowed = rng.random((60, 70)) > 0.1
+    d, near = nearest_within(src, allowed, (2.0, 3.0), 14.0)
+    cells, ds, ns = nearest_within_sparse(np.flatnonzero(src), allowed, (2.0, 3.0), 14.0)
+    reached = np.isfinite(d.ravel())
+    assert np.array_equal(np.sort(cells), np.flatnonzero(reached))
+    np.testing.assert_allclose(ds, d.ravel()[cells])
+    assert np.array_equal(ns, near.ravel()[cells])
+    water = rng.random((60, 70)) < 0.05
+    assert np.array_equal(np.sort(border_cells(water, np.flatnonzero(water))), np.flatnonzero(water_border(water)))

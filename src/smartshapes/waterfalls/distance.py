@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["edt", "nearest_within", "water_border"]
+__all__ = ["edt", "nearest_within", "nearest_within_sparse", "water_border", "border_cells"]
 
 
 @nb.njit(cache=True, parallel=True)
@@ -199,6 +199,137 @@ def _brushfire(src_r, src_c, allowed, dx, dy, radius, dist, near):
                             cap *= 2
                     q[tail] = rr * cols + cc
                     tail += 1
+
+
+@nb.njit(cache=True)
+def _brushfire_flat(src, allowed, rows, cols, dx, dy, radius, dist, near1):
+    """The brushfire of :func:`_brushfire` on flat arrays; ``near1`` is the nearest source + 1
+    (0: not reached), so both arrays may start lazily zeroed. Returns the reached cells."""
+    n = src.size
+    cap = max(4 * n, 1024)
+    q = np.empty(cap, dtype=np.int64)
+    out = np.empty(cap, dtype=np.int64)
+    m = 0
+    head = 0
+    tail = 0
+    for k in range(n):
+        p = src[k]
+        if near1[p] == 0:
+            out[m] = p
+            m += 1
+        dist[p] = 0.0
+        near1[p] = p + 1
+        q[tail] = p
+        tail += 1
+    r2max = radius * radius
+    while head < tail:
+        p = q[head]
+        head += 1
+        r = p // cols
+        c = p - r * cols
+        s = near1[p] - 1
+        sr = s // cols
+        sc = s - sr * cols
+        for dr in range(-1, 2):
+            rr = r + dr
+            if rr < 0 or rr >= rows:
+                continue
+            for dc in range(-1, 2):
+                cc = c + dc
+                if (dr == 0 and dc == 0) or cc < 0 or cc >= cols:
+                    continue
+                qq = rr * cols + cc
+                if not allowed[qq]:
+                    continue
+                ex = (cc - sc) * dx
+                ey = (rr - sr) * dy
+                d2 = ex * ex + ey * ey
+                if d2 > r2max:
+                    continue
+                d = np.sqrt(d2)
+                first = near1[qq] == 0
+                if first or d < dist[qq] - 1e-12:
+                    if first:
+                        if m == out.size:
+                            o2 = np.empty(2 * out.size, dtype=np.int64)
+                            o2[:m] = out[:m]
+                            out = o2
+                        out[m] = qq
+                        m += 1
+                    dist[qq] = d
+                    near1[qq] = s + 1
+                    if tail == cap:
+                        if head > cap // 2:  # compact
+                            q[: tail - head] = q[head:tail]
+                            tail -= head
+                            head = 0
+                        else:
+                            q2 = np.empty(2 * cap, dtype=np.int64)
+                            q2[:tail] = q[:tail]
+                            q = q2
+                            cap *= 2
+                    q[tail] = qq
+                    tail += 1
+    return out[:m]
+
+
+def nearest_within_sparse(src: np.ndarray, allowed: np.ndarray, cell: tuple[float, float], radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`nearest_within` for the reached cells only: its cost is the band's, not the grid's.
+
+    Parameters
+    ----------
+    src : (k,) int
+        Flat indices of the source cells.
+    allowed : (rows, cols) bool
+    cell, radius
+        As :func:`nearest_within`.
+
+    Returns
+    -------
+    cells : (m,) int64
+        Flat indices of the reached cells (sources included), in the order they were reached.
+    dist : (m,) float64
+        Their distance to the nearest source.
+    near : (m,) int64
+        Flat index of that source.
+    """
+    rows, cols = allowed.shape
+    n = rows * cols
+    dist = np.zeros(n)  # lazily zeroed (calloc): only the pages the fire reaches are touched
+    near1 = np.zeros(n, dtype=np.int64)
+    cells = _brushfire_flat(np.asarray(src, dtype=np.int64), np.ascontiguousarray(allowed, dtype=np.bool_).reshape(-1), rows, cols, float(cell[0]), float(cell[1]), float(radius), dist, near1)
+    return cells, dist[cells], near1[cells] - 1
+
+
+@nb.njit(cache=True)
+def _border_flat(water, wi, rows, cols, mark):
+    out = np.empty(max(8 * wi.size, 1), dtype=np.int64)
+    m = 0
+    for k in range(wi.size):
+        p = wi[k]
+        r = p // cols
+        c = p - r * cols
+        for dr in range(-1, 2):
+            rr = r + dr
+            if rr < 0 or rr >= rows:
+                continue
+            for dc in range(-1, 2):
+                cc = c + dc
+                if cc < 0 or cc >= cols:
+                    continue
+                qq = rr * cols + cc
+                if not water[qq] and not mark[qq]:
+                    mark[qq] = 1
+                    out[m] = qq
+                    m += 1
+    return out[:m]
+
+
+def border_cells(water: np.ndarray, wi: np.ndarray) -> np.ndarray:
+    """Flat indices of the non-water cells touching (8-neighbours) the water cells ``wi``."""
+    rows, cols = water.shape
+    mark = np.zeros(rows * cols, dtype=np.uint8)
+    return _border_flat(np.ascontiguousarray(water, dtype=np.bool_).reshape(-1), np.asarray(wi, dtype=np.int64), rows, cols, mark)
 
 
 def nearest_within(sources: np.ndarray, allowed: np.ndarray, cell: tuple[float, float], radius: float) -> tuple[np.ndarray, np.ndarray]:

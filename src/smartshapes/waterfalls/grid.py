@@ -97,6 +97,15 @@ class TerrainGrid:
             self._valid = v
         return v
 
+    @property
+    def all_valid(self) -> bool:
+        """True when no cell is nodata (computed once)."""
+        v = getattr(self, "_all_valid", None)
+        if v is None:
+            v = bool(self.valid.all())
+            self._all_valid = v
+        return v
+
     def inside(self, xy: np.ndarray) -> np.ndarray:
         """(n,) bool: points within the grid's cell-centre rectangle."""
         xy = np.atleast_2d(np.asarray(xy, dtype=np.float64))

@@ -55,7 +55,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from smartshapes.waterfalls.distance import edt, nearest_within, water_border
+from smartshapes.waterfalls.band import solve_band
+from smartshapes.waterfalls.distance import border_cells, edt, nearest_within_sparse
 from smartshapes.waterfalls.mesh import PART_KINDS
 from smartshapes.waterfalls.poisson import PoissonHierarchy, PoissonInfo
 
@@ -98,42 +99,56 @@ class TerrainAdaptation:
 
 
 def _constraints(z, valid, water, surface, halfwidth, depth, cell, params, sizes, *, bed=None, coverage=None, kind=None, max_raise=None):
-    """Dirichlet values, masks and change bounds on one region (all arrays the region's shape).
+    """Dirichlet values, constrained cells and change bounds on one region.
 
-    Sparse: the dense work is one distance transform and a few mask comparisons; values are
-    computed on the water, bank and band cells only. Returns ``(value, water, bank, free,
-    lo, hi)`` where ``lo <= d <= hi`` bounds the change of every cell (module docstring).
+    Sparse: beyond a pass over the water mask, every step visits the water, bank and band cells
+    only (two brushfires). Arrays are the region's shape and C-contiguous. Returns ``(value, lo,
+    hi, wi, bi, fi)``: float32 maps (lazily zeroed, 0 off the band) of the values and of the
+    bounds ``lo <= d <= hi`` on the change of every cell (module docstring), and the flat
+    indices of the riverbed (water), bank and free (band) cells.
     """
     c = float(np.sqrt(cell[0] * cell[1]))
     t = float(params.bank_transition)
+    N = z.size
+    zf, sf, df = z.reshape(-1), surface.reshape(-1), depth.reshape(-1)
     water = water & valid
+    wi = np.flatnonzero(water)
     # distance to the nearest water cell, within the influence distance only (a brushfire: its
     # cost is the band's, not the grid's)
-    d_out, near_w = nearest_within(water, valid, cell, sizes["influence"] + c)
-    dry = valid & ~water
-    bank = dry & (d_out <= sizes["bank_width"])
-    free = dry & ~bank & (d_out <= sizes["influence"])
-    value = np.zeros(z.shape, dtype=np.float32)
-    lo = np.zeros(z.shape, dtype=np.float32)
-    hi = np.zeros(z.shape, dtype=np.float32)
-    cols = z.shape[1]
-    wi = np.flatnonzero(water)
+    cells, d_c, near_c = nearest_within_sparse(wi, valid, cell, sizes["influence"] + c)
+    dry = ~water.reshape(-1)[cells]
+    cells, d_c, near_c = cells[dry], d_c[dry], near_c[dry]
+    is_bank = d_c <= sizes["bank_width"]
+    is_free = ~is_bank & (d_c <= sizes["influence"])
+    value = np.zeros(N, dtype=np.float32)
+    lo = np.zeros(N, dtype=np.float32)
+    hi = np.zeros(N, dtype=np.float32)
     if wi.size:
-        zw = z.flat[wi]
-        sw = surface.flat[wi]
-        zeta = np.maximum(np.nan_to_num(depth.flat[wi], nan=0.0), 0.0)
-        cov = np.ones(wi.size) if coverage is None else np.clip(coverage.flat[wi], 0.0, 1.0)
-        bedd = np.zeros(wi.size) if bed is None else np.nan_to_num(bed.flat[wi], nan=0.0).astype(np.float64)
-        pool = np.ones(wi.size, bool) if bed is None else (kind.flat[wi] == PART_KINDS.index("pool") if kind is not None else np.zeros(wi.size, bool))
+        zw = zf[wi]
+        sw = sf[wi]
+        zeta = np.maximum(np.nan_to_num(df[wi], nan=0.0), 0.0)
+        cov = np.ones(wi.size) if coverage is None else np.clip(coverage.reshape(-1)[wi], 0.0, 1.0)
+        bedd = np.zeros(wi.size) if bed is None else np.nan_to_num(bed.reshape(-1)[wi], nan=0.0).astype(np.float64)
+        pool = (
+            np.ones(wi.size, bool)
+            if bed is None
+            else (kind.reshape(-1)[wi] == PART_KINDS.index("pool") if kind is not None else np.zeros(wi.size, bool))
+        )
         if pool.any():
             # pools (and every water cell when no bed map is given): the triangular profile of
             # the distance to the shore, zeta * min(1, dist / halfwidth)
-            border = water_border(water)
-            reach = float(np.nanmax(halfwidth.flat[wi])) + 2 * c
-            d_in, _ = nearest_within(border, water | border, cell, reach)
-            dist = d_in.flat[wi[pool]]
+            border = border_cells(water, wi)
+            reach = float(np.nanmax(halfwidth.reshape(-1)[wi])) + 2 * c
+            allowed = water.copy().reshape(-1)
+            allowed[border] = True
+            b_cells, b_d, _ = nearest_within_sparse(border, allowed.reshape(water.shape), cell, reach)
+            d_in = np.full(wi.size, np.inf)
+            at = np.searchsorted(wi, b_cells)
+            hit = (at < wi.size) & (wi[np.minimum(at, wi.size - 1)] == b_cells)
+            d_in[at[hit]] = b_d[hit]
+            dist = d_in[pool]
             dist = np.maximum(np.where(np.isfinite(dist), dist, reach) - 0.5 * c, 0.25 * c)
-            hw = np.maximum(np.nan_to_num(halfwidth.flat[wi[pool]], nan=c), c)
+            hw = np.maximum(np.nan_to_num(halfwidth.reshape(-1)[wi[pool]], nan=c), c)
             amp = np.where(bedd[pool] > 0, np.minimum(bedd[pool], zeta[pool]), zeta[pool])  # the pool's carved profile depth
             bedd[pool] = amp * np.minimum(1.0, dist / hw) * cov[pool]
         # the cell's mean height: its wet part on the riverbed, its dry part on its own terrain
@@ -141,33 +156,32 @@ def _constraints(z, valid, water, surface, halfwidth, depth, cell, params, sizes
         # deeper pool), never deeper than zeta (1 + bank_transition) below it
         target = sw - bedd + (1.0 - cov) * np.maximum(zw - sw, 0.0)
         target = np.minimum(target, zw)
-        lo.flat[wi] = -zeta * (1.0 + t)
-        value.flat[wi] = np.maximum(target - zw, lo.flat[wi])
-    bi = np.flatnonzero(bank)
+        low = -zeta * (1.0 + t)
+        lo[wi] = low
+        value[wi] = np.maximum(target - zw, low)
+    bi, near_b, d_b = cells[is_bank], near_c[is_bank], d_c[is_bank]
     if bi.size:
         # banks (4.2.2.4): at least the nearest water's surface, rising outwards by
         # bank_slope per metre from the water's edge (up to zeta_near): a one-sided constraint,
         # "the terrain just outside the water is higher than its border"; never lowered
-        near = near_w.flat[bi]
-        bound = t * np.nan_to_num(depth.flat[near], nan=0.0)
+        zeta_n = np.nan_to_num(df[near_b], nan=0.0)
+        bound = t * zeta_n
         up = bound if max_raise is None else np.minimum(bound, max_raise)
-        lo.flat[bi] = 0.0
-        hi.flat[bi] = up
-        zeta_n = np.nan_to_num(depth.flat[near], nan=0.0)
-        rise = np.minimum(params.bank_slope * np.maximum(d_out.flat[bi] - 0.5 * c, 0.0), zeta_n)
-        value.flat[bi] = np.clip(surface.flat[near] + rise - z.flat[bi], 0.0, up)
-    fi = np.flatnonzero(free)
+        hi[bi] = up
+        rise = np.minimum(params.bank_slope * np.maximum(d_b - 0.5 * c, 0.0), zeta_n)
+        value[bi] = np.clip(sf[near_b] + rise - zf[bi], 0.0, up)
+    fi, near_f, d_f = cells[is_free], near_c[is_free], d_c[is_free]
     if fi.size:
         # the band: harmonic between the banks and the far field; bounded like the banks; warm
         # start the water's offset from the terrain fading to 0 at the influence distance
-        near = near_w.flat[fi]
-        bound = t * np.nan_to_num(depth.flat[near], nan=0.0)
+        bound = t * np.nan_to_num(df[near_f], nan=0.0)
         up = bound if max_raise is None else np.minimum(bound, max_raise)
-        lo.flat[fi] = -bound
-        hi.flat[fi] = up
-        fade = (sizes["influence"] - d_out.flat[fi]) / max(sizes["influence"] - sizes["bank_width"], 1e-9)
-        value.flat[fi] = np.clip((surface.flat[near] - z.flat[fi]) * np.clip(fade, 0.0, 1.0), -bound, up)
-    return value, water, bank, free, lo, hi
+        lo[fi] = -bound
+        hi[fi] = up
+        fade = (sizes["influence"] - d_f) / max(sizes["influence"] - sizes["bank_width"], 1e-9)
+        value[fi] = np.clip((sf[near_f] - zf[fi]) * np.clip(fade, 0.0, 1.0), -bound, up)
+    shape = z.shape
+    return value.reshape(shape), lo.reshape(shape), hi.reshape(shape), wi, bi, fi
 
 
 def _max_raise(W, params) -> float | None:
@@ -219,7 +233,7 @@ def adapt_terrain(
     h0, h1 = max(c0 - infl_cells, 0), min(c1 + infl_cells, cols)
     reg = (slice(g0, g1), slice(h0, h1))
     valid_r = terrain.valid[reg]
-    value, water, bank, free, lo, hi = _constraints(
+    value, lo, hi, wi, bi, fi = _constraints(
         z_full[reg],
         valid_r,
         maps.water[reg],
@@ -234,12 +248,26 @@ def adapt_terrain(
         kind=maps.kind[reg],
         max_raise=_max_raise(W, params),
     )
+    rshape = value.shape
+
+    def mask(idx: np.ndarray) -> np.ndarray:
+        m = np.zeros(rshape[0] * rshape[1], dtype=bool)  # lazily zeroed
+        m[idx] = True
+        return m.reshape(rshape)
+
+    water, bank, free = mask(wi), mask(bi), mask(fi)
     timings["constraints"] = time.perf_counter() - t0
-    # crop to the window
-    wr = (slice(r0 - g0, r1 - g0), slice(c0 - h0, c1 - h0))
-    x = np.ascontiguousarray(value[wr])
-    free_w, valid_w = free[wr], valid_r[wr]
-    if previous is not None:
+    t1 = time.perf_counter()
+    if previous is None:
+        # the whole grid: everything by flat indices (the region is the grid)
+        x = value
+        valid_w = valid_r
+        solve_idx, fixed_idx = fi, np.concatenate([wi, bi])
+    else:
+        # crop to the window; its frame is fixed to the previous solution
+        wr = (slice(r0 - g0, r1 - g0), slice(c0 - h0, c1 - h0))
+        x = np.ascontiguousarray(value[wr])
+        free_w, valid_w = free[wr], valid_r[wr]
         prev_d = np.nan_to_num(previous.deformation[r0:r1, c0:c1]).astype(np.float32)
         frame = np.zeros(free_w.shape, bool)
         if r0 > 0:
@@ -252,21 +280,30 @@ def adapt_terrain(
             frame[:, -1] = True
         frame &= free_w
         x[free_w] = prev_d[free_w]  # warm start, and the frame's Dirichlet values
-        solve_free = free_w & ~frame
-    else:
-        solve_free = free_w
-    t1 = time.perf_counter()
-    H = PoissonHierarchy(valid_w, valid_w & ~solve_free)
-    info = H.solve(x, tol=tol)
-    lo_w, hi_w = lo[wr], hi[wr]
-    bounded_w = solve_free & ((x < lo_w) | (x > hi_w))
-    np.clip(x, lo_w, hi_w, out=x, where=solve_free)  # the band stays within its bound too
-    bounded_w |= ~solve_free & valid_w & ((x <= lo_w + 1e-6) & (lo_w < 0) | (x >= hi_w - 1e-6) & (hi_w > 0))
+        solve_idx = np.flatnonzero(free_w & ~frame)
+        fixed_idx = np.flatnonzero((water[wr] | bank[wr] | frame) & valid_w)
+        lo, hi = np.ascontiguousarray(lo[wr]), np.ascontiguousarray(hi[wr])
+    # the band is narrow (the influence distance on each side of the water): conjugate
+    # gradients on its cells alone; a wide free region falls back on the multigrid
+    info = solve_band(valid_w, solve_idx, x, tol=tol)
+    if not info.converged:
+        fixed = np.ones(valid_w.shape, bool)
+        fixed.reshape(-1)[solve_idx] = False
+        info = PoissonHierarchy(valid_w, valid_w & fixed).solve(x, tol=tol)
+    xf, lof, hif = x.reshape(-1), lo.reshape(-1), hi.reshape(-1)
+    bnd = np.zeros(xf.size, dtype=bool)
+    xs, ls, hs = xf[solve_idx], lof[solve_idx], hif[solve_idx]
+    bnd[solve_idx] = (xs < ls) | (xs > hs)
+    xf[solve_idx] = np.clip(xs, ls, hs)  # the band stays within its bound too
+    xs, ls, hs = xf[fixed_idx], lof[fixed_idx], hif[fixed_idx]
+    bnd[fixed_idx] = ((xs <= ls + 1e-6) & (ls < 0)) | ((xs >= hs - 1e-6) & (hs > 0))
+    bounded_w = bnd.reshape(x.shape)
     timings["solve"] = time.perf_counter() - t1
+    all_valid = terrain.all_valid
     if previous is not None:
         d = previous.deformation.copy()
         bed_m, bank_m, free_m = previous.bed.copy(), previous.bank.copy(), previous.free.copy()
-        bnd_m = previous.bounded.copy()  # type: ignore[union-attr]  # unchecked: a previous adaptation without `bounded` would fail here
+        bnd_m = previous.bounded.copy()
         bnd_m[r0:r1, c0:c1] = bounded_w
         d[r0:r1, c0:c1] = np.where(valid_w, x, np.nan)
         bed_m[r0:r1, c0:c1] = water[wr]
@@ -274,7 +311,8 @@ def adapt_terrain(
         free_m[r0:r1, c0:c1] = free_w
     else:
         d = x.astype(np.float64)
-        d[~valid_w] = np.nan
+        if not all_valid:
+            d[~valid_w] = np.nan
         bed_m, bank_m, free_m = water, bank, free
         bnd_m = bounded_w
     carved = z_full + d
