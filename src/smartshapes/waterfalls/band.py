@@ -25,6 +25,7 @@ import math
 import numba as nb
 import numpy as np
 
+from smartshapes.waterfalls.distance import scratch
 from smartshapes.waterfalls.poisson import PoissonInfo
 
 __all__ = ["solve_band"]
@@ -197,9 +198,10 @@ def solve_band(valid: np.ndarray, free_idx: np.ndarray, x: np.ndarray, *, tol: f
     if n == 0:
         return PoissonInfo(0, 0.0, 1, 0, True, 0, [0.0])
     xf = x.reshape(-1)
-    pos = np.zeros(rows * cols, dtype=np.int64)  # lazily zeroed: only the band's pages are touched
+    pos = scratch("band_pos", rows * cols, np.int64)
     pos[free_idx] = np.arange(1, n + 1)
     nbr, deg, b, anchored = _system(free_idx, np.ascontiguousarray(valid).reshape(-1), pos, xf, rows, cols)
+    pos[free_idx] = 0
     active = _reach(nbr, anchored)
     xb = xf[free_idx].astype(np.float64)
     hist = np.zeros(max_iter + 1)

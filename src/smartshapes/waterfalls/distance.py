@@ -9,6 +9,8 @@ cells ``(dx, dy)``. About 80 ms for a 2048 x 2048 grid on two busy cores, where
 
 from __future__ import annotations
 
+import threading
+
 import numba as nb
 import numpy as np
 
@@ -201,6 +203,25 @@ def _brushfire(src_r, src_c, allowed, dx, dy, radius, dist, near):
                     tail += 1
 
 
+_SCRATCH = threading.local()
+
+
+def scratch(name: str, n: int, dtype) -> np.ndarray:
+    """An all-zero (n,) work array kept between calls (per thread), which the caller must return all zero.
+
+    On a loaded machine a fresh full-grid array costs more than the sparse work done in it (its
+    pages are faulted in and zeroed: 6-15 ms for 32 MB here); a kept one costs nothing.
+    """
+    pool = getattr(_SCRATCH, "pool", None)
+    if pool is None:
+        pool = _SCRATCH.pool = {}
+    key = (name, np.dtype(dtype).str)
+    a = pool.get(key)
+    if a is None or a.size < n:
+        a = pool[key] = np.zeros(n, dtype=dtype)
+    return a[:n]
+
+
 @nb.njit(cache=True)
 def _brushfire_flat(src, allowed, rows, cols, dx, dy, radius, dist, near1):
     """The brushfire of :func:`_brushfire` on flat arrays; ``near1`` is the nearest source + 1
@@ -273,7 +294,9 @@ def _brushfire_flat(src, allowed, rows, cols, dx, dy, radius, dist, near1):
     return out[:m]
 
 
-def nearest_within_sparse(src: np.ndarray, allowed: np.ndarray, cell: tuple[float, float], radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def nearest_within_sparse(
+    src: np.ndarray, allowed: np.ndarray, cell: tuple[float, float], radius: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`nearest_within` for the reached cells only: its cost is the band's, not the grid's.
 
     Parameters
@@ -295,10 +318,22 @@ def nearest_within_sparse(src: np.ndarray, allowed: np.ndarray, cell: tuple[floa
     """
     rows, cols = allowed.shape
     n = rows * cols
-    dist = np.zeros(n)  # lazily zeroed (calloc): only the pages the fire reaches are touched
-    near1 = np.zeros(n, dtype=np.int64)
-    cells = _brushfire_flat(np.asarray(src, dtype=np.int64), np.ascontiguousarray(allowed, dtype=np.bool_).reshape(-1), rows, cols, float(cell[0]), float(cell[1]), float(radius), dist, near1)
-    return cells, dist[cells], near1[cells] - 1
+    dist = scratch("dist", n, np.float64)
+    near1 = scratch("near1", n, np.int64)
+    cells = _brushfire_flat(
+        np.asarray(src, dtype=np.int64),
+        np.ascontiguousarray(allowed, dtype=np.bool_).reshape(-1),
+        rows,
+        cols,
+        float(cell[0]),
+        float(cell[1]),
+        float(radius),
+        dist,
+        near1,
+    )
+    out = cells, dist[cells], near1[cells] - 1
+    near1[cells] = 0  # the scratch goes back all zero
+    return out
 
 
 @nb.njit(cache=True)
@@ -328,8 +363,10 @@ def _border_flat(water, wi, rows, cols, mark):
 def border_cells(water: np.ndarray, wi: np.ndarray) -> np.ndarray:
     """Flat indices of the non-water cells touching (8-neighbours) the water cells ``wi``."""
     rows, cols = water.shape
-    mark = np.zeros(rows * cols, dtype=np.uint8)
-    return _border_flat(np.ascontiguousarray(water, dtype=np.bool_).reshape(-1), np.asarray(wi, dtype=np.int64), rows, cols, mark)
+    mark = scratch("mark", rows * cols, np.uint8)
+    out = _border_flat(np.ascontiguousarray(water, dtype=np.bool_).reshape(-1), np.asarray(wi, dtype=np.int64), rows, cols, mark)
+    mark[out] = 0
+    return out
 
 
 def nearest_within(sources: np.ndarray, allowed: np.ndarray, cell: tuple[float, float], radius: float) -> tuple[np.ndarray, np.ndarray]:

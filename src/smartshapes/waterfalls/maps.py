@@ -54,6 +54,7 @@ import numba as nb
 import numpy as np
 
 from smartshapes.waterfalls.classification import APPEARANCE, POOL_TYPE
+from smartshapes.waterfalls.distance import scratch
 from smartshapes.waterfalls.mesh import PART_KINDS, IntegrationMesh
 from smartshapes.waterfalls.network import WaterfallNetwork
 
@@ -64,18 +65,47 @@ CHANNELS = ("surface", "vx", "vy", "foam", "rocks", "waves", "particles", "halfw
 
 
 @nb.njit(cache=True)
-def _raster_cov(tri, vals, bedv, ftype, fpart, fkind, rows, cols, r0, r1, c0, c1, k, out, type_map, part_map, kind_map, bits, centre, vol):
+def _sample_span(A0, Ay, Ax, B0, By, Bx, C0, Cy, Cx, y, c, k):
+    """First and last sample column (0..k-1) of cell column ``c`` inside the triangle at height ``y``.
+
+    The barycentric weights are linear in x along the sample row: each of ``w >= -1e-9`` is a
+    half-line, their intersection an interval (empty: first > last)."""
+    xlo = -np.inf
+    xhi = np.inf
+    for W0, Wy, Wx in ((A0, Ay, Ax), (B0, By, Bx), (C0, Cy, Cx)):
+        cst = W0 + Wy * y + 1e-9
+        if Wx > 0.0:
+            xlo = max(xlo, -cst / Wx)
+        elif Wx < 0.0:
+            xhi = min(xhi, -cst / Wx)
+        elif cst < 0.0:
+            return 1, 0
+    # sample sj sits at x = c - 0.5 + (sj + 0.5) / k
+    j0 = 0 if xlo == -np.inf else max(0, int(np.ceil((xlo - c + 0.5) * k - 0.5 - 1e-12)))
+    j1 = k - 1 if xhi == np.inf else min(k - 1, int(np.floor((xhi - c + 0.5) * k - 0.5 + 1e-12)))
+    return j0, j1
+
+
+@nb.njit(cache=True)
+def _raster_cov(tri, vals, bedv, ftype, fpart, fkind, r0, r1, c0, c1, k, out, type_map, part_map, kind_map, bits, centre, vol, mark):
     """Scan-convert triangles (F, 3, 2) with k x k samples per cell (fractional coverage).
 
-    ``bits`` (h, w) uint64 gets one bit per covered sample (the union over all triangles, so
-    overlapping parts are not counted twice); ``vol`` (h, w) the sum over newly covered samples
-    of the interpolated ``bedv`` (riverbed depth x section), divided by ``k^2`` at the end by
-    the caller. The channels ``out`` take the barycentric interpolation at the cell centre: of
-    the last triangle covering the centre, else (the centre is dry: a sub-cell stream, or a
-    border cell) of the last triangle covering any sample, its weights clamped to the triangle.
+    ``bits`` (h * w,) uint64 gets one bit per covered sample (the union over all triangles, so
+    overlapping parts are not counted twice); ``vol`` (h * w,) the sum over newly covered
+    samples of the interpolated ``bedv`` (riverbed depth x section), divided by ``k^2`` by the
+    caller. Each sample row of a cell is one interval of the triangle (:func:`_sample_span`),
+    so a cell costs ``k`` interval tests, not ``k^2`` point tests. The channels ``out`` take the
+    barycentric interpolation at the cell centre: of the last triangle covering the centre, else
+    (the centre is dry: a sub-cell stream, or a border cell) of the last triangle covering any
+    sample, its weights clamped to the triangle. ``mark`` (h * w,) uint8 (zero on entry) marks
+    the cells some sample of which is covered; returns their flat window indices, in the order
+    first covered.
     """
     K = vals.shape[2]
+    w = c1 - c0
     inv = 1.0 / k
+    touched = np.empty(1024, dtype=np.int64)
+    m = 0
     for f in range(tri.shape[0]):
         ra, ca = tri[f, 0, 0], tri[f, 0, 1]
         rb, cb = tri[f, 1, 0], tri[f, 1, 1]
@@ -83,6 +113,11 @@ def _raster_cov(tri, vals, bedv, ftype, fpart, fkind, rows, cols, r0, r1, c0, c1
         den = (rb - ra) * (cc - ca) - (cb - ca) * (rc - ra)
         if abs(den) < 1e-14:
             continue
+        # wb = ((y - ra)(cc - ca) - (x - ca)(rc - ra)) / den, wc = ((rb - ra)(x - ca) - (cb - ca)(y - ra)) / den
+        By, Bx, B0 = (cc - ca) / den, -(rc - ra) / den, (-ra * (cc - ca) + ca * (rc - ra)) / den
+        Cy, Cx, C0 = -(cb - ca) / den, (rb - ra) / den, (-(rb - ra) * ca + (cb - ca) * ra) / den
+        Ay, Ax, A0 = -By - Cy, -Bx - Cx, 1.0 - B0 - C0
+        g0, g1, g2 = bedv[f, 0], bedv[f, 1], bedv[f, 2]
         rlo = max(int(np.floor(min(ra, rb, rc) + 0.5)), r0)
         rhi = min(int(np.floor(max(ra, rb, rc) + 0.5)), r1 - 1)
         clo = max(int(np.floor(min(ca, cb, cc) + 0.5)), c0)
@@ -91,27 +126,37 @@ def _raster_cov(tri, vals, bedv, ftype, fpart, fkind, rows, cols, r0, r1, c0, c1
             for c in range(clo, chi + 1):
                 i = r - r0
                 j = c - c0
+                q = i * w + j
                 new = np.uint64(0)
                 got = False
                 acc = 0.0
+                old = bits[q]
                 for si in range(k):
                     y = r - 0.5 + (si + 0.5) * inv
-                    for sj in range(k):
-                        x = c - 0.5 + (sj + 0.5) * inv
-                        wb = ((y - ra) * (cc - ca) - (x - ca) * (rc - ra)) / den
-                        wc = ((rb - ra) * (x - ca) - (cb - ca) * (y - ra)) / den
-                        wa = 1.0 - wb - wc
-                        if wa < -1e-9 or wb < -1e-9 or wc < -1e-9:
-                            continue
-                        got = True
+                    j0, j1 = _sample_span(A0, Ay, Ax, B0, By, Bx, C0, Cy, Cx, y, c, k)
+                    if j0 > j1:
+                        continue
+                    got = True
+                    for sj in range(j0, j1 + 1):
                         bit = np.uint64(1) << np.uint64(si * k + sj)
-                        if (bits[i, j] & bit) == 0 and (new & bit) == 0:
+                        if (old & bit) == 0 and (new & bit) == 0:
                             new |= bit
-                            acc += wa * bedv[f, 0] + wb * bedv[f, 1] + wc * bedv[f, 2]
+                            x = c - 0.5 + (sj + 0.5) * inv
+                            wb = B0 + By * y + Bx * x
+                            wc = C0 + Cy * y + Cx * x
+                            acc += (1.0 - wb - wc) * g0 + wb * g1 + wc * g2
                 if not got:
                     continue
-                bits[i, j] |= new
-                vol[i, j] += acc
+                bits[q] = old | new
+                vol[q] += acc
+                if mark[q] == 0:
+                    mark[q] = 1
+                    if m == touched.size:
+                        t2 = np.empty(2 * m, dtype=np.int64)
+                        t2[:m] = touched
+                        touched = t2
+                    touched[m] = q
+                    m += 1
                 wb = ((r - ra) * (cc - ca) - (c - ca) * (rc - ra)) / den
                 wc = ((rb - ra) * (c - ca) - (cb - ca) * (r - ra)) / den
                 wa = 1.0 - wb - wc
@@ -128,8 +173,8 @@ def _raster_cov(tri, vals, bedv, ftype, fpart, fkind, rows, cols, r0, r1, c0, c1
                     wc /= t
                 else:
                     centre[i, j] = True
-                for q in range(K):
-                    out[q, i, j] = wa * vals[f, 0, q] + wb * vals[f, 1, q] + wc * vals[f, 2, q]
+                for qq in range(K):
+                    out[qq, i, j] = wa * vals[f, 0, qq] + wb * vals[f, 1, qq] + wc * vals[f, 2, qq]
                 if wa >= wb and wa >= wc:
                     type_map[i, j] = ftype[f, 0]
                 elif wb >= wc:
@@ -138,20 +183,7 @@ def _raster_cov(tri, vals, bedv, ftype, fpart, fkind, rows, cols, r0, r1, c0, c1
                     type_map[i, j] = ftype[f, 2]
                 part_map[i, j] = fpart[f]
                 kind_map[i, j] = fkind[f]
-
-
-@nb.njit(cache=True)
-def _popcount(bits):
-    out = np.zeros(bits.shape, dtype=np.int64)
-    for i in range(bits.shape[0]):
-        for j in range(bits.shape[1]):
-            b = bits[i, j]
-            n = 0
-            while b:
-                b &= b - np.uint64(1)
-                n += 1
-            out[i, j] = n
-    return out
+    return touched[:m]
 
 
 def samples_per_cell(mesh: IntegrationMesh, cell: float) -> int:
@@ -213,7 +245,8 @@ def rasterize_mesh(
     (the cell's mean riverbed depth below the surface: ``depth * section`` averaged over the
     whole cell, 0 on its dry part; pools give 0 here, see :mod:`.terrain`), ``centre`` (h, w)
     bool (the cell centre is under the water) plus ``type``, ``part`` and ``kind`` (h, w) int32
-    arrays (-1 where no sample is wet).
+    arrays (-1 where no sample is wet), ``touched`` the flat window indices of the cells some
+    sample of which is wet and ``channels`` the (K, h, w) array the :data:`CHANNELS` are views of.
     """
     rows, cols = terrain.shape
     r0, r1, c0, c1 = window if window is not None else (0, rows, 0, cols)
@@ -222,9 +255,10 @@ def rasterize_mesh(
     type_map = np.full((h, w), -1, dtype=np.int32)
     part_map = np.full((h, w), -1, dtype=np.int32)
     kind_map = np.full((h, w), -1, dtype=np.int32)
-    bits = np.zeros((h, w), dtype=np.uint64)
     centre = np.zeros((h, w), dtype=np.bool_)
-    vol = np.zeros((h, w), dtype=np.float64)
+    coverage = np.zeros((h, w), dtype=np.float32)
+    bed = np.zeros((h, w), dtype=np.float32)
+    touched = np.zeros(0, dtype=np.int64)
     k = int(samples) if samples is not None else samples_per_cell(mesh, terrain.cell)
     if mesh.faces.size:
         kinds = np.array([PART_KINDS.index(kk) for _, kk in mesh.parts])
@@ -252,15 +286,18 @@ def rasterize_mesh(
         )
         sec = a.get("section")
         bedv = (a["depth"] * (sec if sec is not None else 0.0))[F]
-        _raster_cov(
+        # work arrays kept between calls, returned all zero (a fresh full-grid array costs more
+        # than the covered cells' work)
+        bits = scratch("raster_bits", h * w, np.uint64)
+        vol = scratch("raster_vol", h * w, np.float64)
+        mark = scratch("raster_mark", h * w, np.uint8)
+        touched = _raster_cov(
             tri,
             per_vertex[F],
             np.ascontiguousarray(bedv),
             a["type"][F].astype(np.int32),
             mesh.face_part[sel][order].astype(np.int32),
             fkind[sel][order].astype(np.int32),
-            rows,
-            cols,
             r0,
             r1,
             c0,
@@ -273,17 +310,15 @@ def rasterize_mesh(
             bits,
             centre,
             vol,
+            mark,
         )
+        coverage.reshape(-1)[touched] = np.bitwise_count(bits[touched]) / float(k * k)
+        bed.reshape(-1)[touched] = vol[touched] / float(k * k)
+        bits[touched] = 0
+        vol[touched] = 0.0
+        mark[touched] = 0
     res = {name: out[q] for q, name in enumerate(CHANNELS)}
-    n = _popcount(bits)
-    res.update(
-        type=type_map,
-        part=part_map,
-        kind=kind_map,
-        coverage=(n / float(k * k)).astype(np.float32),
-        bed=(vol / float(k * k)).astype(np.float32),
-        centre=centre,
-    )
+    res.update(type=type_map, part=part_map, kind=kind_map, coverage=coverage, bed=bed, centre=centre, touched=touched, channels=out)
     return res
 
 
@@ -444,6 +479,61 @@ def masked_blur(channels: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndar
     _masked_blur_cells(ch, m, rr.astype(np.int64), cc.astype(np.int64), radius, wts, res)
     out[:, rr, cc] = res
     return out
+
+
+@nb.njit(cache=True)
+def _near_transitions_cells(vals, mask, wi, radius, mark):
+    """Like :func:`_near_transitions` for the mask cells ``wi`` (flat) only; ``mark`` (h * w,) uint8
+    zero on entry. Returns the marked cells (flat)."""
+    K = vals.shape[0]
+    rows, cols = mask.shape
+    out = np.empty(max(wi.size, 16), dtype=np.int64)
+    m = 0
+    for n in range(wi.size):
+        r = wi[n] // cols
+        c = wi[n] - r * cols
+        edge = False
+        for dr, dc in ((1, 0), (0, 1)):
+            rr = r + dr
+            cc = c + dc
+            if rr < rows and cc < cols and mask[rr, cc]:
+                for k in range(K):
+                    if vals[k, rr, cc] != vals[k, r, c]:
+                        edge = True
+                        break
+            if edge:
+                break
+        if not edge:
+            continue
+        for rr in range(max(r - radius, 0), min(r + radius + 2, rows)):
+            for cc in range(max(c - radius, 0), min(c + radius + 2, cols)):
+                q = rr * cols + cc
+                if mask[rr, cc] and mark[q] == 0:
+                    mark[q] = 1
+                    if m == out.size:
+                        o2 = np.empty(2 * m, dtype=np.int64)
+                        o2[:m] = out
+                        out = o2
+                    out[m] = q
+                    m += 1
+    return out[:m]
+
+
+def blur_in_place(ch: np.ndarray, mask: np.ndarray, cells: np.ndarray, sigma: float) -> None:
+    """:func:`masked_blur` of channels (K, h, w) float32 in place (a view is fine), its work on the
+    listed mask cells (flat indices) only."""
+    if sigma <= 0 or cells.size == 0:
+        return
+    radius = max(1, int(np.ceil(3.0 * sigma)))
+    wts = np.exp(-0.5 * (np.arange(radius + 1) / sigma) ** 2)
+    m = np.ascontiguousarray(mask, dtype=np.bool_)
+    mark = scratch("blur_mark", mask.size, np.uint8)
+    hit = _near_transitions_cells(ch, m, np.asarray(cells, dtype=np.int64), radius, mark)
+    mark[hit] = 0
+    rr, cc = np.divmod(hit, mask.shape[1])
+    res = np.empty((ch.shape[0], hit.size))
+    _masked_blur_cells(ch, m, rr, cc, radius, wts, res)
+    ch[:, rr, cc] = res
 
 
 def masked_gaussian(values: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
@@ -736,7 +826,7 @@ def _particles_map(particles: np.ndarray, water: np.ndarray, mesh: IntegrationMe
             out = np.zeros((1,) + sh, dtype=np.float32)
             part = np.full(sh, -1, dtype=np.int32)
             z = np.zeros(F.shape[0], np.int32)
-            tri = np.stack([row[F], col[F]], axis=-1)  # type: ignore[index]
+            tri = np.stack([row[F], col[F]], axis=-1)
             _raster(
                 tri,
                 pf[F][:, :, None],
@@ -773,30 +863,30 @@ def build_maps(mesh: IntegrationMesh, W: WaterfallNetwork, terrain, params, *, w
     r0, r1, c0, c1 = window
     t0 = time.perf_counter()
     ras = rasterize_mesh(mesh, terrain, window=window)
-    valid_w = terrain.valid[r0:r1, c0:c1]
-    wet = ras["part"] >= 0
-    ras["coverage"][~valid_w] = 0.0
-    ras["bed"][~valid_w] = 0.0
+    wcols = c1 - c0
+    touched = ras["touched"]  # every cell some sample of which is wet (all of them have a part)
+    ok = terrain.valid[r0:r1, c0:c1].reshape(-1)[touched]
+    centre = ras["centre"].reshape(-1)[touched]
     # a water cell: its centre is under the water (the thesis's top-down rendering at cell
     # centres); the fringe cells that a shore or a sub-cell stream only touches keep their
-    # coverage but stay dry land (their centre, where the terrain is sampled, is dry)
-    fringe = wet & ~ras["centre"]
+    # coverage but stay dry land (their centre, where the terrain is sampled, is dry); nodata is
+    # never water, even under the mesh
+    dry = touched[~(centre & ok)]
     for k in ("part", "kind", "type"):
-        ras[k][fringe] = -1
-    wi = np.flatnonzero(ras["part"] >= 0)
-    dry = wi[~valid_w.flat[wi]]  # nodata is never water, even under the mesh
-    for k in ("part", "kind", "type"):
-        ras[k].flat[dry] = -1
-    wi = np.setdiff1d(wi, dry, assume_unique=True)
-    water = ras["part"] >= 0
-    wcols = c1 - c0
-    parts = ras["part"].flat[wi]
+        ras[k].reshape(-1)[dry] = -1
+    for k in ("coverage", "bed"):
+        ras[k].reshape(-1)[touched[~ok]] = 0.0
+    ras["bed"].reshape(-1)[dry] = 0.0  # pools: set below
+    wi = np.sort(touched[centre & ok])
+    water = np.zeros((r1 - r0, wcols), dtype=bool)
+    water.reshape(-1)[wi] = True
+    parts = ras["part"].reshape(-1)[wi]
     order = np.argsort(parts, kind="stable")
     bounds = np.flatnonzero(np.diff(parts[order])) + 1
     groups = {}
     for seg in np.split(order, bounds) if order.size else []:
         cells = wi[seg]
-        groups[int(ras["part"].flat[cells[0]])] = (cells // wcols, cells % wcols)
+        groups[int(parts[seg[0]])] = (cells // wcols, cells % wcols)
     t_raster = time.perf_counter() - t0
     cell = terrain.cell
     xs, ys = terrain.hm.cell_centers()
@@ -820,7 +910,7 @@ def build_maps(mesh: IntegrationMesh, W: WaterfallNetwork, terrain, params, *, w
             d = np.hypot(X - p[0], Y - p[1])
             near = sub & (d <= max(0.5 * width, 1.5 * cell))
             if not near.any():
-                k = np.argmin(np.where(sub, d, np.inf))  # type: ignore[assignment]
+                k = np.argmin(np.where(sub, d, np.inf))
                 near = np.zeros_like(sub)
                 near.flat[k] = True
             forced |= near
@@ -842,7 +932,7 @@ def build_maps(mesh: IntegrationMesh, W: WaterfallNetwork, terrain, params, *, w
         vx[a0:a1, b0:b1][sub] = V[0][sub]
         vy[a0:a1, b0:b1][sub] = V[1][sub]
     t2 = time.perf_counter()
-    app = masked_blur(np.stack([foam, rocks, waves]), water, params.filter_cells)
+    blur_in_place(ras["channels"][3:6], water, wi, params.filter_cells)  # foam, rocks, waves
     particles = _particles_map(particles, water, mesh, terrain, window, params.filter_cells, hot_pools)
     return ParameterMaps(
         water=water,
@@ -850,15 +940,15 @@ def build_maps(mesh: IntegrationMesh, W: WaterfallNetwork, terrain, params, *, w
         kind=ras["kind"],
         type=ras["type"],
         part=ras["part"],
-        foam=app[0],
-        rocks=app[1],
-        waves=app[2],
+        foam=foam,
+        rocks=rocks,
+        waves=waves,
         particles=particles,
-        speed=np.stack([vx, vy]),
+        speed=ras["channels"][1:3],  # vx, vy: one (2, h, w) view
         halfwidth=ras["halfwidth"],
         depth=ras["depth"],
         coverage=ras["coverage"],
-        bed=np.where(water, ras["bed"], 0.0).astype(np.float32),  # pools: set above
+        bed=ras["bed"],
         window=window,
         timings={"raster": t_raster, "speed": t2 - t1, "maps": time.perf_counter() - t2},
     )
