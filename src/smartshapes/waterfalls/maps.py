@@ -826,7 +826,7 @@ def _particles_map(particles: np.ndarray, water: np.ndarray, mesh: IntegrationMe
             out = np.zeros((1,) + sh, dtype=np.float32)
             part = np.full(sh, -1, dtype=np.int32)
             z = np.zeros(F.shape[0], np.int32)
-            tri = np.stack([row[F], col[F]], axis=-1)
+            tri = np.stack([row[F], col[F]], axis=-1)  # type: ignore[index]
             _raster(
                 tri,
                 pf[F][:, :, None],
@@ -910,7 +910,7 @@ def build_maps(mesh: IntegrationMesh, W: WaterfallNetwork, terrain, params, *, w
             d = np.hypot(X - p[0], Y - p[1])
             near = sub & (d <= max(0.5 * width, 1.5 * cell))
             if not near.any():
-                k = np.argmin(np.where(sub, d, np.inf))
+                k = np.argmin(np.where(sub, d, np.inf))  # type: ignore[assignment]
                 near = np.zeros_like(sub)
                 near.flat[k] = True
             forced |= near

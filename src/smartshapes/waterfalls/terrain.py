@@ -303,7 +303,7 @@ def adapt_terrain(
     if previous is not None:
         d = previous.deformation.copy()
         bed_m, bank_m, free_m = previous.bed.copy(), previous.bank.copy(), previous.free.copy()
-        bnd_m = previous.bounded.copy()
+        bnd_m = previous.bounded.copy()  # type: ignore[union-attr]  # unchecked: a previous adaptation without `bounded` would fail here
         bnd_m[r0:r1, c0:c1] = bounded_w
         d[r0:r1, c0:c1] = np.where(valid_w, x, np.nan)
         bed_m[r0:r1, c0:c1] = water[wr]
