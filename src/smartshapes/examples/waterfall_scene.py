@@ -282,7 +282,20 @@ def _poly_dist(P: np.ndarray, Q: np.ndarray) -> np.ndarray:
     return np.sqrt((d**2).sum(axis=2)).min(axis=1)
 
 
-def simplify_channel(xy: np.ndarray, offset: np.ndarray, tol: np.ndarray, *, tol_offset: float = 0.5, height: np.ndarray | None = None, tol_height: float = 1.0, max_gap: float = np.inf, tension: float = 0.0, ok=None, ground=None, samples: int = 16) -> np.ndarray:
+def simplify_channel(
+    xy: np.ndarray,
+    offset: np.ndarray,
+    tol: np.ndarray,
+    *,
+    tol_offset: float = 0.5,
+    height: np.ndarray | None = None,
+    tol_height: float = 1.0,
+    max_gap: float = np.inf,
+    tension: float = 0.0,
+    ok=None,
+    ground=None,
+    samples: int = 16,
+) -> np.ndarray:
     """Indices of the cells of a channel path kept as control points, as a user would draw them.
 
     Douglas-Peucker (Ramer 1972; Douglas & Peucker 1973) on the path, then a check of the
@@ -619,7 +632,18 @@ def example_network(
         P = np.column_stack([xs[RC[:, 1]], ys[RC[:, 0]]])
         width = params.width_coef * (runoff * area[RC[:, 0], RC[:, 1]] / 1e6) ** params.width_exp
         tol = np.maximum(tolerance * cell, 0.25 * width)
-        K = simplify_channel(P, fill[RC[:, 0], RC[:, 1]], tol, tol_offset=tolerance_offset, height=f[RC[:, 0], RC[:, 1]] if tolerance_height else None, tol_height=tolerance_height or 1.0, max_gap=max_gap * cell, tension=params.tension, ok=on_data, ground=terrain.height if tolerance_height else None)
+        K = simplify_channel(
+            P,
+            fill[RC[:, 0], RC[:, 1]],
+            tol,
+            tol_offset=tolerance_offset,
+            height=f[RC[:, 0], RC[:, 1]] if tolerance_height else None,
+            tol_height=tolerance_height or 1.0,
+            max_gap=max_gap * cell,
+            tension=params.tension,
+            ok=on_data,
+            ground=terrain.height if tolerance_height else None,
+        )
         return [cells[k] for k in K]
 
     def on_ring(q: int) -> bool:
