@@ -124,6 +124,25 @@ def test_every_adapter_builder_works_against_the_pinned_viser(ui):
         ui.set_camera((0, 0, 0), (0, 0, 0))
 
 
+def test_a_mesh_sent_again_is_skipped_and_new_geometry_updates_the_node_in_place(ui):
+    """Issue 18 item 11: identical content is not resent; a one-colour mesh with new vertices keeps
+    its node (an update of its arrays, no remove + add); another look builds a new node."""
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
+    F = np.array([[0, 1, 2]])
+    a = ui.add_mesh("/inc/m", V, F, color=(10, 20, 30))
+    sent = ui.sent_nodes
+    assert ui.add_mesh("/inc/m", V, F, color=(10, 20, 30)) is a and ui.sent_nodes == sent
+    b = ui.add_mesh("/inc/m", V + 1, F, color=(10, 20, 30))
+    assert b is a and ui.sent_nodes == sent + 1
+    assert np.allclose(a._handle.vertices, V + 1)
+    V4 = np.vstack([V, [[1, 1, 0]]])
+    F2 = np.array([[0, 1, 2], [1, 3, 2]])
+    assert ui.add_mesh("/inc/m", V4, F2, color=(10, 20, 30)) is a  # another vertex count: still in place
+    assert a._handle.faces.shape == (2, 3)
+    c = ui.add_mesh("/inc/m", V4, F2, color=(200, 20, 30))  # another colour: a new node
+    assert c is not a
+
+
 def test_only_the_adapter_imports_viser():
     import re
 

@@ -548,6 +548,25 @@ class _Sent:
     callbacks: dict = field(default_factory=dict)
 
 
+#: the light that stands in for viser's environment map (see :func:`_cheap_lighting`)
+FILL_LIGHT = "/_editor/fill_light"
+
+
+def _cheap_lighting(scene: Any) -> None:
+    """Lighting a software-rendered browser can afford (issue 18, item 11).
+
+    viser's defaults -- a directional light casting shadows over three cascades plus an HDRI
+    environment map on every physically based material -- cost most of a frame under SwiftShader
+    (measured on the 1,000-branch tree: ~1.2 s a frame, ~0.45 s without shadows and environment
+    map). The editor shows shapes to edit, not a render: the directional lights stay, without
+    shadows, and a hemisphere light replaces the environment map's soft fill so that surfaces
+    facing away from the key light keep their colours.
+    """
+    scene.configure_default_lights(True, cast_shadow=False)
+    scene.configure_environment_map(None)
+    scene.add_light_hemisphere(FILL_LIGHT, sky_color=(255, 255, 255), ground_color=(150, 150, 150), intensity=1.6)
+
+
 def _digest(*parts: Any) -> str:
     h = hashlib.blake2b(digest_size=16)
     for p in parts:
@@ -665,6 +684,7 @@ class ViserAdapter:
         core.port = int(core.server.get_port())
         core.guard.port = core.port
         core.server.scene.set_up_direction("+z")
+        _cheap_lighting(core.server.scene)
         return self.url
 
     def _start_runner(self) -> None:
@@ -1138,11 +1158,23 @@ class ViserAdapter:
             colors = colors.astype(np.uint8)
             if len(colors) and colors.shape[1] == 3 and (colors == colors[0]).all():
                 color, colors = tuple(int(c) for c in colors[0]), None  # one colour: a plain mesh, no GLB to encode and parse
-        digest = _digest("mesh", V, F, colors if colors is not None else _rgb(color), flat_shading, opacity, side, pose)
+        style = _digest("mesh-style", colors is None, _rgb(color) if colors is None else None, flat_shading, opacity, side, pose)
+        digest = style + ":" + _digest("mesh", V, F, colors if colors is not None else 0)
         with self._guard():
             cached = self._cached(name, digest)
             if cached is not None:
                 return cached
+            sent = self._sent.get(name)
+            if colors is None and sent is not None and sent.digest.startswith(style + ":") and isinstance(sent.node._handle, viser.MeshHandle):
+                # same node, same look, new geometry (a drag): update its arrays in place -- the
+                # browser refills the existing buffers instead of building a new mesh and material
+                h = sent.node._handle
+                with self.atomic():
+                    h.vertices = V
+                    h.faces = F
+                sent.digest = digest
+                self._count_send()
+                return sent.node
             if colors is None:
                 h = self._scene.add_mesh_simple(name, V, F, color=_rgb(color), flat_shading=flat_shading, opacity=opacity, side=side, **pose)
             else:
