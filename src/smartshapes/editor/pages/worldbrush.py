@@ -1,7 +1,7 @@
 """Worldbrush page: paint a world with learned distribution colors (thesis 3.3, Figs. 3.18-3.24).
 
 The world is seen from above: its maps and graphs as one ground image, its elements as one
-batch of flat discs per type (coloured as in :mod:`smartshapes.worldbrush.render`). Every tool
+cloud of flat round points per type (coloured as in :mod:`smartshapes.worldbrush.render`). Every tool
 is a mouse drag on the ground:
 
 * **pipette**: drag a rectangle; its color (named in *Color name*) is learned, calibrated and
@@ -36,6 +36,7 @@ three colors learned from it.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,7 +51,8 @@ from smartshapes.errors import BadFile, BadInput, EditorError, SmartShapesError
 __all__ = ["WorldbrushPage", "WorldbrushState", "TOOLS", "example_state"]
 
 TOOLS = ("brush", "paste", "pipette", "gradient", "stretch", "move")
-_DISC_SIDES = 8
+#: element colours on screen, relative to the render's (unlit points: no lighting washes them out)
+DISC_SHADE = 0.8
 #: calibration of colors the pipette learns or a palette file brings without a model (fast, as the CLI's)
 _CALIBRATION = dict(iterations=8, repeats=1)
 DEFAULT_PALETTE_FILE = "palette.json"
@@ -96,11 +98,11 @@ def example_state(seed: int = 0) -> WorldbrushState:
     return WorldbrushState(world, palette)
 
 
-def _disc_mesh(radius: float) -> tuple[np.ndarray, np.ndarray]:
-    a = np.linspace(0, 2 * np.pi, _DISC_SIDES, endpoint=False)
-    V = np.vstack([[0.0, 0.0, 0.0], np.column_stack([radius * np.cos(a), radius * np.sin(a), np.zeros(_DISC_SIDES)])])
-    F = np.array([[0, 1 + i, 1 + (i + 1) % _DISC_SIDES] for i in range(_DISC_SIDES)])
-    return V, F
+def _quantised(radius: float) -> float:
+    """``radius`` rounded to a step of 2^(1/8) (9 %): the disc size follows the element density,
+    and an edit that changes the count a little keeps the same size, so the browser only gets new
+    points, not a new node (issue 18, item 11)."""
+    return float(2.0 ** (round(8.0 * math.log2(radius)) / 8.0)) if radius > 0 else radius
 
 
 def _summary(rep: dict) -> str:
@@ -390,12 +392,12 @@ class WorldbrushPage(Page):
 
     # --- drawing -----------------------------------------------------------------------------------
     def redraw(self) -> None:
-        from smartshapes.worldbrush.render import render_world, type_color
+        from smartshapes.worldbrush.render import type_color
 
         with self.document.lock:
             st = self.state
             world = st.world
-            img = render_world(world, width=int(min(1024, max(256, 4 * (world.extent[1] - world.extent[0])))), show_elements=False)
+            img = self._ground_image(world)
             x0, x1, y0, y1 = world.extent
             kinds = [(t, world.xy[world.kind == i]) for i, t in enumerate(world.types)]
             names = st.palette.names()
@@ -406,7 +408,7 @@ class WorldbrushPage(Page):
         self.ground = self.ui.add_image(f"{self.root}/ground", img, W, H, position=((x0 + x1) / 2, (y0 + y1) / 2, 0.0))
         self.ground.on_drag(self._on_drag, coalesce=False)  # every pointer position is a stroke point
         lam = max(len(world), 1) / (W * H)
-        V, F = _disc_mesh(min(0.35 / math.sqrt(lam), 0.02 * max(W, H)))
+        radius = _quantised(min(0.35 / math.sqrt(lam), 0.02 * max(W, H)))
         drawn = set()
         for i, (t, P) in enumerate(kinds):
             name = f"{self.root}/elements/{i}"
@@ -414,9 +416,11 @@ class WorldbrushPage(Page):
                 self.ui.remove(name)
                 continue
             pos = np.column_stack([P, np.full(len(P), 0.05 * max(W, H) / 100)])
-            # darker than the render's colours: the viewer's lighting washes lit discs out
-            shade = tuple(int(c * 0.55) for c in type_color(i))
-            self.ui.add_batched_meshes(name, V, F, pos, colors=shade)
+            # one point sprite per element (flat, unlit discs): under software WebGL 10k
+            # instanced disc meshes cost ~0.6 s a frame, 10k points next to nothing (issue 18
+            # item 11); a little darker than the render's colours, to stand out on the ground
+            shade = tuple(int(c * DISC_SHADE) for c in type_color(i))
+            self.ui.add_point_cloud(name, pos, shade, point_size=2.0 * radius, shape="circle", shading="flat")
             drawn.add(name)
         for name in self._drawn_types - drawn:
             self.ui.remove(name)
@@ -434,6 +438,33 @@ class WorldbrushPage(Page):
             last = "  \nLast edit: " + escape_markdown(_summary(rep))
         self.info.content = f"**{len(world)} elements** ({escape_markdown(legend)}) in {W:g} x {H:g}.{sel}{last}"
         self.palette_info.content = f"**{len(names)} color{'s' if len(names) != 1 else ''}:** " + escape_markdown(", ".join(names))
+
+    def _ground_image(self, world) -> np.ndarray:
+        """The ground picture (maps and graphs, no elements), drawn again only when they changed.
+
+        An edit of the elements (paste, brush...) leaves maps, graphs and extent alone, and drawing
+        the picture is most of a redraw (0.23 of 0.24 s after a paste into 10k elements): its key
+        is a digest of what it shows (issue 18, item 11)."""
+        from smartshapes.worldbrush.render import render_world
+
+        width = int(min(1024, max(256, 4 * (world.extent[1] - world.extent[0]))))
+        h = hashlib.blake2b(digest_size=16)
+        h.update(repr((tuple(float(v) for v in world.extent), width)).encode())
+        for name, hm in world.maps.items():
+            data = np.ascontiguousarray(np.asarray(hm.z, dtype=np.float64))
+            h.update(repr((name, data.shape, data.dtype.str, np.asarray(hm.origin).tolist(), np.asarray(hm.cell_size).tolist())).encode())
+            h.update(data.data)
+        for g in world.graphs:
+            pts = np.ascontiguousarray(g.points, dtype=np.float64)
+            h.update(repr((g.type, bool(g.closed), pts.shape)).encode())
+            h.update(pts.data)
+        key = h.hexdigest()
+        cached = getattr(self, "_ground_cache", None)
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        img = render_world(world, width=width, show_elements=False)
+        self._ground_cache = (key, img)
+        return img
 
     def _draw_zone(self, zone, z: float) -> None:
         """The outline of the last edit's zone (pipette, paste, brush, gradient, stretch, move), in
