@@ -143,6 +143,24 @@ def test_a_mesh_sent_again_is_skipped_and_new_geometry_updates_the_node_in_place
     assert c is not a
 
 
+def test_a_tiled_mesh_resends_only_the_tiles_that_changed(ui):
+    """Issue 18 item 11: a heightmap mesh in 4 x 4 tiles; raising one corner re-sends one tile."""
+    from smartshapes.core.heightmap import Heightmap
+
+    z = np.zeros((33, 33))
+    V, F = Heightmap(z).to_mesh()
+    C = np.full((len(V), 3), 120, np.uint8)
+    C[::7] = 200  # not one colour: sent as GLB, like the terrain
+    nodes = ui.add_tiled_mesh("/tiles", V, F, vertex_colors=C)
+    assert len(nodes) == 16 and sum(len(n._handle.glb_data) > 0 for n in nodes) == 16
+    sent = ui.sent_nodes
+    assert len(ui.add_tiled_mesh("/tiles", V, F, vertex_colors=C)) == 16 and ui.sent_nodes == sent
+    V2 = V.copy()
+    V2[(V[:, 0] < 3) & (V[:, 1] < 3), 2] = 1.0  # a corner
+    ui.add_tiled_mesh("/tiles", V2, F, vertex_colors=C)
+    assert ui.sent_nodes == sent + 1
+
+
 def test_only_the_adapter_imports_viser():
     import re
 

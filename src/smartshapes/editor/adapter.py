@@ -1183,6 +1183,36 @@ class ViserAdapter:
             self._count_send()
             return self._remember(name, digest, SceneNode(self, h, name))
 
+    def add_tiled_mesh(self, name: str, vertices: np.ndarray, faces: np.ndarray, *, tiles: int = 4, vertex_colors: np.ndarray | None = None, **options: Any) -> list[SceneNode]:
+        """A big mesh as ``tiles`` x ``tiles`` meshes ``name/t<i>_<j>`` cut by face centre in x, y.
+
+        Each tile is an :meth:`add_mesh` of its own, so an edit that changes a part of the mesh
+        (a waterfall carving its channel into the terrain) sends only the tiles it touched (issue
+        18, item 11). Tiles are cut on a grid over the vertices' x, y bounds, so the same mesh
+        shape always gives the same tiles; tiles left empty are removed. Returns the nodes sent.
+        """
+        V = np.asarray(vertices, dtype=np.float64)
+        F = np.asarray(faces)
+        if V.ndim != 2 or V.shape[1] != 3 or F.ndim != 2 or F.shape[1] != 3:
+            raise BadInput(f"{name}: vertices must be (V, 3) and faces (F, 3), got {V.shape} and {F.shape}")
+        n = max(1, int(tiles))
+        ok = np.isfinite(V).all(axis=1)
+        lo, hi = (V[ok, :2].min(axis=0), V[ok, :2].max(axis=0)) if ok.any() else (np.zeros(2), np.ones(2))
+        C = V[F].mean(axis=1)[:, :2] if len(F) else np.zeros((0, 2))
+        cell = np.clip(((C - lo) / np.maximum(hi - lo, 1e-12) * n).astype(np.int64), 0, n - 1) if len(F) else np.zeros((0, 2), np.int64)
+        key = cell[:, 0] * n + cell[:, 1]
+        nodes = []
+        for t in range(n * n):
+            tile = f"{name}/t{t // n}_{t % n}"
+            Ft = F[key == t]
+            if not len(Ft):
+                self.remove(tile)
+                continue
+            used, inverse = np.unique(Ft.ravel(), return_inverse=True)
+            colors = None if vertex_colors is None else np.asarray(vertex_colors)[used]
+            nodes.append(self.add_mesh(tile, V[used], inverse.reshape(-1, 3), vertex_colors=colors, **options))
+        return nodes
+
     def add_trimesh(self, name: str, mesh: trimesh.Trimesh, *, visible: bool = True, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0)) -> SceneNode:
         """A :class:`trimesh.Trimesh` with its visuals (vertex colours, texture), sent as GLB."""
         with self._guard():
@@ -1228,7 +1258,7 @@ class ViserAdapter:
 
         positions : (N, 3); wxyzs : (N, 4), identity by default; scales : (N,) or (N, 3);
         colors : one (3,) colour or (N, 3) uint8. When only the instances change (same mesh,
-        same count), the node is updated in place: only the instance arrays travel.
+        any count), the node is updated in place: only the instance arrays travel.
         """
         V, F, _ = self._mesh_arrays(name, vertices, faces)
         P = np.asarray(positions, dtype=np.float32).reshape(-1, 3)
@@ -1237,14 +1267,16 @@ class ViserAdapter:
         C = np.asarray(colors)
         batched_colors = _rgb(C) if C.ndim == 1 else C.astype(np.uint8).reshape(n, 3)
         S = None if scales is None else np.asarray(scales, np.float32)
-        shape = _digest("batch-shape", V, F, n, S is None, C.ndim, visible)
+        shape = _digest("batch-shape", V, F, S is None, C.ndim, visible)
         digest = shape + ":" + _digest("batch", P, Q, S if S is not None else 0, np.asarray(batched_colors))
         with self._guard():
             cached = self._cached(name, digest)
             if cached is not None:
                 return cached
             sent = self._sent.get(name)
-            if sent is not None and sent.digest.startswith(shape + ":"):  # same mesh and count: move the instances
+            if sent is not None and sent.digest.startswith(shape + ":") and not sent.node._handle._impl.removed:
+                # same mesh: move the instances (the browser resizes its instance buffers when the
+                # count changed) instead of building a new instanced mesh and its BVH
                 h = sent.node._handle
                 with self.atomic():
                     h.batched_positions, h.batched_wxyzs = P, Q
@@ -1261,17 +1293,37 @@ class ViserAdapter:
             self._count_send()
             return self._remember(name, digest, SceneNode(self, h, name))
 
-    def add_point_cloud(self, name: str, points: np.ndarray, colors: Any, *, point_size: float = 0.05, visible: bool = True) -> SceneNode:
-        """Points (N, 3) with one colour or (N, 3) uint8 colours. Point clouds cannot be clicked."""
+    def add_point_cloud(
+        self, name: str, points: np.ndarray, colors: Any, *, point_size: float = 0.05, shape: str = "square", shading: str = "gradient", visible: bool = True
+    ) -> SceneNode:
+        """Points (N, 3) with one colour or (N, 3) uint8 colours. Point clouds cannot be clicked.
+
+        ``point_size`` is in world units; ``shape`` is square, diamond, circle, rounded or sparkle
+        and ``shading`` flat or gradient. A cloud sent again with the same look and new points is
+        updated in place (only the arrays travel).
+        """
         P = np.asarray(points, dtype=np.float32).reshape(-1, 3)
         C = np.asarray(colors)
         C = np.broadcast_to(np.asarray(_rgb(C), np.uint8), P.shape) if C.ndim == 1 else C.astype(np.uint8)
-        digest = _digest("points", P, np.ascontiguousarray(C), float(point_size), visible)
+        C = np.ascontiguousarray(C)
+        style = _digest("points-style", float(point_size), str(shape), str(shading), visible)
+        digest = style + ":" + _digest("points", P, C)
         with self._guard():
             cached = self._cached(name, digest)
             if cached is not None:
                 return cached
-            h = self._scene.add_point_cloud(name, P, np.ascontiguousarray(C), point_size=float(point_size), precision="float32", visible=visible)
+            sent = self._sent.get(name)
+            if sent is not None and sent.digest.startswith(style + ":") and isinstance(sent.node._handle, viser.PointCloudHandle) and not sent.node._handle._impl.removed:
+                h = sent.node._handle
+                with self.atomic():
+                    h.points = P
+                    h.colors = C
+                sent.digest = digest
+                self._count_send()
+                return sent.node
+            h = self._scene.add_point_cloud(
+                name, P, C, point_size=float(point_size), point_shape=shape, point_shading=shading, precision="float32", visible=visible  # type: ignore[arg-type]
+            )
             self._count_send()
             return self._remember(name, digest, SceneNode(self, h, name))
 

@@ -553,6 +553,9 @@ class WaterfallsPage(Page):
         if hasattr(self, "click_hint"):
             self._hint()
 
+    #: the terrain is drawn as tiles x tiles meshes: a point move re-sends only the tiles it carved
+    terrain_tiles = 4
+
     def redraw(self) -> None:
         """Send every layer of the current scene to the browser."""
         ui, root = self.ui, self.root
@@ -566,10 +569,11 @@ class WaterfallsPage(Page):
                 from smartshapes.editor.pages.terrain import terrain_display_mesh
 
                 Vc, Fc, Cc = terrain_display_mesh(Heightmap(R.adaptation.carved, cell_size=T.hm.cell_size, origin=T.hm.origin))
-                node = ui.add_mesh(f"{root}/terrain", Vc, Fc, vertex_colors=Cc)
+                tiles = ui.add_tiled_mesh(f"{root}/terrain", Vc, Fc, vertex_colors=Cc, tiles=self.terrain_tiles)
             else:
-                node = ui.add_mesh(f"{root}/terrain", V, F, vertex_colors=C)
-            node.on_click(self._on_click)
+                tiles = ui.add_tiled_mesh(f"{root}/terrain", V, F, vertex_colors=C, tiles=self.terrain_tiles)
+            for node in tiles:  # a point move carves a few tiles: only those travel
+                node.on_click(self._on_click)
             drawn: set[str] = set()  # layers sent now; the others are removed (unchanged ones are not resent)
             with self.document.lock:
                 net = self.document.state.copy()
@@ -651,7 +655,6 @@ class WaterfallsPage(Page):
         drawn: set[str] = set()
         if self.show_graph.value and R.graph.arcs:
             drawn.add("graph")
-            self.ui.remove(f"{root}/graph")  # its flow bins change with the network
             G = R.graph
             fmax = max(a.flow for a in G.arcs)
             bins = {}
@@ -659,8 +662,11 @@ class WaterfallsPage(Page):
                 k = int(np.clip(np.ceil(4 * a.flow / fmax), 1, 4))
                 p, q = G.nodes[a.origin].xyz, G.nodes[a.end].xyz
                 bins.setdefault(k, []).append([p + [0, 0, 3 * lift], q + [0, 0, 3 * lift]])
-            for k, segs in bins.items():
-                ui.add_line_segments(f"{root}/graph/flow{k}", np.array(segs), (8, 48, 107), thickness=1.5 * k)
+            for k in range(1, 5):  # only the bins that changed travel; an emptied bin goes
+                if k in bins:
+                    ui.add_line_segments(f"{root}/graph/flow{k}", np.array(bins[k]), (8, 48, 107), thickness=1.5 * k)
+                else:
+                    ui.remove(f"{root}/graph/flow{k}")
             N = np.array([n.xyz for n in G.nodes.values()]) + [0, 0, 3 * lift]
             ncol = np.array([NODE_RGB[n.type] for n in G.nodes.values()], np.uint8)
             ui.add_point_cloud(f"{root}/graph/nodes", N, ncol, point_size=1.5 * cell)
