@@ -51,8 +51,6 @@ from smartshapes.errors import BadFile, BadInput, EditorError, SmartShapesError
 __all__ = ["WorldbrushPage", "WorldbrushState", "TOOLS", "example_state"]
 
 TOOLS = ("brush", "paste", "pipette", "gradient", "stretch", "move")
-#: element colours on screen, relative to the render's (unlit points: no lighting washes them out)
-DISC_SHADE = 0.8
 #: calibration of colors the pipette learns or a palette file brings without a model (fast, as the CLI's)
 _CALIBRATION = dict(iterations=8, repeats=1)
 DEFAULT_PALETTE_FILE = "palette.json"
@@ -416,11 +414,13 @@ class WorldbrushPage(Page):
                 self.ui.remove(name)
                 continue
             pos = np.column_stack([P, np.full(len(P), 0.05 * max(W, H) / 100)])
-            # one point sprite per element (flat, unlit discs): under software WebGL 10k
-            # instanced disc meshes cost ~0.6 s a frame, 10k points next to nothing (issue 18
-            # item 11); a little darker than the render's colours, to stand out on the ground
-            shade = tuple(int(c * DISC_SHADE) for c in type_color(i))
-            self.ui.add_point_cloud(name, pos, shade, point_size=2.0 * radius, shape="circle", shading="flat")
+            # one point sprite per element (flat, unlit discs in the render's colours): under
+            # software WebGL 10k instanced disc meshes cost ~0.6 s a frame, 10k points next to
+            # nothing (issue 18 item 11)
+            shade = type_color(i)
+            # viser draws a point point_size / tan(fov / 2) pixels across per unit of depth: twice
+            # its size in world units, so a disc of this radius is a point of size `radius`
+            self.ui.add_point_cloud(name, pos, shade, point_size=radius, shape="circle", shading="flat")
             drawn.add(name)
         for name in self._drawn_types - drawn:
             self.ui.remove(name)
