@@ -548,6 +548,49 @@ class _Sent:
     callbacks: dict = field(default_factory=dict)
 
 
+def _unlit_glb(V: np.ndarray, F: np.ndarray, colors: np.ndarray, *, double_sided: bool = False) -> bytes:
+    """A GLB of one mesh with per-vertex colours and an unlit material (``KHR_materials_unlit``,
+    which the browser's glTF loader draws as a plain ``MeshBasicMaterial``)."""
+    import json
+    import struct
+
+    P = np.ascontiguousarray(V, dtype=np.float32)
+    C = np.asarray(colors, dtype=np.uint8)
+    if C.shape[1] == 3:
+        C = np.column_stack([C, np.full(len(C), 255, np.uint8)])
+    C = np.ascontiguousarray(C)
+    I = np.ascontiguousarray(F, dtype=np.uint32).reshape(-1)
+    blobs = [P.tobytes(), C.tobytes(), I.tobytes()]
+    views, offset = [], 0
+    for b, target in zip(blobs, (34962, 34962, 34963)):
+        views.append({"buffer": 0, "byteOffset": offset, "byteLength": len(b), "target": target})
+        offset += len(b) + (-len(b)) % 4
+    lo, hi = (P.min(axis=0), P.max(axis=0)) if len(P) else (np.zeros(3), np.zeros(3))
+    doc = {
+        "asset": {"version": "2.0", "generator": "smartshapes"},
+        "extensionsUsed": ["KHR_materials_unlit"],
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "COLOR_0": 1}, "indices": 2, "material": 0, "mode": 4}]}],
+        "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1], "metallicFactor": 0.0, "roughnessFactor": 1.0}, "doubleSided": bool(double_sided), "extensions": {"KHR_materials_unlit": {}}}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": len(P), "type": "VEC3", "min": lo.tolist(), "max": hi.tolist()},
+            {"bufferView": 1, "componentType": 5121, "normalized": True, "count": len(C), "type": "VEC4"},
+            {"bufferView": 2, "componentType": 5125, "count": len(I), "type": "SCALAR"},
+        ],
+        "bufferViews": views,
+        "buffers": [{"byteLength": offset}],
+    }
+    js = json.dumps(doc, separators=(",", ":")).encode()
+    js += b" " * ((-len(js)) % 4)
+    binary = b"".join(b + b"\0" * ((-len(b)) % 4) for b in blobs)
+    out = struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(js) + 8 + len(binary))
+    out += struct.pack("<II", len(js), 0x4E4F534A) + js
+    out += struct.pack("<II", len(binary), 0x004E4942) + binary
+    return out
+
+
 #: the light that stands in for viser's environment map (see :func:`_cheap_lighting`)
 FILL_LIGHT = "/_editor/fill_light"
 
@@ -1127,6 +1170,7 @@ class ViserAdapter:
         visible: bool = True,
         position: Any = (0, 0, 0),
         wxyz: Any = (1, 0, 0, 0),
+        lit: bool = True,
     ) -> SceneNode:
         """A triangle mesh, one colour or per-vertex colours.
 
@@ -1144,6 +1188,10 @@ class ViserAdapter:
             Colour of the whole mesh (ignored when ``vertex_colors`` is given).
         vertex_colors : (V, 3) or (V, 4) uint8 array, optional
             Per-vertex colours; the mesh is then sent as GLB.
+        lit : bool
+            False draws per-vertex colours as they are, without lighting (colours with their own
+            shading baked in, like a hillshaded terrain): an unlit material costs a fraction of a
+            lit one in a software-rendered browser (issue 18, item 11).
         """
         V, F, kept = self._mesh_arrays(name, vertices, faces)
         pose = {"visible": visible, "position": tuple(_vec(position, 3)), "wxyz": tuple(_vec(wxyz, 4))}
@@ -1158,7 +1206,7 @@ class ViserAdapter:
             colors = colors.astype(np.uint8)
             if len(colors) and colors.shape[1] == 3 and (colors == colors[0]).all():
                 color, colors = tuple(int(c) for c in colors[0]), None  # one colour: a plain mesh, no GLB to encode and parse
-        style = _digest("mesh-style", colors is None, _rgb(color) if colors is None else None, flat_shading, opacity, side, pose)
+        style = _digest("mesh-style", colors is None, _rgb(color) if colors is None else None, flat_shading, opacity, side, pose, lit or colors is None)
         digest = style + ":" + _digest("mesh", V, F, colors if colors is not None else 0)
         with self._guard():
             cached = self._cached(name, digest)
@@ -1177,9 +1225,11 @@ class ViserAdapter:
                 return sent.node
             if colors is None:
                 h = self._scene.add_mesh_simple(name, V, F, color=_rgb(color), flat_shading=flat_shading, opacity=opacity, side=side, **pose)
-            else:
+            elif lit:
                 mesh = trimesh.Trimesh(V, F, vertex_colors=colors, process=False)
                 h = self._scene.add_mesh_trimesh(name, mesh, **pose)
+            else:
+                h = self._scene.add_glb(name, _unlit_glb(V, F, colors, double_sided=side == "double"), **pose)
             self._count_send()
             return self._remember(name, digest, SceneNode(self, h, name))
 

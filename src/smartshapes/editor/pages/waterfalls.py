@@ -553,7 +553,8 @@ class WaterfallsPage(Page):
         if hasattr(self, "click_hint"):
             self._hint()
 
-    #: the terrain is drawn as tiles x tiles meshes: a point move re-sends only the tiles it carved
+    #: the terrain is drawn as tiles x tiles meshes: a point move re-sends only the tiles it carved;
+    #: unlit, its colours are hillshaded already (a lit material costs most of a software-rendered frame)
     terrain_tiles = 4
 
     def redraw(self) -> None:
@@ -569,9 +570,9 @@ class WaterfallsPage(Page):
                 from smartshapes.editor.pages.terrain import terrain_display_mesh
 
                 Vc, Fc, Cc = terrain_display_mesh(Heightmap(R.adaptation.carved, cell_size=T.hm.cell_size, origin=T.hm.origin))
-                tiles = ui.add_tiled_mesh(f"{root}/terrain", Vc, Fc, vertex_colors=Cc, tiles=self.terrain_tiles)
+                tiles = ui.add_tiled_mesh(f"{root}/terrain", Vc, Fc, vertex_colors=Cc, tiles=self.terrain_tiles, lit=False)
             else:
-                tiles = ui.add_tiled_mesh(f"{root}/terrain", V, F, vertex_colors=C, tiles=self.terrain_tiles)
+                tiles = ui.add_tiled_mesh(f"{root}/terrain", V, F, vertex_colors=C, tiles=self.terrain_tiles, lit=False)
             for node in tiles:  # a point move carves a few tiles: only those travel
                 node.on_click(self._on_click)
             drawn: set[str] = set()  # layers sent now; the others are removed (unchanged ones are not resent)
