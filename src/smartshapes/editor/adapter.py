@@ -1421,12 +1421,23 @@ class ViserAdapter:
             return self._remember(name, digest, SceneNode(self, h, name))
 
     def add_gizmo(self, name: str, *, scale: float = 1.0, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0), rotations: bool = True, visible: bool = True) -> SceneNode:
-        """Transform controls; listen with :meth:`SceneNode.on_change`."""
+        """Transform controls; listen with :meth:`SceneNode.on_change`.
+
+        A gizmo added again under the same name with the same scale and options is moved, not
+        built again (the browser keeps its controls; only the pose travels).
+        """
+        digest = _digest("gizmo", float(scale), bool(rotations), bool(visible))
         with self._guard():
+            cached = self._cached(name, digest)
+            if cached is not None and not cached._handle._impl.removed:
+                with self.atomic():
+                    cached._handle.position = tuple(_vec(position, 3))
+                    cached._handle.wxyz = tuple(_vec(wxyz, 4))
+                self._sent[name].digest = digest  # a pose set here is not a change of content
+                return cached
             h = self._scene.add_transform_controls(name, scale=float(scale), disable_rotations=not rotations, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)), visible=visible)
-            self._forget(name)
             self._count_send()
-            return SceneNode(self, h, name)
+            return self._remember(name, digest, SceneNode(self, h, name))
 
     def add_label(self, name: str, text: str, *, position: Any = (0, 0, 0), visible: bool = True) -> SceneNode:
         with self._guard():

@@ -799,9 +799,10 @@ class WaterfallsPage(Page):
         hit = self.drag_target(event.client_id, event.end_position)
         if hit is not None:
             drag["xy"] = hit[:2]
-            P = self._point_xyz.copy()
-            P[drag["index"]] = hit + [0, 0, 0.3 * self.terrain.cell]
-            self._draw_points(P)  # same spheres: only the instance positions travel
+            if event.phase == "update":  # at the end, the move's redraw draws the points there
+                P = self._point_xyz.copy()
+                P[drag["index"]] = hit + [0, 0, 0.3 * self.terrain.cell]
+                self._draw_points(P)  # same spheres: only the instance positions travel
         if event.phase == "end":
             self._drag = None
             if drag["xy"] is None:
