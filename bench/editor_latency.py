@@ -7,6 +7,10 @@ pointer release and the last scene update leaving the server: the handler of the
 event. The baseline is the same handler with every scene node sent again (the editor before issue
 18: no scene cache) and, for the grammar drag, the coherency checks run before the view.
 
+It also counts what leaves the server for each edit: scene messages and their bytes (viser's
+msgpack payload plus the raw binary buffers that follow it on the websocket), recorded where viser
+queues them.
+
 The browser's share (receiving, parsing, drawing under SwiftShader) is measured by
 ``tests/editor/test_issue18.py::test_item11_release_to_view_latency``.
 
@@ -24,6 +28,27 @@ import numpy as np
 from smartshapes.editor.adapter import DragEvent
 from smartshapes.editor.app import EditorApp
 
+_QUEUED: list = []  # (messages, bytes) of the edit being measured
+
+
+def _record_messages() -> None:
+    """Count every message viser queues (any scope), with its wire size."""
+    import msgspec
+    import viser.infra._infra as infra
+
+    original = infra.WebsockMessageHandler.queue_message
+
+    def queue_message(self, message):  # noqa: ANN001
+        buffers: list = []
+        payload = msgspec.msgpack.encode(message.as_serializable_dict(buffers))
+        _QUEUED.append((type(message).__name__, len(payload) + sum(b.nbytes for b in buffers)))
+        return original(self, message)
+
+    infra.WebsockMessageHandler.queue_message = queue_message
+
+
+_NOT_NODES = {"NotificationShowMessage", "NotificationUpdateMessage", "RunJavascriptMessage"}
+
 
 def _ms(fn, reps: int) -> list[float]:
     out = []
@@ -38,10 +63,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=5)
     args = ap.parse_args()
+    _record_messages()
     app = EditorApp(port=0, root="/")
     app.start()
     ui = app.ui
     rows = []
+    sizes: dict = {}
     try:
         # --- grammars: the 1,000-branch tree, a 15-step sculpt drag ---------------------------
         from smartshapes.grammars.tools import new_object
@@ -62,6 +89,7 @@ def main() -> None:
                 ui.call(g._on_drag, ev("update", p))
             if baseline:
                 ui.call(ui._sent.clear)
+            _QUEUED.clear()
             t0 = time.perf_counter()
             if baseline:  # the old end: checks before the view is answered
                 ui.call(g._on_drag, ev("update", P[-1]))
@@ -71,6 +99,7 @@ def main() -> None:
             ui.call(g._on_drag, ev("end", P[-1]))
             t = time.perf_counter() - t0
             ui.wait_idle(600)
+            sizes[("tree 1,000 branches: last update + release", baseline)] = list(_QUEUED)
             return 1e3 * t
 
         for baseline in (True, False):
@@ -93,9 +122,11 @@ def main() -> None:
             c = 250.0 + 300.0 * (k % 3)
             if baseline:
                 ui.call(ui._sent.clear)
+            _QUEUED.clear()
             t0 = time.perf_counter()
             ui.call(wb.apply_tool, "paste", (c, 300.0), (c + 250.0, 650.0), timeout=600)
             t = time.perf_counter() - t0
+            sizes[(f"paste into a {n_world}-element world", baseline)] = list(_QUEUED)
             ui.call(app.undo)
             return 1e3 * t
 
@@ -113,9 +144,12 @@ def main() -> None:
             to = xy0 + [2.5 * wf.terrain.cell * (1 if k % 2 == 0 else -1), 0.0]
             if baseline:
                 ui.call(ui._sent.clear)
+            _QUEUED.clear()
             t0 = time.perf_counter()
             ui.call(wf.move, pid, to, timeout=600)
-            return 1e3 * (time.perf_counter() - t0)
+            t = time.perf_counter() - t0
+            sizes[("waterfall point move", baseline)] = list(_QUEUED)
+            return 1e3 * t
 
         for baseline in (True, False):
             ts = [move_ms(k, baseline=baseline) for k in range(args.reps)]
@@ -129,6 +163,15 @@ def main() -> None:
         by.setdefault(name, {})[baseline] = float(np.median(ts))
     for name, d in by.items():
         print(f"{name:48s} {d[True]:12.0f} {d[False]:12.0f} {d[True] / d[False]:6.1f}x")
+    print("\nwhat leaves the server (last repetition): messages, scene nodes created, MB")
+    print(f"{'edit':48s} {'full resend':>24s} {'incremental':>24s}")
+    for name in by:
+        cells = []
+        for baseline in (True, False):
+            q = sizes.get((name, baseline), [])
+            created = sum(1 for k, _ in q if k.endswith("Message") and k not in _NOT_NODES and not k.startswith(("Set", "Gui", "Remove", "SceneNodeUpdate")))
+            cells.append(f"{len(q):4d} msg {created:3d} new {sum(b for _, b in q) / 1e6:6.2f} MB")
+        print(f"{name:48s} {cells[0]:>24s} {cells[1]:>24s}")
 
 
 if __name__ == "__main__":
