@@ -161,6 +161,30 @@ def test_a_tiled_mesh_resends_only_the_tiles_that_changed(ui):
     assert ui.sent_nodes == sent + 1
 
 
+def test_an_unlit_mesh_is_a_glb_with_an_unlit_material_and_its_colours():
+    import io
+    import json
+    import struct
+
+    import trimesh
+
+    from smartshapes.editor.adapter import _unlit_glb
+
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], float)
+    F = np.array([[0, 1, 2], [1, 3, 2]])
+    C = np.array([[255, 0, 0], [0, 255, 0], [0, 0, 255], [9, 9, 9]], np.uint8)
+    glb = _unlit_glb(V, F, C, double_sided=True)
+    assert glb[:4] == b"glTF" and struct.unpack("<I", glb[8:12])[0] == len(glb)
+    (n,) = struct.unpack("<I", glb[12:16])
+    doc = json.loads(glb[20 : 20 + n])
+    assert "KHR_materials_unlit" in doc["materials"][0]["extensions"] and doc["materials"][0]["doubleSided"]
+    m = trimesh.load(io.BytesIO(glb), file_type="glb", force="mesh", process=False)
+    assert np.allclose(m.vertices, V) and (m.faces == F).all()
+    binary = glb[20 + n + 8 :]
+    colours = np.frombuffer(binary, np.uint8, offset=V.size * 4, count=4 * len(V)).reshape(-1, 4)
+    assert (colours[:, :3] == C).all() and (colours[:, 3] == 255).all()
+
+
 def test_only_the_adapter_imports_viser():
     import re
 
