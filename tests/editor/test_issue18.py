@@ -488,10 +488,9 @@ def _measure(tab, action, reps: int) -> list[float]:
 
 @pytest.mark.browser
 @pytest.mark.timeout(900)
-@pytest.mark.xfail(reason="issue 18 item 11 is not met yet: release-to-view medians measured 1.2-1.7 s (tree, 1,000 branches) and "
-                          "2.2-4.0 s (paste into 10k elements), 2.1-2.8 s (waterfall point move) in headless chromium with software WebGL on 2 shared cores; the server's "
-                          "share is ~0.06 s (deform 35 ms, meshes 19 ms): the rest is transport and the browser's frames", strict=False)
 def test_item11_release_to_view_latency(editor_page):
+    """Median release-to-view <= 1 s (more under a load above 4) for the three edits the issue names;
+    2026-12-22 at load 2.8: tree 0.47 s, paste 0.55 s, waterfall move 0.57 s (BENCHMARKS.md)."""
     import os
 
     from smartshapes.grammars.tools import new_object
