@@ -124,6 +124,67 @@ def test_every_adapter_builder_works_against_the_pinned_viser(ui):
         ui.set_camera((0, 0, 0), (0, 0, 0))
 
 
+def test_a_mesh_sent_again_is_skipped_and_new_geometry_updates_the_node_in_place(ui):
+    """Issue 18 item 11: identical content is not resent; a one-colour mesh with new vertices keeps
+    its node (an update of its arrays, no remove + add); another look builds a new node."""
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
+    F = np.array([[0, 1, 2]])
+    a = ui.add_mesh("/inc/m", V, F, color=(10, 20, 30))
+    sent = ui.sent_nodes
+    assert ui.add_mesh("/inc/m", V, F, color=(10, 20, 30)) is a and ui.sent_nodes == sent
+    b = ui.add_mesh("/inc/m", V + 1, F, color=(10, 20, 30))
+    assert b is a and ui.sent_nodes == sent + 1
+    assert np.allclose(a._handle.vertices, V + 1)
+    V4 = np.vstack([V, [[1, 1, 0]]])
+    F2 = np.array([[0, 1, 2], [1, 3, 2]])
+    assert ui.add_mesh("/inc/m", V4, F2, color=(10, 20, 30)) is a  # another vertex count: still in place
+    assert a._handle.faces.shape == (2, 3)
+    c = ui.add_mesh("/inc/m", V4, F2, color=(200, 20, 30))  # another colour: a new node
+    assert c is not a
+
+
+def test_a_tiled_mesh_resends_only_the_tiles_that_changed(ui):
+    """Issue 18 item 11: a heightmap mesh in 4 x 4 tiles; raising one corner re-sends one tile."""
+    from smartshapes.core.heightmap import Heightmap
+
+    z = np.zeros((33, 33))
+    V, F = Heightmap(z).to_mesh()
+    C = np.full((len(V), 3), 120, np.uint8)
+    C[::7] = 200  # not one colour: sent as GLB, like the terrain
+    nodes = ui.add_tiled_mesh("/tiles", V, F, vertex_colors=C)
+    assert len(nodes) == 16 and sum(len(n._handle.glb_data) > 0 for n in nodes) == 16
+    sent = ui.sent_nodes
+    assert len(ui.add_tiled_mesh("/tiles", V, F, vertex_colors=C)) == 16 and ui.sent_nodes == sent
+    V2 = V.copy()
+    V2[(V[:, 0] < 3) & (V[:, 1] < 3), 2] = 1.0  # a corner
+    ui.add_tiled_mesh("/tiles", V2, F, vertex_colors=C)
+    assert ui.sent_nodes == sent + 1
+
+
+def test_an_unlit_mesh_is_a_glb_with_an_unlit_material_and_its_colours():
+    import io
+    import json
+    import struct
+
+    import trimesh
+
+    from smartshapes.editor.adapter import _unlit_glb
+
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], float)
+    F = np.array([[0, 1, 2], [1, 3, 2]])
+    C = np.array([[255, 0, 0], [0, 255, 0], [0, 0, 255], [9, 9, 9]], np.uint8)
+    glb = _unlit_glb(V, F, C, double_sided=True)
+    assert glb[:4] == b"glTF" and struct.unpack("<I", glb[8:12])[0] == len(glb)
+    (n,) = struct.unpack("<I", glb[12:16])
+    doc = json.loads(glb[20 : 20 + n])
+    assert "KHR_materials_unlit" in doc["materials"][0]["extensions"] and doc["materials"][0]["doubleSided"]
+    m = trimesh.load(io.BytesIO(glb), file_type="glb", force="mesh", process=False)
+    assert np.allclose(m.vertices, V) and (m.faces == F).all()
+    binary = glb[20 + n + 8 :]
+    colours = np.frombuffer(binary, np.uint8, offset=V.size * 4, count=4 * len(V)).reshape(-1, 4)
+    assert (colours[:, :3] == C).all() and (colours[:, 3] == 255).all()
+
+
 def test_only_the_adapter_imports_viser():
     import re
 

@@ -548,6 +548,68 @@ class _Sent:
     callbacks: dict = field(default_factory=dict)
 
 
+def _unlit_glb(V: np.ndarray, F: np.ndarray, colors: np.ndarray, *, double_sided: bool = False) -> bytes:
+    """A GLB of one mesh with per-vertex colours and an unlit material (``KHR_materials_unlit``,
+    which the browser's glTF loader draws as a plain ``MeshBasicMaterial``)."""
+    import json
+    import struct
+
+    P = np.ascontiguousarray(V, dtype=np.float32)
+    C = np.asarray(colors, dtype=np.uint8)
+    if C.shape[1] == 3:
+        C = np.column_stack([C, np.full(len(C), 255, np.uint8)])
+    C = np.ascontiguousarray(C)
+    I = np.ascontiguousarray(F, dtype=np.uint32).reshape(-1)
+    blobs = [P.tobytes(), C.tobytes(), I.tobytes()]
+    views, offset = [], 0
+    for b, target in zip(blobs, (34962, 34962, 34963)):
+        views.append({"buffer": 0, "byteOffset": offset, "byteLength": len(b), "target": target})
+        offset += len(b) + (-len(b)) % 4
+    lo, hi = (P.min(axis=0), P.max(axis=0)) if len(P) else (np.zeros(3), np.zeros(3))
+    doc = {
+        "asset": {"version": "2.0", "generator": "smartshapes"},
+        "extensionsUsed": ["KHR_materials_unlit"],
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "COLOR_0": 1}, "indices": 2, "material": 0, "mode": 4}]}],
+        "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1], "metallicFactor": 0.0, "roughnessFactor": 1.0}, "doubleSided": bool(double_sided), "extensions": {"KHR_materials_unlit": {}}}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": len(P), "type": "VEC3", "min": lo.tolist(), "max": hi.tolist()},
+            {"bufferView": 1, "componentType": 5121, "normalized": True, "count": len(C), "type": "VEC4"},
+            {"bufferView": 2, "componentType": 5125, "count": len(I), "type": "SCALAR"},
+        ],
+        "bufferViews": views,
+        "buffers": [{"byteLength": offset}],
+    }
+    js = json.dumps(doc, separators=(",", ":")).encode()
+    js += b" " * ((-len(js)) % 4)
+    binary = b"".join(b + b"\0" * ((-len(b)) % 4) for b in blobs)
+    out = struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(js) + 8 + len(binary))
+    out += struct.pack("<II", len(js), 0x4E4F534A) + js
+    out += struct.pack("<II", len(binary), 0x004E4942) + binary
+    return out
+
+
+#: the light that stands in for viser's environment map (see :func:`_cheap_lighting`)
+FILL_LIGHT = "/_editor/fill_light"
+
+
+def _cheap_lighting(scene: Any) -> None:
+    """Lighting a software-rendered browser can afford (issue 18, item 11).
+
+    viser's defaults -- a directional light casting shadows over three cascades plus an HDRI
+    environment map on every physically based material -- cost most of a frame under SwiftShader
+    (measured on the 1,000-branch tree: ~1.2 s a frame, ~0.45 s without shadows and environment
+    map). The editor shows shapes to edit, not a render: the directional lights stay, without
+    shadows, and a hemisphere light replaces the environment map's soft fill so that surfaces
+    facing away from the key light keep their colours.
+    """
+    scene.configure_default_lights(True, cast_shadow=False)
+    scene.configure_environment_map(None)
+    scene.add_light_hemisphere(FILL_LIGHT, sky_color=(255, 255, 255), ground_color=(150, 150, 150), intensity=1.6)
+
+
 def _digest(*parts: Any) -> str:
     h = hashlib.blake2b(digest_size=16)
     for p in parts:
@@ -665,6 +727,7 @@ class ViserAdapter:
         core.port = int(core.server.get_port())
         core.guard.port = core.port
         core.server.scene.set_up_direction("+z")
+        _cheap_lighting(core.server.scene)
         return self.url
 
     def _start_runner(self) -> None:
@@ -1107,6 +1170,7 @@ class ViserAdapter:
         visible: bool = True,
         position: Any = (0, 0, 0),
         wxyz: Any = (1, 0, 0, 0),
+        lit: bool = True,
     ) -> SceneNode:
         """A triangle mesh, one colour or per-vertex colours.
 
@@ -1124,6 +1188,10 @@ class ViserAdapter:
             Colour of the whole mesh (ignored when ``vertex_colors`` is given).
         vertex_colors : (V, 3) or (V, 4) uint8 array, optional
             Per-vertex colours; the mesh is then sent as GLB.
+        lit : bool
+            False draws per-vertex colours as they are, without lighting (colours with their own
+            shading baked in, like a hillshaded terrain): an unlit material costs a fraction of a
+            lit one in a software-rendered browser (issue 18, item 11).
         """
         V, F, kept = self._mesh_arrays(name, vertices, faces)
         pose = {"visible": visible, "position": tuple(_vec(position, 3)), "wxyz": tuple(_vec(wxyz, 4))}
@@ -1138,18 +1206,62 @@ class ViserAdapter:
             colors = colors.astype(np.uint8)
             if len(colors) and colors.shape[1] == 3 and (colors == colors[0]).all():
                 color, colors = tuple(int(c) for c in colors[0]), None  # one colour: a plain mesh, no GLB to encode and parse
-        digest = _digest("mesh", V, F, colors if colors is not None else _rgb(color), flat_shading, opacity, side, pose)
+        style = _digest("mesh-style", colors is None, _rgb(color) if colors is None else None, flat_shading, opacity, side, pose, lit or colors is None)
+        digest = style + ":" + _digest("mesh", V, F, colors if colors is not None else 0)
         with self._guard():
             cached = self._cached(name, digest)
             if cached is not None:
                 return cached
+            sent = self._sent.get(name)
+            if colors is None and sent is not None and sent.digest.startswith(style + ":") and isinstance(sent.node._handle, viser.MeshHandle):
+                # same node, same look, new geometry (a drag): update its arrays in place -- the
+                # browser refills the existing buffers instead of building a new mesh and material
+                h = sent.node._handle
+                with self.atomic():
+                    h.vertices = V
+                    h.faces = F
+                sent.digest = digest
+                self._count_send()
+                return sent.node
             if colors is None:
                 h = self._scene.add_mesh_simple(name, V, F, color=_rgb(color), flat_shading=flat_shading, opacity=opacity, side=side, **pose)
-            else:
+            elif lit:
                 mesh = trimesh.Trimesh(V, F, vertex_colors=colors, process=False)
                 h = self._scene.add_mesh_trimesh(name, mesh, **pose)
+            else:
+                h = self._scene.add_glb(name, _unlit_glb(V, F, colors, double_sided=side == "double"), **pose)
             self._count_send()
             return self._remember(name, digest, SceneNode(self, h, name))
+
+    def add_tiled_mesh(self, name: str, vertices: np.ndarray, faces: np.ndarray, *, tiles: int = 4, vertex_colors: np.ndarray | None = None, **options: Any) -> list[SceneNode]:
+        """A big mesh as ``tiles`` x ``tiles`` meshes ``name/t<i>_<j>`` cut by face centre in x, y.
+
+        Each tile is an :meth:`add_mesh` of its own, so an edit that changes a part of the mesh
+        (a waterfall carving its channel into the terrain) sends only the tiles it touched (issue
+        18, item 11). Tiles are cut on a grid over the vertices' x, y bounds, so the same mesh
+        shape always gives the same tiles; tiles left empty are removed. Returns the nodes sent.
+        """
+        V = np.asarray(vertices, dtype=np.float64)
+        F = np.asarray(faces)
+        if V.ndim != 2 or V.shape[1] != 3 or F.ndim != 2 or F.shape[1] != 3:
+            raise BadInput(f"{name}: vertices must be (V, 3) and faces (F, 3), got {V.shape} and {F.shape}")
+        n = max(1, int(tiles))
+        ok = np.isfinite(V).all(axis=1)
+        lo, hi = (V[ok, :2].min(axis=0), V[ok, :2].max(axis=0)) if ok.any() else (np.zeros(2), np.ones(2))
+        C = V[F].mean(axis=1)[:, :2] if len(F) else np.zeros((0, 2))
+        cell = np.clip(((C - lo) / np.maximum(hi - lo, 1e-12) * n).astype(np.int64), 0, n - 1) if len(F) else np.zeros((0, 2), np.int64)
+        key = cell[:, 0] * n + cell[:, 1]
+        nodes = []
+        for t in range(n * n):
+            tile = f"{name}/t{t // n}_{t % n}"
+            Ft = F[key == t]
+            if not len(Ft):
+                self.remove(tile)
+                continue
+            used, inverse = np.unique(Ft.ravel(), return_inverse=True)
+            colors = None if vertex_colors is None else np.asarray(vertex_colors)[used]
+            nodes.append(self.add_mesh(tile, V[used], inverse.reshape(-1, 3), vertex_colors=colors, **options))
+        return nodes
 
     def add_trimesh(self, name: str, mesh: trimesh.Trimesh, *, visible: bool = True, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0)) -> SceneNode:
         """A :class:`trimesh.Trimesh` with its visuals (vertex colours, texture), sent as GLB."""
@@ -1196,7 +1308,7 @@ class ViserAdapter:
 
         positions : (N, 3); wxyzs : (N, 4), identity by default; scales : (N,) or (N, 3);
         colors : one (3,) colour or (N, 3) uint8. When only the instances change (same mesh,
-        same count), the node is updated in place: only the instance arrays travel.
+        any count), the node is updated in place: only the instance arrays travel.
         """
         V, F, _ = self._mesh_arrays(name, vertices, faces)
         P = np.asarray(positions, dtype=np.float32).reshape(-1, 3)
@@ -1205,14 +1317,16 @@ class ViserAdapter:
         C = np.asarray(colors)
         batched_colors = _rgb(C) if C.ndim == 1 else C.astype(np.uint8).reshape(n, 3)
         S = None if scales is None else np.asarray(scales, np.float32)
-        shape = _digest("batch-shape", V, F, n, S is None, C.ndim, visible)
+        shape = _digest("batch-shape", V, F, S is None, C.ndim, visible)
         digest = shape + ":" + _digest("batch", P, Q, S if S is not None else 0, np.asarray(batched_colors))
         with self._guard():
             cached = self._cached(name, digest)
             if cached is not None:
                 return cached
             sent = self._sent.get(name)
-            if sent is not None and sent.digest.startswith(shape + ":"):  # same mesh and count: move the instances
+            if sent is not None and sent.digest.startswith(shape + ":") and not sent.node._handle._impl.removed:
+                # same mesh: move the instances (the browser resizes its instance buffers when the
+                # count changed) instead of building a new instanced mesh and its BVH
                 h = sent.node._handle
                 with self.atomic():
                     h.batched_positions, h.batched_wxyzs = P, Q
@@ -1229,17 +1343,37 @@ class ViserAdapter:
             self._count_send()
             return self._remember(name, digest, SceneNode(self, h, name))
 
-    def add_point_cloud(self, name: str, points: np.ndarray, colors: Any, *, point_size: float = 0.05, visible: bool = True) -> SceneNode:
-        """Points (N, 3) with one colour or (N, 3) uint8 colours. Point clouds cannot be clicked."""
+    def add_point_cloud(
+        self, name: str, points: np.ndarray, colors: Any, *, point_size: float = 0.05, shape: str = "square", shading: str = "gradient", visible: bool = True
+    ) -> SceneNode:
+        """Points (N, 3) with one colour or (N, 3) uint8 colours. Point clouds cannot be clicked.
+
+        ``point_size`` is in world units; ``shape`` is square, diamond, circle, rounded or sparkle
+        and ``shading`` flat or gradient. A cloud sent again with the same look and new points is
+        updated in place (only the arrays travel).
+        """
         P = np.asarray(points, dtype=np.float32).reshape(-1, 3)
         C = np.asarray(colors)
         C = np.broadcast_to(np.asarray(_rgb(C), np.uint8), P.shape) if C.ndim == 1 else C.astype(np.uint8)
-        digest = _digest("points", P, np.ascontiguousarray(C), float(point_size), visible)
+        C = np.ascontiguousarray(C)
+        style = _digest("points-style", float(point_size), str(shape), str(shading), visible)
+        digest = style + ":" + _digest("points", P, C)
         with self._guard():
             cached = self._cached(name, digest)
             if cached is not None:
                 return cached
-            h = self._scene.add_point_cloud(name, P, np.ascontiguousarray(C), point_size=float(point_size), precision="float32", visible=visible)
+            sent = self._sent.get(name)
+            if sent is not None and sent.digest.startswith(style + ":") and isinstance(sent.node._handle, viser.PointCloudHandle) and not sent.node._handle._impl.removed:
+                h = sent.node._handle
+                with self.atomic():
+                    h.points = P
+                    h.colors = C
+                sent.digest = digest
+                self._count_send()
+                return sent.node
+            h = self._scene.add_point_cloud(
+                name, P, C, point_size=float(point_size), point_shape=shape, point_shading=shading, precision="float32", visible=visible  # type: ignore[arg-type]
+            )
             self._count_send()
             return self._remember(name, digest, SceneNode(self, h, name))
 
@@ -1287,12 +1421,23 @@ class ViserAdapter:
             return self._remember(name, digest, SceneNode(self, h, name))
 
     def add_gizmo(self, name: str, *, scale: float = 1.0, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0), rotations: bool = True, visible: bool = True) -> SceneNode:
-        """Transform controls; listen with :meth:`SceneNode.on_change`."""
+        """Transform controls; listen with :meth:`SceneNode.on_change`.
+
+        A gizmo added again under the same name with the same scale and options is moved, not
+        built again (the browser keeps its controls; only the pose travels).
+        """
+        digest = _digest("gizmo", float(scale), bool(rotations), bool(visible))
         with self._guard():
+            cached = self._cached(name, digest)
+            if cached is not None and not cached._handle._impl.removed:
+                with self.atomic():
+                    cached._handle.position = tuple(_vec(position, 3))
+                    cached._handle.wxyz = tuple(_vec(wxyz, 4))
+                self._sent[name].digest = digest  # a pose set here is not a change of content
+                return cached
             h = self._scene.add_transform_controls(name, scale=float(scale), disable_rotations=not rotations, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)), visible=visible)
-            self._forget(name)
             self._count_send()
-            return SceneNode(self, h, name)
+            return self._remember(name, digest, SceneNode(self, h, name))
 
     def add_label(self, name: str, text: str, *, position: Any = (0, 0, 0), visible: bool = True) -> SceneNode:
         with self._guard():
