@@ -169,7 +169,9 @@ def main() -> None:
         cells = []
         for baseline in (True, False):
             q = sizes.get((name, baseline), [])
-            created = sum(1 for k, _ in q if k.endswith("Message") and k not in _NOT_NODES and not k.startswith(("Set", "Gui", "Remove", "SceneNodeUpdate")))
+            created = sum(
+                1 for k, _ in q if k.endswith("Message") and k not in _NOT_NODES and not k.startswith(("Set", "Gui", "Remove", "SceneNodeUpdate"))
+            )
             cells.append(f"{len(q):4d} msg {created:3d} new {sum(b for _, b in q) / 1e6:6.2f} MB")
         print(f"{name:48s} {cells[0]:>24s} {cells[1]:>24s}")
 

@@ -203,14 +203,59 @@ def _safe(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "result"
 
 
+def _cmd_vary_many(args: argparse.Namespace) -> int:
+    """``smartshapes parts vary [A [B]] [--pairs FILE] [--scheduler ADDR | --workers N]``: the batch path of the verb."""
+    from smartshapes.core.io import write_json_atomic
+    from smartshapes.distributed.cluster import client_from_args
+    from smartshapes.distributed.parts import read_pairs, vary_many
+    from smartshapes.parts.assembly import save_assembly
+
+    pairs: list = read_pairs(args.pairs) if args.pairs is not None else []
+    if args.a is not None:
+        pairs.insert(0, (str(args.a), str(args.b) if args.b is not None else None))
+    if not pairs:
+        raise BadInput("give the assemblies A [B], or --pairs FILE listing one 'A [B]' per line")
+    load = {"library": args.library, "rigid": _rigid(args.rigid), "contact_tol": args.contact_tol, "skip_types": args.skip}
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"{out}: -o must be a folder (a file has this name)")
+    with client_from_args(args) as client:
+        rep = vary_many(
+            pairs,
+            mode=args.mode,
+            count=args.count,
+            seed=args.seed,
+            total=args.total,
+            client=client,
+            load=load,
+            show_progress=True,
+            q=args.q,
+            max_length=args.max_length,
+            rounds=args.rounds,
+            validators=args.validators,
+            max_distortion=args.max_distortion,
+            keep=args.keep,
+            change=args.change,
+        )
+        where = "on Dask" if client is not None else "in this process"
+    out.mkdir(parents=True, exist_ok=True)
+    for _, v in rep.variations:
+        save_assembly(v.assembly, out / v.assembly.name)
+    write_json_atomic(out / "vary.json", rep.to_dict(), indent=1)
+    c = rep.counts
+    print(
+        f"{len(rep.variations)} distinct valid {args.mode} variations of {len(pairs)} pairs {where} ({c.get('tried', 0)} swaps tried, "
+        f"{c['duplicates_across_pairs']} duplicates across pairs dropped) in {rep.seconds:.1f} s -> {out}"
+    )
+    return 0
+
+
 def _cmd_vary(args: argparse.Namespace) -> int:
     from smartshapes.parts.assembly import save_assembly
     from smartshapes.parts.variation import vary
 
     if args.pairs is not None or args.scheduler is not None or args.workers is not None:
-        from smartshapes.distributed.parts import cli_vary_many  # many pairs, optionally on Dask (issue 8)
-
-        return cli_vary_many(args)
+        return _cmd_vary_many(args)  # many pairs, optionally on Dask (issue 8)
     if args.a is None:
         raise BadInput("give the assemblies A [B] (or --pairs FILE)")
     from smartshapes.parts.plausibility import CHECKS, Bounds
