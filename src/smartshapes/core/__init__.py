@@ -9,8 +9,9 @@ The names below load on first access (so that ``import smartshapes``, which sets
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from smartshapes.core.lazy import lazy_package
 
 if TYPE_CHECKING:
     from smartshapes.core.coherency import Check, CoherencyChecks, Violation
@@ -20,24 +21,14 @@ if TYPE_CHECKING:
 __all__ = ["Element", "Relation", "relation", "CoherencyChecks", "Check", "Violation", "Heightmap"]
 
 _LAZY = {
-    "Check": "smartshapes.core.coherency",
-    "CoherencyChecks": "smartshapes.core.coherency",
-    "Violation": "smartshapes.core.coherency",
-    "Element": "smartshapes.core.element",
-    "Relation": "smartshapes.core.element",
-    "relation": "smartshapes.core.element",
-    "Heightmap": "smartshapes.core.heightmap",
+    "Check": "coherency",
+    "CoherencyChecks": "coherency",
+    "Violation": "coherency",
+    "Element": "element",
+    "Relation": "element",
+    "relation": "element",
+    "Heightmap": "heightmap",
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_package(__name__, _LAZY, globals())

@@ -33,6 +33,8 @@ Example
 import sys as _sys
 import types as _types
 
+from smartshapes.core.lazy import lazy_package
+
 # the names below are imported on first use (PEP 562), so "smartshapes fluids --help" does not load the pipeline (numba kernels, trimesh, scipy)
 _LAZY = {
     "DEFAULT_EPSILON": "aggregation",
@@ -73,23 +75,8 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    import importlib
-    import importlib.util
-
-    mod = _LAZY.get(name)
-    if mod is None:
-        # a submodule, as ``import smartshapes.fluids`` used to load them all
-        if not name.startswith("_") and importlib.util.find_spec(f"{__name__}.{name}") is not None:
-            return importlib.import_module(f"{__name__}.{name}")
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{mod}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+# submodules resolve as attributes too, as when ``import smartshapes.fluids`` loaded them all
+__getattr__, __dir__ = lazy_package(__name__, _LAZY, globals(), submodules=True)
 
 
 class _Package(_types.ModuleType):

@@ -31,6 +31,8 @@ Modules: :mod:`.ldraw` (LDraw parser, sub-model tree, counted expansion, part ca
 
 from __future__ import annotations
 
+from smartshapes.core.lazy import lazy_package
+
 # the names below are imported on first use (PEP 562), so "smartshapes parts graph" does not
 # load the matching machinery
 _LAZY = {
@@ -74,15 +76,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    mod = _LAZY.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'smartshapes.parts' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(f"smartshapes.parts.{mod}"), name)
-    globals()[name] = value
-    return value
+__getattr__, __dir__ = lazy_package(__name__, _LAZY, globals())
 
 
 __all__ = [

@@ -19,6 +19,8 @@ transport of their histograms.
 True
 """
 
+from smartshapes.core.lazy import lazy_package
+
 # the names below are imported on first use (PEP 562), so "smartshapes worldbrush --help" does not load numba and scipy
 _LAZY = {
     "Color": "color",
@@ -62,23 +64,8 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    import importlib
-    import importlib.util
-
-    mod = _LAZY.get(name)
-    if mod is None:
-        # a submodule, as ``import smartshapes.worldbrush`` used to load them all
-        if not name.startswith("_") and importlib.util.find_spec(f"{__name__}.{name}") is not None:
-            return importlib.import_module(f"{__name__}.{name}")
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{mod}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+# submodules resolve as attributes too, as when ``import smartshapes.worldbrush`` loaded them all
+__getattr__, __dir__ = lazy_package(__name__, _LAZY, globals(), submodules=True)
 
 
 __all__ = [
