@@ -124,83 +124,12 @@ def edt(feature: np.ndarray, cell: tuple[float, float] = (1.0, 1.0)) -> tuple[np
     return dist, near_r, near_c
 
 
-@nb.njit(cache=True)
-def _border_sources(water, valid, out):
-    """Mark the cells next to (8-neighbours of) water cells that are not water themselves."""
-    rows, cols = water.shape
-    for r in range(rows):
-        for c in range(cols):
-            if not water[r, c]:
-                continue
-            for dr in range(-1, 2):
-                rr = r + dr
-                if rr < 0 or rr >= rows:
-                    continue
-                for dc in range(-1, 2):
-                    cc = c + dc
-                    if 0 <= cc < cols and not water[rr, cc]:
-                        out[rr, cc] = True
-
-
 def water_border(water: np.ndarray) -> np.ndarray:
-    """(rows, cols) bool: non-water cells touching a water cell (8-neighbourhood)."""
-    out = np.zeros(water.shape, dtype=np.bool_)
-    _border_sources(np.ascontiguousarray(water, dtype=np.bool_), np.ones((1, 1), np.bool_), out)
-    return out
-
-
-@nb.njit(cache=True)
-def _brushfire(src_r, src_c, allowed, dx, dy, radius, dist, near):
-    rows, cols = allowed.shape
-    n = src_r.size
-    cap = max(4 * n, 1024)
-    q = np.empty(cap, dtype=np.int64)
-    head = 0
-    tail = 0
-    for k in range(n):
-        r, c = src_r[k], src_c[k]
-        dist[r, c] = 0.0
-        near[r, c] = r * cols + c
-        q[tail] = r * cols + c
-        tail += 1
-    r2max = radius * radius
-    while head < tail:
-        p = q[head]
-        head += 1
-        r = p // cols
-        c = p - r * cols
-        s = near[r, c]
-        sr = s // cols
-        sc = s - sr * cols
-        for dr in range(-1, 2):
-            rr = r + dr
-            if rr < 0 or rr >= rows:
-                continue
-            for dc in range(-1, 2):
-                cc = c + dc
-                if (dr == 0 and dc == 0) or cc < 0 or cc >= cols or not allowed[rr, cc]:
-                    continue
-                ex = (cc - sc) * dx
-                ey = (rr - sr) * dy
-                d2 = ex * ex + ey * ey
-                if d2 > r2max:
-                    continue
-                d = np.sqrt(d2)
-                if d < dist[rr, cc] - 1e-12:
-                    dist[rr, cc] = d
-                    near[rr, cc] = s
-                    if tail == cap:
-                        if head > cap // 2:  # compact
-                            q[: tail - head] = q[head:tail]
-                            tail -= head
-                            head = 0
-                        else:
-                            q2 = np.empty(2 * cap, dtype=np.int64)
-                            q2[:tail] = q[:tail]
-                            q = q2
-                            cap *= 2
-                    q[tail] = rr * cols + cc
-                    tail += 1
+    """(rows, cols) bool: non-water cells touching a water cell (8-neighbourhood); the grid form of :func:`border_cells`."""
+    water = np.asarray(water, dtype=bool)
+    out = np.zeros(water.size, dtype=bool)
+    out[border_cells(water, np.flatnonzero(water))] = True
+    return out.reshape(water.shape)
 
 
 _SCRATCH = threading.local()
@@ -224,7 +153,7 @@ def scratch(name: str, n: int, dtype) -> np.ndarray:
 
 @nb.njit(cache=True)
 def _brushfire_flat(src, allowed, rows, cols, dx, dy, radius, dist, near1):
-    """The brushfire of :func:`_brushfire` on flat arrays; ``near1`` is the nearest source + 1
+    """The brushfire of :func:`nearest_within` on flat arrays; ``near1`` is the nearest source + 1
     (0: not reached), so both arrays may start lazily zeroed. Returns the reached cells."""
     n = src.size
     cap = max(4 * n, 1024)
@@ -297,7 +226,7 @@ def _brushfire_flat(src, allowed, rows, cols, dx, dy, radius, dist, near1):
 def nearest_within_sparse(
     src: np.ndarray, allowed: np.ndarray, cell: tuple[float, float], radius: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`nearest_within` for the reached cells only: its cost is the band's, not the grid's.
+    """The brushfire of :func:`nearest_within`, for the reached cells only: its cost is the band's, not the grid's.
 
     Parameters
     ----------
@@ -393,17 +322,9 @@ def nearest_within(sources: np.ndarray, allowed: np.ndarray, cell: tuple[float, 
     near : (rows, cols) int64 flat index of the nearest source, -1 where not reached
     """
     sources = np.asarray(sources, dtype=bool)
-    sr, sc = np.nonzero(sources)
-    dist = np.full(sources.shape, np.inf)
-    near = np.full(sources.shape, -1, dtype=np.int64)
-    _brushfire(
-        sr.astype(np.int32),
-        sc.astype(np.int32),
-        np.ascontiguousarray(allowed, dtype=np.bool_),
-        float(cell[0]),
-        float(cell[1]),
-        float(radius),
-        dist,
-        near,
-    )
-    return dist, near
+    cells, d, nr = nearest_within_sparse(np.flatnonzero(sources), allowed, cell, radius)
+    dist = np.full(sources.size, np.inf)
+    near = np.full(sources.size, -1, dtype=np.int64)
+    dist[cells] = d
+    near[cells] = nr
+    return dist.reshape(sources.shape), near.reshape(sources.shape)
