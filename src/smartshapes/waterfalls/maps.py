@@ -431,35 +431,6 @@ def _masked_blur_cells(vals, mask, cells_r, cells_c, radius, wts, out):
             out[k, n] = acc[k] / ws if ws > 0 else vals[k, r, c]
 
 
-@nb.njit(cache=True)
-def _near_transitions(vals, mask, radius):
-    """Mask cells within ``radius`` (Chebyshev) of a cell whose 4-neighbour in the mask differs in a channel."""
-    K = vals.shape[0]
-    rows, cols = mask.shape
-    out = np.zeros((rows, cols), dtype=np.bool_)
-    for r in range(rows):
-        for c in range(cols):
-            if not mask[r, c]:
-                continue
-            edge = False
-            for dr, dc in ((1, 0), (0, 1)):
-                rr = r + dr
-                cc = c + dc
-                if rr < rows and cc < cols and mask[rr, cc]:
-                    for k in range(K):
-                        if vals[k, rr, cc] != vals[k, r, c]:
-                            edge = True
-                            break
-                if edge:
-                    break
-            if edge:
-                for rr in range(max(r - radius, 0), min(r + radius + 2, rows)):
-                    for cc in range(max(c - radius, 0), min(c + radius + 2, cols)):
-                        if mask[rr, cc]:
-                            out[rr, cc] = True
-    return out
-
-
 def masked_blur(channels: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
     """:func:`masked_gaussian` of several channels (K, h, w) at once, computed on ``mask`` cells only.
 
@@ -467,24 +438,15 @@ def masked_blur(channels: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndar
     transitions change. Returns a copy, unchanged outside ``mask``.
     """
     out = np.array(channels, dtype=np.float32, copy=True)
-    if sigma <= 0 or not mask.any():
-        return out
-    radius = max(1, int(np.ceil(3.0 * sigma)))
-    wts = np.exp(-0.5 * (np.arange(radius + 1) / sigma) ** 2)
-    ch = np.ascontiguousarray(channels, dtype=np.float32)
-    m = np.ascontiguousarray(mask, dtype=np.bool_)
-    # only cells near a change of value can change: the filter of a constant is that constant
-    rr, cc = np.nonzero(_near_transitions(ch, m, radius))
-    res = np.empty((channels.shape[0], rr.size))
-    _masked_blur_cells(ch, m, rr.astype(np.int64), cc.astype(np.int64), radius, wts, res)
-    out[:, rr, cc] = res
+    blur_in_place(out, mask, np.flatnonzero(mask), sigma)
     return out
 
 
 @nb.njit(cache=True)
 def _near_transitions_cells(vals, mask, wi, radius, mark):
-    """Like :func:`_near_transitions` for the mask cells ``wi`` (flat) only; ``mark`` (h * w,) uint8
-    zero on entry. Returns the marked cells (flat)."""
+    """The mask cells within ``radius`` of a change of value (only those can change under the
+    filter: the filter of a constant is that constant), looking at the mask cells ``wi`` (flat)
+    only; ``mark`` (h * w,) uint8 zero on entry. Returns the marked cells (flat)."""
     K = vals.shape[0]
     rows, cols = mask.shape
     out = np.empty(max(wi.size, 16), dtype=np.int64)
