@@ -140,7 +140,7 @@ def test_rocks_pasted_along_another_river_spread_along_it_instead_of_clumping():
     With the homogeneous PCF the river's concentration was counted twice (once by the GCF, once
     as clustering in the PCF): three or four clumps, half of the river's 40 m stretches without a
     rock and an index of dispersion of the counts per stretch of 17-30 (exemplar: 1.35). The
-    PCF over the factors' own (:func:`color._inhomogeneous_pcfs`) gives 100 % and 1.2-3.4 (seeds 0-5).
+    PCF over the factors' own (:func:`color._inhomogeneous_pcfs`) gives 100 % and 0.5-2.7 (seeds 0-5).
     """
     import shapely
     from shapely.geometry import LineString, Point

@@ -466,7 +466,7 @@ def pcf_histogram(points, zone, bin_width: float, n_bins: int, *, points_b=None,
 
 
 #: random pairs per distance bin for the PCF the point factors alone produce (:func:`factor_pcf`)
-FACTOR_PCF_SAMPLES = 4000
+FACTOR_PCF_SAMPLES = 1000
 
 
 def factor_pcf(zone, bin_width: float, n_bins: int, va, vb, *, samples: int = FACTOR_PCF_SAMPLES, seed: int = 2016) -> np.ndarray:

@@ -98,7 +98,7 @@ DEFAULT_SWEEPS = 60
 #: threads for the independent chains of one type (the machine's cores, at most 4)
 CHAIN_THREADS = max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)))
 #: random pairs per bin of the factors' own PCF in a painted zone (:func:`_factor_targets`)
-FACTOR_PCF_PAINT_SAMPLES = 1000
+FACTOR_PCF_PAINT_SAMPLES = 250
 #: h floor outside the hard core, so a bin no exemplar pair fell in is unlikely, not forbidden
 H_FLOOR = 0.02
 H_CEIL = 20.0
