@@ -425,7 +425,7 @@ def _targets_array(tm, local_types: list[str], nb: np.ndarray, lam: dict | None 
     return G, frozen, half
 
 
-def _factor_targets(targets, tm, model, world, zone: Zone, extent, field_t, nb: np.ndarray):
+def _factor_targets(targets, tm, world, zone: Zone, fields: dict, nb: np.ndarray):
     """The stopping rule's targets in a zone where the point factors vary: ``g_target(r) c(r)``.
 
     A color's PCFs of types that follow a graph or a map are the excess over what the factors
@@ -444,7 +444,7 @@ def _factor_targets(targets, tm, model, world, zone: Zone, extent, field_t, nb: 
         return lambda Q: np.exp(mh.field_values(F, geo, np.ascontiguousarray(Q, dtype=np.float64)))
 
     ones = lambda Q: np.ones(len(Q))  # noqa: E731
-    va = v_of(field_t)
+    va = v_of(fields[tm.type])
     G = G.copy()
     for b, (w, gv) in tm.targets.items():
         if b not in world.types:
@@ -453,8 +453,7 @@ def _factor_targets(targets, tm, model, world, zone: Zone, extent, field_t, nb: 
         if b == tm.type:
             vb = va
         else:
-            other = model.per_type.get(b)
-            vb = v_of(_factor_field(other.factors, world, extent)) if other is not None and other.factors else None
+            vb = v_of(fields[b]) if b in fields else None
         if va is None and vb is None:
             continue
         n = min(len(gv), int(nb[k]), G.shape[1])
@@ -818,12 +817,14 @@ def synthesize(
     world = world.subset(~drop)
     report: dict = {"types": {}, "zone_area": area}
     rx0, rx1, ry0, ry1 = region.extent
+    fields: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for tname in painted:
         tm = model.per_type[tname]
         t = world.type_index(tname)
         tables = model_tables(tm, world.types)
         in_region = region.contains(world.xy)
-        field_ = _factor_field(tm.factors, world, (rx0, rx1, ry0, ry1))
+        # the factor rasters depend on the graphs and maps only: one per type, reused by the later types' targets
+        field_ = fields[tname] = _factor_field(tm.factors, world, (rx0, rx1, ry0, ry1))
         # graph/map factors are likelihood ratios (mean 1 over the zone the color was learned
         # from): the expected count in D is lambda |D| times their mean over D
         modulation = 1.0
@@ -834,7 +835,7 @@ def synthesize(
         lba = (tm.log_beta if tm.log_beta is not None else math.log(max(tm.intensity, 1e-300))) + math.log(area)
         targets = _targets_array(tm, world.types, tables[2], model_intensities(model))
         if targets is not None:
-            targets = _factor_targets(targets, tm, model, world, zone, (rx0, rx1, ry0, ry1), field_, tables[2])
+            targets = _factor_targets(targets, tm, world, zone, fields, tables[2])
         pos, _, stats = _run_type(
             world.xy[in_region],
             world.kind[in_region],
