@@ -82,7 +82,9 @@ def run_ours(S, T, mode, rng, repeats=5):
         prop = rng.random((m, 2)) * S["L"]
         t0 = time.perf_counter()
         work = mh.saturation_work(S["g"].pos.shape[0])
-        mh.mh_run(S["g"], 0, S["logH"], S["invw"], S["nb"], S["F"], S["fgeo"], S["mut"], state, mode, lba, pick, acc, prop, np.zeros(4), math.inf, *work)
+        mh.mh_run(
+            S["g"], 0, S["logH"], S["invw"], S["nb"], S["F"], S["fgeo"], S["mut"], state, mode, lba, pick, acc, prop, np.zeros(4), math.inf, *work
+        )
         best = min(best, (time.perf_counter() - t0) / m * 1e6)
     return best
 

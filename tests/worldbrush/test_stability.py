@@ -116,3 +116,56 @@ def test_the_kernel_keeps_each_elements_attraction_up_to_date():
     fresh = np.zeros_like(A)
     mh.attraction_init(g, 0, logH, invw, nb, everyone, fresh)
     assert np.allclose(A[everyone], fresh[everyone], atol=1e-9) and not dA.any()
+
+
+def test_the_descriptor_descent_brings_a_small_paste_closer_to_its_exemplar_and_keeps_its_books(points_world, exemplar_color, monkeypatch):
+    """Copper (67 elements, pasted over 4x its area): the descent of a small synthesis (synthesis.POLISH_SWEEPS).
+
+    Its incremental distance (updated per move from the moved element's pair counts) is the one a
+    full recount gives; it never moves away from the targets; and against the exemplar's kernel
+    PCF (the measure of the issue) the polished pastes are closer (median over 6 seeds at most 0.8x).
+    """
+    from smartshapes.worldbrush import synthesis
+    from smartshapes.worldbrush.analysis import fidelity_radii, pcf_errors, pcf_set, type_pairs
+
+    ex, color = points_world("copper"), exemplar_color("copper")
+    x0, x1, y0, y1 = ex.extent
+    W = (0.0, 2 * (x1 - x0), 0.0, 2 * (y1 - y0))
+    r = fidelity_radii(ex.extent)
+    pairs = type_pairs(list(ex.types))
+    g_ref = pcf_set({"point": ex.points("point")}, ex.extent, r, pairs)
+    kernel_e = []
+    real = mh.descriptor_polish
+
+    def spy(*a):
+        out = real(*a)
+        g, _, logH, invw, nb, _, _, ids, inside, rows, Mu, _, nuse, cur, _ = a[:15]
+        counts = mh.neighbour_hist(g, np.ascontiguousarray(g.pos[ids, :2]), ids, invw, nb, inside, np.zeros(logH.shape))
+        for r in range(len(rows)):  # the estimate kept up to date move by move is the one a recount gives
+            recount = Mu[r] @ counts[rows[r], : Mu.shape[2]]
+            np.testing.assert_allclose(cur[r, : nuse[r]], recount[: nuse[r]], rtol=1e-9, atol=1e-12)
+        kernel_e.append(out[1])
+        return out
+
+    monkeypatch.setattr(mh, "descriptor_polish", spy)
+
+    def paste_errors(sweeps):
+        monkeypatch.setattr(synthesis, "POLISH_SWEEPS", sweeps)
+        errs, reports = [], []
+        for seed in range(6):
+            out, rep = synthesize(World(W, list(ex.types)), color.model, rect_zone(0, 0, W[1], W[3]), rng=np.random.default_rng(seed))
+            errs.append(pcf_errors(g_ref, pcf_set({"point": out.points("point")}, W, r, pairs))["mae"])
+            reports.append(rep["types"]["point"])
+        return np.array(errs), reports
+
+    plain, _ = paste_errors(0)
+    assert not kernel_e  # no descent when it is switched off
+    polished, reps = paste_errors(10)
+    assert len(kernel_e) == sum(st["chains"] for st in reps)  # every chain is polished
+    for st in reps:
+        assert any(st["error"] == pytest.approx(e, rel=1e-9, abs=1e-12) for e in kernel_e)  # the kernel's distance is the recounted one
+        assert st["error"] <= st["chain_error"] + 1e-12  # greedy: never further from the targets
+    assert np.median(polished) <= 0.8 * np.median(plain), (plain, polished)
+    assert polished.max() <= plain.max()
+    for st in reps:  # it stops at the estimator's noise level (or when no move helps), never fits below it
+        assert st["polish_moves"] == 0 or st["error"] >= 0.8 * st["polish_floor"], st

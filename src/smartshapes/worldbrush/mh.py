@@ -611,3 +611,142 @@ def neighbour_hist(g, Q, skip, invw, nb, inside, out):
                                     out[s, k] += 1.0
                         j = nxt[j]
     return out
+
+
+@numba.njit(cache=True)
+def _pair_delta(g, t, invw, nb, inside, rows, qx, qy, skip, sgn, delta):
+    """delta[r, k] += sgn * (type-``rows[r]`` elements inside the zone in distance bin k of q, id ``skip`` ignored)."""
+    ih = g.geom[1]
+    o0 = g.origin[0]
+    o1 = g.origin[1]
+    lo0 = g.lim[0, 0]
+    lo1 = g.lim[0, 1]
+    lo2 = g.lim[0, 2]
+    hi0 = g.lim[1, 0]
+    hi1 = g.lim[1, 1]
+    hi2 = g.lim[1, 2]
+    s0 = g.lim[2, 0]
+    s1 = g.lim[2, 1]
+    s2 = g.lim[2, 2]
+    pos = g.pos
+    head = g.head
+    nxt = g.nxt
+    for r in range(rows.shape[0]):
+        s = rows[r]
+        nbt = nb[s]
+        if nbt == 0 or s > hi2:
+            continue
+        f = 2.0 * sgn if s == t else 1.0 * sgn  # a same-type pair is counted from both its ends
+        iw = invw[s]
+        rad = nbt / iw
+        r2 = rad * rad
+        eps = 1e-12 * (abs(qx) + abs(qy) + abs(o0) + abs(o1) + rad)
+        a0 = _clamp_cell(qx - rad - eps, o0, ih, lo0, hi0)
+        b0 = _clamp_cell(qx + rad + eps, o0, ih, lo0, hi0)
+        a1 = _clamp_cell(qy - rad - eps, o1, ih, lo1, hi1)
+        b1 = _clamp_cell(qy + rad + eps, o1, ih, lo1, hi1)
+        layer = (s - lo2) * s2
+        for c0 in range(a0, b0 + 1):
+            base = (c0 - lo0) * s0 + layer
+            for c1 in range(a1, b1 + 1):
+                j = head[base + (c1 - lo1) * s1]
+                while j >= 0:
+                    if j != skip and inside[j]:
+                        dx = pos[j, 0] - qx
+                        dy = pos[j, 1] - qy
+                        d2 = dx * dx + dy * dy
+                        if d2 < r2:
+                            k = int(math.sqrt(d2) * iw)
+                            if k < nbt:
+                                delta[r, k] += f
+                    j = nxt[j]
+
+
+@numba.njit(cache=True)
+def _rows_error(cur, tgu, nuse):
+    """Mean over the rows of the mean |smoothed PCF - target| over each row's used bins."""
+    tot = 0.0
+    for r in range(cur.shape[0]):
+        acc = 0.0
+        for i in range(nuse[r]):
+            acc += abs(cur[r, i] - tgu[r, i])
+        tot += acc / nuse[r]
+    return tot / cur.shape[0]
+
+
+@numba.njit(cache=True)
+def _in_rings(edges, x, y):
+    """Even-odd test of (x, y) against the ring edges (E, 4) [x0, y0, x1, y1] of a (multi)polygon with holes."""
+    c = False
+    for e in range(edges.shape[0]):
+        ax = edges[e, 0]
+        ay = edges[e, 1]
+        bx = edges[e, 2]
+        by = edges[e, 3]
+        if (ay > y) != (by > y):
+            if x < ax + (y - ay) * (bx - ax) / (by - ay):
+                c = not c
+    return c
+
+
+@numba.njit(cache=True, nogil=True)
+def descriptor_polish(g, t, logH, invw, nb, F, fgeo, ids, inside, rows, Mu, tgu, nuse, cur, noise, pick, prop, edges):
+    """Greedy descent on the distance to the target PCFs: move an element to a uniform position when it brings them closer.
+
+    The last stage of a small synthesis (:func:`synthesis._chain`). ``cur[r]`` (R, U) holds the
+    smoothed PCF estimate of row r (neighbour type ``rows[r]``) at its ``nuse[r]`` used bins,
+    ``Mu[r]`` (R, U, B) the linear map from pair counts per bin to it (estimator normalisation and
+    smoothing, :class:`synthesis._DescriptorError`), ``tgu`` the smoothed targets. Each proposal
+    moves element u (``pick[:, 0]`` uniform) either to a uniform position of the zone
+    (``prop[:, :2]``) or, when ``pick[:, 1] < 1/2``, by the small offset ``prop[:, 2:4]`` (kept
+    only if it stays inside the zone's ring ``edges`` (E, 4)): the uniform moves fill or empty
+    whole neighbourhoods, the small ones adjust distances one bin at a time (a packed pattern
+    takes almost none of the uniform ones). The moved element's pair counts change by the
+    neighbours of v minus those of u (:func:`_pair_delta`); the move is kept if it lowers the
+    distance and is allowed by the model (no hard core, no forbidden cell). The descent stops
+    once the distance is down to ``noise``, what the estimator's own noise leaves in a pattern
+    with the target PCFs (fitting below it would copy the exemplar's sampling noise). ``cur`` is
+    updated in place; returns (moves, final distance).
+    """
+    R = cur.shape[0]
+    B = Mu.shape[2]
+    delta = np.zeros((R, B))
+    trial = np.empty_like(cur)
+    pv = np.empty(3)
+    pv[2] = (t + 0.5) / g.geom[1]
+    e_cur = _rows_error(cur, tgu, nuse)
+    moves = 0
+    m = ids.shape[0]
+    for step in range(pick.shape[0]):
+        if m == 0 or e_cur <= noise:
+            break
+        u = ids[min(int(pick[step, 0] * m), m - 1)]
+        if pick[step, 1] < 0.5:
+            vx = g.pos[u, 0] + prop[step, 2]
+            vy = g.pos[u, 1] + prop[step, 3]
+            if not _in_rings(edges, vx, vy):
+                continue
+        else:
+            vx = prop[step, 0]
+            vy = prop[step, 1]
+        if _log_ratio(g, logH, invw, nb, F, fgeo, vx, vy, u) == -np.inf:
+            continue
+        delta[:, :] = 0.0
+        _pair_delta(g, t, invw, nb, inside, rows, g.pos[u, 0], g.pos[u, 1], u, -1.0, delta)
+        _pair_delta(g, t, invw, nb, inside, rows, vx, vy, u, 1.0, delta)
+        trial[:, :] = cur
+        for r in range(R):
+            for k in range(B):
+                dk = delta[r, k]
+                if dk != 0.0:
+                    for i in range(nuse[r]):
+                        trial[r, i] += Mu[r, i, k] * dk
+        e_new = _rows_error(trial, tgu, nuse)
+        if e_new < e_cur:
+            pv[0] = vx
+            pv[1] = vy
+            grid_move(g, u, pv)
+            cur[:, :] = trial
+            e_cur = e_new
+            moves += 1
+    return moves, e_cur

@@ -35,7 +35,14 @@ the seed. Two changes make every seed paint alike:
   bramblecanes; kappa = 2 lets the clustering double, and the chain drifts past its target);
 * **converged-descriptor stopping** (:class:`Convergence`): synthesis measures its PCFs every few
   sweeps, stops when they no longer approach the target and returns the best state seen;
-  calibration runs the very same rule, so the tables are tuned for the state painting returns.
+  calibration runs the very same rule, so the tables are tuned for the state painting returns;
+* **descriptor descent** (:func:`mh.descriptor_polish`, painting only): a small synthesis (fewer
+  than ``Convergence.min_elements`` elements, where the PCF of one realisation is noisy) ends
+  with :data:`POLISH_SWEEPS` sweeps of greedy moves that bring its smoothed PCFs closer to the
+  targets, as Öztireli & Gross (2012) synthesise by matching the PCF, from the best state of the
+  chosen chain. Measured on copper (67 elements pasted over 4x its area, 20 seeds): median error
+  0.19 -> 0.04, worst seed 0.32 -> 0.06. Calibration does not run it (its tables must make the
+  chain itself reproduce the targets, as large syntheses are not polished).
 
 The graph
 and map factors are the color's likelihood ratios, used directly: for independent elements an
@@ -63,6 +70,7 @@ Acceptance ratio (``ratio``) and count control (``count``), measured on the real
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time
@@ -99,6 +107,8 @@ DEFAULT_SWEEPS = 60
 CHAIN_THREADS = max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)))
 #: random pairs per bin of the factors' own PCF in a painted zone (:func:`_factor_targets`)
 FACTOR_PCF_PAINT_SAMPLES = 250
+#: sweeps of the descriptor descent that ends a small painted synthesis (:func:`mh.descriptor_polish`)
+POLISH_SWEEPS = 10
 #: h floor outside the hard core, so a bin no exemplar pair fell in is unlikely, not forbidden
 H_FLOOR = 0.02
 H_CEIL = 20.0
@@ -505,6 +515,42 @@ class _DescriptorError:
             tg = _smooth(np.where(ok, G[s, :B], 0.0), half[s], fz)
             self.rows.append((s, B, ring * gam / (self.area * self.area), half[s], fz, tg, use))
 
+    def linear(self, counts: np.ndarray, n: int, n_in: np.ndarray):
+        """The distance as linear maps of the pair counts, for :func:`mh.descriptor_polish`.
+
+        Returns ``(rows, Mu, tgu, nuse, cur, noise)``: the neighbour type of each row (R,), the
+        map from a row's pair counts to its smoothed estimate at the used bins (R, U, B), the
+        smoothed targets there (R, U), how many bins each row uses (R,), the current estimate
+        (R, U), and the distance a pattern *with* the target PCFs would still show through the
+        estimator's own noise (below it a descent fits noise): pair counts per bin taken as
+        Poisson with the target's mean (an ordered same-type pair counted twice), so the smoothed
+        estimate at bin i has variance ``sum_j Mu_ij^2 f g_j / c_j`` and an expected absolute
+        deviation ``sqrt(2 / pi)`` times its square root. None when no row can be estimated.
+        """
+        out = []
+        noise = []
+        for s, B, norm, half, fz, tg, use in self.rows:
+            ns = (n - 1) if s == self.t else n_in[s]
+            if ns <= 0 or n <= 0:
+                continue
+            S = smoothing_matrix(B, half, fz)
+            c = 1.0 / np.maximum(n * ns * norm, 1e-300)
+            M = S[use] * c[None, :]
+            out.append((s, M, tg[use], M @ counts[s, :B]))
+            var = (M * M) @ (np.maximum(tg, 0.0) / c) * (2.0 if s == self.t else 1.0)
+            noise.append(float(np.sqrt(2.0 / np.pi) * np.sqrt(var).mean()))
+        if not out:
+            return None
+        R, U, B = len(out), max(len(o[2]) for o in out), max(o[1].shape[1] for o in out)
+        Mu, tgu, cur = np.zeros((R, U, B)), np.zeros((R, U)), np.zeros((R, U))
+        for r, (_, M, tg, c0) in enumerate(out):
+            Mu[r, : M.shape[0], : M.shape[1]] = M
+            tgu[r, : len(tg)] = tg
+            cur[r, : len(c0)] = c0
+        rows = np.array([o[0] for o in out], dtype=np.int64)
+        nuse = np.array([len(o[2]) for o in out], dtype=np.int64)
+        return rows, Mu, tgu, nuse, cur, float(np.mean(noise))
+
     def __call__(self, counts: np.ndarray, n: int, n_in: np.ndarray) -> float:
         errs = []
         for s, B, norm, half, fz, tg, use in self.rows:
@@ -535,8 +581,14 @@ def _chain(
     saturation: float | None = None,
     targets=None,
     convergence: Convergence | None = None,
+    polish: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
-    """One Metropolis-Hastings chain of :func:`_run_type`; stats["error"] is its best distance to the targets (inf untracked)."""
+    """One Metropolis-Hastings chain of :func:`_run_type`; stats["error"] is its best distance to the targets (inf untracked).
+
+    With ``polish``, a small synthesis (fewer than ``convergence.min_elements`` elements, fixed
+    count, no point factors) ends with :data:`POLISH_SWEEPS` sweeps of a greedy descent on that
+    distance from its best state (:func:`mh.descriptor_polish`).
+    """
     logH, invw, nb, qr = tables
     x0, x1, y0, y1 = region_extent
     radii = [nb[s] / invw[s] for s in range(len(nb)) if nb[s] > 0]
@@ -645,8 +697,9 @@ def _chain(
                     best_state = (ids, P.copy(), done)
                 if n_el >= conv.min_elements and conv.converged(history):
                     break
-    if best_state is not None and best_state[2] != done and mode == mh.MODE_DISPLACE:
-        grid.move_many(best_state[0], mh.layered_points(best_state[1], t, cell))  # the rolled-back state (its ids never die in this mode)
+    if best_state is not None and best_state[2] != done and mode in (mh.MODE_DISPLACE, mh.MODE_PAIR_GM):
+        grid.move_many(best_state[0], mh.layered_points(best_state[1], t, cell))  # the rolled-back state (its ids never die in these modes)
+    polishable = polish and best_state is not None and mode == mh.MODE_PAIR_GM and n_el < conv.min_elements and F.size == 1 and n_in[t] == 0
     m = int(state[0]) if best_state is None else len(best_state[0])
     ids = mut[:m].copy() if best_state is None else best_state[0]
     pos = g.pos[ids, :2].copy() if best_state is None else best_state[1]
@@ -668,6 +721,24 @@ def _chain(
         stats["log_ratio"] = lr
         order = {int(i): int(perm[k]) for k, i in enumerate(mut_ids)}
         stats["origin"] = np.array([order[int(i)] for i in ids], dtype=np.int64)
+    if polishable:
+
+        def finish() -> tuple[np.ndarray, float]:
+            """The descriptor descent from this chain's best state: (positions, distance to the targets)."""
+            lin = err_of.linear(
+                mh.neighbour_hist(g, np.ascontiguousarray(g.pos[ids, :2]), ids, invw, nb, inside, np.zeros(logH.shape)), len(ids), n_in
+            )
+            if lin is None:
+                return pos, stats["error"]
+            n_pol = int(POLISH_SWEEPS * len(ids))
+            step = 2.0 / invw[t]  # the small moves: about two bins of the type's own PCF
+            prop = np.column_stack([zone.sample(rng, n_pol), rng.normal(0.0, step, (n_pol, 2))])
+            moves, _ = mh.descriptor_polish(g, int(t), logH, invw, nb, F, fgeo, ids, inside, *lin, rng.random((n_pol, 2)), prop, zone.ring_edges())
+            stats["polish_moves"], stats["polish_floor"] = int(moves), lin[-1]
+            P = g.pos[ids, :2].copy()
+            return P, err_of(mh.neighbour_hist(g, np.ascontiguousarray(P), ids, invw, nb, inside, np.zeros(logH.shape)), len(ids), n_in)
+
+        stats["finish"] = finish
     return pos, ids, stats
 
 
@@ -702,7 +773,7 @@ def _run_type(
     R = 1 if (convergence is None or targets is None or init is not None) else convergence.chains(n_el)
 
     def one(chain_rng):
-        return _chain(
+        pos, ids, stats = _chain(
             fixed_xy,
             fixed_kind,
             zone,
@@ -718,6 +789,11 @@ def _run_type(
             convergence=convergence,
             **kwargs,
         )
+        finish = stats.pop("finish", None)
+        if finish is not None:  # every chain is polished, then the closest is kept
+            pos, e = finish()
+            stats["chain_error"], stats["error"] = stats["error"], e
+        return pos, ids, stats
 
     if R == 1:
         outs = [one(rng)]
@@ -852,6 +928,7 @@ def synthesize(
             saturation=tm.saturation,
             targets=targets,
             convergence=convergence,
+            polish=POLISH_SWEEPS > 0,
         )
         att = _sample_attributes((attributes or {}).get(tname), len(pos), rng)
         world = world.added(pos, t, **att)
@@ -880,19 +957,44 @@ def kernel_half_bins(intensity: float, bin_width: float, stoyan: float = 0.15) -
     return stoyan / math.sqrt(max(float(intensity), 1e-300)) / float(bin_width)
 
 
-def _smooth(v: np.ndarray, half_bins: float, frozen: np.ndarray) -> np.ndarray:
-    """Epanechnikov-weighted moving average over +-half_bins bins, ignoring frozen (hard-core) bins."""
+def smoothing_matrix(n_bins: int, half_bins: float, frozen: np.ndarray) -> np.ndarray:
+    """(B, B) linear map of :func:`_smooth`: row i averages the bins within +-half_bins of i with Epanechnikov weights.
+
+    Frozen (hard-core) bins are left out of every average, and a frozen bin's row is the identity.
+    The matrices are cached (calibration and the stopping rule smooth on the same few bin sets);
+    the returned array is read-only.
+    """
+    frozen = np.asarray(frozen, dtype=bool)
+    return _smoothing_matrix(int(n_bins), float(half_bins), frozen.tobytes())
+
+
+@functools.lru_cache(maxsize=256)
+def _smoothing_matrix(B: int, half_bins: float, frozen_bytes: bytes) -> np.ndarray:
+    frozen = np.frombuffer(frozen_bytes, dtype=bool)
+    M = np.zeros((B, B))
     hb = int(math.floor(half_bins))
     if hb < 1:
-        return v.copy()
+        np.fill_diagonal(M, 1.0)
+        M.flags.writeable = False
+        return M
     k = np.arange(-hb, hb + 1)
     wk = 1.0 - (k / (half_bins + 1.0)) ** 2
-    B = len(v)
-    idx = np.clip(np.arange(B)[:, None] + k[None, :], 0, B - 1)
-    valid = ((np.arange(B)[:, None] + k[None, :]) >= 0) & ((np.arange(B)[:, None] + k[None, :]) < B) & ~frozen[idx]
+    j = np.arange(B)[:, None] + k[None, :]
+    valid = (j >= 0) & (j < B)
+    valid[valid] &= ~frozen[j[valid]]
     W = wk[None, :] * valid
-    out = (W * v[idx]).sum(axis=1) / np.maximum(W.sum(axis=1), 1e-300)
-    return np.where(frozen, v, out)
+    W /= np.maximum(W.sum(axis=1, keepdims=True), 1e-300)
+    rows = np.broadcast_to(np.arange(B)[:, None], j.shape)
+    np.add.at(M, (rows[valid], j[valid]), W[valid])
+    M[frozen] = 0.0
+    M[np.flatnonzero(frozen), np.flatnonzero(frozen)] = 1.0
+    M.flags.writeable = False
+    return M
+
+
+def _smooth(v: np.ndarray, half_bins: float, frozen: np.ndarray) -> np.ndarray:
+    """Epanechnikov-weighted moving average over +-half_bins bins, ignoring frozen (hard-core) bins (:func:`smoothing_matrix`)."""
+    return smoothing_matrix(len(v), half_bins, frozen) @ v
 
 
 def calibrate(

@@ -88,6 +88,18 @@ class Zone:
             out[idx] = shapely.contains_xy(self.geometry, P[idx, 0], P[idx, 1])
         return out
 
+    def ring_edges(self) -> np.ndarray:
+        """(E, 4) float64 ``[x0, y0, x1, y1]``: every edge of the zone's exterior and interior rings (an even-odd point test)."""
+        if self.rect is not None:
+            x0, y0, x1, y1 = self.rect
+            rings = [np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]])]
+        else:
+            polys = getattr(self.geometry, "geoms", [self.geometry])
+            rings = [np.asarray(r.coords)[:, :2] for p in polys if not p.is_empty for r in [p.exterior, *p.interiors]]
+        if not rings:
+            return np.zeros((0, 4))
+        return np.ascontiguousarray(np.concatenate([np.hstack([r[:-1], r[1:]]) for r in rings]), dtype=np.float64)
+
     def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """(n, 2) points uniform in the zone (rejection sampling from the bounding box)."""
         n = int(n)
