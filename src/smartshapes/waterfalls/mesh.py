@@ -77,7 +77,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from smartshapes.waterfalls.classification import APPEARANCE, POOL_TYPE
-from smartshapes.waterfalls.network import WaterfallNetwork
+from smartshapes.waterfalls.network import ArcPath, WaterfallNetwork
 from smartshapes.waterfalls.slope import CorrectedNetwork
 
 __all__ = ["PART_KINDS", "IntegrationMesh", "SplashEmitters", "build_integration_mesh"]
@@ -640,107 +640,174 @@ def _shear_fall(P: np.ndarray, d_top: np.ndarray | None, d_bot: np.ndarray | Non
     return out
 
 
-def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, min_halfwidth: float = 0.0) -> IntegrationMesh:
-    """Assemble M from the waterfall network (see the module docstring).
+_END = {"in": "end", "out": "start"}  # an arc's role at a node -> which of its ends sits there
 
-    Parameters
-    ----------
-    corrected : CorrectedNetwork
-        For pool contours and levels.
-    W : WaterfallNetwork
-    min_halfwidth : float
-        Half width given to pool-bed profiles (metres); ribbons use their own.
+
+class _IntegrationAssembly:
+    """The assembly of M (thesis 4.2.2.4, Fig. 4.9) as six stages sharing their state as attributes.
+
+    :func:`build_integration_mesh` runs the stages in order (see the module docstring for the
+    parts and the joins they make):
+
+    1. :meth:`cut_at_pools`: centre paths after the pool cuts (a contact is cut where it crosses
+       its pool's contour, a free fall leaving a pool starts on the lip);
+    1b. :meth:`plan_branches`: per-end trim radii that separate the ribbon ends of each branch
+       polygon, and the predicted ring vertices;
+    2. :meth:`share_chain_sections`: one shared cross-section at each one-in one-out node;
+    3. :meth:`build_arcs`: contact ribbons and free falls;
+    4. :meth:`build_branches`: branch polygons;
+    5. :meth:`build_pools`: pools, with the arc ends spliced into their contours and the fall
+       feet as constrained edges;
+    6. :meth:`emit_splashes`: splash emitters at the fall ends (4.2.4).
+
+    Keys ``(controller, "start"/"end")`` name one end of an arc; positions are metres, ``(k, 3)``
+    arrays ``x, y, z`` (top-view quantities ``(k, 2)``).
     """
-    net = corrected.network
-    xyz = corrected.xyz
-    B = _Builder()
-    joins: dict[str, dict] = {}
-    arcs = W.arcs
-    incident: dict[str, list[tuple[str, str]]] = {}  # node -> [(controller, "in"/"out")]
-    for a in arcs.values():
-        incident.setdefault(a.end, []).append((a.controller, "in"))
-        incident.setdefault(a.origin, []).append((a.controller, "out"))
-    END = {"in": "end", "out": "start"}
+
+    def __init__(self, corrected: CorrectedNetwork, W: WaterfallNetwork, *, min_halfwidth: float = 0.0) -> None:
+        self.corrected = corrected
+        self.W = W
+        self.min_halfwidth = min_halfwidth  # half width of the pool-bed profiles (metres)
+        self.net = corrected.network
+        self.xyz = corrected.xyz
+        self.B = _Builder()
+        self.joins: dict[str, dict] = {}
+        self.arcs = W.arcs
+        self.incident: dict[str, list[tuple[str, str]]] = {}  # node -> [(controller, "in"/"out")]
+        for a in self.arcs.values():
+            self.incident.setdefault(a.end, []).append((a.controller, "in"))
+            self.incident.setdefault(a.origin, []).append((a.controller, "out"))
+        # stage 1
+        self.paths: dict[str, np.ndarray] = {}  # controller -> (m, 3) centre path
+        self.vmap: dict[str, np.ndarray] = {}  # controller -> (m,) index of each path vertex in the arc's own samples
+        self.contours: dict[str, np.ndarray] = {}  # pool id -> (nq, 2) contour, counter-clockwise
+        self.pool_cut: dict[tuple[str, str], str] = {}  # (controller, "start"/"end") -> pool node spliced into its contour
+        self.unjoined: dict[str, list[str]] = {}  # node -> what stays open there
+        self.fall_shift: dict[tuple[str, str], np.ndarray] = {}  # (fall, "start"/"end") -> 3D move of that end
+        self.fall_dir: dict[str, np.ndarray] = {}  # fall -> top-view direction when its own run is ~0
+        # stage 1b
+        self.fan_nodes: list[str] = []
+        self.fan_set: set[str] = set()
+        self.base_len: dict[str, float] = {}  # controller -> path length before the trims (metres)
+        self.fan_pred: dict[tuple[str, str], np.ndarray] = {}  # (controller, "start"/"end") -> (3, 3) L, C, R
+        self.fan_plan: dict[str, dict] = {}
+        # stage 2
+        self.shared: dict[tuple[str, str], _Section] = {}  # (controller, "start"/"end") -> section
+        self.chain_offsets: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # chain node -> (h n, t), (2,) each
+        self.shared_xyz: dict[str, np.ndarray] = {}  # chain node -> (3, 2) L, C, R
+        # stage 3
+        self.ends: dict[tuple[str, str], _Section] = {}
+        # stage 6
+        self.emitters = SplashEmitters()
+
+    def run(self) -> IntegrationMesh:
+        """All stages in order, then M."""
+        self.cut_at_pools()
+        self.plan_branches()
+        self.share_chain_sections()
+        self.build_arcs()
+        self.build_branches()
+        self.build_pools()
+        self.emit_splashes()
+        return self.B.finish(self.joins, self.emitters)
+
+    def _is_chain(self, node_id: str) -> bool:
+        """A one-in one-out node other than a pool (its two arcs share one cross-section)."""
+        inc = self.incident[node_id]
+        return self.W.nodes[node_id].type != "pool" and len(inc) == 2 and inc[0][1] != inc[1][1]
 
     # ---- 1. centre paths after pool cuts --------------------------------------------------------
-    paths: dict[str, np.ndarray] = {a.controller: a.xyz.copy() for a in arcs.values()}
-    vmap: dict[str, np.ndarray] = {a.controller: np.arange(a.xyz.shape[0]) for a in arcs.values()}
-    contours = {c.id: net.pool_contour(c.id, xyz) for c in net.controllers.values() if c.type == "pool"}
-    for cid, Q in contours.items():
-        area = 0.5 * np.sum(Q[:, 0] * np.roll(Q[:, 1], -1) - np.roll(Q[:, 0], -1) * Q[:, 1])
-        if area < 0:
-            contours[cid] = Q[::-1].copy()
-    pool_cut: dict[tuple[str, str], str] = {}  # (controller, "start"/"end") -> pool node spliced into its contour
-    unjoined: dict[str, list[str]] = {}  # node -> what stays open there
-    fall_shift: dict[tuple[str, str], np.ndarray] = {}  # (fall, "start"/"end") -> 3D move of that end
-    fall_dir: dict[str, np.ndarray] = {}  # fall -> top-view direction when its own run is ~0
-    for node_id, inc in incident.items():
-        node = W.nodes[node_id]
-        if node.type != "pool":
-            continue
-        Q = contours[node_id[5:]]
-        level = float(corrected.levels[node_id[5:]])
-        for cid, role in inc:
-            a = arcs[cid]
-            P = paths[cid]
-            if a.kind == "free_fall":
-                if role == "out":  # over the lip: the fall's top moves to where its run leaves the contour
-                    h = _seg_cross(P[-1, :2], P[0, :2], Q)
-                    q = P[-1, :2] + h[0] * (P[0, :2] - P[-1, :2]) if h is not None else _project_on_polygon(Q, P[0, :2])[0]
-                    fall_shift[(cid, "start")] = np.array([q[0] - P[0, 0], q[1] - P[0, 1], level - P[0, 2]])
-                    run = P[-1, :2] - q
-                    if np.linalg.norm(run) < 1e-6 * max(1.0, abs(P[0, 2] - P[-1, 2])):
-                        fall_dir[cid] = _unit(q - Q.mean(axis=0))
-                    pool_cut[(cid, "start")] = node_id
-                continue  # a fall landing in a pool is joined in step 5 (constrained edges or splice)
-            if role == "in":
-                hit = _path_crossing(P, Q)
-                if hit is None:
-                    unjoined.setdefault(node_id, []).append(f"{cid} never crosses the contour")
-                    continue
-                k, t = hit
-                q = P[k] + t * (P[k + 1] - P[k])
-                if k == 0 and t < 1e-9:
-                    unjoined.setdefault(node_id, []).append(f"{cid} starts on the contour")
-                    continue
-                paths[cid] = np.vstack([P[: k + 1], q])
-                vmap[cid] = np.concatenate([vmap[cid][: k + 1], [min(k, a.segments - 1)]])
-                pool_cut[(cid, "end")] = node_id
-            else:
-                hit = _path_crossing(P, Q, last=True)
-                if hit is None:
-                    unjoined.setdefault(node_id, []).append(f"{cid} never crosses the contour")
-                    continue
-                k, t = hit
-                q = P[k] + t * (P[k + 1] - P[k])
-                paths[cid] = np.vstack([q, P[k + 1 :]])
-                vmap[cid] = np.concatenate([[k], vmap[cid][k + 1 :]])
-                pool_cut[(cid, "start")] = node_id
+    def cut_at_pools(self) -> None:
+        """Stage 1: the centre paths, the pool contours (counter-clockwise) and the cuts at the pools."""
+        arcs = self.arcs
+        self.paths = {a.controller: a.xyz.copy() for a in arcs.values()}
+        self.vmap = {a.controller: np.arange(a.xyz.shape[0]) for a in arcs.values()}
+        contours = {c.id: self.net.pool_contour(c.id, self.xyz) for c in self.net.controllers.values() if c.type == "pool"}
+        for cid, Q in contours.items():
+            area = 0.5 * np.sum(Q[:, 0] * np.roll(Q[:, 1], -1) - np.roll(Q[:, 0], -1) * Q[:, 1])
+            if area < 0:
+                contours[cid] = Q[::-1].copy()
+        self.contours = contours
+        for node_id, inc in self.incident.items():
+            node = self.W.nodes[node_id]
+            if node.type != "pool":
+                continue
+            Q = contours[node_id[5:]]
+            level = float(self.corrected.levels[node_id[5:]])
+            for cid, role in inc:
+                if arcs[cid].kind == "free_fall":
+                    if role == "out":
+                        self._fall_over_lip(node_id, cid, Q, level)
+                    continue  # a fall landing in a pool is joined in step 5 (constrained edges or splice)
+                self._cut_contact(node_id, cid, role, Q)
+
+    def _fall_over_lip(self, node_id: str, cid: str, Q: np.ndarray, level: float) -> None:
+        """Over the lip: the fall's top moves to where its run leaves the contour ``Q`` (at ``level``)."""
+        P = self.paths[cid]
+        h = _seg_cross(P[-1, :2], P[0, :2], Q)
+        q = P[-1, :2] + h[0] * (P[0, :2] - P[-1, :2]) if h is not None else _project_on_polygon(Q, P[0, :2])[0]
+        self.fall_shift[(cid, "start")] = np.array([q[0] - P[0, 0], q[1] - P[0, 1], level - P[0, 2]])
+        run = P[-1, :2] - q
+        if np.linalg.norm(run) < 1e-6 * max(1.0, abs(P[0, 2] - P[-1, 2])):
+            self.fall_dir[cid] = _unit(q - Q.mean(axis=0))
+        self.pool_cut[(cid, "start")] = node_id
+
+    def _cut_contact(self, node_id: str, cid: str, role: str, Q: np.ndarray) -> None:
+        """A contact entering (``role`` ``"in"``) or leaving a pool: its path cut where it crosses ``Q``."""
+        a = self.arcs[cid]
+        P = self.paths[cid]
+        if role == "in":
+            hit = _path_crossing(P, Q)
+            if hit is None:
+                self.unjoined.setdefault(node_id, []).append(f"{cid} never crosses the contour")
+                return
+            k, t = hit
+            q = P[k] + t * (P[k + 1] - P[k])
+            if k == 0 and t < 1e-9:
+                self.unjoined.setdefault(node_id, []).append(f"{cid} starts on the contour")
+                return
+            self.paths[cid] = np.vstack([P[: k + 1], q])
+            self.vmap[cid] = np.concatenate([self.vmap[cid][: k + 1], [min(k, a.segments - 1)]])
+            self.pool_cut[(cid, "end")] = node_id
+        else:
+            hit = _path_crossing(P, Q, last=True)
+            if hit is None:
+                self.unjoined.setdefault(node_id, []).append(f"{cid} never crosses the contour")
+                return
+            k, t = hit
+            q = P[k] + t * (P[k + 1] - P[k])
+            self.paths[cid] = np.vstack([q, P[k + 1 :]])
+            self.vmap[cid] = np.concatenate([[k], self.vmap[cid][k + 1 :]])
+            self.pool_cut[(cid, "start")] = node_id
 
     # ---- 1b. branch polygons: per-end trim radii that separate the ribbon ends ------------------
-    def is_chain(node_id: str) -> bool:
-        inc = incident[node_id]
-        return W.nodes[node_id].type != "pool" and len(inc) == 2 and inc[0][1] != inc[1][1]
+    def plan_branches(self) -> None:
+        """Stage 1b: the trim radii and predicted ring vertices of every branch polygon, then the falls sheared."""
+        incident, W = self.incident, self.W
+        self.fan_nodes = [n for n, inc in incident.items() if W.nodes[n].type != "pool" and len(inc) >= 2 and not self._is_chain(n)]
+        self.fan_set = set(self.fan_nodes)
+        self.base_len = {cid: float(_cum(P)[-1]) for cid, P in self.paths.items()}
+        for node_id in self.fan_nodes:
+            self._plan_branch(node_id)
+        for a in self.arcs.values():  # falls: move the ends that sit on a pool lip or on a branch polygon's rim
+            if a.kind == "free_fall" and ((a.controller, "start") in self.fall_shift or (a.controller, "end") in self.fall_shift):
+                self.paths[a.controller] = _shear_fall(
+                    self.paths[a.controller], self.fall_shift.get((a.controller, "start")), self.fall_shift.get((a.controller, "end"))
+                )
 
-    fan_nodes = [n for n, inc in incident.items() if W.nodes[n].type != "pool" and len(inc) >= 2 and not is_chain(n)]
-    fan_set = set(fan_nodes)
-    base_len = {cid: float(_cum(P)[-1]) for cid, P in paths.items()}
-    fan_pred: dict[tuple[str, str], np.ndarray] = {}  # (controller, "start"/"end") -> (3, 3) L, C, R
-    fan_plan: dict[str, dict] = {}
-    for node_id in fan_nodes:
-        node = W.nodes[node_id]
-        inc = incident[node_id]
-        c = node.xyz
+    def _branch_ends(self, node_id: str) -> list[dict]:
+        """One dict per arc end at a branch node: ``cid, role, kind``, half width ``h`` (metres), top-view
+        direction ``d`` away from the node (2,) and the longest trim ``cap`` (metres)."""
         info = []
-        for cid, role in inc:
-            a = arcs[cid]
+        for cid, role in self.incident[node_id]:
+            a = self.arcs[cid]
             other = a.origin if role == "in" else a.end
-            P = paths[cid]
+            P = self.paths[cid]
             if a.kind == "contact":
-                h = 0.5 * float(a.vertex_width()[vmap[cid][-1 if role == "in" else 0]])
+                h = 0.5 * float(a.vertex_width()[self.vmap[cid][-1 if role == "in" else 0]])
                 d = _end_tangent(P, role, 2.0 * h) * (-1.0 if role == "in" else 1.0)  # away from the node
-                frac = 0.45 if other in fan_set else 0.8
-                cap = frac * base_len[cid]
+                frac = 0.45 if other in self.fan_set else 0.8
+                cap = frac * self.base_len[cid]
             else:
                 h = 0.5 * float(a.width[0])
                 run = P[-1, :2] - P[0, :2]
@@ -759,6 +826,12 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
                 e["d"] = np.array([np.cos(b), np.sin(b)])
             if e["kind"] == "free_fall":
                 e["cap"] = 6.0 * hmax
+        return info
+
+    @staticmethod
+    def _initial_radii(info: list[dict]) -> dict[int, float]:
+        """Start radii ``1.15 h / tan(gap / 2)`` (at least ``1.2 h_max``, at most the cap) of each end (metres)."""
+        hmax = max(e["h"] for e in info)
         ang = np.array([np.arctan2(e["d"][1], e["d"][0]) for e in info])
         order = np.argsort(ang, kind="stable")
         n = len(info)
@@ -773,30 +846,38 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
                 hh = max(info[i]["h"], info[j]["h"])
                 need = max(need, 1.15 * hh / np.tan(max(min(gap, 3.0), 1e-3) / 2))  # atan(h / r) < gap / 2
             r[i] = float(min(need, info[i]["cap"]))
+        return r
 
-        def predict(i: int, rr: float):
-            e = info[i]
-            cid, role = e["cid"], e["role"]
-            P = paths[cid]
-            if e["kind"] == "contact":
-                Pc, keep = _cut_to_end(P, rr) if role == "in" else _cut_from_start(P, rr)
-                vm = vmap[cid][keep]
-                h = 0.5 * float(arcs[cid].vertex_width()[vm[-1 if role == "in" else 0]])
-                C = Pc[-1] if role == "in" else Pc[0]
-                nn = _perp(_end_tangent(Pc, role, h))
-                extra = (Pc, vm, _hooked(Pc, role, h))
-            else:
-                C = np.array([c[0] + rr * e["d"][0], c[1] + rr * e["d"][1], P[0, 2] if role == "out" else P[-1, 2]])
-                h = e["h"]
-                nn = _perp(e["d"])
-                extra = None
-            sec = np.array([[C[0] + h * nn[0], C[1] + h * nn[1], C[2]], C, [C[0] - h * nn[0], C[1] - h * nn[1], C[2]]])
-            return sec, extra
+    def _predict(self, c: np.ndarray, e: dict, rr: float) -> tuple[np.ndarray, tuple | None]:
+        """The (3, 3) L, C, R ring vertices of end ``e`` pulled back by ``rr`` metres from the node ``c``,
+        and for a contact ``(trimmed path, its vmap, hooked)``."""
+        cid, role = e["cid"], e["role"]
+        P = self.paths[cid]
+        if e["kind"] == "contact":
+            Pc, keep = _cut_to_end(P, rr) if role == "in" else _cut_from_start(P, rr)
+            vm = self.vmap[cid][keep]
+            h = 0.5 * float(self.arcs[cid].vertex_width()[vm[-1 if role == "in" else 0]])
+            C = Pc[-1] if role == "in" else Pc[0]
+            nn = _perp(_end_tangent(Pc, role, h))
+            extra: tuple | None = (Pc, vm, _hooked(Pc, role, h))
+        else:
+            C = np.array([c[0] + rr * e["d"][0], c[1] + rr * e["d"][1], P[0, 2] if role == "out" else P[-1, 2]])
+            h = e["h"]
+            nn = _perp(e["d"])
+            extra = None
+        sec = np.array([[C[0] + h * nn[0], C[1] + h * nn[1], C[2]], C, [C[0] - h * nn[0], C[1] - h * nn[1], C[2]]])
+        return sec, extra
 
+    def _plan_branch(self, node_id: str) -> None:
+        """Grow the trims of one branch node until its polygon is valid (else merge facing banks), and record the plan."""
+        c = self.W.nodes[node_id].xyz
+        info = self._branch_ends(node_id)
+        r = self._initial_radii(info)
+        n = len(info)
         merges: list[tuple[tuple[int, int], tuple[int, int]]] = []
         valid = False
         for _ in range(24):
-            pred = [predict(i, r[i]) for i in range(n)]
+            pred = [self._predict(c, info[i], r[i]) for i in range(n)]
             secs = [p[0] for p in pred]
             keys, phi, lo, hi = _ring_order(c, secs)
             over = _ring_overlaps(keys, phi, lo, hi)
@@ -817,51 +898,61 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
         if not valid and not over and _triangulate_polygon(poly) is not None:
             valid = True  # a rim edge or a hook that the longest trims leave: still a simple polygon
         if not valid:
-            # the trims cannot separate some nearly parallel ends (arcs too short): merge the two
-            # facing bank vertices of each overlapping pair into their midpoint
-            pos = {(e, s): secs[e][s].copy() for e, s in keys}
-            ring = list(keys)
-            for i, j in over:
-                ki = [k for k in ring if k[0] == i][-1]
-                kj = [k for k in ring if k[0] == j][0]
-                m = 0.5 * (pos[ki] + pos[kj])
-                pos[ki] = m
-                ring.remove(kj)
-                merges.append((ki, kj))
-            poly = np.array([pos[k][:2] for k in ring])
-            if len(ring) >= 3 and _triangulate_polygon(poly) is not None:
-                valid = True
-                for ki, kj in merges:
-                    secs[ki[0]][ki[1]] = pos[ki]
-                    secs[kj[0]][kj[1]] = pos[ki]
-            else:
-                merges = []
+            merges, valid = self._merge_banks(secs, keys, over)
         for i, e in enumerate(info):
             cid, role = e["cid"], e["role"]
-            fan_pred[(cid, END[role])] = secs[i]
+            self.fan_pred[(cid, _END[role])] = secs[i]
             if e["kind"] == "contact":
-                paths[cid], vmap[cid] = pred[i][1][:2]
+                self.paths[cid], self.vmap[cid] = pred[i][1][:2]
             else:
                 q = secs[i][1]
                 end = 0 if role == "out" else -1
-                fall_shift[(cid, END[role])] = q - paths[cid][end]
-                if (cid not in fall_dir) and np.linalg.norm(paths[cid][-1, :2] - paths[cid][0, :2]) < 1e-6 * max(
-                    1.0, abs(paths[cid][0, 2] - paths[cid][-1, 2])
+                self.fall_shift[(cid, _END[role])] = q - self.paths[cid][end]
+                if (cid not in self.fall_dir) and np.linalg.norm(self.paths[cid][-1, :2] - self.paths[cid][0, :2]) < 1e-6 * max(
+                    1.0, abs(self.paths[cid][0, 2] - self.paths[cid][-1, 2])
                 ):
-                    fall_dir[cid] = e["d"] if role == "out" else -e["d"]
-        fan_plan[node_id] = {"ends": [(e["cid"], e["role"]) for e in info], "merges": merges, "valid": valid}
-    for a in arcs.values():  # falls: move the ends that sit on a pool lip or on a branch polygon's rim
-        if a.kind == "free_fall" and ((a.controller, "start") in fall_shift or (a.controller, "end") in fall_shift):
-            paths[a.controller] = _shear_fall(paths[a.controller], fall_shift.get((a.controller, "start")), fall_shift.get((a.controller, "end")))
+                    self.fall_dir[cid] = e["d"] if role == "out" else -e["d"]
+        self.fan_plan[node_id] = {"ends": [(e["cid"], e["role"]) for e in info], "merges": merges, "valid": valid}
+
+    @staticmethod
+    def _merge_banks(
+        secs: list[np.ndarray], keys: list[tuple[int, int]], over: list[tuple[int, int]]
+    ) -> tuple[list[tuple[tuple[int, int], tuple[int, int]]], bool]:
+        """The trims cannot separate some nearly parallel ends (arcs too short): merge the two facing
+        bank vertices of each overlapping pair into their midpoint (``secs`` edited when it works).
+
+        Returns ``(merges, valid)``: the merged ``(kept, dropped)`` ring keys, empty when the merged
+        ring is still not a simple polygon.
+        """
+        merges = []
+        pos = {(e, s): secs[e][s].copy() for e, s in keys}
+        ring = list(keys)
+        for i, j in over:
+            ki = [k for k in ring if k[0] == i][-1]
+            kj = [k for k in ring if k[0] == j][0]
+            m = 0.5 * (pos[ki] + pos[kj])
+            pos[ki] = m
+            ring.remove(kj)
+            merges.append((ki, kj))
+        poly = np.array([pos[k][:2] for k in ring])
+        if len(ring) >= 3 and _triangulate_polygon(poly) is not None:
+            for ki, kj in merges:
+                secs[ki[0]][ki[1]] = pos[ki]
+                secs[kj[0]][kj[1]] = pos[ki]
+            return merges, True
+        return [], False
 
     # ---- 2. shared cross-sections at one-in one-out nodes --------------------------------------
-    shared: dict[tuple[str, str], _Section] = {}  # (controller, "start"/"end") -> section
-    chain_offsets: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    shared_xyz: dict[str, np.ndarray] = {}  # chain node -> (3, 2) L, C, R
-    for node_id, inc in incident.items():
-        if not is_chain(node_id):
-            continue
-        node = W.nodes[node_id]
+    def share_chain_sections(self) -> None:
+        """Stage 2: one cross-section at each one-in one-out node, shared by its two arcs."""
+        for node_id, inc in self.incident.items():
+            if self._is_chain(node_id):
+                self._share_chain_section(node_id, inc)
+
+    def _share_chain_section(self, node_id: str, inc: list[tuple[str, str]]) -> None:
+        """The shared section at a chain node: the mean direction and width of the two arcs."""
+        B, arcs, paths, vmap = self.B, self.arcs, self.paths, self.vmap
+        node = self.W.nodes[node_id]
         (ca, ra), (cb, rb) = inc
         cin, cout = (ca, cb) if ra == "in" else (cb, ca)
         A, Bp = arcs[cin], arcs[cout]
@@ -893,107 +984,122 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
         pmin = min(float(APPEARANCE[int(A.kappa[kA]), 3]), float(APPEARANCE[int(Bp.kappa[kB]), 3]))
         if pmin != float(APPEARANCE[int(A.kappa[kA]), 3]):
             B.particles.update({int(i): pmin for i in idx})
-        shared_xyz[node_id] = np.array([[p[0] + h * n[0], p[1] + h * n[1]], p[:2], [p[0] - h * n[0], p[1] - h * n[1]]])
-        shared[(cin, "end")] = sec
-        shared[(cout, "start")] = sec
-        chain_offsets[node_id] = (h * n, t)
-        joins[node_id] = {"kind": "chain", "watertight": True}
+        self.shared_xyz[node_id] = np.array([[p[0] + h * n[0], p[1] + h * n[1]], p[:2], [p[0] - h * n[0], p[1] - h * n[1]]])
+        self.shared[(cin, "end")] = sec
+        self.shared[(cout, "start")] = sec
+        self.chain_offsets[node_id] = (h * n, t)
+        self.joins[node_id] = {"kind": "chain", "watertight": True}
 
     # ---- 3. arcs ----------------------------------------------------------------------------------
-    ends: dict[tuple[str, str], _Section] = {}
-    for a in arcs.values():
+    def build_arcs(self) -> None:
+        """Stage 3: every arc's strip of cross-sections (contact ribbons, free falls)."""
+        for a in self.arcs.values():
+            self._build_arc(a)
+
+    def _contact_frame(self, a: ArcPath, P: np.ndarray) -> tuple[np.ndarray, ...]:
+        """A ribbon's low-passed centre line and frame: ``(P, t, n, h, speed, kappa, depth)``,
+        ``P`` (m, 3), ``t, n`` (m, 2) unit tangents and normals, the rest (m,)."""
         cid = a.controller
-        P = paths[cid]
+        segk = a.vertex_segment()[self.vmap[cid]]
+        h = 0.5 * a.vertex_width()[self.vmap[cid]]
+        Ps = _smooth_centre(P, float(np.median(h)))
+        t = _smooth_tangents(Ps, float(np.median(h)))
+        for role, end in (("out", 0), ("in", -1)):
+            if (cid, _END[role]) in self.shared:
+                continue
+            # the end's own direction (the chord over one half width, what the branch rings
+            # were planned with), blended into the smoothed tangents over two half widths so
+            # that the banks do not fold where the two differ
+            te = _end_tangent(P, role, float(h[end]))
+            S = _cum(Ps[:, :2]) if end == 0 else (_cum(Ps[::-1, :2])[::-1])
+            w = np.clip(1.0 - S / max(2.0 * float(h[end]), 1e-9), 0.0, 1.0)[:, None]
+            sel = w[:, 0] > 0
+            t[sel] = _unit(w[sel] * te[None] + (1.0 - w[sel]) * t[sel])
+            t[end] = te
+        sp = a.speed[segk]
+        kap = a.kappa[segk]
+        dep = a.depth[segk]
+        n = np.column_stack([-t[:, 1], t[:, 0]])
+        return Ps, t, n, h, sp, kap, dep
+
+    def _fall_frame(self, a: ArcPath, P: np.ndarray) -> tuple[np.ndarray, ...]:
+        """A free fall's frame: ``(t, n, h, speed, kappa, depth)``, the cross-section turning from the
+        direction of its top join to that of its foot join; ballistic speed ``sqrt(v0^2 + 2 g drop)``."""
+        cid = a.controller
         m = P.shape[0]
-        segk = a.vertex_segment()[vmap[cid]] if a.kind == "contact" else np.zeros(m, dtype=np.int64)
+        horiz = P[-1, :2] - P[0, :2]
+        if np.linalg.norm(horiz) > 1e-6 * max(1.0, abs(P[0, 2] - P[-1, 2])):
+            tt = _unit(horiz)
+        else:
+            tt = self.fall_dir.get(cid, np.array([1.0, 0.0]))
+        n_own = _perp(tt)
+        w0 = 0.5 * float(a.width[0])
+        top, bot = (cid, "start") in self.shared, (cid, "end") in self.shared
+        co = self.chain_offsets
+        n_top, h_top = (co[a.origin][0] / max(np.linalg.norm(co[a.origin][0]), 1e-12), float(np.linalg.norm(co[a.origin][0]))) if top else (n_own, w0)
+        n_bot, h_bot = (co[a.end][0] / max(np.linalg.norm(co[a.end][0]), 1e-12), float(np.linalg.norm(co[a.end][0]))) if bot else (n_own, w0)
+        if float(n_top @ n_bot) < 0:
+            if bot and not top:
+                n_top = -n_top
+            else:
+                n_bot = -n_bot
+        s = np.linspace(0.0, 1.0, m)[:, None]
+        n = (1.0 - s) * n_top[None] + s * n_bot[None]
+        n = np.where(np.linalg.norm(n, axis=1, keepdims=True) > 1e-9, _unit(n), n_top[None])
+        t = np.broadcast_to(tt, (m, 2)).copy()
+        v0 = float(a.speed[0])
+        drop = np.maximum(P[0, 2] - P[:, 2], 0.0)
+        sp = np.sqrt(v0**2 + 2 * GRAVITY * drop)
+        kap = np.full(m, a.kappa[0])
+        dep = np.full(m, a.depth[0])
+        h = (1.0 - s[:, 0]) * h_top + s[:, 0] * h_bot
+        return t, n, h, sp, kap, dep
+
+    def _unfold_banks(self, a: ArcPath, P: np.ndarray, Lxyz: np.ndarray, Rxyz: np.ndarray) -> None:
+        """Banks that would fold on tight bends stop short (ends shared with other parts stay); edits ``Lxyz, Rxyz``."""
+        cid = a.controller
+        m = P.shape[0]
+        C2, Ls2, Rs2 = P[:, :2].copy(), Lxyz[:, :2].copy(), Rxyz[:, :2].copy()
+        fixed = np.zeros(m, dtype=bool)
+        for role, end in (("out", 0), ("in", -1)):
+            key = (cid, _END[role])
+            if key in self.fan_pred:
+                fixed[end] = True
+            elif key in self.shared:
+                node_id = a.origin if role == "out" else a.end
+                sx = self.shared_xyz[node_id]
+                C2[end], Ls2[end], Rs2[end] = sx[1], sx[0], sx[2]
+                fixed[end] = True
+        for Bs, Bx in ((Ls2, Lxyz), (Rs2, Rxyz)):
+            off = Bs - C2
+            H = np.linalg.norm(off, axis=1)
+            Nn = off / np.maximum(H, 1e-300)[:, None]
+            e = _unfold_side(C2, Nn, H, fixed)
+            moved = e < 1.0
+            if moved.any():
+                Bx[moved, :2] = P[moved, :2] + (e[moved, None] * H[moved, None]) * Nn[moved]
+
+    def _build_arc(self, a: ArcPath) -> None:
+        """One arc: its cross-sections (left bank, centre, right bank) and strip faces; its end sections in ``ends``."""
+        B, shared = self.B, self.shared
+        cid = a.controller
+        P = self.paths[cid]
+        m = P.shape[0]
         part = B.part(cid, a.kind)
         if a.kind == "contact":
-            h = 0.5 * a.vertex_width()[vmap[cid]]
-            Ps = _smooth_centre(P, float(np.median(h)))
-            t = _smooth_tangents(Ps, float(np.median(h)))
-            for role, end in (("out", 0), ("in", -1)):
-                if (cid, END[role]) in shared:
-                    continue
-                # the end's own direction (the chord over one half width, what the branch rings
-                # were planned with), blended into the smoothed tangents over two half widths so
-                # that the banks do not fold where the two differ
-                te = _end_tangent(P, role, float(h[end]))
-                S = _cum(Ps[:, :2]) if end == 0 else (_cum(Ps[::-1, :2])[::-1])
-                w = np.clip(1.0 - S / max(2.0 * float(h[end]), 1e-9), 0.0, 1.0)[:, None]
-                sel = w[:, 0] > 0
-                t[sel] = _unit(w[sel] * te[None] + (1.0 - w[sel]) * t[sel])
-                t[end] = te
-            P = Ps
-            sp = a.speed[segk]
-            kap = a.kappa[segk]
-            dep = a.depth[segk]
-            n = np.column_stack([-t[:, 1], t[:, 0]])
+            P, t, n, h, sp, kap, dep = self._contact_frame(a, P)
         else:
-            horiz = P[-1, :2] - P[0, :2]
-            if np.linalg.norm(horiz) > 1e-6 * max(1.0, abs(P[0, 2] - P[-1, 2])):
-                tt = _unit(horiz)
-            else:
-                tt = fall_dir.get(cid, np.array([1.0, 0.0]))
-            n_own = _perp(tt)
-            w0 = 0.5 * float(a.width[0])
-            top, bot = (cid, "start") in shared, (cid, "end") in shared
-            n_top, h_top = (
-                (
-                    chain_offsets[a.origin][0] / max(np.linalg.norm(chain_offsets[a.origin][0]), 1e-12),
-                    float(np.linalg.norm(chain_offsets[a.origin][0])),
-                )
-                if top
-                else (n_own, w0)
-            )
-            n_bot, h_bot = (
-                (chain_offsets[a.end][0] / max(np.linalg.norm(chain_offsets[a.end][0]), 1e-12), float(np.linalg.norm(chain_offsets[a.end][0])))
-                if bot
-                else (n_own, w0)
-            )
-            if float(n_top @ n_bot) < 0:
-                if bot and not top:
-                    n_top = -n_top
-                else:
-                    n_bot = -n_bot
-            s = np.linspace(0.0, 1.0, m)[:, None]
-            n = (1.0 - s) * n_top[None] + s * n_bot[None]
-            n = np.where(np.linalg.norm(n, axis=1, keepdims=True) > 1e-9, _unit(n), n_top[None])
-            t = np.broadcast_to(tt, (m, 2)).copy()
-            v0 = float(a.speed[0])
-            drop = np.maximum(P[0, 2] - P[:, 2], 0.0)
-            sp = np.sqrt(v0**2 + 2 * GRAVITY * drop)
-            kap = np.full(m, a.kappa[0])
-            dep = np.full(m, a.depth[0])
-            h = (1.0 - s[:, 0]) * h_top + s[:, 0] * h_bot
+            t, n, h, sp, kap, dep = self._fall_frame(a, P)
         Lxyz = np.column_stack([P[:, :2] + h[:, None] * n, P[:, 2]])
         Rxyz = np.column_stack([P[:, :2] - h[:, None] * n, P[:, 2]])
         for role, end in (("out", 0), ("in", -1)):  # exactly the predicted branch-ring vertices
-            sec = fan_pred.get((cid, END[role]))
+            sec = self.fan_pred.get((cid, _END[role]))
             if sec is not None:
                 if float((sec[0, :2] - sec[1, :2]) @ n[end]) < 0:
                     sec = sec[::-1]
                 Lxyz[end], P[end], Rxyz[end] = sec[0], sec[1], sec[2]
         if a.kind == "contact" and m >= 2:
-            # banks that would fold on tight bends stop short (ends shared with other parts stay)
-            C2, Ls2, Rs2 = P[:, :2].copy(), Lxyz[:, :2].copy(), Rxyz[:, :2].copy()
-            fixed = np.zeros(m, dtype=bool)
-            for role, end in (("out", 0), ("in", -1)):
-                key = (cid, END[role])
-                if key in fan_pred:
-                    fixed[end] = True
-                elif key in shared:
-                    node_id = a.origin if role == "out" else a.end
-                    sx = shared_xyz[node_id]
-                    C2[end], Ls2[end], Rs2[end] = sx[1], sx[0], sx[2]
-                    fixed[end] = True
-            for Bs, Bx in ((Ls2, Lxyz), (Rs2, Rxyz)):
-                off = Bs - C2
-                H = np.linalg.norm(off, axis=1)
-                Nn = off / np.maximum(H, 1e-300)[:, None]
-                e = _unfold_side(C2, Nn, H, fixed)
-                moved = e < 1.0
-                if moved.any():
-                    Bx[moved, :2] = P[moved, :2] + (e[moved, None] * H[moved, None]) * Nn[moved]
+            self._unfold_banks(a, P, Lxyz, Rxyz)
         first = 1 if (cid, "start") in shared else 0
         last = m - 1 if (cid, "end") in shared else m
         rng = slice(first, last)
@@ -1011,29 +1117,37 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
             Ls.append(s_.L)
             Cs.append(s_.C)
             Rs.append(s_.R)
-        Ls, Cs, Rs = np.array(Ls), np.array(Cs), np.array(Rs)
-        if Ls.size >= 2:
-            B.faces(_strip_faces(Ls, Cs, Rs), part)
-        ends[(cid, "start")] = _Section(int(Ls[0]), int(Cs[0]), int(Rs[0]))
-        ends[(cid, "end")] = _Section(int(Ls[-1]), int(Cs[-1]), int(Rs[-1]))
-        paths[cid] = P
-
-    V = B.positions()
+        La, Ca, Ra = np.array(Ls), np.array(Cs), np.array(Rs)
+        if La.size >= 2:
+            B.faces(_strip_faces(La, Ca, Ra), part)
+        self.ends[(cid, "start")] = _Section(int(La[0]), int(Ca[0]), int(Ra[0]))
+        self.ends[(cid, "end")] = _Section(int(La[-1]), int(Ca[-1]), int(Ra[-1]))
+        self.paths[cid] = P
 
     # ---- 4. branch polygons ---------------------------------------------------------------------
-    for node_id in fan_nodes:
-        node = W.nodes[node_id]
-        plan = fan_plan[node_id]
+    def build_branches(self) -> None:
+        """Stage 4: the polygon of every branch node, from the arc-end vertices (a fan from the node when it fails)."""
+        self.B.positions()
+        for node_id in self.fan_nodes:
+            self._build_branch(node_id)
+
+    def _build_branch(self, node_id: str) -> None:
+        """One branch polygon: the ring of arc-end vertices, merged banks made one vertex, triangulated."""
+        B, arcs = self.B, self.arcs
+        V = B.positions()
+        node = self.W.nodes[node_id]
+        plan = self.fan_plan[node_id]
         inc = plan["ends"]
-        ring = [ends[(cid, END[role])] for cid, role in inc]
+        ring = [self.ends[(cid, _END[role])] for cid, role in inc]
         c = node.xyz
         sec_ids = [np.array([s.L, s.C, s.R]) for s in ring]
         alias = {}
         if plan["valid"]:
             for (ei, si), (ej, sj) in plan["merges"]:  # merged bank vertices (step 1b): one vertex
-                keep_id = int(sec_ids[ei][_slot(V, sec_ids[ei], fan_pred[(inc[ei][0], END[inc[ei][1]])][si])])
-                drop_id = int(sec_ids[ej][_slot(V, sec_ids[ej], fan_pred[(inc[ej][0], END[inc[ej][1]])][sj])])
-                V[keep_id] = fan_pred[(inc[ei][0], END[inc[ei][1]])][si]
+                pi = self.fan_pred[(inc[ei][0], _END[inc[ei][1]])][si]
+                keep_id = int(sec_ids[ei][_slot(V, sec_ids[ei], pi)])
+                drop_id = int(sec_ids[ej][_slot(V, sec_ids[ej], self.fan_pred[(inc[ej][0], _END[inc[ej][1]])][sj])])
+                V[keep_id] = pi
                 alias[drop_id] = keep_id
         secs = [V[ids] for ids in sec_ids]
         keys, _, _, _ = _ring_order(c, secs)
@@ -1045,54 +1159,52 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
                 poly_ids.append(vid)
         if len(poly_ids) > 1 and poly_ids[0] == poly_ids[-1]:
             poly_ids.pop()
-        poly_ids = np.array(poly_ids)
-        Fl = _triangulate_polygon(V[poly_ids, :2]) if plan["valid"] else None
-        ok = Fl is not None
+        ids_ring = np.array(poly_ids)
+        Fl = _triangulate_polygon(V[ids_ring, :2]) if plan["valid"] else None
         main = max(inc, key=lambda x: arcs[x[0]].flow)[0]
-        ma = arcs[main]
         part = B.part(node_id, "branch")
-        if ok:
+        if Fl is not None:
             B.alias.update(alias)
-            B.faces(poly_ids[Fl], part)
-            joins[node_id] = {"kind": "branch", "watertight": True}
+            B.faces(ids_ring[Fl], part)
+            self.joins[node_id] = {"kind": "branch", "watertight": True}
             if plan["merges"]:
-                joins[node_id]["merged_banks"] = len(plan["merges"])
-        else:
-            ids = np.concatenate(sec_ids)
-            ang = np.arctan2(V[ids, 1] - c[1], V[ids, 0] - c[0])
-            order = ids[np.argsort(ang, kind="stable")]
-            ci = B.add(
-                c,
-                type_=ma.kappa[-1],
-                flow=node.inflow,
-                speed=0.0,
-                vel=0.0,
-                halfwidth=float(B.attr("halfwidth", ids).mean()),
-                depth=node.depth,
-                section=1.0,
-            )
-            B.faces(np.column_stack([np.full(ids.size, ci[0]), order, np.roll(order, -1)]), part)
-            joins[node_id] = {
-                "kind": "branch",
-                "watertight": False,
-                "note": "ribbon ends overlap even at the longest trims (arcs too short): fan from the node",
-            }
-            V = B.positions()
+                self.joins[node_id]["merged_banks"] = len(plan["merges"])
+            return
+        ids = np.concatenate(sec_ids)
+        ang = np.arctan2(V[ids, 1] - c[1], V[ids, 0] - c[0])
+        order = ids[np.argsort(ang, kind="stable")]
+        ci = B.add(
+            c,
+            type_=arcs[main].kappa[-1],
+            flow=node.inflow,
+            speed=0.0,
+            vel=0.0,
+            halfwidth=float(B.attr("halfwidth", ids).mean()),
+            depth=node.depth,
+            section=1.0,
+        )
+        B.faces(np.column_stack([np.full(ids.size, ci[0]), order, np.roll(order, -1)]), part)
+        self.joins[node_id] = {
+            "kind": "branch",
+            "watertight": False,
+            "note": "ribbon ends overlap even at the longest trims (arcs too short): fan from the node",
+        }
 
     # ---- 5. pools -------------------------------------------------------------------------------
-    for pool_id, Q in contours.items():
-        V = B.positions()
-        node_id = f"pool:{pool_id}"
-        level = corrected.levels[pool_id]
-        depth = W.pool_depth.get(pool_id, 1.0)
-        nq = Q.shape[0]
-        notes = list(unjoined.get(node_id, []))
-        splices = [(cid, end) for (cid, end), nid in pool_cut.items() if nid == node_id]
-        holes = []
-        for cid, role in incident.get(node_id, []):
-            if arcs[cid].kind != "free_fall" or role != "in":
+    def build_pools(self) -> None:
+        """Stage 5: every pool's contour at its level, triangulated, with the arc ends spliced in and the fall feet cut in."""
+        for pool_id, Q in self.contours.items():
+            self._build_pool(pool_id, Q)
+        self.B.positions()
+
+    def _feet(self, node_id: str, Q: np.ndarray, V: np.ndarray) -> tuple[list[str], list[tuple[str, str]]]:
+        """The falls landing in a pool: ``(holes, splices)``, the falls whose foot lies inside the contour
+        (more than 2 % of its width from it) and the ``(fall, "end")`` keys of those landing on the rim."""
+        holes, splices = [], []
+        for cid, role in self.incident.get(node_id, []):
+            if self.arcs[cid].kind != "free_fall" or role != "in":
                 continue
-            s = ends[(cid, "end")]
+            s = self.ends[(cid, "end")]
             tri = np.array([s.L, s.C, s.R])
             p2 = V[tri, :2]
             margin = 0.02 * max(float(np.linalg.norm(p2[0] - p2[2])), 1e-9)
@@ -1101,11 +1213,23 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
                 holes.append(cid)  # lands inside: its foot becomes constrained edges of the pool
             else:
                 splices.append((cid, "end"))  # lands on the rim: spliced into the contour
+        return holes, splices
+
+    def _splice(
+        self, Q: np.ndarray, level: float, V: np.ndarray, splices: list[tuple[str, str]], notes: list[str]
+    ) -> tuple[list[tuple[float, np.ndarray, int | None]], int]:
+        """The pool's boundary with each arc end's section snapped onto the contour and spliced in (the
+        contour samples in between dropped); ``V`` edited, ``notes`` extended.
+
+        Returns ``(boundary, spliced)``: ``(contour parameter, (2,) point, vertex id or None)`` per
+        boundary vertex, in contour order, and the number of ends spliced.
+        """
+        nq = Q.shape[0]
         boundary: list[tuple[float, np.ndarray, int | None]] = [(float(k), Q[k], None) for k in range(nq)]
         taken: list[tuple[float, float]] = []
         spliced = 0
         for cid, end in splices:
-            s = ends[(cid, end)]
+            s = self.ends[(cid, end)]
             tri = (s.L, s.C, s.R)
             proj = [_project_on_polygon(Q, V[i, :2]) for i in tri]
             pars = np.array([p[1] for p in proj])
@@ -1130,6 +1254,42 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
                 boundary.append((float(np.mod(par, nq)), pt, int(i)))
             spliced += 1
         boundary.sort(key=lambda b: b[0])
+        return boundary, spliced
+
+    def _cut_along_feet(self, poly: np.ndarray, level: float, V: np.ndarray, holes: list[str], vids: list, notes: list[str]) -> np.ndarray:
+        """Falls landing inside: the pool's polygon (nb, 2) cut along each foot, ``A - L - C - R - B``, each
+        piece triangulated; the foot vertices appended to ``vids`` and set to the pool's level.
+        Returns the faces (k, 3), indices into the boundary then the feet."""
+        nb = poly.shape[0]
+        pts = [poly]
+        pieces = [list(range(nb))]
+        for cid in holes:
+            s = self.ends[(cid, "end")]
+            tri = [s.L, s.C, s.R]
+            base = nb + 3 * (len(pts) - 1)
+            cand = np.vstack(pts + [V[tri, :2]])
+            if _split_piece(cand, pieces, (base, base + 1, base + 2)):
+                pts.append(V[tri, :2])
+                vids.extend(tri)
+                V[tri, 2] = level
+            else:
+                notes.append(f"{cid} lands where no cut of the pool reaches its foot (T-junction)")
+        allpts = np.vstack(pts)
+        return np.vstack([np.asarray(pc)[_triangulate_polygon(allpts[pc])] for pc in pieces])
+
+    def _build_pool(self, pool_id: str, Q: np.ndarray) -> None:
+        """One pool: the closed contour ``Q`` (nq, 2) at the pool's level, triangulated, joined to its arcs."""
+        B, W = self.B, self.W
+        V = B.positions()
+        node_id = f"pool:{pool_id}"
+        level = self.corrected.levels[pool_id]
+        depth = W.pool_depth.get(pool_id, 1.0)
+        nq = Q.shape[0]
+        notes = list(self.unjoined.get(node_id, []))
+        splices = [(cid, end) for (cid, end), nid in self.pool_cut.items() if nid == node_id]
+        holes, rim = self._feet(node_id, Q, V)
+        splices += rim
+        boundary, spliced = self._splice(Q, level, V, splices, notes)
         poly = np.array([b[1] for b in boundary])
         dup = np.array([np.linalg.norm(poly[k] - poly[k - 1]) < 1e-9 and boundary[k][2] is None for k in range(len(boundary))])
         boundary = [b for b, d in zip(boundary, dup) if not d]
@@ -1141,26 +1301,12 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
             poly = Q
             F = _triangulate_polygon(poly)
         if F is None:
-            joins[node_id] = {"kind": "pool", "watertight": False, "note": "the contour is not a simple polygon"}
-            continue
+            self.joins[node_id] = {"kind": "pool", "watertight": False, "note": "the contour is not a simple polygon"}
+            return
         nb = len(boundary)
         vids = [b[2] for b in boundary]
-        if holes:  # falls landing inside: cut the pool along each foot, A - L - C - R - B
-            pts = [poly]
-            pieces = [list(range(nb))]
-            for cid in holes:
-                s = ends[(cid, "end")]
-                tri = [s.L, s.C, s.R]
-                base = nb + 3 * (len(pts) - 1)
-                cand = np.vstack(pts + [V[tri, :2]])
-                if _split_piece(cand, pieces, (base, base + 1, base + 2)):
-                    pts.append(V[tri, :2])
-                    vids.extend(tri)
-                    V[tri, 2] = level
-                else:
-                    notes.append(f"{cid} lands where no cut of the pool reaches its foot (T-junction)")
-            allpts = np.vstack(pts)
-            F = np.vstack([np.asarray(pc)[_triangulate_polygon(allpts[pc])] for pc in pieces])
+        if holes:
+            F = self._cut_along_feet(poly, level, V, holes, vids, notes)
         new = [k for k in range(nb) if vids[k] is None]
         idx = np.empty(len(vids), dtype=np.int64)
         inflow = W.nodes[node_id].inflow if node_id in W.nodes else 0.0
@@ -1171,35 +1317,52 @@ def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, 
                 flow=inflow,
                 speed=0.0,
                 vel=0.0,
-                halfwidth=min_halfwidth,
+                halfwidth=self.min_halfwidth,
                 depth=depth,
             )
         for k, vid in enumerate(vids):
             if vid is not None:
                 idx[k] = vid
         B.faces(idx[F], B.part(pool_id, "pool"))
-        joins[node_id] = {"kind": "pool", "watertight": not notes}
+        self.joins[node_id] = {"kind": "pool", "watertight": not notes}
         if notes:
-            joins[node_id]["note"] = "; ".join(notes)
-    V = B.positions()
+            self.joins[node_id]["note"] = "; ".join(notes)
 
     # ---- 6. splash emitters at the fall ends (4.2.4) --------------------------------------------
-    em = SplashEmitters()
-    for a in arcs.values():
-        if a.kind != "free_fall":
-            continue
-        P = paths[a.controller]
-        s = ends[(a.controller, "end")]
-        spd = float(np.sqrt(float(a.speed[0]) ** 2 + 2 * GRAVITY * max(float(P[0, 2] - P[-1, 2]), 0.0)))
-        d = P[-1] - P[-2] if P.shape[0] > 1 else np.array([0.0, 0.0, -1.0])
-        d = d / max(float(np.linalg.norm(d)), 1e-12)
-        em.controller.append(a.controller)
-        em.position = np.vstack([em.position, V[s.C][None]])
-        em.velocity = np.vstack([em.velocity, spd * d[None]])
-        em.type = np.append(em.type, int(a.kappa[0]))
-        em.flow = np.append(em.flow, float(a.flow))
-        em.rate = np.append(em.rate, float(a.flow) * float(APPEARANCE[int(a.kappa[0]), 3]))
-    return B.finish(joins, em)
+    def emit_splashes(self) -> None:
+        """Stage 6: one splash emitter per free fall at its end, rate ``flow * particles`` (Table 4.1)."""
+        V = self.B.positions()
+        em = self.emitters
+        for a in self.arcs.values():
+            if a.kind != "free_fall":
+                continue
+            P = self.paths[a.controller]
+            s = self.ends[(a.controller, "end")]
+            spd = float(np.sqrt(float(a.speed[0]) ** 2 + 2 * GRAVITY * max(float(P[0, 2] - P[-1, 2]), 0.0)))
+            d = P[-1] - P[-2] if P.shape[0] > 1 else np.array([0.0, 0.0, -1.0])
+            d = d / max(float(np.linalg.norm(d)), 1e-12)
+            em.controller.append(a.controller)
+            em.position = np.vstack([em.position, V[s.C][None]])
+            em.velocity = np.vstack([em.velocity, spd * d[None]])
+            em.type = np.append(em.type, int(a.kappa[0]))
+            em.flow = np.append(em.flow, float(a.flow))
+            em.rate = np.append(em.rate, float(a.flow) * float(APPEARANCE[int(a.kappa[0]), 3]))
+
+
+def build_integration_mesh(corrected: CorrectedNetwork, W: WaterfallNetwork, *, min_halfwidth: float = 0.0) -> IntegrationMesh:
+    """Assemble M from the waterfall network (see the module docstring).
+
+    Runs the stages of :class:`_IntegrationAssembly` in order.
+
+    Parameters
+    ----------
+    corrected : CorrectedNetwork
+        For pool contours and levels.
+    W : WaterfallNetwork
+    min_halfwidth : float
+        Half width given to pool-bed profiles (metres); ribbons use their own.
+    """
+    return _IntegrationAssembly(corrected, W, min_halfwidth=min_halfwidth).run()
 
 
 def _slot(V: np.ndarray, ids: np.ndarray, p: np.ndarray) -> int:
