@@ -20,7 +20,7 @@ target: exactly the set a brute-force enumeration of typed cycles finds), so
 * a branch is cut when the remaining length cannot bring the path back to its start
   (graph distances in G* with its dummy edges: a valid lower bound).
 
-The DFS runs in numba over CSR arrays. :func:`brute_force_matching_cycles` is the reference:
+The DFS runs in numba over CSR arrays (one :class:`_SearchGraph` per dual graph). :func:`brute_force_matching_cycles` is the reference:
 networkx's ``simple_cycles(length_bound=L)`` on both dual graphs (with dummy edges), then every
 pair of equal-length cycles compared under all alignments; the tests check that both give the
 same set, and ``bench/parts_matching.py`` times both.
@@ -38,7 +38,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from collections.abc import Sequence
-from typing import Any, Iterable
+from typing import Any, Iterable, NamedTuple
 
 import numba
 import numpy as np
@@ -166,10 +166,97 @@ def _colour_edge(e, branch, edges, col, pip, pix, pie, on, newly, pending):  # p
     return True, pending, nn
 
 
+class _SearchGraph(NamedTuple):
+    """One dual graph G* packed for the numba search kernels (CSR arrays, int64).
+
+    ``indptr (n+1,), indices (2m,), flags (2m,)``: the dual adjacency with its dummy edges (flag 0
+    real, 1 dummy, rows sorted); ``types (n,)``: the dual node type codes (type pairs of the cut
+    connection, the same vocabulary in both graphs). The primal side, for the cut-aware pruning:
+    ``edges (n, 2)`` the two parts of each dual node (a connection of G), ``part_indptr (p+1,),
+    part_indices, part_edges``: the primal adjacency (neighbour part, connection = dual node) and
+    ``part_types (p,)`` the part type codes.
+    """
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    flags: np.ndarray
+    types: np.ndarray
+    edges: np.ndarray
+    part_indptr: np.ndarray
+    part_indices: np.ndarray
+    part_edges: np.ndarray
+    part_types: np.ndarray
+
+
+# The small helpers of the lockstep search take the arrays themselves, not a packed graph, and are
+# inlined (numba IR): helpers taking the _SearchGraph (or a tuple of the walk's arrays) made _dfs
+# 2-3x slower (every tuple field read in the loops is a reference count), and LLVM's own
+# inlining of plain njit helpers about 1.3x slower. _colour_edge stays a call (as before).
+@numba.njit(cache=True, nogil=True, inline="always")
+def _uncolour(col, new, nnew, k):  # pragma: no cover - compiled
+    """Undo the colouring made when depth k was pushed."""
+    for j in range(nnew[k]):
+        col[new[k, j]] = -1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _side_type(E, col, pt, e):  # pragma: no cover - compiled
+    """Type code of the colour-0 part of dual node e (the part on side S of that cut edge)."""
+    a0 = E[e, 0] if col[E[e, 0]] == 0 else E[e, 1]
+    return pt[a0]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _has_coloured_end(E, col, e):  # pragma: no cover - compiled
+    """A part of dual node e is coloured already (then its second colouring branch changes nothing)."""
+    return col[E[e, 0]] >= 0 or col[E[e, 1]] >= 0
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _closing_violations(ip, ix, fl, viol, x, s, L, q):  # pragma: no cover - compiled
+    """Dummy edges of the cycle of length L closed by the edge x - s (its start); -1 when absent or over q."""
+    c = _edge_flag(ip, ix, fl, x, s)
+    if c < 0 or viol[L] + c > q:
+        return -1
+    return viol[L] + c
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _same_path(p1, p2, L):  # pragma: no cover - compiled
+    for k in range(L):
+        if p1[k] != p2[k]:
+            return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _grow(res1, res2, lens, viols, count, cap):  # pragma: no cover - compiled
+    """The result arrays with room for ``cap`` rows, the first ``count`` kept."""
+    maxlen = res1.shape[1]
+    nr1 = np.empty((cap, maxlen), dtype=np.int64)
+    nr2 = np.empty((cap, maxlen), dtype=np.int64)
+    nl = np.empty(cap, dtype=np.int64)
+    nv = np.empty((cap, 2), dtype=np.int64)
+    nr1[:count] = res1[:count]
+    nr2[:count] = res2[:count]
+    nl[:count] = lens[:count]
+    nv[:count] = viols[:count]
+    return nr1, nr2, nl, nv
+
+
 @numba.njit(cache=True)
-def _dfs(
-    ip1, ix1, fl1, t1, ip2, ix2, fl2, t2, dist2, use_dist, maxlen, q, same, max_results, prune, E1, pip1, pix1, pie1, pt1, E2, pip2, pix2, pie2, pt2
-):  # pragma: no cover - compiled
+def _dfs(G1, G2, dist2, use_dist, maxlen, q, same, max_results, prune):  # pragma: no cover - compiled
+    """Algorithm 1 (3.2.2.2), every solution: two paths grown in lockstep in G1* and G2* (:class:`_SearchGraph`).
+
+    ``dist2 (n2, n2)`` int16: distances in G2* (used when ``use_dist``); see :func:`matching_cycles`
+    for the other parameters. Per path and depth: ``path, pos`` (the dual node and the next CSR
+    slot to try), ``viol`` (dummy edges used), ``pend`` (connections between the two sides still
+    missing from the cut), ``new, nnew`` (the parts coloured at that depth, undone on pop); ``col``
+    the 2-colouring of the parts, ``on`` the dual nodes on the path. Returns ``(c1 (K, maxlen),
+    c2 (K, maxlen), lengths (K,), violations (K, 2), truncated)``; rows valid up to their length.
+    """
+    ip1, ix1, fl1, t1, E1, pip1, pix1, pie1, pt1 = G1
+    ip2, ix2, fl2, t2, E2, pip2, pix2, pie2, pt2 = G2
     n1 = ip1.shape[0] - 1
     n2 = ip2.shape[0] - 1
     np1 = pip1.shape[0] - 1
@@ -185,7 +272,7 @@ def _dfs(
     path2 = np.empty(maxlen, dtype=np.int64)
     pos1 = np.empty(maxlen, dtype=np.int64)
     pos2 = np.empty(maxlen, dtype=np.int64)
-    brs = np.zeros(maxlen, dtype=np.int64)
+    brs = np.zeros(maxlen, dtype=np.int64)  # per depth: the next colouring branch of the pair
     viol = np.zeros(maxlen + 1, dtype=np.int64)  # dummy edges used in G1*
     vio2 = np.zeros(maxlen + 1, dtype=np.int64)  # ... and in G2*
     pend1 = np.zeros(maxlen + 1, dtype=np.int64)
@@ -222,13 +309,9 @@ def _dfs(
                     new2[1, 0] = tmp[0]
                     new2[1, 1] = tmp[1]
                     nnew2[1] = nb
-                    a0 = E1[s1, 0] if col1[E1[s1, 0]] == 0 else E1[s1, 1]
-                    b0 = E2[s2, 0] if col2[E2[s2, 0]] == 0 else E2[s2, 1]
-                    if pt1[a0] != pt2[b0] or pa > maxlen - 1 or pb > maxlen - 1:
-                        for k in range(na):
-                            col1[new1[1, k]] = -1
-                        for k in range(nb):
-                            col2[new2[1, k]] = -1
+                    if _side_type(E1, col1, pt1, s1) != _side_type(E2, col2, pt2, s2) or pa > maxlen - 1 or pb > maxlen - 1:
+                        _uncolour(col1, new1, nnew1, 1)
+                        _uncolour(col2, new2, nnew2, 1)
                         continue
                     pend1[1] = pa
                     pend2[1] = pb
@@ -271,30 +354,28 @@ def _dfs(
                                 by = br >> 1
                                 if prune:
                                     # a branch only matters when both ends are still uncoloured
-                                    if bx == 1 and (col1[E1[x, 0]] >= 0 or col1[E1[x, 1]] >= 0):
-                                        continue
-                                    if by == 1 and (col2[E2[y, 0]] >= 0 or col2[E2[y, 1]] >= 0):
+                                    if (bx == 1 and _has_coloured_end(E1, col1, x)) or (by == 1 and _has_coloured_end(E2, col2, y)):
                                         continue
                                     ok, pa, na = _colour_edge(x, bx, E1, col1, pip1, pix1, pie1, on1, tmp, pend1[L])
                                     new1[L + 1, 0] = tmp[0]
                                     new1[L + 1, 1] = tmp[1]
-                                    nnew1[L + 1] = na if ok else 0
+                                    nnew1[L + 1] = na  # 0 when not ok
                                     if not ok:
                                         continue
                                     ok, pb, nb = _colour_edge(y, by, E2, col2, pip2, pix2, pie2, on2, tmp, pend2[L])
                                     new2[L + 1, 0] = tmp[0]
                                     new2[L + 1, 1] = tmp[1]
-                                    nnew2[L + 1] = nb if ok else 0
-                                    good = ok
-                                    if good:
-                                        a0 = E1[x, 0] if col1[E1[x, 0]] == 0 else E1[x, 1]
-                                        b0 = E2[y, 0] if col2[E2[y, 0]] == 0 else E2[y, 1]
-                                        good = pt1[a0] == pt2[b0] and pa <= maxlen - L - 1 and pb <= maxlen - L - 1
-                                    if not good:
-                                        for k in range(nnew1[L + 1]):
-                                            col1[new1[L + 1, k]] = -1
-                                        for k in range(nnew2[L + 1]):
-                                            col2[new2[L + 1, k]] = -1
+                                    nnew2[L + 1] = nb
+                                    # the colour-0 sides must have the same type, and the pending
+                                    # connections must fit in the remaining length
+                                    if not (
+                                        ok
+                                        and _side_type(E1, col1, pt1, x) == _side_type(E2, col2, pt2, y)
+                                        and pa <= maxlen - L - 1
+                                        and pb <= maxlen - L - 1
+                                    ):
+                                        _uncolour(col1, new1, nnew1, L + 1)
+                                        _uncolour(col2, new2, nnew2, L + 1)
                                         continue
                                     pend1[L + 1] = pa
                                     pend2[L + 1] = pb
@@ -306,37 +387,20 @@ def _dfs(
                                 vio2[L + 1] = vio2[L] + dy
                                 L += 1
                                 if L >= 3 and path1[1] < path1[L - 1] and (not prune or (pend1[L] == 0 and pend2[L] == 0)):
-                                    c1 = _edge_flag(ip1, ix1, fl1, x, s1)
-                                    if c1 >= 0:
-                                        c2 = _edge_flag(ip2, ix2, fl2, y, s2)
-                                        if c2 >= 0 and viol[L] + c1 <= q and vio2[L] + c2 <= q:
-                                            identical = False
-                                            if same:
-                                                identical = True
-                                                for k in range(L):
-                                                    if path1[k] != path2[k]:
-                                                        identical = False
-                                                        break
-                                            if not identical:
-                                                if count == cap:
-                                                    cap *= 2
-                                                    nr1 = np.empty((cap, maxlen), dtype=np.int64)
-                                                    nr2 = np.empty((cap, maxlen), dtype=np.int64)
-                                                    nl = np.empty(cap, dtype=np.int64)
-                                                    nv = np.empty((cap, 2), dtype=np.int64)
-                                                    nr1[:count] = res1[:count]
-                                                    nr2[:count] = res2[:count]
-                                                    nl[:count] = lens[:count]
-                                                    nv[:count] = viols[:count]
-                                                    res1, res2, lens, viols = nr1, nr2, nl, nv
-                                                res1[count, :L] = path1[:L]
-                                                res2[count, :L] = path2[:L]
-                                                lens[count] = L
-                                                viols[count, 0] = viol[L] + c1
-                                                viols[count, 1] = vio2[L] + c2
-                                                count += 1
-                                                if count >= max_results:
-                                                    truncated = True
+                                    v1 = _closing_violations(ip1, ix1, fl1, viol, x, s1, L, q)
+                                    v2 = _closing_violations(ip2, ix2, fl2, vio2, y, s2, L, q) if v1 >= 0 else -1
+                                    if v2 >= 0 and not (same and _same_path(path1, path2, L)):
+                                        if count == cap:
+                                            cap *= 2
+                                            res1, res2, lens, viols = _grow(res1, res2, lens, viols, count, cap)
+                                        res1[count, :L] = path1[:L]
+                                        res2[count, :L] = path2[:L]
+                                        lens[count] = L
+                                        viols[count, 0] = v1
+                                        viols[count, 1] = v2
+                                        count += 1
+                                        if count >= max_results:
+                                            truncated = True
                                 if L < maxlen and not truncated:
                                     pos1[L - 1] = ip1[x]
                                     pos2[L - 1] = ip2[y]
@@ -348,10 +412,8 @@ def _dfs(
                                 on1[x] = False
                                 on2[y] = False
                                 if prune:
-                                    for k in range(nnew1[L + 1]):
-                                        col1[new1[L + 1, k]] = -1
-                                    for k in range(nnew2[L + 1]):
-                                        col2[new2[L + 1, k]] = -1
+                                    _uncolour(col1, new1, nnew1, L + 1)
+                                    _uncolour(col2, new2, nnew2, L + 1)
                                 if truncated:
                                     break
                             if advanced or truncated:
@@ -363,26 +425,22 @@ def _dfs(
                         pos1[L - 1] += 1
                         pos2[L - 1] = ip2[b]
                         brs[L - 1] = 0
-                    if truncated:
+                    if truncated:  # pop the whole path
                         while L > 0:
                             L -= 1
                             on1[path1[L]] = False
                             on2[path2[L]] = False
                             if prune:
-                                for k in range(nnew1[L + 1]):
-                                    col1[new1[L + 1, k]] = -1
-                                for k in range(nnew2[L + 1]):
-                                    col2[new2[L + 1, k]] = -1
+                                _uncolour(col1, new1, nnew1, L + 1)
+                                _uncolour(col2, new2, nnew2, L + 1)
                         break
-                    if not advanced:
+                    if not advanced:  # pop the last node
                         L -= 1
                         on1[path1[L]] = False
                         on2[path2[L]] = False
                         if prune:
-                            for k in range(nnew1[L + 1]):
-                                col1[new1[L + 1, k]] = -1
-                            for k in range(nnew2[L + 1]):
-                                col2[new2[L + 1, k]] = -1
+                            _uncolour(col1, new1, nnew1, L + 1)
+                            _uncolour(col2, new2, nnew2, L + 1)
     return res1[:count], res2[:count], lens[:count], viols[:count], truncated
 
 
@@ -643,25 +701,9 @@ def matching_cycles(
     d2 = P2.dist if use_dist else np.zeros((1, 1), np.int16)
     E1 = np.ascontiguousarray(D1.primal, dtype=np.int64)
     E2 = np.ascontiguousarray(D2.primal, dtype=np.int64)
-    c1, c2, lens, viols, truncated = _dfs(
-        *P1.csr,
-        t1,
-        *P2.csr,
-        t2,
-        d2,
-        use_dist,
-        int(max_length),
-        int(q),
-        bool(same),
-        int(max_results),
-        bool(prune),
-        E1,
-        *_primal_csr(E1, len(pt1)),
-        pt1,
-        E2,
-        *_primal_csr(E2, len(pt2)),
-        pt2,
-    )
+    G1 = _SearchGraph(*P1.csr, t1, E1, *_primal_csr(E1, len(pt1)), pt1)
+    G2 = _SearchGraph(*P2.csr, t2, E2, *_primal_csr(E2, len(pt2)), pt2)
+    c1, c2, lens, viols, truncated = _dfs(G1, G2, d2, use_dist, int(max_length), int(q), bool(same), int(max_results), bool(prune))
     if prune and len(lens):
         # two colourings of the same pair of cycles may both succeed: keep each pair once
         key = np.concatenate(
