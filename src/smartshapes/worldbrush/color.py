@@ -39,6 +39,7 @@ __all__ = [
     "Color",
     "Palette",
     "pipette",
+    "require_model",
     "default_interactions",
     "parse_interactions",
     "PCF_BIN_FACTOR",
@@ -240,6 +241,13 @@ class Color:
             )
         except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise BadInput(f"{where}: malformed color record ({type(e).__name__}: {e}); expected name, types, intensity, descriptors") from None
+
+
+def require_model(color: Color):
+    """The calibrated synthesis model of ``color``: BadInput if it is not a Color or has no model."""
+    if not isinstance(color, Color):
+        raise BadInput(f"expected a color, got {type(color).__name__}")
+    return color.require_model()
 
 
 def _graph_stencil_from(d: dict) -> dict:

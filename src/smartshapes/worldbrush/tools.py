@@ -26,36 +26,16 @@ import time
 import numpy as np
 
 from smartshapes.errors import BadInput
-from smartshapes.worldbrush import mh
-from smartshapes.worldbrush.color import Color, pipette
+from smartshapes.worldbrush.color import Color, pipette, require_model
 from smartshapes.worldbrush.interpolation import interpolate_colors
-from smartshapes.worldbrush.synthesis import _run_type, model_tables, synthesize
-from smartshapes.worldbrush.world import World
-from smartshapes.worldbrush.zones import Zone, disc_zone, polygon_zone, rect_zone
+from smartshapes.worldbrush.synthesis import synthesize
+from smartshapes.worldbrush.world import World, check_world
+from smartshapes.worldbrush.zones import Zone, clip_to_world, disc_zone, polygon_zone, rect_zone
 
 __all__ = ["paste", "brush", "gradient", "stretch", "move", "stroke_dabs", "find_seam"]
 
-
-def _check_world(world) -> World:
-    if not isinstance(world, World):
-        raise BadInput(f"expected a World, got {type(world).__name__}")
-    return world
-
-
-def _clip_to_world(zone: Zone, world: World, what: str) -> Zone:
-    x0, x1, y0, y1 = world.extent
-    if not zone.overlaps_extent(world.extent):
-        raise BadInput(f"the {what} {[round(v, 6) for v in zone.extent]} (xmin, xmax, ymin, ymax) lies outside the world extent {list(world.extent)}")
-    clipped = zone.intersection(rect_zone(x0, y0, x1, y1))
-    if clipped.is_empty:
-        raise BadInput(f"the {what} does not overlap the world extent {list(world.extent)}")
-    return clipped
-
-
-def _model(color: Color):
-    if not isinstance(color, Color):
-        raise BadInput(f"expected a color, got {type(color).__name__}")
-    return color.require_model()
+# the names the argument checks had here before they became public in world, zones and color
+_check_world, _clip_to_world, _model = check_world, clip_to_world, require_model
 
 
 def paste(
@@ -79,9 +59,9 @@ def paste(
 
     if graphs not in (True, False, "replace"):
         raise BadInput(f"graphs must be True, False or 'replace', got {graphs!r}")
-    world = _check_world(world)
-    model = _model(color)
-    D = _clip_to_world(zone, world, "paste zone")
+    world = check_world(world)
+    model = require_model(color)
+    D = clip_to_world(zone, world, "paste zone")
     inf = D.buffer(influence) if influence > 0 else None
     laid = []
     if graphs and color.graphs.get("graphs"):
@@ -146,8 +126,8 @@ def brush(
     """
     from smartshapes.worldbrush.graphs import stroke_graph
 
-    world = _check_world(world)
-    model = _model(color)
+    world = check_world(world)
+    model = require_model(color)
     if graph is not None:
         g = stroke_graph(stroke, graph)
         world = world.copy()
@@ -160,7 +140,7 @@ def brush(
         disc = disc_zone(c, radius)
         if not disc.overlaps_extent(world.extent):
             continue
-        disc = _clip_to_world(disc, world, "brush dab")
+        disc = clip_to_world(disc, world, "brush dab")
         D = disc if done is None else disc.difference(done)
         if D.area <= 1e-12 * disc.area:
             continue
@@ -196,13 +176,13 @@ def gradient(
     Slice i (from the low side of ``axis``, default the rectangle's longer side) is painted with
     the color interpolated at ``t = (i + 1/2) / slices`` and the previous slice as influence.
     """
-    world = _check_world(world)
-    _model(color_a), _model(color_b)
+    world = check_world(world)
+    require_model(color_a), require_model(color_b)
     if zone.rect is None:
         raise BadInput("the gradient tool works on a rectangle X0,Y0,X1,Y1")
     if isinstance(slices, bool) or not isinstance(slices, (int, np.integer)) or slices < 1:
         raise BadInput(f"--slices must be a whole number >= 1, got {slices!r}")
-    R = _clip_to_world(zone, world, "gradient rectangle")
+    R = clip_to_world(zone, world, "gradient rectangle")
     x0, y0, x1, y1 = R.rect
     if axis is None:
         axis = "x" if (x1 - x0) >= (y1 - y0) else "y"
@@ -279,7 +259,7 @@ def stretch(
        the world's edge), moves by ``amount``; the world's extent grows by ``amount``.
     4. The opened gap is synthesised with that color, the stretched selection as influence.
     """
-    world = _check_world(world)
+    world = check_world(world)
     if zone.rect is None:
         raise BadInput("the stretch tool works on a rectangle X0,Y0,X1,Y1")
     if axis not in ("x", "y"):
@@ -287,11 +267,11 @@ def stretch(
     amount = float(amount)
     if not (amount > 0 and math.isfinite(amount)):
         raise BadInput(f"--amount must be a positive distance, got {amount}")
-    R = _clip_to_world(zone, world, "stretch rectangle")
+    R = clip_to_world(zone, world, "stretch rectangle")
     t0 = time.perf_counter()
     if color is None:
         color = pipette(world, R, "stretch-selection").calibrated(rng=rng)
-    model = _model(color)
+    model = require_model(color)
     # work in coordinates where the stretch is along u (= x for axis x, = y for axis y)
     sw = axis == "y"
     P = _swap(world.xy) if sw else world.xy.copy()
@@ -388,7 +368,7 @@ def move(
     """
     from smartshapes.worldbrush.motion import MoveSession, move_path
 
-    world = _check_world(world)
+    world = check_world(world)
     session = MoveSession(world, zone, rng=rng, color=color, sweeps=sweeps, step=step)
     lam = max(session.model.per_type[t].intensity for t in session.model.types)
     deltas = move_path(by, path=path, steps=steps, spacing=None if steps is not None else 0.5 / math.sqrt(lam))

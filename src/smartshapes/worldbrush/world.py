@@ -39,7 +39,7 @@ import numpy as np
 from smartshapes.core.heightmap import Heightmap
 from smartshapes.errors import BadInput
 
-__all__ = ["World", "Graph", "Extent", "as_extent", "DEFAULT_TYPE"]
+__all__ = ["World", "Graph", "Extent", "as_extent", "check_world", "DEFAULT_TYPE"]
 
 #: type given to CSV rows without a type column
 DEFAULT_TYPE = "point"
@@ -368,3 +368,10 @@ class World:
         if sorted(self.maps) != sorted(other.maps):
             return False
         return all(np.array_equal(self.maps[k].z, other.maps[k].z, equal_nan=True) and self.maps[k].extent == other.maps[k].extent for k in self.maps)
+
+
+def check_world(world) -> World:
+    """``world`` itself when it is a :class:`World`, else BadInput (what every painting tool takes first)."""
+    if not isinstance(world, World):
+        raise BadInput(f"expected a World, got {type(world).__name__}")
+    return world

@@ -21,7 +21,7 @@ from shapely.geometry import box as _sbox
 
 from smartshapes.errors import BadInput
 
-__all__ = ["Zone", "rect_zone", "polygon_zone", "disc_zone", "parse_rect", "parse_points"]
+__all__ = ["Zone", "rect_zone", "polygon_zone", "disc_zone", "clip_to_world", "parse_rect", "parse_points"]
 
 
 class Zone:
@@ -212,6 +212,21 @@ def disc_zone(center, radius: float, *, segments: int = 64) -> Zone:
         raise BadInput(f"disc radius must be a positive number, got {radius!r}")
     c = np.asarray(center, dtype=np.float64).reshape(2)
     return Zone(_SPoint(float(c[0]), float(c[1])).buffer(r, quad_segs=max(4, segments // 4)))
+
+
+def clip_to_world(zone: Zone, world, what: str = "zone") -> Zone:
+    """``zone`` within the extent of ``world`` (anything with an ``extent`` (xmin, xmax, ymin, ymax)).
+
+    Raises BadInput naming ``what`` (``"paste zone"``, ``"brush dab"``...) when the zone lies
+    outside the extent or does not overlap it.
+    """
+    x0, x1, y0, y1 = world.extent
+    if not zone.overlaps_extent(world.extent):
+        raise BadInput(f"the {what} {[round(v, 6) for v in zone.extent]} (xmin, xmax, ymin, ymax) lies outside the world extent {list(world.extent)}")
+    clipped = zone.intersection(rect_zone(x0, y0, x1, y1))
+    if clipped.is_empty:
+        raise BadInput(f"the {what} does not overlap the world extent {list(world.extent)}")
+    return clipped
 
 
 def parse_rect(text: str, what: str = "--rect") -> Zone:
