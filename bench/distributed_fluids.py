@@ -8,8 +8,8 @@ frames to a temporary folder (about 1.1 MB a frame). Timed, on the same folder, 
 
 * ``local_1_process``: :func:`extract_features` with ``workers=1`` (the baseline);
 * ``local_pool_2``: the same with its process pool of 2 workers;
-* ``dask_1`` / ``dask_2``: :func:`extract_features_distributed` on a LocalCluster of 1 and 2
-  worker processes (started and warmed up before the clock starts), frames read from storage by
+* ``dask_1`` / ``dask_2``: :func:`extract_features` with ``executor=`` a DaskExecutor on a
+  LocalCluster of 1 and 2 worker processes (started and warmed up before the clock starts), frames read from storage by
   the workers, with the default batching (about 16 tasks per worker) and with one frame per task;
 
 and ``speedup = dask_1 / dask_2`` (bounded by 2 on this 2-core machine, where the scheduler and
@@ -33,7 +33,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from smartshapes.core.sequence import MeshSequence  # noqa: E402
-from smartshapes.distributed import dask_client, extract_features_distributed, run_tasks  # noqa: E402
+from smartshapes.distributed import DaskExecutor, dask_client, run_tasks  # noqa: E402
 from smartshapes.fluids import extract_features  # noqa: E402
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "fluids" / "drop_splash"
@@ -87,14 +87,14 @@ def main() -> None:
         times = {}
         for n in (1, 2):
             t = time.perf_counter()
-            with dask_client("local", n, memory_limit="3GiB") as client:
+            with dask_client("local", n, memory_limit="3GiB") as client, DaskExecutor(client) as ex:
                 t_start = time.perf_counter() - t
-                extract_features_distributed(MeshSequence(seq)[: 2 * n], client=client, show_progress=False)  # warm every worker
+                extract_features(MeshSequence(seq)[: 2 * n], executor=ex, show_progress=False)  # warm every worker
                 t = time.perf_counter()
-                fs = extract_features_distributed(seq, client=client, show_progress=False)
+                fs = extract_features(seq, executor=ex, show_progress=False)
                 times[n] = time.perf_counter() - t
                 t = time.perf_counter()
-                fs1 = extract_features_distributed(seq, client=client, frames_per_task=1, show_progress=False)
+                fs1 = extract_features(seq, executor=ex, frames_per_task=1, show_progress=False)
                 times[(n, 1)] = time.perf_counter() - t
                 t = time.perf_counter()
                 for _ in run_tasks(client, _noop, [(i,) for i in range(T)], show_progress=False):

@@ -9,7 +9,7 @@ Timed in this process, on the same color and zone:
 
 * ``single_process``: :func:`smartshapes.worldbrush.paste` over the whole zone, one
   Metropolis-Hastings chain (the baseline: the thesis's paste);
-* ``tiled_here``: :func:`tiled_paste` with ``client=None`` (tiles of ~4000 elements, 4 phases);
+* ``tiled_here``: :func:`tiled_paste` with ``executor=None`` (tiles of ~4000 elements, 4 phases);
 * ``tiled_dask_2``: the same on a LocalCluster of 2 worker processes (started before the clock).
 
 For each: seconds, microseconds per element, and the ratio to the single-process path; the tiled
@@ -31,8 +31,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from smartshapes.distributed import dask_client  # noqa: E402
-from smartshapes.distributed.worldbrush import seam_pcfs, tile_grid, tiled_paste  # noqa: E402
+from smartshapes.distributed import get_executor  # noqa: E402
+from smartshapes.worldbrush.tiling import seam_pcfs, tile_grid, tiled_paste  # noqa: E402
 from smartshapes.worldbrush import World, paste, pipette, rect_zone  # noqa: E402
 from smartshapes.worldbrush.analysis import FIDELITY_R as R  # noqa: E402
 from smartshapes.worldbrush.analysis import pcf_mae  # noqa: E402
@@ -95,12 +95,12 @@ def main() -> None:
         f"count_ratio={len(here) / (lam * side * side):.4f} {fidelity(here.xy, side, g_ex, grid)}",
         flush=True,
     )
-    with dask_client("local", 2, memory_limit="4GiB") as client:
+    with get_executor("local", 2, memory_limit="4GiB") as executor:
         tiled_paste(
-            World((0, 12, 0, 12), ex.types), color, rect_zone(0, 0, 12, 12), rng=np.random.default_rng(0), tile=4, client=client
+            World((0, 12, 0, 12), ex.types), color, rect_zone(0, 0, 12, 12), rng=np.random.default_rng(0), tile=4, executor=executor
         )  # warm both workers
         t = time.perf_counter()
-        dist, rep2 = tiled_paste(empty, color, D, rng=np.random.default_rng(1), client=client)
+        dist, rep2 = tiled_paste(empty, color, D, rng=np.random.default_rng(1), executor=executor)
         res["dask"] = time.perf_counter() - t
     print(
         f"dask_worldbrush_tiled_dask_2 elements={len(dist)} seconds={res['dask']:.1f} us_per_element={res['dask'] / len(dist) * 1e6:.1f} "

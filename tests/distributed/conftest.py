@@ -1,5 +1,8 @@
 """Fixtures of the Dask tests: one real LocalCluster (2 worker processes, loopback) for the whole folder.
 
+The tools see the cluster as an executor (``executor``: a DaskExecutor on ``client``); their tests
+here check that it gives the in-process results bit for bit, and survives a killed worker.
+
 Dask is an optional extra; without it these tests skip, except under ``CI=true`` where a missing
 dask is a failure (the CI installs ``.[dask]``). ``chaos.py`` (the fault injectors) is put on the
 path before the cluster starts, so the spawned workers import it too.
@@ -38,6 +41,15 @@ def client():
 
     with dask_client("local", 2, memory_limit="1.5GiB") as c:
         yield c
+
+
+@pytest.fixture(scope="session")
+def executor(client):
+    """A :class:`smartshapes.distributed.DaskExecutor` on the session's cluster."""
+    from smartshapes.distributed import DaskExecutor
+
+    with DaskExecutor(client) as ex:
+        yield ex
 
 
 @pytest.fixture

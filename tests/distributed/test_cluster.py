@@ -19,7 +19,8 @@ NO_DASK = textwrap.dedent("""
     import sys
     for name in ("dask", "distributed"):
         sys.modules[name] = None  # import dask -> ImportError
-    import smartshapes, smartshapes.distributed, smartshapes.distributed.fluids, smartshapes.distributed.worldbrush
+    import smartshapes, smartshapes.distributed, smartshapes.distributed.executor, smartshapes.core.executor
+    import smartshapes.worldbrush.tiling, smartshapes.parts.batch, smartshapes.fluids.extraction
     from smartshapes.distributed import dask_available
     from smartshapes.cli import main
     assert "dask" not in sys.modules or sys.modules["dask"] is None

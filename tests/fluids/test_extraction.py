@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import multiprocessing as mp
+import threading
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -33,6 +36,30 @@ def test_parallel_extraction_equals_the_serial_one(bumps, bumps_features):
     assert [f.nodes for f in fs2.features] == [f.nodes for f in bumps_features.features]
     for a, b in zip(fs2.frame_features, bumps_features.frame_features):
         assert [x.vertex_ids.tolist() for x in a] == [x.vertex_ids.tolist() for x in b]
+
+
+def _same_sets(a, b) -> bool:
+    """Bit-for-bit equality of two FeatureSets: FEATURES.json, every frame feature's vertex ids and centroid."""
+    if json.dumps(a.to_dict()) != json.dumps(b.to_dict()) or not np.array_equal(a.bounds, b.bounds):
+        return False
+    pairs = [(x, y) for fa, fb in zip(a.frame_features, b.frame_features, strict=True) for x, y in zip(fa, fb, strict=True)]
+    return all(np.array_equal(x.vertex_ids, y.vertex_ids) and np.array_equal(x.centroid, y.centroid) for x, y in pairs)
+
+
+def test_extraction_on_a_process_pool_or_threads_equals_the_serial_one_bit_for_bit(bumps, bumps_features):
+    fork = "fork" in mp.get_all_start_methods() and threading.active_count() == 1  # the workers inherit numba's kernels
+    with ProcessPoolExecutor(2, mp_context=mp.get_context("fork" if fork else "spawn")) as pool:
+        stored = extract_features(bumps[0], executor=pool, show_progress=False)  # each task reads its frames
+        shipped = extract_features(bumps[0], executor=pool, frames="ship", frames_per_task=7, show_progress=False)
+    with ThreadPoolExecutor(2) as threads:
+        threaded = extract_features(bumps[0], executor=threads, frames_per_task=3, show_progress=False)
+    for fs in (stored, shipped, threaded):
+        assert _same_sets(fs, bumps_features)
+        assert not fs.frame_features[10][0].vertex_ids.flags.writeable  # as segment() leaves them, pickled or not
+    with pytest.raises(BadInput, match="not both"):
+        extract_features(bumps[0], executor=threads, workers=2, show_progress=False)
+    with pytest.raises(BadInput, match="frames must be one of"):
+        extract_features(bumps[0], frames="cloud", show_progress=False)
 
 
 def test_the_crown_is_one_space_time_feature_over_its_frames(splash_features, crown_of):

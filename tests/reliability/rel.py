@@ -230,7 +230,7 @@ def _labels(path):
 
 def _reader_table():
     from smartshapes.core import io
-    from smartshapes.distributed.parts import read_pairs
+    from smartshapes.parts.batch import read_pairs
     from smartshapes.fluids.fileformat import load_feature
     from smartshapes.grammars import load_object
     from smartshapes.parts.assembly import load_assembly

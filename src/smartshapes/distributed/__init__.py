@@ -1,22 +1,30 @@
-"""Scale-out on Dask (``dask.distributed``): long liquid sequences, large worlds, batch variations.
+"""Dask (``dask.distributed``) as an execution backend of the tools: a cluster seen as an executor.
 
 An optional extra (``pip install "smartshapes[dask]"``): importing this package does not import
 Dask; the functions that need it raise :class:`DaskNotInstalled` with the install command.
 
-* :func:`dask_client` connects to a running cluster (``tcp://HOST:PORT``) or starts a
-  LocalCluster of N worker processes on 127.0.0.1 (:mod:`.cluster`);
-* :func:`extract_features_distributed`: fluids detection + segmentation per frame as tasks that
-  read frames from storage, aggregation on the client; bit-identical to the local path (:mod:`.fluids`);
-* :func:`tiled_paste`: Worldbrush paste of a large zone in tiles with halos, four checkerboard
-  phases so that concurrent tiles never share an influence zone; deterministic under a seed
-  whatever the worker count, and the same function runs the tiles in-process (:mod:`.worldbrush`);
-* :func:`vary_many`: parts variations over many input pairs as tasks, deduplicated on the client (:mod:`.parts`).
+The tools whose work splits into independent tasks take an ``executor=`` (any
+``concurrent.futures.Executor``, :mod:`smartshapes.core.executor`) and know nothing of Dask:
+
+* :func:`smartshapes.worldbrush.tiling.tiled_paste`: a large zone painted in tiles with halos;
+* :func:`smartshapes.fluids.extract_features`: detection and segmentation per group of frames;
+* :func:`smartshapes.parts.batch.vary_many`: variations of many pairs, one task per pair.
+
+This package gives them a cluster to run on, and never imports them:
+
+* :func:`get_executor` connects to a running cluster (``tcp://HOST:PORT``) or starts a
+  LocalCluster of N worker processes on 127.0.0.1 and yields a :class:`DaskExecutor`
+  (:mod:`.executor`); :func:`dask_client` is the plain ``distributed.Client`` (:mod:`.cluster`);
+* :func:`run_tasks` runs one task per item on a client, yielding results as they complete;
+* :func:`add_cluster_options` and :func:`executor_from_args` are the CLI's ``--scheduler`` /
+  ``--workers``.
 
 Example
 -------
->>> from smartshapes.distributed import dask_client, extract_features_distributed     # doctest: +SKIP
->>> with dask_client("tcp://10.0.0.5:8786") as client:                                  # doctest: +SKIP
-...     fs = extract_features_distributed("/shared/splash", client=client)
+>>> from smartshapes.distributed import get_executor                          # doctest: +SKIP
+>>> from smartshapes.fluids import extract_features                           # doctest: +SKIP
+>>> with get_executor("tcp://10.0.0.5:8786") as ex:                            # doctest: +SKIP
+...     fs = extract_features("/shared/splash", executor=ex)
 """
 
 from smartshapes.distributed.cluster import (
@@ -28,8 +36,8 @@ from smartshapes.distributed.cluster import (
     dask_available,
     dask_client,
     require_distributed,
-    run_tasks,
 )
+from smartshapes.distributed.executor import DaskExecutor, executor_from_args, get_executor, run_tasks
 
 __all__ = [
     "INSTALL_HINT",
@@ -38,26 +46,10 @@ __all__ = [
     "dask_available",
     "require_distributed",
     "dask_client",
+    "DaskExecutor",
+    "get_executor",
+    "executor_from_args",
     "run_tasks",
     "add_cluster_options",
     "client_from_args",
-    "extract_features_distributed",
-    "tiled_paste",
-    "vary_many",
 ]
-
-
-def __getattr__(name):  # the tool modules load on first use
-    if name == "extract_features_distributed":
-        from smartshapes.distributed.fluids import extract_features_distributed
-
-        return extract_features_distributed
-    if name == "tiled_paste":
-        from smartshapes.distributed.worldbrush import tiled_paste
-
-        return tiled_paste
-    if name == "vary_many":
-        from smartshapes.distributed.parts import vary_many
-
-        return vary_many
-    raise AttributeError(f"module 'smartshapes.distributed' has no attribute {name!r}")

@@ -4,7 +4,8 @@ Dask (``dask.distributed``) is an optional extra: ``pip install "smartshapes[das
 here imports it at module level; :func:`require_distributed` imports it on first use and turns
 its absence into a :class:`DaskNotInstalled` error that says how to install it.
 
-:func:`dask_client` is the one way the tools get a ``distributed.Client``:
+:func:`dask_client` is the one way smartshapes gets a ``distributed.Client`` (the tools see it as an
+executor, :func:`~smartshapes.distributed.executor.get_executor`):
 
 * ``scheduler="tcp://HOST:PORT"`` (or a scheduler JSON file written by
   ``dask scheduler --scheduler-file F``) connects to a running cluster; its workers must be able to
@@ -13,10 +14,8 @@ its absence into a :class:`DaskNotInstalled` error that says how to install it.
   thread each), every socket on 127.0.0.1 (the scheduler's HTTP server on a free port), and
   closes it on exit.
 
-:func:`run_tasks` submits one task per item, yields results as they complete (Dask's completion
-events drive the progress bar), cancels the rest on the first error and re-raises it; a task whose
-worker dies (killed, out of memory) is re-run by the scheduler on another worker, so the tools'
-tasks are pure functions of their arguments: a re-run gives the same result.
+The tasks themselves run through :mod:`smartshapes.distributed.executor` (a
+``concurrent.futures.Executor`` on the client).
 """
 
 from __future__ import annotations
@@ -24,11 +23,10 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from smartshapes.core.progress import progress
 from smartshapes.errors import BadInput, SmartShapesError
 
 __all__ = [
@@ -38,7 +36,6 @@ __all__ = [
     "dask_available",
     "require_distributed",
     "dask_client",
-    "run_tasks",
     "check_workers",
     "worker_count",
     "add_cluster_options",
@@ -234,108 +231,6 @@ def dask_client(
 def worker_count(client) -> int:
     """Number of workers the scheduler currently knows."""
     return len(client.scheduler_info(n_workers=-1)["workers"]) if hasattr(client, "scheduler_info") else 1
-
-
-def _unwrap(e: BaseException, desc: str) -> BaseException:
-    import distributed
-
-    killed = getattr(distributed.scheduler, "KilledWorker", None)
-    if killed is not None and isinstance(e, killed):
-        return DaskError(
-            f"{desc}: the workers running one task died too many times ({e}); they were probably killed for "
-            "using too much memory: give the workers more memory or split the work finer"
-        )
-    return e
-
-
-def run_tasks(
-    client,
-    fn: Callable,
-    items: Iterable[tuple],
-    *,
-    total: int | None = None,
-    max_pending: int | None = None,
-    desc: str = "dask",
-    show_progress: bool = True,
-    unit: str = "task",
-    key: str | None = None,
-    weights: list[int] | None = None,
-) -> Iterator[tuple[int, Any]]:
-    """Submit ``fn(*args)`` for every ``args`` of ``items`` and yield ``(i, result)`` as tasks complete.
-
-    Parameters
-    ----------
-    client : distributed.Client
-    fn : callable
-        An importable top-level function (workers unpickle it by reference), pure: a task re-run
-        after its worker died must give the same result.
-    items : iterable of argument tuples
-        Consumed lazily: with ``max_pending`` at most that many tasks are in flight, so items that
-        carry data (frames shipped to workers) are produced only as workers free up.
-    total : int, optional
-        Number of items, for the progress bar (default ``len(items)`` when it has one).
-    max_pending : int, optional
-        Cap on submitted but not yet collected tasks (default: no cap, everything submitted at once).
-    desc, show_progress, unit : the progress bar (driven by Dask's completion events).
-    weights : list of int, optional
-        How many ``unit`` each item counts for on the bar (frames of a task); default 1 each.
-    key : str, optional
-        Task key prefix (default unique per call); tasks are ``pure=False`` with keys ``"{key}-{i}"``.
-
-    Results are released on the cluster as soon as the client holds them. The first exception (a
-    SmartShapesError from bad input is re-raised on the client as its own type) cancels the tasks
-    still pending and is raised; a task that killed every worker it ran on becomes a :class:`DaskError`.
-    """
-    distributed = require_distributed("running tasks on Dask")
-    import uuid
-
-    if total is None and hasattr(items, "__len__"):
-        total = len(items)  # type: ignore[arg-type]
-    key = key or f"smartshapes-{getattr(fn, '__name__', 'task')}-{uuid.uuid4().hex[:8]}"
-    source = iter(enumerate(items))
-    index: dict[str, int] = {}
-    pending: set = set()
-    queue = distributed.as_completed()
-
-    def submit_next() -> bool:
-        try:
-            i, args = next(source)
-        except StopIteration:
-            return False
-        fut = client.submit(fn, *args, key=f"{key}-{i}", pure=False)
-        index[fut.key] = i
-        pending.add(fut)
-        queue.add(fut)
-        return True
-
-    while (max_pending is None or len(pending) < max_pending) and submit_next():
-        pass
-
-    def ticks():  # one tick per unit of work: a task of w frames advances the bar by w
-        for f in queue:
-            extra = int(weights[index[f.key]]) - 1 if weights is not None else 0  # before the loop body pops the key
-            yield f
-            for _ in range(extra):
-                yield None
-
-    if weights is not None:
-        total = int(sum(weights))
-    try:
-        for fut in progress(ticks(), desc=desc, total=total, enabled=show_progress, unit=unit):
-            if fut is None:
-                continue
-            try:
-                res = fut.result()
-            except BaseException as e:
-                raise _unwrap(e, desc) from None
-            pending.discard(fut)
-            i = index.pop(fut.key)
-            fut.release()
-            submit_next()
-            yield i, res
-    finally:
-        if pending:
-            client.cancel(list(pending))
 
 
 # --- CLI glue ------------------------------------------------------------------------------------

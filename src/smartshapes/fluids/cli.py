@@ -118,12 +118,12 @@ def _extract(args, seq):
 
     eps = "thesis" if args.thesis_threshold else (DEFAULT_EPSILON if args.threshold is None else args.threshold)
     paint = _paint(args, seq)
-    if args.scheduler is not None:  # the same extraction, per-frame work as Dask tasks (smartshapes.distributed)
-        from smartshapes.distributed import dask_client, extract_features_distributed
+    if args.scheduler is not None:  # the same extraction, per-frame work on a Dask cluster (smartshapes.distributed)
+        from smartshapes.distributed import get_executor
 
-        with dask_client(args.scheduler, args.workers) as client:
-            return extract_features_distributed(
-                seq, _params(args), client=client, epsilon=eps, paint=paint, link_closed_open=not args.split_merges, show_progress=True
+        with get_executor(args.scheduler, args.workers) as executor:
+            return extract_features(
+                seq, _params(args), epsilon=eps, paint=paint, link_closed_open=not args.split_merges, executor=executor, show_progress=True
             )
     return extract_features(
         seq, _params(args), epsilon=eps, paint=paint, link_closed_open=not args.split_merges, workers=args.workers, show_progress=True

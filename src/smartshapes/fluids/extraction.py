@@ -22,11 +22,13 @@ on the sequence when vertex ids are needed (rendering, copy) and checks the resu
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import multiprocessing as mp
 import os
 import threading
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -57,6 +59,10 @@ __all__ = [
 
 FEATURES_FORMAT = "smartshapes.fluids.features"
 FEATURES_VERSION = 1
+#: where an executor's tasks get their frames (:func:`extract_features`)
+FRAME_MODES = ("auto", "storage", "ship")
+
+log = logging.getLogger("smartshapes")
 
 Paint = Mapping[int, tuple[np.ndarray, np.ndarray]]
 
@@ -129,7 +135,12 @@ def characteristic_length(bounds: np.ndarray) -> float:
 def detect_frame(seq: MeshSequence, t: int, params: DetectionParams, paint: tuple[np.ndarray, np.ndarray] | None = None):
     """Detection and segmentation of frame ``t``: ``(frame features, bbox (2, 3))``."""
     fr = load_frame(seq, t)
-    det = FrameDetector.from_arrays(fr.vertices, fr.faces)
+    return _detect_loaded(t, fr.vertices, fr.faces, params, paint)
+
+
+def _detect_loaded(t: int, vertices: np.ndarray, faces: np.ndarray, params: DetectionParams, paint: tuple[np.ndarray, np.ndarray] | None):
+    """:func:`detect_frame` of a frame already loaded (its arrays)."""
+    det = FrameDetector.from_arrays(vertices, faces)
     add, rem = paint if paint is not None else (None, None)
     R = det.detect(params, paint_add=add, paint_remove=rem)
     feats = segment(
@@ -146,8 +157,20 @@ def detect_frame(seq: MeshSequence, t: int, params: DetectionParams, paint: tupl
     return feats, np.stack([det.vertices.min(axis=0), det.vertices.max(axis=0)])
 
 
-def _detect_chunk(seq: MeshSequence, frames: list[int], params: DetectionParams, paint: dict) -> list:
+# --- the tasks of extract_features (run on an executor's workers, or here) ------------------------
+def _detect_frames(seq: MeshSequence, frames: list[int], params: DetectionParams, paint: dict) -> list:
+    """Task: detection + segmentation of ``frames`` of ``seq``, read from storage where the task runs."""
     return [(t, *detect_frame(seq, t, params, paint.get(t))) for t in frames]
+
+
+def _detect_shipped(frames: list[tuple[int, np.ndarray, np.ndarray]], params: DetectionParams, paint: dict) -> list:
+    """Task: detection + segmentation of frames loaded by the caller and shipped with the task."""
+    return [(t, *_detect_loaded(t, V, F, params, paint.get(t))) for t, V, F in frames]
+
+
+def _can_read(paths: list[str]) -> bool:
+    """Run on the workers: can this one open the sequence's files?"""
+    return all(os.access(p, os.R_OK) for p in paths)
 
 
 def _apply_chunk(seq: MeshSequence, frames: list[int], fn) -> list:
@@ -400,6 +423,43 @@ def paint_strokes(
     return out
 
 
+def _frames_mode(executor, seq, frames: str) -> str:
+    """Where the tasks of :func:`extract_features` get their frames: ``"storage"`` or ``"ship"``."""
+    from smartshapes.core.executor import on_every_worker
+
+    if frames not in FRAME_MODES:
+        raise BadInput(f"frames must be one of {', '.join(FRAME_MODES)}, got {frames!r}")
+    if executor is None:  # the tasks run here, where the sequence is
+        return "storage"
+    if not isinstance(seq, MeshSequence):  # an edited FrameStore lives in this process only
+        if frames == "storage":
+            raise BadInput(f"{type(seq).__name__} {seq.source}: an edited sequence exists only here; use frames='ship' (or 'auto')")
+        return "ship"
+    if frames == "ship":
+        return "ship"
+    paths = sorted({str(seq.source), seq.paths[0], seq.paths[-1]})
+    seen = on_every_worker(executor, _can_read, paths)
+    blind = [w for w, ok in seen.items() if not ok]
+    if not blind:
+        return "storage"
+    if frames == "storage":
+        raise BadFile(
+            seq.source,
+            f"{len(blind)} of {len(seen)} workers of the executor cannot read it (e.g. {blind[0]})",
+            "put the sequence on a filesystem every worker sees at the same path, or ship the frames (frames='ship')",
+        )
+    log.info("fluids: %d of %d workers cannot read %s; shipping frames from here", len(blind), len(seen), seq.source)
+    return "ship"
+
+
+def _readonly_features(feats: list) -> list:
+    for ff in feats:  # as segment() leaves them (pickling drops the flag)
+        for a in (ff.vertex_ids, ff.centroid):
+            if a.flags.writeable:
+                a.setflags(write=False)
+    return feats
+
+
 def extract_features(
     source: str | os.PathLike[str] | MeshSequence,
     params: DetectionParams | None = None,
@@ -409,47 +469,74 @@ def extract_features(
     paint: Paint | None = None,
     link_closed_open: bool = True,
     workers: int | None = None,
+    executor: Executor | None = None,
+    frames: str = "auto",
+    frames_per_task: int | None = None,
     show_progress: bool = True,
 ) -> FeatureSet:
     """Detection, segmentation and aggregation of a whole sequence (thesis 4.3.3).
 
+    Detection and segmentation are independent from frame to frame: they run as tasks, one per
+    group of frames, here, in a process pool of ``workers`` or on ``executor``; aggregation needs
+    every frame's features and runs here. The tasks call the same functions on the same float64
+    arrays, and the results are assembled in frame order, so the feature set is the same bit for
+    bit whatever runs the tasks and in whatever order they finish.
+
     Parameters
     ----------
-    source : folder / ``.npz`` / MeshSequence
+    source : folder / ``.npz`` / MeshSequence (or an edited FrameStore)
     params : DetectionParams, default ``DetectionParams()``
     epsilon, weights : aggregation threshold and Eq. 4.22 weights; ``epsilon="thesis"`` is the
         thesis's ``0.3 * L(M)`` (:func:`~smartshapes.fluids.aggregation.resolve_epsilon`; the set
         records the number)
     paint : {frame: (added ids, removed ids)}, the user's paint strokes (:func:`paint_stroke`)
     link_closed_open : keep aggregation edges between closed and open frame features
-    workers : int, processes (default: the CPU count, at most 8); 1 runs in this process
+    workers : int, processes of the pool made here when no ``executor`` is given (default: the CPU
+        count, at most 8); 1 runs in this process
+    executor : concurrent.futures.Executor, optional
+        Runs the tasks (a process pool, ``smartshapes.distributed.get_executor()`` for a Dask
+        cluster; :mod:`smartshapes.core.executor`); not with ``workers``.
+    frames : "auto", "storage" or "ship"
+        Where an executor's tasks get their frames. ``"storage"``: each task reads its frames from
+        the sequence's files (the sequence object holds paths only; an executor that can share it
+        sends it once), so the workers must see the files at the same path. ``"ship"``: frames are
+        read here and sent with their task (at most two tasks per worker in flight), for an edited
+        FrameStore or files the workers cannot see. ``"auto"``: asks the workers whether they can
+        read the sequence, and chooses.
+    frames_per_task : int, optional
+        Frames per task. Default with an executor or a pool: about 16 tasks per worker (at most 64
+        frames a task), which amortises the cost per task (Dask: ~3 ms on 2 cores) yet balances the
+        load and keeps what a dying worker loses small; 1 in this process.
     show_progress : bool, a progress bar on stderr
 
     Returns
     -------
     FeatureSet
     """
+    if executor is not None and workers is not None:
+        raise BadInput("give workers= (a process pool made here) or executor=, not both")
+    if frames_per_task is not None and (
+        isinstance(frames_per_task, bool) or not isinstance(frames_per_task, (int, np.integer)) or frames_per_task < 1
+    ):
+        raise BadInput(f"frames_per_task must be a whole number >= 1, got {frames_per_task!r}")
     seq = open_sequence(source)
     params = params or DetectionParams()
     paint = normalise_paint(paint, len(seq))
     if not isinstance(epsilon, str):
         resolve_epsilon(epsilon, 1.0)  # a bad number fails before the detection runs
+    if frames not in FRAME_MODES:
+        raise BadInput(f"frames must be one of {', '.join(FRAME_MODES)}, got {frames!r}")
     T = len(seq)
-    if workers is None:
-        workers = min(os.cpu_count() or 1, 8)
-    workers = max(1, min(int(workers), T))
-    results: dict[int, tuple] = {}
-    if workers == 1:
-        for t in progress(range(T), desc="fluids: detecting", total=T, enabled=show_progress, unit="frame"):
-            results[t] = detect_frame(seq, t, params, paint.get(t))
+    if executor is not None:
+        results = _detect_sequence(seq, params, paint, executor, frames, frames_per_task, show_progress)
     else:
-        chunks = [list(range(T))[i :: workers * 2] for i in range(workers * 2)]
-        chunks = [c for c in chunks if c]
-        with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context()) as pool:
-            futs = [pool.submit(_detect_chunk, seq, c, params, {t: paint[t] for t in c if t in paint}) for c in chunks]
-            for fut in progress(futs, desc="fluids: detecting", total=len(futs), enabled=show_progress, unit="chunk"):
-                for t, feats, bbox in fut.result():
-                    results[t] = (feats, bbox)
+        workers = max(1, min(int(min(os.cpu_count() or 1, 8) if workers is None else workers), T))
+        if workers == 1:
+            results = _detect_sequence(seq, params, paint, None, frames, frames_per_task, show_progress)
+        else:
+            with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context()) as pool:
+                results = _detect_sequence(seq, params, paint, pool, frames, frames_per_task, show_progress)
+    # aggregation (4.3.3.4, Algorithm 3), here: it needs every frame's features
     frame_features = [results[t][0] for t in range(T)]
     boxes = np.array([results[t][1] for t in range(T)])
     bounds = np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
@@ -457,6 +544,49 @@ def extract_features(
     epsilon = resolve_epsilon(epsilon, characteristic_length(bounds))
     feats = aggregate(frame_features, characteristic_length(bounds), epsilon=epsilon, weights=w, link_closed_open=link_closed_open)
     return FeatureSet(str(seq.source), seq.frame_numbers, params, float(epsilon), w, bounds, frame_features, feats, paint, bool(link_closed_open))
+
+
+def _detect_sequence(
+    seq, params: DetectionParams, paint: dict, executor: Executor | None, frames: str, frames_per_task: int | None, show_progress: bool
+):
+    """``{t: (frame features, bbox)}`` for every frame: the tasks of :func:`extract_features`, here or on ``executor``."""
+    from smartshapes.core.executor import run_tasks, shared, worker_count
+
+    T = len(seq)
+    n = worker_count(executor)
+    if frames_per_task is None:
+        frames_per_task = 1 if executor is None else int(np.clip(T // (16 * n), 1, 64))
+    groups = [list(range(i, min(i + int(frames_per_task), T))) for i in range(0, T, int(frames_per_task))]
+    mode = _frames_mode(executor, seq, frames)
+    results: dict[int, tuple] = {}
+    desc = "fluids: detecting"
+    with shared(executor, seq) if mode == "storage" else contextlib.nullcontext(None) as sseq:
+        if mode == "storage":
+            items: Any = [(sseq, g, params, {t: paint[t] for t in g if t in paint}) for g in groups]
+            fn, cap = _detect_frames, None
+        else:
+
+            def shipped():
+                for g in groups:
+                    loaded = [(t, load_frame(seq, t)) for t in g]  # validated here, as the storage path does
+                    yield [(t, f.vertices, f.faces) for t, f in loaded], params, {t: paint[t] for t in g if t in paint}
+
+            items, fn, cap = shipped(), _detect_shipped, 2 * n
+        tasks = run_tasks(
+            executor,
+            fn,
+            items,
+            total=len(groups),
+            max_pending=cap,
+            desc=desc,
+            show_progress=show_progress,
+            unit="frame",
+            weights=[len(g) for g in groups],
+        )
+        for _, chunk in tasks:
+            for t, feats, bbox in chunk:
+                results[t] = (_readonly_features(feats), bbox)
+    return results
 
 
 def _describe_features(obj: dict, path: Path) -> dict:

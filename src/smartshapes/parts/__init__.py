@@ -25,7 +25,8 @@ Modules: :mod:`.ldraw` (LDraw parser, sub-model tree, counted expansion, part ca
 :mod:`.matching` (Algorithm 1, cuts), :mod:`.candidates` (S1/S2 pairs at every level),
 :mod:`.docking` (rigid placement by connectors), :mod:`.skinning` (frames, LBS, distortion),
 :mod:`.substitute` (the three modes), :mod:`.occupancy` (voxel solids), :mod:`.plausibility`
-(would a builder accept it), :mod:`.variation` (vary), :mod:`.validators` (global coherency),
+(would a builder accept it), :mod:`.variation` (vary), :mod:`.batch` (vary over many pairs, here or
+on an executor), :mod:`.validators` (global coherency),
 :mod:`.render` (PNG pictures).
 """
 
@@ -68,6 +69,7 @@ _LAZY = {
     "Variation": "variation",
     "VariationReport": "variation",
     "vary": "variation",
+    "vary_many": "batch",
     "Bounds": "plausibility",
     "assess": "plausibility",
     "save_mpd": "ldraw_write",
@@ -108,6 +110,7 @@ __all__ = [
     "in_object_swap",
     "replace_substructure",
     "vary",
+    "vary_many",
     "Variation",
     "VariationReport",
     "VALIDATORS",

@@ -206,8 +206,8 @@ def _safe(name: str) -> str:
 def _cmd_vary_many(args: argparse.Namespace) -> int:
     """``smartshapes parts vary [A [B]] [--pairs FILE] [--scheduler ADDR | --workers N]``: the batch path of the verb."""
     from smartshapes.core.io import write_json_atomic
-    from smartshapes.distributed.cluster import client_from_args
-    from smartshapes.distributed.parts import read_pairs, vary_many
+    from smartshapes.distributed import executor_from_args
+    from smartshapes.parts.batch import read_pairs, vary_many
     from smartshapes.parts.assembly import save_assembly
 
     pairs: list = read_pairs(args.pairs) if args.pairs is not None else []
@@ -219,14 +219,14 @@ def _cmd_vary_many(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise BadInput(f"{out}: -o must be a folder (a file has this name)")
-    with client_from_args(args) as client:
+    with executor_from_args(args) as executor:
         rep = vary_many(
             pairs,
             mode=args.mode,
             count=args.count,
             seed=args.seed,
             total=args.total,
-            client=client,
+            executor=executor,
             load=load,
             show_progress=True,
             q=args.q,
@@ -237,7 +237,7 @@ def _cmd_vary_many(args: argparse.Namespace) -> int:
             keep=args.keep,
             change=args.change,
         )
-        where = "on Dask" if client is not None else "in this process"
+        where = "on Dask" if executor is not None else "in this process"
     out.mkdir(parents=True, exist_ok=True)
     for _, v in rep.variations:
         save_assembly(v.assembly, out / v.assembly.name)

@@ -6,8 +6,9 @@ types, graph and map correlation functions, and the interaction matrix that says
 synthesis uses -- from a zone; a palette (:class:`Palette`) stores colors. Painting tools
 (:func:`paste`, :func:`brush`, :func:`gradient`, :func:`stretch`, :func:`move`) synthesise new
 distributions with a Metropolis-Hastings birth/death sampler (Algorithm 2) whose acceptance ratio
-costs O(neighbours) on a uniform grid; :func:`interpolate_colors` blends colors by 1D optimal
-transport of their histograms.
+costs O(neighbours) on a uniform grid; :func:`tiled_paste` paints a large zone in tiles with halos,
+here or on any ``concurrent.futures.Executor`` (:mod:`~smartshapes.worldbrush.tiling`);
+:func:`interpolate_colors` blends colors by 1D optimal transport of their histograms.
 
 >>> import numpy as np
 >>> from smartshapes.worldbrush import World, pipette, paste, rect_zone
@@ -55,6 +56,7 @@ _LAZY = {
     "move": "tools",
     "paste": "tools",
     "stretch": "tools",
+    "tiled_paste": "tiling",
     "Graph": "world",
     "World": "world",
     "Zone": "zones",
@@ -97,6 +99,7 @@ __all__ = [
     "gradient",
     "stretch",
     "move",
+    "tiled_paste",
     "interpolate_colors",
     "interpolate_histogram",
     "icdf_barycenter",

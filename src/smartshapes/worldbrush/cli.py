@@ -102,15 +102,15 @@ def _cmd_paste(args) -> int:
     color = _palette_color(args, args.color)
     if args.tile is None and args.scheduler is None and args.workers is None:
         new, rep = paste(world, color, _zone(args), influence=args.influence, rng=_rng(args), graphs=not args.no_graphs)
-    else:  # tiles with halos in checkerboard order, in-process or as Dask tasks (smartshapes.distributed)
-        from smartshapes.distributed import client_from_args, tiled_paste
-        from smartshapes.distributed.worldbrush import parse_tile
+    else:  # tiles with halos in checkerboard order, in-process or on a Dask cluster (smartshapes.distributed)
+        from smartshapes.distributed import executor_from_args
+        from smartshapes.worldbrush.tiling import parse_tile, tiled_paste
 
-        with client_from_args(args) as client:
+        with executor_from_args(args) as executor:
             new, rep = tiled_paste(
-                world, color, _zone(args), influence=args.influence, rng=_rng(args), tile=parse_tile(args.tile), client=client, show_progress=True
+                world, color, _zone(args), influence=args.influence, rng=_rng(args), tile=parse_tile(args.tile), executor=executor, show_progress=True
             )
-            where = "Dask" if client is not None else "this process"
+            where = "Dask" if executor is not None else "this process"
         g = rep["grid"]
         print(f"paste: {g['nx']}x{g['ny']} tiles of side {g['side']:.4g} (halo {g['halo']:.4g}) painted on {where}")
     wio.save_world(new, out)

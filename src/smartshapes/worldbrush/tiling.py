@@ -1,4 +1,4 @@
-"""Tiled Worldbrush synthesis of a large zone, in-process or as Dask tasks (thesis 3.3.2, Fig. 3.18-3.19).
+"""Tiled Worldbrush synthesis of a large zone, in-process or on any executor (thesis 3.3.2, Fig. 3.18-3.19).
 
 One Metropolis-Hastings run over a continent-sized zone is one long sequential chain. The zone D
 is cut into square tiles of side ``s``, and each tile is painted by a paste of its own
@@ -35,8 +35,9 @@ Determinism
 Each tile draws from its own generator ``default_rng(SeedSequence([root, i, j]))``, with ``root``
 drawn once from the caller's generator; the new elements of a phase are appended in tile order,
 whatever order the tiles finished in. The result therefore depends on the generator's state only,
-not on the number of workers or on scheduling, and the in-process path (``client=None``) gives
-the same world bit for bit as any Dask cluster.
+not on the number of workers or on scheduling, and the in-process path (``executor=None``) gives
+the same world bit for bit as any ``concurrent.futures.Executor`` (a process pool, a Dask cluster
+through :func:`smartshapes.distributed.get_executor`; :mod:`smartshapes.core.executor`).
 
 Measured (``bench/distributed_worldbrush.py``, cells color, 10^6 elements, 16 x 16 tiles)
 ------------------------------------------------------------------------------------------
@@ -52,11 +53,15 @@ from __future__ import annotations
 
 import math
 import time
+from concurrent.futures import Executor
+from typing import cast
 
 import numpy as np
 
 from smartshapes.errors import BadInput
-from smartshapes.worldbrush.zones import Zone, rect_zone
+from smartshapes.worldbrush.color import require_model
+from smartshapes.worldbrush.world import World, check_world
+from smartshapes.worldbrush.zones import Zone, clip_to_world, rect_zone
 
 __all__ = [
     "TileGrid",
@@ -199,11 +204,7 @@ def tile_grid(
     return TileGrid(zone.extent, s, h, m)
 
 
-# --- the task (runs on a worker, or here) ----------------------------------------------------------
-def _identity(x):
-    return x
-
-
+# --- the tasks (run on a worker, or here) ----------------------------------------------------------
 def _paint_tile(static, model, attributes, tile: Zone, zone: Zone, region: Zone, arrays, seed, sweeps, scale: float = 1.0):
     """Task: synthesise ``model`` in ``zone`` (the tile and its overlap) among the fixed elements ``arrays``.
 
@@ -211,29 +212,29 @@ def _paint_tile(static, model, attributes, tile: Zone, zone: Zone, region: Zone,
     Returns (xy, kind, angle, radius, mark) of the new elements inside ``tile``, and the report.
     """
     from smartshapes.worldbrush.synthesis import synthesize
-    from smartshapes.worldbrush.world import World
 
     extent, types, graphs, maps = static
     xy, kind, angle, radius, mark = arrays
     sub = World(extent, types, xy, kind, angle, radius, mark, np.arange(len(xy), dtype=np.int64), graphs, maps)
     rng = np.random.default_rng(np.random.SeedSequence(seed))
-    out, rep = synthesize(sub, model, zone, influence=region, rng=rng, sweeps=sweeps, attributes=attributes, intensity_scale=scale)
-    new = out.ids >= sub.next_id
+    res, rep = synthesize(sub, model, zone, influence=region, rng=rng, sweeps=sweeps, attributes=attributes, intensity_scale=scale)
+    out = cast(World, res)
+    ids, angle, radius, mark = (cast(np.ndarray, a) for a in (out.ids, out.angle, out.radius, out.mark))  # World fills them in
+    new = np.asarray(ids >= cast(int, sub.next_id))
     new[new] = tile.contains(out.xy[new])  # the overlap's elements were scaffolding
     kept = out.kind[new]
     for t, v in rep["types"].items():
         v["synthesised"] = v["count"]
         v["count"] = int(np.count_nonzero(kept == types.index(t)))
-    return (out.xy[new], kept, out.angle[new], out.radius[new], out.mark[new]), rep
+    return (out.xy[new], kept, angle[new], radius[new], mark[new]), rep
 
 
 def _pilot(model, attributes, side: float, overlap: float, seed, sweeps) -> tuple[int, float]:
     """Task: one free-standing tile (side + 2 overlap, nothing around); (elements kept in the tile, expected)."""
     from smartshapes.worldbrush.synthesis import synthesize
-    from smartshapes.worldbrush.world import World
 
     L = side + 2 * overlap
-    out, _ = synthesize(
+    res, _ = synthesize(
         World((0.0, L, 0.0, L), list(model.types)),
         model,
         rect_zone(0.0, 0.0, L, L),
@@ -241,7 +242,7 @@ def _pilot(model, attributes, side: float, overlap: float, seed, sweeps) -> tupl
         sweeps=sweeps,
         attributes=attributes,
     )
-    P = out.xy
+    P = cast(World, res).xy
     kept = int(np.count_nonzero((P[:, 0] >= overlap) & (P[:, 0] < overlap + side) & (P[:, 1] >= overlap) & (P[:, 1] < overlap + side)))
     return kept, sum(float(tm.intensity) for tm in model.per_type.values()) * side * side
 
@@ -276,7 +277,7 @@ def _free_length(zone: Zone, painted: Zone | None, D: Zone, side: float) -> floa
     return float(b.length)
 
 
-# --- client side ---------------------------------------------------------------------------------
+# --- the caller's side ----------------------------------------------------------------------------
 def tiled_paste(
     world,
     color,
@@ -289,10 +290,10 @@ def tiled_paste(
     overlap: float | None = None,
     tile_elements: int = TILE_ELEMENTS,
     sweeps: int | None = None,
-    client=None,
+    executor: Executor | None = None,
     show_progress: bool = False,
 ):
-    """Paste ``color`` into ``zone`` tile by tile (module docstring), in-process or on a Dask cluster.
+    """Paste ``color`` into ``zone`` tile by tile (module docstring), in-process or on an executor.
 
     Parameters
     ----------
@@ -301,7 +302,7 @@ def tiled_paste(
     zone : Zone, the synthesis zone D (clipped to the world's extent)
     rng : numpy.random.Generator
         One value is drawn from it; every tile's generator derives from that value and the tile's
-        (column, row), so the result does not depend on ``client`` or its number of workers.
+        (column, row), so the result does not depend on ``executor`` or its number of workers.
     influence : float
         Influence margin around D (as :func:`smartshapes.worldbrush.tools.paste`).
     tile, halo, overlap, tile_elements
@@ -309,8 +310,9 @@ def tiled_paste(
         the elements per tile the default side aims at (:func:`tile_grid`).
     sweeps : int, optional
         Proposals per element (default the color's).
-    client : distributed.Client, optional
-        Run each phase's tiles as Dask tasks; None runs them here, one after the other.
+    executor : concurrent.futures.Executor, optional
+        Run each phase's tiles as tasks on it (a process pool, ``smartshapes.distributed.get_executor()``
+        for Dask); None runs them here, one after the other. The world is the same bit for bit.
     show_progress : bool
 
     Returns
@@ -320,13 +322,13 @@ def tiled_paste(
     report : dict
         ``grid`` (nx, ny, side, halo, overlap), per-type counts, per-phase seconds, per-tile counts.
     """
+    from smartshapes.core.executor import run_tasks, shared
     from smartshapes.core.progress import progress
-    from smartshapes.worldbrush.tools import _check_world, _clip_to_world, _model
 
-    world = _check_world(world)
-    model = _model(color)
+    world = check_world(world)
+    model = require_model(color)
     t_start = time.perf_counter()
-    D = _clip_to_world(zone, world, "paste zone")
+    D = clip_to_world(zone, world, "paste zone")
     grid = tile_grid(D, model, tile=tile, halo=halo, overlap=overlap, tile_elements=tile_elements)
     infl = D.buffer(influence) if influence > 0 else None
     allowed = D if infl is None else D.union(infl)
@@ -335,97 +337,68 @@ def tiled_paste(
     painted = [world.type_index(t) for t in world.types if t in model.types]
     world = world.subset(~(np.isin(world.kind, painted) & D.contains(world.xy)))  # D's painted types are replaced
     static = (world.extent, list(world.types), world.graphs, world.maps)
-    shared, shared_model = static, model
-    if client is not None:
-        from smartshapes.distributed.cluster import require_distributed
-
-        require_distributed("tiled paste on Dask")
-        # the world's graphs and maps and the model reach the workers once, as task results they share
-        shared = client.submit(_identity, static, pure=False)
-        shared_model = client.submit(_identity, model, pure=False)
     report: dict = {"grid": {"nx": grid.nx, "ny": grid.ny, "side": grid.side, "halo": grid.halo, "overlap": grid.overlap}, "phases": [], "tiles": {}}
     counts = {t: 0 for t in model.types}
-    bar = iter(
-        progress(
-            range(len(grid)),
-            desc="worldbrush: tiles" + (" (dask)" if client is not None else ""),
-            total=len(grid),
-            enabled=show_progress,
-            unit="tile",
-        )
-    )
     m, reach = grid.overlap, grid.reach
-    rho = 1.0
-    if m > 0:  # pilots: free-standing tiles measure the color's edge excess (seeds [root, 0, 0, k]: no tile uses 4 numbers)
-        pilots = [(shared_model, color.attributes, grid.side, m, [root, 0, 0, k + 1], sweeps) for k in range(int(np.clip(len(grid) // 16, 1, 4)))]
-        if client is None:
-            pres = [_pilot(*a) for a in pilots]
-        else:
-            from smartshapes.distributed.cluster import run_tasks
-
-            got = dict(run_tasks(client, _pilot, pilots, desc="worldbrush: pilot tiles", show_progress=False))
-            pres = [got[k] for k in range(len(pilots))]
-        rho = edge_excess(pres)
-    report["edge_excess"] = rho
     full_len, full_area = 4 * (grid.side + 2 * m), (grid.side + 2 * m) ** 2
-    try:
-        for phase in range(PHASES):
-            tp = time.perf_counter()
-            cells = grid.cells(world.xy)
-            order = np.argsort(cells, kind="stable")
-            starts = np.searchsorted(cells[order], np.arange((grid.nx + 2) * (grid.ny + 2) + 1))
-            jobs = []
-            for i, j in grid.tiles(phase):
-                x0, y0, x1, y1 = grid.rect(i, j)
-                tz = rect_zone(x0, y0, x1, y1).intersection(D)
-                if tz.is_empty or tz.area <= 1e-12 * grid.side**2:
-                    next(bar, None)
-                    continue
-                sz = rect_zone(x0 - m, y0 - m, x1 + m, y1 + m).intersection(D) if m > 0 else tz
-                done = grid.painted_neighbours(i, j)
-                union = None
-                if m > 0 and done:
-                    union = rect_zone(*grid.rect(*done[0]))
-                    for ij in done[1:]:
-                        union = union.union(rect_zone(*grid.rect(*ij)))
-                    sz = sz.difference(union)
-                scale = 1.0
-                if m > 0 and rho != 1.0:  # edge compensation (edge_excess)
-                    excess = (rho - 1.0) * (_free_length(sz, union, D, grid.side) / full_len) * (full_area / max(sz.area, 1e-300))
-                    scale = float(np.clip(1.0 / max(1.0 + excess, 1e-6), 0.5, 2.0))
-                region = rect_zone(x0 - reach, y0 - reach, x1 + reach, y1 + reach).intersection(allowed)
-                idx = np.sort(np.concatenate([order[starts[c] : starts[c + 1]] for c in grid.neighbourhood(i, j)]))
-                idx = idx[region.contains(world.xy[idx])]
-                arrays = (world.xy[idx], world.kind[idx], world.angle[idx], world.radius[idx], world.mark[idx])
-                jobs.append(((i, j), (shared, shared_model, color.attributes, tz, sz, region, arrays, [root, i, j], sweeps, scale)))
-            results: dict = {}
-            if client is None:
-                for ij, args in jobs:
-                    results[ij] = _paint_tile(*args)
-                    next(bar, None)
-            else:
-                from smartshapes.distributed.cluster import run_tasks
-
+    # the world's graphs and maps and the model reach an executor's workers once when it can share them (Dask)
+    with shared(executor, static) as shared_static, shared(executor, model) as shared_model:
+        bar = iter(progress(range(len(grid)), desc="worldbrush: tiles", total=len(grid), enabled=show_progress, unit="tile"))
+        try:
+            rho = 1.0
+            if m > 0:  # pilots: free-standing tiles measure the color's edge excess (seeds [root, 0, 0, k]: no tile uses 4 numbers)
+                n_pilots = int(np.clip(len(grid) // 16, 1, 4))
+                pilots = [(shared_model, color.attributes, grid.side, m, [root, 0, 0, k + 1], sweeps) for k in range(n_pilots)]
+                got = dict(run_tasks(executor, _pilot, pilots, desc="worldbrush: pilot tiles", show_progress=False))
+                rho = edge_excess([got[k] for k in range(n_pilots)])
+            report["edge_excess"] = rho
+            for phase in range(PHASES):
+                tp = time.perf_counter()
+                cells = grid.cells(world.xy)
+                order = np.argsort(cells, kind="stable")
+                starts = np.searchsorted(cells[order], np.arange((grid.nx + 2) * (grid.ny + 2) + 1))
+                jobs = []
+                for i, j in grid.tiles(phase):
+                    x0, y0, x1, y1 = grid.rect(i, j)
+                    tz = rect_zone(x0, y0, x1, y1).intersection(D)
+                    if tz.is_empty or tz.area <= 1e-12 * grid.side**2:
+                        next(bar, None)
+                        continue
+                    sz = rect_zone(x0 - m, y0 - m, x1 + m, y1 + m).intersection(D) if m > 0 else tz
+                    done = grid.painted_neighbours(i, j)
+                    union = None
+                    if m > 0 and done:
+                        union = rect_zone(*grid.rect(*done[0]))
+                        for ij in done[1:]:
+                            union = union.union(rect_zone(*grid.rect(*ij)))
+                        sz = sz.difference(union)
+                    scale = 1.0
+                    if m > 0 and rho != 1.0:  # edge compensation (edge_excess)
+                        excess = (rho - 1.0) * (_free_length(sz, union, D, grid.side) / full_len) * (full_area / max(sz.area, 1e-300))
+                        scale = float(np.clip(1.0 / max(1.0 + excess, 1e-6), 0.5, 2.0))
+                    region = rect_zone(x0 - reach, y0 - reach, x1 + reach, y1 + reach).intersection(allowed)
+                    idx = np.sort(np.concatenate([order[starts[c] : starts[c + 1]] for c in grid.neighbourhood(i, j)]))
+                    idx = idx[region.contains(world.xy[idx])]
+                    arrays = (world.xy[idx], world.kind[idx], world.angle[idx], world.radius[idx], world.mark[idx])
+                    jobs.append(((i, j), (shared_static, shared_model, color.attributes, tz, sz, region, arrays, [root, i, j], sweeps, scale)))
+                results: dict = {}
                 for k, res in run_tasks(
-                    client, _paint_tile, [a for _, a in jobs], desc=f"worldbrush: phase {phase + 1}/{PHASES}", show_progress=False
+                    executor, _paint_tile, [a for _, a in jobs], desc=f"worldbrush: phase {phase + 1}/{PHASES}", show_progress=False
                 ):
                     results[jobs[k][0]] = res
                     next(bar, None)
-            parts = [results[ij] for ij, _ in jobs]  # tile order, whatever the completion order
-            if parts:
-                cols = [np.concatenate([p[0][c] for p in parts]) for c in range(5)]
-                world = world.added(cols[0], cols[1], angle=cols[2], radius=cols[3], mark=cols[4])
-            for (ij, _), (_, rep) in zip(jobs, parts):
-                report["tiles"][f"{ij[0]},{ij[1]}"] = {t: v["count"] for t, v in rep["types"].items()}
-                for t, v in rep["types"].items():
-                    counts[t] += v["count"]
-            report["phases"].append({"phase": phase, "tiles": len(jobs), "seconds": time.perf_counter() - tp})
-    finally:
-        for _ in bar:  # finish (and close) the bar
-            pass
-        if client is not None:
-            shared.release()
-            shared_model.release()
+                parts = [results[ij] for ij, _ in jobs]  # tile order, whatever the completion order
+                if parts:
+                    cols = [np.concatenate([p[0][c] for p in parts]) for c in range(5)]
+                    world = world.added(cols[0], cols[1], angle=cols[2], radius=cols[3], mark=cols[4])
+                for (ij, _), (_, rep) in zip(jobs, parts):
+                    report["tiles"][f"{ij[0]},{ij[1]}"] = {t: v["count"] for t, v in rep["types"].items()}
+                    for t, v in rep["types"].items():
+                        counts[t] += v["count"]
+                report["phases"].append({"phase": phase, "tiles": len(jobs), "seconds": time.perf_counter() - tp})
+        finally:
+            for _ in bar:  # finish (and close) the bar
+                pass
     report.update(
         tool="tiled paste",
         color=color.name,

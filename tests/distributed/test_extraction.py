@@ -38,22 +38,20 @@ def same_features(a, b) -> bool:
     return [f.nodes for f in a.features] == [f.nodes for f in b.features]
 
 
-def test_dask_extraction_of_the_real_splash_equals_the_local_path_bit_for_bit(client):
-    from smartshapes.distributed import extract_features_distributed
+def test_dask_extraction_of_the_real_splash_equals_the_local_path_bit_for_bit(executor):
     from smartshapes.fluids import extract_features
 
     src = require_shared("fluids", "drop_splash")
     local = extract_features(src, workers=1, show_progress=False)
-    dist = extract_features_distributed(src, client=client, frames="storage", show_progress=False)
+    dist = extract_features(src, executor=executor, frames="storage", show_progress=False)
     assert len(dist.features) == len(local.features) > 10
     assert same_features(dist, local)
     assert not dist.frame_features[20][0].vertex_ids.flags.writeable  # as segment() leaves them
 
 
-def test_shipped_frames_of_an_edited_sequence_give_the_local_features(client, bumps):
-    from smartshapes.distributed import extract_features_distributed
-    from smartshapes.distributed.fluids import _frames_mode
+def test_shipped_frames_of_an_edited_sequence_give_the_local_features(executor, bumps):
     from smartshapes.fluids import extract_features
+    from smartshapes.fluids.extraction import _frames_mode
     from smartshapes.fluids.store import FrameStore
 
     folder, _ = bumps
@@ -63,40 +61,39 @@ def test_shipped_frames_of_an_edited_sequence_give_the_local_features(client, bu
     d2 = ((V[:, 0] - 0.0) ** 2 + (V[:, 2] + 0.1) ** 2) / 0.15**2
     V[:, 1] += np.where(d2 < 1, 0.08 * (1 - np.minimum(d2, 1)) ** 3, 0.0)  # a new bump only this client knows
     edited = base.with_frames({5: (V, fr.faces)})
-    assert _frames_mode(client, edited, "auto") == "ship" and _frames_mode(client, base._seq, "auto") == "storage"
+    assert _frames_mode(executor, edited, "auto") == "ship" and _frames_mode(executor, base._seq, "auto") == "storage"
     local = extract_features(edited, workers=1, show_progress=False)
-    dist = extract_features_distributed(edited, client=client, frames_per_task=5, show_progress=False)
+    dist = extract_features(edited, executor=executor, frames_per_task=5, show_progress=False)
     assert same_features(dist, local)
     assert len(local.frame_features[5]) > len(extract_features(folder, workers=1, show_progress=False).frame_features[5])
 
 
-def test_a_worker_killed_mid_run_is_survived_with_the_same_features(client, bumps, marker):
+def test_a_worker_killed_mid_run_is_survived_with_the_same_features(executor, bumps, marker):
     from chaos import KillOnceSequence
 
-    from smartshapes.distributed import extract_features_distributed
+    from smartshapes.fluids import extract_features
 
     folder, local = bumps
     seq = KillOnceSequence(folder, marker=marker, kill_at=12, cache_size=2)
-    dist = extract_features_distributed(seq, client=client, show_progress=False)
+    dist = extract_features(seq, executor=executor, show_progress=False)
     assert marker.exists()  # a worker did die loading frame 12
     assert same_features(dist, local)
 
 
-def test_paint_strokes_reach_the_workers(client, bumps):
-    from smartshapes.distributed import extract_features_distributed
+def test_paint_strokes_reach_the_workers(executor, bumps):
     from smartshapes.fluids import extract_features
 
     folder, local = bumps
     ids = local.frame_features[3][0].vertex_ids
     paint = {3: (np.zeros(0, np.int64), ids)}  # erase a feature at frame 3
     a = extract_features(folder, workers=1, paint=paint, show_progress=False)
-    b = extract_features_distributed(folder, client=client, paint=paint, show_progress=False)
+    b = extract_features(folder, executor=executor, paint=paint, show_progress=False)
     assert same_features(a, b) and len(a.frame_features[3]) == len(local.frame_features[3]) - 1
 
 
-def test_a_bad_frame_fails_on_the_worker_as_a_smartshapes_error_naming_it(client, tmp_path, bumps):
-    from smartshapes.distributed import extract_features_distributed
+def test_a_bad_frame_fails_on_the_worker_as_a_smartshapes_error_naming_it(executor, tmp_path, bumps):
     from smartshapes.errors import BadFile, SmartShapesError
+    from smartshapes.fluids import extract_features
 
     folder, _ = bumps
     bad = tmp_path / "bad"
@@ -107,8 +104,17 @@ def test_a_bad_frame_fails_on_the_worker_as_a_smartshapes_error_naming_it(client
             d["vertices"][7] = np.inf
         np.savez(bad / f.name, **d)
     with pytest.raises(SmartShapesError) as e:
-        extract_features_distributed(bad, client=client, show_progress=False)
+        extract_features(bad, executor=executor, show_progress=False)
     assert isinstance(e.value, BadFile) and "0004" in str(e.value)
+
+
+def test_dasks_own_client_executor_gives_the_same_features(client, bumps):
+    from smartshapes.fluids import extract_features
+
+    folder, local = bumps
+    with client.get_executor(pure=False) as ex:  # neither share() nor run_on_workers(): the sequence travels with each task
+        dist = extract_features(folder, executor=ex, show_progress=False)
+    assert same_features(dist, local)
 
 
 def test_cli_features_on_a_scheduler_address_writes_the_local_file(client, bumps, tmp_path):

@@ -1,14 +1,15 @@
-"""Batch variations of many assembly pairs as Dask tasks, deduplicated on the client (thesis 3.2.4).
+"""Batch variations of many assembly pairs, here or as tasks on an executor, deduplicated here (thesis 3.2.4).
 
 :func:`smartshapes.parts.vary` makes up to ``count`` distinct valid variations of one input pair
 (cross-object, in-object or structural). :func:`vary_many` runs it for every pair of a list, one
 task per pair: the task loads its pair from storage (paths reach the workers, not meshes), runs
 ``vary`` with the pair's own seed, ``SeedSequence([seed, pair index])``, and returns its
-variations. The client then keeps, in pair order and within a pair in ``vary``'s order (lowest
+variations. The caller then keeps, in pair order and within a pair in ``vary``'s order (lowest
 distortion first), each variation whose typed shape graph is not isomorphic to an input of any
 pair nor to a variation already kept (the :class:`~smartshapes.parts.variation.IsomorphismIndex`
 that ``vary`` uses within a pair). The result depends on the pairs, the options and the seed only:
-the in-process path (``client=None``) and any cluster give the same variations.
+the in-process path (``executor=None``) and any ``concurrent.futures.Executor`` (a process pool, a
+Dask cluster through :func:`smartshapes.distributed.get_executor`) give the same variations.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -118,7 +120,7 @@ def vary_many(
     count: int = 10,
     seed: int = 0,
     total: int | None = None,
-    client=None,
+    executor: Executor | None = None,
     load: dict | None = None,
     show_progress: bool = False,
     **vary_kwargs,
@@ -135,8 +137,9 @@ def vary_many(
         Pair k runs ``vary`` with :func:`pair_seed` (seed, k).
     total : int, optional
         Keep at most this many variations overall (after deduplication, in pair order).
-    client : distributed.Client, optional
-        None runs the pairs here, one after the other (the same results).
+    executor : concurrent.futures.Executor, optional
+        Runs one task per pair (:mod:`smartshapes.core.executor`); None runs the pairs here, one
+        after the other (the same results).
     vary_kwargs
         Any other ``vary`` option (q, max_length, rounds, validators, max_distortion, keep, change...).
 
@@ -144,7 +147,7 @@ def vary_many(
     -------
     ManyReport
     """
-    from smartshapes.core.progress import progress
+    from smartshapes.core.executor import run_tasks
     from smartshapes.parts.variation import MODES, IsomorphismIndex
 
     t0 = time.perf_counter()
@@ -164,15 +167,7 @@ def vary_many(
     load = dict(load or {})
     vk = dict(vary_kwargs, mode=mode, count=count)
     items = [(k, a, b, load, vk, pair_seed(seed, k)) for k, (a, b) in enumerate(pairs)]
-    results: dict[int, PairResult] = {}
-    if client is None:
-        for args in progress(items, desc="parts: pairs", total=len(items), enabled=show_progress, unit="pair"):
-            results[args[0]] = _vary_pair(*args)
-    else:
-        from smartshapes.distributed.cluster import run_tasks
-
-        for k, res in run_tasks(client, _vary_pair, items, desc="parts: pairs (dask)", show_progress=show_progress, unit="pair"):
-            results[k] = res
+    results: dict[int, PairResult] = dict(run_tasks(executor, _vary_pair, items, desc="parts: pairs", show_progress=show_progress, unit="pair"))
     ordered = [results[k] for k in range(len(pairs))]
     seen = IsomorphismIndex()
     for r in ordered:

@@ -1,16 +1,21 @@
-"""Tiled Worldbrush paste: checkerboard phases, seam-free borders on real patterns, identical on Dask."""
+"""Tiled Worldbrush paste: checkerboard phases, seam-free borders on real patterns, identical on any executor.
+
+The same paste on a Dask cluster, and with a worker killed mid-paste: tests/distributed/test_tiling.py.
+"""
 
 from __future__ import annotations
 
-import dataclasses
 import math
+import multiprocessing as mp
+import threading
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from smartshapes.distributed.worldbrush import TileGrid, band_pcf, seam_pcfs, tile_grid, tiled_paste
+from smartshapes.worldbrush.tiling import TileGrid, band_pcf, seam_pcfs, tile_grid, tiled_paste
 from smartshapes.errors import BadInput
 from smartshapes.worldbrush import World, paste, pipette, rect_zone
 from smartshapes.worldbrush.analysis import FIDELITY_R as R
@@ -70,7 +75,7 @@ def test_tiles_of_one_phase_have_disjoint_influence_zones_and_neighbours_have_ot
 
 
 def test_tile_grid_refuses_a_halo_below_the_interaction_range_and_tiles_below_twice_the_reach(exemplar):
-    from smartshapes.distributed.worldbrush import interaction_range
+    from smartshapes.worldbrush.tiling import interaction_range
 
     _, color, _, D = exemplar("cells")
     h = interaction_range(color.model)
@@ -152,37 +157,22 @@ def test_tiles_keep_other_types_and_the_influence_margin_outside_the_zone(exempl
     assert abs(len(inside) / (42 * D.area) - 1) < 0.05 and rep["types"]["point"]["count"] == len(inside)
 
 
-# --- Dask: same world, whatever the workers; a killed worker is survived ----------------------------
-def test_tiled_paste_on_dask_equals_the_in_process_tiles_bit_for_bit(client, exemplar, cells_tiled):
-    _, color, empty, D = exemplar("cells")
-    out, _, _ = cells_tiled
-    dist, rep = tiled_paste(empty, color, D, rng=np.random.default_rng(7), tile_elements=TILE, client=client)
-    assert dist.same_as(out) and np.array_equal(dist.ids, out.ids)
-    other, _ = tiled_paste(empty, color, D, rng=np.random.default_rng(8), tile_elements=TILE, client=client)
-    assert not other.same_as(out)  # the seed matters
+# --- executors: the same world, whatever runs the tiles -------------------------------------------
+def _pool(n: int) -> ProcessPoolExecutor:
+    """A plain process pool (fork while this process runs one thread: the workers inherit numba's compiled kernels)."""
+    fork = "fork" in mp.get_all_start_methods() and threading.active_count() == 1
+    return ProcessPoolExecutor(n, mp_context=mp.get_context("fork" if fork else "spawn"))
 
 
-def test_a_worker_killed_mid_paste_is_survived_with_the_same_world(client, exemplar, cells_tiled, marker):
-    from chaos import KillOnceAttributes
-
-    _, color, empty, D = exemplar("cells")
-    out, _, _ = cells_tiled
-    doomed = dataclasses.replace(color, attributes=KillOnceAttributes(color.attributes, marker=marker, after=4))
-    dist, _ = tiled_paste(empty, doomed, D, rng=np.random.default_rng(7), tile_elements=TILE, client=client)
-    assert marker.exists()
-    assert dist.same_as(out)
-
-
-def test_cli_paste_on_dask_writes_the_in_process_tiled_world(client, exemplar, tmp_path):
-    from smartshapes.cli import main
-    from smartshapes.worldbrush.io import save_world
-
-    src = require_shared("points", "cells.csv")
-    pal = tmp_path / "pal.json"
-    assert main(["-q", "worldbrush", "pipette", str(src), "--zone", "0,0,1,1", "--name", "cells", "--palette", str(pal)]) == 0
-    save_world(World((0, 12, 0, 12), ["point"]), tmp_path / "big.json")
-    common = ["-q", "worldbrush", "paste", str(tmp_path / "big.json"), "--palette", str(pal), "--color", "cells", "--rect", "0,0,12,12"]
-    assert main(common + ["--tile", "3", "-o", str(tmp_path / "here.json")]) == 0
-    assert main(common + ["--tile", "3", "--scheduler", client.scheduler.address, "-o", str(tmp_path / "dask.json")]) == 0
-    assert (tmp_path / "here.json").read_bytes() == (tmp_path / "dask.json").read_bytes()
-    assert main(common + ["--tile", "0.5", "-o", str(tmp_path / "x.json")]) == 2  # below twice the reach: refused
+def test_tiles_on_a_process_pool_or_threads_give_the_serial_world_bit_for_bit(exemplar):
+    w, color, _, _ = exemplar("cells")
+    side = math.sqrt(3000 / (len(w) / w.area))  # 3 x 3 tiles of 500 elements
+    empty, D = World((0, side, 0, side), w.types), rect_zone(0, 0, side, side)
+    here, rep = tiled_paste(empty, color, D, rng=np.random.default_rng(3), tile_elements=500)
+    assert (rep["grid"]["nx"], rep["grid"]["ny"]) == (3, 3) and rep["edge_excess"] != 1.0  # pilots and edge compensation ran
+    with _pool(2) as pool:
+        pooled, rep_pool = tiled_paste(empty, color, D, rng=np.random.default_rng(3), tile_elements=500, executor=pool)
+    assert pooled.same_as(here) and np.array_equal(pooled.ids, here.ids) and rep_pool["tiles"] == rep["tiles"]
+    with ThreadPoolExecutor(3) as threads:
+        threaded, _ = tiled_paste(empty, color, D, rng=np.random.default_rng(3), tile_elements=500, executor=threads)
+    assert threaded.same_as(here) and np.array_equal(threaded.ids, here.ids)

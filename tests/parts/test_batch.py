@@ -1,6 +1,13 @@
-"""Parts variations over many pairs as Dask tasks: loaded on the workers, deduplicated on the client."""
+"""Parts variations over many pairs, one task each (here or on an executor), deduplicated across pairs.
+
+The same on a Dask cluster, and the CLI's ``--scheduler``: tests/distributed/test_batch.py.
+"""
 
 from __future__ import annotations
+
+import multiprocessing as mp
+import threading
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
@@ -37,7 +44,7 @@ def pairs(tracks, tractors):
 
 @pytest.fixture(scope="module")
 def here(pairs):
-    from smartshapes.distributed.parts import vary_many
+    from smartshapes.parts.batch import vary_many
 
     return vary_many(pairs, mode="cross", seed=4, **OPTS)
 
@@ -47,7 +54,7 @@ def _fingerprint(rep):
 
 
 def test_variations_over_pairs_are_distinct_valid_and_each_pair_is_plain_vary(pairs, here):
-    from smartshapes.distributed.parts import pair_seed
+    from smartshapes.parts.batch import pair_seed
     from smartshapes.parts import check, load_assembly, vary
     from smartshapes.parts.variation import IsomorphismIndex
 
@@ -68,17 +75,8 @@ def test_variations_over_pairs_are_distinct_valid_and_each_pair_is_plain_vary(pa
     assert [tuple(v.assembly.graph.ids) for v in plain.variations] == [tuple(v.assembly.graph.ids) for v in rep.pairs[3].report.variations]
 
 
-def test_vary_many_on_dask_gives_the_in_process_variations(client, pairs, here):
-    from smartshapes.distributed.parts import vary_many
-
-    dist = vary_many(pairs, mode="cross", seed=4, client=client, **OPTS)
-    assert _fingerprint(dist) == _fingerprint(here)
-    for (_, x), (_, y) in zip(dist.variations, here.variations):
-        assert all(np.array_equal(u, w) for u, w in zip(x.assembly.vertices, y.assembly.vertices))
-
-
 def test_vary_many_refuses_missing_partners_and_a_bad_pairs_file(tmp_path, tracks):
-    from smartshapes.distributed.parts import read_pairs, vary_many
+    from smartshapes.parts.batch import read_pairs, vary_many
 
     with pytest.raises(BadInput, match="pair 1 has one"):
         vary_many([(tracks[0], tracks[1]), (tracks[2], None)], mode="cross")
@@ -88,18 +86,12 @@ def test_vary_many_refuses_missing_partners_and_a_bad_pairs_file(tmp_path, track
         read_pairs(f)
 
 
-def test_cli_vary_with_pairs_on_a_scheduler_writes_the_in_process_results(client, tracks, tmp_path):
-    import json
+def test_vary_many_on_a_process_pool_gives_the_in_process_variations(pairs, here):
+    from smartshapes.parts.batch import vary_many
 
-    from smartshapes.cli import main
-
-    f = tmp_path / "pairs.txt"
-    f.write_text("# A B\n" + "\n".join(f"{a} {b}" for a, b in [(tracks[0], tracks[1]), (tracks[1], tracks[2])]) + "\n")
-    common = ["-q", "parts", "vary", "--pairs", str(f), "--mode", "cross", "--count", "3", "--seed", "1"]
-    assert main(common + ["-o", str(tmp_path / "here")]) == 0
-    assert main(common + ["--scheduler", client.scheduler.address, "-o", str(tmp_path / "dask")]) == 0
-    a, b = (json.loads((tmp_path / d / "vary.json").read_text()) for d in ("here", "dask"))
-    strip = lambda d: [{k: v for k, v in x.items() if k != "seconds"} for x in d["variations"]]  # noqa: E731
-    assert a["count"] == b["count"] >= 3 and strip(a) == strip(b)
-    names = sorted(p.name for p in (tmp_path / "dask").glob("*.glb"))
-    assert names == sorted(p.name for p in (tmp_path / "here").glob("*.glb")) and len(names) == a["count"]
+    fork = "fork" in mp.get_all_start_methods() and threading.active_count() == 1  # the workers inherit the loaded modules
+    with ProcessPoolExecutor(2, mp_context=mp.get_context("fork" if fork else "spawn")) as pool:
+        pooled = vary_many(pairs, mode="cross", seed=4, executor=pool, **OPTS)
+    assert _fingerprint(pooled) == _fingerprint(here) and pooled.counts == here.counts
+    for (_, x), (_, y) in zip(pooled.variations, here.variations):
+        assert all(np.array_equal(u, w) for u, w in zip(x.assembly.vertices, y.assembly.vertices))
