@@ -37,7 +37,12 @@ from smartshapes.distributed.cluster import (
     dask_client,
     require_distributed,
 )
-from smartshapes.distributed.executor import DaskExecutor, executor_from_args, get_executor, run_tasks
+from smartshapes.core.lazy import lazy_package
+
+# the executor loads on first use: a tool's CLI imports this package to add --scheduler / --workers
+__getattr__, __dir__ = lazy_package(
+    __name__, {"DaskExecutor": "executor", "executor_from_args": "executor", "get_executor": "executor", "run_tasks": "executor"}, globals()
+)
 
 __all__ = [
     "INSTALL_HINT",
