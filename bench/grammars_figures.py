@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from smartshapes.examples.flock import flock
-from smartshapes.examples.house import house
+from smartshapes.objects.flock import flock
+from smartshapes.grammars.library.generators import house
 from smartshapes.grammars import Scale, Translate, deform, get_grammar, naive_deform
 from smartshapes.grammars.demo import _panels
 from smartshapes.grammars.library.flock import flock_state, resolve_contacts

@@ -14,7 +14,7 @@ import argparse
 
 import numpy as np
 
-from smartshapes.examples.flock import flock
+from smartshapes.objects.flock import flock
 from smartshapes.grammars import Sculpt, get_grammar
 from smartshapes.grammars.render import object_meshes
 

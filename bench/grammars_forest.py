@@ -15,7 +15,7 @@ import argparse
 
 import numpy as np
 
-from smartshapes.examples.forest import forest
+from smartshapes.grammars.library.generators import forest
 from smartshapes.grammars import Sculpt, get_grammar
 from smartshapes.grammars.render import object_meshes
 

@@ -15,7 +15,7 @@ import argparse
 
 import numpy as np
 
-from smartshapes.examples.scene import scene
+from smartshapes.grammars.library.generators import scene
 from smartshapes.grammars import Sculpt, get_grammar
 from smartshapes.grammars.render import object_meshes
 

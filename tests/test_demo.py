@@ -13,7 +13,7 @@ import pytest
 from smartshapes import demo
 from smartshapes.core.element import Element
 from smartshapes.errors import BadInput, SmartShapesError
-from smartshapes.examples.tree import TREE_CHECKS
+from smartshapes.objects.tree import TREE_CHECKS
 
 
 @pytest.fixture(scope="module")

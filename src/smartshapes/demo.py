@@ -15,7 +15,7 @@ A tool adds itself to the demo with :func:`register_section` in the module its
 :class:`~smartshapes.manifest.ToolSpec` names as ``demo`` (:mod:`smartshapes.manifest`): :func:`run_demo`
 imports the ones that exist, in the tools' ``demo_order``, and importing one registers its sections.
 The sections of the foundation are ``terrain`` (:func:`smartshapes.examples.terrain.fbm_terrain`)
-and ``tree`` (:func:`smartshapes.examples.tree.lsystem_tree`, thesis 3.1.1.2).
+and ``tree`` (:func:`smartshapes.objects.tree.lsystem_tree`, thesis 3.1.1.2).
 """
 
 from __future__ import annotations
@@ -189,7 +189,7 @@ def _terrain_section(out_dir: Path, seed: int) -> list[DemoItem]:
 def _tree_section(out_dir: Path, seed: int) -> list[DemoItem]:
     from smartshapes.core.element import Element
     from smartshapes.core.io import save_mesh
-    from smartshapes.examples.tree import TREE_CHECKS, lsystem_tree, tree_mesh, tree_preview_png
+    from smartshapes.objects.tree import TREE_CHECKS, lsystem_tree, tree_mesh, tree_preview_png
 
     depth, sides = 4, 10
     tree = lsystem_tree(seed=seed, depth=depth)

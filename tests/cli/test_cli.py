@@ -65,7 +65,7 @@ def test_info_describes_a_real_heightmap_and_sequence(shared):
 
 
 def test_info_describes_a_complex_object(tmp_path):
-    from smartshapes.examples.tree import lsystem_tree
+    from smartshapes.objects.tree import lsystem_tree
 
     p = tmp_path / "tree.json"
     p.write_text(lsystem_tree(seed=3, depth=2).to_json())
@@ -83,7 +83,7 @@ def test_info_reports_the_coherency_violations_of_a_complex_object(tmp_path):
 
     import numpy as np
 
-    from smartshapes.examples.tree import lsystem_tree
+    from smartshapes.objects.tree import lsystem_tree
     from smartshapes.grammars import get_grammar
 
     tree = lsystem_tree(seed=3, depth=2)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from smartshapes.examples.forest import forest
+from smartshapes.grammars.library.generators import forest
 from smartshapes.grammars import Colour, Scale, Sculpt, Translate, deform, get_grammar
 from smartshapes.grammars.library.tree import grammar_tree
 

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 from scipy.spatial.distance import pdist, squareform
 
-from smartshapes.examples.flock import flock
+from smartshapes.objects.flock import flock
 from smartshapes.grammars import Scale, Translate, deform, get_grammar, naive_deform
 from smartshapes.grammars.library.flock import MERGE_CAP, PACK_REACH, contacts, flock_state, merged_size, resolve_contacts
 from smartshapes.grammars.testing import edit_strategy, make_deformation, pick_element

@@ -12,7 +12,8 @@ from scipy.spatial import cKDTree
 
 from shared_data import require_shared
 from smartshapes.errors import BadInput
-from smartshapes.examples.forest import forest, forest_from_points, rectangle_boundary
+from smartshapes.grammars.library.generators import forest, forest_from_points
+from smartshapes.objects.lattice import rectangle_boundary
 from smartshapes.grammars import Scale, Sculpt, Translate, deform, get_grammar, naive_deform
 from smartshapes.grammars.library.distribution import close_pairs, coverage_excess, learn_spacing, maintain
 from smartshapes.grammars.library.forest import forest_positions
@@ -202,7 +203,7 @@ def test_crown_collisions_on_the_grid_match_brute_force_and_templates():
 
 
 def _raw_points(n):
-    from smartshapes.examples.forest import hex_points
+    from smartshapes.objects.lattice import hex_points
 
     P, outline = hex_points(n, 3.0, rng=np.random.default_rng(9))
     return P, outline

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from smartshapes.examples.house import village
+from smartshapes.grammars.library.generators import village
 from smartshapes.grammars import Scale, Translate, deform, get_grammar, naive_deform
 from smartshapes.grammars.library.house import floor_area
 from smartshapes.grammars.library.houses import rect_overlap

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from smartshapes.examples.forest import forest
-from smartshapes.examples.scene import scene
+from smartshapes.grammars.library.generators import forest
+from smartshapes.grammars.library.generators import scene
 from smartshapes.grammars import Scale, Sculpt, deform, get_grammar, set_persistent
 from smartshapes.grammars.persistence import rigid_residual, shape_signature
 

@@ -6,8 +6,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from smartshapes.examples.forest import forest
-from smartshapes.examples.scene import scene
+from smartshapes.grammars.library.generators import forest
+from smartshapes.grammars.library.generators import scene
 from smartshapes.grammars import Colour, Sculpt, Translate, deform, get_grammar, naive_deform
 from smartshapes.grammars.library.tree import BARK
 from smartshapes.grammars.testing import edit_strategy, make_deformation, pick_element

@@ -10,11 +10,11 @@ from hypothesis import strategies as st
 from smartshapes.core.element import Element
 from smartshapes.core.transforms import apply, compose, is_rigid, rot, scale_along, trans
 from smartshapes.errors import BadInput
-from smartshapes.examples.tree import TREE_CHECKS
+from smartshapes.objects.tree import TREE_CHECKS
 from smartshapes.grammars import Affine, Colour, RadiusChange, Sculpt, Translate, deform, get_grammar, naive_deform
 from smartshapes.grammars.geometry import branch_frames_matrix, segment_distance
 from smartshapes.grammars.testing import edit_strategy, make_deformation, pick_element
-from smartshapes.examples.tree import lsystem_tree
+from smartshapes.objects.tree import lsystem_tree
 from smartshapes.grammars.library.tree import (
     BARK,
     SIBLING_TRIM,

@@ -1,6 +1,6 @@
 """Mesh primitives built with NumPy alone, for many shapes at once: capped cylinders.
 
-The branch cylinders of the example tree (:mod:`smartshapes.examples.tree`) and of the grammars'
+The branch cylinders of the example tree (:mod:`smartshapes.objects.tree`) and of the grammars'
 renders and deformations share this layout, so it lives in ``core`` (a tool never imports
 ``examples``).
 """

@@ -156,7 +156,7 @@ def grammars_section(out_dir: Path, seed: int) -> list[DemoItem]:
 
 def _persistence(out_dir: Path, seed: int) -> DemoItem:
     """Fig. 3.42: local edit, then a global squeeze, without and with the persistent tag."""
-    from smartshapes.examples.forest import forest
+    from smartshapes.grammars.library.generators import forest
     from smartshapes.grammars import Scale, Sculpt, deform, get_grammar
     from smartshapes.grammars.persistence import rigid_residual, shape_signature
 

@@ -292,7 +292,7 @@ def deform(
     --------
     >>> from smartshapes.grammars.library import get_grammar
     >>> from smartshapes.grammars.deformations import Sculpt
-    >>> from smartshapes.examples.tree import lsystem_tree
+    >>> from smartshapes.objects.tree import lsystem_tree
     >>> tree = lsystem_tree(seed=1, depth=2)
     >>> g = get_grammar("tree")
     >>> out = deform(g, tree, Sculpt([0, 0, 3.0], [0.8, 0, 0], 2.0))

@@ -3,7 +3,7 @@
 :func:`object_meshes` turns any library object (tree, forest, house, village, flock, scene, and
 naive results) into a few coloured parts, built for all elements of a kind at once:
 
-* ``bark``: one cylinder per branch (:func:`smartshapes.examples.tree.tree_mesh`'s layout; a
+* ``bark``: one cylinder per branch (:func:`smartshapes.objects.tree.tree_mesh`'s layout; a
   branch's own ``vertices``, written by the naive deformation, are used as they are), and a
   trunk for each lightweight forest tree;
 * ``foliage``: a low-poly crown per lightweight tree, a leaf cluster at each twig of a tree with

@@ -69,7 +69,7 @@ class EditSession:
 
     >>> from smartshapes.grammars.library import get_grammar
     >>> from smartshapes.grammars.deformations import Translate
-    >>> from smartshapes.examples.tree import lsystem_tree
+    >>> from smartshapes.objects.tree import lsystem_tree
     >>> s = EditSession(get_grammar("tree"), lsystem_tree(depth=1))
     >>> _ = s.apply(Translate([1.0, 0, 0]))
     >>> s.undo(), s.state.same_as(s.initial)

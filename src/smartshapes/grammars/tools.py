@@ -120,24 +120,24 @@ def new_object(kind: str, *, seed: int = 0, size: int | None = None, footprint: 
             raise BadInput(f"a tree of {n} branches is too large (limit 100000)")
         return tree_of_size(int(n), seed=int(seed))
     if kind == "house":
-        from smartshapes.examples.house import house
+        from smartshapes.grammars.library.generators import house
 
         if n > 60:
             raise BadInput(f"a house of {n} floors is too tall (limit 60)")
         return house(seed=int(seed), floors=int(n), footprint=footprint or "rect")
     if kind == "forest":
-        from smartshapes.examples.forest import forest
+        from smartshapes.grammars.library.generators import forest
 
         return forest(int(n), seed=int(seed))
     if kind == "houses":
-        from smartshapes.examples.house import village
+        from smartshapes.grammars.library.generators import village
 
         return village(int(n), seed=int(seed))
     if kind == "flock":
-        from smartshapes.examples.flock import flock
+        from smartshapes.objects.flock import flock
 
         return flock(int(n), seed=int(seed))
-    from smartshapes.examples.scene import scene
+    from smartshapes.grammars.library.generators import scene
 
     n = max(int(n), 60)
     return scene(seed=int(seed), trees=n, houses=max(3, n // 130), birds=max(2, n // 4))

@@ -10,7 +10,7 @@ under the brush, all at once (one batched symbol); houses and birds ignore paint
 tree reached from above keeps its colours.
 
 Checks (:data:`COLOUR_CHECKS`): ``tree.bark_colour`` (the bark keeps the species colour
-:data:`~smartshapes.grammars.library.tree.BARK`), ``tree.foliage_colour`` (a valid RGB).
+:data:`~smartshapes.objects.colours.BARK`), ``tree.foliage_colour`` (a valid RGB).
 The naive stroke paints every colour under the brush, bark included.
 """
 
@@ -23,6 +23,7 @@ from smartshapes.core.element import Element, Relation
 from smartshapes.grammars.deformations import Colour
 from smartshapes.grammars.rules import Context, Grammar
 from smartshapes.grammars.symbols import Symbol
+from smartshapes.objects.colours import BARK, FOLIAGE
 
 __all__ = ["install_colour_rules", "colour_grammar", "COLOUR_CHECKS", "crown_centres"]
 
@@ -32,7 +33,6 @@ COLOUR_CHECKS = CoherencyChecks()
 @COLOUR_CHECKS.internal("tree", name="tree.bark_colour", tolerance=1e-9, unit="")
 def bark_colour(e: Element) -> float:
     """Largest difference between the tree's bark colour and the species bark colour."""
-    from smartshapes.grammars.library.tree import BARK
 
     b = e.params.get("bark")
     if b is None:
@@ -74,7 +74,6 @@ def crown_centres(trees: list[Element]) -> np.ndarray:
 
 def _apply_foliage(elements: list[Element], d: Colour) -> None:
     """``D_internal`` of a paint stroke on trees: foliage blended at the crown, bark untouched."""
-    from smartshapes.grammars.library.tree import FOLIAGE
 
     F = np.array([np.asarray(e.params.get("foliage", FOLIAGE), dtype=np.float64) for e in elements])
     new = np.clip(d.blend(F, crown_centres(elements)), 0.0, 1.0)

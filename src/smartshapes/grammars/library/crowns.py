@@ -44,7 +44,7 @@ def _is_lightweight(t: Element) -> bool:
 def _derive_batch(
     seeds: Sequence[int], *, depth: int = 2, b: int = 3, length_ratio: float = 0.7, radius_ratio: float = 0.6, spread_deg: float = 35.0
 ) -> tuple[list[tuple[str, tuple]], list[np.ndarray | None]]:
-    """:func:`smartshapes.examples.tree.derive` for many seeds at once: the word's modules and, per module, its args (N, k).
+    """:func:`smartshapes.objects.tree.derive` for many seeds at once: the word's modules and, per module, its args (N, k).
 
     Every seed's generator is drawn once (``random(10 * applications)``) and mapped exactly as
     ``Generator.uniform`` maps it (``low + (high - low) * u``), in the order ``derive`` draws, so the
@@ -85,7 +85,7 @@ def _derive_batch(
 def _turtle(seeds: Sequence[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The template L-system of unit height for many seeds at once: S, E (N, k, 3), R (N, k), parent (k,).
 
-    The same derivation and turtle as :func:`smartshapes.examples.tree.lsystem_tree` (depth 2,
+    The same derivation and turtle as :func:`smartshapes.objects.tree.lsystem_tree` (depth 2,
     branching 3), vectorised over the trees (the word has the same modules for every seed).
     """
     from smartshapes.core.primitives import UP as _UP

@@ -58,6 +58,7 @@ from smartshapes.grammars.library.crowns import tree_collisions
 from smartshapes.grammars.library.distribution import close_pairs, coverage_excess, maintain, polygon_distance_outside
 from smartshapes.grammars.rules import Context, Grammar
 from smartshapes.grammars.symbols import PHASE_TOPOLOGY, Symbol
+from smartshapes.objects.colours import BARK, TREE_FOLIAGE
 
 __all__ = ["forest_grammar", "install_forest_rules", "FOREST_CHECKS", "forest_positions", "new_tree", "delete_children", "insert_children"]
 
@@ -72,8 +73,6 @@ def forest_positions(forest: Element) -> tuple[list[Element], np.ndarray]:
 
 def new_tree(forest: Element, k: int, xy: np.ndarray) -> Element:
     """The ``k``-th tree the forest ever grew, at ``xy``: height and look drawn from (forest seed, k)."""
-    from smartshapes.examples.forest import TREE_FOLIAGE
-    from smartshapes.grammars.library.tree import BARK
 
     rng = np.random.default_rng([int(forest.params.get("seed", 0)) & 0x7FFFFFFF, int(k)])
     h = float(forest.params.get("height", 4.5)) * float(rng.uniform(0.8, 1.2))

@@ -3,14 +3,14 @@
 Object: ``tree`` (params ``origin`` (3,), ``bark`` and ``foliage`` RGB) whose only child is the
 trunk; every other element is a ``branch`` (``start``, ``end`` (3,) m, ``radius`` m,
 ``rest_length`` m: its length when grown), as built by
-:func:`smartshapes.examples.tree.lsystem_tree` and :func:`grammar_tree`. A branch may also hold
-``vertices``: its own visual mesh (the cylinder of :func:`~smartshapes.examples.tree.tree_mesh`,
+:func:`smartshapes.objects.tree.lsystem_tree` and :func:`grammar_tree`. A branch may also hold
+``vertices``: its own visual mesh (the cylinder of :func:`~smartshapes.objects.tree.tree_mesh`,
 ``2 sides + 2`` vertices), which the naive per-vertex deformation writes (thesis Fig. 3.4b).
 
 A forest tree may be *lightweight*: no branch children, its look given by ``height`` and
 ``seed`` (:func:`tree_template`); it grows real branches the first time an edit bends it.
 
-Coherency (:data:`TREE_GRAMMAR_CHECKS`): :data:`~smartshapes.examples.tree.TREE_CHECKS` (positive
+Coherency (:data:`TREE_GRAMMAR_CHECKS`): :data:`~smartshapes.objects.tree.TREE_CHECKS` (positive
 length and radius, children attached at the parent's end, children thinner, trunk at the origin)
 plus
 
@@ -90,11 +90,12 @@ from smartshapes.core.element import Element, Relation
 from smartshapes.core.spatial import box_pairs
 from smartshapes.core.transforms import compose, rot, scale_along, trans
 from smartshapes.errors import BadInput
-from smartshapes.examples.tree import MIN_BRANCH_LENGTH, TREE_CHECKS, derive, interpret, lsystem_tree
 from smartshapes.grammars.deformations import Affine, Deformation, Insert, RadiusChange, Sculpt, Split, Translate
 from smartshapes.grammars.geometry import branch_frames_matrix, gather, gather_scalar, segment_distance
 from smartshapes.grammars.rules import Context, Grammar
 from smartshapes.grammars.symbols import PHASE_TOPOLOGY, Symbol
+from smartshapes.objects.colours import BARK, FOLIAGE
+from smartshapes.objects.tree import MIN_BRANCH_LENGTH, TREE_CHECKS, derive, interpret, lsystem_tree
 
 __all__ = [
     "tree_grammar",
@@ -117,10 +118,6 @@ __all__ = [
     "BORN",
 ]
 
-#: bark colour of the library's trees (RGB in [0, 1]); paint never changes it (3.4.4.5)
-BARK = np.array([0.45, 0.31, 0.19])
-#: default foliage colour
-FOLIAGE = np.array([0.27, 0.55, 0.22])
 #: a branch longer than SPLIT_RATIO times its rest length is split (3.4.4.2)
 SPLIT_RATIO = 1.8
 #: thinnest radius (m) the radius rules let a branch reach
@@ -1571,7 +1568,7 @@ def _prepare(tree: Element, *, foliage=FOLIAGE) -> Element:
 def grammar_tree(
     *, seed: int = 0, depth: int = 4, branching: int = 3, origin=(0.0, 0.0, 0.0), id_prefix: str = "tree", foliage=FOLIAGE, **kwargs
 ) -> Element:
-    """An L-system tree (:func:`~smartshapes.examples.tree.lsystem_tree`) ready for the tree grammar.
+    """An L-system tree (:func:`~smartshapes.objects.tree.lsystem_tree`) ready for the tree grammar.
 
     Adds ``bark`` / ``foliage`` colours to the root and ``rest_length`` to every branch.
     """

@@ -1,4 +1,4 @@
-"""The L-system tree as a complex object (examples.tree, thesis 3.1.1.2 / 3.1.2.2)."""
+"""The L-system tree as a complex object (objects.tree, thesis 3.1.1.2 / 3.1.2.2)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from PIL import Image
 
 from smartshapes.core.element import Element
 from smartshapes.errors import BadInput
-from smartshapes.examples.tree import (
+from smartshapes.objects.tree import (
     MIN_BRANCH_LENGTH,
     TREE_CHECKS,
     branch_arrays,
