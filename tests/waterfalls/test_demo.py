@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from smartshapes.waterfalls.demo import waterfalls_section
+from smartshapes.demo.waterfalls import waterfalls_section
 
 
 def test_demo_section_writes_every_layer_and_is_deterministic(tmp_path):

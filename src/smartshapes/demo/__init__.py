@@ -14,8 +14,12 @@ writes, at the top of the demo folder:
 A tool adds itself to the demo with :func:`register_section` in the module its
 :class:`~smartshapes.manifest.ToolSpec` names as ``demo`` (:mod:`smartshapes.manifest`): :func:`run_demo`
 imports the ones that exist, in the tools' ``demo_order``, and importing one registers its sections.
-The sections of the foundation are ``terrain`` (:func:`smartshapes.examples.terrain.fbm_terrain`)
-and ``tree`` (:func:`smartshapes.objects.tree.lsystem_tree`, thesis 3.1.1.2).
+The built-in tools' sections are the submodules of this package (``smartshapes.demo.parts``,
+``.worldbrush``, ``.grammars``, ``.waterfalls``, ``.fluids``): they run a tool on example data
+(:mod:`smartshapes.examples`), which sits above the tools, so they belong to the demo layer and
+not to the tools. The sections of the foundation, defined here, are ``terrain``
+(:func:`smartshapes.examples.terrain.fbm_terrain`) and ``tree``
+(:func:`smartshapes.objects.tree.lsystem_tree`, thesis 3.1.1.2).
 """
 
 from __future__ import annotations
