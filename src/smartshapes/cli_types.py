@@ -34,6 +34,7 @@ from collections.abc import Callable
 from typing import Any
 
 __all__ = [
+    "handler",
     "COORD",
     "finite",
     "positive",
@@ -247,6 +248,26 @@ def size_wxh(*, lo: int = 8, hi: int = 8192) -> Callable[[str], str]:
         return text
 
     return _named(parse, "size", "WxH")
+
+
+def handler(ref: str) -> Callable[[argparse.Namespace], int]:
+    """A verb's handler given as ``"module:function"``, imported when the verb runs.
+
+    For a verb whose code lives in a layer above the tool that registers it (the example-data
+    verbs, in :mod:`smartshapes.examples.verbs`): the tool's sub-parser names the handler without
+    importing it, so the tool does not depend on that layer and ``--help`` imports nothing more.
+    """
+    module, _, name = ref.partition(":")
+
+    def run(args: argparse.Namespace) -> int:
+        import importlib
+
+        fn: Callable[[argparse.Namespace], int] = getattr(importlib.import_module(module), name)
+        return fn(args)
+
+    run.__qualname__ = run.__name__ = name
+    run.__module__ = module
+    return run
 
 
 def bounded_default(t: Any) -> Any:

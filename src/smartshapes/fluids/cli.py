@@ -357,23 +357,6 @@ def _cmd_temporality(args) -> int:
     return 0
 
 
-def _cmd_example(args) -> int:
-    from smartshapes.examples import liquid
-
-    if args.kind == "bumps":
-        ex = liquid.bump_animation(frames=args.frames or 40)
-    elif args.kind == "periodic":
-        ex = liquid.periodic_bumps()
-    else:
-        ex = liquid.tessendorf_ocean(frames=args.frames or 60, seed=args.seed)
-    out = Path(args.output)
-    if out.exists() and any(out.iterdir()) and not args.overwrite:
-        raise BadInput(f"-o {out}: the folder is not empty; pass --overwrite or choose another one")
-    ex.save(out)
-    print(f"example: {args.kind}, {len(ex)} frames of {len(ex.frames[0][0])} vertices written to {out}")
-    return 0
-
-
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the fluids verbs to the ``smartshapes fluids`` sub-parser."""
     sub = parser.add_subparsers(dest="verb", metavar="VERB")
@@ -465,6 +448,6 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=ct.seed(), default=0, help="random seed of the ocean's phases (default 0)")
     p.add_argument("--overwrite", action="store_true")
     p.add_argument("-o", "--output", type=Path, required=True, help="folder to write")
-    p.set_defaults(func=_cmd_example)
+    p.set_defaults(func=ct.handler("smartshapes.examples.verbs:fluids_example"))
 
     parser.set_defaults(func=lambda args: (parser.print_help(), 0)[1])  # type: ignore[func-returns-value]

@@ -349,16 +349,6 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return 1 if v else 0
 
 
-def _cmd_generate(args: argparse.Namespace) -> int:
-    from smartshapes.examples.assemblies import generate
-    from smartshapes.parts.assembly import save_assembly
-
-    asm = generate(args.kind, args.seed, args.size)
-    glb, js = save_assembly(asm, args.output)
-    print(f"{args.kind} seed {args.seed}: {asm.n} parts, {len(asm.graph.edges)} connections -> {glb}, {js}")
-    return 0
-
-
 def register(parser: argparse.ArgumentParser) -> None:
     """Fill the ``smartshapes parts`` sub-parser with its verbs."""
     sub = parser.add_subparsers(dest="verb", metavar="VERB")
@@ -460,5 +450,5 @@ def register(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=ct.seed(), default=0, help="random seed (default 0)")
     p.add_argument("--size", type=ct.count(1000), default=None, help="segments / road pieces / towers / platforms")
     p.add_argument("-o", "--output", type=Path, required=True, help="NAME (writes NAME.glb and NAME.graph.json)")
-    p.set_defaults(func=_cmd_generate)
+    p.set_defaults(func=ct.handler("smartshapes.examples.verbs:parts_generate"))
     parser.set_defaults(func=lambda args, _p=parser: (_p.print_help(), 0)[1])

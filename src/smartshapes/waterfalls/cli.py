@@ -134,27 +134,6 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return 0 if rep["ok"] else 1
 
 
-def _cmd_example(args: argparse.Namespace) -> int:
-    from smartshapes.examples.waterfall_scene import example_network
-    from smartshapes.waterfalls.controllers import save_scene
-
-    out = Path(args.output)
-    if out.suffix.lower() != ".json":
-        raise BadInput(f"-o {out}: the scene must be a .json file")
-    if out.resolve() == Path(args.terrain).resolve():
-        raise BadInput(f"-o {out} is the terrain file; choose another output name")
-    terrain = _load_terrain(args)
-    if not (args.runoff > 0):
-        raise BadInput(f"--runoff must be positive (m^3/s per km^2), got {args.runoff}")
-    net = example_network(terrain, seed=args.seed, max_controllers=args.controllers, falls=args.falls, runoff=args.runoff)
-    save_scene(net, out)
-    kinds = [c.type for c in net.controllers.values()]
-    print(
-        f"waterfalls example: {kinds.count('contact')} contacts, {kinds.count('free_fall')} free falls, {kinds.count('pool')} pools, {len(net.points)} points -> {out}"
-    )
-    return 0
-
-
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the waterfalls verbs to the ``smartshapes waterfalls`` sub-parser."""
     sub = parser.add_subparsers(dest="verb", metavar="VERB")
@@ -193,5 +172,5 @@ def register(parser: argparse.ArgumentParser) -> None:
         default=0.02,
         help="flow per drainage area, m^3/s per km^2 (default 0.02, bankfull-like; widths grow as sqrt(flow))",
     )
-    p.set_defaults(func=_cmd_example)
+    p.set_defaults(func=ct.handler("smartshapes.examples.verbs:waterfalls_example"))
     parser.set_defaults(func=lambda args, _p=parser: (_p.print_help(), 0)[1])
