@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from smartshapes.errors import BadInput
 from smartshapes.grammars.library.generators import house
 from smartshapes.grammars import Sculpt, Translate, deform, get_grammar, naive_deform
-from smartshapes.grammars.library.house import build_house, normalise_heights
+from smartshapes.objects.house import build_house, normalise_heights
 from smartshapes.grammars.testing import edit_strategy, make_deformation, pick_element
 
 

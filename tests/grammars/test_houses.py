@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from smartshapes.grammars.library.generators import village
 from smartshapes.grammars import Scale, Translate, deform, get_grammar, naive_deform
-from smartshapes.grammars.library.house import floor_area
+from smartshapes.objects.house import floor_area
 from smartshapes.grammars.library.houses import rect_overlap
 from smartshapes.grammars.testing import edit_strategy, make_deformation, pick_element
 

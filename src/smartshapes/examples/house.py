@@ -1,6 +1,8 @@
-"""Moved to :mod:`smartshapes.grammars.library.generators` (a house is laid out by the house grammar's
-builder); re-exported here for the callers of ``smartshapes.examples.house``."""
+"""Moved to :mod:`smartshapes.objects.house` (``house``) and :mod:`smartshapes.grammars.library.generators`
+(``village``, whose spacing the distribution statistics learn); re-exported here for the callers of
+``smartshapes.examples.house``."""
 
-from smartshapes.grammars.library.generators import house, village
+from smartshapes.grammars.library.generators import village
+from smartshapes.objects.house import house
 
 __all__ = ["house", "village"]

@@ -10,6 +10,12 @@ Modules (imported on use, so ``import smartshapes.objects`` stays cheap):
     :func:`~smartshapes.objects.tree.lsystem_tree`, a stochastic bracketed L-system tree built as
     a complex object (thesis 3.1.1.2, Fig. 3.3), its coherency checks
     :data:`~smartshapes.objects.tree.TREE_CHECKS` (thesis 3.1.2.2), mesh and preview.
+``house``
+    The house as a complex object (thesis 3.4.4.3, Fig. 3.36): its
+    :class:`~smartshapes.objects.house.HouseLayout`, the builder
+    :func:`~smartshapes.objects.house.build_house`, a random house
+    :func:`~smartshapes.objects.house.house` and the checks
+    :data:`~smartshapes.objects.house.HOUSE_CHECKS`.
 ``flock``
     :func:`~smartshapes.objects.flock.flock`, birds in an ellipsoidal cloud (thesis 3.4.4.4, Fig. 3.39).
 ``lattice``
@@ -20,9 +26,8 @@ Modules (imported on use, so ``import smartshapes.objects`` stays cheap):
     :data:`~smartshapes.objects.colours.FOLIAGE`, :data:`~smartshapes.objects.colours.TREE_FOLIAGE`,
     :data:`~smartshapes.objects.colours.BIRD_COLOUR` (thesis 3.4.4.5).
 
-The forests, houses, villages and scenes are built with the grammars' own solvers (crown
-untangling, the house layout, the learned spacing), so their generators are in
-:mod:`smartshapes.grammars.library.generators`.
+The forests, villages and scenes are built with the grammars' own solvers (crown untangling, the
+learned spacing), so their generators are in :mod:`smartshapes.grammars.library.generators`.
 """
 
 from __future__ import annotations

@@ -1,13 +1,14 @@
-"""Procedural complex objects the library's grammars start from: forests, houses, villages, scenes (thesis 3.4.4.3-3.4.4.6; Figs. 3.36-3.38, 3.41).
+"""Procedural complex objects the library's grammars start from: forests, villages, scenes (thesis 3.4.4.4-3.4.4.6; Figs. 3.37, 3.38, 3.41).
 
 The starting objects of ``smartshapes grammars new`` (:func:`smartshapes.grammars.tools.new_object`),
 of the editor's grammars page and of the tests. They are built with the grammars' own
 machinery, which is why they live here and not in :mod:`smartshapes.objects`: a forest's crowns
 are untangled by the tree grammar's crown solver (:mod:`~smartshapes.grammars.library.crowns`),
-a house is laid out by the house grammar's :func:`~smartshapes.grammars.library.house.build_house`,
 and the spacing of a forest or a village is learned by the distribution's statistics
-(:func:`~smartshapes.grammars.library.distribution.learn_spacing`). The tree and the flock, which
-need none of it, are in :mod:`smartshapes.objects.tree` and :mod:`smartshapes.objects.flock`.
+(:func:`~smartshapes.grammars.library.distribution.learn_spacing`). The tree, the house and the
+flock, which need none of it, are in :mod:`smartshapes.objects.tree`,
+:mod:`smartshapes.objects.house` (:func:`~smartshapes.objects.house.house`, re-exported here) and
+:mod:`smartshapes.objects.flock`.
 
 Forest (Fig. 3.37)
     ``Element("forest")`` whose children are lightweight ``"tree"`` elements (``origin`` on the
@@ -19,11 +20,11 @@ Forest (Fig. 3.37)
     (``r_max = d_detail / 2``). The forest's ``d_detail`` and coverage bound ``r_max`` are learned
     from the result, so every generated forest is coherent. :func:`forest_from_points` builds a
     forest from any point set (e.g. a real field survey).
-House and village (Figs. 3.36, 3.38)
-    :func:`house` is a random coherent house (footprint, floors, windows, roof); :func:`village`
-    scatters houses on a jittered hexagonal lattice (so footprints never overlap) inside an
-    outline, with the village's spacing learned from the result and its total floor area recorded
-    (the quantity the village grammar keeps when houses merge and split).
+Village (Fig. 3.38)
+    :func:`village` scatters houses (:func:`smartshapes.objects.house.build_house`) on a jittered
+    hexagonal lattice (so footprints never overlap) inside an outline, with the village's spacing
+    learned from the result and its total floor area recorded (the quantity the village grammar
+    keeps when houses merge and split).
 Scene (Fig. 3.41)
     ``Element("scene")`` with three children: a forest, a village standing in a clearing of the
     forest, and a flock (:func:`smartshapes.objects.flock.flock`) flying above both. Trees are
@@ -41,11 +42,11 @@ from smartshapes.core.element import Element
 from smartshapes.errors import BadInput
 from smartshapes.grammars.library.crowns import tree_collisions, untangle_forest
 from smartshapes.grammars.library.distribution import learn_spacing, obstacle_distance
-from smartshapes.grammars.library.house import build_house, floor_area
 from smartshapes.grammars.library.houses import footprints
 from smartshapes.grammars.library.scene import grow_rectangles
 from smartshapes.objects.colours import BARK, TREE_FOLIAGE
 from smartshapes.objects.flock import flock
+from smartshapes.objects.house import build_house, floor_area, house  # house: re-exported (a random house needs no grammar)
 from smartshapes.objects.lattice import hex_points
 
 __all__ = ["forest", "forest_from_points", "house", "village", "scene"]
@@ -148,33 +149,6 @@ def forest(n: int = 400, *, seed: int = 0, spacing: float = 3.0, jitter: float =
     rng = np.random.default_rng(seed)
     P, outline = hex_points(n, spacing, rng=rng, jitter=jitter)
     return forest_from_points(P, outline, seed=seed, height=1.5 * spacing, id_prefix=id_prefix)
-
-
-def house(*, seed: int = 0, floors: int | None = None, origin=(0.0, 0.0, 0.0), footprint: str = "rect", id: str = "house") -> Element:
-    """A random coherent house (deterministic in ``seed``); ``floors`` defaults to 1-3 at random.
-
-    ``footprint``: "rect", "L", "T" or "U" (orthogonal polygons, :func:`smartshapes.grammars.library.house.footprint_polygon`).
-
-    >>> h = house(seed=2, floors=3)
-    >>> [c.type for c in h.children]
-    ['floor', 'floor', 'floor', 'roof']
-    """
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise BadInput(f"seed must be an integer >= 0, got {seed!r}")
-    rng = np.random.default_rng(seed)
-    n = int(rng.integers(1, 4)) if floors is None else floors
-    return build_house(
-        origin=origin,
-        yaw=float(rng.uniform(-0.3, 0.3)),
-        width=float(rng.uniform(7.0, 11.0)),
-        depth=float(rng.uniform(5.5, 8.0)),
-        floors=n,
-        floor_height=float(rng.uniform(2.7, 3.3)),
-        roof_height=float(rng.uniform(2.0, 3.2)),
-        windows_per_wall=int(rng.integers(1, 3)),
-        footprint=footprint,
-        id=id,
-    )
 
 
 def village(n: int = 24, *, seed: int = 0, spacing: float = 16.0, center=(0.0, 0.0), id_prefix: str = "village") -> Element:

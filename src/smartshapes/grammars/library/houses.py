@@ -42,7 +42,7 @@ from smartshapes.grammars.deformations import Deformation, Delete, Insert, Trans
 from smartshapes.grammars.geometry import gather
 from smartshapes.grammars.library.distribution import inside_polygon, interior_triangles
 from smartshapes.grammars.library.forest import delete_children, insert_children
-from smartshapes.grammars.library.house import MIN_SIDE, apply_layout, build_house, house_rectangle, read_layout
+from smartshapes.objects.house import MIN_SIDE, apply_layout, build_house, house_rectangle, read_layout
 from smartshapes.grammars.rules import Context, Grammar
 from smartshapes.grammars.symbols import PHASE_SETTLE, PHASE_TOPOLOGY, Symbol
 
