@@ -34,9 +34,6 @@ from smartshapes.worldbrush.zones import Zone, clip_to_world, disc_zone, polygon
 
 __all__ = ["paste", "brush", "gradient", "stretch", "move", "stroke_dabs", "find_seam"]
 
-# the names the argument checks had here before they became public in world, zones and color
-_check_world, _clip_to_world, _model = check_world, clip_to_world, require_model
-
 
 def paste(
     world: World, color: Color, zone: Zone, *, influence: float = 0.0, rng: np.random.Generator, sweeps: int | None = None, graphs: bool | str = True
