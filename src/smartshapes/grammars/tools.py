@@ -120,7 +120,7 @@ def new_object(kind: str, *, seed: int = 0, size: int | None = None, footprint: 
             raise BadInput(f"a tree of {n} branches is too large (limit 100000)")
         return tree_of_size(int(n), seed=int(seed))
     if kind == "house":
-        from smartshapes.grammars.library.generators import house
+        from smartshapes.objects.house import house  # a random house needs no grammar solver (numba, scipy)
 
         if n > 60:
             raise BadInput(f"a house of {n} floors is too tall (limit 60)")
