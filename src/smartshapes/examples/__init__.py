@@ -12,10 +12,14 @@ Modules (imported on use, so ``import smartshapes.examples`` stays cheap):
 ``terrain``
     :func:`~smartshapes.examples.terrain.fbm_terrain`, a mountain heightmap (fBm mixed with ridged
     noise, plus a carved valley draining south), its hillshade and a PNG preview.
-``tree``
-    :func:`~smartshapes.examples.tree.lsystem_tree`, a stochastic bracketed L-system tree built
-    as a complex object (thesis 3.1.1.2, Fig. 3.3), its coherency checks
-    :data:`~smartshapes.examples.tree.TREE_CHECKS` (thesis 3.1.2.2), mesh and preview.
+``assemblies``, ``liquid``, ``world``, ``waterfall_scene``
+    Segmented assemblies, liquid mesh sequences, 2D worlds and waterfall scenes for the tools.
+``verbs``
+    The tools' example-data verbs (``parts generate``, ``fluids example``, ``waterfalls example``).
+
+The element types the grammars deform (tree, house, flock) live in :mod:`smartshapes.objects`,
+the grammars' starting forests, villages and scenes in
+:mod:`smartshapes.grammars.library.generators`.
 """
 
 from __future__ import annotations

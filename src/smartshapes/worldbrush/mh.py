@@ -614,52 +614,19 @@ def neighbour_hist(g, Q, skip, invw, nb, inside, out):
 
 
 @numba.njit(cache=True)
-def _pair_delta(g, t, invw, nb, inside, rows, qx, qy, skip, sgn, delta):
-    """delta[r, k] += sgn * (type-``rows[r]`` elements inside the zone in distance bin k of q, id ``skip`` ignored)."""
-    ih = g.geom[1]
-    o0 = g.origin[0]
-    o1 = g.origin[1]
-    lo0 = g.lim[0, 0]
-    lo1 = g.lim[0, 1]
-    lo2 = g.lim[0, 2]
-    hi0 = g.lim[1, 0]
-    hi1 = g.lim[1, 1]
-    hi2 = g.lim[1, 2]
-    s0 = g.lim[2, 0]
-    s1 = g.lim[2, 1]
-    s2 = g.lim[2, 2]
-    pos = g.pos
-    head = g.head
-    nxt = g.nxt
+def _pair_delta(g, t, invw, nb, inside, rows, q, skip, sgn, delta, scratch):
+    """delta[r, k] += sgn * (type-``rows[r]`` elements inside the zone in distance bin k of q (1, 2), id ``skip[0]`` ignored).
+
+    A same-type pair counts twice (from both its ends), as in :func:`neighbour_hist`'s counts.
+    """
+    scratch[:, :] = 0.0
+    neighbour_hist(g, q, skip, invw, nb, inside, scratch)
+    B = delta.shape[1]
     for r in range(rows.shape[0]):
         s = rows[r]
-        nbt = nb[s]
-        if nbt == 0 or s > hi2:
-            continue
-        f = 2.0 * sgn if s == t else 1.0 * sgn  # a same-type pair is counted from both its ends
-        iw = invw[s]
-        rad = nbt / iw
-        r2 = rad * rad
-        eps = 1e-12 * (abs(qx) + abs(qy) + abs(o0) + abs(o1) + rad)
-        a0 = _clamp_cell(qx - rad - eps, o0, ih, lo0, hi0)
-        b0 = _clamp_cell(qx + rad + eps, o0, ih, lo0, hi0)
-        a1 = _clamp_cell(qy - rad - eps, o1, ih, lo1, hi1)
-        b1 = _clamp_cell(qy + rad + eps, o1, ih, lo1, hi1)
-        layer = (s - lo2) * s2
-        for c0 in range(a0, b0 + 1):
-            base = (c0 - lo0) * s0 + layer
-            for c1 in range(a1, b1 + 1):
-                j = head[base + (c1 - lo1) * s1]
-                while j >= 0:
-                    if j != skip and inside[j]:
-                        dx = pos[j, 0] - qx
-                        dy = pos[j, 1] - qy
-                        d2 = dx * dx + dy * dy
-                        if d2 < r2:
-                            k = int(math.sqrt(d2) * iw)
-                            if k < nbt:
-                                delta[r, k] += f
-                    j = nxt[j]
+        f = 2.0 * sgn if s == t else 1.0 * sgn
+        for k in range(B):
+            delta[r, k] += f * scratch[s, k]
 
 
 @numba.njit(cache=True)
@@ -711,6 +678,9 @@ def descriptor_polish(g, t, logH, invw, nb, F, fgeo, ids, inside, rows, Mu, tgu,
     R = cur.shape[0]
     B = Mu.shape[2]
     delta = np.zeros((R, B))
+    scratch = np.zeros(logH.shape)
+    q = np.empty((1, 2))
+    sk = np.empty(1, dtype=np.int64)
     trial = np.empty_like(cur)
     pv = np.empty(3)
     pv[2] = (t + 0.5) / g.geom[1]
@@ -732,8 +702,13 @@ def descriptor_polish(g, t, logH, invw, nb, F, fgeo, ids, inside, rows, Mu, tgu,
         if _log_ratio(g, logH, invw, nb, F, fgeo, vx, vy, u) == -np.inf:
             continue
         delta[:, :] = 0.0
-        _pair_delta(g, t, invw, nb, inside, rows, g.pos[u, 0], g.pos[u, 1], u, -1.0, delta)
-        _pair_delta(g, t, invw, nb, inside, rows, vx, vy, u, 1.0, delta)
+        sk[0] = u
+        q[0, 0] = g.pos[u, 0]
+        q[0, 1] = g.pos[u, 1]
+        _pair_delta(g, t, invw, nb, inside, rows, q, sk, -1.0, delta, scratch)
+        q[0, 0] = vx
+        q[0, 1] = vy
+        _pair_delta(g, t, invw, nb, inside, rows, q, sk, 1.0, delta, scratch)
         trial[:, :] = cur
         for r in range(R):
             for k in range(B):

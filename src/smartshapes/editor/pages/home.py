@@ -32,7 +32,7 @@ class HomePage(Page):
     def build(self) -> None:
         from smartshapes.editor.pages.terrain import terrain_display_mesh
         from smartshapes.examples.terrain import fbm_terrain
-        from smartshapes.examples.tree import lsystem_tree, tree_mesh
+        from smartshapes.objects.tree import lsystem_tree, tree_mesh
 
         self.ui.markdown(_INTRO)
         hm = fbm_terrain(seed=0)

@@ -1,6 +1,6 @@
 """Tree page: the example L-system tree as a complex object (thesis 3.1.1.2, Fig. 3.3).
 
-Shows :func:`smartshapes.examples.tree.lsystem_tree` as one mesh (:func:`tree_mesh`, one
+Shows :func:`smartshapes.objects.tree.lsystem_tree` as one mesh (:func:`tree_mesh`, one
 cylinder per branch). Clicking a branch selects it: the click ray is intersected with the
 mesh's triangles in Python and the face's branch (``tree_mesh`` keeps ``branch_ids`` and
 ``faces_per_branch``) is shown with its parameters. "Regenerate" grows a new tree from the
@@ -55,7 +55,7 @@ class TreePage(Page):
     @staticmethod
     def grow(seed: int) -> Element:
         """The example tree for ``seed``; the seed is kept in the root's params."""
-        from smartshapes.examples.tree import lsystem_tree
+        from smartshapes.objects.tree import lsystem_tree
 
         tree = lsystem_tree(seed=seed)
         tree.params["seed"] = int(seed)
@@ -95,7 +95,7 @@ class TreePage(Page):
         if branch is None:
             self.selection_info.content = "Click a branch to select it."
             return
-        from smartshapes.examples.tree import tree_mesh
+        from smartshapes.objects.tree import tree_mesh
 
         halo = Element("tree", children=[Element("branch", {"start": start, "end": end, "radius": radius * 1.25})])
         mesh = tree_mesh(halo, sides=12)
@@ -112,7 +112,7 @@ class TreePage(Page):
 
     def redraw(self) -> None:
         """Send the current tree's mesh; keep the selection if that branch still exists."""
-        from smartshapes.examples.tree import tree_mesh
+        from smartshapes.objects.tree import tree_mesh
 
         with self.document.lock:
             tree = self.document.state
@@ -142,7 +142,7 @@ class TreePage(Page):
     def load(self, path: Path) -> Element:
         """An element-JSON tree file (as saved by this page or ``Element.to_json``)."""
         from smartshapes.core.io import check_input_file
-        from smartshapes.examples.tree import branch_arrays
+        from smartshapes.objects.tree import branch_arrays
 
         p = check_input_file(path, formats=self.file_types, what="tree")
         try:
