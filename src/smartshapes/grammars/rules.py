@@ -21,6 +21,10 @@ A rule registered for kind ``"geometric"`` applies to every geometric deformatio
 affine, translate, scale and any user-registered geometric kind) that has no rule of its own
 with a higher priority.
 
+The library writes its rules as module-level functions and registers them from a table of
+:class:`RuleSpec` rows (:meth:`Grammar.add_rules`): a rule that needs more than ``(symbol, ctx)``
+gets it bound as keyword arguments (``functools.partial``), so the table is plain data.
+
 Grammars compose: :meth:`Grammar.include` copies another grammar's rules, appliers, types and
 checks, which is how the scene grammar reuses the tree, house, forest and flock behaviours
 (3.4.4.6).
@@ -40,7 +44,7 @@ from smartshapes.errors import BadInput
 from smartshapes.grammars.deformations import Deformation, deformation_types
 from smartshapes.grammars.symbols import PHASE_INTERNAL, Symbol, Terminal
 
-__all__ = ["Rule", "Grammar", "Context", "ElementType", "RuleFn", "ALL_RELATIONS"]
+__all__ = ["Rule", "RuleSpec", "Grammar", "Context", "ElementType", "RuleFn", "ALL_RELATIONS"]
 
 RuleFn = Callable[[Symbol, "Context"], Iterable["Symbol | Terminal"] | None]
 ApplyFn = Callable[[list, Deformation], None]
@@ -91,6 +95,33 @@ class Rule:
 
     def keys(self) -> list[tuple[str, str, Relation]]:
         return [(t, k, r) for t in self.types for k in self.kinds for r in self.relations]
+
+
+def rule_doc(fn: Any) -> str:
+    """The docstring of a rule function, looking through ``functools.partial`` (stripped; "" if none)."""
+    while hasattr(fn, "func") and hasattr(fn, "keywords"):
+        fn = fn.func
+    return (getattr(fn, "__doc__", None) or "").strip()
+
+
+@dataclass(frozen=True)
+class RuleSpec:
+    """One row of a grammar's rule table: how :meth:`Grammar.add_rules` registers a rule function.
+
+    ``types``, ``kinds`` and ``relations`` are as in :meth:`Grammar.rule`; ``fn(symbol, ctx)`` is
+    a module-level function (or a ``functools.partial`` of one binding its other arguments);
+    ``doc`` defaults to the function's docstring.
+    """
+
+    name: str
+    types: str | tuple[str, ...]
+    kinds: str | tuple[str, ...]
+    relations: Any
+    fn: RuleFn
+    priority: float = 0.0
+    when: Callable[[Symbol], bool] | None = None
+    enabled: bool = True
+    doc: str = ""
 
 
 @dataclass
@@ -203,6 +234,14 @@ class Grammar:
             return fn
 
         return deco
+
+    def add_rules(self, table: Iterable[RuleSpec]) -> "Grammar":
+        """Register every row of a rule table (:class:`RuleSpec`), in order; returns self."""
+        for r in table:
+            self.add_rule(
+                Rule(r.name, _kinds(r.types), _kinds(r.kinds), _relations(r.relations), r.fn, r.enabled, r.when, r.priority, r.doc or rule_doc(r.fn))
+            )
+        return self
 
     def add_rule(self, rule: Rule) -> Rule:
         """Register a :class:`Rule` (its name must be new in this grammar)."""

@@ -30,17 +30,33 @@ quasi-uniform input gives exactly the thesis's band.
 
 Everything is array-level: one call handles the whole distribution (thousands of elements), and
 :func:`maintain` only re-triangulates the region an edit can have changed.
+
+**The rules a distribution grammar shares** (:func:`install_distribution_rules`, used by the
+forest and the village): the distribution's element type (an outline ``boundary`` (k, 2) m on a
+``ground`` height z m, grabbed at the outline's centre), its checks, the two rules a global edit
+of the distribution goes through -- the one that keeps the density (the forest's
+``forest.quasi_uniform``, the village's ``village.merge_split``) and its fallback that only moves
+the elements -- and the naive deformation (the outline follows d, nothing keeps the density).
+What "keeping the density" means is the grammar's own ``redistribute(element, d, ctx, keep=)``.
 """
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
+from smartshapes.core.coherency import CoherencyChecks
+from smartshapes.core.element import Element, Relation
 from smartshapes.errors import BadInput
+from smartshapes.grammars.deformations import Deformation
 from smartshapes.grammars.geometry import circumcircles
+from smartshapes.grammars.rules import Context, Grammar, RuleSpec
+from smartshapes.grammars.symbols import Symbol
 
 __all__ = [
     "learn_spacing",
@@ -52,6 +68,14 @@ __all__ = [
     "Maintenance",
     "obstacle_distance",
     "polygon_distance_outside",
+    "install_distribution_rules",
+    "Redistribute",
+    "boundary_3d",
+    "boundary_centre",
+    "support_region",
+    "unique_id",
+    "redistribute_rule",
+    "naive_distribution",
 ]
 
 
@@ -333,3 +357,108 @@ def maintain(
         new.extend(accepted)
         full_tree = None
     return Maintenance(P, alive, absorbed, np.asarray(new, dtype=np.float64).reshape(-1, 2))
+
+
+# --- the rules a distribution grammar shares (forest, village) ------------------------------------
+GEOM = "geometric"
+
+
+class Redistribute(Protocol):
+    """``redistribute(element, d, ctx, keep=)``: ``D'`` of a distribution element deformed by ``d``.
+
+    With ``keep`` the density is kept (merges, insertions); without, the elements only move.
+    """
+
+    def __call__(self, element: Element, d: Deformation, ctx: Context, *, keep: bool = True) -> list: ...
+
+
+def boundary_3d(e: Element) -> np.ndarray:
+    """(k, 3) outline of a distribution element (m), at its ground height."""
+    B = np.asarray(e.params["boundary"], dtype=np.float64)
+    return np.column_stack([B, np.full(len(B), float(e.params.get("ground", 0.0)))])
+
+
+def boundary_centre(e: Element) -> np.ndarray:
+    """(3,) where a local edit grabs a distribution: the mean of its outline's vertices, on the ground (m)."""
+    return np.r_[np.asarray(e.params["boundary"], dtype=np.float64).mean(axis=0), float(e.params.get("ground", 0.0))]
+
+
+def support_region(d: Deformation) -> tuple[np.ndarray, np.ndarray] | None:
+    """The (lo (2,), hi (2,)) ground box outside which ``d`` moves nothing (m); None for a global deformation."""
+    sup = d.support()
+    return None if sup is None else (sup[0][:2], sup[1][:2])
+
+
+def unique_id(base: str, taken: set[str]) -> str:
+    """``base``, with ``x`` appended until it is not in ``taken`` (ids stay unique in hand-edited files)."""
+    while base in taken:
+        base += "x"
+    return base
+
+
+def redistribute_rule(sym: Symbol, ctx: Context, *, redistribute: Redistribute, keep: bool) -> list:
+    """Each distribution of ``sym`` deformed by its row of d (``redistribute``); ``D_up`` (Eq. 3.11) when edited as a whole.
+
+    Edited as a whole inside a scene (relation none), the edit climbs to the scene, which keeps its
+    other objects clear of this one.
+    """
+    out: list = []
+    for i, e in enumerate(sym.elements):
+        out += redistribute(e, sym.deformation.row(i), ctx, keep=keep)
+    return out + (ctx.up(sym) if sym.relation is Relation.NONE else [])
+
+
+def naive_distribution(elements: list[Element], d: Deformation) -> None:
+    """The outline follows d; nothing keeps the density (the naive deformation, thesis 3.4.2.1)."""
+    if d.geometric:
+        for e in elements:
+            e.params["boundary"] = d(boundary_3d(e))[:, :2]
+
+
+def install_distribution_rules(
+    g: Grammar,
+    type: str,
+    *,
+    doc: str,
+    checks: CoherencyChecks,
+    redistribute: Redistribute,
+    keep: tuple[str, str],
+    move: tuple[str, str],
+    first: Sequence[RuleSpec] = (),
+    rules: Sequence[RuleSpec] = (),
+    before_rules: Callable[[Grammar], object] | None = None,
+) -> Grammar:
+    """Add a distribution element type, its checks and rules (thesis 3.4.4.4) to ``g``; returns ``g``.
+
+    Parameters
+    ----------
+    g : Grammar
+    type : str
+        The distribution's element type (``forest``, ``village``); its params hold ``boundary``
+        (k, 2) m and ``ground`` (z, m).
+    doc : str
+        What the type is (``ElementType.doc``).
+    checks : CoherencyChecks
+        The distribution's checks, merged into ``g.checks``.
+    redistribute : Redistribute
+        ``D'`` of one distribution deformed by d, with (``keep=True``) or without the density kept.
+    keep, move : (name, doc)
+        The rule that keeps the density (priority 1, for global edits and edits from a parent) and
+        its fallback that only moves the elements (priority 0, used when the first is off).
+    first, rules : RuleSpec rows
+        Registered before the two rules above (e.g. a persistent distribution's rigid follow) and
+        after them (e.g. the rule for a child edited locally).
+    before_rules : callable, optional
+        ``fn(g)`` called once the type and checks are in, before any rule (e.g. the colour rules).
+    """
+    g.declare(type, anchor=boundary_centre, doc=doc)
+    g.checks = g.checks.merge(checks)
+    if before_rules is not None:
+        before_rules(g)
+    shared = (
+        RuleSpec(keep[0], type, GEOM, ("none", "parent"), functools.partial(redistribute_rule, redistribute=redistribute, keep=True), 1, doc=keep[1]),
+        RuleSpec(move[0], type, GEOM, ("none", "parent"), functools.partial(redistribute_rule, redistribute=redistribute, keep=False), doc=move[1]),
+    )
+    g.add_rules([*first, *shared, *rules])
+    g.naive(type)(naive_distribution)
+    return g

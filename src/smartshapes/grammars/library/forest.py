@@ -55,14 +55,35 @@ from smartshapes.core.element import Element, Relation
 from smartshapes.grammars.deformations import Deformation, Delete, Insert, Offset, Translate
 from smartshapes.grammars.geometry import gather
 from smartshapes.grammars.library.crowns import tree_collisions
-from smartshapes.grammars.library.distribution import close_pairs, coverage_excess, maintain, polygon_distance_outside
-from smartshapes.grammars.rules import Context, Grammar
+from smartshapes.grammars.library.distribution import (
+    GEOM,
+    boundary_3d,
+    close_pairs,
+    coverage_excess,
+    inside_polygon,
+    install_distribution_rules,
+    maintain,
+    polygon_distance_outside,
+    support_region,
+    unique_id,
+)
+from smartshapes.grammars.rules import Context, Grammar, RuleSpec
 from smartshapes.grammars.symbols import PHASE_TOPOLOGY, Symbol
 from smartshapes.objects.colours import BARK, TREE_FOLIAGE
 
-__all__ = ["forest_grammar", "install_forest_rules", "FOREST_CHECKS", "forest_positions", "new_tree", "delete_children", "insert_children"]
-
-GEOM = "geometric"
+__all__ = [
+    "forest_grammar",
+    "install_forest_rules",
+    "FOREST_CHECKS",
+    "FOREST_FIRST",
+    "FOREST_RULES",
+    "forest_positions",
+    "new_tree",
+    "delete_children",
+    "insert_children",
+    "forest_persistent",
+    "forest_edited_tree",
+]
 
 
 def forest_positions(forest: Element) -> tuple[list[Element], np.ndarray]:
@@ -110,16 +131,6 @@ def _set(params: dict):
     return apply
 
 
-def _boundary3(forest: Element) -> np.ndarray:
-    B = np.asarray(forest.params["boundary"], dtype=np.float64)
-    return np.column_stack([B, np.full(len(B), float(forest.params.get("ground", 0.0)))])
-
-
-def _region(d: Deformation) -> tuple[np.ndarray, np.ndarray] | None:
-    sup = d.support()
-    return None if sup is None else (sup[0][:2], sup[1][:2])
-
-
 def _redistribute(
     forest: Element,
     d: Deformation,
@@ -138,10 +149,10 @@ def _redistribute(
     trees, P3 = forest_positions(forest)
     ground = float(forest.params.get("ground", 0.0))
     out: list = []
-    B2 = d(_boundary3(forest))[:, :2] if anchor is None else np.asarray(forest.params["boundary"], dtype=np.float64)
+    B2 = d(boundary_3d(forest))[:, :2] if anchor is None else np.asarray(forest.params["boundary"], dtype=np.float64)
     if anchor is None:
         Q = d(P3)[:, :2] if len(trees) else np.zeros((0, 2))
-        region = _region(d)
+        region = support_region(d)
     else:
         Q = P3[:, :2].copy()
         i = trees.index(anchor)
@@ -202,8 +213,7 @@ def _redistribute(
         # keep ids unique even in hand-edited files
         taken = {t.id for t in trees}
         for t in born:
-            while t.id in taken:
-                t.id = t.id + "x"
+            t.id = unique_id(t.id, taken)
         from smartshapes.grammars.library.tree import BORN
 
         ctx.memo.setdefault(BORN, {}).setdefault(id(forest), []).extend(born)  # obstacles to a tree this edit bends
@@ -348,6 +358,47 @@ def _resolve_crowns(
     return Q, seeds
 
 
+# --- rules ------------------------------------------------------------------------------------
+def _persistent(sym: Symbol) -> bool:
+    return sym.element.persistent
+
+
+def forest_persistent(sym: Symbol, ctx: Context) -> list:
+    """A persistent forest reached from above only follows its centre rigidly."""
+    f = sym.element
+    c = np.r_[np.asarray(f.params["boundary"]).mean(axis=0), float(f.params.get("ground", 0.0))]
+    t = Translate((sym.deformation(c[None]) - c)[0] * np.array([1.0, 1.0, 0.0]))
+    return _redistribute(f, t, ctx, keep=False)
+
+
+def forest_edited_tree(sym: Symbol, ctx: Context) -> list:
+    """A tree edited locally: its foot slides on the ground with d, its crown bends; neighbours it reaches merge into it."""
+    f, tree, d = sym.element, sym.emitter, sym.deformation
+    assert tree is not None
+    o = np.asarray(tree.params["origin"], dtype=np.float64)
+    do = d(o[None])[0]
+    o2 = np.array([do[0], do[1], o[2]])
+    if not inside_polygon(o2[None, :2], np.asarray(f.params["boundary"]))[0]:
+        o2 = o.copy()  # a foot never leaves the forest
+    rest: list = []
+    if ctx.enabled("forest.quasi_uniform"):
+        held: list = []
+        rest = _redistribute(f, Translate(np.zeros(3)), ctx, anchor=tree, anchor_xy=o2[:2], anchor_out=held)
+        if held:
+            o2 = np.array([held[0][0], held[0][1], o[2]])  # held back short of a neighbour's crown
+    if d.is_rigid() and d.kind == "translate":
+        dd: Deformation = Translate(o2 - o)
+    else:
+        dd = Offset(d, o2 - do)
+    out = [Symbol((tree,), dd, (f,), Relation.PARENT)] + rest
+    return out + ctx.up(sym)  # D_up: a scene keeps its other objects clear of the tree
+
+
+#: the forest's rules besides the two every distribution has (:func:`install_distribution_rules`)
+FOREST_FIRST = (RuleSpec("forest.persistent", "forest", GEOM, "parent", forest_persistent, priority=3, when=_persistent),)
+FOREST_RULES = (RuleSpec("forest.edited_tree", "forest", GEOM, "child", forest_edited_tree),)
+
+
 def install_forest_rules(g: Grammar) -> Grammar:
     """Add the forest rules, types and checks (and the tree rules they rely on) to ``g``."""
     from smartshapes.grammars.library.colour import install_colour_rules
@@ -355,73 +406,21 @@ def install_forest_rules(g: Grammar) -> Grammar:
 
     if "tree.down" not in g.rule_names():
         install_tree_rules(g)
-    g.declare(
+    install_distribution_rules(
+        g,
         "forest",
-        anchor=lambda e: np.r_[np.asarray(e.params["boundary"], dtype=np.float64).mean(axis=0), float(e.params.get("ground", 0.0))],
         doc="a 2D distribution of trees inside a boundary",
+        checks=FOREST_CHECKS,
+        redistribute=_redistribute,
+        keep=(
+            "forest.quasi_uniform",
+            "Trees move with d (upright, on the ground); too-close trees merge, stretched regions get new trees (3.4.4.4).",
+        ),
+        move=("forest.move_trees", "Trees only move with d: the density is not maintained (what the forest does with quasi_uniform off)."),
+        first=FOREST_FIRST,
+        rules=FOREST_RULES,
     )
-    g.checks = g.checks.merge(FOREST_CHECKS)
-
-    @g.rule("forest", GEOM, "parent", name="forest.persistent", priority=3, when=lambda s: s.element.persistent)
-    def forest_persistent(sym: Symbol, ctx: Context):
-        """A persistent forest reached from above only follows its centre rigidly."""
-        f = sym.element
-        c = np.r_[np.asarray(f.params["boundary"]).mean(axis=0), float(f.params.get("ground", 0.0))]
-        t = Translate((sym.deformation(c[None]) - c)[0] * np.array([1.0, 1.0, 0.0]))
-        return _redistribute(f, t, ctx, keep=False)
-
-    @g.rule("forest", GEOM, ("none", "parent"), name="forest.quasi_uniform", priority=1)
-    def forest_quasi_uniform(sym: Symbol, ctx: Context):
-        """Trees move with d (upright, on the ground); too-close trees merge, stretched regions get new trees (3.4.4.4)."""
-        out: list = []
-        for i, f in enumerate(sym.elements):
-            out += _redistribute(f, sym.deformation.row(i), ctx)
-        # edited as a whole inside a scene: D_up, so the scene keeps the others clear of it
-        return out + (ctx.up(sym) if sym.relation is Relation.NONE else [])
-
-    @g.rule("forest", GEOM, ("none", "parent"), name="forest.move_trees")
-    def forest_move_trees(sym: Symbol, ctx: Context):
-        """Trees only move with d: the density is not maintained (what the forest does with quasi_uniform off)."""
-        out: list = []
-        for i, f in enumerate(sym.elements):
-            out += _redistribute(f, sym.deformation.row(i), ctx, keep=False)
-        # edited as a whole inside a scene: D_up, so the scene keeps the others clear of it
-        return out + (ctx.up(sym) if sym.relation is Relation.NONE else [])
-
-    @g.rule("forest", GEOM, "child", name="forest.edited_tree")
-    def forest_edited_tree(sym: Symbol, ctx: Context):
-        """A tree edited locally: its foot slides on the ground with d, its crown bends; neighbours it reaches merge into it."""
-        from smartshapes.grammars.library.distribution import inside_polygon
-
-        f, tree, d = sym.element, sym.emitter, sym.deformation
-        assert tree is not None
-        o = np.asarray(tree.params["origin"], dtype=np.float64)
-        do = d(o[None])[0]
-        o2 = np.array([do[0], do[1], o[2]])
-        if not inside_polygon(o2[None, :2], np.asarray(f.params["boundary"]))[0]:
-            o2 = o.copy()  # a foot never leaves the forest
-        rest: list = []
-        if ctx.enabled("forest.quasi_uniform"):
-            held: list = []
-            rest = _redistribute(f, Translate(np.zeros(3)), ctx, anchor=tree, anchor_xy=o2[:2], anchor_out=held)
-            if held:
-                o2 = np.array([held[0][0], held[0][1], o[2]])  # held back short of a neighbour's crown
-        if d.is_rigid() and d.kind == "translate":
-            dd: Deformation = Translate(o2 - o)
-        else:
-            dd = Offset(d, o2 - do)
-        out = [Symbol((tree,), dd, (f,), Relation.PARENT)] + rest
-        return out + ctx.up(sym)  # D_up: a scene keeps its other objects clear of the tree
-
     install_colour_rules(g, forest=True)
-
-    @g.naive("forest")
-    def naive_forest(elements: list[Element], d: Deformation) -> None:
-        """The outline follows d; nothing keeps the density."""
-        if d.geometric:
-            for f in elements:
-                f.params["boundary"] = d(_boundary3(f))[:, :2]
-
     return g
 
 
