@@ -30,6 +30,7 @@ house: a merged or pushed house may stand past it, since removing it would lose 
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import replace
 
@@ -40,15 +41,35 @@ from smartshapes.core.coherency import CoherencyChecks
 from smartshapes.core.element import Element, Relation
 from smartshapes.grammars.deformations import Deformation, Delete, Insert, Translate
 from smartshapes.grammars.geometry import gather
-from smartshapes.grammars.library.distribution import inside_polygon, interior_triangles
+from smartshapes.grammars.library.distribution import (
+    GEOM,
+    boundary_3d,
+    inside_polygon,
+    install_distribution_rules,
+    interior_triangles,
+    support_region,
+    unique_id,
+)
 from smartshapes.grammars.library.forest import delete_children, insert_children
 from smartshapes.objects.house import MIN_SIDE, apply_layout, build_house, house_rectangle, read_layout
-from smartshapes.grammars.rules import Context, Grammar
+from smartshapes.grammars.rules import Context, Grammar, RuleSpec
 from smartshapes.grammars.symbols import PHASE_SETTLE, PHASE_TOPOLOGY, Symbol
 
-__all__ = ["houses_grammar", "install_village_rules", "VILLAGE_CHECKS", "GAP", "rect_overlap", "village_state", "settle_village", "footprints"]
-
-GEOM = "geometric"
+__all__ = [
+    "houses_grammar",
+    "install_village_rules",
+    "VILLAGE_CHECKS",
+    "VILLAGE_RULES",
+    "GAP",
+    "rect_overlap",
+    "village_state",
+    "settle_village",
+    "footprints",
+    "village_edited_house",
+    "house_edit_in_village",
+    "house_extrude_in_village",
+    "tell_village",
+]
 #: smallest free space (m) between two house footprints
 GAP = 1.0
 
@@ -261,9 +282,7 @@ def _plan_terminals(ctx: Context, v: Element, plan: _Plan, d: Deformation, moved
         born = []
         taken = {h.id for h in plan.houses}
         for j, (c, yaw, w, dd, hs, src) in enumerate(plan.new):
-            hid = f"{v.id}.h{k0 + j}"
-            while hid in taken:
-                hid += "x"
+            hid = unique_id(f"{v.id}.h{k0 + j}", taken)
             nh = build_house(
                 origin=(float(c[0]), float(c[1]), ground),
                 yaw=yaw,
@@ -289,15 +308,13 @@ def _heights(houses: list[Element]) -> list[list[float]]:
 def _redistribute(v: Element, d: Deformation, ctx: Context, *, keep: bool = True) -> list:
     houses, C, yaw, W, D, F = village_state(v)
     ground = float(v.params.get("ground", 0.0))
-    B3 = np.column_stack([np.asarray(v.params["boundary"], dtype=np.float64), np.full(len(v.params["boundary"]), ground)])
-    B2 = d(B3)[:, :2]
+    B2 = d(boundary_3d(v))[:, :2]
     P3 = np.column_stack([C, np.full(len(C), ground)]) if len(C) else np.zeros((0, 3))
     Q = d(P3)[:, :2] if len(C) else np.zeros((0, 2))
     plan = _Plan(houses, Q, yaw, W, D, F, _heights(houses))
     pinned = np.array([h.persistent for h in houses], dtype=bool)
     if keep and len(houses) and not d.is_rigid():
-        sup = d.support()
-        region = None if sup is None else (sup[0][:2], sup[1][:2])
+        region = support_region(d)
         _merge(plan, pinned, GAP)
         _split(plan, pinned, B2, float(v.params["r_max"]), GAP, region)
     moved = np.any(plan.C != C, axis=1) if len(C) else np.zeros(0, dtype=bool)
@@ -328,95 +345,78 @@ def settle_village(v: Element, *, pinned_ids: set[str] = frozenset()) -> None:
     v.params.update(params)
 
 
+# --- rules ------------------------------------------------------------------------------------
+def _in_village(sym: Symbol) -> bool:
+    return sym.element.parent is not None and sym.element.parent.type == "village"
+
+
+def _settle(elements: list[Element], d: Deformation, *, pinned_ids: set[str]) -> None:
+    """Settling terminal: the village settles around its edited house (:func:`settle_village`)."""
+    settle_village(elements[0], pinned_ids=pinned_ids)
+
+
+def village_edited_house(sym: Symbol, ctx: Context) -> list:
+    """A house was edited locally: once it has changed, overlapping neighbours merge into... or move away from it."""
+    v, h = sym.element, sym.emitter
+    keep = {h.id} if h is not None else set()
+    out: list = [ctx.terminal((v,), sym.deformation, functools.partial(_settle, pinned_ids=keep), phase=PHASE_SETTLE)]
+    if ctx.enabled("village.merge_split"):
+        return out + ctx.up(sym)
+    return ctx.up(sym)
+
+
+def house_edit_in_village(sym: Symbol, ctx: Context) -> list:
+    """A house edited inside a village reshapes itself and tells the village (``D_down ⊕ D_up``)."""
+    rule = ctx.grammar.get_rule("house.reshape")
+    return list(rule.fn(sym, ctx)) + ctx.up(sym)
+
+
+def house_extrude_in_village(sym: Symbol, ctx: Context) -> list:
+    """A wall extruded inside a village: the house grows, then the village settles around it."""
+    rule = ctx.grammar.get_rule("house.extrude")
+    return list(rule.fn(sym, ctx)) + [Symbol((sym.element.parent,), Translate(np.zeros(3)), (sym.element,), Relation.CHILD)]
+
+
+def tell_village(sym: Symbol, ctx: Context, *, inner) -> list:
+    """``inner``'s ``D'``, and, for a house in a village, a null edit of the village from that house (it settles)."""
+    out = list(inner(sym, ctx))
+    p = sym.element.parent
+    if p is not None and p.type == "village":
+        out.append(Symbol((p,), Translate(np.zeros(3)), (sym.element,), Relation.CHILD))
+    return out
+
+
+#: the village's rules besides the two every distribution has (:func:`install_distribution_rules`)
+VILLAGE_RULES = (
+    RuleSpec("village.edited_house", "village", GEOM, "child", village_edited_house),
+    RuleSpec("house.edit_in_village", "house", GEOM, "none", house_edit_in_village, priority=3, when=_in_village),
+    RuleSpec("house.extrude_in_village", "house", "extrude", "child", house_extrude_in_village, priority=3, when=_in_village),
+)
+#: house rules whose edit the village settles around afterwards (wrapped in :func:`tell_village`)
+TELL_VILLAGE = ("house.roof_drag", "house.floor_drag")
+
+
 def install_village_rules(g: Grammar) -> Grammar:
     """Add the village rules, types and checks (and the house rules) to ``g``."""
+    from smartshapes.grammars.library.colour import install_colour_rules
     from smartshapes.grammars.library.house import install_house_rules
 
     if "house.reshape" not in g.rule_names():
         install_house_rules(g)
-    g.declare(
+    install_distribution_rules(
+        g,
         "village",
-        anchor=lambda e: np.r_[np.asarray(e.params["boundary"], dtype=np.float64).mean(axis=0), float(e.params.get("ground", 0.0))],
         doc="a distribution of houses that keeps its total floor area",
+        checks=VILLAGE_CHECKS,
+        redistribute=_redistribute,
+        keep=("village.merge_split", "Houses move with d; overlapping ones merge into larger ones, stretched regions split large ones (area kept)."),
+        move=("village.move_houses", "Houses only move with d (what the village does with merge_split off)."),
+        rules=VILLAGE_RULES,
+        before_rules=functools.partial(install_colour_rules, ignore=("village",)),
     )
-    g.checks = g.checks.merge(VILLAGE_CHECKS)
-    from smartshapes.grammars.library.colour import install_colour_rules
-
-    install_colour_rules(g, ignore=("village",))
-
-    @g.rule("village", GEOM, ("none", "parent"), name="village.merge_split", priority=1)
-    def village_merge_split(sym: Symbol, ctx: Context):
-        """Houses move with d; overlapping ones merge into larger ones, stretched regions split large ones (area kept)."""
-        out: list = []
-        for i, v in enumerate(sym.elements):
-            out += _redistribute(v, sym.deformation.row(i), ctx)
-        # edited as a whole inside a scene: D_up, so the scene keeps the others clear of it
-        return out + (ctx.up(sym) if sym.relation is Relation.NONE else [])
-
-    @g.rule("village", GEOM, ("none", "parent"), name="village.move_houses")
-    def village_move_houses(sym: Symbol, ctx: Context):
-        """Houses only move with d (what the village does with merge_split off)."""
-        out: list = []
-        for i, v in enumerate(sym.elements):
-            out += _redistribute(v, sym.deformation.row(i), ctx, keep=False)
-        # edited as a whole inside a scene: D_up, so the scene keeps the others clear of it
-        return out + (ctx.up(sym) if sym.relation is Relation.NONE else [])
-
-    @g.rule("village", GEOM, "child", name="village.edited_house")
-    def village_edited_house(sym: Symbol, ctx: Context):
-        """A house was edited locally: once it has changed, overlapping neighbours merge into... or move away from it."""
-        v, h = sym.element, sym.emitter
-        keep = {h.id} if h is not None else set()
-        out: list = [ctx.terminal((v,), sym.deformation, lambda els, _d: settle_village(els[0], pinned_ids=keep), phase=PHASE_SETTLE)]
-        if ctx.enabled("village.merge_split"):
-            return out + ctx.up(sym)
-        return ctx.up(sym)
-
-    @g.rule(
-        "house",
-        GEOM,
-        "none",
-        name="house.edit_in_village",
-        priority=3,
-        when=lambda s: s.element.parent is not None and s.element.parent.type == "village",
-    )
-    def house_edit_in_village(sym: Symbol, ctx: Context):
-        """A house edited inside a village reshapes itself and tells the village (``D_down ⊕ D_up``)."""
-        rule = ctx.grammar.get_rule("house.reshape")
-        return list(rule.fn(sym, ctx)) + ctx.up(sym)
-
-    @g.rule(
-        "house",
-        "extrude",
-        "child",
-        name="house.extrude_in_village",
-        priority=3,
-        when=lambda s: s.element.parent is not None and s.element.parent.type == "village",
-    )
-    def house_extrude_in_village(sym: Symbol, ctx: Context):
-        """A wall extruded inside a village: the house grows, then the village settles around it."""
-        rule = ctx.grammar.get_rule("house.extrude")
-        return list(rule.fn(sym, ctx)) + [Symbol((sym.element.parent,), Translate(np.zeros(3)), (sym.element,), Relation.CHILD)]
-
-    for name in ("house.roof_drag", "house.floor_drag"):
+    for name in TELL_VILLAGE:
         base = g.get_rule(name)
-
-        def wrapped(sym, ctx, _fn=base.fn):
-            out = list(_fn(sym, ctx))
-            p = sym.element.parent
-            if p is not None and p.type == "village":
-                out.append(Symbol((p,), Translate(np.zeros(3)), (sym.element,), Relation.CHILD))
-            return out
-
-        base.fn = wrapped
-
-    @g.naive("village")
-    def naive_village(elements: list[Element], d: Deformation) -> None:
-        if d.geometric:
-            for v in elements:
-                B = np.asarray(v.params["boundary"], dtype=np.float64)
-                v.params["boundary"] = d(np.column_stack([B, np.full(len(B), float(v.params.get("ground", 0.0)))]))[:, :2]
-
+        base.fn = functools.partial(tell_village, inner=base.fn)
     return g
 
 
