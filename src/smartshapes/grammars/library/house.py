@@ -51,7 +51,7 @@ import numpy as np
 from smartshapes.core.element import Element, Relation
 from smartshapes.errors import BadInput
 from smartshapes.grammars.deformations import Deformation, Scale, Translate, register_deformation
-from smartshapes.grammars.rules import Context, Grammar
+from smartshapes.grammars.rules import Context, Grammar, RuleSpec
 from smartshapes.grammars.symbols import PHASE_TOPOLOGY, Symbol
 from smartshapes.objects.house import (
     FOOTPRINTS,
@@ -217,6 +217,270 @@ def reshape_layout(house: Element, d: Deformation) -> HouseLayout:
 
 
 # --- rules ------------------------------------------------------------------------------------------
+# --- rules ------------------------------------------------------------------------------------
+def _when_house_persistent(s: Symbol) -> bool:
+    return any(e.persistent for e in s.elements)
+
+
+def house_persistent(sym: Symbol, ctx: Context):
+    """A persistent house reached from above keeps its shape and follows its ground centre rigidly."""
+    out: list = []
+    for i, h in enumerate(sym.elements):
+        d = sym.deformation.row(i)
+        o = np.asarray(h.params["origin"], dtype=np.float64)
+        t = (d(o[None])[0] - o) * np.array([1.0, 1.0, 0.0])
+        lay = read_layout(h)
+        out.append(_terminal(ctx, h, replace(lay, origin=o + t), Translate(t)))
+    return out
+
+
+def house_reshape(sym: Symbol, ctx: Context):
+    """The closest coherent house: slide and turn on the ground, extrude sides, scale the last floor."""
+    out: list = []
+    for i, h in enumerate(sym.elements):
+        d = sym.deformation.row(i)
+        if d.kind == "translate":
+            # a slide on the ground: every point of the house moves by t, nothing is rebuilt
+            t = np.asarray(d.vector, dtype=np.float64).reshape(3) * np.array([1.0, 1.0, 0.0])  # type: ignore[attr-defined]
+            out.append(ctx.terminal((h,), d, lambda els, _d, t=t: _slide(els[0], t)))
+            continue
+        out.append(_terminal(ctx, h, reshape_layout(h, d), d))
+    return out
+
+
+def roof_up(sym: Symbol, ctx: Context):
+    """A roof drag goes to the house (``D_up``)."""
+    return ctx.up(sym)
+
+
+def _when_house_roof_drag(s: Symbol) -> bool:
+    return s.emitter is not None and s.emitter.type == "roof"
+
+
+def house_roof_drag(sym: Symbol, ctx: Context):
+    """A vertical roof drag becomes a vertical house scale about the ground (3.4.4.3)."""
+    h = sym.element
+    lay = read_layout(h)
+    ridge = np.asarray(sym.emitter.params["ridge"], dtype=np.float64).mean(axis=0)
+    dz = float(sym.deformation(ridge[None])[0, 2] - ridge[2])
+    H = lay.total_height()
+    s = max((H + dz) / H, 1e-6)
+    return [Symbol((h,), Scale([1.0, 1.0, s], lay.origin), (h,), Relation.SELF)]
+
+
+def house_scale_last_floor(sym: Symbol, ctx: Context):
+    """A house scaling is interpreted as a scaling of the last floor, which may split or merge (3.4.4.3)."""
+    h = sym.element
+    lay = read_layout(h)
+    dz = (float(sym.deformation.factors[2]) - 1.0) * lay.total_height()  # type: ignore[attr-defined]
+    return [_terminal(ctx, h, _change_floor(h, lay, len(lay.heights) - 1, dz), sym.deformation)]
+
+
+def floor_up(sym: Symbol, ctx: Context):
+    """A floor drag goes to the house (``D_up``)."""
+    return ctx.up(sym)
+
+
+def _when_house_floor_drag(s: Symbol) -> bool:
+    return s.emitter is not None and s.emitter.type == "floor"
+
+
+def house_floor_drag(sym: Symbol, ctx: Context):
+    """A floor dragged up or down changes its own height; the floors above and the roof follow."""
+    h, f = sym.element, sym.emitter
+    lay = read_layout(h)
+    top = np.r_[np.asarray(f.params["corners"]).mean(axis=0), float(f.params["z0"]) + float(f.params["height"])]
+    dz = float(sym.deformation(top[None])[0, 2] - top[2])
+    return [_terminal(ctx, h, _change_floor(h, lay, lay.floor_ids.index(f.id), dz), sym.deformation)]
+
+
+def wall_up(sym: Symbol, ctx: Context):
+    """A wall drag goes to its floor (``D_up``)."""
+    return ctx.up(sym)
+
+
+def floor_wall_drag(sym: Symbol, ctx: Context):
+    """A wall translation is a horizontal extrusion of that side: ``(house, extrude(k, s), floor)``."""
+    f, w = sym.element, sym.emitter
+    k = int(w.id.rsplit(".w", 1)[-1]) if ".w" in w.id else [c for c in f.children if c.type == "wall"].index(w)
+    a, b = np.asarray(w.params["start"], dtype=np.float64), np.asarray(w.params["end"], dtype=np.float64)
+    mid = 0.5 * (a + b) + np.array([0, 0, 0.5 * float(w.params["height"])])
+    e = b - a
+    n = np.array([e[1], -e[0], 0.0]) / max(float(np.hypot(e[0], e[1])), 1e-12)  # outward for a ccw footprint
+    s = float((sym.deformation(mid[None])[0] - mid) @ n)
+    return [Symbol((f.parent,), Extrude(k, s), (f,), Relation.CHILD)] if f.parent is not None else []
+
+
+def house_extrude(sym: Symbol, ctx: Context):
+    """Wall ``j`` of the footprint moves out (clamped); the extrusion goes down to every floor and to the roof."""
+    h = sym.element
+    d = sym.deformation
+    lay = read_layout(h)
+    F0 = lay.local_footprint()
+    j = int(d.side) % len(F0)  # type: ignore[attr-defined]
+    F, amount = move_wall(F0, j, float(d.amount))  # type: ignore[attr-defined]
+    new = recentred(lay, F)
+    C = lay.corners()
+    e = C[(j + 1) % len(C)] - C[j]
+    n = np.array([e[1], -e[0], 0.0]) / max(float(np.hypot(e[0], e[1])), 1e-12)
+    dd = Extrude(j, amount)
+    params = {"origin": new.origin, "width": new.width, "depth": new.depth, "footprint": new.local_footprint().copy()}
+
+    def apply(elements, _d):
+        elements[0].params.update({k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in params.items()})
+
+    out: list = [ctx.terminal((h,), dd, apply)]
+    floors = tuple(c for c in h.children if c.type == "floor")
+    if floors:
+        sf = Symbol(floors, dd, (h,) * len(floors), Relation.PARENT)
+        sf.data = {"normal": n}
+        out.append(sf)
+    roofs = tuple(c for c in h.children if c.type == "roof")
+    if roofs:
+        sr = Symbol(roofs, dd, (h,) * len(roofs), Relation.PARENT)
+        sr.data = {"roof": roof_for(new)}  # "a re-generation of the roof": on the new footprint
+        out.append(sr)
+    return out
+
+
+def floor_extrude(sym: Symbol, ctx: Context):
+    """Corners ``j`` and ``j + 1`` of the floor move with the wall; walls ``j - 1``, ``j``, ``j + 1`` get the extrusion."""
+    d = sym.deformation
+    j, amount = int(d.side), float(d.amount)  # type: ignore[attr-defined]
+    n = np.asarray(sym.data["normal"], dtype=np.float64)
+    out: list = []
+    for f in sym.elements:
+        C = np.asarray(f.params["corners"], dtype=np.float64)
+        k = len(C)
+        C2 = C.copy()
+        C2[j % k] += amount * n[:2]
+        C2[(j + 1) % k] += amount * n[:2]
+
+        def apply(elements, _d, C2=C2):
+            elements[0].params["corners"] = C2.copy()
+
+        out.append(ctx.terminal((f,), d, apply))
+        walls = [c for c in f.children if c.type == "wall"]
+        touched = tuple(walls[i % k] for i in sorted({(j - 1) % k, j % k, (j + 1) % k}) if i % k < len(walls))
+        if touched:
+            sw = Symbol(touched, d, (f,) * len(touched), Relation.PARENT)
+            sw.data = {"normal": n, "corners": C2, "z0": float(f.params["z0"]), "height": float(f.params["height"])}
+            out.append(sw)
+    return out
+
+
+def wall_extrude(sym: Symbol, ctx: Context):
+    """The dragged wall translates and its windows follow; its two neighbours lengthen or shorten, their windows stay put."""
+    d = sym.deformation
+    j, amount = int(d.side), float(d.amount)  # type: ignore[attr-defined]
+    C2, z0, hgt, n = sym.data["corners"], sym.data["z0"], sym.data["height"], np.asarray(sym.data["normal"], dtype=np.float64)
+    k = len(C2)
+    out: list = []
+    for w in sym.elements:
+        i = int(w.id.rsplit(".w", 1)[-1]) if ".w" in w.id else [c for c in w.parent.children if c.type == "wall"].index(w)
+        params = wall_params(C2, i, z0, hgt)
+
+        def apply(elements, _d, params=params):
+            elements[0].params.update({kk: (v.copy() if isinstance(v, np.ndarray) else v) for kk, v in params.items()})
+
+        out.append(ctx.terminal((w,), d, apply))
+        wins = tuple(c for c in w.children if c.type == "window")
+        if not wins:
+            continue
+        if i == j % k:  # the wall moved as a whole: its openings move with it
+            out.append(Symbol(wins, Translate(amount * n), (w,) * len(wins), Relation.PARENT))
+        else:
+            sv = Symbol(wins, d, (w,) * len(wins), Relation.PARENT)
+            sv.data = {"corners": C2, "z0": z0, "height": hgt}
+            out.append(sv)
+    return out
+
+
+def window_follow(sym: Symbol, ctx: Context):
+    """A window follows its wall's motion (its place along the wall unchanged)."""
+    out: list = []
+    for win in sym.elements:
+        c = np.asarray(win.params["center"], dtype=np.float64)
+        q = sym.deformation(c[None])[0]
+
+        def apply(elements, _d, q=q):
+            elements[0].params["center"] = q.copy()
+
+        out.append(ctx.terminal((win,), sym.deformation, apply))
+    return out
+
+
+def window_refit(sym: Symbol, ctx: Context):
+    """Its wall changed length: the window keeps its place along it, pushed back inside if the wall got too short."""
+    C2, z0, hgt = sym.data["corners"], sym.data["z0"], sym.data["height"]
+    k = len(C2)
+    out: list = []
+    for win in sym.elements:
+        i = int(win.params["wall"]) % k
+        a, b = C2[i], C2[(i + 1) % k]
+        c = np.asarray(win.params["center"], dtype=np.float64)
+        t = float((c[:2] - a) @ (b - a) / max(float((b - a) @ (b - a)), 1e-12))
+        params = window_params(C2, z0, hgt, i, t, float(win.params["width"]))
+
+        def apply(elements, _d, params=params):
+            elements[0].params.update(params)
+
+        out.append(ctx.terminal((win,), sym.deformation, apply))
+    return out
+
+
+def roof_refit(sym: Symbol, ctx: Context):
+    """The roof is re-generated on the extruded footprint (bilateral rules, 3.4.4.3)."""
+    params = sym.data["roof"]
+
+    def apply(elements, _d):
+        elements[0].params.clear()
+        elements[0].params.update({kk: (v.copy() if isinstance(v, np.ndarray) else v) for kk, v in params.items()})
+
+    return [ctx.terminal(sym.elements, sym.deformation, apply)]
+
+
+def window_slide(sym: Symbol, ctx: Context):
+    """A window slides along its wall and stays inside it (its floor and wall are unchanged)."""
+    out: list = []
+    for win in sym.elements:
+        f = floor_of(win)
+        corners = np.asarray(f.params["corners"], dtype=np.float64)
+        k = int(win.params["wall"])
+        a, b = corners[k], corners[(k + 1) % len(corners)]
+        c = np.asarray(win.params["center"], dtype=np.float64)
+        q = sym.deformation(c[None])[0]
+        t = float((q[:2] - a) @ (b - a) / max(float((b - a) @ (b - a)), 1e-12))
+        params = window_params(corners, float(f.params["z0"]), float(f.params["height"]), k, t, float(win.params["width"]))
+
+        def apply(elements, _d, params=params):
+            elements[0].params.update(params)
+
+        out.append(ctx.terminal((win,), sym.deformation, apply))
+    return out
+
+
+#: rules registered by :func:`install_house_rules` (in this order)
+HOUSE_RULES = (
+    RuleSpec("house.persistent", "house", GEOM, "parent", house_persistent, priority=2, when=_when_house_persistent),
+    RuleSpec("house.reshape", "house", GEOM, ("none", "parent"), house_reshape),
+    RuleSpec("roof.up", "roof", GEOM, "none", roof_up),
+    RuleSpec("house.roof_drag", "house", GEOM, "child", house_roof_drag, when=_when_house_roof_drag),
+    RuleSpec("house.scale_last_floor", "house", "scale", "self", house_scale_last_floor),
+    RuleSpec("floor.up", "floor", GEOM, "none", floor_up),
+    RuleSpec("house.floor_drag", "house", GEOM, "child", house_floor_drag, when=_when_house_floor_drag),
+    RuleSpec("wall.up", "wall", GEOM, "none", wall_up),
+    RuleSpec("floor.wall_drag", "floor", GEOM, "child", floor_wall_drag),
+    RuleSpec("house.extrude", "house", "extrude", "child", house_extrude),
+    RuleSpec("floor.extrude", "floor", "extrude", "parent", floor_extrude),
+    RuleSpec("wall.extrude", "wall", "extrude", "parent", wall_extrude),
+    RuleSpec("window.follow", "window", GEOM, "parent", window_follow),
+    RuleSpec("window.refit", "window", "extrude", "parent", window_refit),
+    RuleSpec("roof.refit", "roof", "extrude", "parent", roof_refit),
+    RuleSpec("window.slide", "window", GEOM, "none", window_slide),
+)
+
+
 def install_house_rules(g: Grammar) -> Grammar:
     """Add the house rules, types and checks to ``g``."""
     from smartshapes.grammars.library.colour import install_colour_rules
@@ -250,235 +514,7 @@ def install_house_rules(g: Grammar) -> Grammar:
     )
     g.checks = g.checks.merge(HOUSE_CHECKS)
 
-    @g.rule("house", GEOM, "parent", name="house.persistent", priority=2, when=lambda s: any(e.persistent for e in s.elements))
-    def house_persistent(sym: Symbol, ctx: Context):
-        """A persistent house reached from above keeps its shape and follows its ground centre rigidly."""
-        out: list = []
-        for i, h in enumerate(sym.elements):
-            d = sym.deformation.row(i)
-            o = np.asarray(h.params["origin"], dtype=np.float64)
-            t = (d(o[None])[0] - o) * np.array([1.0, 1.0, 0.0])
-            lay = read_layout(h)
-            out.append(_terminal(ctx, h, replace(lay, origin=o + t), Translate(t)))
-        return out
-
-    @g.rule("house", GEOM, ("none", "parent"), name="house.reshape")
-    def house_reshape(sym: Symbol, ctx: Context):
-        """The closest coherent house: slide and turn on the ground, extrude sides, scale the last floor."""
-        out: list = []
-        for i, h in enumerate(sym.elements):
-            d = sym.deformation.row(i)
-            if d.kind == "translate":
-                # a slide on the ground: every point of the house moves by t, nothing is rebuilt
-                t = np.asarray(d.vector, dtype=np.float64).reshape(3) * np.array([1.0, 1.0, 0.0])  # type: ignore[attr-defined]
-                out.append(ctx.terminal((h,), d, lambda els, _d, t=t: _slide(els[0], t)))
-                continue
-            out.append(_terminal(ctx, h, reshape_layout(h, d), d))
-        return out
-
-    @g.rule("roof", GEOM, "none", name="roof.up")
-    def roof_up(sym: Symbol, ctx: Context):
-        """A roof drag goes to the house (``D_up``)."""
-        return ctx.up(sym)
-
-    @g.rule("house", GEOM, "child", name="house.roof_drag", when=lambda s: s.emitter is not None and s.emitter.type == "roof")
-    def house_roof_drag(sym: Symbol, ctx: Context):
-        """A vertical roof drag becomes a vertical house scale about the ground (3.4.4.3)."""
-        h = sym.element
-        lay = read_layout(h)
-        ridge = np.asarray(sym.emitter.params["ridge"], dtype=np.float64).mean(axis=0)
-        dz = float(sym.deformation(ridge[None])[0, 2] - ridge[2])
-        H = lay.total_height()
-        s = max((H + dz) / H, 1e-6)
-        return [Symbol((h,), Scale([1.0, 1.0, s], lay.origin), (h,), Relation.SELF)]
-
-    @g.rule("house", "scale", "self", name="house.scale_last_floor")
-    def house_scale_last_floor(sym: Symbol, ctx: Context):
-        """A house scaling is interpreted as a scaling of the last floor, which may split or merge (3.4.4.3)."""
-        h = sym.element
-        lay = read_layout(h)
-        dz = (float(sym.deformation.factors[2]) - 1.0) * lay.total_height()  # type: ignore[attr-defined]
-        return [_terminal(ctx, h, _change_floor(h, lay, len(lay.heights) - 1, dz), sym.deformation)]
-
-    @g.rule("floor", GEOM, "none", name="floor.up")
-    def floor_up(sym: Symbol, ctx: Context):
-        """A floor drag goes to the house (``D_up``)."""
-        return ctx.up(sym)
-
-    @g.rule("house", GEOM, "child", name="house.floor_drag", when=lambda s: s.emitter is not None and s.emitter.type == "floor")
-    def house_floor_drag(sym: Symbol, ctx: Context):
-        """A floor dragged up or down changes its own height; the floors above and the roof follow."""
-        h, f = sym.element, sym.emitter
-        lay = read_layout(h)
-        top = np.r_[np.asarray(f.params["corners"]).mean(axis=0), float(f.params["z0"]) + float(f.params["height"])]
-        dz = float(sym.deformation(top[None])[0, 2] - top[2])
-        return [_terminal(ctx, h, _change_floor(h, lay, lay.floor_ids.index(f.id), dz), sym.deformation)]
-
-    @g.rule("wall", GEOM, "none", name="wall.up")
-    def wall_up(sym: Symbol, ctx: Context):
-        """A wall drag goes to its floor (``D_up``)."""
-        return ctx.up(sym)
-
-    @g.rule("floor", GEOM, "child", name="floor.wall_drag")
-    def floor_wall_drag(sym: Symbol, ctx: Context):
-        """A wall translation is a horizontal extrusion of that side: ``(house, extrude(k, s), floor)``."""
-        f, w = sym.element, sym.emitter
-        k = int(w.id.rsplit(".w", 1)[-1]) if ".w" in w.id else [c for c in f.children if c.type == "wall"].index(w)
-        a, b = np.asarray(w.params["start"], dtype=np.float64), np.asarray(w.params["end"], dtype=np.float64)
-        mid = 0.5 * (a + b) + np.array([0, 0, 0.5 * float(w.params["height"])])
-        e = b - a
-        n = np.array([e[1], -e[0], 0.0]) / max(float(np.hypot(e[0], e[1])), 1e-12)  # outward for a ccw footprint
-        s = float((sym.deformation(mid[None])[0] - mid) @ n)
-        return [Symbol((f.parent,), Extrude(k, s), (f,), Relation.CHILD)] if f.parent is not None else []
-
-    @g.rule("house", "extrude", "child", name="house.extrude")
-    def house_extrude(sym: Symbol, ctx: Context):
-        """Wall ``j`` of the footprint moves out (clamped); the extrusion goes down to every floor and to the roof."""
-        h = sym.element
-        d = sym.deformation
-        lay = read_layout(h)
-        F0 = lay.local_footprint()
-        j = int(d.side) % len(F0)  # type: ignore[attr-defined]
-        F, amount = move_wall(F0, j, float(d.amount))  # type: ignore[attr-defined]
-        new = recentred(lay, F)
-        C = lay.corners()
-        e = C[(j + 1) % len(C)] - C[j]
-        n = np.array([e[1], -e[0], 0.0]) / max(float(np.hypot(e[0], e[1])), 1e-12)
-        dd = Extrude(j, amount)
-        params = {"origin": new.origin, "width": new.width, "depth": new.depth, "footprint": new.local_footprint().copy()}
-
-        def apply(elements, _d):
-            elements[0].params.update({k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in params.items()})
-
-        out: list = [ctx.terminal((h,), dd, apply)]
-        floors = tuple(c for c in h.children if c.type == "floor")
-        if floors:
-            sf = Symbol(floors, dd, (h,) * len(floors), Relation.PARENT)
-            sf.data = {"normal": n}
-            out.append(sf)
-        roofs = tuple(c for c in h.children if c.type == "roof")
-        if roofs:
-            sr = Symbol(roofs, dd, (h,) * len(roofs), Relation.PARENT)
-            sr.data = {"roof": roof_for(new)}  # "a re-generation of the roof": on the new footprint
-            out.append(sr)
-        return out
-
-    @g.rule("floor", "extrude", "parent", name="floor.extrude")
-    def floor_extrude(sym: Symbol, ctx: Context):
-        """Corners ``j`` and ``j + 1`` of the floor move with the wall; walls ``j - 1``, ``j``, ``j + 1`` get the extrusion."""
-        d = sym.deformation
-        j, amount = int(d.side), float(d.amount)  # type: ignore[attr-defined]
-        n = np.asarray(sym.data["normal"], dtype=np.float64)
-        out: list = []
-        for f in sym.elements:
-            C = np.asarray(f.params["corners"], dtype=np.float64)
-            k = len(C)
-            C2 = C.copy()
-            C2[j % k] += amount * n[:2]
-            C2[(j + 1) % k] += amount * n[:2]
-
-            def apply(elements, _d, C2=C2):
-                elements[0].params["corners"] = C2.copy()
-
-            out.append(ctx.terminal((f,), d, apply))
-            walls = [c for c in f.children if c.type == "wall"]
-            touched = tuple(walls[i % k] for i in sorted({(j - 1) % k, j % k, (j + 1) % k}) if i % k < len(walls))
-            if touched:
-                sw = Symbol(touched, d, (f,) * len(touched), Relation.PARENT)
-                sw.data = {"normal": n, "corners": C2, "z0": float(f.params["z0"]), "height": float(f.params["height"])}
-                out.append(sw)
-        return out
-
-    @g.rule("wall", "extrude", "parent", name="wall.extrude")
-    def wall_extrude(sym: Symbol, ctx: Context):
-        """The dragged wall translates and its windows follow; its two neighbours lengthen or shorten, their windows stay put."""
-        d = sym.deformation
-        j, amount = int(d.side), float(d.amount)  # type: ignore[attr-defined]
-        C2, z0, hgt, n = sym.data["corners"], sym.data["z0"], sym.data["height"], np.asarray(sym.data["normal"], dtype=np.float64)
-        k = len(C2)
-        out: list = []
-        for w in sym.elements:
-            i = int(w.id.rsplit(".w", 1)[-1]) if ".w" in w.id else [c for c in w.parent.children if c.type == "wall"].index(w)
-            params = wall_params(C2, i, z0, hgt)
-
-            def apply(elements, _d, params=params):
-                elements[0].params.update({kk: (v.copy() if isinstance(v, np.ndarray) else v) for kk, v in params.items()})
-
-            out.append(ctx.terminal((w,), d, apply))
-            wins = tuple(c for c in w.children if c.type == "window")
-            if not wins:
-                continue
-            if i == j % k:  # the wall moved as a whole: its openings move with it
-                out.append(Symbol(wins, Translate(amount * n), (w,) * len(wins), Relation.PARENT))
-            else:
-                sv = Symbol(wins, d, (w,) * len(wins), Relation.PARENT)
-                sv.data = {"corners": C2, "z0": z0, "height": hgt}
-                out.append(sv)
-        return out
-
-    @g.rule("window", GEOM, "parent", name="window.follow")
-    def window_follow(sym: Symbol, ctx: Context):
-        """A window follows its wall's motion (its place along the wall unchanged)."""
-        out: list = []
-        for win in sym.elements:
-            c = np.asarray(win.params["center"], dtype=np.float64)
-            q = sym.deformation(c[None])[0]
-
-            def apply(elements, _d, q=q):
-                elements[0].params["center"] = q.copy()
-
-            out.append(ctx.terminal((win,), sym.deformation, apply))
-        return out
-
-    @g.rule("window", "extrude", "parent", name="window.refit")
-    def window_refit(sym: Symbol, ctx: Context):
-        """Its wall changed length: the window keeps its place along it, pushed back inside if the wall got too short."""
-        C2, z0, hgt = sym.data["corners"], sym.data["z0"], sym.data["height"]
-        k = len(C2)
-        out: list = []
-        for win in sym.elements:
-            i = int(win.params["wall"]) % k
-            a, b = C2[i], C2[(i + 1) % k]
-            c = np.asarray(win.params["center"], dtype=np.float64)
-            t = float((c[:2] - a) @ (b - a) / max(float((b - a) @ (b - a)), 1e-12))
-            params = window_params(C2, z0, hgt, i, t, float(win.params["width"]))
-
-            def apply(elements, _d, params=params):
-                elements[0].params.update(params)
-
-            out.append(ctx.terminal((win,), sym.deformation, apply))
-        return out
-
-    @g.rule("roof", "extrude", "parent", name="roof.refit")
-    def roof_refit(sym: Symbol, ctx: Context):
-        """The roof is re-generated on the extruded footprint (bilateral rules, 3.4.4.3)."""
-        params = sym.data["roof"]
-
-        def apply(elements, _d):
-            elements[0].params.clear()
-            elements[0].params.update({kk: (v.copy() if isinstance(v, np.ndarray) else v) for kk, v in params.items()})
-
-        return [ctx.terminal(sym.elements, sym.deformation, apply)]
-
-    @g.rule("window", GEOM, "none", name="window.slide")
-    def window_slide(sym: Symbol, ctx: Context):
-        """A window slides along its wall and stays inside it (its floor and wall are unchanged)."""
-        out: list = []
-        for win in sym.elements:
-            f = floor_of(win)
-            corners = np.asarray(f.params["corners"], dtype=np.float64)
-            k = int(win.params["wall"])
-            a, b = corners[k], corners[(k + 1) % len(corners)]
-            c = np.asarray(win.params["center"], dtype=np.float64)
-            q = sym.deformation(c[None])[0]
-            t = float((q[:2] - a) @ (b - a) / max(float((b - a) @ (b - a)), 1e-12))
-            params = window_params(corners, float(f.params["z0"]), float(f.params["height"]), k, t, float(win.params["width"]))
-
-            def apply(elements, _d, params=params):
-                elements[0].params.update(params)
-
-            out.append(ctx.terminal((win,), sym.deformation, apply))
-        return out
+    g.add_rules(HOUSE_RULES)
 
     install_colour_rules(g, ignore=("house", "floor", "wall", "window", "roof"))
 
