@@ -36,6 +36,8 @@ Checks (:data:`FLOCK_CHECKS`): ``flock.no_contact`` (no interpenetration), ``bir
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -43,9 +45,10 @@ from smartshapes.core.coherency import CoherencyChecks
 from smartshapes.core.element import Element, Relation
 from smartshapes.grammars.deformations import Deformation, Delete, Translate
 from smartshapes.grammars.geometry import gather
+from smartshapes.grammars.library.distribution import redistribute_rule
 from smartshapes.grammars.library.forest import delete_children
 from smartshapes.grammars.library.packing import pack_spheres, sphere_overlaps
-from smartshapes.grammars.rules import Context, Grammar
+from smartshapes.grammars.rules import Context, Grammar, RuleSpec
 from smartshapes.grammars.symbols import PHASE_TOPOLOGY, Symbol
 
 __all__ = [
@@ -328,6 +331,98 @@ def _apply_bird(elements: list[Element], d: Deformation) -> None:
             e.params["heading"] = H2[i]
 
 
+def move_birds(f: Element, d: Deformation, ctx: Context, *, keep: bool = True) -> list:
+    """``D'`` of a flock deformed by d: positions (m) mapped, headings turned by d's differential and renormalised.
+
+    With ``keep`` (and a non-rigid d), birds in contact merge, volume kept (:func:`resolve_contacts`);
+    persistent birds keep their heading and size. A :class:`~smartshapes.grammars.library.distribution.Redistribute`.
+    """
+    birds, P0, H0, S0 = flock_state(f)
+    if not birds:
+        return []
+    P = d(P0)
+    H = d.displace_vectors(P0, H0)
+    n = np.linalg.norm(H, axis=1, keepdims=True)
+    H = np.where(n > 1e-12, H / np.where(n > 1e-12, n, 1.0), H0)
+    S = S0.copy()
+    alive = np.ones(len(birds), dtype=bool)
+    if keep and not d.is_rigid():
+        pinned = np.array([b.persistent for b in birds], dtype=bool)
+        # persistent birds keep their heading and size: only their position follows d
+        H[pinned] = H0[pinned]
+        P, H, S, alive = resolve_contacts(P, H, S, float(f.params["bird_radius"]), pinned)
+    # heading changes of moved birds are set by the flock (the bird applier only moves them)
+    return _flock_terminals(f, birds, P0, P, H0, H, S0, S, alive, ctx)
+
+
+# --- rules ------------------------------------------------------------------------------------
+def _when_bird_up(s: Symbol) -> bool:
+    return s.element.parent is not None
+
+
+def bird_up(sym: Symbol, ctx: Context):
+    """A bird edited locally tells its flock (``D_up``)."""
+    return ctx.up(sym)
+
+
+def bird_move(sym: Symbol, ctx: Context):
+    """``D_internal``: a bird moves (and turns) with d -- to where its flock put it, when the flock decided."""
+    if sym.data is not None and "P2" in sym.data:
+        P2, H2, S2 = sym.data["P2"], sym.data["H2"], sym.data["S2"]
+
+        def apply(elements, d):
+            for i, e in enumerate(elements):
+                e.params["position"] = P2[i]
+                e.params["heading"] = H2[i]
+                e.params["size"] = float(S2[i])
+
+        return [ctx.terminal(sym.elements, sym.deformation, apply)]
+    return [ctx.internal(sym.elements, sym.deformation)]
+
+
+def flock_edited_bird(sym: Symbol, ctx: Context):
+    """The edited bird moves with d; birds it now touches are absorbed by it; the edit goes up to a scene."""
+    f, bird, d = sym.element, sym.emitter, sym.deformation
+    birds, P0, H0, S0 = flock_state(f)
+    i = birds.index(bird)  # type: ignore[arg-type]
+    P, H = P0.copy(), H0.copy()
+    P[i] = d(P0[i][None])[0]
+    h = d.displace_vectors(P0[i][None], H0[i][None])[0]
+    H[i] = h / np.linalg.norm(h) if np.linalg.norm(h) > 1e-12 else H0[i]
+    pinned = np.array([b.persistent for b in birds], dtype=bool)
+    pinned[i] = True
+    out: list = [Symbol((bird,), d, (f,), Relation.PARENT)]  # type: ignore[arg-type]
+    if ctx.enabled("flock.merge_on_contact"):
+        P2, H2, S2, alive = resolve_contacts(P, H, S0, float(f.params["bird_radius"]), pinned)
+        out += _flock_terminals(f, birds, P0, P2, H0, H2, S0, S2, alive, ctx, skip=i)
+    return out + ctx.up(sym)
+
+
+#: rules registered by :func:`install_flock_rules` (in this order)
+FLOCK_RULES = (
+    RuleSpec(
+        "flock.merge_on_contact",
+        "flock",
+        GEOM,
+        ("none", "parent"),
+        functools.partial(redistribute_rule, redistribute=move_birds, keep=True),
+        priority=1,
+        doc="Birds move with d; birds in contact merge (volume kept), until none touch (3.4.4.4).",
+    ),
+    RuleSpec(
+        "flock.move_birds",
+        "flock",
+        GEOM,
+        ("none", "parent"),
+        functools.partial(redistribute_rule, redistribute=move_birds, keep=False),
+        doc="Birds only move with d (what the flock does with merge_on_contact off).",
+    ),
+    RuleSpec("bird.up", "bird", GEOM, "none", bird_up, when=_when_bird_up),
+    RuleSpec("bird.move", "bird", GEOM, ("none", "parent", "self"), bird_move),
+    RuleSpec("flock.edited_bird", "flock", GEOM, "child", flock_edited_bird),
+)
+
+
 def install_flock_rules(g: Grammar) -> Grammar:
     """Add the flock rules, types and checks to ``g``."""
     from smartshapes.grammars.library.colour import install_colour_rules
@@ -337,79 +432,7 @@ def install_flock_rules(g: Grammar) -> Grammar:
     g.checks = g.checks.merge(FLOCK_CHECKS)
     g.internal("bird", GEOM)(_apply_bird)
 
-    def move(f: Element, d: Deformation, ctx: Context, keep: bool) -> list:
-        birds, P0, H0, S0 = flock_state(f)
-        if not birds:
-            return []
-        P = d(P0)
-        H = d.displace_vectors(P0, H0)
-        n = np.linalg.norm(H, axis=1, keepdims=True)
-        H = np.where(n > 1e-12, H / np.where(n > 1e-12, n, 1.0), H0)
-        S = S0.copy()
-        alive = np.ones(len(birds), dtype=bool)
-        if keep and not d.is_rigid():
-            pinned = np.array([b.persistent for b in birds], dtype=bool)
-            # persistent birds keep their heading and size: only their position follows d
-            H[pinned] = H0[pinned]
-            P, H, S, alive = resolve_contacts(P, H, S, float(f.params["bird_radius"]), pinned)
-        # heading changes of moved birds are set by the flock (the bird applier only moves them)
-        return _flock_terminals(f, birds, P0, P, H0, H, S0, S, alive, ctx)
-
-    @g.rule("flock", GEOM, ("none", "parent"), name="flock.merge_on_contact", priority=1)
-    def flock_merge(sym: Symbol, ctx: Context):
-        """Birds move with d; birds in contact merge (volume kept), until none touch (3.4.4.4)."""
-        out: list = []
-        for i, f in enumerate(sym.elements):
-            out += move(f, sym.deformation.row(i), ctx, True)
-        # edited as a whole inside a scene: D_up, so the scene keeps the others clear of it
-        return out + (ctx.up(sym) if sym.relation is Relation.NONE else [])
-
-    @g.rule("flock", GEOM, ("none", "parent"), name="flock.move_birds")
-    def flock_move(sym: Symbol, ctx: Context):
-        """Birds only move with d (what the flock does with merge_on_contact off)."""
-        out: list = []
-        for i, f in enumerate(sym.elements):
-            out += move(f, sym.deformation.row(i), ctx, False)
-        # edited as a whole inside a scene: D_up, so the scene keeps the others clear of it
-        return out + (ctx.up(sym) if sym.relation is Relation.NONE else [])
-
-    @g.rule("bird", GEOM, "none", name="bird.up", when=lambda s: s.element.parent is not None)
-    def bird_up(sym: Symbol, ctx: Context):
-        """A bird edited locally tells its flock (``D_up``)."""
-        return ctx.up(sym)
-
-    @g.rule("bird", GEOM, ("none", "parent", "self"), name="bird.move")
-    def bird_move(sym: Symbol, ctx: Context):
-        """``D_internal``: a bird moves (and turns) with d -- to where its flock put it, when the flock decided."""
-        if sym.data is not None and "P2" in sym.data:
-            P2, H2, S2 = sym.data["P2"], sym.data["H2"], sym.data["S2"]
-
-            def apply(elements, d):
-                for i, e in enumerate(elements):
-                    e.params["position"] = P2[i]
-                    e.params["heading"] = H2[i]
-                    e.params["size"] = float(S2[i])
-
-            return [ctx.terminal(sym.elements, sym.deformation, apply)]
-        return [ctx.internal(sym.elements, sym.deformation)]
-
-    @g.rule("flock", GEOM, "child", name="flock.edited_bird")
-    def flock_edited_bird(sym: Symbol, ctx: Context):
-        """The edited bird moves with d; birds it now touches are absorbed by it; the edit goes up to a scene."""
-        f, bird, d = sym.element, sym.emitter, sym.deformation
-        birds, P0, H0, S0 = flock_state(f)
-        i = birds.index(bird)  # type: ignore[arg-type]
-        P, H = P0.copy(), H0.copy()
-        P[i] = d(P0[i][None])[0]
-        h = d.displace_vectors(P0[i][None], H0[i][None])[0]
-        H[i] = h / np.linalg.norm(h) if np.linalg.norm(h) > 1e-12 else H0[i]
-        pinned = np.array([b.persistent for b in birds], dtype=bool)
-        pinned[i] = True
-        out: list = [Symbol((bird,), d, (f,), Relation.PARENT)]  # type: ignore[arg-type]
-        if ctx.enabled("flock.merge_on_contact"):
-            P2, H2, S2, alive = resolve_contacts(P, H, S0, float(f.params["bird_radius"]), pinned)
-            out += _flock_terminals(f, birds, P0, P2, H0, H2, S0, S2, alive, ctx, skip=i)
-        return out + ctx.up(sym)
+    g.add_rules(FLOCK_RULES)
 
     install_colour_rules(g, ignore=("flock", "bird"))
     return g
