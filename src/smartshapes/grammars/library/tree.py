@@ -92,7 +92,7 @@ from smartshapes.core.transforms import compose, rot, scale_along, trans
 from smartshapes.errors import BadInput
 from smartshapes.grammars.deformations import Affine, Deformation, Insert, RadiusChange, Sculpt, Split, Translate
 from smartshapes.grammars.geometry import branch_frames_matrix, gather, gather_scalar, segment_distance
-from smartshapes.grammars.rules import Context, Grammar
+from smartshapes.grammars.rules import Context, Grammar, RuleSpec
 from smartshapes.grammars.symbols import PHASE_TOPOLOGY, Symbol
 from smartshapes.objects.colours import BARK, FOLIAGE
 from smartshapes.objects.tree import MIN_BRANCH_LENGTH, TREE_CHECKS, derive, interpret, lsystem_tree
@@ -1037,6 +1037,254 @@ def _bend_emitter(sym: Symbol, what: str) -> Symbol:
     return Symbol((e,), Affine(B), (sym.element,), Relation.PARENT)
 
 
+def _down(sym: Symbol, ctx: Context, guard: bool) -> list:
+    """``(e, d, e) ⊕ (c, d, e)`` for the branches of ``sym``; persistent ones follow rigidly (3.4.3.5).
+
+    With ``guard`` and a motion plan of the tree, the children read the plan (held-back branches,
+    :func:`_guarded_children`); otherwise they all get d.
+    """
+    keep, pers = _persistent_split(sym)
+    out: list = []
+    if pers:
+        els, d = _sub(sym, pers)
+        t = _rigid_follow_batch(els, d, "start")
+        out.append(ctx.to_self(els, t))
+        out += ctx.down(els, t)
+    if not keep:
+        return out
+    els, d = _sub(sym, keep) if pers else (sym.elements, sym.deformation)
+    me = ctx.to_self(els, d)
+    if sym.data is not None and not pers:
+        me.data = sym.data  # the parent level already deformed these endpoints
+    out.append(me)
+    if guard and d.aligned() is None and _planned(ctx, els[0]) is not None:
+        out += _guarded_children(els, d, ctx)
+    else:
+        out += ctx.down(els, d)
+    return out
+
+
+# --- rules ------------------------------------------------------------------------------------
+def _when_tree_persistent(s: Symbol) -> bool:
+    return any(e.persistent for e in s.elements) and s.relation is Relation.PARENT
+
+
+def tree_persistent(sym: Symbol, ctx: Context):
+    """A persistent tree reached from above keeps its shape: it only follows its origin rigidly (3.4.3.5)."""
+    keep, pers = _persistent_split(sym)
+    out: list = []
+    if keep:
+        els, d = _sub(sym, keep)
+        out.append(Symbol(els, d, tuple(e.parent for e in els), Relation.PARENT))
+    els, d = _sub(sym, pers)
+    t = _rigid_follow_batch(els, d, "origin")
+    out.append(ctx.internal(els, t))
+    out += ctx.down(els, t)
+    return out
+
+
+def _when_tree_instantiate(s: Symbol) -> bool:
+    return (
+        not s.deformation.is_rigid() and any(_is_lightweight(e) for e in s.elements) and (s.relation is Relation.PARENT or s.element.parent is None)
+    )
+
+
+def tree_instantiate(sym: Symbol, ctx: Context):
+    """A lightweight tree that is bent grows its branches (its template), interpreted by this grammar."""
+    from smartshapes.grammars.interpreter import apply_terminals, interpret as _interpret
+
+    out: list = []
+    light = [i for i, e in enumerate(sym.elements) if _is_lightweight(e)]
+    rest = [i for i in range(len(sym.elements)) if i not in set(light)]
+    if rest:
+        els, d = _sub(sym, rest)
+        out.append(Symbol(els, d, tuple(e.parent for e in els), sym.relation))
+    for i in light:
+        e = sym.elements[i]
+        d = sym.deformation.row(i)
+        template = tree_template(e)
+        P = np.array([b.params[k] for b in template.descendants() if b.type == "branch" for k in ("start", "end")])
+        Q = np.vstack([P, d(P)])
+        got = neighbour_obstacles(
+            e, ctx.memo.get(MERGED, frozenset()), (Q.min(axis=0) - 1.0, Q.max(axis=0) + 1.0), ctx.memo.get(RESEEDED), ctx.memo.get(BORN)
+        )
+        if got is not None:
+            template.params["neighbours"] = got  # read by the no-intersection plan of the template's trunk
+        it = _interpret(ctx.grammar, template, d, rules_off=ctx.off)
+        apply_terminals(it.terminals)
+        trunk = template.children[0]
+        trunk.detach()
+        out.append(ctx.internal((e,), d))
+        out.append(ctx.terminal((e,), Insert([trunk]), _insert_children, phase=PHASE_TOPOLOGY))
+    return out
+
+
+def _when_tree_up(s: Symbol) -> bool:
+    return s.element.parent is not None
+
+
+def tree_up(sym: Symbol, ctx: Context):
+    """A tree edited inside a distribution tells its parent (``D_up``, Eq. 3.11)."""
+    return ctx.up(sym)
+
+
+def tree_down(sym: Symbol, ctx: Context):
+    """``(tree, d) -> (tree, d, tree) ⊕ (trunk, d, tree)``: the foot follows d, the trunk gets d (3.4.2.3)."""
+    if sym.data is not None and "origin" in sym.data:
+        O2 = sym.data["origin"]  # a distribution already placed the feet
+
+        def apply(elements, d):
+            for i, e in enumerate(elements):
+                e.params["origin"] = O2[i]
+
+        first = ctx.terminal(sym.elements, sym.deformation, apply)
+    else:
+        first = ctx.internal(sym.elements, sym.deformation)
+    return [first, *ctx.down(sym.elements, sym.deformation)]
+
+
+def tree_child(sym: Symbol, ctx: Context):
+    """The trunk was edited locally: it keeps its foot on the origin and bends as d (Eq. 3.15)."""
+    return [_bend_emitter(sym, "trunk")]
+
+
+def branch_up(sym: Symbol, ctx: Context):
+    """``R(branch, d, none): (e, d, S) -> (P(e), d, e)`` (3.4.3.4)."""
+    return ctx.up(sym)
+
+
+def branch_keep_attached(sym: Symbol, ctx: Context):
+    """``R(branch, d, child): (e, d, S) -> (S, B, e)``: B keeps S's start on e's end (Eqs. 3.14, 3.15)."""
+    return [_bend_emitter(sym, "branch")]
+
+
+def branch_no_intersection(sym: Symbol, ctx: Context):
+    """``(e, d, e) ⊕ (c, d, e)``, but no branch is pushed into another one of its tree (3.4.4.2).
+
+    The first branches the edit reaches (the edited one, or the trunk) plan the whole
+    propagation below them (:func:`_plan_motions`): a branch that ``d`` would push into any
+    branch of the tree (not only a sibling) is held back (anchored, or following its parent
+    rigidly, its subtree with it), and an edit that would push the edited branch itself into
+    another is clamped to the largest safe part (:class:`_Faded`). Deeper symbols only read
+    the plan. Whole trees moved rigidly (or by one translation each) need no plan.
+    """
+    if _planned(ctx, sym.element) is not None:
+        return _down(sym, ctx, True)
+    d = sym.deformation
+    if d.aligned() is not None or (d.is_rigid() and all(_holds_whole_tree(e) for e in sym.elements)):
+        return _down(sym, ctx, False)  # whole trees moved rigidly: nothing can newly intersect
+    plan = _plan_motions(sym.elements, d, ctx.memo.get(MERGED, frozenset()), ctx.memo.get(RESEEDED), ctx.memo.get(BORN))
+    _register_plan(ctx, plan)
+    if plan.lam >= 1.0:
+        return _down(sym, ctx, True)
+    if plan.lam <= 0.0:
+        return _down(Symbol(sym.elements, Translate(plan.shift), sym.emitters, Relation.PARENT), ctx, True)
+    out: list = []
+    for k, e in enumerate(sym.elements):
+        faded = _Faded(d, plan.shift[k], plan.lam)
+        out += _down(Symbol((e,), faded, (sym.emitters[k],), Relation.PARENT), ctx, True)
+    return out
+
+
+def branch_down(sym: Symbol, ctx: Context):
+    """``R(branch, d, parent): (e, d, S) -> (e, d, e) ⊕_{c in C(e)} (c, d, e)`` (3.4.3.4)."""
+    return _down(sym, ctx, False)
+
+
+def branch_split(sym: Symbol, ctx: Context):
+    """``D_internal``; branches the edit stretches past ``split_ratio`` rest lengths split and sprout (Fig. 3.34d)."""
+    els = sym.elements
+    d = sym.deformation
+    if sym.data is not None:
+        S, E, S2, E2 = sym.data["S"], sym.data["E"], sym.data["S2"], sym.data["E2"]
+    else:
+        S, E = _endpoints(els)
+        S2, E2 = d(S), d(E)
+    L2 = _check_lengths(els, S2, E2)
+    rest = np.array([float(e.params.get("rest_length", 0.0)) or np.inf for e in els])
+    ratio = float(ctx.option("split_ratio", SPLIT_RATIO))
+    if sym.data is not None:
+        out: list = [ctx.terminal(els, d, _set_endpoints(S, E, S2, E2, L2, _is_scale(d)))]
+    else:
+        out = [ctx.internal(els, d)]
+    long = np.flatnonzero(L2 > ratio * rest)
+    if long.size:
+        out.append(ctx.terminal(tuple(els[i] for i in long), Split(2, {"ratio": ratio}), _apply_split, phase=PHASE_TOPOLOGY))
+    return out
+
+
+def branch_internal(sym: Symbol, ctx: Context):
+    """``R(branch, d, self): D -> D_internal`` (3.4.3.3): the branch stays a cylinder (M = T R S)."""
+    S, E = _endpoints(sym.elements)
+    _check_lengths(sym.elements, sym.deformation(S), sym.deformation(E))
+    return [ctx.internal(sym.elements, sym.deformation)]
+
+
+def sculpt_as_radius(sym: Symbol, ctx: Context):
+    """A sculpt becomes a radius brush: radii grow by ``1 + delta_z / R`` at the brush centre (drag up thickens)."""
+    sc = sym.deformation
+    assert isinstance(sc, Sculpt)
+    amount = float(np.clip(sc.delta[2] / sc.radius, -0.9, 4.0))
+    return [Symbol(sym.elements, RadiusChange(sc.center, sc.radius, amount), sym.emitters, sym.relation)]
+
+
+def tree_radius_down(sym: Symbol, ctx: Context):
+    """The brush reaches the trunk and, through it, every branch."""
+    return ctx.down(sym.elements, sym.deformation)
+
+
+def tree_radius_child(sym: Symbol, ctx: Context):
+    """A trunk edited locally: its subtree is re-thinned from the trunk down."""
+    return [Symbol((sym.emitter,), sym.deformation, (sym.element,), Relation.PARENT)]
+
+
+def branch_radius_up(sym: Symbol, ctx: Context):
+    """A branch edited locally asks its parent, which bounds its radius (``D_up``)."""
+    return ctx.up(sym)
+
+
+def branch_radius_child(sym: Symbol, ctx: Context):
+    """The parent sends the brush back down to the edited child, which stays thinner than the parent."""
+    return [Symbol((sym.emitter,), sym.deformation, (sym.element,), Relation.PARENT)]
+
+
+def branch_radius_down(sym: Symbol, ctx: Context):
+    """Radius scaled (self), then the brush goes on to the children, each kept thinner than its parent."""
+    return [ctx.to_self(sym.elements, sym.deformation), *ctx.down(sym.elements, sym.deformation)]
+
+
+def branch_radius_internal(sym: Symbol, ctx: Context):
+    """``D_internal``: the new radius (clamped to the parent's, top-down)."""
+    return [ctx.internal(sym.elements, sym.deformation)]
+
+
+#: rules registered by :func:`install_tree_rules` (in this order)
+TREE_RULES = (
+    # tree (root)
+    RuleSpec("tree.persistent", "tree", GEOM, ("none", "parent"), tree_persistent, priority=3, when=_when_tree_persistent),
+    RuleSpec("tree.instantiate", "tree", GEOM, ("none", "parent"), tree_instantiate, priority=2, when=_when_tree_instantiate),
+    RuleSpec("tree.up", "tree", GEOM, "none", tree_up, priority=1, when=_when_tree_up),
+    RuleSpec("tree.down", "tree", GEOM, ("none", "parent"), tree_down),
+    RuleSpec("tree.child", "tree", GEOM, "child", tree_child),
+    # branches
+    RuleSpec("branch.up", "branch", GEOM, "none", branch_up),
+    RuleSpec("branch.keep_attached", "branch", GEOM, "child", branch_keep_attached),
+    RuleSpec("branch.no_intersection", "branch", GEOM, "parent", branch_no_intersection, priority=1),
+    RuleSpec("branch.down", "branch", GEOM, "parent", branch_down),
+    RuleSpec("branch.split_elongated", "branch", GEOM, "self", branch_split, priority=1),
+    RuleSpec("branch.internal", "branch", GEOM, "self", branch_internal),
+    # sculpt read as a radius change (Fig. 3.35c)
+    RuleSpec("tree.sculpt_as_radius", ("tree", "branch"), "sculpt", "none", sculpt_as_radius, priority=10, enabled=False),
+    # radius brush
+    RuleSpec("tree.radius_down", "tree", "radius", ("none", "parent"), tree_radius_down),
+    RuleSpec("tree.radius_child", "tree", "radius", "child", tree_radius_child),
+    RuleSpec("branch.radius_up", "branch", "radius", "none", branch_radius_up),
+    RuleSpec("branch.radius_child", "branch", "radius", "child", branch_radius_child),
+    RuleSpec("branch.radius_down", "branch", "radius", "parent", branch_radius_down),
+    RuleSpec("branch.radius_internal", "branch", "radius", "self", branch_radius_internal),
+)
+
+
 def install_tree_rules(g: Grammar) -> Grammar:
     """Add the tree rules, appliers, types and checks to ``g`` (see the module docstring)."""
     g.declare(
@@ -1060,227 +1308,7 @@ def install_tree_rules(g: Grammar) -> Grammar:
     g.internal("tree", GEOM)(_apply_tree_geometric)
     g.internal("branch", "radius")(_apply_radius)
 
-    # -- tree (root) ---------------------------------------------------------------------------
-    @g.rule(
-        "tree",
-        GEOM,
-        ("none", "parent"),
-        name="tree.persistent",
-        priority=3,
-        when=lambda s: any(e.persistent for e in s.elements) and s.relation is Relation.PARENT,
-    )
-    def tree_persistent(sym: Symbol, ctx: Context):
-        """A persistent tree reached from above keeps its shape: it only follows its origin rigidly (3.4.3.5)."""
-        keep, pers = _persistent_split(sym)
-        out: list = []
-        if keep:
-            els, d = _sub(sym, keep)
-            out.append(Symbol(els, d, tuple(e.parent for e in els), Relation.PARENT))
-        els, d = _sub(sym, pers)
-        t = _rigid_follow_batch(els, d, "origin")
-        out.append(ctx.internal(els, t))
-        out += ctx.down(els, t)
-        return out
-
-    @g.rule(
-        "tree",
-        GEOM,
-        ("none", "parent"),
-        name="tree.instantiate",
-        priority=2,
-        when=lambda s: (
-            not s.deformation.is_rigid()
-            and any(_is_lightweight(e) for e in s.elements)
-            and (s.relation is Relation.PARENT or s.element.parent is None)
-        ),
-    )
-    def tree_instantiate(sym: Symbol, ctx: Context):
-        """A lightweight tree that is bent grows its branches (its template), interpreted by this grammar."""
-        from smartshapes.grammars.interpreter import apply_terminals, interpret as _interpret
-
-        out: list = []
-        light = [i for i, e in enumerate(sym.elements) if _is_lightweight(e)]
-        rest = [i for i in range(len(sym.elements)) if i not in set(light)]
-        if rest:
-            els, d = _sub(sym, rest)
-            out.append(Symbol(els, d, tuple(e.parent for e in els), sym.relation))
-        for i in light:
-            e = sym.elements[i]
-            d = sym.deformation.row(i)
-            template = tree_template(e)
-            P = np.array([b.params[k] for b in template.descendants() if b.type == "branch" for k in ("start", "end")])
-            Q = np.vstack([P, d(P)])
-            got = neighbour_obstacles(
-                e, ctx.memo.get(MERGED, frozenset()), (Q.min(axis=0) - 1.0, Q.max(axis=0) + 1.0), ctx.memo.get(RESEEDED), ctx.memo.get(BORN)
-            )
-            if got is not None:
-                template.params["neighbours"] = got  # read by the no-intersection plan of the template's trunk
-            it = _interpret(ctx.grammar, template, d, rules_off=ctx.off)
-            apply_terminals(it.terminals)
-            trunk = template.children[0]
-            trunk.detach()
-            out.append(ctx.internal((e,), d))
-            out.append(ctx.terminal((e,), Insert([trunk]), _insert_children, phase=PHASE_TOPOLOGY))
-        return out
-
-    @g.rule("tree", GEOM, "none", name="tree.up", priority=1, when=lambda s: s.element.parent is not None)
-    def tree_up(sym: Symbol, ctx: Context):
-        """A tree edited inside a distribution tells its parent (``D_up``, Eq. 3.11)."""
-        return ctx.up(sym)
-
-    @g.rule("tree", GEOM, ("none", "parent"), name="tree.down")
-    def tree_down(sym: Symbol, ctx: Context):
-        """``(tree, d) -> (tree, d, tree) ⊕ (trunk, d, tree)``: the foot follows d, the trunk gets d (3.4.2.3)."""
-        if sym.data is not None and "origin" in sym.data:
-            O2 = sym.data["origin"]  # a distribution already placed the feet
-
-            def apply(elements, d):
-                for i, e in enumerate(elements):
-                    e.params["origin"] = O2[i]
-
-            first = ctx.terminal(sym.elements, sym.deformation, apply)
-        else:
-            first = ctx.internal(sym.elements, sym.deformation)
-        return [first, *ctx.down(sym.elements, sym.deformation)]
-
-    @g.rule("tree", GEOM, "child", name="tree.child")
-    def tree_child(sym: Symbol, ctx: Context):
-        """The trunk was edited locally: it keeps its foot on the origin and bends as d (Eq. 3.15)."""
-        return [_bend_emitter(sym, "trunk")]
-
-    # -- branches ------------------------------------------------------------------------------
-    @g.rule("branch", GEOM, "none", name="branch.up")
-    def branch_up(sym: Symbol, ctx: Context):
-        """``R(branch, d, none): (e, d, S) -> (P(e), d, e)`` (3.4.3.4)."""
-        return ctx.up(sym)
-
-    @g.rule("branch", GEOM, "child", name="branch.keep_attached")
-    def branch_keep_attached(sym: Symbol, ctx: Context):
-        """``R(branch, d, child): (e, d, S) -> (S, B, e)``: B keeps S's start on e's end (Eqs. 3.14, 3.15)."""
-        return [_bend_emitter(sym, "branch")]
-
-    def _down(sym: Symbol, ctx: Context, guard: bool):
-        keep, pers = _persistent_split(sym)
-        out: list = []
-        if pers:
-            els, d = _sub(sym, pers)
-            t = _rigid_follow_batch(els, d, "start")
-            out.append(ctx.to_self(els, t))
-            out += ctx.down(els, t)
-        if not keep:
-            return out
-        els, d = _sub(sym, keep) if pers else (sym.elements, sym.deformation)
-        me = ctx.to_self(els, d)
-        if sym.data is not None and not pers:
-            me.data = sym.data  # the parent level already deformed these endpoints
-        out.append(me)
-        if guard and d.aligned() is None and _planned(ctx, els[0]) is not None:
-            out += _guarded_children(els, d, ctx)
-        else:
-            out += ctx.down(els, d)
-        return out
-
-    @g.rule("branch", GEOM, "parent", name="branch.no_intersection", priority=1)
-    def branch_no_intersection(sym: Symbol, ctx: Context):
-        """``(e, d, e) ⊕ (c, d, e)``, but no branch is pushed into another one of its tree (3.4.4.2).
-
-        The first branches the edit reaches (the edited one, or the trunk) plan the whole
-        propagation below them (:func:`_plan_motions`): a branch that ``d`` would push into any
-        branch of the tree (not only a sibling) is held back (anchored, or following its parent
-        rigidly, its subtree with it), and an edit that would push the edited branch itself into
-        another is clamped to the largest safe part (:class:`_Faded`). Deeper symbols only read
-        the plan. Whole trees moved rigidly (or by one translation each) need no plan.
-        """
-        if _planned(ctx, sym.element) is not None:
-            return _down(sym, ctx, True)
-        d = sym.deformation
-        if d.aligned() is not None or (d.is_rigid() and all(_holds_whole_tree(e) for e in sym.elements)):
-            return _down(sym, ctx, False)  # whole trees moved rigidly: nothing can newly intersect
-        plan = _plan_motions(sym.elements, d, ctx.memo.get(MERGED, frozenset()), ctx.memo.get(RESEEDED), ctx.memo.get(BORN))
-        _register_plan(ctx, plan)
-        if plan.lam >= 1.0:
-            return _down(sym, ctx, True)
-        if plan.lam <= 0.0:
-            return _down(Symbol(sym.elements, Translate(plan.shift), sym.emitters, Relation.PARENT), ctx, True)
-        out: list = []
-        for k, e in enumerate(sym.elements):
-            faded = _Faded(d, plan.shift[k], plan.lam)
-            out += _down(Symbol((e,), faded, (sym.emitters[k],), Relation.PARENT), ctx, True)
-        return out
-
-    @g.rule("branch", GEOM, "parent", name="branch.down")
-    def branch_down(sym: Symbol, ctx: Context):
-        """``R(branch, d, parent): (e, d, S) -> (e, d, e) ⊕_{c in C(e)} (c, d, e)`` (3.4.3.4)."""
-        return _down(sym, ctx, False)
-
-    @g.rule("branch", GEOM, "self", name="branch.split_elongated", priority=1)
-    def branch_split(sym: Symbol, ctx: Context):
-        """``D_internal``; branches the edit stretches past ``split_ratio`` rest lengths split and sprout (Fig. 3.34d)."""
-        els = sym.elements
-        d = sym.deformation
-        if sym.data is not None:
-            S, E, S2, E2 = sym.data["S"], sym.data["E"], sym.data["S2"], sym.data["E2"]
-        else:
-            S, E = _endpoints(els)
-            S2, E2 = d(S), d(E)
-        L2 = _check_lengths(els, S2, E2)
-        rest = np.array([float(e.params.get("rest_length", 0.0)) or np.inf for e in els])
-        ratio = float(ctx.option("split_ratio", SPLIT_RATIO))
-        if sym.data is not None:
-            out: list = [ctx.terminal(els, d, _set_endpoints(S, E, S2, E2, L2, _is_scale(d)))]
-        else:
-            out = [ctx.internal(els, d)]
-        long = np.flatnonzero(L2 > ratio * rest)
-        if long.size:
-            out.append(ctx.terminal(tuple(els[i] for i in long), Split(2, {"ratio": ratio}), _apply_split, phase=PHASE_TOPOLOGY))
-        return out
-
-    @g.rule("branch", GEOM, "self", name="branch.internal")
-    def branch_internal(sym: Symbol, ctx: Context):
-        """``R(branch, d, self): D -> D_internal`` (3.4.3.3): the branch stays a cylinder (M = T R S)."""
-        S, E = _endpoints(sym.elements)
-        _check_lengths(sym.elements, sym.deformation(S), sym.deformation(E))
-        return [ctx.internal(sym.elements, sym.deformation)]
-
-    # -- sculpt read as a radius change (Fig. 3.35c) -----------------------------------------
-    @g.rule(("tree", "branch"), "sculpt", "none", name="tree.sculpt_as_radius", enabled=False, priority=10)
-    def sculpt_as_radius(sym: Symbol, ctx: Context):
-        """A sculpt becomes a radius brush: radii grow by ``1 + delta_z / R`` at the brush centre (drag up thickens)."""
-        sc = sym.deformation
-        assert isinstance(sc, Sculpt)
-        amount = float(np.clip(sc.delta[2] / sc.radius, -0.9, 4.0))
-        return [Symbol(sym.elements, RadiusChange(sc.center, sc.radius, amount), sym.emitters, sym.relation)]
-
-    # -- radius brush ------------------------------------------------------------------------
-    @g.rule("tree", "radius", ("none", "parent"), name="tree.radius_down")
-    def tree_radius_down(sym: Symbol, ctx: Context):
-        """The brush reaches the trunk and, through it, every branch."""
-        return ctx.down(sym.elements, sym.deformation)
-
-    @g.rule("tree", "radius", "child", name="tree.radius_child")
-    def tree_radius_child(sym: Symbol, ctx: Context):
-        """A trunk edited locally: its subtree is re-thinned from the trunk down."""
-        return [Symbol((sym.emitter,), sym.deformation, (sym.element,), Relation.PARENT)]
-
-    @g.rule("branch", "radius", "none", name="branch.radius_up")
-    def branch_radius_up(sym: Symbol, ctx: Context):
-        """A branch edited locally asks its parent, which bounds its radius (``D_up``)."""
-        return ctx.up(sym)
-
-    @g.rule("branch", "radius", "child", name="branch.radius_child")
-    def branch_radius_child(sym: Symbol, ctx: Context):
-        """The parent sends the brush back down to the edited child, which stays thinner than the parent."""
-        return [Symbol((sym.emitter,), sym.deformation, (sym.element,), Relation.PARENT)]
-
-    @g.rule("branch", "radius", "parent", name="branch.radius_down")
-    def branch_radius_down(sym: Symbol, ctx: Context):
-        """Radius scaled (self), then the brush goes on to the children, each kept thinner than its parent."""
-        return [ctx.to_self(sym.elements, sym.deformation), *ctx.down(sym.elements, sym.deformation)]
-
-    @g.rule("branch", "radius", "self", name="branch.radius_internal")
-    def branch_radius_internal(sym: Symbol, ctx: Context):
-        """``D_internal``: the new radius (clamped to the parent's, top-down)."""
-        return [ctx.internal(sym.elements, sym.deformation)]
+    g.add_rules(TREE_RULES)
 
     from smartshapes.grammars.library.colour import install_colour_rules
 
