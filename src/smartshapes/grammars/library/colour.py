@@ -21,7 +21,7 @@ import numpy as np
 from smartshapes.core.coherency import CoherencyChecks
 from smartshapes.core.element import Element, Relation
 from smartshapes.grammars.deformations import Colour
-from smartshapes.grammars.rules import Context, Grammar
+from smartshapes.grammars.rules import Context, Grammar, RuleSpec
 from smartshapes.grammars.symbols import Symbol
 from smartshapes.objects.colours import BARK, FOLIAGE
 
@@ -81,74 +81,106 @@ def _apply_foliage(elements: list[Element], d: Colour) -> None:
         e.params["foliage"] = new[i]
 
 
+# --- rules ------------------------------------------------------------------------------------
+def paint_foliage(sym: Symbol, ctx: Context):
+    """A stroke on a tree recolours its foliage only (3.4.4.5); persistent trees reached from above keep theirs."""
+    els = [e for e in sym.elements if not (e.persistent and sym.relation is Relation.PARENT)]
+    return [ctx.internal(els, sym.deformation)] if els else []
+
+
+def paint_up(sym: Symbol, ctx: Context):
+    """A stroke on a branch climbs to its tree (``D_up``): the bark never changes."""
+    return ctx.up(sym)
+
+
+def paint_ignore(sym: Symbol, ctx: Context):
+    """Branches (bark) are never painted."""
+    return []
+
+
+def ignored(sym: Symbol, ctx: Context) -> list:
+    """``D' = ∅``: the element ignores this kind of deformation (``<type>.paint_ignore``, ``<type>.radius_ignore``)."""
+    return []
+
+
+#: paint rules of trees and branches, registered once by :func:`install_colour_rules`
+TREE_PAINT_RULES = (
+    RuleSpec("tree.paint_foliage", "tree", "color", ("none", "parent", "child"), paint_foliage),
+    RuleSpec("branch.paint_up", "branch", "color", ("none", "child"), paint_up),
+    RuleSpec("branch.paint_ignore", "branch", "color", ("parent", "self"), paint_ignore),
+)
+
+
+def forest_paint(sym: Symbol, ctx: Context):
+    """A stroke on a forest reaches the trees under the brush, as one batch."""
+    d = sym.deformation
+    assert isinstance(d, Colour)
+    kids = [c for f in sym.elements for c in f._children if c.type == "tree"]  # noqa: SLF001
+    if not kids:
+        return []
+    lo, hi = d.support()
+    C = crown_centres(kids)
+    near = np.flatnonzero(np.all((C >= lo - 1e-9) & (C <= hi + 1e-9), axis=1))
+    if not near.size:
+        return []
+    hit = tuple(kids[i] for i in near)
+    return [Symbol(hit, d, tuple(c.parent for c in hit), Relation.PARENT)]
+
+
+def forest_paint_child(sym: Symbol, ctx: Context):
+    """A stroke on one tree of a forest stays on that tree."""
+    return []
+
+
+#: paint rules of a forest (``install_colour_rules(g, forest=True)``)
+FOREST_PAINT_RULES = (
+    RuleSpec("forest.paint", "forest", "color", ("none", "parent"), forest_paint),
+    RuleSpec("forest.paint_child", "forest", "color", "child", forest_paint_child),
+)
+
+
+def forest_radius(sym: Symbol, ctx: Context):
+    """A radius brush on a forest reaches the trees that have grown branches, under the brush."""
+    d = sym.deformation
+    kids = [c for f in sym.elements for c in f._children if c.type == "tree" and c._children]  # noqa: SLF001
+    if not kids:
+        return []
+    lo, hi = d.support()  # type: ignore[misc]
+    C = crown_centres(kids)
+    near = [kids[i] for i in np.flatnonzero(np.all((C >= lo - 1e-9) & (C <= hi + 1e-9), axis=1))]
+    return [Symbol(tuple(near), d, tuple(c.parent for c in near), Relation.PARENT)] if near else []
+
+
+def forest_radius_child(sym: Symbol, ctx: Context):
+    """A radius brush on one tree stays on that tree."""
+    return []
+
+
+#: radius-brush rules of a forest (``install_colour_rules(g, forest=True)``)
+FOREST_RADIUS_RULES = (
+    RuleSpec("forest.radius", "forest", "radius", ("none", "parent"), forest_radius),
+    RuleSpec("forest.radius_child", "forest", "radius", "child", forest_radius_child),
+)
+
+
 def install_colour_rules(g: Grammar, *, forest: bool = False, ignore: tuple[str, ...] = ()) -> Grammar:
     """Add the paint rules for trees (and forests, and ``ignore``-d types) to ``g``; returns ``g``."""
     if "tree.paint_foliage" not in g.rule_names():
         g.checks = g.checks.merge(COLOUR_CHECKS)
         g.internal("tree", "color")(_apply_foliage)  # type: ignore[arg-type]
 
-        @g.rule("tree", "color", ("none", "parent", "child"), name="tree.paint_foliage")
-        def paint_foliage(sym: Symbol, ctx: Context):
-            """A stroke on a tree recolours its foliage only (3.4.4.5); persistent trees reached from above keep theirs."""
-            els = [e for e in sym.elements if not (e.persistent and sym.relation is Relation.PARENT)]
-            return [ctx.internal(els, sym.deformation)] if els else []
-
-        @g.rule("branch", "color", ("none", "child"), name="branch.paint_up")
-        def paint_up(sym: Symbol, ctx: Context):
-            """A stroke on a branch climbs to its tree (``D_up``): the bark never changes."""
-            return ctx.up(sym)
-
-        @g.rule("branch", "color", ("parent", "self"), name="branch.paint_ignore")
-        def paint_ignore(sym: Symbol, ctx: Context):
-            """Branches (bark) are never painted."""
-            return []
+        g.add_rules(TREE_PAINT_RULES)
 
     if forest and "forest.paint" not in g.rule_names():
-
-        @g.rule("forest", "color", ("none", "parent"), name="forest.paint")
-        def forest_paint(sym: Symbol, ctx: Context):
-            """A stroke on a forest reaches the trees under the brush, as one batch."""
-            d = sym.deformation
-            assert isinstance(d, Colour)
-            kids = [c for f in sym.elements for c in f._children if c.type == "tree"]  # noqa: SLF001
-            if not kids:
-                return []
-            lo, hi = d.support()
-            C = crown_centres(kids)
-            near = np.flatnonzero(np.all((C >= lo - 1e-9) & (C <= hi + 1e-9), axis=1))
-            if not near.size:
-                return []
-            hit = tuple(kids[i] for i in near)
-            return [Symbol(hit, d, tuple(c.parent for c in hit), Relation.PARENT)]
-
-        @g.rule("forest", "color", "child", name="forest.paint_child")
-        def forest_paint_child(sym: Symbol, ctx: Context):
-            """A stroke on one tree of a forest stays on that tree."""
-            return []
+        g.add_rules(FOREST_PAINT_RULES)
 
     for t in ignore:
         for kind, what in (("color", "paint strokes"), ("radius", "radius brushes")):
             name = f"{t}.{'paint' if kind == 'color' else 'radius'}_ignore"
             if name not in g.rule_names():
-                g.rule(t, kind, "any", name=name, doc=f"{t} elements ignore {what}")(lambda sym, ctx: [])
+                g.add_rules([RuleSpec(name, t, kind, "any", ignored, doc=f"{t} elements ignore {what}")])
     if forest and "forest.radius" not in g.rule_names():
-
-        @g.rule("forest", "radius", ("none", "parent"), name="forest.radius")
-        def forest_radius(sym: Symbol, ctx: Context):
-            """A radius brush on a forest reaches the trees that have grown branches, under the brush."""
-            d = sym.deformation
-            kids = [c for f in sym.elements for c in f._children if c.type == "tree" and c._children]  # noqa: SLF001
-            if not kids:
-                return []
-            lo, hi = d.support()  # type: ignore[misc]
-            C = crown_centres(kids)
-            near = [kids[i] for i in np.flatnonzero(np.all((C >= lo - 1e-9) & (C <= hi + 1e-9), axis=1))]
-            return [Symbol(tuple(near), d, tuple(c.parent for c in near), Relation.PARENT)] if near else []
-
-        @g.rule("forest", "radius", "child", name="forest.radius_child")
-        def forest_radius_child(sym: Symbol, ctx: Context):
-            """A radius brush on one tree stays on that tree."""
-            return []
+        g.add_rules(FOREST_RADIUS_RULES)
 
     return g
 
