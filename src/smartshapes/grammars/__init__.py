@@ -47,7 +47,7 @@ from smartshapes.grammars.faithfulness import Faithfulness
 from smartshapes.grammars.interpreter import EditResult, Interpretation, RuleCycle, apply_terminals, deform, interpret, naive_deform
 from smartshapes.grammars.library import GRAMMARS, get_grammar, grammar_for
 from smartshapes.grammars.persistence import rigid_follow, set_persistent
-from smartshapes.grammars.rules import Context, Grammar, Rule
+from smartshapes.grammars.rules import Context, Grammar, Rule, RuleSpec
 from smartshapes.grammars.session import EditRecord, EditSession
 from smartshapes.grammars.storage import load_object, save_object
 from smartshapes.grammars.symbols import Symbol, Terminal
@@ -55,6 +55,7 @@ from smartshapes.grammars.symbols import Symbol, Terminal
 __all__ = [
     "Grammar",
     "Rule",
+    "RuleSpec",
     "Context",
     "Symbol",
     "Terminal",

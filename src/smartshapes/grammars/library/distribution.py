@@ -369,7 +369,7 @@ class Redistribute(Protocol):
     With ``keep`` the density is kept (merges, insertions); without, the elements only move.
     """
 
-    def __call__(self, element: Element, d: Deformation, ctx: Context, *, keep: bool = True) -> list: ...
+    def __call__(self, element: Element, d: Deformation, ctx: Context, /, *, keep: bool = True) -> list: ...
 
 
 def boundary_3d(e: Element) -> np.ndarray:

@@ -29,15 +29,29 @@ Checks (:data:`SCENE_CHECKS`): ``scene.trees_clear`` and ``scene.birds_clear``, 
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from smartshapes.core.coherency import CoherencyChecks
 from smartshapes.core.element import Element, Relation
 from smartshapes.grammars.deformations import Deformation
-from smartshapes.grammars.rules import Context, Grammar
+from smartshapes.grammars.library.distribution import redistribute_rule
+from smartshapes.grammars.library.forest import _redistribute as forest_redistribute
+from smartshapes.grammars.rules import Context, Grammar, RuleSpec
 from smartshapes.grammars.symbols import PHASE_SETTLE, Symbol
 
-__all__ = ["scene_grammar", "SCENE_CHECKS", "grow_rectangles", "settle_scene", "crown_radius"]
+__all__ = [
+    "scene_grammar",
+    "SCENE_CHECKS",
+    "SCENE_RULES",
+    "scene_forward",
+    "scene_settle",
+    "scene_paint",
+    "grow_rectangles",
+    "settle_scene",
+    "crown_radius",
+]
 
 GEOM = "geometric"
 #: a tree's crown, for birds, is a cylinder of radius CROWN * height around its trunk
@@ -242,6 +256,53 @@ def _lift_heights(P: np.ndarray, rb: np.ndarray, rects, tops, TXY, TR, TT) -> np
     return z
 
 
+# --- rules ------------------------------------------------------------------------------------
+def _settle(elements: list[Element], d: Deformation) -> None:
+    """Settling terminal: each scene settles after the edit (:func:`settle_scene`)."""
+    for s in elements:
+        settle_scene(s, d)
+
+
+def _moved_by_scene(s: Symbol) -> bool:
+    return s.emitter is not None and s.emitter.type == "scene" and not s.element.persistent
+
+
+def scene_forward(sym: Symbol, ctx: Context) -> list:
+    """``⊕ (child, d, scene)`` for every child, then the settle terminal (no interpenetration)."""
+    return [*ctx.down(sym.elements, sym.deformation), ctx.terminal(sym.elements, sym.deformation, _settle, phase=PHASE_SETTLE)]
+
+
+def scene_settle(sym: Symbol, ctx: Context) -> list:
+    """An element edited locally somewhere below: once it has changed, the scene settles around it."""
+    return [ctx.terminal(sym.elements, sym.deformation, _settle, phase=PHASE_SETTLE)]
+
+
+def scene_paint(sym: Symbol, ctx: Context) -> list:
+    """A paint stroke or radius brush is forwarded to every child (only trees take them)."""
+    if sym.relation is Relation.CHILD:
+        return []
+    return ctx.down(sym.elements, sym.deformation)
+
+
+#: the scene's own rules, registered by :func:`scene_grammar` after the forest, village and flock rules
+SCENE_RULES = (
+    RuleSpec(
+        "scene.forest_moves",
+        "forest",
+        GEOM,
+        "parent",
+        # the forest's move-only redistribution (reached from the scene: no D_up)
+        functools.partial(redistribute_rule, redistribute=forest_redistribute, keep=False),
+        priority=2,
+        when=_moved_by_scene,
+        doc="In a scene the forest's trees only move with d: the scene's settle does the collapse and split once, knowing the houses.",
+    ),
+    RuleSpec("scene.forward", "scene", GEOM, ("none", "parent"), scene_forward),
+    RuleSpec("scene.settle", "scene", GEOM, "child", scene_settle),
+    RuleSpec("scene.paint", "scene", ("color", "radius"), ("none", "parent", "child"), scene_paint),
+)
+
+
 def scene_grammar() -> Grammar:
     """The scene grammar of thesis 3.4.4.6 (see the module docstring)."""
     from smartshapes.grammars.library.flock import install_flock_rules
@@ -258,46 +319,7 @@ def scene_grammar() -> Grammar:
     install_flock_rules(g)
     g.declare("scene", doc="the root of a scene: a forest, a village and a flock")
     g.checks = g.checks.merge(SCENE_CHECKS)
-
-    def _settle(els, d):
-        for s in els:
-            settle_scene(s, d)
-
-    @g.rule(
-        "forest",
-        GEOM,
-        "parent",
-        name="scene.forest_moves",
-        priority=2,
-        when=lambda s: s.emitter is not None and s.emitter.type == "scene" and not s.element.persistent,
-    )
-    def scene_forest_moves(sym: Symbol, ctx: Context):
-        """In a scene the forest's trees only move with d: the scene's settle does the collapse and split once, knowing the houses."""
-        from smartshapes.grammars.library.forest import _redistribute
-
-        out: list = []
-        for i, f in enumerate(sym.elements):
-            out += _redistribute(f, sym.deformation.row(i), ctx, keep=False)
-        return out
-
-    @g.rule("scene", GEOM, ("none", "parent"), name="scene.forward")
-    def scene_forward(sym: Symbol, ctx: Context):
-        """``⊕ (child, d, scene)`` for every child, then the settle terminal (no interpenetration)."""
-        return [*ctx.down(sym.elements, sym.deformation), ctx.terminal(sym.elements, sym.deformation, _settle, phase=PHASE_SETTLE)]
-
-    @g.rule("scene", GEOM, "child", name="scene.settle")
-    def scene_settle(sym: Symbol, ctx: Context):
-        """An element edited locally somewhere below: once it has changed, the scene settles around it."""
-        return [ctx.terminal(sym.elements, sym.deformation, _settle, phase=PHASE_SETTLE)]
-
-    @g.rule("scene", ("color", "radius"), ("none", "parent", "child"), name="scene.paint")
-    def scene_paint(sym: Symbol, ctx: Context):
-        """A paint stroke or radius brush is forwarded to every child (only trees take them)."""
-        if sym.relation is Relation.CHILD:
-            return []
-        return ctx.down(sym.elements, sym.deformation)
-
-    return g
+    return g.add_rules(SCENE_RULES)
 
 
 # --- coherency ---------------------------------------------------------------------------------
