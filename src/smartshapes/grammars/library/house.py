@@ -481,6 +481,18 @@ HOUSE_RULES = (
 )
 
 
+def naive_floor(elements: list[Element], d: Deformation) -> None:
+    """The naive deformation of a storey: its footprint corners (m) follow d, its z0 the mean of theirs."""
+    if not d.geometric:
+        return
+    for f in elements:
+        C0 = np.asarray(f.params["corners"])
+        C = np.column_stack([C0, np.full(len(C0), float(f.params["z0"]))])
+        q = d(C)
+        f.params["corners"] = q[:, :2]
+        f.params["z0"] = float(q[:, 2].mean())
+
+
 def install_house_rules(g: Grammar) -> Grammar:
     """Add the house rules, types and checks to ``g``."""
     from smartshapes.grammars.library.colour import install_colour_rules
@@ -518,17 +530,7 @@ def install_house_rules(g: Grammar) -> Grammar:
 
     install_colour_rules(g, ignore=("house", "floor", "wall", "window", "roof"))
 
-    @g.naive("floor")
-    def naive_floor(elements: list[Element], d: Deformation) -> None:
-        if not d.geometric:
-            return
-        for f in elements:
-            C0 = np.asarray(f.params["corners"])
-            C = np.column_stack([C0, np.full(len(C0), float(f.params["z0"]))])
-            q = d(C)
-            f.params["corners"] = q[:, :2]
-            f.params["z0"] = float(q[:, 2].mean())
-
+    g.naive("floor")(naive_floor)
     return g
 
 
