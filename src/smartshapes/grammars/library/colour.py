@@ -82,18 +82,18 @@ def _apply_foliage(elements: list[Element], d: Colour) -> None:
 
 
 # --- rules ------------------------------------------------------------------------------------
-def paint_foliage(sym: Symbol, ctx: Context):
+def paint_foliage(sym: Symbol, ctx: Context) -> list:
     """A stroke on a tree recolours its foliage only (3.4.4.5); persistent trees reached from above keep theirs."""
     els = [e for e in sym.elements if not (e.persistent and sym.relation is Relation.PARENT)]
     return [ctx.internal(els, sym.deformation)] if els else []
 
 
-def paint_up(sym: Symbol, ctx: Context):
+def paint_up(sym: Symbol, ctx: Context) -> list:
     """A stroke on a branch climbs to its tree (``D_up``): the bark never changes."""
     return ctx.up(sym)
 
 
-def paint_ignore(sym: Symbol, ctx: Context):
+def paint_ignore(sym: Symbol, ctx: Context) -> list:
     """Branches (bark) are never painted."""
     return []
 
@@ -111,7 +111,7 @@ TREE_PAINT_RULES = (
 )
 
 
-def forest_paint(sym: Symbol, ctx: Context):
+def forest_paint(sym: Symbol, ctx: Context) -> list:
     """A stroke on a forest reaches the trees under the brush, as one batch."""
     d = sym.deformation
     assert isinstance(d, Colour)
@@ -127,7 +127,7 @@ def forest_paint(sym: Symbol, ctx: Context):
     return [Symbol(hit, d, tuple(c.parent for c in hit), Relation.PARENT)]
 
 
-def forest_paint_child(sym: Symbol, ctx: Context):
+def forest_paint_child(sym: Symbol, ctx: Context) -> list:
     """A stroke on one tree of a forest stays on that tree."""
     return []
 
@@ -139,7 +139,7 @@ FOREST_PAINT_RULES = (
 )
 
 
-def forest_radius(sym: Symbol, ctx: Context):
+def forest_radius(sym: Symbol, ctx: Context) -> list:
     """A radius brush on a forest reaches the trees that have grown branches, under the brush."""
     d = sym.deformation
     kids = [c for f in sym.elements for c in f._children if c.type == "tree" and c._children]  # noqa: SLF001
@@ -151,7 +151,7 @@ def forest_radius(sym: Symbol, ctx: Context):
     return [Symbol(tuple(near), d, tuple(c.parent for c in near), Relation.PARENT)] if near else []
 
 
-def forest_radius_child(sym: Symbol, ctx: Context):
+def forest_radius_child(sym: Symbol, ctx: Context) -> list:
     """A radius brush on one tree stays on that tree."""
     return []
 

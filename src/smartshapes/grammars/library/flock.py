@@ -360,12 +360,12 @@ def _when_bird_up(s: Symbol) -> bool:
     return s.element.parent is not None
 
 
-def bird_up(sym: Symbol, ctx: Context):
+def bird_up(sym: Symbol, ctx: Context) -> list:
     """A bird edited locally tells its flock (``D_up``)."""
     return ctx.up(sym)
 
 
-def bird_move(sym: Symbol, ctx: Context):
+def bird_move(sym: Symbol, ctx: Context) -> list:
     """``D_internal``: a bird moves (and turns) with d -- to where its flock put it, when the flock decided."""
     if sym.data is not None and "P2" in sym.data:
         P2, H2, S2 = sym.data["P2"], sym.data["H2"], sym.data["S2"]
@@ -380,7 +380,7 @@ def bird_move(sym: Symbol, ctx: Context):
     return [ctx.internal(sym.elements, sym.deformation)]
 
 
-def flock_edited_bird(sym: Symbol, ctx: Context):
+def flock_edited_bird(sym: Symbol, ctx: Context) -> list:
     """The edited bird moves with d; birds it now touches are absorbed by it; the edit goes up to a scene."""
     f, bird, d = sym.element, sym.emitter, sym.deformation
     birds, P0, H0, S0 = flock_state(f)

@@ -222,7 +222,7 @@ def _when_house_persistent(s: Symbol) -> bool:
     return any(e.persistent for e in s.elements)
 
 
-def house_persistent(sym: Symbol, ctx: Context):
+def house_persistent(sym: Symbol, ctx: Context) -> list:
     """A persistent house reached from above keeps its shape and follows its ground centre rigidly."""
     out: list = []
     for i, h in enumerate(sym.elements):
@@ -234,7 +234,7 @@ def house_persistent(sym: Symbol, ctx: Context):
     return out
 
 
-def house_reshape(sym: Symbol, ctx: Context):
+def house_reshape(sym: Symbol, ctx: Context) -> list:
     """The closest coherent house: slide and turn on the ground, extrude sides, scale the last floor."""
     out: list = []
     for i, h in enumerate(sym.elements):
@@ -248,7 +248,7 @@ def house_reshape(sym: Symbol, ctx: Context):
     return out
 
 
-def roof_up(sym: Symbol, ctx: Context):
+def roof_up(sym: Symbol, ctx: Context) -> list:
     """A roof drag goes to the house (``D_up``)."""
     return ctx.up(sym)
 
@@ -257,7 +257,7 @@ def _when_house_roof_drag(s: Symbol) -> bool:
     return s.emitter is not None and s.emitter.type == "roof"
 
 
-def house_roof_drag(sym: Symbol, ctx: Context):
+def house_roof_drag(sym: Symbol, ctx: Context) -> list:
     """A vertical roof drag becomes a vertical house scale about the ground (3.4.4.3)."""
     h = sym.element
     lay = read_layout(h)
@@ -268,7 +268,7 @@ def house_roof_drag(sym: Symbol, ctx: Context):
     return [Symbol((h,), Scale([1.0, 1.0, s], lay.origin), (h,), Relation.SELF)]
 
 
-def house_scale_last_floor(sym: Symbol, ctx: Context):
+def house_scale_last_floor(sym: Symbol, ctx: Context) -> list:
     """A house scaling is interpreted as a scaling of the last floor, which may split or merge (3.4.4.3)."""
     h = sym.element
     lay = read_layout(h)
@@ -276,7 +276,7 @@ def house_scale_last_floor(sym: Symbol, ctx: Context):
     return [_terminal(ctx, h, _change_floor(h, lay, len(lay.heights) - 1, dz), sym.deformation)]
 
 
-def floor_up(sym: Symbol, ctx: Context):
+def floor_up(sym: Symbol, ctx: Context) -> list:
     """A floor drag goes to the house (``D_up``)."""
     return ctx.up(sym)
 
@@ -285,7 +285,7 @@ def _when_house_floor_drag(s: Symbol) -> bool:
     return s.emitter is not None and s.emitter.type == "floor"
 
 
-def house_floor_drag(sym: Symbol, ctx: Context):
+def house_floor_drag(sym: Symbol, ctx: Context) -> list:
     """A floor dragged up or down changes its own height; the floors above and the roof follow."""
     h, f = sym.element, sym.emitter
     lay = read_layout(h)
@@ -294,12 +294,12 @@ def house_floor_drag(sym: Symbol, ctx: Context):
     return [_terminal(ctx, h, _change_floor(h, lay, lay.floor_ids.index(f.id), dz), sym.deformation)]
 
 
-def wall_up(sym: Symbol, ctx: Context):
+def wall_up(sym: Symbol, ctx: Context) -> list:
     """A wall drag goes to its floor (``D_up``)."""
     return ctx.up(sym)
 
 
-def floor_wall_drag(sym: Symbol, ctx: Context):
+def floor_wall_drag(sym: Symbol, ctx: Context) -> list:
     """A wall translation is a horizontal extrusion of that side: ``(house, extrude(k, s), floor)``."""
     f, w = sym.element, sym.emitter
     k = int(w.id.rsplit(".w", 1)[-1]) if ".w" in w.id else [c for c in f.children if c.type == "wall"].index(w)
@@ -311,7 +311,7 @@ def floor_wall_drag(sym: Symbol, ctx: Context):
     return [Symbol((f.parent,), Extrude(k, s), (f,), Relation.CHILD)] if f.parent is not None else []
 
 
-def house_extrude(sym: Symbol, ctx: Context):
+def house_extrude(sym: Symbol, ctx: Context) -> list:
     """Wall ``j`` of the footprint moves out (clamped); the extrusion goes down to every floor and to the roof."""
     h = sym.element
     d = sym.deformation
@@ -343,7 +343,7 @@ def house_extrude(sym: Symbol, ctx: Context):
     return out
 
 
-def floor_extrude(sym: Symbol, ctx: Context):
+def floor_extrude(sym: Symbol, ctx: Context) -> list:
     """Corners ``j`` and ``j + 1`` of the floor move with the wall; walls ``j - 1``, ``j``, ``j + 1`` get the extrusion."""
     d = sym.deformation
     j, amount = int(d.side), float(d.amount)  # type: ignore[attr-defined]
@@ -369,7 +369,7 @@ def floor_extrude(sym: Symbol, ctx: Context):
     return out
 
 
-def wall_extrude(sym: Symbol, ctx: Context):
+def wall_extrude(sym: Symbol, ctx: Context) -> list:
     """The dragged wall translates and its windows follow; its two neighbours lengthen or shorten, their windows stay put."""
     d = sym.deformation
     j, amount = int(d.side), float(d.amount)  # type: ignore[attr-defined]
@@ -396,7 +396,7 @@ def wall_extrude(sym: Symbol, ctx: Context):
     return out
 
 
-def window_follow(sym: Symbol, ctx: Context):
+def window_follow(sym: Symbol, ctx: Context) -> list:
     """A window follows its wall's motion (its place along the wall unchanged)."""
     out: list = []
     for win in sym.elements:
@@ -410,7 +410,7 @@ def window_follow(sym: Symbol, ctx: Context):
     return out
 
 
-def window_refit(sym: Symbol, ctx: Context):
+def window_refit(sym: Symbol, ctx: Context) -> list:
     """Its wall changed length: the window keeps its place along it, pushed back inside if the wall got too short."""
     C2, z0, hgt = sym.data["corners"], sym.data["z0"], sym.data["height"]
     k = len(C2)
@@ -429,7 +429,7 @@ def window_refit(sym: Symbol, ctx: Context):
     return out
 
 
-def roof_refit(sym: Symbol, ctx: Context):
+def roof_refit(sym: Symbol, ctx: Context) -> list:
     """The roof is re-generated on the extruded footprint (bilateral rules, 3.4.4.3)."""
     params = sym.data["roof"]
 
@@ -440,7 +440,7 @@ def roof_refit(sym: Symbol, ctx: Context):
     return [ctx.terminal(sym.elements, sym.deformation, apply)]
 
 
-def window_slide(sym: Symbol, ctx: Context):
+def window_slide(sym: Symbol, ctx: Context) -> list:
     """A window slides along its wall and stays inside it (its floor and wall are unchanged)."""
     out: list = []
     for win in sym.elements:

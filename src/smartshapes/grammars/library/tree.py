@@ -1069,7 +1069,7 @@ def _when_tree_persistent(s: Symbol) -> bool:
     return any(e.persistent for e in s.elements) and s.relation is Relation.PARENT
 
 
-def tree_persistent(sym: Symbol, ctx: Context):
+def tree_persistent(sym: Symbol, ctx: Context) -> list:
     """A persistent tree reached from above keeps its shape: it only follows its origin rigidly (3.4.3.5)."""
     keep, pers = _persistent_split(sym)
     out: list = []
@@ -1089,7 +1089,7 @@ def _when_tree_instantiate(s: Symbol) -> bool:
     )
 
 
-def tree_instantiate(sym: Symbol, ctx: Context):
+def tree_instantiate(sym: Symbol, ctx: Context) -> list:
     """A lightweight tree that is bent grows its branches (its template), interpreted by this grammar."""
     from smartshapes.grammars.interpreter import apply_terminals, interpret as _interpret
 
@@ -1123,12 +1123,12 @@ def _when_tree_up(s: Symbol) -> bool:
     return s.element.parent is not None
 
 
-def tree_up(sym: Symbol, ctx: Context):
+def tree_up(sym: Symbol, ctx: Context) -> list:
     """A tree edited inside a distribution tells its parent (``D_up``, Eq. 3.11)."""
     return ctx.up(sym)
 
 
-def tree_down(sym: Symbol, ctx: Context):
+def tree_down(sym: Symbol, ctx: Context) -> list:
     """``(tree, d) -> (tree, d, tree) ⊕ (trunk, d, tree)``: the foot follows d, the trunk gets d (3.4.2.3)."""
     if sym.data is not None and "origin" in sym.data:
         O2 = sym.data["origin"]  # a distribution already placed the feet
@@ -1143,22 +1143,22 @@ def tree_down(sym: Symbol, ctx: Context):
     return [first, *ctx.down(sym.elements, sym.deformation)]
 
 
-def tree_child(sym: Symbol, ctx: Context):
+def tree_child(sym: Symbol, ctx: Context) -> list:
     """The trunk was edited locally: it keeps its foot on the origin and bends as d (Eq. 3.15)."""
     return [_bend_emitter(sym, "trunk")]
 
 
-def branch_up(sym: Symbol, ctx: Context):
+def branch_up(sym: Symbol, ctx: Context) -> list:
     """``R(branch, d, none): (e, d, S) -> (P(e), d, e)`` (3.4.3.4)."""
     return ctx.up(sym)
 
 
-def branch_keep_attached(sym: Symbol, ctx: Context):
+def branch_keep_attached(sym: Symbol, ctx: Context) -> list:
     """``R(branch, d, child): (e, d, S) -> (S, B, e)``: B keeps S's start on e's end (Eqs. 3.14, 3.15)."""
     return [_bend_emitter(sym, "branch")]
 
 
-def branch_no_intersection(sym: Symbol, ctx: Context):
+def branch_no_intersection(sym: Symbol, ctx: Context) -> list:
     """``(e, d, e) ⊕ (c, d, e)``, but no branch is pushed into another one of its tree (3.4.4.2).
 
     The first branches the edit reaches (the edited one, or the trunk) plan the whole
@@ -1186,12 +1186,12 @@ def branch_no_intersection(sym: Symbol, ctx: Context):
     return out
 
 
-def branch_down(sym: Symbol, ctx: Context):
+def branch_down(sym: Symbol, ctx: Context) -> list:
     """``R(branch, d, parent): (e, d, S) -> (e, d, e) ⊕_{c in C(e)} (c, d, e)`` (3.4.3.4)."""
     return _down(sym, ctx, False)
 
 
-def branch_split(sym: Symbol, ctx: Context):
+def branch_split(sym: Symbol, ctx: Context) -> list:
     """``D_internal``; branches the edit stretches past ``split_ratio`` rest lengths split and sprout (Fig. 3.34d)."""
     els = sym.elements
     d = sym.deformation
@@ -1213,14 +1213,14 @@ def branch_split(sym: Symbol, ctx: Context):
     return out
 
 
-def branch_internal(sym: Symbol, ctx: Context):
+def branch_internal(sym: Symbol, ctx: Context) -> list:
     """``R(branch, d, self): D -> D_internal`` (3.4.3.3): the branch stays a cylinder (M = T R S)."""
     S, E = _endpoints(sym.elements)
     _check_lengths(sym.elements, sym.deformation(S), sym.deformation(E))
     return [ctx.internal(sym.elements, sym.deformation)]
 
 
-def sculpt_as_radius(sym: Symbol, ctx: Context):
+def sculpt_as_radius(sym: Symbol, ctx: Context) -> list:
     """A sculpt becomes a radius brush: radii grow by ``1 + delta_z / R`` at the brush centre (drag up thickens)."""
     sc = sym.deformation
     assert isinstance(sc, Sculpt)
@@ -1228,32 +1228,32 @@ def sculpt_as_radius(sym: Symbol, ctx: Context):
     return [Symbol(sym.elements, RadiusChange(sc.center, sc.radius, amount), sym.emitters, sym.relation)]
 
 
-def tree_radius_down(sym: Symbol, ctx: Context):
+def tree_radius_down(sym: Symbol, ctx: Context) -> list:
     """The brush reaches the trunk and, through it, every branch."""
     return ctx.down(sym.elements, sym.deformation)
 
 
-def tree_radius_child(sym: Symbol, ctx: Context):
+def tree_radius_child(sym: Symbol, ctx: Context) -> list:
     """A trunk edited locally: its subtree is re-thinned from the trunk down."""
     return [Symbol((sym.emitter,), sym.deformation, (sym.element,), Relation.PARENT)]
 
 
-def branch_radius_up(sym: Symbol, ctx: Context):
+def branch_radius_up(sym: Symbol, ctx: Context) -> list:
     """A branch edited locally asks its parent, which bounds its radius (``D_up``)."""
     return ctx.up(sym)
 
 
-def branch_radius_child(sym: Symbol, ctx: Context):
+def branch_radius_child(sym: Symbol, ctx: Context) -> list:
     """The parent sends the brush back down to the edited child, which stays thinner than the parent."""
     return [Symbol((sym.emitter,), sym.deformation, (sym.element,), Relation.PARENT)]
 
 
-def branch_radius_down(sym: Symbol, ctx: Context):
+def branch_radius_down(sym: Symbol, ctx: Context) -> list:
     """Radius scaled (self), then the brush goes on to the children, each kept thinner than its parent."""
     return [ctx.to_self(sym.elements, sym.deformation), *ctx.down(sym.elements, sym.deformation)]
 
 
-def branch_radius_internal(sym: Symbol, ctx: Context):
+def branch_radius_internal(sym: Symbol, ctx: Context) -> list:
     """``D_internal``: the new radius (clamped to the parent's, top-down)."""
     return [ctx.internal(sym.elements, sym.deformation)]
 
