@@ -47,6 +47,7 @@ Checks (:data:`FOREST_CHECKS`): ``forest.min_spacing`` (no two trees closer than
 from __future__ import annotations
 
 import functools
+from typing import cast
 
 import numpy as np
 
@@ -117,9 +118,9 @@ def delete_children(elements: list[Element], d: Deformation) -> None:
         e.detach()
 
 
-def insert_children(elements: list[Element], d: Insert) -> None:
-    """Topological terminal: add ``d.elements`` as children of the (single) target."""
-    for c in d.elements:
+def insert_children(elements: list[Element], d: Deformation) -> None:
+    """Topological terminal: add ``d.elements`` (an :class:`Insert`) as children of the (single) target."""
+    for c in cast(Insert, d).elements:
         elements[0].add_child(c)
 
 
@@ -154,6 +155,7 @@ def _redistribute(
         Q = d(P3)[:, :2] if len(trees) else np.zeros((0, 2))
         region = support_region(d)
     else:
+        assert anchor_xy is not None  # an anchored redistribution says where the anchor goes
         Q = P3[:, :2].copy()
         i = trees.index(anchor)
         Q[i] = anchor_xy
@@ -476,7 +478,7 @@ def on_ground(e: Element) -> list[tuple[str, float]]:
     """How far each tree's foot is above or below the forest's ground."""
     trees, P = forest_positions(e)
     g = float(e.params.get("ground", 0.0))
-    bad = np.flatnonzero(np.abs(P[:, 2] - g) > 1e-9) if len(trees) else []
+    bad: np.ndarray | list[int] = np.flatnonzero(np.abs(P[:, 2] - g) > 1e-9) if len(trees) else []
     return [(f"tree {trees[i].id}", float(abs(P[i, 2] - g))) for i in bad]
 
 
