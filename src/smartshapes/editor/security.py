@@ -271,6 +271,7 @@ class Workspace:
         if "\x00" in text:
             raise EditorError("a path cannot contain a NUL character")
         p = Path(text).expanduser()
+        assert self.root is not None  # by construction: __post_init__ replaces None by the resolved folder
         if not p.is_absolute():
             p = Path(self.root) / p
         real = self._real(p)

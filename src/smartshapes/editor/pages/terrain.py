@@ -96,6 +96,7 @@ class TerrainPage(Page):
 
     def redraw(self) -> None:
         """Send the current heightmap's decimated mesh and show its numbers."""
+        assert self.document is not None  # by construction: build() makes the document before its first redraw
         with self.document.lock:
             hm = self.document.state
         shown, note = metric_view(hm)
