@@ -69,9 +69,11 @@ def _cmd_build(args: argparse.Namespace) -> int:
             terrain = _load_terrain(args)
             net = _load_scene(args)
         elif step == "pipeline":
+            assert net is not None  # by construction: the load step ran first
             result = build_scene(net, terrain)
         else:
             write_outputs(result, out)
+    assert result is not None and terrain is not None  # by construction: every step ran
     t = result.timings
     check = result.check()
     print(

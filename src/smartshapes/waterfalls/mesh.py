@@ -883,7 +883,7 @@ class _IntegrationAssembly:
             over = _ring_overlaps(keys, phi, lo, hi)
             poly = np.array([secs[e][s, :2] for e, s in keys])
             short = _ring_shadowed(c, keys, secs, [e["kind"] == "contact" for e in info])
-            short |= {i for i in range(n) if pred[i][1] is not None and pred[i][1][2] and r[i] < info[i]["cap"]}
+            short |= {i for i, (_, extra) in enumerate(pred) if extra is not None and extra[2] and r[i] < info[i]["cap"]}
             if not over and not short and _triangulate_polygon(poly) is not None:
                 valid = True
                 break
@@ -903,7 +903,9 @@ class _IntegrationAssembly:
             cid, role = e["cid"], e["role"]
             self.fan_pred[(cid, _END[role])] = secs[i]
             if e["kind"] == "contact":
-                self.paths[cid], self.vmap[cid] = pred[i][1][:2]
+                extra = pred[i][1]
+                assert extra is not None  # by construction: _predict returns the trimmed path of every contact end
+                self.paths[cid], self.vmap[cid] = extra[:2]
             else:
                 q = secs[i][1]
                 end = 0 if role == "out" else -1
@@ -1151,7 +1153,7 @@ class _IntegrationAssembly:
                 alias[drop_id] = keep_id
         secs = [V[ids] for ids in sec_ids]
         keys, _, _, _ = _ring_order(c, secs)
-        poly_ids = []
+        poly_ids: list[int] = []
         for e, s in keys:
             vid = int(sec_ids[e][s])
             vid = alias.get(vid, vid)

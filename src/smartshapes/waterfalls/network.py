@@ -273,10 +273,11 @@ def build_waterfall_network(corrected: CorrectedNetwork, graph: HydraulicGraph, 
     for n in graph.nodes.values():
         adj = [graph.arcs[i].controller for i in n.arcs_in + n.arcs_out]
         deepest = max((float(arcs[a].depth.max()) for a in adj), default=params.source_flow / 2)
-        depth = params.pool_depth_factor * deepest if n.type == "pool" else deepest
+        node_depth = params.pool_depth_factor * deepest if n.type == "pool" else deepest
         if n.type == "pool":
-            pool_bed[n.pool] = depth
-            depth = max(depth, _depression_depth(terrain, net.pool_contour(n.pool, xyz), corrected.levels[n.pool]))
-            pool_depth[n.pool] = depth
-        nodes[n.id] = WaterfallNode(n.id, n.type, n.inflow, depth, n.xyz.copy())
+            assert n.pool is not None  # by construction: build_hydraulic_graph names the pool of every pool node
+            pool_bed[n.pool] = node_depth
+            node_depth = max(node_depth, _depression_depth(terrain, net.pool_contour(n.pool, xyz), corrected.levels[n.pool]))
+            pool_depth[n.pool] = node_depth
+        nodes[n.id] = WaterfallNode(n.id, n.type, n.inflow, node_depth, n.xyz.copy())
     return WaterfallNetwork(arcs, nodes, pool_depth, pool_bed)

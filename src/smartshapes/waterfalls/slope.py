@@ -154,17 +154,17 @@ def _least_change(
             o = 0.0 if p.z is not None else float(p.offset or 0.0)
             t[i] = float(xyz[node][2]) - o
             off[i] = o
-    E = []
-    gaps = []
+    pairs: list[tuple[int, int]] = []
+    gap_list: list[float] = []
     for u, v, data in G.edges(data=True):
         d = data["dist"]
-        E.append((idx[u], idx[v]))
-        gaps.append(max(params.min_slope * d, params.min_drop))
+        pairs.append((idx[u], idx[v]))
+        gap_list.append(max(params.min_slope * d, params.min_drop))
         w[idx[u]] += 0.5 * d
         w[idx[v]] += 0.5 * d
     w = np.maximum(w, 0.5 * terrain.cell if terrain is not None else 1.0)
-    E = np.array(E, dtype=np.int64).reshape(-1, 2)
-    gaps = np.array(gaps)
+    E = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+    gaps = np.array(gap_list)
     order_i = np.array([idx[k] for k in order], dtype=np.int64)
     asked = t + off
     z, _ = least_change_dag(asked, w, E, gaps, order_i)
