@@ -19,12 +19,14 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from smartshapes.errors import BadInput
 from smartshapes.worldbrush.descriptors import (
     GCF,
+    MCF,
     PCF,
     descriptor_from_dict,
     factor_pcf,
@@ -34,6 +36,9 @@ from smartshapes.worldbrush.descriptors import (
     significance,
 )
 from smartshapes.worldbrush.zones import Zone
+
+if TYPE_CHECKING:  # synthesis imports this module
+    from smartshapes.worldbrush.synthesis import SynthesisModel
 
 __all__ = [
     "Color",
@@ -123,11 +128,11 @@ class Color:
     name: str
     types: list[str]
     intensity: dict[str, float]
-    descriptors: dict[str, object] = field(default_factory=dict)
+    descriptors: dict[str, PCF | GCF | MCF] = field(default_factory=dict)
     active: list[str] = field(default_factory=list)
     area: float = 0.0
     attributes: dict[str, dict] = field(default_factory=dict)
-    model: object | None = None
+    model: SynthesisModel | None = None
     source: dict = field(default_factory=dict)
     graphs: dict = field(default_factory=dict)
 
@@ -343,7 +348,7 @@ def _inhomogeneous_pcfs(descriptors: dict, active: list[str], world, zone) -> No
     bins (houses 3-8 m off a road, GCF bins of 7 m: 0.2 at every distance). Calibration tunes
     the interactions to it in a square without graphs; significance stays the homogeneous one.
     """
-    factors = {}
+    factors: dict[str, list[GCF | MCF]] = {}  # type a -> its GCF and MCF factors
     for k in active:
         d = descriptors.get(k)
         if k.startswith(("gcf:", "mcf:")) and d is not None:
@@ -434,7 +439,8 @@ def pipette(
     area = zone.area
     pts = {t: world.xy[inside & (world.kind == world.type_index(t))] for t in types}
     lam = {t: len(pts[t]) / area for t in types}
-    descriptors: dict[str, object] = {}
+    descriptors: dict[str, PCF | GCF | MCF] = {}
+    d: PCF | GCF | MCF
     for i, a in enumerate(types):
         for b in types[: i + 1]:
             if a == b and len(pts[a]) < 2:

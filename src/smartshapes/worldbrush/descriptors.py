@@ -448,6 +448,7 @@ def pcf_histogram(points, zone, bin_width: float, n_bins: int, *, points_b=None,
     i, j, d, k = i[keep], j[keep], d[keep], k[keep]
     Bp = A if B is None else B
     counts = np.bincount(k, minlength=n_bins).astype(np.float64)
+    num: np.ndarray  # float64 in both branches (numpy's stubs type a weighted bincount as integer)
     if zone.rect is not None:
         x0, y0, x1, y1 = zone.rect
         wt = _translate_weights(Bp[j, 0] - A[i, 0], Bp[j, 1] - A[i, 1], (x0, x1, y0, y1))

@@ -33,7 +33,7 @@ __all__ = ["clip_graphs", "cut_graphs", "translate_graphs", "graph_stencil", "la
 
 def _pieces(geom) -> list[np.ndarray]:
     """(m, 2) vertex arrays of the line parts of a shapely geometry (points and empty parts dropped)."""
-    out = []
+    out: list[np.ndarray] = []
     if geom is None or geom.is_empty:
         return out
     if geom.geom_type == "LineString":

@@ -34,6 +34,7 @@ import hashlib
 import json
 import math
 from collections import OrderedDict
+from typing import Any
 
 import numpy as np
 
@@ -340,7 +341,7 @@ def interpolate_colors(
     if not calibrate:
         return blend
     ref = a.model or b.model
-    kw = {"iterations": BLEND_ITERATIONS}
+    kw: dict[str, Any] = {"iterations": BLEND_ITERATIONS}  # calibrate's keyword arguments
     if ref is not None:
         kw.update(ratio=ref.ratio, count=ref.count, sweeps=max(m.sweeps for m in (a.model, b.model) if m is not None))
     kw.update(calibrate_kwargs)

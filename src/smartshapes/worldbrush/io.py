@@ -80,6 +80,7 @@ def world_to_dict(world: World) -> dict:
     elements = []
     types = world.types
     xy, kind, ids = world.xy, world.kind, world.ids
+    assert ids is not None  # by construction: World.__post_init__ fills in the ids
     has = {k: np.isfinite(getattr(world, k)) for k in ("angle", "radius", "mark")}
     for i in range(len(world)):
         e: dict[str, Any] = {"type": types[kind[i]], "x": float(xy[i, 0]), "y": float(xy[i, 1])}

@@ -324,6 +324,7 @@ def _log_ratios_self(fixed_xy, fixed_kind, same_xy, which, t: int, tables, exten
 
 
 def _concat(a: World, b: World, graphs) -> World:
+    assert a.next_id is not None and b.next_id is not None  # by construction: World.__post_init__ sets next_id
     return World(
         a.extent,
         a.types,

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import cast
 
 import numpy as np
 
@@ -33,6 +34,12 @@ from smartshapes.worldbrush.world import World, check_world
 from smartshapes.worldbrush.zones import Zone, clip_to_world, disc_zone, polygon_zone, rect_zone
 
 __all__ = ["paste", "brush", "gradient", "stretch", "move", "stroke_dabs", "find_seam"]
+
+
+def _synthesize(*args, **kwargs) -> tuple[World, dict]:
+    """:func:`~smartshapes.worldbrush.synthesis.synthesize`, whose first result is a World (it is annotated ``object``)."""
+    out, rep = synthesize(*args, **kwargs)
+    return cast(World, out), rep
 
 
 def paste(
@@ -71,7 +78,7 @@ def paste(
             laid = [g for g in lay_stencil(color.graphs, D) if g.type in types]
             world = world.copy()
             world.graphs = cut_graphs(world.graphs, D, types) + laid
-    out, rep = synthesize(world, model, D, influence=inf, rng=rng, sweeps=sweeps, attributes=color.attributes)
+    out, rep = _synthesize(world, model, D, influence=inf, rng=rng, sweeps=sweeps, attributes=color.attributes)
     rep.update(tool="paste", color=color.name, influence=float(influence), graphs_laid=len(laid))
     return out, rep
 
@@ -142,7 +149,7 @@ def brush(
         if D.area <= 1e-12 * disc.area:
             continue
         ts = time.perf_counter()
-        world, rep = synthesize(world, model, D, influence=done, rng=rng, sweeps=sweeps, attributes=color.attributes)
+        world, rep = _synthesize(world, model, D, influence=done, rng=rng, sweeps=sweeps, attributes=color.attributes)
         dabs.append(
             {
                 "center": [float(c[0]), float(c[1])],
@@ -180,6 +187,7 @@ def gradient(
     if isinstance(slices, bool) or not isinstance(slices, (int, np.integer)) or slices < 1:
         raise BadInput(f"--slices must be a whole number >= 1, got {slices!r}")
     R = clip_to_world(zone, world, "gradient rectangle")
+    assert R.rect is not None  # by construction: a rectangle clipped to the world's extent is a rectangle
     x0, y0, x1, y1 = R.rect
     if axis is None:
         axis = "x" if (x1 - x0) >= (y1 - y0) else "y"
@@ -197,7 +205,7 @@ def gradient(
         t = (i + 0.5) / slices
         c = interpolate_colors(color_a, color_b, t)
         S = rect_zone(edges[i], y0, edges[i + 1], y1) if axis == "x" else rect_zone(x0, edges[i], x1, edges[i + 1])
-        world, rep = synthesize(world, c.model, S, influence=prev, rng=rng, sweeps=sweeps, attributes=c.attributes)
+        world, rep = _synthesize(world, c.model, S, influence=prev, rng=rng, sweeps=sweeps, attributes=c.attributes)
         rep_slices.append({"t": t, "counts": {k: v["count"] for k, v in rep["types"].items()}})
         prev = S
     return world, {
@@ -272,6 +280,7 @@ def stretch(
     # work in coordinates where the stretch is along u (= x for axis x, = y for axis y)
     sw = axis == "y"
     P = _swap(world.xy) if sw else world.xy.copy()
+    assert R.rect is not None  # by construction: a rectangle clipped to the world's extent is a rectangle
     rx0, ry0, rx1, ry1 = R.rect
     u0, v0, u1, v1 = (ry0, rx0, ry1, rx1) if sw else (rx0, ry0, rx1, ry1)
     inside = R.contains(world.xy)
@@ -313,7 +322,7 @@ def stretch(
     gap_uv = np.vstack([np.column_stack([us, vs]), np.column_stack([us[::-1] + amount, vs[::-1]])])
     gap = polygon_zone(_swap(gap_uv) if sw else gap_uv)
     influence = rect_zone(rx0, ry0, rx1, ry1 + amount) if sw else rect_zone(rx0, ry0, rx1 + amount, ry1)
-    out, rep = synthesize(stretched, model, gap, influence=influence, rng=rng, sweeps=sweeps, attributes=color.attributes)
+    out, rep = _synthesize(stretched, model, gap, influence=influence, rng=rng, sweeps=sweeps, attributes=color.attributes)
     seam_xy = np.column_stack([us, vs])
     return out, {
         "tool": "stretch",

@@ -285,6 +285,8 @@ class World:
         keep = np.asarray(keep)
         if keep.dtype == bool and keep.shape != (len(self),):
             raise BadInput(f"subset mask must have shape ({len(self)},), got {keep.shape}")
+        # by construction: __post_init__ fills in every column
+        assert self.angle is not None and self.radius is not None and self.mark is not None and self.ids is not None
         return World(
             self.extent,
             list(self.types),
@@ -327,6 +329,7 @@ class World:
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         n = len(xy)
         kind = np.broadcast_to(np.asarray(kind, dtype=np.int32), (n,))
+        assert self.next_id is not None  # by construction: __post_init__ sets it
         ids = np.arange(self.next_id, self.next_id + n, dtype=np.int64)
         w = World(
             self.extent,
@@ -355,6 +358,10 @@ class World:
             return False
         if tuple(self.extent) != tuple(other.extent) or self.types != other.types or len(self) != len(other):
             return False
+        # by construction: __post_init__ fills in every column
+        assert self.ids is not None and other.ids is not None
+        assert self.angle is not None and self.radius is not None and self.mark is not None
+        assert other.angle is not None and other.radius is not None and other.mark is not None
         for a, b in ((self.xy, other.xy), (self.kind, other.kind), (self.ids, other.ids)):
             if not np.array_equal(a, b):
                 return False
