@@ -59,6 +59,7 @@ def substructure_classes(graphs: Iterable[ShapeGraph], *, size_ratio: float = DE
     info: list[tuple[str, str, frozenset, int]] = []
     for gi, g in enumerate(graphs):
         members = g.substructure_parts()
+        assert g.substructures is not None  # by construction: ShapeGraph.__post_init__ fills it in
         for s in g.substructures:
             parts = members.get(s["id"], np.zeros(0, np.int64))
             items.append((gi, s["id"]))
@@ -105,10 +106,10 @@ def substructure_classes(graphs: Iterable[ShapeGraph], *, size_ratio: float = DE
     groups: dict[int, list[int]] = defaultdict(list)
     for k in range(len(items)):
         groups[find(k)].append(k)
-    out = {}
-    for members in groups.values():
-        name = Counter(info[k][1] for k in members).most_common(1)[0][0]
-        for k in members:
+    out: dict[tuple[int, str], str] = {}
+    for group in groups.values():
+        name = Counter(info[k][1] for k in group).most_common(1)[0][0]
+        for k in group:
             out[items[k]] = name
     return out
 
@@ -127,6 +128,7 @@ def docking_signature(g: ShapeGraph, parts: np.ndarray) -> Counter:
     inside = np.zeros(g.n, dtype=bool)
     inside[np.asarray(parts, dtype=np.int64)] = True
     out: Counter = Counter()
+    assert g.kinds is not None  # by construction: ShapeGraph.__post_init__ fills it in
     for k in boundary_edges(g, parts).tolist():
         a, b = g.edges[k]
         i, o = (a, b) if inside[a] else (b, a)
@@ -146,6 +148,8 @@ def level_graph(g: ShapeGraph, sid: str, classes: dict[str, str]) -> tuple[Shape
 
     members_of = g.substructure_parts()
     mine = members_of.get(sid, np.zeros(0, np.int64))
+    # by construction: ShapeGraph.__post_init__ fills both in
+    assert g.substructures is not None and g.kinds is not None
     children = [s["id"] for s in g.substructures if s.get("parent") == sid]
     node_of = np.full(g.n, -1, dtype=np.int64)
     members: list[np.ndarray] = []

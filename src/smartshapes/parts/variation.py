@@ -314,6 +314,7 @@ def vary(
     replaced: dict[int, set[int]] = {}  # host -> its parts already swapped out by a kept result
     from smartshapes.core.progress import progress as _bar
 
+    y: Assembly | None  # a job's second object (None: a structural variation of one object)
     for rnd in range(int(rounds)):
         if done:
             break
@@ -420,8 +421,8 @@ def vary(
                     replaced.setdefault(id(host), set()).update(np.asarray(sh).tolist())
                     if seen_graph is not None:
                         seen_graph.add(g0)
-                    k = len(results) + 1
-                    res.assembly.graph.name = f"{mode}_{k:03d}"
+                    n_kept = len(results) + 1
+                    res.assembly.graph.name = f"{mode}_{n_kept:03d}"
                     res.info["plausibility"] = figures
                     lineage[id(res.assembly)] = lineage[id(host)]
                     summary = _cut_summary(x.graph, (y or x).graph, cand)
@@ -457,6 +458,9 @@ def _reconnect(asm: Assembly) -> None:
     from smartshapes.parts.connections import ldraw_connections
 
     g = asm.graph
+    if asm.connectors is None:  # ldraw_connections would fail on None anyway: say why
+        raise BadInput(f"{asm.name}: the connections are found from the parts' connectors, and this assembly has none")
+    assert g.names is not None  # by construction: ShapeGraph.__post_init__ fills in the names
     desc = asm.meta.get("descriptions", {})
     E, K, stats = ldraw_connections(
         asm.connectors,
