@@ -21,11 +21,15 @@ spatstat ``PairPiece``) has K radii ``r_1 < ... < r_K`` and K levels ``gamma_k``
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from smartshapes.errors import BadInput
 from smartshapes.worldbrush.descriptors import PCF
+
+if TYPE_CHECKING:  # (to_color imports it where it is used)
+    from smartshapes.worldbrush.color import Color
 
 __all__ = ["PiecewiseStrauss", "StraussColor", "fit_pieces", "learn_strauss", "interpolate_strauss"]
 
@@ -142,7 +146,7 @@ def _projector(cuts_by_key: dict):
 class StraussColor:
     """A color whose pair interactions are piecewise Strauss models: ``models[(a, b)]``."""
 
-    color: object
+    color: Color
     models: dict[tuple[str, str], PiecewiseStrauss] = field(default_factory=dict)
 
     @property
@@ -161,7 +165,7 @@ class StraussColor:
             pairs = {}
             for (a, b), m in self.models.items():
                 if a == t:
-                    d = base.descriptors[f"pcf:{a}:{b}"]
+                    d = cast(PCF, base.descriptors[f"pcf:{a}:{b}"])  # a "pcf:" key holds a PCF
                     pairs[b] = (d.bin_width, m.table(d.bin_width, d.n_bins))
             factors = ref.per_type[t].factors if ref is not None and t in ref.per_type else []
             per[t] = TypeModel(t, base.intensity[t], pairs, factors)
