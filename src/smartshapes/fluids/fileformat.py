@@ -59,7 +59,7 @@ from smartshapes.core.io import write_bytes_atomic
 from smartshapes.core.validate import Limits, parse_json
 from smartshapes.errors import BadFile, BadInput, MissingFile, SmartShapesError
 from smartshapes.fluids.groups import FeatureGroup
-from smartshapes.fluids.representation import FeatureRepresentation, MeshFrame, TextureFrame
+from smartshapes.fluids.representation import FeatureRepresentation, FrameRep, MeshFrame, TextureFrame
 
 __all__ = ["MAGIC", "VERSION", "EXTENSION", "MAX_DECODED_BYTES", "feature_to_bytes", "feature_from_bytes", "save_feature", "load_feature"]
 
@@ -247,7 +247,7 @@ def _block(r: _Reader, dtype: str, shape: tuple[int, ...], what: str) -> np.ndar
     if filled != expected or not d.eof or d.unconsumed_tail or d.unused_data:
         raise r.fail(f"{what}: holds {filled}{'+' if d.unconsumed_tail or d.unused_data else ''} bytes once decompressed, expected {expected}")
     crc = r.u32(f"{what} checksum")
-    if zlib.crc32(buf) != crc:
+    if zlib.crc32(buf.data) != crc:  # the array's bytes (buf.data: numpy's stubs give ndarray no buffer type)
         raise r.fail(f"{what}: checksum mismatch (the data is corrupt)")
     a = buf.view(dtype)
     if a.dtype.kind == "f":
@@ -301,7 +301,7 @@ def _fps_in(h: dict, r: _Reader, version: int) -> float:
 
 
 def _read_frames(r: _Reader, frames_h: list, where: str) -> list:
-    reps = []
+    reps: list[FrameRep] = []
     last = None
     for i, fh in enumerate(frames_h):
         w = f"{where}frames[{i}]"
@@ -432,7 +432,7 @@ def describe_feature_file(path: str | os.PathLike[str]) -> dict:
     """Summary of a ``.stf`` space-time feature file for ``smartshapes info`` (validates it fully)."""
     rep = load_feature(path)
     kinds = rep.kinds
-    out = {
+    out: dict[str, Any] = {
         "kind": "space-time feature group" if isinstance(rep, FeatureGroup) else "space-time feature",
         "format": "stf",
         "frames": len(rep),
