@@ -32,7 +32,7 @@ from collections import OrderedDict
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -298,6 +298,10 @@ class MeshSequence:
         return f"MeshSequence({str(self._source)!r}, frames={len(self)} [{span}], format={self._format!r})"
 
     # --- frame access -------------------------------------------------------------------
+    @overload
+    def __getitem__(self, i: int) -> Frame: ...
+    @overload
+    def __getitem__(self, i: slice) -> MeshSequence: ...
     def __getitem__(self, i: int | slice) -> Frame | MeshSequence:
         """Frame ``i`` (0-based position, negative from the end), or a sub-sequence for a slice."""
         if isinstance(i, slice):

@@ -27,7 +27,7 @@ import logging
 import multiprocessing as mp
 import os
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -220,7 +220,7 @@ class FeatureSet:
     frame_numbers: list[int]
     params: DetectionParams
     epsilon: float
-    weights: tuple[float, float, float]
+    weights: tuple[float, ...]  # (ω_d, ω_s, ω_v), as given
     bounds: np.ndarray
     frame_features: list[list[FrameFeature]]
     features: list[SpaceTimeFeature]
@@ -563,7 +563,8 @@ def _detect_sequence(
     with shared(executor, seq) if mode == "storage" else contextlib.nullcontext(None) as sseq:
         if mode == "storage":
             items: Any = [(sseq, g, params, {t: paint[t] for t in g if t in paint}) for g in groups]
-            fn, cap = _detect_frames, None
+            fn: Callable[..., list] = _detect_frames  # (or _detect_shipped below: other arguments)
+            cap: int | None = None
         else:
 
             def shipped():
