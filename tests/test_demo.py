@@ -15,6 +15,8 @@ from smartshapes.core.element import Element
 from smartshapes.errors import BadInput, SmartShapesError
 from smartshapes.objects.tree import TREE_CHECKS
 
+pytestmark = pytest.mark.slow  # the whole demo, end to end
+
 
 @pytest.fixture(scope="module")
 def demo_run(tmp_path_factory):

@@ -99,6 +99,7 @@ def test_info_reports_the_coherency_violations_of_a_complex_object(tmp_path):
     assert co["violations"] == len(expected) and co["first"] == [str(v) for v in expected[:5]]
 
 
+@pytest.mark.slow
 def test_demo_command_writes_the_gallery(tmp_path):
     r = run("-q", "demo", "--out", str(tmp_path / "out"), "--seed", "4")
     assert r.returncode == 0, r.stderr

@@ -7,6 +7,8 @@ import pytest
 
 from shared_data import require_shared
 
+pytestmark = pytest.mark.slow  # a Dask LocalCluster, end to end
+
 OPTS = {"count": 4, "max_cuts_per_pair": 40}
 
 

@@ -9,6 +9,8 @@ import pytest
 
 from shared_data import require_shared
 
+pytestmark = pytest.mark.slow  # a Dask LocalCluster, end to end
+
 
 @pytest.fixture(scope="module")
 def bumps(tmp_path_factory):

@@ -12,6 +12,8 @@ from smartshapes.worldbrush import World, pipette, rect_zone
 from smartshapes.worldbrush.tiling import tiled_paste
 from shared_data import require_shared
 
+pytestmark = pytest.mark.slow  # a Dask LocalCluster, end to end
+
 N = 20000  # elements painted per test world
 TILE = 1000  # elements per tile: 5 x 5 tiles, so there are borders of every kind
 

@@ -307,7 +307,12 @@ class EditorPage:
 
     def wait_status(self, pattern: str, timeout: float = RENDER_TIMEOUT) -> str:
         """Wait until the status line (in the browser) contains ``pattern``; returns its text."""
-        return wait_for(lambda: (t := self.status_text()) and pattern in t and t, timeout, interval=0.1, what=lambda: f"the status line to say {pattern!r} (it says {self.status_text()!r})")
+        return wait_for(
+            lambda: (t := self.status_text()) and pattern in t and t,
+            timeout,
+            interval=0.1,
+            what=lambda: f"the status line to say {pattern!r} (it says {self.status_text()!r})",
+        )
 
     def field_value(self, label: str) -> str:
         """What the browser's field labelled ``label`` shows."""
@@ -382,7 +387,9 @@ def _open_tab(context: Any, app: Any, name: str) -> EditorPage:
     _FRONT = page
     # under SwiftShader on a loaded 2-core machine a second tab can take minutes to connect
     page.goto(app.url, timeout=3 * RENDER_TIMEOUT * 1000)
-    page.wait_for_function("() => document.querySelector('canvas') && !document.body.innerText.includes('Connecting')", timeout=3 * RENDER_TIMEOUT * 1000)
+    page.wait_for_function(
+        "() => document.querySelector('canvas') && !document.body.innerText.includes('Connecting')", timeout=3 * RENDER_TIMEOUT * 1000
+    )
     new = wait_for(lambda: set(app.clients()) - before, 3 * RENDER_TIMEOUT, what="the browser to connect to the editor")
     helper = EditorPage(page, app, name, client_id=max(new))
     helper.extra_contexts = []
@@ -421,5 +428,3 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if item.get_closest_marker("browser") and not item.get_closest_marker("timeout"):
             item.add_marker(pytest.mark.timeout(240))
-
-

@@ -137,8 +137,11 @@ def test_clicking_the_crown_selects_it_over_frames_then_a_paste_changes_the_targ
     ep.wait_for(lambda: page.state.features_current, 120, what="the features")
     ui.call(page.show_frame, 6)  # source frame 16: the crown is up
     fs = page.state.features
-    crown = [ff for ff in fs.frame_features[6] if not ff.closed and ff.n_vertices > 300 and ff.centroid[1] > 0.07
-             and np.hypot(ff.centroid[0], ff.centroid[2]) < 0.1]
+    crown = [
+        ff
+        for ff in fs.frame_features[6]
+        if not ff.closed and ff.n_vertices > 300 and ff.centroid[1] > 0.07 and np.hypot(ff.centroid[0], ff.centroid[2]) < 0.1
+    ]
     assert len(crown) == 1
     V, F = page.state.store[6].vertices, page.state.store[6].faces
     eye = from_view(ui.client_camera().position)

@@ -117,7 +117,10 @@ def test_dragging_a_branch_in_the_browser_sculpts_the_tree_coherently(editor_pag
     editor_page.idle()
     assert not doc.state.same_as(before)
     assert page.grammar.checks.violations(doc.state) == []
-    moved = max(float(np.linalg.norm(np.asarray(a.params["end"]) - np.asarray(b.params["end"]))) for a, b in zip(before.of_type("branch"), doc.state.of_type("branch")))
+    moved = max(
+        float(np.linalg.norm(np.asarray(a.params["end"]) - np.asarray(b.params["end"])))
+        for a, b in zip(before.of_type("branch"), doc.state.of_type("branch"))
+    )
     assert moved > 0.3, f"the drag moved branch ends by only {moved:.3f} m"
     x, y, w, h = editor_page.canvas_box()
     editor_page.page.mouse.move(x + 0.4 * w, y + 0.93 * h)  # away from the object: no hover highlight

@@ -18,6 +18,7 @@ import pytest
 from editor.conftest import RENDER_TIMEOUT, open_editor, scene_region, wait_for
 from shared_data import require_shared
 
+
 def _start(**kw):
     from smartshapes.editor.app import EditorApp
 
@@ -80,8 +81,11 @@ def test_item1_a_bad_radius_is_refused_and_a_slow_brush_never_blocks_undo(editor
     tab.idle()
     tab.drag_world((x0 + 0.1 * W, y0 + 0.1 * H, 0.0), (x0 + 0.9 * W, y0 + 0.9 * H, 0.0), steps=10)
     runner = tab.ui.runner
-    wait_for(lambda: runner.running is not None and runner.running.label.startswith("drag") and runner.running.elapsed > 0.3, RENDER_TIMEOUT,
-             what="the brush job to be running")
+    wait_for(
+        lambda: runner.running is not None and runner.running.label.startswith("drag") and runner.running.elapsed > 0.3,
+        RENDER_TIMEOUT,
+        what="the brush job to be running",
+    )
     wait_for(lambda: tab.visible_text("Working:"), 30, what="the Working line and its Cancel button")
     answered = tab.click_timed("Undo", "before it changed anything")
     assert answered < 2.0, f"Undo answered after {answered:.2f} s (a brush job was running)"
@@ -90,7 +94,11 @@ def test_item1_a_bad_radius_is_refused_and_a_slow_brush_never_blocks_undo(editor
     tab.screenshot("undo-answered")
     # the Cancel button stops a job the same way, and the editor goes on working
     tab.drag_world((x0 + 0.9 * W, y0 + 0.1 * H, 0.0), (x0 + 0.1 * W, y0 + 0.9 * H, 0.0), steps=10)
-    wait_for(lambda: runner.running is not None and runner.running.label.startswith("drag") and runner.running.elapsed > 0.5, RENDER_TIMEOUT, what="the second brush job")
+    wait_for(
+        lambda: runner.running is not None and runner.running.label.startswith("drag") and runner.running.elapsed > 0.5,
+        RENDER_TIMEOUT,
+        what="the second brush job",
+    )
     tab.page.screenshot(path=str(tab.screenshot_path("brush-working")), type="png")
     assert runner.running is not None, "the brush finished before Cancel could be tried"
     answered = tab.click_timed("Cancel", "nothing changed")
@@ -164,7 +172,9 @@ def test_item3_example_network_on_srtm_and_a_terrain_change_offers_project_fit_o
     assert _coverage(png) > 0.05, shot  # hugo_site is half nodata, but no speck
     # Undo brings back the old terrain and its network
     tab.click_text("Undo")
-    wait_for(lambda: page.terrain.geographic and page.document.state.to_dict() == net_gl3, RENDER_TIMEOUT, what="Undo to restore SRTMGL3 and its network")
+    wait_for(
+        lambda: page.terrain.geographic and page.document.state.to_dict() == net_gl3, RENDER_TIMEOUT, what="Undo to restore SRTMGL3 and its network"
+    )
     # clearing is offered too
     tab.click_text("Load terrain")
     wait_for(lambda: tab.page.get_by_role("button", name="Clear controllers").is_visible(), RENDER_TIMEOUT, what="the dialog again")
@@ -182,7 +192,7 @@ def _cyan_centroid(png: bytes) -> np.ndarray | None:
     img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
     r, g, b = img[..., 0], img[..., 1], img[..., 2]
     mask = (r < 130) & (g > 165) & (b > 175) & (b - r > 70) & (abs(g - b) < 40)  # the line renders as about (83, 199, 208)
-    mask[:, int(0.72 * mask.shape[1]):] = False  # the GUI panel
+    mask[:, int(0.72 * mask.shape[1]) :] = False  # the GUI panel
     ys, xs = np.nonzero(mask)
     return None if len(xs) < 20 else np.array([xs.mean(), ys.mean()])
 
@@ -214,7 +224,14 @@ def test_item4_paste_and_brush_outlines_are_drawn_where_the_edit_lands(editor_pa
         c = _cyan_centroid(tab.frame())
         return tuple(c) if c is not None and np.linalg.norm(c - expect) < 0.3 * np.linalg.norm(mirrored - expect) else None
 
-    c = np.array(wait_for(outline, RENDER_TIMEOUT, interval=0.3, what=f"the cyan outline around the pasted rectangle (expected at {expect.round()}, mirrored at {mirrored.round()})"))
+    c = np.array(
+        wait_for(
+            outline,
+            RENDER_TIMEOUT,
+            interval=0.3,
+            what=f"the cyan outline around the pasted rectangle (expected at {expect.round()}, mirrored at {mirrored.round()})",
+        )
+    )
     tab.screenshot("paste-outline")
     assert np.linalg.norm(c - expect) < np.linalg.norm(c - mirrored)
     # the brush's outline too
@@ -415,6 +432,7 @@ def test_item9_parts_opens_a_and_b_from_files_and_uploads_with_a_library_folder(
 
 
 # --- item 10: fields show the value used; the status is never stale; toasts go with their page -----
+@pytest.mark.slow
 @pytest.mark.browser
 @pytest.mark.timeout(900)
 def test_item10_fields_show_the_value_used_and_the_status_follows_every_action(editor_page):
@@ -466,7 +484,9 @@ _RELEASE_TO_VIEW = """(before) => new Promise((resolve) => {
 
 def _release_time(tab) -> float:
     """Arm a listener: the browser time of the next pointer release (read with _released)."""
-    tab.page.evaluate("() => { window.__released = null; window.addEventListener('pointerup', () => { window.__released = performance.now(); }, {capture: true, once: true}); }")
+    tab.page.evaluate(
+        "() => { window.__released = null; window.addEventListener('pointerup', () => { window.__released = performance.now(); }, {capture: true, once: true}); }"
+    )
 
 
 def _measure(tab, action, reps: int) -> list[float]:
@@ -486,6 +506,7 @@ def _measure(tab, action, reps: int) -> list[float]:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.browser
 @pytest.mark.timeout(900)
 def test_item11_release_to_view_latency(editor_page):
@@ -524,7 +545,9 @@ def test_item11_release_to_view_latency(editor_page):
 
     wb = _activate(tab, "worldbrush")
     st0 = wb.state
-    big_world, _ = paste_api(st0.world.with_extent((0, 1100, 0, 1000)), st0.palette.get("forest"), rect_zone(0, 0, 1100, 1000), rng=np.random.default_rng(1))
+    big_world, _ = paste_api(
+        st0.world.with_extent((0, 1100, 0, 1000)), st0.palette.get("forest"), rect_zone(0, 0, 1100, 1000), rng=np.random.default_rng(1)
+    )
     s.ui.call(wb.document.replace, WorldbrushState(big_world, st0.palette))
     s.ui.call(s.refit)
     tab.wait_page_camera()

@@ -26,7 +26,9 @@ def _spin(stop: threading.Event | None = None, seconds: float = 600.0) -> None:
 @pytest.fixture
 def runner():
     events = {"errors": [], "cancelled": [], "busy": []}
-    r = JobRunner(30.0, on_error=lambda e, j: events["errors"].append(e), on_cancel=lambda j: events["cancelled"].append(j), on_busy=events["busy"].append)
+    r = JobRunner(
+        30.0, on_error=lambda e, j: events["errors"].append(e), on_cancel=lambda j: events["cancelled"].append(j), on_busy=events["busy"].append
+    )
     r.events = events
     yield r
     r.stop()
@@ -112,7 +114,8 @@ def test_a_busy_job_is_announced_and_stop_never_waits():
 def test_the_editor_process_stops_on_sigterm_while_a_job_spins(tmp_path):
     """`smartshapes edit` must exit on SIGTERM even when a job is stuck (item 1)."""
     script = tmp_path / "serve.py"
-    script.write_text(textwrap.dedent('''
+    script.write_text(
+        textwrap.dedent("""
         import threading, time, sys
         from smartshapes.editor import app as appmod
         real = appmod.EditorApp.start
@@ -125,7 +128,8 @@ def test_the_editor_process_stops_on_sigterm_while_a_job_spins(tmp_path):
             return url
         appmod.EditorApp.start = start
         appmod.serve(port=0, root=sys.argv[1])
-    '''))
+    """)
+    )
     proc = subprocess.Popen([sys.executable, str(script), str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         line = proc.stdout.readline()

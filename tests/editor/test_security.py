@@ -138,7 +138,9 @@ def _ws_connect(app, path: str, origin: str | None) -> str:
     async def go() -> str:
         headers = {"Origin": origin} if origin else {}
         try:
-            async with websockets.connect(f"ws://127.0.0.1:{app.ui.port}{path}", subprotocols=[VISER_PROTOCOL], additional_headers=headers, open_timeout=10) as ws:
+            async with websockets.connect(
+                f"ws://127.0.0.1:{app.ui.port}{path}", subprotocols=[VISER_PROTOCOL], additional_headers=headers, open_timeout=10
+            ) as ws:
                 await asyncio.wait_for(ws.recv(), 10)
                 return "open"
         except websockets.exceptions.InvalidStatus as e:
@@ -334,7 +336,10 @@ def test_cli_prints_the_tokened_url(tmp_path):
     env = dict(os.environ, SMARTSHAPES_EDITOR_TOKEN="t" * 32)
     proc = subprocess.Popen(
         [sys.executable, "-m", "smartshapes", "edit", "--port", "0", "--root", str(tmp_path)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
     )
     try:
         line = proc.stdout.readline()

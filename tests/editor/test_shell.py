@@ -53,7 +53,9 @@ def test_browser_events_are_converted_and_run_in_order_on_one_thread(ui):
     from types import SimpleNamespace
 
     seen = []
-    handler = ui._handler(lambda e: seen.append((e.instance_index, threading.get_ident())), lambda e: ClickEvent(e.client_id, np.zeros(3), np.ones(3), (0.5, 0.5), e.i))
+    handler = ui._handler(
+        lambda e: seen.append((e.instance_index, threading.get_ident())), lambda e: ClickEvent(e.client_id, np.zeros(3), np.ones(3), (0.5, 0.5), e.i)
+    )
     events = [SimpleNamespace(client_id=7, i=i) for i in range(50)] + [SimpleNamespace(client_id=None, i=99)]
     # viser awaits handlers on its own event loop thread; do the same here (the main thread may
     # already run Playwright's loop when browser tests ran first)

@@ -158,7 +158,9 @@ def test_clicking_a_contact_and_a_fall_into_a_pool_in_the_browser(editor_page):
     def click(x, y):
         n = len(page.pending) + len(page.document.state.controllers)
         editor_page.click_world((x, y, z(x, y)))
-        editor_page.wait_for(lambda: len(page.pending) + len(page.document.state.controllers) > n or page.pending == [], 60, what="the click to place a point")
+        editor_page.wait_for(
+            lambda: len(page.pending) + len(page.document.state.controllers) > n or page.pending == [], 60, what="the click to place a point"
+        )
         editor_page.idle()
 
     for r in (25, 40, 55):
@@ -186,7 +188,11 @@ def test_clicking_a_contact_and_a_fall_into_a_pool_in_the_browser(editor_page):
         editor_page.idle()
     assert len(page.pending) == 1
     editor_page.click_world((cx, cy, z(cx, cy)))
-    editor_page.wait_for(lambda: page.result is not None and any(a.kind == "free_fall" for a in page.result.graph.arcs), 120, what=f"the free fall (status: {app.ui.status}, pending {page.pending})")
+    editor_page.wait_for(
+        lambda: page.result is not None and any(a.kind == "free_fall" for a in page.result.graph.arcs),
+        120,
+        what=f"the free fall (status: {app.ui.status}, pending {page.pending})",
+    )
     editor_page.idle()
     R = page.result
     assert len(R.graph.arcs) == 2 and any(n.type == "pool" for n in R.graph.nodes.values())

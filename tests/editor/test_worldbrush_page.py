@@ -21,6 +21,7 @@ def wb(editor_app):
     return editor_app, page
 
 
+@pytest.mark.slow
 def test_every_tool_is_one_undoable_edit_and_the_world_saves_and_reopens(wb, tmp_path):
     app, page = wb
     call = app.ui.call
@@ -233,7 +234,7 @@ def test_download_palette_sends_the_palette_json_named_after_the_palette_file(wb
     app.ui.send_download = lambda name, data, client_id=None: sent.append((name, data, client_id))
     _set(app, page.palette_file, "/somewhere/else/mine.json")
     app.ui.call(page._on_download_palette, ValueEvent(7, None))
-    (name, data, client), = sent
+    ((name, data, client),) = sent
     assert name == "mine.json" and client == 7
     back = Palette.from_dict(json.loads(data))
     assert back.names() == ORIGINAL and all(_same_color(c, page.state.palette.get(c.name)) for c in back)

@@ -43,6 +43,7 @@ def test_the_fig1_toy_has_exactly_one_matching_cut_and_it_removes_five_dual_node
     assert _keys(matching_cuts(g1, g2, q=0, max_length=8)) == _reference_cuts(g1, g2, False, 8, 0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("q", [0, 1])
 @pytest.mark.parametrize("same", [False, True])
 def test_algorithm1_finds_exactly_the_typed_cycle_pairs_networkx_enumerates(ldraw_pair, q, same):

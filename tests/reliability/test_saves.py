@@ -25,6 +25,8 @@ import pytest
 
 from rel import REPO
 
+pytestmark = pytest.mark.slow  # processes killed during saves, end to end
+
 TRIALS = 8
 
 _CHILD = {

@@ -186,7 +186,9 @@ def _rgb(color: Any) -> Color:
 REVERT_AFTER = 1.0
 
 
-def number_rule(label: str, *, min: float | None = None, max: float | None = None, gt: float | None = None, integer: bool = False) -> Callable[[Any], Any]:
+def number_rule(
+    label: str, *, min: float | None = None, max: float | None = None, gt: float | None = None, integer: bool = False
+) -> Callable[[Any], Any]:
     """A validator for a number field: returns the value to use, or raises BadInput (CLI wording).
 
     ``min``/``max`` are inclusive bounds, ``gt`` an exclusive lower bound, ``integer`` asks for a
@@ -500,7 +502,9 @@ class SceneNode:
 
         if not self._adapter._claim(self, f"drag-{button}-{modifier}", fn):
             return fn
-        self._handle.on_drag(button, modifier=modifier)(self._adapter._handler(fn, convert, label=f"drag on {name}", coalesce=f"drag {name}" if coalesce else None))
+        self._handle.on_drag(button, modifier=modifier)(
+            self._adapter._handler(fn, convert, label=f"drag on {name}", coalesce=f"drag {name}" if coalesce else None)
+        )
         return fn
 
     def on_change(self, fn: Callable[[GizmoEvent], None]) -> Callable[[GizmoEvent], None]:
@@ -573,7 +577,13 @@ def _unlit_glb(V: np.ndarray, F: np.ndarray, colors: np.ndarray, *, double_sided
         "scenes": [{"nodes": [0]}],
         "nodes": [{"mesh": 0}],
         "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "COLOR_0": 1}, "indices": 2, "material": 0, "mode": 4}]}],
-        "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1], "metallicFactor": 0.0, "roughnessFactor": 1.0}, "doubleSided": bool(double_sided), "extensions": {"KHR_materials_unlit": {}}}],
+        "materials": [
+            {
+                "pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1], "metallicFactor": 0.0, "roughnessFactor": 1.0},
+                "doubleSided": bool(double_sided),
+                "extensions": {"KHR_materials_unlit": {}},
+            }
+        ],
         "accessors": [
             {"bufferView": 0, "componentType": 5126, "count": len(P), "type": "VEC3", "min": lo.tolist(), "max": hi.tolist()},
             {"bufferView": 1, "componentType": 5121, "normalized": True, "count": len(C), "type": "VEC4"},
@@ -830,7 +840,9 @@ class ViserAdapter:
             raise EditorError("the editor server is not running")
         return self._runner
 
-    def _handler(self, fn: Callable[[Any], None], convert: Callable[[Any], Any], *, label: str = "", urgent: bool = False, coalesce: str | None = None) -> Callable[[Any], Any]:
+    def _handler(
+        self, fn: Callable[[Any], None], convert: Callable[[Any], Any], *, label: str = "", urgent: bool = False, coalesce: str | None = None
+    ) -> Callable[[Any], Any]:
         """An ``async`` viser callback that queues ``fn(convert(event))`` as a job of this session.
 
         Events with no client (viser echoing a value assigned from Python) are ignored. Drag and
@@ -900,7 +912,11 @@ class ViserAdapter:
         if self._closed:
             return
         self._job_busy(None)
-        if str(job.reason) not in ("stopped by Undo", "stopped by Redo", "stopped by Cancel"):  # those say it themselves (App.cancel, App._stopped_an_edit): one message, not two racing
+        if str(job.reason) not in (
+            "stopped by Undo",
+            "stopped by Redo",
+            "stopped by Cancel",
+        ):  # those say it themselves (App.cancel, App._stopped_an_edit): one message, not two racing
             self.report(f"stopped {job.label}: {job.reason}; nothing changed", level="warning", client_id=job.client_id)
         if self.on_cancelled is not None and self._runner is not None:
             self._runner.submit(self.on_cancelled, job, label="redraw after cancel")
@@ -989,7 +1005,9 @@ class ViserAdapter:
             return [clients[self._audience]] if self._audience in clients else []
         return [c for cid, c in clients.items() if client_id is None or cid == client_id]
 
-    def notify(self, title: str, body: str, *, color: str | None = None, client_id: int | None = None, auto_close_seconds: float | None = 8.0) -> None:
+    def notify(
+        self, title: str, body: str, *, color: str | None = None, client_id: int | None = None, auto_close_seconds: float | None = 8.0
+    ) -> None:
         """A notification (toast) at the top left of this session's browser(s) (``client_id``: one)."""
         self._toasts = self._toasts[-20:]
         for client in self._audience_clients(client_id):
@@ -1097,7 +1115,9 @@ class ViserAdapter:
         """Call ``fn(ClickEvent)`` (``node=None``) for clicks anywhere in the 3D view."""
 
         def convert(e: Any) -> ClickEvent:
-            return ClickEvent(e.client_id, _vec(e.ray_origin, 3), _vec(e.ray_direction, 3), (float(e.screen_pos[0]), float(e.screen_pos[1])), None, e.modifier, None)
+            return ClickEvent(
+                e.client_id, _vec(e.ray_origin, 3), _vec(e.ray_direction, 3), (float(e.screen_pos[0]), float(e.screen_pos[1])), None, e.modifier, None
+            )
 
         self._scene.on_click()(self._handler(fn, convert, label="click"))
         return fn
@@ -1148,7 +1168,9 @@ class ViserAdapter:
     def _count_send(self) -> None:
         self._sends += 1
 
-    def add_frame(self, name: str, *, visible: bool = True, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0), show_axes: bool = False) -> SceneNode:
+    def add_frame(
+        self, name: str, *, visible: bool = True, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0), show_axes: bool = False
+    ) -> SceneNode:
         """A group node: its children follow its pose and visibility."""
         with self._guard():
             h = self._scene.add_frame(name, show_axes=show_axes, visible=visible, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)))
@@ -1206,7 +1228,9 @@ class ViserAdapter:
             colors = colors.astype(np.uint8)
             if len(colors) and colors.shape[1] == 3 and (colors == colors[0]).all():
                 color, colors = tuple(int(c) for c in colors[0]), None  # one colour: a plain mesh, no GLB to encode and parse
-        style = _digest("mesh-style", colors is None, _rgb(color) if colors is None else None, flat_shading, opacity, side, pose, lit or colors is None)
+        style = _digest(
+            "mesh-style", colors is None, _rgb(color) if colors is None else None, flat_shading, opacity, side, pose, lit or colors is None
+        )
         digest = style + ":" + _digest("mesh", V, F, colors if colors is not None else 0)
         with self._guard():
             cached = self._cached(name, digest)
@@ -1233,7 +1257,9 @@ class ViserAdapter:
             self._count_send()
             return self._remember(name, digest, SceneNode(self, h, name))
 
-    def add_tiled_mesh(self, name: str, vertices: np.ndarray, faces: np.ndarray, *, tiles: int = 4, vertex_colors: np.ndarray | None = None, **options: Any) -> list[SceneNode]:
+    def add_tiled_mesh(
+        self, name: str, vertices: np.ndarray, faces: np.ndarray, *, tiles: int = 4, vertex_colors: np.ndarray | None = None, **options: Any
+    ) -> list[SceneNode]:
         """A big mesh as ``tiles`` x ``tiles`` meshes ``name/t<i>_<j>`` cut by face centre in x, y.
 
         Each tile is an :meth:`add_mesh` of its own, so an edit that changes a part of the mesh
@@ -1263,7 +1289,9 @@ class ViserAdapter:
             nodes.append(self.add_mesh(tile, V[used], inverse.reshape(-1, 3), vertex_colors=colors, **options))
         return nodes
 
-    def add_trimesh(self, name: str, mesh: trimesh.Trimesh, *, visible: bool = True, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0)) -> SceneNode:
+    def add_trimesh(
+        self, name: str, mesh: trimesh.Trimesh, *, visible: bool = True, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0)
+    ) -> SceneNode:
         """A :class:`trimesh.Trimesh` with its visuals (vertex colours, texture), sent as GLB."""
         with self._guard():
             h = self._scene.add_mesh_trimesh(name, mesh, visible=visible, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)))
@@ -1337,14 +1365,29 @@ class ViserAdapter:
                 self._count_send()
                 return sent.node
             h = self._scene.add_batched_meshes_simple(
-                name, V, F, batched_wxyzs=Q, batched_positions=P, batched_scales=S,
-                batched_colors=batched_colors, lod="off", visible=visible,
+                name,
+                V,
+                F,
+                batched_wxyzs=Q,
+                batched_positions=P,
+                batched_scales=S,
+                batched_colors=batched_colors,
+                lod="off",
+                visible=visible,
             )
             self._count_send()
             return self._remember(name, digest, SceneNode(self, h, name))
 
     def add_point_cloud(
-        self, name: str, points: np.ndarray, colors: Any, *, point_size: float = 0.05, shape: str = "square", shading: str = "gradient", visible: bool = True
+        self,
+        name: str,
+        points: np.ndarray,
+        colors: Any,
+        *,
+        point_size: float = 0.05,
+        shape: str = "square",
+        shading: str = "gradient",
+        visible: bool = True,
     ) -> SceneNode:
         """Points (N, 3) with one colour or (N, 3) uint8 colours. Point clouds cannot be clicked.
 
@@ -1363,7 +1406,12 @@ class ViserAdapter:
             if cached is not None:
                 return cached
             sent = self._sent.get(name)
-            if sent is not None and sent.digest.startswith(style + ":") and isinstance(sent.node._handle, viser.PointCloudHandle) and not sent.node._handle._impl.removed:
+            if (
+                sent is not None
+                and sent.digest.startswith(style + ":")
+                and isinstance(sent.node._handle, viser.PointCloudHandle)
+                and not sent.node._handle._impl.removed
+            ):
                 h = sent.node._handle
                 with self.atomic():
                     h.points = P
@@ -1372,12 +1420,21 @@ class ViserAdapter:
                 self._count_send()
                 return sent.node
             h = self._scene.add_point_cloud(
-                name, P, C, point_size=float(point_size), point_shape=shape, point_shading=shading, precision="float32", visible=visible  # type: ignore[arg-type]
+                name,
+                P,
+                C,
+                point_size=float(point_size),
+                point_shape=shape,
+                point_shading=shading,
+                precision="float32",
+                visible=visible,  # type: ignore[arg-type]
             )
             self._count_send()
             return self._remember(name, digest, SceneNode(self, h, name))
 
-    def add_line_segments(self, name: str, segments: np.ndarray, colors: Any = (20, 20, 20), *, thickness: float = 2.0, screen_units: bool = True, visible: bool = True) -> SceneNode:
+    def add_line_segments(
+        self, name: str, segments: np.ndarray, colors: Any = (20, 20, 20), *, thickness: float = 2.0, screen_units: bool = True, visible: bool = True
+    ) -> SceneNode:
         """Line segments (N, 2, 3); ``thickness`` in pixels (``screen_units``) or world units."""
         S = np.asarray(segments, dtype=np.float32)
         if S.ndim != 3 or S.shape[1:] != (2, 3):
@@ -1389,20 +1446,28 @@ class ViserAdapter:
             cached = self._cached(name, digest)
             if cached is not None:
                 return cached
-            h = self._scene.add_line_segments(name, S, C, thickness=float(thickness), thickness_units="screen" if screen_units else "world", visible=visible)
+            h = self._scene.add_line_segments(
+                name, S, C, thickness=float(thickness), thickness_units="screen" if screen_units else "world", visible=visible
+            )
             self._count_send()
             return self._remember(name, digest, SceneNode(self, h, name))
 
-    def add_spline(self, name: str, points: np.ndarray, *, color: Any = (20, 20, 20), thickness: float = 3.0, closed: bool = False, visible: bool = True) -> SceneNode:
+    def add_spline(
+        self, name: str, points: np.ndarray, *, color: Any = (20, 20, 20), thickness: float = 3.0, closed: bool = False, visible: bool = True
+    ) -> SceneNode:
         """A Catmull-Rom spline through ``points`` (N, 3); thickness in pixels."""
         P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         with self._guard():
-            h = self._scene.add_spline_catmull_rom(name, P, closed=closed, thickness=float(thickness), thickness_units="screen", color=_rgb(color), visible=visible)
+            h = self._scene.add_spline_catmull_rom(
+                name, P, closed=closed, thickness=float(thickness), thickness_units="screen", color=_rgb(color), visible=visible
+            )
             self._forget(name)
             self._count_send()
             return SceneNode(self, h, name)
 
-    def add_image(self, name: str, image: np.ndarray, width: float, height: float, *, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0), visible: bool = True) -> SceneNode:
+    def add_image(
+        self, name: str, image: np.ndarray, width: float, height: float, *, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0), visible: bool = True
+    ) -> SceneNode:
         """An (H, W, 3|4) uint8 image as a ``width`` x ``height`` rectangle in the node's xy plane.
 
         Row 0 of ``image`` is drawn at the rectangle's **+y** edge and column 0 at its -x edge, so
@@ -1416,11 +1481,15 @@ class ViserAdapter:
             cached = self._cached(name, digest)
             if cached is not None:
                 return cached
-            h = self._scene.add_image(name, img, float(width), float(height), position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)), visible=visible)
+            h = self._scene.add_image(
+                name, img, float(width), float(height), position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)), visible=visible
+            )
             self._count_send()
             return self._remember(name, digest, SceneNode(self, h, name))
 
-    def add_gizmo(self, name: str, *, scale: float = 1.0, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0), rotations: bool = True, visible: bool = True) -> SceneNode:
+    def add_gizmo(
+        self, name: str, *, scale: float = 1.0, position: Any = (0, 0, 0), wxyz: Any = (1, 0, 0, 0), rotations: bool = True, visible: bool = True
+    ) -> SceneNode:
         """Transform controls; listen with :meth:`SceneNode.on_change`.
 
         A gizmo added again under the same name with the same scale and options is moved, not
@@ -1435,7 +1504,14 @@ class ViserAdapter:
                     cached._handle.wxyz = tuple(_vec(wxyz, 4))
                 self._sent[name].digest = digest  # a pose set here is not a change of content
                 return cached
-            h = self._scene.add_transform_controls(name, scale=float(scale), disable_rotations=not rotations, position=tuple(_vec(position, 3)), wxyz=tuple(_vec(wxyz, 4)), visible=visible)
+            h = self._scene.add_transform_controls(
+                name,
+                scale=float(scale),
+                disable_rotations=not rotations,
+                position=tuple(_vec(position, 3)),
+                wxyz=tuple(_vec(wxyz, 4)),
+                visible=visible,
+            )
             self._count_send()
             return self._remember(name, digest, SceneNode(self, h, name))
 
@@ -1446,9 +1522,20 @@ class ViserAdapter:
             self._count_send()
             return SceneNode(self, h, name)
 
-    def add_grid(self, name: str, *, width: float = 10.0, height: float = 10.0, cell_size: float = 1.0, position: Any = (0, 0, 0), visible: bool = True) -> SceneNode:
+    def add_grid(
+        self, name: str, *, width: float = 10.0, height: float = 10.0, cell_size: float = 1.0, position: Any = (0, 0, 0), visible: bool = True
+    ) -> SceneNode:
         with self._guard():
-            h = self._scene.add_grid(name, width=float(width), height=float(height), plane="xy", cell_size=float(cell_size), section_size=float(cell_size) * 5, position=tuple(_vec(position, 3)), visible=visible)
+            h = self._scene.add_grid(
+                name,
+                width=float(width),
+                height=float(height),
+                plane="xy",
+                cell_size=float(cell_size),
+                section_size=float(cell_size) * 5,
+                position=tuple(_vec(position, 3)),
+                visible=visible,
+            )
             self._forget(name)
             self._count_send()
             return SceneNode(self, h, name)
@@ -1485,14 +1572,33 @@ class ViserAdapter:
         with self._guard():
             return Widget(self, self._gui.add_markdown(content, visible=visible))
 
-    def button(self, label: str, on_click: Callable[[ValueEvent], None] | None = None, *, hint: str | None = None, color: str | None = None, disabled: bool = False, urgent: bool = False) -> Widget:
+    def button(
+        self,
+        label: str,
+        on_click: Callable[[ValueEvent], None] | None = None,
+        *,
+        hint: str | None = None,
+        color: str | None = None,
+        disabled: bool = False,
+        urgent: bool = False,
+    ) -> Widget:
         with self._guard():
             w = Widget(self, self._gui.add_button(label, hint=hint, color=color, disabled=disabled), label)
         if on_click is not None:
             w.on_click(on_click, urgent=urgent)
         return w
 
-    def slider(self, label: str, min: float, max: float, step: float, value: float, on_change: Callable[[ValueEvent], None] | None = None, *, hint: str | None = None) -> Widget:
+    def slider(
+        self,
+        label: str,
+        min: float,
+        max: float,
+        step: float,
+        value: float,
+        on_change: Callable[[ValueEvent], None] | None = None,
+        *,
+        hint: str | None = None,
+    ) -> Widget:
         with self._guard():
             w = Widget(self, self._gui.add_slider(label, min=min, max=max, step=step, initial_value=value, hint=hint), label)
         if on_change is not None:
@@ -1538,7 +1644,16 @@ class ViserAdapter:
             w.on_change(on_change)
         return w
 
-    def dropdown(self, label: str, options: Sequence[str], value: str | None = None, on_change: Callable[[ValueEvent], None] | None = None, *, hint: str | None = None, urgent: bool = False) -> Widget:
+    def dropdown(
+        self,
+        label: str,
+        options: Sequence[str],
+        value: str | None = None,
+        on_change: Callable[[ValueEvent], None] | None = None,
+        *,
+        hint: str | None = None,
+        urgent: bool = False,
+    ) -> Widget:
         if not options:
             raise BadInput(f"dropdown {label!r} needs at least one option")
         with self._guard():
@@ -1554,7 +1669,9 @@ class ViserAdapter:
             w.on_change(on_change)
         return w
 
-    def upload_button(self, label: str, on_upload: Callable[[UploadEvent], None] | None = None, *, mime_type: str = "*/*", hint: str | None = None) -> Widget:
+    def upload_button(
+        self, label: str, on_upload: Callable[[UploadEvent], None] | None = None, *, mime_type: str = "*/*", hint: str | None = None
+    ) -> Widget:
         with self._guard():
             w = Widget(self, self._gui.add_upload_button(label, mime_type=mime_type, hint=hint), label)
         if on_upload is not None:
@@ -1572,7 +1689,9 @@ class ViserAdapter:
             if handle.max != max:
                 handle.max = max
             if handle.value > max or handle.value < min:
-                handle.value = float(np.clip(handle.value, min, max)) if isinstance(handle.value, float) else type(handle.value)(np.clip(handle.value, min, max))
+                handle.value = (
+                    float(np.clip(handle.value, min, max)) if isinstance(handle.value, float) else type(handle.value)(np.clip(handle.value, min, max))
+                )
 
 
 # --- the access guard's hook into viser's server ------------------------------------------------
@@ -1605,7 +1724,12 @@ def _guarded_websockets(guard: Any):
                 status, reason = decision
                 log.warning("editor: refused a request (%s)", reason)
                 body = guard.refused_body() if status == 403 else reason.encode()
-                return Response(status, "Forbidden" if status == 403 else reason, Headers({"Content-Type": "text/html; charset=utf-8", "Content-Length": str(len(body))}), body)
+                return Response(
+                    status,
+                    "Forbidden" if status == 403 else reason,
+                    Headers({"Content-Type": "text/html; charset=utf-8", "Content-Length": str(len(body))}),
+                    body,
+                )
             if (request.headers.get("Upgrade") or "").lower() == "websocket":
                 return None  # the handshake goes on, to viser's handler
             response = viser_process_request(connection, Request(path=decision, headers=request.headers)) if viser_process_request else None

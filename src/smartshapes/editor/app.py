@@ -176,9 +176,13 @@ class Session:
             if suffix in page.file_types:
                 return page
             if readers:
-                raise BadInput(f"{path}: the {page.title} page opens {_types(page.file_types)} files, not {suffix or 'files without an extension'}; "
-                               f"{' or '.join(s.title for s in readers)} opens it (choose that tool first)")
-            raise BadInput(f"{path}: the {page.title} page opens {_types(page.file_types)} files, and no editor tool opens {suffix or 'files without an extension'} files")
+                raise BadInput(
+                    f"{path}: the {page.title} page opens {_types(page.file_types)} files, not {suffix or 'files without an extension'}; "
+                    f"{' or '.join(s.title for s in readers)} opens it (choose that tool first)"
+                )
+            raise BadInput(
+                f"{path}: the {page.title} page opens {_types(page.file_types)} files, and no editor tool opens {suffix or 'files without an extension'} files"
+            )
         if readers:
             return self.page(readers[0].name)
         known = sorted({t for s in self.specs for t in getattr(s.factory, "file_types", ()) if t})
@@ -547,7 +551,15 @@ def serve(
     url = app.start()
     print(f"smartshapes editor: open {url} in a browser (Ctrl-C to stop)", flush=True)
     print(f"  files: Open and Save reach {app.workspace.root} only (choose another folder with --root DIR)", flush=True)
-    print("  sessions: " + ("one shared session: every tab sees and edits the same documents" if shared else "each browser tab has its own documents and undo (--shared to share one)"), flush=True)
+    print(
+        "  sessions: "
+        + (
+            "one shared session: every tab sees and edits the same documents"
+            if shared
+            else "each browser tab has its own documents and undo (--shared to share one)"
+        ),
+        flush=True,
+    )
     if not app.server_ui.guard.loopback_only:
         print("  listening on every interface: anyone on the network who has this URL can edit; keep the token secret", flush=True)
     stop = threading.Event()

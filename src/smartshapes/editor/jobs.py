@@ -175,7 +175,14 @@ class JobRunner:
 
     # --- submitting ---------------------------------------------------------------------------
     def submit(
-        self, fn: Callable[..., Any], *args: Any, label: str = "", client_id: int | None = None, urgent: bool = False, report_errors: bool = True, coalesce: str | None = None
+        self,
+        fn: Callable[..., Any],
+        *args: Any,
+        label: str = "",
+        client_id: int | None = None,
+        urgent: bool = False,
+        report_errors: bool = True,
+        coalesce: str | None = None,
     ) -> Future:
         """Queue ``fn(*args)``; returns its future (result, or None when it raised and was reported).
 

@@ -284,4 +284,3 @@ class Workspace:
                 "files there (start it with --root DIR to choose another folder)"
             )
         return real
-

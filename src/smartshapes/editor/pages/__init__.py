@@ -109,7 +109,9 @@ class Page:
         """Load an uploaded file (written to a temporary file for :meth:`load`); it has no path yet."""
         suffix = Path(name).suffix.lower()
         if self.file_types and suffix not in self.file_types:
-            raise EditorError(f"{name}: the {self.title} page opens {', '.join(t or 'folder' for t in self.file_types)} files, not {suffix or 'files without an extension'}")
+            raise EditorError(
+                f"{name}: the {self.title} page opens {', '.join(t or 'folder' for t in self.file_types)} files, not {suffix or 'files without an extension'}"
+            )
         if self.document is None:
             raise EditorError(f"the {self.title} page has no document to open {name} into")
         with tempfile.TemporaryDirectory(prefix="smartshapes-upload-") as d:
@@ -195,8 +197,11 @@ def load_pages() -> None:
 
     tools = manifest.tools()
     tool_names = {t.name for t in tools}
-    modules = [f"{__name__}.{info.name}" for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name)
-               if not info.name.startswith("_") and info.name not in tool_names]
+    modules = [
+        f"{__name__}.{info.name}"
+        for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name)
+        if not info.name.startswith("_") and info.name not in tool_names
+    ]
     modules += sorted({t.editor for t in tools if t.editor})
     for name in modules:
         importlib.import_module(name)
@@ -234,4 +239,3 @@ def temporary_download(save: Callable[[Any, Path], Any], state: Any, filename: s
         path = Path(d) / filename
         save(state, path)
         return path.read_bytes()
-

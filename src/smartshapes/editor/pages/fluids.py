@@ -161,19 +161,32 @@ class FluidsPage(Page):
             self.colour_menu = ui.dropdown("Colour by", COLOURINGS, self.colouring, self._on_colouring)
         with ui.folder("Detection"):
             p = self.state.params
-            self.beta_slider = ui.slider("beta", 0, 50, 1, p.beta, lambda e: self.set_params(beta=int(e.value)),
-                                         hint="diffusion iterations of the curvature (Eq. 4.19)")
-            self.gamma_slider = ui.slider("gamma", 0.0, 60.0, 0.5, p.gamma, lambda e: self.set_params(gamma=float(e.value)),
-                                          hint="curvature threshold, 1/m (Eq. 4.20)")
-            self.sign_menu = ui.dropdown("Curvature", ("convex", "thesis", "magnitude"), p.curvature,
-                                         lambda e: self.set_params(curvature=str(e.value)), hint="convex: 2H > 0 on crests")
+            self.beta_slider = ui.slider(
+                "beta", 0, 50, 1, p.beta, lambda e: self.set_params(beta=int(e.value)), hint="diffusion iterations of the curvature (Eq. 4.19)"
+            )
+            self.gamma_slider = ui.slider(
+                "gamma", 0.0, 60.0, 0.5, p.gamma, lambda e: self.set_params(gamma=float(e.value)), hint="curvature threshold, 1/m (Eq. 4.20)"
+            )
+            self.sign_menu = ui.dropdown(
+                "Curvature",
+                ("convex", "thesis", "magnitude"),
+                p.curvature,
+                lambda e: self.set_params(curvature=str(e.value)),
+                hint="convex: 2H > 0 on crests",
+            )
             self.order_field = ui.number("Order k", 1, min=1, max=50, step=1, hint="order of the next morphology step")
             for label, op in (("Erode", "erode"), ("Dilate", "dilate"), ("Opening", "open"), ("Closure", "close")):
                 ui.button(label, lambda e, op=op: self.add_morphology(op, int(self.order_field.value)))
             ui.button("No morphology", lambda e: self.set_params(morphology=()))
             self.morph_info = ui.markdown("")
-            self.eps_field = ui.number("Threshold", 0.01, lambda e: self.set_epsilon(float(e.value)), min=0.0, step=0.001,
-                                       hint="aggregation: edges costing more (Eq. 4.22) are dropped")
+            self.eps_field = ui.number(
+                "Threshold",
+                0.01,
+                lambda e: self.set_epsilon(float(e.value)),
+                min=0.0,
+                step=0.001,
+                hint="aggregation: edges costing more (Eq. 4.22) are dropped",
+            )
             ui.button("Compute features", lambda e: self.compute_features(), hint="detection, segmentation, aggregation on every frame")
         with ui.folder("Click tool"):
             self.mode_menu = ui.dropdown("Click", MODES, self.mode, self._on_mode)
@@ -190,15 +203,19 @@ class FluidsPage(Page):
             self.scale_field = ui.number("Scale", 1.0, min=0.01, step=0.05)
             self.fin_field = ui.number("Fade in", 0, min=0, step=1, hint="frames")
             self.fout_field = ui.number("Fade out", 0, min=0, step=1, hint="frames")
-            self.refine_field = ui.checkbox("Refine patch", True, hint="refine the target patch to the feature's texel size first, so a coarse target keeps the fine detail")
+            self.refine_field = ui.checkbox(
+                "Refine patch", True, hint="refine the target patch to the feature's texel size first, so a coarse target keeps the fine detail"
+            )
             ui.button("Paste", lambda e: self.paste())
         with ui.folder("Trajectory"):
             self.kframe_field = ui.number("Feature frame", 0, min=0, step=1, hint="frame of the current feature to move")
             self.dx_field = ui.number("Move x", 0.0, step=0.01)
             self.dy_field = ui.number("Move y", 0.0, step=0.01)
             self.dz_field = ui.number("Move z", 0.0, step=0.01)
-            ui.button("Move frame", lambda e: self.move_feature_frame(int(self.kframe_field.value),
-                                                                      (self.dx_field.value, self.dy_field.value, self.dz_field.value)))
+            ui.button(
+                "Move frame",
+                lambda e: self.move_feature_frame(int(self.kframe_field.value), (self.dx_field.value, self.dy_field.value, self.dz_field.value)),
+            )
         self.redraw()
 
     # --- state helpers ---------------------------------------------------------------------------------
@@ -380,7 +397,9 @@ class FluidsPage(Page):
             else:
                 group.append(fid)
             sel = group[-1] if group else None
-            self._set(replace(st, selected=sel, group=tuple(group) if len(group) > 1 else ()), f"group features {', '.join(map(str, group)) or 'none'}")
+            self._set(
+                replace(st, selected=sel, group=tuple(group) if len(group) > 1 else ()), f"group features {', '.join(map(str, group)) or 'none'}"
+            )
             self.ui.report(f"feature group: {', '.join(map(str, group)) or 'empty'}")
             return fid
         self._set(replace(st, selected=fid, group=()), f"select feature {fid}")
@@ -447,9 +466,15 @@ class FluidsPage(Page):
         ry = -np.degrees(np.arcsin(np.clip(R[2, 0], -1, 1)))
         rx = np.degrees(np.arctan2(R[2, 1], R[2, 2]))
         rz = np.degrees(np.arctan2(R[1, 0], R[0, 0]))
-        return SpaceTimeTransform(tuple(self.paste_position), rotation=(rx, ry, rz), scale=float(self.scale_field.value),
-                                  start_frame=int(self.start_field.value), time_scale=float(self.tscale_field.value),
-                                  fade_in=int(self.fin_field.value), fade_out=int(self.fout_field.value))
+        return SpaceTimeTransform(
+            tuple(self.paste_position),
+            rotation=(rx, ry, rz),
+            scale=float(self.scale_field.value),
+            start_frame=int(self.start_field.value),
+            time_scale=float(self.tscale_field.value),
+            fade_in=int(self.fin_field.value),
+            fade_out=int(self.fout_field.value),
+        )
 
     def paste(self) -> list[int]:
         """Paste (4.3.5) the current feature with the transform, start frame, time scale and fades."""
@@ -518,9 +543,15 @@ class FluidsPage(Page):
         node.on_click(self._on_click)
         p = st.params
         self.morph_info.content = "Morphology: " + (", ".join(f"{op} {k}" for op, k in p.morphology) or "none")
-        feats = "not computed" if st.features is None else ("stale: press Compute features" if not st.features_current else f"{len(st.features.features)}")
-        self.info.content = (f"**{escape_markdown(st.store.name)}**: {n} frames, frame {self.frame} has {len(V)} vertices; "
-                             f"edited frames: {len(st.store.edited)}; features: {feats}")
+        feats = (
+            "not computed"
+            if st.features is None
+            else ("stale: press Compute features" if not st.features_current else f"{len(st.features.features)}")
+        )
+        self.info.content = (
+            f"**{escape_markdown(st.store.name)}**: {n} frames, frame {self.frame} has {len(V)} vertices; "
+            f"edited frames: {len(st.store.edited)}; features: {feats}"
+        )
         self._draw_features_list()
         self._draw_clipboard()
 
@@ -538,8 +569,10 @@ class FluidsPage(Page):
         self.last_violations = self._checked[1]
         here = sorted({fs.feature_of(self.frame, ff.index) for ff in fs.frame_features[self.frame]})
         longest = sorted(fs.features, key=len, reverse=True)[:8]
-        lines = [f"**{len(fs.features)} space-time features**; at this frame: {', '.join(map(str, here[:12])) or 'none'}",
-                 f"Coherency: {coherency_readout(self.last_violations)}"]
+        lines = [
+            f"**{len(fs.features)} space-time features**; at this frame: {', '.join(map(str, here[:12])) or 'none'}",
+            f"Coherency: {coherency_readout(self.last_violations)}",
+        ]
         for f in longest:
             mark = " **(selected)**" if f.id in st.selection else ""
             lines.append(f"- {f.id}: frames {f.first_frame}..{f.last_frame}{mark}")
@@ -556,8 +589,10 @@ class FluidsPage(Page):
             self.clip_info.content = "No current feature."
             return
         rep = st.clipboard
-        self.clip_info.content = (f"Current feature: {len(rep)} frames ({rep.kinds.count('m')} mesh, {rep.kinds.count('t')} texture), "
-                                  f"from {escape_markdown(Path(rep.source).name or rep.source)}")
+        self.clip_info.content = (
+            f"Current feature: {len(rep)} frames ({rep.kinds.count('m')} mesh, {rep.kinds.count('t')} texture), "
+            f"from {escape_markdown(Path(rep.source).name or rep.source)}"
+        )
         if self.paste_position is None:
             return
         from smartshapes.fluids.insertion import TargetFrame

@@ -73,7 +73,9 @@ class GrammarsPage(Page):
         self.kind = self.ui.dropdown("Object", KINDS, KINDS[0], hint="the kind of complex object a new object is")
         self.seed = self.ui.number("Object seed", 0, min=0, step=1, hint="seed of the procedural generator")
         self.ui.button("New object", self._on_new, hint="replace the object by a new one of the chosen kind (undoable)")
-        self.tool = self.ui.dropdown("Drag tool", TOOLS, "sculpt", hint="what a drag does: sculpt brush, affine, translate, scale, radius brush, paint")
+        self.tool = self.ui.dropdown(
+            "Drag tool", TOOLS, "sculpt", hint="what a drag does: sculpt brush, affine, translate, scale, radius brush, paint"
+        )
         self.radius = self.ui.slider("Brush radius", 0.2, 40.0, 0.1, 2.0, hint="falloff radius of the sculpt, radius and paint brushes (m)")
         self.paint = self.ui.dropdown("Paint colour", tuple(PAINTS), "autumn red", hint="colour of the paint tool")
         self.local = self.ui.checkbox("Local edit", False, hint="a drag edits only the element it starts on (bilateral rules keep the rest coherent)")
@@ -270,7 +272,13 @@ class GrammarsPage(Page):
         if checking:
             coh = "checking..."
         fa = self.last_faithfulness
-        fa_txt = "n/a (naive or no edit yet)" if fa is None else escape_markdown(f"rms {fa.rms:.3g}, max {fa.max:.3g} ({fa.quantity}), relative {fa.relative:.3g}, {fa.inserted} inserted, {fa.removed} removed")
+        fa_txt = (
+            "n/a (naive or no edit yet)"
+            if fa is None
+            else escape_markdown(
+                f"rms {fa.rms:.3g}, max {fa.max:.3g} ({fa.quantity}), relative {fa.relative:.3g}, {fa.inserted} inserted, {fa.removed} removed"
+            )
+        )
         self.readout.content = f"Coherency: {coh}  \nFaithfulness of the last edit: {fa_txt}"
 
     def camera(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
@@ -321,7 +329,13 @@ class GrammarsPage(Page):
             with self.document.lock:
                 work = self.document.copy_state()
             target = self.nearest(event.start_position) if self.local.value else None
-            self._drag = {"work": work, "last": np.asarray(event.start_position, dtype=np.float64), "target": target, "edits": 0, "tool": str(self.tool.value)}
+            self._drag = {
+                "work": work,
+                "last": np.asarray(event.start_position, dtype=np.float64),
+                "target": target,
+                "edits": 0,
+                "tool": str(self.tool.value),
+            }
             if target is not None:
                 self.select(target, announce=False)
         drag = self._drag

@@ -121,16 +121,26 @@ class PartsPage(Page):
         self.selected: int | None = None
         self._extent = 1.0
         self._rows = 1
-        self.document = Document(self.example_session("ball tracks"), encode=_encode, copy=lambda s: replace(s, gallery=list(s.gallery)), name="parts")
+        self.document = Document(
+            self.example_session("ball tracks"), encode=_encode, copy=lambda s: replace(s, gallery=list(s.gallery)), name="parts"
+        )
         self.document.on_change(self._changed)
         self.info = self.ui.markdown("")
-        self.example = self.ui.dropdown("Example", list(EXAMPLES), "ball tracks", hint="procedural pairs (thesis Figs 3.12-3.15) or the LDraw tractors")
+        self.example = self.ui.dropdown(
+            "Example", list(EXAMPLES), "ball tracks", hint="procedural pairs (thesis Figs 3.12-3.15) or the LDraw tractors"
+        )
         self.ui.button("Load example", self._on_example, hint="replace A and B by the example pair (undoable)")
-        self.q = self.ui.number("q (violations)", 1, self._on_search_params, min=0, max=2, step=1, hint="dummy edges each cut may use in each dual graph (0-2)")
-        self.max_length = self.ui.number("Max cut length", 6, self._on_search_params, min=3, max=10, step=1, hint="most connections a cut crosses (3-10)")
+        self.q = self.ui.number(
+            "q (violations)", 1, self._on_search_params, min=0, max=2, step=1, hint="dummy edges each cut may use in each dual graph (0-2)"
+        )
+        self.max_length = self.ui.number(
+            "Max cut length", 6, self._on_search_params, min=3, max=10, step=1, hint="most connections a cut crosses (3-10)"
+        )
         self.cut_menu = self.ui.dropdown("Cut", [NO_CUT], NO_CUT, self._on_cut, hint="a matching cut: S1 is highlighted in A, S2 in B")
         self.cut_info = self.ui.markdown("")
-        self.threshold = self.ui.slider("Max distortion", 0.0, 3.0, 0.05, 1.0, hint="swaps above this distortion score are rejected by Vary (and flagged by Swap)")
+        self.threshold = self.ui.slider(
+            "Max distortion", 0.0, 3.0, 0.05, 1.0, hint="swaps above this distortion score are rejected by Vary (and flagged by Swap)"
+        )
         self.ui.button("Swap", self._on_swap, hint="exchange S1 and S2: A' and B' with their boundary frames (undoable)")
         self.mode = self.ui.dropdown("Mode", ["cross", "in", "structural"], "cross", hint="cross-object, in-object or structural variation (3.2.4)")
         self.count = self.ui.number("Count", 6, min=1, max=24, step=1, hint="most variations in the gallery")
@@ -140,7 +150,9 @@ class PartsPage(Page):
         self.ui.button("Export", self._on_export, hint="download every result as GLB + graph JSON (zip)")
         with self.ui.folder("Inputs"):
             lib = self.ui.options.get("library") or os.environ.get("LDRAWDIR") or ""
-            self.library = self.ui.text("Library folder", str(lib), hint="LDraw library (holding parts/ and p/) for LDraw models; empty: the folder above the model")
+            self.library = self.ui.text(
+                "Library folder", str(lib), hint="LDraw library (holding parts/ and p/) for LDraw models; empty: the folder above the model"
+            )
             self.path_a = self.ui.text("A file", "", hint="a model on the server (.ldr, .mpd, .glb, .obj, ...)")
             self.ui.button("Open A", lambda e: self._on_open_input("a"), hint="replace A by that model (undoable)")
             self.ui.upload_button("Upload A", lambda e: self._on_upload_input("a", e), hint="replace A by a model from your computer")
@@ -203,8 +215,10 @@ class PartsPage(Page):
         c = s.cuts[index]
         d = c.to_dict(st.a.graph, st.b.graph)
         fmt = lambda h: ", ".join(f"{v} {k}" for k, v in h.items())  # noqa: E731
-        self.cut_info.content = (f"**Cut {index}**: crosses {c.length} connections, {c.violations} violation(s)  \n"
-                                 f"S1 in A: {escape_markdown(fmt(d['s1_types']))}  \nS2 in B: {escape_markdown(fmt(d['s2_types']))}")
+        self.cut_info.content = (
+            f"**Cut {index}**: crosses {c.length} connections, {c.violations} violation(s)  \n"
+            f"S1 in A: {escape_markdown(fmt(d['s1_types']))}  \nS2 in B: {escape_markdown(fmt(d['s2_types']))}"
+        )
         self._draw_inputs(st, c)
 
     def do_swap(self, index: int | None = None) -> PartsSession:
@@ -240,12 +254,24 @@ class PartsPage(Page):
         seed = self._int(self.seed.value, "Seed", 0, 2**31)
         with self.document.lock:
             st = self.document.state
-        rep = vary(st.a, None if mode == "in" else st.b, mode=mode, count=count, seed=seed, q=self._int(self.q.value, "q", 0, 4),
-                   max_length=self._int(self.max_length.value, "Max cut length", 3, 16), rounds=2, max_distortion=float(self.threshold.value),
-                   validators=("connected",), max_cuts_per_pair=80)
+        rep = vary(
+            st.a,
+            None if mode == "in" else st.b,
+            mode=mode,
+            count=count,
+            seed=seed,
+            q=self._int(self.q.value, "q", 0, 4),
+            max_length=self._int(self.max_length.value, "Max cut length", 3, 16),
+            rounds=2,
+            max_distortion=float(self.threshold.value),
+            validators=("connected",),
+            max_cuts_per_pair=80,
+        )
         out = self.document.set_state(replace(st, gallery=list(rep.variations), gallery_mode=mode), label=f"vary ({mode})")
         c = rep.counts
-        self.ui.report(f"{len(rep.variations)} distinct valid {mode} variations ({c['tried']} tried, {c['duplicates']} duplicates, {c['too_distorted']} too distorted)")
+        self.ui.report(
+            f"{len(rep.variations)} distinct valid {mode} variations ({c['tried']} tried, {c['duplicates']} duplicates, {c['too_distorted']} too distorted)"
+        )
         return out
 
     def promote(self) -> PartsSession:
@@ -336,12 +362,18 @@ class PartsPage(Page):
         labels = [NO_CUT] + [self._cut_label(k, c) for k, c in enumerate(s.cuts[:MAX_LISTED])]
         self.cut_menu.options = labels
         self.cut_menu.value = NO_CUT if keep is None else labels[keep + 1]
-        self.cut_info.content = f"{len(s.cuts)} matching cuts (q = {s.q}, length <= {s.max_length}, {s.seconds:.2f} s)" + (f"; the first {MAX_LISTED} are listed" if len(s.cuts) > MAX_LISTED else "") + "."
+        self.cut_info.content = (
+            f"{len(s.cuts)} matching cuts (q = {s.q}, length <= {s.max_length}, {s.seconds:.2f} s)"
+            + (f"; the first {MAX_LISTED} are listed" if len(s.cuts) > MAX_LISTED else "")
+            + "."
+        )
         res = ""
         if st.results:
             ra, rb = st.results
-            res = (f"  \n**Swap** along cut {st.cut['index']}: A' {ra.assembly.n} parts, B' {rb.assembly.n} parts; distortion "
-                   f"{ra.distortion['score']:.2f} / {rb.distortion['score']:.2f}")
+            res = (
+                f"  \n**Swap** along cut {st.cut['index']}: A' {ra.assembly.n} parts, B' {rb.assembly.n} parts; distortion "
+                f"{ra.distortion['score']:.2f} / {rb.distortion['score']:.2f}"
+            )
         gal = f"  \n**Gallery**: {len(st.gallery)} {st.gallery_mode} variations" if st.gallery else ""
         self.info.content = f"**{escape_markdown(st.source)}**: A {st.a.n} parts, B {st.b.n} parts{res}{gal}"
 
@@ -386,8 +418,12 @@ class PartsPage(Page):
             return load_assembly(path, library=self.library_folder())
         except MissingFile as exc:
             if "LDraw library" in str(exc):
-                raise MissingFile(name or path, exc.problem, "type the folder holding parts/ and p/ in Parts > Inputs > Library folder "
-                                  "(or start the editor with --library FOLDER or LDRAWDIR set)") from None
+                raise MissingFile(
+                    name or path,
+                    exc.problem,
+                    "type the folder holding parts/ and p/ in Parts > Inputs > Library folder "
+                    "(or start the editor with --library FOLDER or LDRAWDIR set)",
+                ) from None
             raise
 
     def open_input(self, which: str, path: str | Path, *, name: str | None = None) -> PartsSession:

@@ -96,26 +96,50 @@ class WaterfallsPage(Page):
         self.document = Document(ControllerNetwork(), encode=_encode, copy=_copy, name="waterfall scene")
         self.document.on_change(self._changed)
         self.info = self.ui.markdown("")
-        self.kind = self.ui.dropdown("Controller type", ["contact", "free_fall", "pool", "select"], "contact", lambda e: self._hint(), hint="what the next clicks on the terrain draw; 'select': clicks only select points")
+        self.kind = self.ui.dropdown(
+            "Controller type",
+            ["contact", "free_fall", "pool", "select"],
+            "contact",
+            lambda e: self._hint(),
+            hint="what the next clicks on the terrain draw; 'select': clicks only select points",
+        )
         self.click_hint = self.ui.markdown("")
         self.magnet = self.ui.checkbox("Magnet", True, hint="a click near an existing point reuses it (junctions)")
         self.ui.button("Finish controller", self._on_finish, hint="make the contact or pool from the points placed so far")
         self.ui.button("Cancel drawing", lambda e: self.cancel(), hint="forget the points of the controller being drawn")
         self.ui.button("Project to terrain", lambda e: self.project(), hint="put every point on the terrain; pools at their contour's mean height")
         self.ui.button("Example network", self._on_example, hint="a network following the terrain's drainage (undoable)")
-        self.ui.button("Delete selected point's controllers", lambda e: self.delete_selected(), hint="remove every controller using the selected point")
-        self.ui.button("Cut at selected point", lambda e: self.cut_selected(), hint="cut the contact or fall passing through the selected point into two controllers sharing it")
-        self.ui.button("Merge at selected point", lambda e: self.merge_selected(), hint="merge the contact ending at the selected point with the one starting there")
+        self.ui.button(
+            "Delete selected point's controllers", lambda e: self.delete_selected(), hint="remove every controller using the selected point"
+        )
+        self.ui.button(
+            "Cut at selected point",
+            lambda e: self.cut_selected(),
+            hint="cut the contact or fall passing through the selected point into two controllers sharing it",
+        )
+        self.ui.button(
+            "Merge at selected point",
+            lambda e: self.merge_selected(),
+            hint="merge the contact ending at the selected point with the one starting there",
+        )
         self.strength = self.ui.number("Strength", 1.0, min=0.01, step=0.1, hint="relative share of the flow where branches split (Eqs. 4.1-4.2)")
-        self.ui.button("Set strength of selected branch", lambda e: self.set_strength_selected(), hint="give the contact or fall through the selected point that strength")
+        self.ui.button(
+            "Set strength of selected branch",
+            lambda e: self.set_strength_selected(),
+            hint="give the contact or fall through the selected point that strength",
+        )
         self.show_controllers = self.ui.checkbox("Controllers", True, lambda e: self.redraw())
         self.show_graph = self.ui.checkbox("Hydraulic graph", True, lambda e: self.redraw())
         self.show_types = self.ui.checkbox("Types", True, lambda e: self.redraw())
         self.show_water = self.ui.checkbox("Water mesh", True, lambda e: self.redraw())
         self.water_colour = self.ui.dropdown("Water colour", ["speed", "foam", "particles", "type"], "speed", lambda e: self.redraw())
         self.show_carved = self.ui.checkbox("Carved terrain", True, lambda e: self.redraw())
-        self.terrain_path = self.ui.text("Terrain file", "", hint="path of a .asc/.tif/.png/.npy heightmap on the server (lat/long grids are converted to metres)")
-        self.ui.button("Load terrain", self._on_load_terrain, hint="use that heightmap; with controllers, a dialog offers to project, fit or clear them")
+        self.terrain_path = self.ui.text(
+            "Terrain file", "", hint="path of a .asc/.tif/.png/.npy heightmap on the server (lat/long grids are converted to metres)"
+        )
+        self.ui.button(
+            "Load terrain", self._on_load_terrain, hint="use that heightmap; with controllers, a dialog offers to project, fit or clear them"
+        )
         self.timing = self.ui.markdown("")
         self._offer = None  # the open "new terrain" dialog
         self._pending_terrain = None
@@ -184,7 +208,9 @@ class WaterfallsPage(Page):
                 raise EditorError(f"the controllers cannot be {done} onto {name or 'the new terrain'}: {exc}; try {others}") from None
         self.pending, self.pending_points, self.selected = [], {}, None
         what = "clear" if how == "clear" else (how or "keep")
-        self.document.do(_TerrainChange(self, self.terrain, terrain, new, f"new terrain {name}".strip() + (f" ({what} controllers)" if net.controllers else "")))
+        self.document.do(
+            _TerrainChange(self, self.terrain, terrain, new, f"new terrain {name}".strip() + (f" ({what} controllers)" if net.controllers else ""))
+        )
         return how or "project"
 
     def adapt_network(self, net, terrain, how: str):
@@ -246,10 +272,16 @@ class WaterfallsPage(Page):
         with modal:
             self.ui.markdown(
                 f"**{escape_markdown(name or 'The new terrain')}** ({terrain.hm.shape[1]} x {terrain.hm.shape[0]} cells of {terrain.cell:.3g} m"
-                + (", converted from degrees" if terrain.geographic else "") + f"). The scene has {len(net.controllers)} controllers"
-                + (", all on the new terrain." if fits else ", some off the new terrain.") + " What should happen to them?"
+                + (", converted from degrees" if terrain.geographic else "")
+                + f"). The scene has {len(net.controllers)} controllers"
+                + (", all on the new terrain." if fits else ", some off the new terrain.")
+                + " What should happen to them?"
             )
-            self.ui.button("Project controllers", lambda e: self._answer("project"), hint="keep their x, y (clamped inside the terrain) and put them on the new surface")
+            self.ui.button(
+                "Project controllers",
+                lambda e: self._answer("project"),
+                hint="keep their x, y (clamped inside the terrain) and put them on the new surface",
+            )
             self.ui.button("Fit controllers", lambda e: self._answer("fit"), hint="scale and centre the network into the new terrain")
             self.ui.button("Clear controllers", lambda e: self._answer("clear"), hint="start with no controller on the new terrain")
             self.ui.button("Keep the old terrain", lambda e: self._answer(None), hint="change nothing")
@@ -271,7 +303,9 @@ class WaterfallsPage(Page):
             return
         terrain, name = pending
         self.change_terrain(terrain, how, name=name)
-        self.ui.report(f"terrain {name}: controllers {'cleared' if how == 'clear' else how + ('ed' if how == 'project' else 'ted')} (Undo brings back the old terrain and controllers)")
+        self.ui.report(
+            f"terrain {name}: controllers {'cleared' if how == 'clear' else how + ('ed' if how == 'project' else 'ted')} (Undo brings back the old terrain and controllers)"
+        )
 
     def open_path(self, path) -> None:
         """A scene (.json) replaces the controllers; a heightmap changes the terrain (:meth:`change_terrain`)."""
@@ -374,7 +408,10 @@ class WaterfallsPage(Page):
             self.finish()
         else:
             self._draw_pending()
-            self.ui.report(f"{kind}: {len(self.pending)} point(s) placed" + ("; press Finish controller when done" if kind != "free_fall" else "; click the bottom of the fall"))
+            self.ui.report(
+                f"{kind}: {len(self.pending)} point(s) placed"
+                + ("; press Finish controller when done" if kind != "free_fall" else "; click the bottom of the fall")
+            )
         return pid
 
     def finish(self) -> str:
@@ -435,7 +472,9 @@ class WaterfallsPage(Page):
     def _on_example(self, event: ValueEvent) -> None:
         self.example()
         kinds = [c.type for c in self.document.state.controllers.values()]
-        self.ui.report(f"example network: {kinds.count('contact')} contacts, {kinds.count('free_fall')} falls, {kinds.count('pool')} pools (Undo restores the previous network)")
+        self.ui.report(
+            f"example network: {kinds.count('contact')} contacts, {kinds.count('free_fall')} falls, {kinds.count('pool')} pools (Undo restores the previous network)"
+        )
 
     def delete_selected(self) -> None:
         """Remove the controllers that use the selected point (one edit)."""
@@ -505,7 +544,9 @@ class WaterfallsPage(Page):
             net = self.document.copy_state()
         owners = [cid for cid, c in net.controllers.items() if c.is_arc and pid in c.points[1:]]
         if len(owners) != 1:
-            raise EditorError(f"point {pid} ends or lies on {len(owners)} contacts/falls (a source, or a confluence); select a point inside the branch to weigh")
+            raise EditorError(
+                f"point {pid} ends or lies on {len(owners)} contacts/falls (a source, or a confluence); select a point inside the branch to weigh"
+            )
         cid = owners[0]
         net.controllers[cid] = replace(net.controllers[cid], strength=v)
         self.document.set_state(net, label=f"strength {v:g} on {cid}")
@@ -589,7 +630,11 @@ class WaterfallsPage(Page):
                     for c in net.controllers.values():
                         P = np.array([xyz[p] for p in c.points])
                         pts, _ = cardinal_spline(P[:, :2], net.params.samples_per_span, tension=net.params.tension, closed=c.type == "pool")
-                        z = np.interp(np.linspace(0, len(P) - (0 if c.type == "pool" else 1), len(pts)), np.arange(len(P) + (1 if c.type == "pool" else 0)), np.append(P[:, 2], P[0, 2]) if c.type == "pool" else P[:, 2])
+                        z = np.interp(
+                            np.linspace(0, len(P) - (0 if c.type == "pool" else 1), len(pts)),
+                            np.arange(len(P) + (1 if c.type == "pool" else 0)),
+                            np.append(P[:, 2], P[0, 2]) if c.type == "pool" else P[:, 2],
+                        )
                         Q = np.column_stack([pts, z + lift])
                         if c.type == "pool":
                             Q = np.vstack([Q, Q[:1]])
@@ -641,7 +686,11 @@ class WaterfallsPage(Page):
         return f"starts a {kind} there" + (" (a point within the magnet reach is reused)" if self.magnet.value else "")
 
     def _hint(self) -> None:
-        sel = f" The selected point **{escape_markdown(self.selected)}**: drag it (or its gizmo) to move it; Cut, Merge, Strength and Delete act on it." if self.selected else ""
+        sel = (
+            f" The selected point **{escape_markdown(self.selected)}**: drag it (or its gizmo) to move it; Cut, Merge, Strength and Delete act on it."
+            if self.selected
+            else ""
+        )
         self.click_hint.content = (
             f"**A click on the terrain** {escape_markdown(self.click_action(False))}. **On a point** it {escape_markdown(self.click_action(True))}. "
             f"**Drag a point** to move it.{sel}"
@@ -771,7 +820,9 @@ class WaterfallsPage(Page):
         self.selected = pid
         self.redraw()
         if pid is not None:
-            self.ui.report(f"selected point {pid}: drag it to move it; click it again to start a {str(self.kind.value).replace('_', ' ') if self.kind.value != 'select' else 'contact'} from it")
+            self.ui.report(
+                f"selected point {pid}: drag it to move it; click it again to start a {str(self.kind.value).replace('_', ' ') if self.kind.value != 'select' else 'contact'} from it"
+            )
 
     def drag_target(self, client_id: int | None, screen_point: np.ndarray) -> np.ndarray | None:
         """Where the pointer ray through the drag's world point meets the terrain (x, y, z), or None."""

@@ -142,14 +142,18 @@ class WorldbrushPage(Page):
         self._seed = 0
         self._stroke: list[np.ndarray] = []
         self._drawn_types: set[str] = set()
-        self.document = Document(example_state(0), save=_save, encode=lambda s: temporary_download(_save, s, self.download_name), copy=_copy, name="world")
+        self.document = Document(
+            example_state(0), save=_save, encode=lambda s: temporary_download(_save, s, self.download_name), copy=_copy, name="world"
+        )
         self.document.on_change(self._changed)
         ui = self.ui
         self.info = ui.markdown("")
         self.tool = ui.dropdown("Paint tool", list(TOOLS), "brush", hint="what a drag on the ground does")
         names = self.document.state.palette.names()
         self.color = ui.dropdown("Color", names, "forest" if "forest" in names else names[0], hint="the color painted (and the gradient's start)")
-        self.color_b = ui.dropdown("Color B", names, "village" if "village" in names else names[-1], hint="the gradient's end; the blend's other color")
+        self.color_b = ui.dropdown(
+            "Color B", names, "village" if "village" in names else names[-1], hint="the gradient's end; the blend's other color"
+        )
         self.radius = ui.number("Radius", 20.0, gt=0, step=1.0, hint="brush dab radius (world units, > 0)")
         self.influence = ui.number("Influence", 10.0, min=0.0, step=1.0, hint="paste: width of the influence margin (0 = none)")
         self.slices = ui.number("Slices", 5, min=1, max=100, step=1, hint="gradient: number of slices (1-100)")
@@ -163,8 +167,12 @@ class WorldbrushPage(Page):
             self.rename_to = ui.text("Rename to", "", hint="the new name of the selected Color")
             ui.button("Rename color", self._on_rename, hint="rename the selected Color to 'Rename to' (undoable)")
             ui.button("Delete color", self._on_delete, hint="remove the selected Color from the palette (undoable)")
-            self.palette_file = ui.text("Palette file", DEFAULT_PALETTE_FILE, hint="a palette JSON on the server's disk (relative: the editor's current folder)")
-            self.merge = ui.checkbox("Merge", False, hint="Load palette adds the file's colors (same names replaced) instead of replacing the palette")
+            self.palette_file = ui.text(
+                "Palette file", DEFAULT_PALETTE_FILE, hint="a palette JSON on the server's disk (relative: the editor's current folder)"
+            )
+            self.merge = ui.checkbox(
+                "Merge", False, hint="Load palette adds the file's colors (same names replaced) instead of replacing the palette"
+            )
             ui.button("Save palette", self._on_save_palette, hint="write the palette to 'Palette file' (atomic)")
             ui.button("Load palette", self._on_load_palette, hint="read 'Palette file' into the palette (undoable)")
             ui.button("Download palette", self._on_download_palette, hint="download the palette as JSON")
@@ -191,7 +199,9 @@ class WorldbrushPage(Page):
         n = len(stroke_dabs(stroke, radius))
         if n > MAX_DABS:
             length = float(np.linalg.norm(np.diff(np.asarray(stroke, float).reshape(-1, 2), axis=0), axis=1).sum())
-            raise BadInput(f"Radius {radius:g} would paint {n} dabs along this {length:.0f}-long stroke (at most {MAX_DABS}); use a radius of at least {length / MAX_DABS:.2g}")
+            raise BadInput(
+                f"Radius {radius:g} would paint {n} dabs along this {length:.0f}-long stroke (at most {MAX_DABS}); use a radius of at least {length / MAX_DABS:.2g}"
+            )
         return n
 
     def apply_tool(self, tool: str, start, end, *, stroke=None) -> dict:
@@ -253,7 +263,10 @@ class WorldbrushPage(Page):
                 path = np.asarray(stroke, dtype=np.float64).reshape(-1, 2) if stroke is not None and len(stroke) >= 2 else None
                 world, rep = move(world, sel, (b - a), path=path, rng=rng)
                 x0, y0, x1, y1 = st.selection
-                zone, label = rect_zone(x0 + b[0] - a[0], y0 + b[1] - a[1], x1 + b[0] - a[0], y1 + b[1] - a[1]), f"move ({rep['kept_identity']} kept their identity)"
+                zone, label = (
+                    rect_zone(x0 + b[0] - a[0], y0 + b[1] - a[1], x1 + b[0] - a[0], y1 + b[1] - a[1]),
+                    f"move ({rep['kept_identity']} kept their identity)",
+                )
         rep = {k: v for k, v in rep.items() if k != "zone"}
         self.document.set_state(WorldbrushState(world, palette, zone, selection, rep), label=label)
         return rep
@@ -315,7 +328,11 @@ class WorldbrushPage(Page):
         merge = bool(self.merge.value if merge is None else merge)
         loaded = load_palette(p)
         if len(loaded) == 0 and not merge:
-            raise BadFile(p, "holds no colors, and the page needs at least one to paint", "choose a palette with colors (or tick Merge, which then adds nothing)")
+            raise BadFile(
+                p,
+                "holds no colors, and the page needs at least one to paint",
+                "choose a palette with colors (or tick Merge, which then adds nothing)",
+            )
         rng = self._rng()
         fresh, calibrated = [], 0
         for c in loaded:  # a handful of colors, each calibrated at most once
@@ -335,7 +352,14 @@ class WorldbrushPage(Page):
                     pal.add(c)
             else:
                 pal, replaced = Palette(fresh), []
-            rep = {"path": str(p.absolute()), "merge": merge, "loaded": len(fresh), "replaced": replaced, "calibrated": calibrated, "colors": len(pal)}
+            rep = {
+                "path": str(p.absolute()),
+                "merge": merge,
+                "loaded": len(fresh),
+                "replaced": replaced,
+                "calibrated": calibrated,
+                "colors": len(pal),
+            }
             new = WorldbrushState(st.world, pal, st.zone, st.selection, {"palette": p.name, "loaded": len(fresh), "colors": len(pal)})
         self.document.set_state(new, label=f"{'merge' if merge else 'load'} palette {p.name}")
         return rep
@@ -371,7 +395,9 @@ class WorldbrushPage(Page):
             st = self.state
             st.palette.get(name)
             if len(st.palette) == 1:
-                raise EditorError(f"{name!r} is the palette's only color and the tools need one to paint; learn another with the pipette (or load a palette) first")
+                raise EditorError(
+                    f"{name!r} is the palette's only color and the tools need one to paint; learn another with the pipette (or load a palette) first"
+                )
             pal = st.palette.copy()
             pal.remove(name)
             state = WorldbrushState(st.world, pal, st.zone, st.selection, {"deleted": name})
