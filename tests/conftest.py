@@ -35,6 +35,18 @@ def artifacts() -> Path:
 
 
 # --- under CI nothing may be skipped silently ---------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def ball_tracks(tmp_path_factory):
+    """Three procedural ball tracks saved as GLB + graph JSON; their paths (the batch-variation tests, here and on Dask)."""
+    from smartshapes.examples.assemblies import ball_track
+    from smartshapes.parts.assembly import save_assembly
+
+    d = tmp_path_factory.mktemp("tracks")
+    return [str(save_assembly(ball_track(s), d / f"track{s}")[0]) for s in range(3)]
+
+
 def pytest_sessionfinish(session, exitstatus):
     """Under ``CI=true`` a skipped test fails the run: CI must exercise everything (browser included)."""
     if not in_ci():

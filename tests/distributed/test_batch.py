@@ -13,13 +13,8 @@ OPTS = {"count": 4, "max_cuts_per_pair": 40}
 
 
 @pytest.fixture(scope="module")
-def tracks(tmp_path_factory):
-    """Three procedural ball tracks saved as GLB + graph JSON; their paths."""
-    from smartshapes.examples.assemblies import ball_track
-    from smartshapes.parts.assembly import save_assembly
-
-    d = tmp_path_factory.mktemp("tracks")
-    return [str(save_assembly(ball_track(s), d / f"track{s}")[0]) for s in range(3)]
+def tracks(ball_tracks):
+    return ball_tracks
 
 
 @pytest.fixture(scope="module")
