@@ -697,9 +697,11 @@ def _chain(
                     best_state = (ids, P.copy(), done)
                 if n_el >= conv.min_elements and conv.converged(history):
                     break
-    if best_state is not None and best_state[2] != done and mode in (mh.MODE_DISPLACE, mh.MODE_PAIR_GM):
-        grid.move_many(best_state[0], mh.layered_points(best_state[1], t, cell))  # the rolled-back state (its ids never die in these modes)
     polishable = polish and best_state is not None and mode == mh.MODE_PAIR_GM and n_el < conv.min_elements and F.size == 1 and n_in[t] == 0
+    if best_state is not None and best_state[2] != done and (mode == mh.MODE_DISPLACE or polishable):
+        # the grid back at the best state (its ids never die in these modes): the move tool reads
+        # its ratios there, and the descent starts from it
+        grid.move_many(best_state[0], mh.layered_points(best_state[1], t, cell))
     m = int(state[0]) if best_state is None else len(best_state[0])
     ids = mut[:m].copy() if best_state is None else best_state[0]
     pos = g.pos[ids, :2].copy() if best_state is None else best_state[1]
