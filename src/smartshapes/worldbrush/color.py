@@ -16,10 +16,11 @@ it), so painting does not recalibrate.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -155,54 +156,30 @@ class Color:
         """Significance score of every descriptor (noise units against the constant-1 reference)."""
         return {k: significance(d) for k, d in self.descriptors.items()}
 
+    def _copy(self, **changes: Any) -> Color:
+        """A copy with fresh lists and dicts of its own (types, intensity, descriptors, active, source), fields in ``changes`` replaced."""
+        fresh = dataclasses.replace(
+            self,
+            types=list(self.types),
+            intensity=dict(self.intensity),
+            descriptors=dict(self.descriptors),
+            active=list(self.active),
+            source=dict(self.source),
+        )
+        return dataclasses.replace(fresh, **changes) if changes else fresh
+
     def with_interactions(self, active: Iterable[str]) -> Color:
         """A copy with another interaction matrix (the calibrated model is dropped)."""
-        active = list(active)
-        c = Color(
-            self.name,
-            list(self.types),
-            dict(self.intensity),
-            dict(self.descriptors),
-            active,
-            self.area,
-            self.attributes,
-            None,
-            dict(self.source),
-            self.graphs,
-        )
-        return c
+        return self._copy(active=list(active), model=None)
 
     def renamed(self, name: str) -> Color:
-        return Color(
-            name,
-            list(self.types),
-            dict(self.intensity),
-            dict(self.descriptors),
-            list(self.active),
-            self.area,
-            self.attributes,
-            self.model,
-            dict(self.source),
-            self.graphs,
-        )
+        return self._copy(name=name)
 
     def calibrated(self, *, rng: np.random.Generator, **kwargs) -> Color:
         """A copy with its synthesis model calibrated (:func:`smartshapes.worldbrush.synthesis.calibrate`)."""
         from smartshapes.worldbrush.synthesis import calibrate
 
-        model = calibrate(self, rng=rng, **kwargs)
-        return Color(
-            self.name,
-            list(self.types),
-            dict(self.intensity),
-            dict(self.descriptors),
-            list(self.active),
-            self.area,
-            self.attributes,
-            model,
-            dict(self.source),
-            self.graphs,
-        )
+        return self._copy(model=calibrate(self, rng=rng, **kwargs))
 
     def require_model(self):
         if self.model is None:

@@ -1105,28 +1105,33 @@ def calibrate(
         tgt = {d.b: np.where(frozen[d.b], 0.0, np.maximum(d.values, H_FLOOR)) for d in targets}
         half = {d.b: 0.5 * kernel_half_bins(lam[d.b], d.bin_width) for d in targets}  # half the kernel's: the update keeps detail
 
-        def measure(tmod: TypeModel, seed_rng) -> tuple[dict, float, np.ndarray]:
+        def synthesise(tmod: TypeModel, seed_rng) -> np.ndarray:
+            """Type t painted with tables ``tmod`` in the calibration square, among the types placed before it."""
             tables = model_tables(tmod, types)
+            pos, _, _ = _run_type(
+                placed_xy,
+                placed_k,
+                window,
+                ext,
+                ti,
+                tables,
+                n_star,
+                sweeps,
+                mode,
+                seed_rng,
+                log_beta_area=(tmod.log_beta or math.log(lam[t])) + math.log(side * side),
+                saturation=tmod.saturation,
+                targets=_targets_array(tmod, types, tables[2], lam),
+                convergence=convergence,
+            )
+            return pos
+
+        def measure(tmod: TypeModel, seed_rng) -> tuple[dict, float, np.ndarray]:
             acc = {d.b: np.zeros(d.n_bins) for d in targets}
             counts = []
             last = np.zeros((0, 2))
             for _ in range(repeats):
-                pos, _, st = _run_type(
-                    placed_xy,
-                    placed_k,
-                    window,
-                    ext,
-                    ti,
-                    tables,
-                    n_star,
-                    sweeps,
-                    mode,
-                    seed_rng,
-                    log_beta_area=(tmod.log_beta or math.log(lam[t])) + math.log(side * side),
-                    saturation=tmod.saturation,
-                    targets=_targets_array(tmod, types, tables[2], lam),
-                    convergence=convergence,
-                )
+                pos = synthesise(tmod, seed_rng)
                 counts.append(len(pos))
                 last = pos
                 for d in targets:
@@ -1181,23 +1186,7 @@ def calibrate(
         per_type[t] = chosen
         report["types"][t] = {"iteration": best[2], "error": best[0], "history": history, "count_ratio": best[3] / max(n_star, 1)}
         # the calibrated pattern of t becomes a fixed lower type for the next types
-        ctab = model_tables(chosen, types)
-        pos, _, _ = _run_type(
-            placed_xy,
-            placed_k,
-            window,
-            ext,
-            ti,
-            ctab,
-            n_star,
-            sweeps,
-            mode,
-            rng,
-            log_beta_area=(chosen.log_beta or math.log(lam[t])) + math.log(side * side),
-            saturation=chosen.saturation,
-            targets=_targets_array(chosen, types, ctab[2], lam),
-            convergence=convergence,
-        )
+        pos = synthesise(chosen, rng)
         placed_xy = np.vstack([placed_xy, pos])
         placed_k = np.concatenate([placed_k, np.full(len(pos), ti, dtype=np.int32)])
     report["seconds"] = time.perf_counter() - t_start
